@@ -1,0 +1,61 @@
+# VoliroX ground station + SIL simulator. `make run` and `make test` do all set-up themselves.
+SHELL := /bin/bash
+export UV_PYTHON_DOWNLOADS := never
+export PATH := $(HOME)/.local/bin:$(PATH)
+UV := $(shell command -v uv 2>/dev/null || echo $(HOME)/.local/bin/uv)
+CHROMIUM ?= /usr/bin/chromium
+HOST ?= 127.0.0.1
+PORT ?= 8000
+VISER_PORT ?= 8080
+DATA_DIR ?= data
+
+.PHONY: help run test test-fast lint bench setup uv sync frontend chromium clean
+
+help:
+	@echo "make run    - start the bundled simulator and the ground station (prints the URL)"
+	@echo "make test   - install everything and run every test suite"
+	@echo "make lint   - ruff + mypy (strict on voliro_sim)"
+	@echo "make bench  - run benchmarks/ (JSON lines)"
+
+$(UV):
+	@command -v uv >/dev/null 2>&1 || python3 -m pip install --quiet --user uv || python3 -m pip install --quiet --break-system-packages --user uv
+
+uv: $(UV)
+
+sync: uv
+	$(UV) sync --frozen
+
+frontend:
+	@if [ -f frontend/package.json ]; then \
+	  cd frontend && (npm ci --no-audit --no-fund || npm install --no-audit --no-fund) && npm run build; \
+	fi
+
+chromium:
+	@if [ ! -x $(CHROMIUM) ]; then \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) >/dev/null; \
+	fi
+
+setup: sync frontend
+
+test: setup chromium
+	$(UV) run pytest tests
+	@if [ -f frontend/package.json ]; then cd frontend && npm test; fi
+
+test-fast: sync
+	$(UV) run pytest tests -m "not slow and not browser"
+
+lint: sync
+	$(UV) run ruff check sim backend tests benchmarks
+	$(UV) run mypy sim/voliro_sim backend/voliro_gcs
+
+bench: sync
+	@for b in benchmarks/bench_*.py; do echo "# $$b" >&2; $(UV) run python $$b || exit 1; done
+
+run: setup
+	$(UV) run python -m voliro_sim.cli run & sim=$$!; \
+	trap "kill $$sim 2>/dev/null" EXIT INT TERM; \
+	$(UV) run voliro-gcs serve --link udpin://127.0.0.1:14550 --host $(HOST) --port $(PORT) \
+	  --viser-port $(VISER_PORT) --data-dir $(DATA_DIR)
+
+clean:
+	rm -rf .venv frontend/node_modules frontend/dist .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""VoliroX ground station."""

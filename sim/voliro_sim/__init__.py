@@ -1,0 +1,1 @@
+"""VoliroX model, allocation, controller and simulator (Bodie et al., ISER 2018)."""

@@ -1,0 +1,1 @@
+"""Subcommands of `voliro-sim` (see voliro_sim.cli)."""
