@@ -22,4 +22,6 @@ def pytest_collection_finish(session: pytest.Session) -> None:
             counts[rel.parts[0]] += 1
     empty = [s for s, n in counts.items() if n == 0]
     if empty:
-        raise pytest.UsageError(f"no tests collected in suite(s): {', '.join('tests/' + s for s in empty)}")
+        raise pytest.UsageError(
+            f"no tests collected in suite(s): {', '.join('tests/' + s for s in empty)}"
+        )

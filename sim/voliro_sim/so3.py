@@ -51,18 +51,27 @@ def rot_to_quat(R: ArrayLike) -> FloatArray:
     tr = M[0, 0] + M[1, 1] + M[2, 2]
     if tr > 0.0:
         s = 2.0 * np.sqrt(tr + 1.0)
-        q = np.array([0.25 * s, (M[2, 1] - M[1, 2]) / s, (M[0, 2] - M[2, 0]) / s, (M[1, 0] - M[0, 1]) / s])
+        q = np.array(
+            [0.25 * s, (M[2, 1] - M[1, 2]) / s, (M[0, 2] - M[2, 0]) / s, (M[1, 0] - M[0, 1]) / s]
+        )
     elif M[0, 0] > M[1, 1] and M[0, 0] > M[2, 2]:
         s = 2.0 * np.sqrt(1.0 + M[0, 0] - M[1, 1] - M[2, 2])
-        q = np.array([(M[2, 1] - M[1, 2]) / s, 0.25 * s, (M[0, 1] + M[1, 0]) / s, (M[0, 2] + M[2, 0]) / s])
+        q = np.array(
+            [(M[2, 1] - M[1, 2]) / s, 0.25 * s, (M[0, 1] + M[1, 0]) / s, (M[0, 2] + M[2, 0]) / s]
+        )
     elif M[1, 1] > M[2, 2]:
         s = 2.0 * np.sqrt(1.0 + M[1, 1] - M[0, 0] - M[2, 2])
-        q = np.array([(M[0, 2] - M[2, 0]) / s, (M[0, 1] + M[1, 0]) / s, 0.25 * s, (M[1, 2] + M[2, 1]) / s])
+        q = np.array(
+            [(M[0, 2] - M[2, 0]) / s, (M[0, 1] + M[1, 0]) / s, 0.25 * s, (M[1, 2] + M[2, 1]) / s]
+        )
     else:
         s = 2.0 * np.sqrt(1.0 + M[2, 2] - M[0, 0] - M[1, 1])
-        q = np.array([(M[1, 0] - M[0, 1]) / s, (M[0, 2] + M[2, 0]) / s, (M[1, 2] + M[2, 1]) / s, 0.25 * s])
+        q = np.array(
+            [(M[1, 0] - M[0, 1]) / s, (M[0, 2] + M[2, 0]) / s, (M[1, 2] + M[2, 1]) / s, 0.25 * s]
+        )
     q = q / np.linalg.norm(q)
-    return q if q[0] >= 0.0 else -q
+    out: FloatArray = q if q[0] >= 0.0 else -q
+    return out
 
 
 def quat_mul(a: ArrayLike, b: ArrayLike) -> FloatArray:

@@ -59,4 +59,7 @@ class Setpoint:
     @classmethod
     def hold(cls, position_m: FloatArray, quat_wxyz: FloatArray) -> Setpoint:
         """Hold a pose at rest."""
-        return cls(position_m=np.array(position_m, dtype=np.float64), quat_wxyz=np.array(quat_wxyz, dtype=np.float64))
+        return cls(
+            position_m=np.array(position_m, dtype=np.float64),
+            quat_wxyz=np.array(quat_wxyz, dtype=np.float64),
+        )

@@ -199,9 +199,7 @@ def _check_value(value: Any, meta: Any, key: str, source: str) -> Any:
             raise ConfigError(f"{source}: {key} must be a list of {length} numbers")
         if len(value) != length:
             raise ConfigError(f"{source}: {key} must have {length} entries, has {len(value)}")
-        return tuple(
-            _check_scalar(v, meta, f"{key}[{i}]", source) for i, v in enumerate(value)
-        )
+        return tuple(_check_scalar(v, meta, f"{key}[{i}]", source) for i, v in enumerate(value))
     return _check_scalar(value, meta, key, source)
 
 

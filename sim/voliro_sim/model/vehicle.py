@@ -97,7 +97,8 @@ class VehicleModel:
 
     @cached_property
     def _allocation_pinv(self) -> FloatArray:
-        return np.linalg.pinv(self._allocation_matrix)
+        pinv: FloatArray = np.linalg.pinv(self._allocation_matrix)
+        return pinv
 
     def allocation_pinv(self) -> FloatArray:
         """A^+ (24x6), computed once: A is constant and of rank 6."""
@@ -112,7 +113,8 @@ class VehicleModel:
         """A_alpha(alpha) (6x12): [F_b, tau_b] = A_alpha(alpha) Omega, Omega = omega^2."""
         a = np.asarray(alpha, dtype=np.float64)[ARM_OF_ROTOR]
         A = self._allocation_matrix
-        return np.sin(a) * A[:, 0::2] + np.cos(a) * A[:, 1::2]
+        out: FloatArray = np.sin(a) * A[:, 0::2] + np.cos(a) * A[:, 1::2]
+        return out
 
     def wrench(self, alpha: ArrayLike, omega_sq: ArrayLike) -> FloatArray:
         """Body wrench [F_b, tau_b] (6,) from tilt angles (6,) and squared speeds (12,)."""
@@ -155,7 +157,9 @@ class VehicleModel:
         p = self.params.power
         disk_area = math.pi * (0.5 * self.params.rotor.propeller_diameter_m) ** 2
         return 1.0 / (
-            p.figure_of_merit * p.motor_esc_efficiency * math.sqrt(2.0 * p.air_density_kg_m3 * disk_area)
+            p.figure_of_merit
+            * p.motor_esc_efficiency
+            * math.sqrt(2.0 * p.air_density_kg_m3 * disk_area)
         )
 
     def rotor_power_w(self, thrust_n: ArrayLike) -> FloatArray:
