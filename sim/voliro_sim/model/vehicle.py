@@ -97,7 +97,7 @@ class VehicleModel:
 
     @cached_property
     def _allocation_pinv(self) -> FloatArray:
-        pinv: FloatArray = np.linalg.pinv(self._allocation_matrix)
+        pinv = np.asarray(np.linalg.pinv(self._allocation_matrix), dtype=np.float64)
         return pinv
 
     def allocation_pinv(self) -> FloatArray:
