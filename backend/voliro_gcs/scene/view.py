@@ -1,0 +1,308 @@
+"""The live 3D view (viser): the vehicle, its rotors and arrows, setpoint ghost, plan and trail.
+
+Every node is created once in ``start()``; ``update()`` only assigns transforms and props of the
+existing handles inside ``server.atomic()``, so browsers never see a half-updated frame and
+nothing flickers. viser keeps one shared scene and replays it to each new browser, so any
+number of browsers can watch at once. The update thread pulls the newest state at
+``update_hz`` (>= 30 Hz); the constructor does no I/O.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import viser
+from voliro_sim.model import VehicleModel
+from voliro_sim.model.vehicle import ARM_OF_ROTOR, N_ARMS, N_ROTORS
+
+from voliro_gcs.scene.geometry import FloatArray, SceneInput, VehicleGeometry
+
+log = logging.getLogger(__name__)
+
+DEFAULT_UPDATE_HZ = 30.0
+TRAIL_LENGTH = 600  # trail points kept (60 s at TRAIL_HZ)
+TRAIL_HZ = 10.0
+TRAIL_MIN_STEP_M = 0.01  # a new trail point only after moving this far
+BODY_COLOUR = (60, 60, 70)
+ARM_COLOUR = (120, 120, 130)
+TILT_COLOUR = (200, 120, 40)
+GHOST_COLOUR = (80, 200, 255)
+PLAN_COLOUR = (80, 200, 255)
+TRAIL_COLOUR = (255, 120, 40)
+DESIRED_FORCE_COLOUR = (30, 220, 80)
+ACHIEVED_FORCE_COLOUR = (230, 40, 200)
+THRUST_COLOUR = (250, 200, 40)
+
+
+class VehicleScene:
+    """One viser server showing one vehicle.
+
+    Args:
+        model: vehicle model (geometry and rotor limits come from its config).
+        host, port: where the viser web server binds (port 0 = a free port).
+        update_hz: rate of the update thread.
+    """
+
+    def __init__(
+        self, model: VehicleModel, host: str, port: int, update_hz: float = DEFAULT_UPDATE_HZ
+    ) -> None:
+        self.geometry = VehicleGeometry(model)
+        self.host = host
+        self.requested_port = port
+        self.update_hz = update_hz
+        self.server: viser.ViserServer | None = None
+        self.update_count = 0
+        # monotonic ns of the last update and vehicle time it showed (for the latency benchmark)
+        self.last_update_ns = 0
+        self.last_state_time_s = 0.0
+        self.on_update: Callable[[SceneInput, int], None] | None = None
+        self._source: Callable[[], SceneInput | None] | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._trail: deque[FloatArray] = deque(maxlen=TRAIL_LENGTH)
+        self._last_trail_ns = 0
+        self._h: dict[str, Any] = {}
+        self._gui: dict[str, Any] = {}
+        self._gui_values: dict[str, str] = {}
+
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def port(self) -> int:
+        if self.server is None:
+            raise RuntimeError("scene not started")
+        return self.server.get_port()
+
+    def url(self, public_host: str | None = None) -> str:
+        host = public_host or self.host
+        if host in ("0.0.0.0", "::", ""):
+            host = "127.0.0.1"
+        return f"http://{host}:{self.port}/"
+
+    def start(self, source: Callable[[], SceneInput | None] | None = None) -> None:
+        """Bind the viser server, build the scene and (with a source) start the update thread."""
+        self.server = viser.ViserServer(
+            host=self.host, port=self.requested_port, label="VoliroX", verbose=False
+        )
+        self._build()
+        self._source = source
+        if source is not None:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name="viser-scene", daemon=True)
+            self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    def _run(self) -> None:
+        period_s = 1.0 / self.update_hz
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                inp = self._source() if self._source is not None else None
+                if inp is not None:
+                    self.update(inp)
+            except Exception:  # the view must never take the service down
+                log.exception("scene update failed")
+            next_t += period_s
+            delay = next_t - time.monotonic()
+            if delay < 0:  # fell behind (slow machine): skip, don't burst
+                next_t = time.monotonic()
+                delay = 0.0
+            self._stop.wait(delay)
+
+    # ------------------------------------------------------------------ build once
+    def _build(self) -> None:
+        assert self.server is not None
+        g = self.geometry
+        scene, gui = self.server.scene, self.server.gui
+        scene.set_up_direction("+z")
+        scene.add_grid("/ground", width=10.0, height=10.0, cell_size=0.5, plane="xy")
+        scene.world_axes.visible = True
+        h = self._h
+        h["vehicle"] = scene.add_frame(
+            "/vehicle", show_axes=True, axes_length=0.25, axes_radius=0.008
+        )
+        body_r = 0.35 * g.arm_length_m
+        h["body"] = scene.add_cylinder(
+            "/vehicle/body", radius=body_r, height=0.4 * body_r, color=BODY_COLOUR,
+            radial_segments=6,
+        )
+        for i in range(N_ARMS):
+            scene.add_cylinder(
+                f"/vehicle/arm{i + 1}",
+                radius=0.012,
+                height=g.arm_length_m,
+                color=ARM_COLOUR,
+                wxyz=g.arm_tube_quat(i),
+                position=0.5 * g.arm_positions_m[i],
+            )
+            h[f"tilt{i}"] = scene.add_frame(
+                f"/vehicle/tilt{i + 1}",
+                show_axes=False,
+                position=g.arm_positions_m[i],
+                wxyz=g.tilt_quat(i, 0.0),
+            )
+            # The tilt unit's own marker: a bar across the arm that visibly turns with alpha.
+            scene.add_box(
+                f"/vehicle/tilt{i + 1}/mount",
+                dimensions=(0.02, 0.09, max(g.coaxial_spacing_m, 0.02)),
+                color=TILT_COLOUR,
+            )
+        for j in range(N_ROTORS):
+            i = int(ARM_OF_ROTOR[j])
+            h[f"rotor{j}"] = scene.add_cylinder(
+                f"/vehicle/tilt{i + 1}/rotor{j + 1}",
+                radius=g.rotor_radius_m(None),
+                height=0.008,
+                color=(150, 150, 150),
+                opacity=0.85,
+                position=g.rotor_offset_m(j),
+            )
+        zero_arrows = np.zeros((N_ROTORS, 2, 3), dtype=np.float32)
+        h["thrust"] = scene.add_arrows(
+            "/vehicle/thrust", points=zero_arrows, colors=THRUST_COLOUR,
+            shaft_radius=0.006, head_radius=0.015, head_length=0.03,
+        )
+        force_colours = np.array([DESIRED_FORCE_COLOUR, ACHIEVED_FORCE_COLOUR], dtype=np.uint8)
+        h["force"] = scene.add_arrows(
+            "/vehicle/force", points=np.zeros((2, 2, 3), dtype=np.float32), colors=force_colours,
+            shaft_radius=0.012, head_radius=0.03, head_length=0.06,
+        )
+        # Setpoint ghost: a translucent body with axes, hidden while there is no setpoint.
+        h["ghost"] = scene.add_frame(
+            "/setpoint", show_axes=True, axes_length=0.2, axes_radius=0.005, visible=False
+        )
+        scene.add_cylinder(
+            "/setpoint/body", radius=g.arm_length_m, height=0.03, color=GHOST_COLOUR,
+            opacity=0.25, radial_segments=6,
+        )
+        empty_segments = np.zeros((1, 2, 3), dtype=np.float32)
+        h["plan"] = scene.add_line_segments(
+            "/plan", points=empty_segments, colors=PLAN_COLOUR, thickness=2.0, visible=False
+        )
+        h["trail"] = scene.add_line_segments(
+            "/trail", points=empty_segments, colors=TRAIL_COLOUR, thickness=2.0, visible=False
+        )
+        with gui.add_folder("Vehicle"):
+            for key, label in (
+                ("mode", "Mode"),
+                ("link", "Link"),
+                ("battery", "Battery"),
+                ("power", "Total power"),
+            ):
+                self._gui[key] = gui.add_text(label, "-", disabled=True)
+        gui.add_markdown(
+            "Rotors: colour and size = power (blue idle -> red max); yellow arrows = thrust. "
+            "Green = desired force, magenta = achieved. Ghost = setpoint."
+        )
+
+    # ------------------------------------------------------------------ per frame
+    def update(self, inp: SceneInput) -> None:
+        """Apply one state to the existing nodes (thread-safe, atomic for the browsers)."""
+        server = self.server
+        if server is None:
+            return
+        g, h = self.geometry, self._h
+        rotor_arrows = g.rotor_arrows_b(inp).astype(np.float32)
+        force_arrows = g.force_arrows_b(inp).astype(np.float32)
+        with self._lock, server.atomic():
+            h["vehicle"].position = inp.position_m
+            h["vehicle"].wxyz = inp.quat_wxyz
+            for i in range(N_ARMS):
+                h[f"tilt{i}"].wxyz = g.tilt_quat(i, inp.tilt_meas_rad[i])
+            for j in range(N_ROTORS):
+                rotor = h[f"rotor{j}"]
+                colour = g.rotor_colour(inp.rotor_power_w[j])
+                radius = g.rotor_radius_m(inp.rotor_power_w[j])
+                if tuple(rotor.color) != colour:
+                    rotor.color = colour
+                if abs(rotor.radius - radius) > 1e-4:
+                    rotor.radius = radius
+            h["thrust"].points = rotor_arrows
+            h["force"].points = force_arrows
+            ghost = h["ghost"]
+            if inp.setpoint_position_m is not None and inp.setpoint_quat_wxyz is not None:
+                ghost.position = inp.setpoint_position_m
+                ghost.wxyz = inp.setpoint_quat_wxyz
+                if not ghost.visible:
+                    ghost.visible = True
+            elif ghost.visible:
+                ghost.visible = False
+            self._update_trail(inp)
+            self._update_gui(inp)
+        self.update_count += 1
+        self.last_update_ns = time.monotonic_ns()
+        self.last_state_time_s = inp.time_s
+        if self.on_update is not None:
+            self.on_update(inp, self.last_update_ns)
+
+    def _update_trail(self, inp: SceneInput) -> None:
+        now = time.monotonic_ns()
+        if now - self._last_trail_ns < 1e9 / TRAIL_HZ:
+            return
+        p = np.asarray(inp.position_m, dtype=np.float64)
+        if self._trail and float(np.linalg.norm(p - self._trail[-1])) < TRAIL_MIN_STEP_M:
+            return
+        self._last_trail_ns = now
+        self._trail.append(p.copy())
+        if len(self._trail) >= 2:
+            pts = np.asarray(self._trail, dtype=np.float32)
+            trail = self._h["trail"]
+            trail.points = np.stack([pts[:-1], pts[1:]], axis=1)
+            if not trail.visible:
+                trail.visible = True
+
+    def _set_gui(self, key: str, value: str) -> None:
+        if self._gui_values.get(key) != value:  # only send what changed
+            self._gui_values[key] = value
+            self._gui[key].value = value
+
+    def _update_gui(self, inp: SceneInput) -> None:
+        self._set_gui("mode", f"{inp.mode} ({'armed' if inp.armed else 'disarmed'})")
+        self._set_gui("link", inp.link_state)
+        if inp.battery_voltage_v is None:
+            battery = "not reported"
+        else:
+            battery = f"{inp.battery_voltage_v:.1f} V"
+            if inp.battery_remaining is not None:
+                battery += f", {100.0 * inp.battery_remaining:.0f} %"
+        self._set_gui("battery", battery)
+        power = "not reported" if inp.total_power_w is None else f"{inp.total_power_w:.0f} W"
+        self._set_gui("power", power)
+
+    # ------------------------------------------------------------------ plan
+    def set_planned_trajectory(self, positions_m: FloatArray | None) -> None:
+        """Show (N, 3) planned positions as a polyline, or hide it with None."""
+        if self.server is None:
+            return
+        plan = self._h["plan"]
+        with self._lock, self.server.atomic():
+            if positions_m is None or len(positions_m) < 2:
+                plan.visible = False
+                return
+            pts = np.asarray(positions_m, dtype=np.float32)
+            plan.points = np.stack([pts[:-1], pts[1:]], axis=1)
+            plan.visible = True
+
+    def clear_trail(self) -> None:
+        with self._lock:
+            self._trail.clear()
+
+    def node_names(self) -> list[str]:
+        """Names of all scene nodes (tests check updates create none)."""
+        if self.server is None:
+            return []
+        return sorted(self.server.scene._handle_from_node_name)
