@@ -1,0 +1,2 @@
+"""The simulator's MAVLink dialect: pymavlink's common set plus ESC_INFO, ESC_STATUS and
+PROTOCOL_VERSION (see voliro.xml); the generated module is ``voliro_sim.mavlink.dialect.voliro``."""
