@@ -1,0 +1,35 @@
+"""Wind: a mean vector plus gusts, first-order Gauss-Markov per world axis.
+
+gust_{k+1} = a gust_k + sigma sqrt(1 - a^2) n_k with a = exp(-dt / tau), which keeps the
+stationary standard deviation at sigma for any update interval dt. Updated by the flight loop at
+the control rate (gusts of a 2 s correlation time are smooth at that rate) and held over the
+physics steps in between.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from voliro_sim.physics.config import SimConfig
+from voliro_sim.physics.layout import FloatArray
+
+
+class WindModel:
+    def __init__(self, config: SimConfig, rng: np.random.Generator) -> None:
+        self.mean_m_s: FloatArray = np.asarray(config.wind_mean_m_s, dtype=np.float64).copy()
+        self.gust_std_m_s = config.wind_gust_std_m_s
+        self.gust_tau_s = config.wind_gust_tau_s
+        self._rng = rng
+        self._gust: FloatArray = np.zeros(3)
+
+    def update(self, dt_s: float) -> FloatArray:
+        """Advance the gust process by dt_s; returns the wind velocity (world, m/s)."""
+        if self.gust_std_m_s > 0.0:
+            a = math.exp(-dt_s / self.gust_tau_s)
+            noise = self._rng.standard_normal(3)
+            self._gust = a * self._gust + self.gust_std_m_s * math.sqrt(1.0 - a * a) * noise
+        else:
+            self._gust[:] = 0.0
+        return self.mean_m_s + self._gust
