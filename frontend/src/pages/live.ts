@@ -1,0 +1,239 @@
+// Live: 3D view, pose and tracking, tilt angles, rotor power, commands, parameters.
+
+import type { AppContext, Page } from "../app";
+import { ApiError } from "../api";
+import { confirmDialog, h, message, setText } from "../dom";
+import { fmtDeg, fmtNum, fmtPower, radToDeg } from "../format";
+import { perf } from "../perf";
+import { PALETTE, timePlot, type TimePlot } from "../plots";
+import { SeriesRing } from "../ringbuffer";
+import { FrameThrottle, RateGate } from "../throttle";
+import type { Param, VehicleState } from "../types";
+import { checkParamInput } from "../params";
+
+const WINDOW_S = 30;
+const N_ARMS = 6;
+const N_ROTORS = 12;
+// ring columns: pos xyz, setpoint xyz, pos err, att err, tilt meas x6, tilt cmd x6
+const COL = { pos: 0, sp: 3, posErr: 6, attErr: 7, tiltMeas: 8, tiltCmd: 14, n: 20 };
+
+function errorText(e: unknown): string {
+  return e instanceof ApiError || e instanceof Error ? e.message : String(e);
+}
+
+export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
+  const ring = new SeriesRing(Math.ceil(WINDOW_S * ctx.rateHz), COL.n);
+  const disposers: (() => void)[] = [];
+
+  // --- 3D view ---
+  const viewBox = h("div", { class: "viewer" });
+  function showViewer(): void {
+    const url = ctx.health?.viser_url;
+    viewBox.replaceChildren(url
+      ? h("iframe", { src: url, title: "3D view of the vehicle (viser)", "data-testid": "viser" })
+      : message("info", ctx.health ? "The ground station did not report a 3D view URL (viser_url in /api/health)." : "Loading the 3D view..."));
+  }
+  showViewer();
+  if (!ctx.health) ctx.api.health().then((hl) => { ctx.health = hl; showViewer(); }).catch((e) => viewBox.replaceChildren(message("error", errorText(e))));
+
+  // --- numbers ---
+  const num = (id: string) => h("td", { "data-testid": id }, "—");
+  const cells = {
+    pos: num("live-position"), sp: num("live-setpoint"), att: num("live-attitude"), vel: num("live-velocity"),
+    posErr: num("live-pos-err"), attErr: num("live-att-err"), etaP: num("live-eta-p"), etaF: num("live-eta-f"),
+    power: num("live-total-power"), time: num("live-time"), exec: num("live-executor"),
+  };
+  const row = (label: string, cell: HTMLElement) => h("tr", {}, h("th", { scope: "row" }, label), cell);
+  const numbers = h("table", { class: "kv" }, h("tbody", {},
+    row("vehicle time", cells.time), row("position (m)", cells.pos), row("setpoint (m)", cells.sp),
+    row("velocity (m/s)", cells.vel), row("roll / pitch / yaw", cells.att),
+    row("position error", cells.posErr), row("attitude error", cells.attErr),
+    row("η_P (power efficiency)", cells.etaP), row("η_f (force efficiency)", cells.etaF),
+    row("total power", cells.power), row("trajectory", cells.exec)));
+
+  // --- plots ---
+  const posPlot = timePlot("Position vs setpoint", "m", [
+    { label: "x", color: PALETTE[0] }, { label: "y", color: PALETTE[1] }, { label: "z", color: PALETTE[2] },
+    { label: "x sp", color: PALETTE[0], dash: [5, 4] }, { label: "y sp", color: PALETTE[1], dash: [5, 4] },
+    { label: "z sp", color: PALETTE[2], dash: [5, 4] }], 180);
+  const errPlot = timePlot("Tracking error", "position error (m)", [
+    { label: "position error (m)", color: PALETTE[0] }, { label: "attitude error (°)", color: PALETTE[1], scale: "r" }], 160, "attitude error (°)");
+  const tiltPlots: TimePlot[] = Array.from({ length: N_ARMS }, (_, i) => timePlot(`Arm ${i + 1} tilt`, "°", [
+    { label: "commanded", color: PALETTE[3], dash: [5, 4] }, { label: "measured", color: PALETTE[0] }], 130));
+  disposers.push(() => [posPlot, errPlot, ...tiltPlots].forEach((p) => p.destroy()));
+
+  // --- rotor bars ---
+  const bars = Array.from({ length: N_ROTORS }, (_, j) => {
+    const fill = h("div", { class: "bar-fill" });
+    const value = h("span", { class: "bar-value" }, "—");
+    const el = h("div", { class: "bar", role: "meter", "aria-label": `rotor ${j + 1} power`, "aria-valuemin": "0" },
+      h("span", { class: "bar-label" }, `rotor ${j + 1}`), h("div", { class: "bar-track" }, fill), value);
+    return { el, fill, value };
+  });
+  let barMaxW = 1; // grows with the largest power seen, so bars stay comparable
+  const totalPower = h("p", { class: "big", "data-testid": "live-total-power-big" }, "total —");
+
+  function draw(): void {
+    const cols = ring.toColumns();
+    const t = cols[0];
+    const pick = (start: number, n: number) => cols.slice(1 + start, 1 + start + n);
+    posPlot.setData([t, ...pick(COL.pos, 3), ...pick(COL.sp, 3)]);
+    errPlot.setData([t, cols[1 + COL.posErr], cols[1 + COL.attErr]]);
+    tiltPlots.forEach((p, i) => p.setData([t, cols[1 + COL.tiltCmd + i], cols[1 + COL.tiltMeas + i]]));
+    perf.liveFrame();
+  }
+  const throttle = new FrameThrottle(draw);
+  const textGate = new RateGate(100); // numbers at 10 Hz stay readable
+
+  const v3 = (v: number[] | null | undefined, d = 2) => (v ? v.map((x) => fmtNum(x, d)).join(", ") : "n/a");
+  function onFrame(s: VehicleState): void {
+    const vals: (number | null)[] = new Array(COL.n).fill(null);
+    s.position_m?.forEach((v, i) => { vals[COL.pos + i] = v; });
+    s.setpoint?.position_m?.forEach((v, i) => { vals[COL.sp + i] = v; });
+    vals[COL.posErr] = s.tracking?.pos_err_m ?? null;
+    vals[COL.attErr] = s.tracking?.att_err_deg ?? null;
+    for (const a of s.arms ?? []) {
+      const i = a.index - 1;
+      if (i < 0 || i >= N_ARMS) continue;
+      vals[COL.tiltMeas + i] = a.tilt_meas_rad == null ? null : radToDeg(a.tilt_meas_rad);
+      vals[COL.tiltCmd + i] = a.tilt_cmd_rad == null ? null : radToDeg(a.tilt_cmd_rad);
+    }
+    ring.push(s.time_s, vals);
+    throttle.request();
+    if (!textGate.ready()) return;
+    setText(cells.time, fmtNum(s.time_s, 2, "s"));
+    setText(cells.pos, v3(s.position_m));
+    setText(cells.sp, s.setpoint ? v3(s.setpoint.position_m) : "none");
+    setText(cells.vel, v3(s.velocity_m_s));
+    setText(cells.att, s.euler_deg ? s.euler_deg.map((x) => fmtNum(x, 1, "°")).join(" / ") : "n/a");
+    setText(cells.posErr, fmtNum(s.tracking?.pos_err_m, 3, "m"));
+    setText(cells.attErr, fmtNum(s.tracking?.att_err_deg, 2, "°"));
+    setText(cells.etaP, fmtNum(s.efficiency?.eta_p, 3));
+    setText(cells.etaF, fmtNum(s.efficiency?.eta_f, 3));
+    setText(cells.power, fmtPower(s.total_power_w));
+    const ex = s.executor;
+    setText(cells.exec, ex && ex.state !== "idle" ? `${ex.state} ${Math.round(ex.progress * 100)} %` : "none");
+    setText(totalPower, `total ${fmtPower(s.total_power_w)}`);
+    for (const r of s.rotors ?? []) if (r.power_w != null) barMaxW = Math.max(barMaxW, r.power_w);
+    for (const r of s.rotors ?? []) {
+      const b = bars[r.index - 1];
+      if (!b) continue;
+      const w = r.power_w;
+      b.fill.style.width = w == null ? "0" : `${Math.max(0, (100 * w) / barMaxW).toFixed(1)}%`;
+      b.fill.classList.toggle("missing", w == null);
+      setText(b.value, fmtPower(w));
+      b.el.setAttribute("aria-valuenow", w == null ? "" : w.toFixed(1));
+    }
+    tiltNums.forEach((cell, i) => {
+      const a = s.arms?.find((x) => x.index === i + 1);
+      setText(cell, a ? `${fmtDeg(a.tilt_cmd_rad)} cmd / ${fmtDeg(a.tilt_meas_rad)} meas` : "n/a");
+    });
+  }
+  const tiltNums = Array.from({ length: N_ARMS }, (_, i) => h("span", { class: "tilt-num", "data-testid": `tilt-${i + 1}` }, "—"));
+  disposers.push(ctx.telemetry.onFrame(onFrame));
+  if (ctx.telemetry.latest) onFrame(ctx.telemetry.latest);
+
+  // --- commands ---
+  const cmdMsg = h("div", { class: "cmd-msg", "data-testid": "cmd-msg" });
+  const altInput = h("input", { id: "takeoff-alt", type: "number", step: "0.1", min: "0.2", placeholder: "vehicle default", size: 8 });
+  const readOnlyNote = h("p", { class: "ro-note" }, "Read-only: without a control token the ground station refuses commands.");
+  async function runCommand(name: "arm" | "disarm" | "takeoff" | "land" | "hold", label: string): Promise<void> {
+    let alt: number | undefined;
+    if (name === "takeoff" && altInput.value.trim() !== "") {
+      alt = Number(altInput.value);
+      if (!Number.isFinite(alt) || alt <= 0) { cmdMsg.replaceChildren(message("error", "Take-off altitude must be a positive number of metres.")); return; }
+    }
+    const ok = await confirmDialog(`${label}?`, name === "takeoff" ? `Take off to ${alt ?? "the default"} ${alt ? "m" : "altitude"}.` : `Send ${label.toLowerCase()} to the vehicle.`, label);
+    if (!ok) return;
+    cmdMsg.replaceChildren(message("info", `${label}: sending...`));
+    try {
+      const r = await ctx.api.command(name, alt);
+      cmdMsg.replaceChildren(message(r.accepted ? "ok" : "error", `${label}: ${r.accepted ? "accepted" : "refused"}${r.message ? ` (${r.message})` : ""}.`));
+    } catch (e) {
+      cmdMsg.replaceChildren(message("error", errorText(e)));
+    }
+  }
+  const cmdButton = (name: Parameters<typeof runCommand>[0], label: string, danger = false) =>
+    h("button", { type: "button", class: `btn${danger ? " btn-danger" : ""}`, "data-testid": `cmd-${name}`, "aria-describedby": "ro-note",
+      onclick: () => void runCommand(name, label) }, label);
+  readOnlyNote.id = "ro-note";
+  const commands = h("section", { class: "card", "aria-labelledby": "cmd-h" },
+    h("h2", { id: "cmd-h" }, "Commands"), readOnlyNote,
+    h("div", { class: "row wrap" }, cmdButton("arm", "Arm"),
+      h("span", { class: "group" }, cmdButton("takeoff", "Take off"), h("label", { for: "takeoff-alt" }, "to (m)"), altInput),
+      cmdButton("hold", "Hold"), cmdButton("land", "Land"), cmdButton("disarm", "Disarm", true)),
+    cmdMsg);
+
+  // --- parameters ---
+  const paramFilter = h("input", { id: "param-filter", type: "search", placeholder: "e.g. VX_ or MC_", size: 16 });
+  const paramBody = h("tbody");
+  const paramMsg = h("div");
+  let params: Param[] = [];
+  function paramRow(p: Param): HTMLElement {
+    const id = `param-${p.name}`;
+    const input = h("input", { id, type: "text", inputmode: "decimal", value: String(p.value), size: 10, "aria-describedby": `${id}-msg` });
+    const current = h("td", { class: "mono" }, String(p.value));
+    const msg = h("td", { id: `${id}-msg`, class: "param-msg", "aria-live": "polite" });
+    const set = async () => {
+      const check = checkParamInput(input.value, p.type);
+      if (!check.ok) { msg.replaceChildren(message("error", check.error)); input.setAttribute("aria-invalid", "true"); return; }
+      input.removeAttribute("aria-invalid");
+      msg.replaceChildren(message("info", "setting..."));
+      try {
+        const r = await ctx.api.setParam(p.name, check.value);
+        p.value = r.value;
+        setText(current, String(r.value));
+        input.value = String(r.value);
+        msg.replaceChildren(message("ok", `set to ${r.value}`));
+      } catch (e) {
+        msg.replaceChildren(message("error", errorText(e)));
+      }
+    };
+    input.addEventListener("keydown", (e) => { if (e.key === "Enter") void set(); });
+    return h("tr", { "data-param": p.name },
+      h("th", { scope: "row" }, h("label", { for: id, class: "mono" }, p.name)), h("td", {}, p.type), current,
+      h("td", {}, input, " ", h("button", { type: "button", class: "btn", onclick: () => void set() }, "Set")), msg);
+  }
+  function renderParams(): void {
+    const f = paramFilter.value.trim().toUpperCase();
+    const shown = params.filter((p) => !f || p.name.toUpperCase().includes(f)).slice(0, 200);
+    paramBody.replaceChildren(...shown.map(paramRow));
+    if (params.length && !shown.length) paramBody.replaceChildren(h("tr", {}, h("td", { colspan: "5" }, `No parameter contains "${f}".`)));
+  }
+  paramFilter.addEventListener("input", renderParams);
+  async function loadParams(): Promise<void> {
+    paramMsg.replaceChildren(message("info", "Reading the parameters from the vehicle..."));
+    try {
+      params = (await ctx.api.params()).sort((a, b) => a.name.localeCompare(b.name));
+      paramMsg.replaceChildren();
+      renderParams();
+    } catch (e) {
+      paramMsg.replaceChildren(message("error", errorText(e)), h("button", { type: "button", class: "btn", onclick: () => void loadParams() }, "Retry"));
+    }
+  }
+  void loadParams();
+  const paramSection = h("section", { class: "card wide", "aria-labelledby": "param-h" },
+    h("h2", { id: "param-h" }, "Parameters"),
+    h("p", {}, "Controller gains and singularity-handling parameters are applied by the vehicle at once; it refuses out-of-range values with its reason."),
+    h("div", { class: "row" }, h("label", { for: "param-filter" }, "Filter"), paramFilter,
+      h("button", { type: "button", class: "btn", onclick: () => void loadParams() }, "Reload")),
+    paramMsg,
+    h("div", { class: "scroll" }, h("table", { class: "params" },
+      h("thead", {}, h("tr", {}, h("th", {}, "name"), h("th", {}, "type"), h("th", {}, "value"), h("th", {}, "new value"), h("th", {}, "result"))),
+      paramBody)));
+
+  root.append(
+    h("h1", { class: "sr-only" }, "Live"),
+    h("div", { class: "live-grid" },
+      h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox),
+      h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers),
+      h("section", { class: "card wide", "aria-label": "Position and tracking plots" }, h("div", { class: "two" }, posPlot.el, errPlot.el)),
+      h("section", { class: "card", "aria-labelledby": "rotor-h" }, h("h2", { id: "rotor-h" }, "Rotor power"), totalPower,
+        h("div", { class: "bars" }, ...bars.map((b) => b.el))),
+      h("section", { class: "card", "aria-labelledby": "tilt-h" }, h("h2", { id: "tilt-h" }, "Tilt angles (commanded vs measured)"),
+        h("ul", { class: "tilt-list" }, ...tiltNums.map((n, i) => h("li", {}, `arm ${i + 1}: `, n)))),
+      h("section", { class: "card wide", "aria-label": "Tilt angle plots" }, h("div", { class: "tilts" }, ...tiltPlots.map((p) => p.el))),
+      commands,
+      paramSection));
+  return () => disposers.forEach((d) => d());
+};

@@ -1,0 +1,165 @@
+// Trajectories: upload (drag and drop or file picker), validation issues, preview, execute/abort.
+
+import type { AppContext, Page } from "../app";
+import { ApiError } from "../api";
+import { confirmDialog, h, message, setText } from "../dom";
+import { fmtDuration, fmtNum } from "../format";
+import { column, pathPlot, PALETTE, timePlot } from "../plots";
+import type { ExecutorStatus, TrajectorySummary } from "../types";
+import { checkUploadFile, groupIssues, summarizeIssues } from "../validation";
+
+const errorText = (e: unknown) => (e instanceof Error ? e.message : String(e));
+
+export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
+  const disposers: (() => void)[] = [];
+  let selected: string | null = null;
+
+  // --- upload ---
+  const fileInput = h("input", { id: "traj-file", type: "file", accept: ".csv,.json,.yaml,.yml", class: "sr-only" });
+  const uploadMsg = h("div", { "data-testid": "upload-result", "aria-live": "polite" });
+  const drop = h("div", { class: "drop", "data-testid": "dropzone", tabindex: "0", role: "button",
+    "aria-label": "Upload a trajectory: drop a CSV, JSON or YAML file here, or press Enter to choose one" },
+  h("p", {}, h("strong", {}, "Drop a trajectory file here"), " (CSV t,x,y,z,qw,qx,qy,qz, or JSON / YAML; max 5 MB)"),
+  h("label", { for: "traj-file", class: "btn" }, "Choose a file..."));
+  drop.addEventListener("keydown", (e) => { if (e.key === "Enter" || e.key === " ") { e.preventDefault(); fileInput.click(); } });
+  drop.addEventListener("dragover", (e) => { e.preventDefault(); drop.classList.add("over"); });
+  drop.addEventListener("dragleave", () => drop.classList.remove("over"));
+  drop.addEventListener("drop", (e) => {
+    e.preventDefault();
+    drop.classList.remove("over");
+    const f = e.dataTransfer?.files?.[0];
+    if (f) void upload(f);
+  });
+  fileInput.addEventListener("change", () => {
+    const f = fileInput.files?.[0];
+    if (f) void upload(f);
+    fileInput.value = "";
+  });
+
+  async function upload(file: File): Promise<void> {
+    const pre = checkUploadFile(file.name, file.size);
+    if (pre) { uploadMsg.replaceChildren(message("error", pre)); return; }
+    uploadMsg.replaceChildren(message("info", `Uploading ${file.name}...`));
+    try {
+      const t = await ctx.api.uploadTrajectory(file, file.name);
+      uploadMsg.replaceChildren(message("ok", `${file.name} is valid and stored as "${t.name}" (${fmtDuration(t.duration_s ?? null)}).`));
+      await loadList();
+      void select(t.id);
+    } catch (e) {
+      if (e instanceof ApiError && e.issues.length) {
+        const groups = groupIssues(e.issues);
+        uploadMsg.replaceChildren(
+          message("error", `${file.name} was rejected: ${summarizeIssues(e.issues)}.`),
+          h("ul", { class: "issues", "data-testid": "issues" }, ...groups.flatMap((g) => g.lines.map((l) => h("li", {}, l)))));
+      } else {
+        uploadMsg.replaceChildren(message("error", errorText(e)));
+      }
+    }
+  }
+
+  // --- list ---
+  const listBody = h("tbody");
+  const listMsg = h("div");
+  const actionMsg = h("div", { "data-testid": "traj-action-msg", "aria-live": "polite" });
+  let trajectories: TrajectorySummary[] = [];
+  function renderList(): void {
+    listBody.replaceChildren(...trajectories.map((t) => h("tr", { "data-traj": t.id, class: t.id === selected ? "selected" : "" },
+      h("td", {}, t.name), h("td", {}, t.builtin ? "built-in" : "uploaded"), h("td", {}, fmtDuration(t.duration_s ?? null)),
+      h("td", { class: "row" },
+        h("button", { type: "button", class: "btn", onclick: () => void select(t.id) }, "Preview"),
+        h("button", { type: "button", class: "btn btn-primary", "data-testid": `exec-${t.id}`, onclick: () => void execute(t) }, "Fly"),
+        t.builtin ? null : h("button", { type: "button", class: "btn btn-danger", onclick: () => void remove(t) }, "Delete")))));
+  }
+  async function loadList(): Promise<void> {
+    try {
+      trajectories = await ctx.api.trajectories();
+      trajectories.sort((a, b) => Number(b.builtin) - Number(a.builtin) || a.name.localeCompare(b.name));
+      listMsg.replaceChildren();
+      renderList();
+    } catch (e) {
+      listMsg.replaceChildren(message("error", errorText(e)));
+    }
+  }
+  async function execute(t: TrajectorySummary): Promise<void> {
+    if (!(await confirmDialog(`Fly ${t.name}?`, "The vehicle must be armed and airborne; it will follow the trajectory until the end or Abort.", "Fly"))) return;
+    try {
+      const st = await ctx.api.execute(t.id);
+      showExecutor(st);
+      actionMsg.replaceChildren(message("ok", `Flying ${t.name}.`));
+    } catch (e) {
+      actionMsg.replaceChildren(message("error", errorText(e)));
+    }
+  }
+  async function remove(t: TrajectorySummary): Promise<void> {
+    if (!(await confirmDialog(`Delete ${t.name}?`, "The uploaded file is removed from the ground station.", "Delete"))) return;
+    try {
+      await ctx.api.deleteTrajectory(t.id);
+      if (selected === t.id) { selected = null; previewBox.replaceChildren(); }
+      actionMsg.replaceChildren(message("ok", `Deleted ${t.name}.`));
+      await loadList();
+    } catch (e) {
+      actionMsg.replaceChildren(message("error", errorText(e)));
+    }
+  }
+
+  // --- preview ---
+  const previewBox = h("div", { class: "preview", "data-testid": "preview" });
+  let previewPlots: { destroy(): void }[] = [];
+  async function select(id: string): Promise<void> {
+    selected = id;
+    renderList();
+    previewPlots.forEach((p) => p.destroy());
+    previewPlots = [];
+    previewBox.replaceChildren(message("info", "Loading the preview..."));
+    try {
+      const p = await ctx.api.preview(id, 300);
+      if (selected !== id) return;
+      const t = p.t_s;
+      const pos = timePlot("Position", "m", [{ label: "x" }, { label: "y" }, { label: "z" }], 180);
+      const att = timePlot("Attitude", "°", [{ label: "roll" }, { label: "pitch" }, { label: "yaw" }], 180);
+      const spd = timePlot("Speed", "m/s", [{ label: "speed", color: PALETTE[4] }], 120);
+      previewPlots = [pos, att, spd];
+      const name = trajectories.find((x) => x.id === id)?.name ?? id;
+      previewBox.replaceChildren(h("h3", {}, `Preview: ${name}`), h("div", { class: "two" }, pos.el, att.el), h("div", { class: "two" }, spd.el, pathPlot(p.position_m)));
+      pos.setData([t, column(p.position_m, 0), column(p.position_m, 1), column(p.position_m, 2)]);
+      att.setData([t, column(p.euler_deg, 0), column(p.euler_deg, 1), column(p.euler_deg, 2)]);
+      spd.setData([t, p.speed_m_s]);
+    } catch (e) {
+      previewBox.replaceChildren(message("error", errorText(e)));
+    }
+  }
+
+  // --- executor ---
+  const exState = h("span", { "data-testid": "exec-state" }, "idle");
+  const exBar = h("progress", { max: "1", value: "0", "aria-label": "trajectory progress", "data-testid": "exec-progress" });
+  const exText = h("span", { "data-testid": "exec-text" });
+  const abortMsg = h("div", { "aria-live": "polite" });
+  const abortBtn = h("button", { type: "button", class: "btn btn-danger", "data-testid": "exec-abort",
+    onclick: async () => {
+      try { showExecutor(await ctx.api.abort()); abortMsg.replaceChildren(message("ok", "Aborted: the vehicle holds its position.")); }
+      catch (e) { abortMsg.replaceChildren(message("error", errorText(e))); }
+    } }, "Abort");
+  function showExecutor(s: ExecutorStatus): void {
+    const name = trajectories.find((x) => x.id === s.trajectory_id)?.name ?? s.trajectory_id ?? "";
+    setText(exState, `${s.state}${name ? `: ${name}` : ""}`);
+    exBar.value = s.progress;
+    setText(exText, `${Math.round(s.progress * 100)} % (${fmtNum(s.elapsed_s, 1)} of ${fmtNum(s.duration_s, 1)} s)${s.message ? `, ${s.message}` : ""}`);
+    abortBtn.disabled = s.state !== "running";
+  }
+  disposers.push(ctx.telemetry.onFrame((s) => { if (s.executor) showExecutor(s.executor); }));
+  ctx.api.executor().then(showExecutor).catch(() => { /* shown by the banner */ });
+  abortBtn.disabled = true;
+
+  root.append(
+    h("h1", {}, "Trajectories"),
+    h("div", { class: "grid2" },
+      h("section", { class: "card", "aria-labelledby": "up-h" }, h("h2", { id: "up-h" }, "Upload"), drop, fileInput, uploadMsg),
+      h("section", { class: "card", "aria-labelledby": "ex-h" }, h("h2", { id: "ex-h" }, "Execution"),
+        h("p", {}, "State: ", exState), exBar, h("p", {}, exText), abortBtn, abortMsg)),
+    h("section", { class: "card", "aria-labelledby": "list-h" }, h("h2", { id: "list-h" }, "Trajectories on the ground station"),
+      listMsg, actionMsg,
+      h("table", { class: "list" }, h("thead", {}, h("tr", {}, h("th", {}, "name"), h("th", {}, "source"), h("th", {}, "duration"), h("th", {}, "actions"))), listBody)),
+    h("section", { class: "card", "aria-label": "Preview" }, previewBox));
+  void loadList();
+  return () => { disposers.forEach((d) => d()); previewPlots.forEach((p) => p.destroy()); };
+};

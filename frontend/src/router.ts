@@ -1,0 +1,30 @@
+// Hash routes: #/live (default), #/trajectories, #/flights, #/flights/<id>.
+
+export type Route =
+  | { page: "live" }
+  | { page: "trajectories" }
+  | { page: "flights" }
+  | { page: "report"; flightId: string }
+  | { page: "notfound"; path: string };
+
+export function parseHash(hash: string): Route {
+  const path = hash.replace(/^#/, "").replace(/^\/+/, "").replace(/\/+$/, "");
+  const parts = path.split("/").filter(Boolean).map((p) => {
+    try { return decodeURIComponent(p); } catch { return p; }
+  });
+  if (parts.length === 0 || (parts.length === 1 && parts[0] === "live")) return { page: "live" };
+  if (parts.length === 1 && parts[0] === "trajectories") return { page: "trajectories" };
+  if (parts.length === 1 && parts[0] === "flights") return { page: "flights" };
+  if (parts.length === 2 && parts[0] === "flights") return { page: "report", flightId: parts[1] };
+  return { page: "notfound", path: `/${path}` };
+}
+
+export function hrefOf(route: Route): string {
+  switch (route.page) {
+    case "live": return "#/live";
+    case "trajectories": return "#/trajectories";
+    case "flights": return "#/flights";
+    case "report": return `#/flights/${encodeURIComponent(route.flightId)}`;
+    case "notfound": return `#${route.path}`;
+  }
+}
