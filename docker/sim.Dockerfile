@@ -1,0 +1,48 @@
+# syntax=docker/dockerfile:1
+# The VoliroX simulator (voliro-sim): the paper's controller on simulated physics behind a
+# PX4-like MAVLink endpoint. Build from the repository root:
+#   docker build -f docker/sim.Dockerfile -t voliro-sim .
+# Only the voliro-sim workspace member is installed (no ground-station dependencies).
+
+ARG PYTHON_IMAGE=python:3.11-slim-bookworm
+ARG UV_VERSION=0.13.14
+
+FROM ghcr.io/astral-sh/uv:${UV_VERSION} AS uv
+
+FROM ${PYTHON_IMAGE} AS build
+COPY --from=uv /uv /uvx /bin/
+# Bytecode compiled at build time (fast start), the image's own Python (no downloads), and the
+# environment outside the source tree so the runtime stage copies one directory.
+ENV UV_COMPILE_BYTECODE=1 \
+    UV_LINK_MODE=copy \
+    UV_PYTHON_DOWNLOADS=never \
+    UV_PYTHON=/usr/local/bin/python3.11 \
+    UV_PROJECT_ENVIRONMENT=/opt/venv
+WORKDIR /src
+# Dependencies first (cached while only source changes). uv needs every workspace member's
+# pyproject.toml to read the workspace, even for a member it does not install.
+COPY pyproject.toml uv.lock ./
+COPY sim/pyproject.toml sim/pyproject.toml
+COPY backend/pyproject.toml backend/pyproject.toml
+RUN --mount=type=cache,target=/root/.cache/uv \
+    uv sync --locked --no-dev --package voliro-sim --no-install-workspace
+COPY sim/ sim/
+# --no-editable: the package (with its vehicle config, voliro_sim/config/voliro_x.toml) is
+# installed into /opt/venv, so the runtime stage needs no source tree.
+RUN --mount=type=cache,target=/root/.cache/uv \
+    uv sync --locked --no-dev --package voliro-sim --no-editable
+
+FROM ${PYTHON_IMAGE} AS runtime
+RUN useradd --create-home --uid 1000 voliro && mkdir -p /data/sim-logs && chown -R voliro /data
+COPY --from=build /opt/venv /opt/venv
+COPY docker/sim_healthcheck.py /usr/local/bin/voliro-sim-healthcheck
+ENV PATH=/opt/venv/bin:$PATH \
+    PYTHONUNBUFFERED=1
+USER voliro
+WORKDIR /home/voliro
+# 14540/udp: the MAVLink API link for MAVSDK scripts (PX4 SITL port). The simulator sends its
+# ground-station link to UDP 14550 of the host given by --host.
+EXPOSE 14540/udp
+HEALTHCHECK --interval=10s --timeout=5s --start-period=20s --retries=3 \
+    CMD ["python", "/usr/local/bin/voliro-sim-healthcheck"]
+CMD ["voliro-sim", "run", "--api-port", "14540", "--gcs-port", "14550", "--log-dir", "/data/sim-logs"]
