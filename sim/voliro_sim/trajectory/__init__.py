@@ -1,0 +1,44 @@
+"""Trajectories: formats (CSV/JSON/YAML), C2 interpolation with feed-forward, validation against
+the vehicle, and the built-in experiments of the paper. Documented in docs/trajectories.md."""
+
+from voliro_sim.trajectory.builtins import (
+    BUILTIN_TRAJECTORIES,
+    HOVER_POSITION_M,
+    builtin_trajectory,
+)
+from voliro_sim.trajectory.core import (
+    MAX_KEYFRAME_ROTATION_DEG,
+    QUAT_NORM_TOLERANCE,
+    Keyframe,
+    Trajectory,
+    TrajectorySamples,
+)
+from voliro_sim.trajectory.formats import (
+    TrajectoryFormat,
+    euler_deg_to_quat,
+    load_trajectory,
+    parse_trajectory,
+    trajectory_to_document,
+    trajectory_to_text,
+)
+from voliro_sim.trajectory.issues import MAX_ISSUES_PER_KIND, TrajectoryError, TrajectoryIssue
+
+__all__ = [
+    "BUILTIN_TRAJECTORIES",
+    "HOVER_POSITION_M",
+    "MAX_ISSUES_PER_KIND",
+    "MAX_KEYFRAME_ROTATION_DEG",
+    "QUAT_NORM_TOLERANCE",
+    "Keyframe",
+    "Trajectory",
+    "TrajectoryError",
+    "TrajectoryFormat",
+    "TrajectoryIssue",
+    "TrajectorySamples",
+    "builtin_trajectory",
+    "euler_deg_to_quat",
+    "load_trajectory",
+    "parse_trajectory",
+    "trajectory_to_document",
+    "trajectory_to_text",
+]
