@@ -1,0 +1,519 @@
+"""VehicleStateTracker: applies received MAVLink messages to one vehicle state.
+
+The link calls ``apply(msg)`` from its receive thread for every message of the vehicle;
+``snapshot()`` builds the typed ``VehicleState`` (pydantic) on demand for the API, the
+WebSocket and the 3D view. ``apply`` only stores numbers (converted NED/FRD -> ENU/FLU by
+``voliro_gcs.link.frames``); the derived quantities (efficiency, tracking error, Euler angles)
+are computed in ``snapshot``, at the rate someone reads them, not at the message rate.
+
+Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
+    pose            LOCAL_POSITION_NED, ATTITUDE_QUATERNION (ATTITUDE if no quaternion)
+    setpoint        POSITION_TARGET_LOCAL_NED + ATTITUDE_TARGET (what the vehicle tracks)
+    rotors          ESC_STATUS (index 0, 4, 8): rpm, voltage, current; power = V * I
+    tilt            DEBUG_FLOAT_ARRAY "TILT" (measured + commanded); without it (PX4) the
+                    commanded tilt from ACTUATOR_OUTPUT_STATUS servo outputs 12..17 through
+                    the CA_SV_TL{n}_MINA/MAXA parameters (deg), measured tilt not reported
+    wrench          DEBUG_FLOAT_ARRAY "WRENCH" (FRD); not reported by PX4
+    battery         BATTERY_STATUS (SYS_STATUS as fallback)
+    mode, armed     HEARTBEAT (PX4 custom mode), landed from EXTENDED_SYS_STATE
+
+Efficiency (NOTES.md note 4, Ryll 2016):
+    eta_P = p_h / p with p_h = ``VehicleModel.hover_power_w`` and p the measured electrical
+            power: sum of V_i I_i over the 12 ESCs, or battery V * I where ESCs do not report.
+    eta_f = ||sum_j f_j t_arm(j)(alpha)|| / sum_j f_j with the rotor thrust from its measured
+            speed, f_j = c_f omega_j^2 (c_f = ``VehicleModel.c_f``, omega = rpm * 2 pi / 60), or,
+            without rpm, from the rotor output (thrust fraction of full) times
+            ``VehicleModel.rotor_full_thrust_n``; t_i from ``VehicleModel.thrust_directions`` at
+            the measured tilt angles (commanded where measured ones are not reported).
+Both are computed only while armed and not landed (on the ground p is idle power).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from typing import Any
+
+import numpy as np
+from voliro_sim.model import N_ARMS, N_ROTORS, VehicleModel
+
+from voliro_gcs.link import frames
+from voliro_gcs.state.models import (
+    ArmState,
+    BatteryState,
+    EfficiencyState,
+    ExecutorStatus,
+    LinkInfo,
+    LinkStateName,
+    RecordingState,
+    RotorState,
+    SetpointState,
+    TrackingState,
+    VehicleState,
+    WrenchState,
+)
+
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "Generic"}
+MAV_LANDED_STATE_ON_GROUND = 1
+UINT16_MAX = 65535
+
+# PX4 custom mode: main mode in bits 16..23, sub mode (AUTO) in bits 24..31 (px4_custom_mode.h).
+PX4_MAIN_MODES = {
+    1: "MANUAL",
+    2: "ALTCTL",
+    3: "POSCTL",
+    5: "ACRO",
+    6: "OFFBOARD",
+    7: "STABILIZED",
+    8: "RATTITUDE",
+}
+PX4_AUTO_SUB_MODES = {
+    1: "READY",
+    2: "TAKEOFF",
+    3: "HOLD",
+    4: "MISSION",
+    5: "RTL",
+    6: "LAND",
+    8: "FOLLOW_TARGET",
+    9: "PRECLAND",
+}
+PX4_MAIN_AUTO = 4
+
+TILT_ARRAY = ("TILT", 1)
+WRENCH_ARRAY = ("WRENCH", 2)
+TILT_SERVO_FIRST_OUTPUT = N_ROTORS  # ACTUATOR_OUTPUT_STATUS actuator[12:18]
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+
+
+def px4_mode_name(custom_mode: int) -> str:
+    """PX4 flight mode name from HEARTBEAT.custom_mode (e.g. AUTO.LOITER -> "HOLD")."""
+    main = (custom_mode >> 16) & 0xFF
+    sub = (custom_mode >> 24) & 0xFF
+    if main == PX4_MAIN_AUTO:
+        return PX4_AUTO_SUB_MODES.get(sub, f"AUTO.{sub}")
+    return PX4_MAIN_MODES.get(main, f"MODE.{main}")
+
+
+def px4_custom_mode(name: str) -> tuple[int, int]:
+    """(main mode, sub mode) of a PX4 mode name, the inverse of ``px4_mode_name``."""
+    key = name.upper()
+    for main, n in PX4_MAIN_MODES.items():
+        if n == key:
+            return main, 0
+    for sub, n in PX4_AUTO_SUB_MODES.items():
+        if n == key:
+            return PX4_MAIN_AUTO, sub
+    known = sorted([*PX4_MAIN_MODES.values(), *PX4_AUTO_SUB_MODES.values()])
+    raise ValueError(f"unknown PX4 mode {name!r}; known: {', '.join(known)}")
+
+
+def quat_to_euler_deg(q: tuple[float, float, float, float] | list[float]) -> list[float]:
+    """[roll, pitch, yaw] in degrees, Tait-Bryan z-y'-x'' of a wxyz quaternion."""
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)]
+
+
+def _euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+def attitude_error_deg(
+    q_a: list[float] | tuple[float, ...], q_b: list[float] | tuple[float, ...]
+) -> float:
+    """Geodesic angle between two attitudes (q and -q are the same attitude), degrees."""
+    dot = abs(sum(a * b for a, b in zip(q_a, q_b, strict=True)))
+    return math.degrees(2.0 * math.acos(min(1.0, dot)))
+
+
+class VehicleStateTracker:
+    """Mutable vehicle state fed by MAVLink messages; ``snapshot()`` gives the typed view.
+
+    ``recording`` and ``executor`` are set by the recorder and the trajectory executor; the
+    link sets the ``link_*`` fields. Everything else comes from ``apply``.
+    """
+
+    def __init__(self, model: VehicleModel, url: str = "") -> None:
+        self.model = model
+        self._lock = threading.Lock()
+        self.link_state: LinkStateName = "waiting"
+        self.link_url = url
+        self.last_heartbeat_monotonic_s: float | None = None
+        self.recording = RecordingState()
+        self.executor = ExecutorStatus()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything the vehicle reported (a different vehicle may answer next)."""
+        with getattr(self, "_lock", threading.Lock()):
+            self.autopilot: str | None = None
+            self.custom_mode: int | None = None
+            self.mode: str | None = None
+            self.armed = False
+            self.landed: bool | None = None
+            self.boot_time_ms = 0
+            self.position_m: tuple[float, float, float] | None = None
+            self.velocity_m_s: tuple[float, float, float] | None = None
+            self.quat_wxyz: tuple[float, float, float, float] | None = None
+            self.angular_velocity_rad_s: tuple[float, float, float] | None = None
+            self._have_attitude_quaternion = False
+            self.sp_position_m: tuple[float, float, float] | None = None
+            self.sp_velocity_m_s: tuple[float, float, float] | None = None
+            self.sp_quat_wxyz: tuple[float, float, float, float] | None = None
+            self.battery_voltage_v: float | None = None
+            self.battery_current_a: float | None = None
+            self.battery_remaining: float | None = None
+            self.battery_energy_used_j: float | None = None
+            self._have_battery_status = False
+            self.rotor_rpm: list[float | None] = [None] * N_ROTORS
+            self.rotor_voltage_v: list[float | None] = [None] * N_ROTORS
+            self.rotor_current_a: list[float | None] = [None] * N_ROTORS
+            self.rotor_output: list[float | None] = [None] * N_ROTORS
+            self.tilt_cmd_rad: list[float | None] = [None] * N_ARMS
+            self.tilt_meas_rad: list[float | None] = [None] * N_ARMS
+            self._have_tilt_array = False
+            self.servo_min_deg: list[float | None] = [None] * N_ARMS
+            self.servo_max_deg: list[float | None] = [None] * N_ARMS
+            self.wrench_desired_b: tuple[float, ...] | None = None
+            self.wrench_achieved_b: tuple[float, ...] | None = None
+            self.messages_applied = 0
+
+    # ------------------------------------------------------------------ ingest
+    def apply(self, msg: Any) -> None:
+        """Apply one message of the vehicle (any type; unknown types are ignored)."""
+        handler = _HANDLERS.get(msg.get_type())
+        if handler is not None:
+            with self._lock:
+                handler(self, msg)
+                self.messages_applied += 1
+
+    def _time_ms(self, t_ms: int) -> None:
+        if t_ms > self.boot_time_ms:
+            self.boot_time_ms = t_ms
+
+    def _heartbeat(self, m: Any) -> None:
+        self.autopilot = MAV_AUTOPILOT_NAMES.get(m.autopilot, f"MAV_AUTOPILOT {m.autopilot}")
+        self.armed = bool(m.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        self.custom_mode = int(m.custom_mode)
+        if m.autopilot == 12:
+            self.mode = px4_mode_name(self.custom_mode)
+        else:
+            self.mode = f"CUSTOM {self.custom_mode}"
+
+    def _local_position(self, m: Any) -> None:
+        self._time_ms(m.time_boot_ms)
+        self.position_m = frames.ned_to_enu((m.x, m.y, m.z))
+        self.velocity_m_s = frames.ned_to_enu((m.vx, m.vy, m.vz))
+
+    def _attitude_quaternion(self, m: Any) -> None:
+        self._time_ms(m.time_boot_ms)
+        self._have_attitude_quaternion = True
+        self.quat_wxyz = frames.quat_ned_frd_to_enu_flu((m.q1, m.q2, m.q3, m.q4))
+        self.angular_velocity_rad_s = frames.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed))
+
+    def _attitude(self, m: Any) -> None:
+        self._time_ms(m.time_boot_ms)
+        if self._have_attitude_quaternion:
+            return
+        self.quat_wxyz = frames.quat_ned_frd_to_enu_flu(_euler_to_quat(m.roll, m.pitch, m.yaw))
+        self.angular_velocity_rad_s = frames.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed))
+
+    def _position_target(self, m: Any) -> None:
+        self._time_ms(m.time_boot_ms)
+        mask = m.type_mask
+        if not mask & 0b111:  # position used
+            self.sp_position_m = frames.ned_to_enu((m.x, m.y, m.z))
+        self.sp_velocity_m_s = (
+            frames.ned_to_enu((m.vx, m.vy, m.vz)) if not mask & 0b111000 else (0.0, 0.0, 0.0)
+        )
+
+    def _attitude_target(self, m: Any) -> None:
+        self._time_ms(m.time_boot_ms)
+        if not m.type_mask & 128:  # ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+            self.sp_quat_wxyz = frames.quat_ned_frd_to_enu_flu(m.q)
+
+    def _sys_status(self, m: Any) -> None:
+        if self._have_battery_status:
+            return
+        self.battery_voltage_v = (
+            m.voltage_battery / 1000.0 if m.voltage_battery != UINT16_MAX else None
+        )
+        self.battery_current_a = m.current_battery / 100.0 if m.current_battery >= 0 else None
+        self.battery_remaining = m.battery_remaining / 100.0 if m.battery_remaining >= 0 else None
+
+    def _battery_status(self, m: Any) -> None:
+        if m.id != 0:
+            return
+        self._have_battery_status = True
+        cells = [v for v in m.voltages if v != UINT16_MAX]
+        cells += [v for v in getattr(m, "voltages_ext", ()) if v not in (0, UINT16_MAX)]
+        self.battery_voltage_v = sum(cells) / 1000.0 if cells else None
+        self.battery_current_a = m.current_battery / 100.0 if m.current_battery >= 0 else None
+        self.battery_remaining = m.battery_remaining / 100.0 if m.battery_remaining >= 0 else None
+        # energy_consumed is in hJ (100 J), -1 = not provided
+        self.battery_energy_used_j = m.energy_consumed * 100.0 if m.energy_consumed >= 0 else None
+
+    def _extended_sys_state(self, m: Any) -> None:
+        if m.landed_state:  # 0 = MAV_LANDED_STATE_UNDEFINED
+            self.landed = m.landed_state == MAV_LANDED_STATE_ON_GROUND
+
+    def _esc_status(self, m: Any) -> None:
+        base = m.index
+        for k in range(4):
+            j = base + k
+            if j < N_ROTORS:
+                self.rotor_rpm[j] = float(m.rpm[k])
+                self.rotor_voltage_v[j] = float(m.voltage[k])
+                self.rotor_current_a[j] = float(m.current[k])
+
+    def _actuator_output_status(self, m: Any) -> None:
+        out = m.actuator
+        active = min(m.active, len(out))
+        # Only normalised outputs are interpretable (docs/architecture.md); PWM-valued
+        # outputs (PX4 without normalisation, 1000..2000 us) stay "not reported".
+        for j in range(min(active, N_ROTORS)):
+            v = out[j]
+            self.rotor_output[j] = float(v) if 0.0 <= v <= 1.0 else None
+        if self._have_tilt_array:
+            return
+        for i in range(N_ARMS):
+            k = TILT_SERVO_FIRST_OUTPUT + i
+            lo, hi = self.servo_min_deg[i], self.servo_max_deg[i]
+            if k < active and lo is not None and hi is not None and -1.0 <= out[k] <= 1.0:
+                self.tilt_cmd_rad[i] = math.radians(lo + 0.5 * (out[k] + 1.0) * (hi - lo))
+
+    def _debug_float_array(self, m: Any) -> None:
+        self._time_us(m.time_usec)
+        key = (m.name, m.array_id)
+        d = m.data
+        if key == TILT_ARRAY:
+            self._have_tilt_array = True
+            self.tilt_meas_rad = [float(x) for x in d[0:N_ARMS]]
+            self.tilt_cmd_rad = [float(x) for x in d[N_ARMS : 2 * N_ARMS]]
+        elif key == WRENCH_ARRAY:
+            self.wrench_desired_b = frames.wrench_frd_to_flu(d[0:6])
+            self.wrench_achieved_b = frames.wrench_frd_to_flu(d[6:12])
+
+    def _time_us(self, t_us: int) -> None:
+        # time_usec may be UNIX time on some senders; only boot-time magnitudes count.
+        if 0 < t_us < 10**12:
+            self._time_ms(t_us // 1000)
+
+    def _param_value(self, m: Any) -> None:
+        pid = m.param_id
+        if not pid.startswith("CA_SV_TL"):
+            return
+        try:
+            n = int(pid[8])
+        except (ValueError, IndexError):
+            return
+        if 0 <= n < N_ARMS:
+            if pid.endswith("_MINA"):
+                self.servo_min_deg[n] = float(m.param_value)
+            elif pid.endswith("_MAXA"):
+                self.servo_max_deg[n] = float(m.param_value)
+
+    # ------------------------------------------------------------------ derived values
+    def rotor_power_w(self) -> list[float | None]:
+        return [
+            v * i if v is not None and i is not None else None
+            for v, i in zip(self.rotor_voltage_v, self.rotor_current_a, strict=True)
+        ]
+
+    def total_power_w(self) -> float | None:
+        powers = self.rotor_power_w()
+        if all(p is not None for p in powers):
+            return float(sum(p for p in powers if p is not None))
+        if self.battery_voltage_v is not None and self.battery_current_a is not None:
+            return self.battery_voltage_v * self.battery_current_a
+        return None
+
+    def rotor_thrust_n(self) -> list[float] | None:
+        """Per-rotor thrust from measured speed (or rotor output where rpm is missing)."""
+        if all(r is not None for r in self.rotor_rpm):
+            c_f = self.model.c_f
+            return [c_f * (float(r or 0.0) * RPM_TO_RAD_S) ** 2 for r in self.rotor_rpm]
+        if all(o is not None for o in self.rotor_output):
+            full = self.model.rotor_full_thrust_n
+            return [float(o or 0.0) * full for o in self.rotor_output]
+        return None
+
+    def _efficiency(self) -> EfficiencyState | None:
+        if not self.armed or self.landed is True:
+            return None
+        p = self.total_power_w()
+        eta_p = self.model.hover_power_w / p if p is not None and p > 0.0 else None
+        eta_f = None
+        thrust = self.rotor_thrust_n()
+        alpha = (
+            self.tilt_meas_rad
+            if all(a is not None for a in self.tilt_meas_rad)
+            else self.tilt_cmd_rad
+        )
+        if thrust is not None and all(a is not None for a in alpha):
+            eta_f = force_efficiency(self.model, [float(a or 0.0) for a in alpha], thrust)
+        if eta_p is None and eta_f is None:
+            return None
+        return EfficiencyState(eta_p=eta_p, eta_f=eta_f)
+
+    # ------------------------------------------------------------------ typed view
+    def snapshot(self, now_monotonic_s: float | None = None) -> VehicleState:
+        """The current ``VehicleState``; ``now_monotonic_s`` for the heartbeat age."""
+        with self._lock:
+            return self._snapshot(now_monotonic_s)
+
+    def _snapshot(self, now_s: float | None) -> VehicleState:
+        missing: list[str] = []
+
+        def check(name: str, value: object) -> None:
+            if value is None:
+                missing.append(name)
+
+        hb_age = None
+        if now_s is not None and self.last_heartbeat_monotonic_s is not None:
+            hb_age = max(0.0, now_s - self.last_heartbeat_monotonic_s)
+        power = self.rotor_power_w()
+        rotors = [
+            RotorState(
+                index=j + 1,
+                rpm=self.rotor_rpm[j],
+                voltage_v=self.rotor_voltage_v[j],
+                current_a=self.rotor_current_a[j],
+                power_w=power[j],
+            )
+            for j in range(N_ROTORS)
+        ]
+        arms = [
+            ArmState(
+                index=i + 1, tilt_cmd_rad=self.tilt_cmd_rad[i], tilt_meas_rad=self.tilt_meas_rad[i]
+            )
+            for i in range(N_ARMS)
+        ]
+        for field, values in (
+            ("rotors.rpm", self.rotor_rpm),
+            ("rotors.voltage_v", self.rotor_voltage_v),
+            ("rotors.current_a", self.rotor_current_a),
+            ("rotors.power_w", power),
+            ("arms.tilt_cmd_rad", self.tilt_cmd_rad),
+            ("arms.tilt_meas_rad", self.tilt_meas_rad),
+        ):
+            if any(v is None for v in values):
+                missing.append(field)
+        for name, value in (
+            ("mode", self.mode),
+            ("landed", self.landed),
+            ("position_m", self.position_m),
+            ("velocity_m_s", self.velocity_m_s),
+            ("quat_wxyz", self.quat_wxyz),
+            ("angular_velocity_rad_s", self.angular_velocity_rad_s),
+            ("battery.voltage_v", self.battery_voltage_v),
+            ("battery.current_a", self.battery_current_a),
+            ("battery.remaining", self.battery_remaining),
+            ("battery.energy_used_j", self.battery_energy_used_j),
+        ):
+            check(name, value)
+        total_power = self.total_power_w()
+        check("total_power_w", total_power)
+        setpoint = None
+        if self.sp_position_m is not None and self.sp_quat_wxyz is not None:
+            setpoint = SetpointState(
+                position_m=list(self.sp_position_m),
+                quat_wxyz=list(self.sp_quat_wxyz),
+                velocity_m_s=list(self.sp_velocity_m_s or (0.0, 0.0, 0.0)),
+            )
+        check("setpoint", setpoint)
+        wrench = None
+        if self.wrench_desired_b is not None and self.wrench_achieved_b is not None:
+            wrench = WrenchState(
+                desired_b=list(self.wrench_desired_b), achieved_b=list(self.wrench_achieved_b)
+            )
+        check("wrench", wrench)
+        efficiency = self._efficiency()
+        if efficiency is None or efficiency.eta_p is None:
+            missing.append("efficiency.eta_p")
+        if efficiency is None or efficiency.eta_f is None:
+            missing.append("efficiency.eta_f")
+        tracking = None
+        if setpoint is not None and self.position_m is not None and self.quat_wxyz is not None:
+            tracking = TrackingState(
+                pos_err_m=math.dist(self.position_m, setpoint.position_m),
+                att_err_deg=attitude_error_deg(self.quat_wxyz, setpoint.quat_wxyz),
+            )
+        check("tracking", tracking)
+        return VehicleState(
+            time_s=self.boot_time_ms / 1000.0,
+            boot_time_ms=self.boot_time_ms,
+            link=LinkInfo(
+                state=self.link_state,
+                url=self.link_url,
+                last_heartbeat_s=hb_age,
+                autopilot=self.autopilot,
+            ),
+            mode=self.mode,
+            armed=self.armed,
+            landed=self.landed,
+            position_m=list(self.position_m) if self.position_m else None,
+            velocity_m_s=list(self.velocity_m_s) if self.velocity_m_s else None,
+            quat_wxyz=list(self.quat_wxyz) if self.quat_wxyz else None,
+            euler_deg=quat_to_euler_deg(self.quat_wxyz) if self.quat_wxyz else None,
+            angular_velocity_rad_s=list(self.angular_velocity_rad_s)
+            if self.angular_velocity_rad_s
+            else None,
+            battery=BatteryState(
+                voltage_v=self.battery_voltage_v,
+                current_a=self.battery_current_a,
+                remaining=self.battery_remaining,
+                energy_used_j=self.battery_energy_used_j,
+            ),
+            rotors=rotors,
+            arms=arms,
+            total_power_w=total_power,
+            setpoint=setpoint,
+            wrench=wrench,
+            efficiency=efficiency,
+            tracking=tracking,
+            recording=self.recording.model_copy(),
+            executor=self.executor.model_copy(),
+            not_reported=missing,
+        )
+
+
+def force_efficiency(
+    model: VehicleModel, alpha_rad: list[float], thrust_n: list[float]
+) -> float | None:
+    """eta_f = ||sum_j f_j t_arm(j)|| / sum_j f_j (Ryll 2016; NOTES.md), None without thrust."""
+    total = float(sum(thrust_n))
+    if total <= 0.0:
+        return None
+    t = model.thrust_directions(np.asarray(alpha_rad))  # (6, 3), body frame
+    f = np.asarray(thrust_n)
+    force = (f[:N_ARMS, None] * t).sum(axis=0) + (f[N_ARMS:, None] * t).sum(axis=0)
+    return float(np.linalg.norm(force)) / total
+
+
+_HANDLERS: dict[str, Any] = {
+    "HEARTBEAT": VehicleStateTracker._heartbeat,
+    "LOCAL_POSITION_NED": VehicleStateTracker._local_position,
+    "ATTITUDE_QUATERNION": VehicleStateTracker._attitude_quaternion,
+    "ATTITUDE": VehicleStateTracker._attitude,
+    "POSITION_TARGET_LOCAL_NED": VehicleStateTracker._position_target,
+    "ATTITUDE_TARGET": VehicleStateTracker._attitude_target,
+    "SYS_STATUS": VehicleStateTracker._sys_status,
+    "BATTERY_STATUS": VehicleStateTracker._battery_status,
+    "EXTENDED_SYS_STATE": VehicleStateTracker._extended_sys_state,
+    "ESC_STATUS": VehicleStateTracker._esc_status,
+    "ACTUATOR_OUTPUT_STATUS": VehicleStateTracker._actuator_output_status,
+    "DEBUG_FLOAT_ARRAY": VehicleStateTracker._debug_float_array,
+    "PARAM_VALUE": VehicleStateTracker._param_value,
+}

@@ -1,0 +1,300 @@
+"""Shared fixtures of the backend suite: a small PX4-like MAVLink test peer over real UDP.
+
+``FakeVehicle`` is a test peer, not a code path of the product: a thread with a UDP socket that
+speaks real MAVLink 2 (the dialect both ends use) to a ``MavlinkLink`` listening on a free
+loopback port. It streams what PX4/voliro-sim stream (optionally without the TILT/WRENCH arrays,
+like a real PX4), answers COMMAND_LONG, the PARAM protocol and the log protocol, and can go
+silent (``pause()``) to simulate link loss.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+from voliro_gcs.link.dialect import DIALECT, make_mav
+
+mavlink: Any = DIALECT
+
+PX4_AUTOPILOT = 12
+MAV_TYPE_DODECAROTOR = 29
+HOLD_CUSTOM_MODE = (4 << 16) | (3 << 24)  # PX4 AUTO.LOITER
+ARMED_FLAG = 128
+CUSTOM_MODE_FLAG = 1
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def encode_int32(value: int) -> float:
+    out: float = struct.unpack("<f", struct.pack("<i", value))[0]
+    return out
+
+
+@dataclass
+class FakeParams:
+    values: dict[str, tuple[float, int]] = field(default_factory=dict)  # name -> (value, type)
+
+    @classmethod
+    def default(cls) -> FakeParams:
+        p = cls()
+        p.values["MPC_XY_VEL_MAX"] = (12.0, 9)
+        p.values["COM_OF_LOSS_T"] = (1.0, 9)
+        p.values["VX_TRAJ"] = (encode_int32(2), 6)
+        for n in range(6):
+            p.values[f"CA_SV_TL{n}_MINA"] = (-180.0, 9)
+            p.values[f"CA_SV_TL{n}_MAXA"] = (180.0, 9)
+        return p
+
+
+class FakeVehicle:
+    """A PX4-like MAVLink peer sending to ``gcs_port`` on 127.0.0.1 (see module docstring)."""
+
+    def __init__(
+        self,
+        gcs_port: int,
+        *,
+        with_debug_arrays: bool = True,
+        with_esc: bool = True,
+        rate_hz: float = 50.0,
+        system_id: int = 1,
+        log_sizes: tuple[int, ...] = (1000,),
+        drop_log_chunks: frozenset[int] = frozenset(),
+    ) -> None:
+        self.gcs = ("127.0.0.1", gcs_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.005)
+        self.mav = make_mav(self, system_id, 1)
+        self.with_debug_arrays = with_debug_arrays
+        self.with_esc = with_esc
+        self.rate_hz = rate_hz
+        self.params = FakeParams.default()
+        self.armed = False
+        self.custom_mode = HOLD_CUSTOM_MODE
+        self.refuse_arm_reason: str | None = None
+        self.ack_commands = True
+        self.paused = threading.Event()
+        self.received: list[Any] = []
+        self.sent_counts: dict[str, int] = {}
+        self.log_data = {
+            i: bytes((i * 7 + k) % 251 for k in range(size)) for i, size in enumerate(log_sizes)
+        }
+        self.drop_log_chunks = set(drop_log_chunks)  # chunk indices dropped once
+        self.t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        # Known pose, velocity, setpoint and actuators (NED/FRD on the wire).
+        self.pos_ned = (1.0, 2.0, -1.5)
+        self.vel_ned = (0.1, 0.2, -0.3)
+        self.q_ned_frd = (1.0, 0.0, 0.0, 0.0)
+        self.sp_pos_ned = (1.1, 2.0, -1.5)
+        self.tilt_meas = [0.1 * (i + 1) for i in range(6)]
+        self.tilt_cmd = [0.1 * (i + 1) + 0.01 for i in range(6)]
+        self.wrench_des_frd = [1.0, 2.0, -39.24, 0.1, 0.2, 0.3]
+        self.wrench_ach_frd = [1.1, 2.1, -39.0, 0.1, 0.2, 0.3]
+        self.rpm = [5000 + 10 * j for j in range(12)]
+        self.esc_voltage = 24.0
+        self.esc_current = 1.5
+
+    # the pymavlink encoder writes through this
+    def write(self, buf: bytes) -> None:
+        self.sock.sendto(buf, self.gcs)
+
+    def send(self, msg: Any) -> None:
+        self.mav.send(msg)
+        name = msg.get_type()
+        self.sent_counts[name] = self.sent_counts.get(name, 0) + 1
+
+    def start(self) -> FakeVehicle:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.sock.close()
+
+    def pause(self) -> None:
+        self.paused.set()
+
+    def resume(self) -> None:
+        self.paused.clear()
+
+    def boot_ms(self) -> int:
+        return int((time.monotonic() - self.t0) * 1000)
+
+    # ------------------------------------------------------------------ loop
+    def _run(self) -> None:
+        period = 1.0 / self.rate_hz
+        next_stream = 0.0
+        next_hb = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if not self.paused.is_set():
+                if now >= next_hb:
+                    self._heartbeat()
+                    next_hb = now + 0.2
+                if now >= next_stream:
+                    self._stream()
+                    next_stream = now + period
+            try:
+                data = self.sock.recv(65535)
+            except (TimeoutError, BlockingIOError):
+                continue
+            except OSError:
+                return
+            for msg in self.mav.parse_buffer(data) or []:
+                self.received.append(msg)
+                if not self.paused.is_set():
+                    self._answer(msg)
+
+    def _heartbeat(self) -> None:
+        base = CUSTOM_MODE_FLAG | (ARMED_FLAG if self.armed else 0)
+        self.send(
+            mavlink.MAVLink_heartbeat_message(
+                MAV_TYPE_DODECAROTOR, PX4_AUTOPILOT, base, self.custom_mode, 4, 3
+            )
+        )
+
+    def _stream(self) -> None:
+        t = self.boot_ms()
+        self.send(mavlink.MAVLink_local_position_ned_message(t, *self.pos_ned, *self.vel_ned))
+        self.send(mavlink.MAVLink_attitude_quaternion_message(t, *self.q_ned_frd, 0.01, 0.02, 0.03))
+        self.send(
+            mavlink.MAVLink_position_target_local_ned_message(
+                t, 1, 3072, *self.sp_pos_ned, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+        )
+        self.send(mavlink.MAVLink_attitude_target_message(t, 64, list(self.q_ned_frd), 0, 0, 0, 0))
+        self.send(mavlink.MAVLink_extended_sys_state_message(0, 2))  # in air
+        volt = [24000, 65535, 65535, 65535, 65535, 65535, 65535, 65535, 65535, 65535]
+        self.send(mavlink.MAVLink_battery_status_message(0, 0, 0, 2500, volt, 2000, 5000, 123, 87))
+        outputs = [0.3] * 12 + [a / math.pi for a in self.tilt_cmd] + [0.0] * 14
+        self.send(mavlink.MAVLink_actuator_output_status_message(t * 1000, 18, outputs))
+        if self.with_esc:
+            for base in (0, 4, 8):
+                self.send(
+                    mavlink.MAVLink_esc_status_message(
+                        base,
+                        t * 1000,
+                        self.rpm[base : base + 4],
+                        [self.esc_voltage] * 4,
+                        [self.esc_current] * 4,
+                    )
+                )
+        if self.with_debug_arrays:
+            tilt = self.tilt_meas + self.tilt_cmd + [0.0] * 46
+            self.send(mavlink.MAVLink_debug_float_array_message(t * 1000, b"TILT", 1, tilt))
+            wrench = self.wrench_des_frd + self.wrench_ach_frd + [0.0] * 46
+            self.send(mavlink.MAVLink_debug_float_array_message(t * 1000, b"WRENCH", 2, wrench))
+
+    # ------------------------------------------------------------------ protocol answers
+    def _statustext(self, text: str, severity: int = 4) -> None:
+        self.send(mavlink.MAVLink_statustext_message(severity, text.encode()))
+
+    def _ack(self, command: int, result: int) -> None:
+        self.send(mavlink.MAVLink_command_ack_message(command, result, 0, 0, 255, 190))
+
+    def _answer(self, m: Any) -> None:
+        kind = m.get_type()
+        if kind == "COMMAND_LONG":
+            if not self.ack_commands:
+                return
+            if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                if m.param1 == 1.0 and self.refuse_arm_reason:
+                    self._statustext(self.refuse_arm_reason)
+                    self._ack(m.command, mavlink.MAV_RESULT_DENIED)
+                    return
+                self.armed = m.param1 == 1.0
+            elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
+                self.custom_mode = (int(m.param2) << 16) | (int(m.param3) << 24)
+            self._ack(m.command, mavlink.MAV_RESULT_ACCEPTED)
+        elif kind == "PARAM_REQUEST_LIST":
+            for i, name in enumerate(sorted(self.params.values)):
+                self._param_value(name, i)
+        elif kind == "PARAM_REQUEST_READ":
+            names = sorted(self.params.values)
+            name = (
+                m.param_id
+                if m.param_index < 0
+                else (names[m.param_index] if m.param_index < len(names) else "")
+            )
+            if name in self.params.values:
+                self._param_value(name, names.index(name))
+        elif kind == "PARAM_SET":
+            names = sorted(self.params.values)
+            if m.param_id in self.params.values:
+                if m.param_id == "MPC_XY_VEL_MAX" and m.param_value > 20.0:
+                    self._statustext("MPC_XY_VEL_MAX: value out of range [0, 20]")
+                else:
+                    self.params.values[m.param_id] = (m.param_value, m.param_type)
+                self._param_value(m.param_id, names.index(m.param_id))
+        elif kind == "LOG_REQUEST_LIST":
+            n = len(self.log_data)
+            if n == 0:
+                self.send(mavlink.MAVLink_log_entry_message(0, 0, 0, 0, 0))
+            for i, data in self.log_data.items():
+                self.send(
+                    mavlink.MAVLink_log_entry_message(i, n, n - 1, 1_700_000_000 + i, len(data))
+                )
+        elif kind == "LOG_REQUEST_DATA":
+            data = self.log_data.get(m.id, b"")
+            end = min(len(data), m.ofs + m.count)
+            for ofs in range(m.ofs, end, 90):
+                chunk = ofs // 90
+                if chunk in self.drop_log_chunks:
+                    self.drop_log_chunks.discard(chunk)
+                    continue
+                part = data[ofs : min(ofs + 90, end)]
+                self.send(
+                    mavlink.MAVLink_log_data_message(
+                        m.id, ofs, len(part), part + bytes(90 - len(part))
+                    )
+                )
+
+    def _param_value(self, name: str, index: int) -> None:
+        value, ptype = self.params.values[name]
+        self.send(
+            mavlink.MAVLink_param_value_message(
+                name.encode(), value, ptype, len(self.params.values), index
+            )
+        )
+
+
+@pytest.fixture
+def gcs_port() -> int:
+    return free_udp_port()
+
+
+@pytest.fixture
+def fake_vehicle(gcs_port: int) -> Iterator[FakeVehicle]:
+    peer = FakeVehicle(gcs_port).start()
+    yield peer
+    peer.stop()
+
+
+@pytest.fixture
+def vehicle_factory(gcs_port: int) -> Iterator[Any]:
+    """``make(**kwargs) -> FakeVehicle`` started on ``gcs_port``; all are stopped afterwards."""
+    peers: list[FakeVehicle] = []
+
+    def make(**kwargs: Any) -> FakeVehicle:
+        peer = FakeVehicle(gcs_port, **kwargs).start()
+        peers.append(peer)
+        return peer
+
+    yield make
+    for peer in peers:
+        peer.stop()
