@@ -1,0 +1,29 @@
+"""One APIRouter per resource; ``ROUTERS`` is the order they are mounted under /api."""
+
+from fastapi import APIRouter
+
+from voliro_gcs.api.routes import (
+    analysis,
+    commands,
+    executor,
+    flights,
+    health,
+    params,
+    recording,
+    state,
+    trajectories,
+    vehicle_logs,
+)
+
+ROUTERS: tuple[APIRouter, ...] = (
+    health.router,
+    state.router,
+    commands.router,
+    params.router,
+    trajectories.router,
+    executor.router,
+    recording.router,
+    flights.router,
+    vehicle_logs.router,
+    analysis.router,
+)

@@ -1,0 +1,146 @@
+"""Recorded flights: catalog, MCAP download with HTTP Range, report, delete."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, HTTPException, Response
+from fastapi.responses import StreamingResponse
+
+from voliro_gcs.api.deps import Authorized, ServicesDep
+from voliro_gcs.api.services import Services
+
+router = APIRouter(prefix="/flights", tags=["flights"])
+RANGE_RE = re.compile(r"^bytes=(\d*)-(\d*)$")
+CHUNK_BYTES = 256 * 1024
+
+
+def _flight_or_404(services: Services, flight_id: str) -> Any:
+    flight = services.catalog.get(flight_id)
+    if flight is None:
+        raise HTTPException(status_code=404, detail=f"no flight with id {flight_id!r}")
+    return flight
+
+
+def _mcap_path(services: Services, flight_id: str) -> Path:
+    path: Path = services.recorder.path_of(flight_id)
+    if not path.is_file():
+        raise HTTPException(
+            status_code=404, detail=f"the MCAP file of flight {flight_id} is missing"
+        )
+    return path
+
+
+@router.get("")
+def list_flights(services: ServicesDep) -> list[Any]:
+    return list(services.catalog.list())
+
+
+@router.get("/{flight_id}")
+def get_flight(services: ServicesDep, flight_id: str) -> Any:
+    return _flight_or_404(services, flight_id)
+
+
+def parse_range(header: str, size: int) -> tuple[int, int]:
+    """(start, end inclusive) of a single ``bytes=`` range; ValueError when unsatisfiable."""
+    m = RANGE_RE.match(header.strip())
+    if m is None:
+        raise ValueError(f"Range {header!r} is not a single 'bytes=start-end' range")
+    first, last = m.group(1), m.group(2)
+    if not first and not last:
+        raise ValueError("Range 'bytes=-' names no bytes")
+    if not first:  # suffix: the last N bytes
+        n = int(last)
+        if n == 0:
+            raise ValueError("Range asks for the last 0 bytes")
+        return max(0, size - n), size - 1
+    start = int(first)
+    end = int(last) if last else size - 1
+    if start >= size or end < start:
+        raise ValueError(f"Range {header!r} is outside the file of {size} bytes")
+    return start, min(end, size - 1)
+
+
+def _iter_file(path: Path, start: int, length: int) -> Iterator[bytes]:
+    with open(path, "rb") as f:
+        f.seek(start)
+        remaining = length
+        while remaining > 0:
+            chunk = f.read(min(CHUNK_BYTES, remaining))
+            if not chunk:
+                return
+            remaining -= len(chunk)
+            yield chunk
+
+
+@router.get(
+    "/{flight_id}/mcap",
+    response_class=StreamingResponse,
+    responses={206: {"description": "partial content"}, 416: {"description": "bad range"}},
+)
+def download_mcap(
+    services: ServicesDep,
+    flight_id: str,
+    range_header: Annotated[str | None, Header(alias="Range")] = None,
+) -> Response:
+    _flight_or_404(services, flight_id)
+    path = _mcap_path(services, flight_id)
+    size = os.path.getsize(path)
+    headers = {
+        "Accept-Ranges": "bytes",
+        "Content-Disposition": f'attachment; filename="{flight_id}.mcap"',
+    }
+    if range_header is None:
+        headers["Content-Length"] = str(size)
+        return StreamingResponse(
+            _iter_file(path, 0, size), media_type="application/octet-stream", headers=headers
+        )
+    try:
+        start, end = parse_range(range_header, size)
+    except ValueError as exc:
+        return Response(
+            status_code=416,
+            content=f'{{"detail": "{exc}"}}'.encode(),
+            media_type="application/json",
+            headers={"Content-Range": f"bytes */{size}"},
+        )
+    length = end - start + 1
+    headers["Content-Range"] = f"bytes {start}-{end}/{size}"
+    headers["Content-Length"] = str(length)
+    return StreamingResponse(
+        _iter_file(path, start, length),
+        status_code=206,
+        media_type="application/octet-stream",
+        headers=headers,
+    )
+
+
+@router.get("/{flight_id}/report")
+async def flight_report(services: ServicesDep, flight_id: str) -> Any:
+    from voliro_gcs.analysis import compute_report
+
+    _flight_or_404(services, flight_id)
+    if services.recorder.active and services.recorder.flight_id == flight_id:
+        raise HTTPException(status_code=409, detail=f"flight {flight_id} is still recording")
+    path = _mcap_path(services, flight_id)
+    cached = services.reports.get(flight_id)
+    if cached is None:
+        cached = await asyncio.to_thread(compute_report, path, services.model)
+        services.reports[flight_id] = cached
+    return cached
+
+
+@router.delete("/{flight_id}", status_code=204, dependencies=[Authorized])
+def delete_flight(services: ServicesDep, flight_id: str) -> Response:
+    _flight_or_404(services, flight_id)
+    if services.recorder.active and services.recorder.flight_id == flight_id:
+        raise HTTPException(status_code=409, detail=f"flight {flight_id} is still recording")
+    services.catalog.delete(flight_id)
+    services.recorder.path_of(flight_id).unlink(missing_ok=True)
+    services.reports.pop(flight_id, None)
+    return Response(status_code=204)

@@ -1,0 +1,58 @@
+"""Health and token check."""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from typing import Annotated
+
+from fastapi import APIRouter, Header, Request
+from pydantic import BaseModel
+
+from voliro_gcs.api.deps import ServicesDep, bearer_token, token_valid
+
+router = APIRouter(tags=["health"])
+
+
+def package_version() -> str:
+    try:
+        return version("voliro-gcs")
+    except PackageNotFoundError:  # running from a source tree without metadata
+        return "0+unknown"
+
+
+class LinkSummary(BaseModel):
+    state: str
+    url: str
+
+
+class Health(BaseModel):
+    status: str
+    version: str
+    link: LinkSummary
+    viser_url: str | None
+
+
+class AuthCheck(BaseModel):
+    valid: bool
+
+
+@router.get("/health")
+def health(services: ServicesDep, request: Request) -> Health:
+    link = services.vehicle_state().link
+    viser_url = None
+    if services.scene is not None and services.scene.server is not None:
+        # The browser reaches the 3D view on the host it reached us on (LAN, docker, loopback).
+        viser_url = services.scene.url(request.url.hostname)
+    return Health(
+        status="ok",
+        version=package_version(),
+        link=LinkSummary(state=link.state, url=link.url),
+        viser_url=viser_url,
+    )
+
+
+@router.get("/auth/check")
+def auth_check(
+    services: ServicesDep, authorization: Annotated[str | None, Header()] = None
+) -> AuthCheck:
+    return AuthCheck(valid=token_valid(services, bearer_token(authorization)))

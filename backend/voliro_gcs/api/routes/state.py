@@ -1,0 +1,92 @@
+"""Vehicle state: GET /api/state and the WebSocket telemetry stream."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
+
+from voliro_gcs.api.deps import ServicesDep
+from voliro_gcs.api.services import Services
+from voliro_gcs.state.models import VehicleState
+
+router = APIRouter(tags=["state"])
+telemetry_router = APIRouter(tags=["state"])
+
+RATE_MIN_HZ = 1.0
+RATE_MAX_HZ = 100.0
+DEFAULT_RATE_HZ = 20.0
+
+
+@router.get("/state")
+def get_state(services: ServicesDep) -> VehicleState:
+    return services.vehicle_state()
+
+
+def parse_rate(raw: str | None) -> float:
+    if raw is None:
+        return DEFAULT_RATE_HZ
+    try:
+        rate = float(raw)
+    except ValueError:
+        raise ValueError(f"rate_hz {raw!r} is not a number") from None
+    if not RATE_MIN_HZ <= rate <= RATE_MAX_HZ:
+        raise ValueError(f"rate_hz {rate:g} is outside {RATE_MIN_HZ:g}..{RATE_MAX_HZ:g} Hz")
+    return rate
+
+
+@telemetry_router.websocket("/ws/telemetry")
+async def telemetry(websocket: WebSocket) -> None:
+    """One VehicleState JSON text frame per period (1/rate_hz).
+
+    A frame goes out as soon as new vehicle data has arrived once the period since the last
+    frame is over, so the latency from the vehicle is the processing time, not up to one
+    period; without new data, frames still come at least every 1.5 periods (link state,
+    last-heartbeat age).
+    """
+    try:
+        rate_hz = parse_rate(websocket.query_params.get("rate_hz"))
+    except ValueError as exc:
+        await websocket.close(code=status.WS_1008_POLICY_VIOLATION, reason=str(exc))
+        return
+    services = get_services_ws(websocket)
+    if services is None:
+        await websocket.close(code=status.WS_1013_TRY_AGAIN_LATER, reason="starting up")
+        return
+    await websocket.accept()
+    period_s = 1.0 / rate_hz
+    updated = services.notifier.subscribe()
+    receiver = asyncio.ensure_future(_drain(websocket))
+    try:
+        last_sent = 0.0
+        while not receiver.done():
+            wait_s = last_sent + period_s - time.monotonic()
+            if wait_s > 0:
+                await asyncio.sleep(wait_s)
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(updated.wait(), timeout=0.5 * period_s)
+            updated.clear()
+            last_sent = time.monotonic()
+            await websocket.send_text(services.vehicle_state().model_dump_json())
+    except (WebSocketDisconnect, RuntimeError):
+        pass  # client went away mid-send
+    finally:
+        services.notifier.unsubscribe(updated)
+        receiver.cancel()
+
+
+def get_services_ws(websocket: WebSocket) -> Services | None:
+    services: Services | None = getattr(websocket.app.state, "services", None)
+    return services
+
+
+async def _drain(websocket: WebSocket) -> None:
+    """Read (and ignore) client frames so a close is noticed at once."""
+    try:
+        while True:
+            await websocket.receive_text()
+    except (WebSocketDisconnect, RuntimeError):
+        return
+

@@ -1,0 +1,131 @@
+"""Trajectories: upload (validated by voliro_sim.trajectory), list, preview, delete, execute."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Query, Response, UploadFile
+from fastapi.responses import JSONResponse
+
+from voliro_gcs.api.deps import Authorized, ServicesDep
+from voliro_gcs.state.models import ExecutorStatus
+from voliro_gcs.trajectories import (
+    BuiltinReadOnlyError,
+    ExecutorBusyError,
+    TrajectoryInvalidError,
+    TrajectoryNotFoundError,
+    TrajectoryPreview,
+    TrajectorySummary,
+    UploadRejectedError,
+)
+from voliro_gcs.trajectories.store import preview as make_preview
+
+router = APIRouter(prefix="/trajectories", tags=["trajectories"])
+UPLOAD_CHUNK_BYTES = 256 * 1024
+PREVIEW_MAX_POINTS = 5000
+
+
+def _summary_or_404(services: ServicesDep, traj_id: str) -> TrajectorySummary:
+    try:
+        return services.store.get(traj_id)
+    except TrajectoryNotFoundError as exc:
+        raise HTTPException(status_code=404, detail=str(exc)) from None
+
+
+def issues_body(exc: TrajectoryInvalidError) -> dict[str, Any]:
+    return {
+        "detail": {
+            "message": exc.message,
+            "issues": [
+                {
+                    "index": i.index,
+                    "field": i.field,
+                    "message": i.message,
+                    "limit": i.limit,
+                    "t_s": getattr(i, "t_s", None),
+                }
+                for i in exc.issues
+            ],
+        }
+    }
+
+
+@router.get("")
+def list_trajectories(services: ServicesDep) -> list[TrajectorySummary]:
+    return services.store.list()
+
+
+@router.post(
+    "",
+    status_code=201,
+    dependencies=[Authorized],
+    responses={413: {"description": "file too large"}, 422: {"description": "invalid"}},
+)
+async def upload_trajectory(services: ServicesDep, file: UploadFile) -> Any:
+    limit = services.settings.max_upload_bytes
+    chunks: list[bytes] = []
+    size = 0
+    while chunk := await file.read(UPLOAD_CHUNK_BYTES):
+        size += len(chunk)
+        if size > limit:
+            raise HTTPException(
+                status_code=413, detail=f"file is larger than the upload limit of {limit} bytes"
+            )
+        chunks.append(chunk)
+    filename = file.filename or ""
+    if not filename:
+        raise HTTPException(status_code=422, detail="the uploaded file has no name")
+    data = b"".join(chunks)
+    try:
+        summary = services.store.add(filename, data)
+    except UploadRejectedError as exc:
+        raise HTTPException(status_code=422, detail=str(exc)) from None
+    except TrajectoryInvalidError as exc:
+        return JSONResponse(status_code=422, content=issues_body(exc))
+    return JSONResponse(status_code=201, content=summary.model_dump(mode="json"))
+
+
+@router.get("/{traj_id}")
+def get_trajectory(services: ServicesDep, traj_id: str) -> TrajectorySummary:
+    return _summary_or_404(services, traj_id)
+
+
+@router.get("/{traj_id}/preview")
+def preview_trajectory(
+    services: ServicesDep,
+    traj_id: str,
+    n: Annotated[int, Query(ge=2, le=PREVIEW_MAX_POINTS)] = 300,
+) -> TrajectoryPreview:
+    _summary_or_404(services, traj_id)
+    return make_preview(services.store.load(traj_id), n)
+
+
+@router.delete("/{traj_id}", status_code=204, dependencies=[Authorized])
+def delete_trajectory(services: ServicesDep, traj_id: str) -> Response:
+    _summary_or_404(services, traj_id)
+    if services.executor.running and services.executor.status.trajectory_id == traj_id:
+        raise HTTPException(status_code=409, detail=f"trajectory {traj_id!r} is being flown")
+    try:
+        services.store.delete(traj_id)
+    except BuiltinReadOnlyError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from None
+    return Response(status_code=204)
+
+
+@router.post("/{traj_id}/execute", dependencies=[Authorized])
+async def execute_trajectory(services: ServicesDep, traj_id: str) -> ExecutorStatus:
+    _summary_or_404(services, traj_id)
+    state = services.vehicle_state()
+    if state.link.state != "connected":
+        raise HTTPException(status_code=409, detail=f"no vehicle: the link is {state.link.state}")
+    if not state.armed:
+        raise HTTPException(status_code=409, detail="the vehicle is not armed")
+    if state.landed is not False:
+        raise HTTPException(
+            status_code=409, detail="the vehicle is not airborne; take off first"
+        )
+    traj = services.store.load(traj_id)
+    try:
+        return services.executor.execute(traj_id, traj)
+    except ExecutorBusyError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from None

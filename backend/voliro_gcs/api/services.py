@@ -1,0 +1,179 @@
+"""The running parts of the ground station, wired together; one instance per app.
+
+``Services`` holds the link, recorder, catalog, trajectory store, executor and scene, and
+composes the one VehicleState the API serves (the link's state + executor + recording).
+Vehicle commands (arm, takeoff, modes) go through the link (MAV_CMDs, PX4's encoding).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from voliro_sim.model import VehicleModel
+from voliro_sim.types import Setpoint
+
+from voliro_gcs.link import LinkError
+from voliro_gcs.settings import Settings
+from voliro_gcs.state.models import VehicleState
+from voliro_gcs.trajectories import ModeResult, TrajectoryExecutor, TrajectoryStore
+
+if TYPE_CHECKING:
+    from voliro_gcs.scene import VehicleScene
+
+log = logging.getLogger(__name__)
+
+MODE_OFFBOARD = "OFFBOARD"
+MODE_HOLD = "HOLD"
+
+
+@dataclass
+class CommandOutcome:
+    """docs/api.md command response: ``result`` is the MAV_RESULT name, ``message`` the
+    vehicle's reason (its STATUSTEXT) or a summary."""
+
+    accepted: bool
+    result: str
+    message: str
+
+    @classmethod
+    def of(cls, ack: Any) -> CommandOutcome:
+        name = str(ack.result_name).removeprefix("MAV_RESULT_")
+        message = ack.reason or ("accepted" if ack.accepted else f"refused ({name})")
+        return cls(accepted=bool(ack.accepted), result=name, message=message)
+
+
+@dataclass
+class Services:
+    settings: Settings
+    token: str
+    model: VehicleModel
+    link: Any  # voliro_gcs.link.MavlinkLink
+    catalog: Any  # voliro_gcs.catalog.FlightCatalog
+    recorder: Any  # voliro_gcs.recorder.FlightRecorder
+    store: TrajectoryStore
+    executor: TrajectoryExecutor = field(init=False)
+    notifier: StateNotifier = field(init=False)
+    scene: VehicleScene | None = None
+    maps_cache: dict[int, Any] = field(default_factory=dict)
+    maps_lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+    background: set[asyncio.Task[None]] = field(default_factory=set)
+    reports: dict[str, Any] = field(default_factory=dict)  # flight id -> FlightReport
+
+    def __post_init__(self) -> None:
+        self.executor = TrajectoryExecutor(LinkPort(self))
+        self.notifier = StateNotifier()
+
+    async def start(self) -> None:
+        self.notifier.bind(asyncio.get_running_loop())
+        self.link.add_listener(self.notifier.on_message)
+        await self.link.start()
+
+    async def stop(self) -> None:
+        for task in list(self.background):
+            task.cancel()
+        await asyncio.gather(*self.background, return_exceptions=True)
+        await self.link.stop()
+
+    # ------------------------------------------------------------------ state
+    def vehicle_state(self) -> VehicleState:
+        """The link's state with the executor's status filled in."""
+        state: VehicleState = self.link.state.snapshot(time.monotonic())
+        state.executor = self.executor.snapshot()
+        return state
+
+    # ------------------------------------------------------------------ commands
+    async def command(self, name: str, altitude_m: float | None = None) -> CommandOutcome:
+        link = self.link
+        if name == "arm":
+            ack = await link.arm()
+        elif name == "disarm":
+            ack = await link.disarm()
+        elif name == "takeoff":
+            ack = await link.takeoff(altitude_m)
+        elif name == "land":
+            ack = await link.land()
+        elif name == "hold":
+            ack = await link.hold()
+        elif name == "offboard":
+            ack = await link.set_mode(MODE_OFFBOARD)
+        else:
+            raise ValueError(f"unknown command {name!r}")
+        return CommandOutcome.of(ack)
+
+
+class StateNotifier:
+    """Wakes WebSocket senders when vehicle data arrives (listener runs in the link's thread)."""
+
+    def __init__(self) -> None:
+        self._events: set[asyncio.Event] = set()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._pending = False
+
+    def bind(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+
+    def subscribe(self) -> asyncio.Event:
+        event = asyncio.Event()
+        self._events.add(event)
+        return event
+
+    def unsubscribe(self, event: asyncio.Event) -> None:
+        self._events.discard(event)
+
+    def on_message(self, _msg: Any, _log_time_ns: int) -> None:
+        # At thousands of messages per second, schedule at most one wake-up at a time.
+        if not self._events or self._pending or self._loop is None:
+            return
+        self._pending = True
+        try:
+            self._loop.call_soon_threadsafe(self._wake)
+        except RuntimeError:  # loop closed at shutdown
+            self._pending = False
+
+    def _wake(self) -> None:
+        self._pending = False
+        for event in self._events:
+            event.set()
+
+
+class LinkPort:
+    """The executor's view of the vehicle (trajectories.VehiclePort) over the services."""
+
+    def __init__(self, services: Services) -> None:
+        self.services = services
+
+    def send_setpoint(self, setpoint: Setpoint) -> None:
+        self.services.link.send_setpoint_6dof(setpoint)
+
+    def link_connected(self) -> bool:
+        return bool(self.services.link.link_state == "connected")
+
+    def in_offboard(self) -> bool:
+        return bool(self.services.link.state.mode == MODE_OFFBOARD)
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        tracker = self.services.link.state
+        position, quat = tracker.position_m, tracker.quat_wxyz
+        if position is None or quat is None:
+            return None
+        return np.asarray(position, dtype=np.float64), np.asarray(quat, dtype=np.float64)
+
+    async def _mode(self, name: str) -> ModeResult:
+        if not self.link_connected():
+            return ModeResult(False, "link not connected")
+        try:
+            out = await self.services.command(name)
+        except LinkError as exc:
+            return ModeResult(False, str(exc))
+        return ModeResult(out.accepted, out.message)
+
+    async def request_offboard(self) -> ModeResult:
+        return await self._mode("offboard")
+
+    async def request_hold(self) -> ModeResult:
+        return await self._mode("hold")

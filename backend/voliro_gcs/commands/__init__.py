@@ -1,0 +1,1 @@
+"""`voliro-gcs` subcommands: each module has ``add_arguments(parser)`` and ``run(args) -> int``."""

@@ -1,0 +1,58 @@
+"""`voliro-gcs serve`: the ground station as one process (uvicorn + viser + MAVLink link).
+
+Flag names equal the settings' names (docs/ground-station.md), so ``--viser-port`` and
+``VOLIRO_GCS_VISER_PORT`` and ``viser_port = ...`` in the TOML file are one setting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, help="TOML settings file (also VOLIRO_GCS_CONFIG)")
+    parser.add_argument("--link", help="MAVLink URL (default udpin://127.0.0.1:14550)")
+    parser.add_argument("--data-dir", type=Path, help="data directory (default ./data)")
+    parser.add_argument("--host", help="bind address of API and 3D view (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, help="API port (default 8000)")
+    parser.add_argument("--viser-port", type=int, help="3D view port (default 8080)")
+    parser.add_argument("--token", help="API bearer token (default: generated, in DATA_DIR/token)")
+    parser.add_argument("--database-url", help="SQLAlchemy URL of the flight catalog")
+    parser.add_argument("--vehicle-config", type=Path, help="vehicle TOML (default VoliroX)")
+    parser.add_argument("--frontend-dir", type=Path, help="built browser app to serve at /")
+    parser.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+    from pydantic import ValidationError
+
+    from voliro_gcs.app import create_app
+    from voliro_gcs.settings import ConfigFileError, load_settings
+
+    try:
+        settings = load_settings(
+            args.config,
+            link=args.link,
+            data_dir=args.data_dir,
+            host=args.host,
+            port=args.port,
+            viser_port=args.viser_port,
+            token=args.token,
+            database_url=args.database_url,
+            vehicle_config=args.vehicle_config,
+            frontend_dir=args.frontend_dir,
+        )
+    except (ConfigFileError, ValidationError) as exc:
+        print(f"voliro-gcs serve: bad settings: {exc}", file=sys.stderr)
+        return 2
+    app = create_app(settings)
+    print(
+        f"voliro-gcs: API on http://{settings.host}:{settings.port}/ "
+        f"(3D view on port {settings.viser_port}), link {settings.link}",
+        file=sys.stderr,
+    )
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level)
+    return 0

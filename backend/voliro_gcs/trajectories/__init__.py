@@ -1,0 +1,36 @@
+"""Trajectory storage (uploads + built-ins) and the offboard executor.
+
+Parsing, validation and interpolation are voliro_sim.trajectory's.
+"""
+
+from voliro_gcs.state.models import ExecutorStatus
+from voliro_gcs.trajectories.executor import (
+    ExecutorBusyError,
+    ModeResult,
+    TrajectoryExecutor,
+    VehiclePort,
+)
+from voliro_gcs.trajectories.store import (
+    BuiltinReadOnlyError,
+    TrajectoryInvalidError,
+    TrajectoryNotFoundError,
+    TrajectoryPreview,
+    TrajectoryStore,
+    TrajectorySummary,
+    UploadRejectedError,
+)
+
+__all__ = [
+    "BuiltinReadOnlyError",
+    "ExecutorBusyError",
+    "ExecutorStatus",
+    "ModeResult",
+    "TrajectoryExecutor",
+    "TrajectoryInvalidError",
+    "TrajectoryNotFoundError",
+    "TrajectoryPreview",
+    "TrajectoryStore",
+    "TrajectorySummary",
+    "UploadRejectedError",
+    "VehiclePort",
+]

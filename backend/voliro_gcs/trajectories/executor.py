@@ -1,0 +1,267 @@
+"""Flies a trajectory by streaming 6-DOF offboard setpoints, PX4-style.
+
+Sequence (what PX4 demands of an offboard client):
+1. stream the trajectory's first setpoint for ``prestream_s`` (PX4 refuses OFFBOARD without a
+   live setpoint stream);
+2. switch the vehicle to OFFBOARD;
+3. keep streaming the first setpoint until the vehicle is near it (``approach``), because the
+   trajectory starts at rest at its first pose and the vehicle may hover elsewhere;
+4. stream ``Trajectory.sample(t)`` with feed-forward (velocity, acceleration, body rates) at
+   ``rate_hz`` (>= 50 Hz) on absolute deadlines, so the stream does not drift;
+5. at the end switch to HOLD (AUTO.LOITER), which holds the last pose.
+Abort switches to HOLD at once. A lost link or a vehicle that leaves OFFBOARD (pilot, failsafe)
+stops the stream; the vehicle's own setpoint-loss failsafe (COM_OF_LOSS_T) then takes over.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from voliro_sim.so3 import quat_to_rot, rotation_angle_rad
+from voliro_sim.trajectory import Trajectory
+from voliro_sim.types import Setpoint
+
+from voliro_gcs.state.models import ExecutorStateName as ExecutorState
+from voliro_gcs.state.models import ExecutorStatus
+
+log = logging.getLogger(__name__)
+
+DEFAULT_RATE_HZ = 50.0
+PRESTREAM_S = 0.5  # setpoints streamed before asking for OFFBOARD
+APPROACH_TOLERANCE_M = 0.15
+APPROACH_TOLERANCE_RAD = np.deg2rad(10.0)
+APPROACH_TIMEOUT_S = 15.0
+APPROACH_SKIP_M = 0.3  # closer than this at the start: no approach phase needed
+OFFBOARD_WAIT_S = 3.0  # the vehicle must report OFFBOARD within this after the command
+
+
+@dataclass
+class ModeResult:
+    accepted: bool
+    message: str = ""
+
+
+class VehiclePort(Protocol):
+    """What the executor needs from the vehicle link (adapted from MavlinkLink in app.py)."""
+
+    def send_setpoint(self, setpoint: Setpoint) -> None: ...
+    def link_connected(self) -> bool: ...
+    def in_offboard(self) -> bool: ...
+    def pose(self) -> tuple[np.ndarray, np.ndarray] | None: ...  # position_m, quat_wxyz
+    async def request_offboard(self) -> ModeResult: ...
+    async def request_hold(self) -> ModeResult: ...
+
+
+class ExecutorBusyError(RuntimeError):
+    pass
+
+
+class TrajectoryExecutor:
+    """One trajectory at a time; ``execute`` returns at once and the flight runs as a task."""
+
+    def __init__(
+        self,
+        port: VehiclePort,
+        rate_hz: float = DEFAULT_RATE_HZ,
+        prestream_s: float = PRESTREAM_S,
+        approach_timeout_s: float = APPROACH_TIMEOUT_S,
+    ) -> None:
+        if rate_hz < DEFAULT_RATE_HZ:
+            raise ValueError(f"setpoint rate {rate_hz} Hz is below the required 50 Hz")
+        self.port = port
+        self.rate_hz = rate_hz
+        self.prestream_s = prestream_s
+        self.approach_timeout_s = approach_timeout_s
+        self.status = ExecutorStatus()
+        self.setpoints_sent = 0
+        self._task: asyncio.Task[None] | None = None
+        self._abort = asyncio.Event()
+        self._t0 = 0.0
+        self.on_start: Callable[[str, Trajectory], None] | None = None
+        self.on_finish: Callable[[ExecutorStatus], None] | None = None
+
+    @property
+    def running(self) -> bool:
+        return self._task is not None and not self._task.done()
+
+    def snapshot(self) -> ExecutorStatus:
+        status = self.status.model_copy()
+        if status.state == "running" and self._t0 > 0:
+            status.elapsed_s = max(0.0, time.monotonic() - self._t0)
+        return status
+
+    def execute(self, trajectory_id: str, traj: Trajectory) -> ExecutorStatus:
+        if self.running:
+            raise ExecutorBusyError(
+                f"trajectory {self.status.trajectory_id!r} is still running; abort it first"
+            )
+        self._abort = asyncio.Event()
+        self._t0 = 0.0
+        self.setpoints_sent = 0
+        self.status = ExecutorStatus(
+            state="running",
+            trajectory_id=trajectory_id,
+            duration_s=float(traj.duration_s),
+            message="streaming setpoints before switching to offboard",
+        )
+        if self.on_start is not None:
+            self.on_start(trajectory_id, traj)
+        self._task = asyncio.get_running_loop().create_task(self._fly(traj))
+        return self.snapshot()
+
+    async def abort(self, reason: str = "aborted by the operator") -> ExecutorStatus:
+        """Stop streaming and switch the vehicle to HOLD."""
+        if self.running:
+            self._finish("aborted", reason)  # first, so the task's own ending cannot overwrite it
+            self._abort.set()
+            assert self._task is not None
+            await asyncio.wait({self._task}, timeout=2.0)
+        result = await self.port.request_hold()
+        if not result.accepted and self.status.state == "aborted":
+            self.status.message += f"; HOLD refused: {result.message}"
+        return self.snapshot()
+
+    async def stop(self) -> None:
+        """Service shutdown: end the task without commanding the vehicle."""
+        if self._task is not None and not self._task.done():
+            self._abort.set()
+            self._task.cancel()
+            await asyncio.gather(self._task, return_exceptions=True)
+
+    # ------------------------------------------------------------------ the flight
+    def _finish(self, state: ExecutorState, message: str) -> None:
+        if self.status.state != "running":
+            return
+        self.status.state = state
+        self.status.message = message
+        if self._t0 > 0:
+            self.status.elapsed_s = time.monotonic() - self._t0
+        log.info("executor %s: %s", state, message)
+        if self.on_finish is not None:
+            self.on_finish(self.status.model_copy())
+
+    async def _stream(
+        self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
+    ) -> str | None:
+        """Send setpoints on absolute deadlines until ``until(t)``; returns a stop reason."""
+        period_s = 1.0 / self.rate_hz
+        start = time.monotonic()
+        tick = 0
+        while True:
+            t = time.monotonic() - start
+            if self._abort.is_set():
+                return "aborted"
+            if not self.port.link_connected():
+                return "link lost: stopped streaming setpoints"
+            self.port.send_setpoint(setpoint_at(t))
+            self.setpoints_sent += 1
+            if until(t):
+                return None
+            tick += 1
+            delay = start + tick * period_s - time.monotonic()
+            if delay < -period_s:  # stalled for more than a period: resync instead of bursting
+                tick = int((time.monotonic() - start) / period_s) + 1
+                delay = start + tick * period_s - time.monotonic()
+            await asyncio.sleep(max(0.0, delay))
+
+    async def _fly(self, traj: Trajectory) -> None:
+        try:
+            await self._fly_inner(traj)
+        except asyncio.CancelledError:
+            self._finish("aborted", "ground station shutting down")
+            raise
+        except Exception as exc:  # report, never leave a task dying silently
+            log.exception("executor failed")
+            self._finish("failed", f"internal error: {exc}")
+
+    async def _fly_inner(self, traj: Trajectory) -> None:
+        first = traj.sample(0.0)
+
+        reason = await self._stream(lambda _t: first, lambda t: t >= self.prestream_s)
+        if reason is not None:
+            self._finish("aborted" if reason == "aborted" else "failed", reason)
+            return
+
+        async def streaming(task: Awaitable[ModeResult]) -> ModeResult:
+            # keep the stream alive while the mode request waits for its COMMAND_ACK
+            done = asyncio.Event()
+            stream = asyncio.ensure_future(self._stream(lambda _t: first, lambda _t: done.is_set()))
+            try:
+                return await task
+            finally:
+                done.set()
+                await stream
+
+        result = await streaming(self.port.request_offboard())
+        if not result.accepted:
+            self._finish("failed", f"vehicle refused OFFBOARD: {result.message or 'no reason'}")
+            return
+        reason = await self._stream(
+            lambda _t: first, lambda t: self.port.in_offboard() or t >= OFFBOARD_WAIT_S
+        )
+        if reason is None and not self.port.in_offboard():
+            reason = f"vehicle did not enter OFFBOARD within {OFFBOARD_WAIT_S:.0f} s"
+        if reason is not None:
+            self._finish("aborted" if reason == "aborted" else "failed", reason)
+            return
+
+        if not self._near(first, APPROACH_SKIP_M):
+            self.status.message = "approaching the start pose"
+            reason = await self._stream(
+                lambda _t: first,
+                lambda t: self._near(first, APPROACH_TOLERANCE_M) or t >= self.approach_timeout_s,
+            )
+            if reason is None and not self._near(first, APPROACH_TOLERANCE_M):
+                reason = f"vehicle did not reach the start pose within {self.approach_timeout_s} s"
+            if reason is not None:
+                await self._leave(reason)
+                return
+
+        self.status.message = "flying"
+        self._t0 = time.monotonic()
+        duration_s = float(traj.duration_s)
+
+        def at(t: float) -> Setpoint:
+            self.status.progress = min(1.0, t / duration_s) if duration_s > 0 else 1.0
+            self.status.elapsed_s = t
+            return traj.sample(t)
+
+        def until(t: float) -> bool:
+            return t >= duration_s or not self.port.in_offboard()
+
+        reason = await self._stream(at, until)
+        if reason is None and not self.port.in_offboard():
+            reason = "vehicle left OFFBOARD mode (pilot or failsafe)"
+            self._finish("aborted", reason)
+            return
+        if reason is not None:
+            await self._leave(reason)
+            return
+        self.status.progress = 1.0
+        hold = await self.port.request_hold()
+        message = "trajectory complete; holding" if hold.accepted else (
+            f"trajectory complete; HOLD refused: {hold.message}"
+        )
+        self._finish("done", message)
+
+    async def _leave(self, reason: str) -> None:
+        if reason == "aborted":
+            return  # abort() finishes the status and commands HOLD
+        self._finish("failed", reason)
+        if self.port.link_connected():
+            await self.port.request_hold()
+
+    def _near(self, sp: Setpoint, tolerance_m: float) -> bool:
+        pose = self.port.pose()
+        if pose is None:
+            return False
+        pos, quat = pose
+        dist = float(np.linalg.norm(np.asarray(pos) - sp.position_m))
+        angle = rotation_angle_rad(quat_to_rot(quat), sp.R)
+        return dist <= tolerance_m and angle <= APPROACH_TOLERANCE_RAD

@@ -1,0 +1,306 @@
+"""Uploaded trajectories on disk, plus the simulator's built-ins, behind one id space.
+
+Parsing, interpolation and validation are voliro_sim.trajectory's; this module only stores.
+Layout in ``<data_dir>/trajectories/``: ``<id>.<ext>`` (the uploaded bytes, unchanged) and
+``<id>.json`` (its summary). Both are written to a temporary name and renamed, so a crash never
+leaves half a trajectory; a trajectory that fails validation is never written. Built-ins use
+their name as id (uploaded ids are 12 hex digits, so the two never collide).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import threading
+import uuid
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, Field
+from voliro_sim.model import VehicleModel
+from voliro_sim.so3 import quat_to_rot
+from voliro_sim.trajectory import (
+    BUILTIN_TRAJECTORIES,
+    Trajectory,
+    TrajectoryError,
+    TrajectoryIssue,
+    builtin_trajectory,
+    parse_trajectory,
+    validate_trajectory,
+)
+
+TrajectoryFormat = Literal["csv", "json", "yaml"]
+SUFFIX_FORMATS: dict[str, TrajectoryFormat] = {
+    ".csv": "csv",
+    ".json": "json",
+    ".yaml": "yaml",
+    ".yml": "yaml",
+}
+_ID_RE = re.compile(r"^[0-9a-f]{12}$")
+SUMMARY_SAMPLES = 500  # samples used for the summary's bounds and peak speed
+
+
+class TrajectorySummary(BaseModel):
+    """What the API lists for each trajectory (docs/api.md)."""
+
+    id: str
+    name: str
+    builtin: bool
+    format: Literal["csv", "json", "yaml", "builtin"]
+    filename: str | None = None
+    duration_s: float
+    keyframes: int
+    created_at: str | None = None
+    size_bytes: int | None = None
+    position_min_m: list[float] = Field(description="bounding box of the planned positions")
+    position_max_m: list[float]
+    max_speed_m_s: float
+
+
+class TrajectoryNotFoundError(KeyError):
+    def __init__(self, trajectory_id: str) -> None:
+        super().__init__(trajectory_id)
+        self.trajectory_id = trajectory_id
+
+    def __str__(self) -> str:
+        return f"no trajectory with id {self.trajectory_id!r}"
+
+
+class UploadRejectedError(ValueError):
+    """The upload is not a trajectory file at all (name, suffix, encoding)."""
+
+
+class BuiltinReadOnlyError(ValueError):
+    pass
+
+
+class TrajectoryInvalidError(ValueError):
+    """The upload parsed as a file but is not a flyable trajectory; ``issues`` name each problem."""
+
+    def __init__(self, message: str, issues: list[TrajectoryIssue]) -> None:
+        super().__init__(message)
+        self.message = message
+        self.issues = issues
+
+
+def format_of(filename: str) -> TrajectoryFormat:
+    suffix = Path(filename).suffix.lower()
+    try:
+        return SUFFIX_FORMATS[suffix]
+    except KeyError:
+        raise UploadRejectedError(
+            f"file {filename!r} has suffix {suffix or '(none)'!r}; "
+            f"expected one of {', '.join(sorted(SUFFIX_FORMATS))}"
+        ) from None
+
+
+def _keyframe_count(traj: Trajectory) -> int:
+    frames = traj.keyframes
+    try:
+        return len(frames)
+    except TypeError:
+        return 0
+
+
+def summarise(
+    traj: Trajectory,
+    traj_id: str,
+    *,
+    builtin: bool,
+    fmt: Literal["csv", "json", "yaml", "builtin"],
+    filename: str | None = None,
+    created_at: str | None = None,
+    size_bytes: int | None = None,
+) -> TrajectorySummary:
+    t = np.linspace(0.0, traj.duration_s, SUMMARY_SAMPLES)
+    samples = traj.sample_many(t)
+    pos = np.asarray(samples.position, dtype=np.float64)
+    speed = np.linalg.norm(np.asarray(samples.velocity, dtype=np.float64), axis=1)
+    return TrajectorySummary(
+        id=traj_id,
+        name=traj.name,
+        builtin=builtin,
+        format=fmt,
+        filename=filename,
+        duration_s=float(traj.duration_s),
+        keyframes=_keyframe_count(traj),
+        created_at=created_at,
+        size_bytes=size_bytes,
+        position_min_m=[float(v) for v in pos.min(axis=0)],
+        position_max_m=[float(v) for v in pos.max(axis=0)],
+        max_speed_m_s=float(speed.max()) if speed.size else 0.0,
+    )
+
+
+class TrajectoryPreview(BaseModel):
+    t_s: list[float]
+    position_m: list[list[float]]
+    quat_wxyz: list[list[float]]
+    euler_deg: list[list[float]]
+    speed_m_s: list[float]
+
+
+def euler_deg_from_quat(quat_wxyz: np.ndarray) -> np.ndarray:
+    """(N,4) wxyz -> (N,3) roll, pitch, yaw in degrees (ZYX, body -> world), for display."""
+    out = np.empty((len(quat_wxyz), 3))
+    for k, q in enumerate(quat_wxyz):
+        R = quat_to_rot(q)
+        out[k, 0] = np.arctan2(R[2, 1], R[2, 2])
+        out[k, 1] = np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))
+        out[k, 2] = np.arctan2(R[1, 0], R[0, 0])
+    return np.rad2deg(out)
+
+
+def preview(traj: Trajectory, n: int) -> TrajectoryPreview:
+    t = np.linspace(0.0, traj.duration_s, n)
+    s = traj.sample_many(t)
+    quat = np.asarray(s.quat_wxyz, dtype=np.float64)
+    return TrajectoryPreview(
+        t_s=t.tolist(),
+        position_m=np.asarray(s.position, dtype=np.float64).tolist(),
+        quat_wxyz=quat.tolist(),
+        euler_deg=euler_deg_from_quat(quat).tolist(),
+        speed_m_s=np.linalg.norm(np.asarray(s.velocity, dtype=np.float64), axis=1).tolist(),
+    )
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:6]}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class TrajectoryStore:
+    """Uploaded and built-in trajectories. The constructor does no I/O; ``open()`` does."""
+
+    def __init__(self, directory: Path, model: VehicleModel) -> None:
+        self.directory = directory
+        self.model = model
+        self._lock = threading.Lock()
+        self._summaries: dict[str, TrajectorySummary] = {}
+        self._loaded: dict[str, Trajectory] = {}
+        self._builtin_summaries: dict[str, TrajectorySummary] = {}
+
+    def open(self) -> None:
+        self.directory.mkdir(parents=True, exist_ok=True)
+        for meta in sorted(self.directory.glob("*.json")):
+            if not _ID_RE.match(meta.stem):
+                continue
+            try:
+                summary = TrajectorySummary.model_validate_json(meta.read_bytes())
+            except ValueError:
+                continue  # unreadable summary: ignore it, the upload can be repeated
+            if self._source_path(summary).is_file():
+                self._summaries[summary.id] = summary
+
+    # ------------------------------------------------------------------ queries
+    def list(self) -> list[TrajectorySummary]:
+        builtins = [self._builtin_summary(name) for name in BUILTIN_TRAJECTORIES]
+        with self._lock:
+            uploaded = sorted(self._summaries.values(), key=lambda s: s.created_at or "")
+        return builtins + uploaded
+
+    def get(self, traj_id: str) -> TrajectorySummary:
+        if traj_id in BUILTIN_TRAJECTORIES:
+            return self._builtin_summary(traj_id)
+        with self._lock:
+            summary = self._summaries.get(traj_id)
+        if summary is None:
+            raise TrajectoryNotFoundError(traj_id)
+        return summary
+
+    def load(self, traj_id: str) -> Trajectory:
+        if traj_id in BUILTIN_TRAJECTORIES:
+            return builtin_trajectory(traj_id)
+        summary = self.get(traj_id)
+        with self._lock:
+            cached = self._loaded.get(traj_id)
+        if cached is not None:
+            return cached
+        fmt = summary.format
+        if fmt == "builtin":  # pragma: no cover - uploaded summaries never say builtin
+            raise TrajectoryNotFoundError(traj_id)
+        traj = parse_trajectory(self._source_path(summary).read_bytes(), fmt, name=summary.name)
+        with self._lock:
+            self._loaded[traj_id] = traj
+        return traj
+
+    def source_text(self, traj_id: str) -> str | None:
+        """The uploaded file's text (for the recording's metadata); None for built-ins."""
+        if traj_id in BUILTIN_TRAJECTORIES:
+            return None
+        summary = self.get(traj_id)
+        return self._source_path(summary).read_text(encoding="utf-8", errors="replace")
+
+    # ------------------------------------------------------------------ changes
+    def add(self, filename: str, data: bytes) -> TrajectorySummary:
+        """Parse, validate and store an upload.
+
+        Raises UploadRejectedError (not a trajectory file) or TrajectoryInvalidError (issues).
+        """
+        fmt = format_of(filename)
+        if not data.strip():
+            raise UploadRejectedError(f"file {filename!r} is empty")
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise UploadRejectedError(
+                f"file {filename!r} is not UTF-8 text (byte {exc.start})"
+            ) from None
+        name = Path(filename).stem or "trajectory"
+        try:
+            traj = parse_trajectory(data, fmt, name=name)
+        except TrajectoryError as exc:
+            raise TrajectoryInvalidError(
+                f"{filename!r} is not a valid {fmt} trajectory: {exc}", list(exc.issues)
+            ) from None
+        issues: list[TrajectoryIssue] = validate_trajectory(traj, self.model)
+        if issues:
+            raise TrajectoryInvalidError(
+                f"{filename!r} fails validation with {len(issues)} issue(s)", issues
+            )
+        traj_id = uuid.uuid4().hex[:12]
+        summary = summarise(
+            traj,
+            traj_id,
+            builtin=False,
+            fmt=fmt,
+            filename=Path(filename).name,
+            created_at=datetime.now(UTC).isoformat(timespec="seconds"),
+            size_bytes=len(data),
+        )
+        self.directory.mkdir(parents=True, exist_ok=True)
+        _write_atomic(self._source_path(summary), data)
+        _write_atomic(self.directory / f"{traj_id}.json", summary.model_dump_json().encode())
+        with self._lock:
+            self._summaries[traj_id] = summary
+            self._loaded[traj_id] = traj
+        return summary
+
+    def delete(self, traj_id: str) -> None:
+        if traj_id in BUILTIN_TRAJECTORIES:
+            raise BuiltinReadOnlyError(
+                f"{traj_id!r} is a built-in trajectory and cannot be deleted"
+            )
+        summary = self.get(traj_id)
+        (self.directory / f"{traj_id}.json").unlink(missing_ok=True)
+        self._source_path(summary).unlink(missing_ok=True)
+        with self._lock:
+            self._summaries.pop(traj_id, None)
+            self._loaded.pop(traj_id, None)
+
+    # ------------------------------------------------------------------ helpers
+    def _source_path(self, summary: TrajectorySummary) -> Path:
+        return self.directory / f"{summary.id}.{summary.format}"
+
+    def _builtin_summary(self, name: str) -> TrajectorySummary:
+        cached = self._builtin_summaries.get(name)
+        if cached is None:
+            cached = summarise(builtin_trajectory(name), name, builtin=True, fmt="builtin")
+            self._builtin_summaries[name] = cached
+        return cached

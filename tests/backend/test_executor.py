@@ -1,0 +1,180 @@
+"""TrajectoryExecutor: PX4-style offboard sequence, feed-forward, abort, link loss, refusals.
+
+The vehicle side is a recording port (the executor's VehiclePort protocol) so every setpoint
+and mode request is visible; the end-to-end flight against the real simulator is in
+test_e2e_sim.py.
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+from voliro_sim.trajectory import Trajectory, parse_trajectory
+from voliro_sim.types import Setpoint
+
+from voliro_gcs.trajectories import ExecutorBusyError, ModeResult, TrajectoryExecutor
+
+# A 1 s, 0.3 m climb at constant attitude from the hover point.
+CLIMB_CSV = "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1.0,0,0,1.8,1,0,0,0\n"
+PRESTREAM_S = 0.1
+
+
+def climb() -> Trajectory:
+    return parse_trajectory(CLIMB_CSV, "csv", name="climb")
+
+
+class RecordingPort:
+    """A vehicle that follows the setpoints exactly and accepts mode changes."""
+
+    def __init__(self, refuse_offboard: str | None = None) -> None:
+        self.setpoints: list[Setpoint] = []
+        self.modes: list[str] = []
+        self.connected = True
+        self.offboard = False
+        self.refuse_offboard = refuse_offboard
+        self.position = np.array([0.0, 0.0, 1.5])
+        self.quat = np.array([1.0, 0.0, 0.0, 0.0])
+        self.lose_link_after: int | None = None
+
+    def send_setpoint(self, setpoint: Setpoint) -> None:
+        self.setpoints.append(setpoint)
+        if self.lose_link_after is not None and len(self.setpoints) >= self.lose_link_after:
+            self.connected = False
+
+    def link_connected(self) -> bool:
+        return self.connected
+
+    def in_offboard(self) -> bool:
+        return self.offboard
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        return self.position, self.quat
+
+    async def request_offboard(self) -> ModeResult:
+        self.modes.append("OFFBOARD")
+        if self.refuse_offboard is not None:
+            return ModeResult(False, self.refuse_offboard)
+        self.offboard = True
+        return ModeResult(True)
+
+    async def request_hold(self) -> ModeResult:
+        self.modes.append("HOLD")
+        self.offboard = False
+        return ModeResult(True)
+
+
+async def wait_done(executor: TrajectoryExecutor, timeout_s: float = 10.0) -> None:
+    async def poll() -> None:
+        while executor.running:
+            await asyncio.sleep(0.01)
+
+    await asyncio.wait_for(poll(), timeout_s)
+
+
+async def test_executor_full_trajectory_streams_then_offboard_then_hold_done() -> None:
+    port = RecordingPort()
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    traj = climb()
+    status = executor.execute("climb", traj)
+    assert status.state == "running"
+    assert status.duration_s == pytest.approx(1.0)
+    await wait_done(executor)
+
+    final = executor.snapshot()
+    assert final.state == "done", final.message
+    assert final.progress == pytest.approx(1.0)
+    assert port.modes == ["OFFBOARD", "HOLD"]
+    # Setpoints came before the OFFBOARD request (PX4 refuses otherwise): the first ones are
+    # the start pose, and the stream ends at the final pose.
+    np.testing.assert_allclose(port.setpoints[0].position_m, [0.0, 0.0, 1.5], atol=1e-9)
+    np.testing.assert_allclose(port.setpoints[-1].position_m, [0.0, 0.0, 1.8], atol=1e-6)
+    # Feed-forward: mid-climb setpoints carry the trajectory's upward velocity.
+    vz = [sp.velocity_m_s[2] for sp in port.setpoints]
+    assert max(vz) > 0.2
+    assert executor.setpoints_sent == len(port.setpoints)
+
+
+async def test_executor_setpoints_equal_trajectory_samples_at_their_time() -> None:
+    port = RecordingPort()
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    traj = climb()
+    executor.execute("climb", traj)
+    await wait_done(executor)
+    # Every streamed setpoint is the trajectory at some t in [0, T]: its z fixes t on the
+    # monotone climb, and the velocity must match sample(t) there.
+    zs = np.array([sp.position_m[2] for sp in port.setpoints])
+    assert np.all(np.diff(zs) >= -1e-9), "setpoints went backwards in time"
+    ts = np.linspace(0.0, 1.0, 2001)
+    samples = traj.sample_many(ts)
+    for sp in port.setpoints[:: max(1, len(port.setpoints) // 20)]:
+        k = int(np.argmin(np.abs(samples.position[:, 2] - sp.position_m[2])))
+        np.testing.assert_allclose(sp.velocity_m_s, samples.velocity[k], atol=2e-2)
+
+
+async def test_executor_abort_mid_flight_switches_to_hold_and_stops_streaming() -> None:
+    port = RecordingPort()
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    while executor.snapshot().message != "flying":
+        await asyncio.sleep(0.01)
+    status = await executor.abort()
+    assert status.state == "aborted"
+    assert "operator" in status.message
+    assert port.modes[-1] == "HOLD"
+    sent = len(port.setpoints)
+    await asyncio.sleep(0.1)
+    assert len(port.setpoints) == sent, "setpoints kept coming after abort"
+    assert not executor.running
+
+
+async def test_executor_link_lost_stops_with_failed_state() -> None:
+    port = RecordingPort()
+    port.lose_link_after = 20
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    await wait_done(executor)
+    status = executor.snapshot()
+    assert status.state == "failed"
+    assert "link lost" in status.message
+    assert len(port.setpoints) == 20
+    assert "HOLD" not in port.modes  # nothing to command over a dead link
+
+
+async def test_executor_offboard_refused_fails_with_vehicle_reason() -> None:
+    port = RecordingPort(refuse_offboard="Offboard signal lost")
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    await wait_done(executor)
+    status = executor.snapshot()
+    assert status.state == "failed"
+    assert "Offboard signal lost" in status.message
+
+
+async def test_executor_second_execute_while_running_raises_busy() -> None:
+    port = RecordingPort()
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    with pytest.raises(ExecutorBusyError, match="still running"):
+        executor.execute("climb", climb())
+    await executor.abort()
+
+
+async def test_executor_vehicle_far_from_start_approaches_first() -> None:
+    port = RecordingPort()
+    port.position = np.array([2.0, 0.0, 1.0])  # hovering 2 m away from the start
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S, approach_timeout_s=0.3)
+    executor.execute("climb", climb())
+    await wait_done(executor)
+    status = executor.snapshot()
+    assert status.state == "failed"
+    assert "start pose" in status.message
+    assert port.modes == ["OFFBOARD", "HOLD"]
+    # During the approach only the start pose was streamed.
+    assert all(np.allclose(sp.position_m, [0.0, 0.0, 1.5]) for sp in port.setpoints)
+
+
+def test_executor_rate_below_50_hz_rejected() -> None:
+    with pytest.raises(ValueError, match="50 Hz"):
+        TrajectoryExecutor(RecordingPort(), rate_hz=20.0)
