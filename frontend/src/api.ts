@@ -66,6 +66,7 @@ function detailIssues(detail: unknown): TrajectoryIssue[] {
         field: String(i.field ?? ""),
         message: String(i.message ?? ""),
         limit: i.limit == null ? null : String(i.limit),
+        t_s: typeof i.t_s === "number" ? i.t_s : null,
       }));
     }
   }

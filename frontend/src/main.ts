@@ -85,7 +85,7 @@ function refreshStatus(): void {
   const linkOk = verdict.ok;
   setText(st.link, `link: ${ctx.streamState === "open" ? s.link.state : "no ground station"}`);
   st.link.className = `pill ${linkOk ? "good" : "bad"}`;
-  setText(st.mode, `mode: ${s.mode}`);
+  setText(st.mode, `mode: ${s.mode ?? "n/a"}`);
   setText(st.armed, s.armed ? "ARMED" : "disarmed");
   st.armed.className = `pill ${s.armed ? "warn" : ""}`;
   const b = s.battery;

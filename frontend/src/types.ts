@@ -43,7 +43,7 @@ export interface VehicleState {
   time_s: number;
   boot_time_ms: number;
   link: { state: LinkState; url: string; last_heartbeat_s: number | null; autopilot: string | null };
-  mode: string;
+  mode: string | null;
   armed: boolean;
   landed: boolean | null;
   position_m: Vec3 | null;
@@ -102,6 +102,8 @@ export interface TrajectoryIssue {
   field: string;
   message: string;
   limit: string | null;
+  /** time of the sample, s, when the server knows it */
+  t_s?: number | null;
 }
 
 export type FlightStatus = "recording" | "complete" | "recovered";

@@ -4,7 +4,8 @@
 import type { TrajectoryIssue } from "./types";
 
 export function formatIssue(issue: TrajectoryIssue): string {
-  const where = issue.index == null ? "File" : `Sample ${issue.index}`;
+  const at = issue.t_s != null && Number.isFinite(issue.t_s) ? ` (t = ${issue.t_s} s)` : "";
+  const where = issue.index == null ? "File" : `Sample ${issue.index}${at}`;
   const field = issue.field ? `, ${issue.field}` : "";
   const limit = issue.limit ? ` (limit: ${issue.limit})` : "";
   return `${where}${field}: ${issue.message}${limit}`;

@@ -35,7 +35,7 @@ describe("errorFromResponse", () => {
     const e = errorFromResponse(422, body, "Uploading a.csv");
     expect(e.message).toBe("Uploading a.csv was rejected: trajectory invalid.");
     expect(e.issues).toHaveLength(2);
-    expect(e.issues[0]).toEqual({ index: 12, field: "qw", message: "quaternion norm 1.3 is not 1", limit: "|q| = 1 +- 1e-3" });
+    expect(e.issues[0]).toEqual({ index: 12, field: "qw", message: "quaternion norm 1.3 is not 1", limit: "|q| = 1 +- 1e-3", t_s: null });
     expect(e.issues[1].limit).toBeNull();
   });
   it("test_error_422_fastapi_list_detail_names_field", () => {

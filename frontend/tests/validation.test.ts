@@ -9,6 +9,9 @@ describe("trajectory issue formatting", () => {
     expect(formatIssue(issue(12, "qw", "quaternion norm 1.3 is not 1", "|q| = 1 +- 1e-3")))
       .toBe("Sample 12, qw: quaternion norm 1.3 is not 1 (limit: |q| = 1 +- 1e-3)");
   });
+  it("test_format_sample_time_shown_when_known", () => {
+    expect(formatIssue({ ...issue(3, "t", "time does not increase"), t_s: 1.5 })).toBe("Sample 3 (t = 1.5 s), t: time does not increase");
+  });
   it("test_format_file_issue_without_limit", () => {
     expect(formatIssue(issue(null, "", "no samples"))).toBe("File: no samples");
   });

@@ -1,0 +1,53 @@
+"""Fixtures of the browser suite: the real simulator + ground station, and Chromium."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from stack import REPO, Stack, browser_context, missing_piece, start_stack
+
+SCREENSHOTS = REPO / "docs" / "screenshots"
+
+
+@pytest.fixture(scope="session")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    why = missing_piece()
+    if why:
+        pytest.skip(f"browser journey needs the real services: {why}")
+    s = start_stack(tmp_path_factory.mktemp("stack"), speed=1.0)
+    try:
+        yield s
+    finally:
+        s.stop_all()
+
+
+@pytest.fixture(scope="session")
+def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    from playwright.sync_api import sync_playwright
+
+    with (
+        sync_playwright() as pw,
+        browser_context(pw, tmp_path_factory.mktemp("chromium-profile")) as ctx,
+    ):
+        yield ctx
+
+
+@pytest.fixture(scope="session")
+def page(browser: Any, stack: Stack) -> Any:
+    p = browser.pages[0] if browser.pages else browser.new_page()
+    p.set_default_timeout(20_000)
+    p.goto(f"{stack.api_url}/#/live")
+    return p
+
+
+def shot(page: Any, name: str, full_page: bool = True) -> Path:
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    path = SCREENSHOTS / f"{name}.png"
+    page.screenshot(path=str(path), full_page=full_page)
+    return path

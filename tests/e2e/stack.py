@@ -1,0 +1,247 @@
+"""The real services for the browser tests and benchmarks/bench_frontend.py.
+
+Starts `voliro-sim run` and `voliro-gcs serve` as subprocesses on free loopback ports, waits for
+the ground station to see the vehicle, and launches Debian's Chromium through Playwright.
+`missing_piece()` names what is not there yet (command, browser, built frontend), so callers
+can skip with that precise reason instead of failing obscurely.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[2]
+FRONTEND_DIST = REPO / "frontend" / "dist"
+CHROMIUM = Path(os.environ.get("CHROMIUM", "/usr/bin/chromium"))
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+]
+TOKEN = "TESTTOKEN"
+VIEWPORT = {"width": 1366, "height": 860}  # a laptop screen
+STARTUP_TIMEOUT_S = 180.0  # first start compiles the simulator's numba kernels
+
+
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _command(name: str) -> list[str]:
+    """The console script from this venv (fast), else through uv."""
+    script = Path(sys.executable).parent / name
+    if script.exists():
+        return [str(script)]
+    uv = shutil.which("uv") or str(Path.home() / ".local/bin/uv")
+    return [uv, "run", "--frozen", name]
+
+
+def _help_ok(cmd: list[str]) -> str | None:
+    try:
+        r = subprocess.run([*cmd, "--help"], capture_output=True, text=True, timeout=120, cwd=REPO)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"`{' '.join(cmd)} --help` could not run: {exc}"
+    if r.returncode != 0:
+        last = (r.stderr.strip().splitlines() or ["(no output)"])[-1]
+        return f"`{' '.join(cmd[-2:])} --help` exits {r.returncode}: {last}"
+    return None
+
+
+def missing_piece() -> str | None:
+    """None when everything the browser tests need exists, else what is missing, in words."""
+    if not CHROMIUM.exists():
+        return f"{CHROMIUM} is missing (run `make chromium`: apt-get install chromium)"
+    if not (FRONTEND_DIST / "index.html").exists():
+        return "frontend/dist is not built (run `make frontend`)"
+    for name, sub, flags in (
+        ("voliro-sim", "run", ("--gcs-port", "--api-port", "--speed")),
+        ("voliro-gcs", "serve", ("--link", "--port", "--viser-port", "--data-dir", "--token")),
+    ):
+        cmd = [*_command(name), sub]
+        why = _help_ok(cmd)
+        if why:
+            return f"`{name} {sub}` is not runnable yet: {why}"
+        out = subprocess.run(
+            [*cmd, "--help"], capture_output=True, text=True, timeout=120, cwd=REPO
+        ).stdout
+        absent = [f for f in flags if f not in out]
+        if absent:
+            return f"`{name} {sub}` lacks the option(s) {', '.join(absent)}"
+    return None
+
+
+@dataclass
+class Stack:
+    api_url: str
+    viser_port: int
+    data_dir: Path
+    token: str
+    procs: dict[str, subprocess.Popen[bytes]] = field(default_factory=dict)
+    logs: dict[str, Path] = field(default_factory=dict)
+
+    def client(self) -> httpx.Client:
+        return httpx.Client(
+            base_url=self.api_url, timeout=10.0, headers={"Authorization": f"Bearer {self.token}"}
+        )
+
+    def state(self) -> dict[str, Any]:
+        r = httpx.get(f"{self.api_url}/api/state", timeout=5.0)
+        r.raise_for_status()
+        return dict(r.json())
+
+    def log_tail(self, lines: int = 30) -> str:
+        out = []
+        for name, path in self.logs.items():
+            text = path.read_text(errors="replace").splitlines()[-lines:] if path.exists() else []
+            out.append(f"--- {name} ({path}) ---\n" + "\n".join(text))
+        return "\n".join(out)
+
+    def stop(self, name: str) -> None:
+        p = self.procs.pop(name, None)
+        if p is None or p.poll() is not None:
+            return
+        p.terminate()
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=5)
+
+    def stop_all(self) -> None:
+        for name in ("gcs", "sim"):
+            self.stop(name)
+
+
+def wait_for(
+    predicate: Any, timeout_s: float, what: str, stack: Stack | None = None, poll_s: float = 0.25
+) -> Any:
+    """Poll `predicate()` until truthy; raise with `what` and the service logs on timeout."""
+    deadline = time.monotonic() + timeout_s
+    last_exc: Exception | None = None
+    while time.monotonic() < deadline:
+        try:
+            v = predicate()
+            if v:
+                return v
+        except Exception as exc:  # the service may not be up yet
+            last_exc = exc
+        if stack:
+            for name, p in stack.procs.items():
+                if p.poll() is not None:
+                    raise RuntimeError(
+                        f"{name} exited with {p.returncode} while waiting for {what}\n"
+                        + stack.log_tail()
+                    )
+        time.sleep(poll_s)
+    raise TimeoutError(
+        f"timed out after {timeout_s:.0f} s waiting for {what} (last error: {last_exc})\n"
+        + (stack.log_tail() if stack else "")
+    )
+
+
+def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
+    """Simulator + ground station on free ports; returns once the link is connected."""
+    gcs_udp = free_port(socket.SOCK_DGRAM)
+    sim_api_udp = free_port(socket.SOCK_DGRAM)
+    api_port = free_port()
+    viser_port = free_port()
+    data_dir = workdir / "data"
+    data_dir.mkdir(parents=True, exist_ok=True)
+    stack = Stack(
+        api_url=f"http://127.0.0.1:{api_port}",
+        viser_port=viser_port,
+        data_dir=data_dir,
+        token=TOKEN,
+    )
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    cmds = {
+        "gcs": [
+            *_command("voliro-gcs"),
+            "serve",
+            "--link",
+            f"udpin://127.0.0.1:{gcs_udp}",
+            "--port",
+            str(api_port),
+            "--viser-port",
+            str(viser_port),
+            "--data-dir",
+            str(data_dir),
+            "--token",
+            TOKEN,
+            "--frontend-dir",
+            str(FRONTEND_DIST),
+        ],
+        "sim": [
+            *_command("voliro-sim"),
+            "run",
+            "--gcs-port",
+            str(gcs_udp),
+            "--api-port",
+            str(sim_api_udp),
+            "--speed",
+            str(speed),
+        ],
+    }
+    try:
+        for name, cmd in cmds.items():
+            log = workdir / f"{name}.log"
+            stack.logs[name] = log
+            with log.open("wb") as fh:
+                stack.procs[name] = subprocess.Popen(
+                    cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=REPO, env=env
+                )
+        wait_for(
+            lambda: httpx.get(f"{stack.api_url}/api/health", timeout=2.0).status_code == 200,
+            STARTUP_TIMEOUT_S,
+            "the ground station API",
+            stack,
+        )
+        wait_for(
+            lambda: (
+                stack.state()["link"]["state"] == "connected"
+                and stack.state()["position_m"] is not None
+            ),
+            STARTUP_TIMEOUT_S,
+            "the vehicle link (link.state connected, position reported)",
+            stack,
+        )
+    except BaseException:
+        stack.stop_all()
+        raise
+    return stack
+
+
+@contextlib.contextmanager
+def browser_context(playwright: Any, user_data_dir: Path) -> Any:
+    """A fresh persistent Chromium context (Debian's browser; never a downloaded one)."""
+    ctx = playwright.chromium.launch_persistent_context(
+        str(user_data_dir),
+        executable_path=str(CHROMIUM),
+        args=CHROMIUM_ARGS,
+        headless=True,
+        viewport=VIEWPORT,
+        accept_downloads=True,
+    )
+    try:
+        yield ctx
+    finally:
+        ctx.close()

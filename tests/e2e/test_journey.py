@@ -1,0 +1,251 @@
+"""The whole user journey in Debian's headless Chromium against the real simulator and ground
+station: watch Live, be refused without a token, upload an invalid and a valid trajectory,
+fly it, find the flight, read its report, download and check its MCAP, see the link-lost banner.
+
+The tests run in file order and share one browser page and one vehicle (module state), like a
+person working through the app; each asserts on what the page shows.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from conftest import shot
+from stack import Stack, wait_for
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+FLY_TIMEOUT_S = 120.0
+VALID_NAME = "e2e_square"
+journey: dict[str, Any] = {}
+
+
+def _expect() -> Any:
+    from playwright.sync_api import expect
+
+    return expect
+
+
+def _confirm(page: Any) -> None:
+    page.get_by_test_id("confirm-ok").click()
+
+
+def _valid_csv() -> str:
+    """A 10 s box in x/y with a 30 deg yaw swing, starting and ending at rest at hover."""
+    rows = ["t,x,y,z,qw,qx,qy,qz"]
+    keys = [
+        (0.0, 0.0, 0.0, 0.0),
+        (2.5, 0.4, 0.0, 15.0),
+        (5.0, 0.4, 0.4, 30.0),
+        (7.5, 0.0, 0.4, 15.0),
+        (10.0, 0.0, 0.0, 0.0),
+    ]
+    for t, x, y, yaw_deg in keys:
+        half = math.radians(yaw_deg) / 2
+        rows.append(f"{t},{x},{y},1.5,{math.cos(half):.9f},0,0,{math.sin(half):.9f}")
+    return "\n".join(rows) + "\n"
+
+
+INVALID_CSV = (
+    "\n".join(
+        [
+            "t,x,y,z,qw,qx,qy,qz",
+            "0,0,0,1.5,1,0,0,0",
+            "1,0,0,1.5,1.3,0,0,0",  # sample 1: quaternion norm 1.3
+            "0.5,0,0,1.5,1,0,0,0",  # sample 2: time goes back
+            "2,50,0,1.5,1,0,0,0",  # sample 3: 50 m in 1.5 s, over every speed limit / geofence
+        ]
+    )
+    + "\n"
+)
+
+
+def test_live_page_telemetry_updates_and_vehicle_shown(page: Any, stack: Stack) -> None:
+    expect = _expect()
+    expect(page.get_by_test_id("hdr-link")).to_have_text(re.compile("connected"))
+    t1 = page.get_by_test_id("live-time").inner_text()
+    expect(page.get_by_test_id("live-time")).not_to_have_text(t1)  # vehicle time advances
+    expect(page.get_by_test_id("live-position")).to_have_text(
+        re.compile(r"-?\d+\.\d+, -?\d+\.\d+, -?\d+\.\d+")
+    )
+    expect(page.get_by_test_id("viser")).to_have_attribute(
+        "src", re.compile(rf":{stack.viser_port}")
+    )
+    expect(page.locator("[data-testid=link-banner]")).to_be_hidden()
+    expect(page.get_by_test_id("token-status")).to_have_text(re.compile("Read-only"))
+
+
+def test_control_without_token_refused_in_words(page: Any) -> None:
+    expect = _expect()
+    page.get_by_test_id("cmd-arm").click()
+    _confirm(page)
+    expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("needs the control token"))
+    shot(page, "live-read-only")
+
+
+def test_wrong_token_rejected_then_right_token_enables_control(page: Any, stack: Stack) -> None:
+    expect = _expect()
+    page.fill("#token", "not-the-token")
+    page.keyboard.press("Enter")
+    expect(page.get_by_test_id("token-status")).to_have_text(re.compile("rejected"))
+    page.fill("#token", stack.token)
+    page.get_by_role("button", name="Use token").click()
+    expect(page.get_by_test_id("token-status")).to_have_text("Control enabled")
+
+
+def test_live_takeoff_vehicle_moves(page: Any, stack: Stack) -> None:
+    expect = _expect()
+    page.get_by_test_id("cmd-arm").click()
+    _confirm(page)
+    expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("Arm: accepted"))
+    page.get_by_test_id("cmd-takeoff").click()
+    _confirm(page)
+    expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("Take off: accepted"))
+    expect(page.get_by_test_id("hdr-armed")).to_have_text("ARMED")
+
+    # the vehicle climbs: the position shown on the page passes 1 m altitude
+    def airborne() -> bool:
+        z = float(page.get_by_test_id("live-position").inner_text().split(",")[2])
+        return z > 1.0
+
+    wait_for(airborne, 60, "the Live page to show the vehicle above 1 m", stack)
+    wait_for(
+        lambda: stack.state()["mode"] not in ("TAKEOFF", None), 60, "take-off to finish", stack
+    )
+    expect(page.locator(".bar-value").first).to_have_text(re.compile(r"\d+\.\d W"))
+    expect(page.get_by_test_id("live-eta-p")).to_have_text(re.compile(r"\d\.\d{3}"))
+    assert int(page.locator("figure.plot").first.get_attribute("data-points") or 0) > 10
+    shot(page, "live")
+
+
+def test_invalid_trajectory_lists_issues_per_sample(page: Any, tmp_path: Path) -> None:
+    expect = _expect()
+    page.goto(page.url.split("#")[0] + "#/trajectories")
+    bad = tmp_path / "e2e_bad.csv"
+    bad.write_text(INVALID_CSV)
+    page.set_input_files("#traj-file", str(bad))
+    result = page.get_by_test_id("upload-result")
+    expect(result).to_have_text(re.compile("e2e_bad.csv was rejected"))
+    items = page.get_by_test_id("issues").locator("li")
+    expect(items.first).to_have_text(re.compile(r"^Sample \d+"))
+    texts = items.all_inner_texts()
+    assert any(t.startswith("Sample 1") for t in texts), texts
+    assert any("limit:" in t for t in texts), texts
+    shot(page, "trajectories-invalid")
+
+
+def test_valid_trajectory_previewed_flown_with_progress(
+    page: Any, stack: Stack, tmp_path: Path
+) -> None:
+    expect = _expect()
+    good = tmp_path / f"{VALID_NAME}.csv"
+    good.write_text(_valid_csv())
+    page.set_input_files("#traj-file", str(good))
+    expect(page.get_by_test_id("upload-result")).to_have_text(re.compile("is valid"))
+    expect(page.get_by_test_id("preview").locator("figure.plot").first).to_have_attribute(
+        "data-points", re.compile(r"[1-9]\d*")
+    )
+    row = page.locator("tr[data-traj]", has_text=VALID_NAME)
+    row.get_by_role("button", name="Fly").click()
+    _confirm(page)
+    expect(page.get_by_test_id("exec-state")).to_have_text(re.compile("running"), timeout=30_000)
+    progress = page.get_by_test_id("exec-progress")
+    wait_for(
+        lambda: float(progress.evaluate("p => p.value")) > 0.2, 60, "progress past 20 %", stack
+    )
+    shot(page, "trajectories-flying")
+    expect(page.get_by_test_id("exec-state")).to_have_text(
+        re.compile("done"), timeout=FLY_TIMEOUT_S * 1000
+    )
+    assert float(progress.evaluate("p => p.value")) == pytest.approx(1.0)
+
+
+def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
+    expect = _expect()
+    page.goto(page.url.split("#")[0] + "#/live")
+    page.get_by_test_id("cmd-land").click()
+    _confirm(page)
+    expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("Land: accepted"))
+    wait_for(lambda: stack.state()["landed"] is True, 90, "the vehicle to land", stack)
+    if stack.state()["armed"]:
+        page.get_by_test_id("cmd-disarm").click()
+        _confirm(page)
+    wait_for(lambda: not stack.state()["armed"], 30, "the vehicle to disarm", stack)
+    page.goto(page.url.split("#")[0] + "#/flights")
+    row = page.locator("tr[data-flight]").first
+    wait_for(
+        lambda: "complete" in row.inner_text() or "recovered" in row.inner_text(),
+        30,
+        "the flight to be complete",
+        stack,
+    )
+    page.reload()
+    row = page.locator("tr[data-flight]").first
+    expect(row).to_contain_text(VALID_NAME)
+    journey["flight_id"] = row.get_attribute("data-flight")
+    shot(page, "flights")
+
+
+def test_report_plots_and_maps_drawn(page: Any) -> None:
+    expect = _expect()
+    flight_id = journey.get("flight_id")
+    assert flight_id, "no flight found by the previous test"
+    page.locator(f"tr[data-flight='{flight_id}']").get_by_role("link", name="Report").click()
+    plots = page.get_by_test_id("report-plots").locator("figure.plot")
+    expect(plots).to_have_count(7)
+    for i in range(7):
+        expect(plots.nth(i)).to_have_attribute("data-points", re.compile(r"[1-9]\d*"))
+        expect(plots.nth(i).locator("canvas")).to_have_count(1)
+    maps = page.get_by_test_id("report-maps").locator("figure.map canvas")
+    expect(maps).to_have_count(7, timeout=60_000)
+    # the canvases are painted (not blank): sample a pixel in the map area
+    painted = maps.first.evaluate(
+        "c => { const d = c.getContext('2d').getImageData(200, 110, 1, 1).data; return d[3] > 0; }"
+    )
+    assert painted
+    expect(page.get_by_test_id("report-metrics")).to_contain_text("energy")
+    shot(page, "report")
+
+
+def test_mcap_download_is_valid_mcap(page: Any, tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    flight_id = journey.get("flight_id")
+    assert flight_id, "no flight found by the previous test"
+    with page.expect_download() as dl:
+        page.get_by_role("link", name="Download MCAP").click()
+    path = tmp_path / "flight.mcap"
+    dl.value.save_as(str(path))
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count > 100
+        topics = {c.topic for c in summary.channels.values()}
+        n = sum(1 for _ in reader.iter_messages())
+    assert n == summary.statistics.message_count
+    assert all(t.startswith("/") for t in topics), topics
+
+
+def test_link_lost_banner_on_every_page(page: Any, stack: Stack) -> None:
+    expect = _expect()
+    stack.stop("sim")
+    base = page.url.split("#")[0]
+    for route, name in (
+        ("#/live", "link-lost-live"),
+        ("#/trajectories", None),
+        ("#/flights", None),
+    ):
+        page.goto(base + route)
+        banner = page.get_by_test_id("link-banner")
+        expect(banner).to_be_visible(timeout=30_000)
+        expect(banner).to_have_text(re.compile("link lost|Waiting for the vehicle"))
+        if name:
+            shot(page, name)
