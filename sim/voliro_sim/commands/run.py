@@ -1,0 +1,197 @@
+"""`voliro-sim run`: the simulated VoliroX with its PX4-like MAVLink endpoint.
+
+Like PX4 SITL: telemetry goes to the ground station on UDP 14550 and to the API link on 14540
+(MAVSDK listens there with ``udpin://0.0.0.0:14540``); both reply to whoever talks to them.
+Runs until SIGINT/SIGTERM (or ``--duration`` of simulated time) and exits cleanly, closing the
+onboard log of a flight still in progress.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    net = parser.add_argument_group("MAVLink links")
+    net.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="host the vehicle sends telemetry to (default 127.0.0.1)",
+    )
+    net.add_argument(
+        "--gcs-port",
+        type=int,
+        default=14550,
+        help="ground-station port the vehicle sends to (default 14550)",
+    )
+    net.add_argument(
+        "--api-port",
+        type=int,
+        default=14540,
+        help="API/MAVSDK port the vehicle sends to (default 14540)",
+    )
+    net.add_argument(
+        "--bind-host",
+        default="127.0.0.1",
+        help="local address the links bind (default 127.0.0.1; 0.0.0.0 serves a LAN)",
+    )
+    net.add_argument(
+        "--gcs-bind-port",
+        type=int,
+        default=18570,
+        help="local port of the GCS link (PX4 SITL: 18570; 0 = any free port)",
+    )
+    net.add_argument(
+        "--api-bind-port",
+        type=int,
+        default=14580,
+        help="local port of the API link (PX4 SITL: 14580; 0 = any free port)",
+    )
+    net.add_argument(
+        "--home",
+        type=float,
+        nargs=3,
+        metavar=("LAT_DEG", "LON_DEG", "ALT_M"),
+        help="home position for GLOBAL_POSITION_INT (default PX4 SITL's Zurich home)",
+    )
+    sim = parser.add_argument_group("simulation")
+    sim.add_argument("--config", type=Path, help="vehicle TOML (default: the VoliroX config)")
+    sim.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per wall second (1 = real time; 0 = lockstep, as fast as possible)",
+    )
+    sim.add_argument("--seed", type=int, default=0, help="seed of the estimator noise and gusts")
+    sim.add_argument(
+        "--duration",
+        type=float,
+        help="stop after this much simulated time, s (default: until SIGINT/SIGTERM)",
+    )
+    sim.add_argument(
+        "--wind", type=float, nargs=3, metavar=("E", "N", "U"), help="mean wind in world ENU, m/s"
+    )
+    sim.add_argument("--gust-std", type=float, help="gust standard deviation per axis, m/s")
+    sim.add_argument("--gust-tau", type=float, help="gust correlation time, s")
+    sim.add_argument(
+        "--coaxial-interference",
+        action="store_true",
+        help="lower rotors lose thrust in the upper rotors' wake",
+    )
+    sim.add_argument(
+        "--airflow-interference",
+        action="store_true",
+        help="thrust loss between arms (the paper's cartwheel remark)",
+    )
+    sim.add_argument(
+        "--log-dir",
+        type=Path,
+        default=Path("sim-logs"),
+        help="where onboard ULog files are written and served (default ./sim-logs)",
+    )
+    sim.add_argument("--no-logs", action="store_true", help="write no onboard logs")
+
+
+def _port(value: int, name: str, allow_zero: bool) -> str | None:
+    lo = 0 if allow_zero else 1
+    if not lo <= value <= 65535:
+        return f"{name} must be in [{lo}, 65535], got {value}"
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from voliro_sim.flight import Runner, Simulator
+    from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
+    from voliro_sim.mavlink.telemetry import Home
+    from voliro_sim.model import ConfigError, VehicleModel
+    from voliro_sim.physics import SimConfig
+    from voliro_sim.physics.config import SimConfigError
+
+    errors = [
+        e
+        for e in (
+            _port(args.gcs_port, "--gcs-port", False),
+            _port(args.api_port, "--api-port", False),
+            _port(args.gcs_bind_port, "--gcs-bind-port", True),
+            _port(args.api_bind_port, "--api-bind-port", True),
+        )
+        if e
+    ]
+    if not (math.isfinite(args.speed) and args.speed >= 0.0):
+        errors.append(f"--speed must be >= 0, got {args.speed}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        errors.append(f"--duration must be > 0 s, got {args.duration}")
+    if args.home is not None:
+        lat, lon, alt = args.home
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0 and math.isfinite(alt)):
+            errors.append(f"--home must be a latitude, longitude and altitude, got {args.home}")
+    if errors:
+        for e in errors:
+            print(f"voliro-sim run: {e}", file=sys.stderr)
+        return 2
+
+    try:
+        model = VehicleModel.from_file(args.config) if args.config else VehicleModel.default()
+        sim_config = SimConfig(
+            coaxial_interference=args.coaxial_interference,
+            airflow_interference=args.airflow_interference,
+        )
+        if args.wind is not None:
+            sim_config = replace(sim_config, wind_mean_m_s=tuple(args.wind))
+        if args.gust_std is not None:
+            sim_config = replace(sim_config, wind_gust_std_m_s=args.gust_std)
+        if args.gust_tau is not None:
+            sim_config = replace(sim_config, wind_gust_tau_s=args.gust_tau)
+        sim = Simulator(model, sim_config.validated(), seed=args.seed)
+    except (ConfigError, SimConfigError, OSError) as exc:
+        print(f"voliro-sim run: {exc}", file=sys.stderr)
+        return 2
+
+    config = EndpointConfig(
+        host=args.host,
+        gcs_port=args.gcs_port,
+        api_port=args.api_port,
+        bind_host=args.bind_host,
+        gcs_bind_port=args.gcs_bind_port,
+        api_bind_port=args.api_bind_port,
+        log_dir=None if args.no_logs else args.log_dir,
+        home=Home(*args.home) if args.home is not None else Home(),
+    )
+    endpoint = MavlinkEndpoint(sim, config)
+    try:
+        endpoint.start()
+    except OSError as exc:
+        print(f"voliro-sim run: cannot bind the MAVLink links: {exc}", file=sys.stderr)
+        return 1
+    runner = Runner(sim, speed=args.speed if args.speed > 0 else None, on_tick=endpoint.on_tick)
+
+    def _stop(signum: int, _frame: FrameType | None) -> None:
+        runner.stop()
+
+    previous = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    gh, gp = endpoint.gcs_address
+    ah, ap = endpoint.api_address
+    speed = "lockstep (as fast as possible)" if args.speed == 0 else f"{args.speed:g}x real time"
+    print(f"voliro-sim: VoliroX (MAVLink system 1, component 1) at {speed}, seed {args.seed}")
+    print(f"  GCS link: udp {gh}:{gp} -> {args.host}:{args.gcs_port}")
+    print(
+        f"  API link: udp {ah}:{ap} -> {args.host}:{args.api_port}  "
+        f"(MAVSDK: udpin://0.0.0.0:{args.api_port})"
+    )
+    print(f"  onboard logs: {'off' if config.log_dir is None else config.log_dir.resolve()}")
+    print("  Ctrl-C to stop", flush=True)
+    try:
+        runner.run(args.duration)
+    finally:
+        endpoint.stop()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    print(f"voliro-sim: stopped at t = {sim.time_s:.3f} s", flush=True)
+    return 0

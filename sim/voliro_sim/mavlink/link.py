@@ -1,0 +1,151 @@
+"""One UDP MAVLink link of the endpoint: a non-blocking socket, its peers, MAVLink 2 codec.
+
+Like PX4 SITL, each link binds a local port and sends to a configured remote (the ground
+station on 14550, the API/MAVSDK on 14540); every address that sends us a valid MAVLink
+packet becomes a peer too, so replies and telemetry reach whoever talks to the vehicle.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from voliro_sim.mavlink.dialect import voliro as mavlink
+
+Address = tuple[str, int]
+
+# A peer that has not sent anything for this long (wall time) stops getting telemetry; the
+# configured remote is never dropped.
+PEER_TIMEOUT_S = 10.0
+MAX_PEERS = 8
+# Datagrams read per poll, so a flood cannot starve the simulation step.
+MAX_DATAGRAMS_PER_POLL = 256
+SYSTEM_ID = 1
+COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
+
+
+@dataclass
+class LinkStats:
+    received: int = 0
+    sent: int = 0
+    bad_packets: int = 0  # CRC errors, garbage bytes, unknown message ids
+    send_errors: int = 0
+
+
+@dataclass
+class _Peer:
+    parser: Any
+    last_seen_s: float
+    system_id: int = 0
+    component_id: int = 0
+
+
+@dataclass
+class UdpLink:
+    """A MAVLink link over UDP. ``open`` binds; nothing is done in the constructor."""
+
+    name: str
+    bind_host: str
+    bind_port: int
+    remote: Address | None
+    stats: LinkStats = field(default_factory=LinkStats)
+
+    def __post_init__(self) -> None:
+        self._sock: socket.socket | None = None
+        self._tx = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self._peers: dict[Address, _Peer] = {}
+
+    @property
+    def mav(self) -> Any:
+        """The pymavlink MAVLink object used to build outgoing messages (``*_encode``)."""
+        return self._tx
+
+    def open(self) -> None:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((self.bind_host, self.bind_port))
+        sock.setblocking(False)
+        self._sock = sock
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    @property
+    def local_address(self) -> Address:
+        if self._sock is None:
+            raise RuntimeError(f"link {self.name} is not open")
+        host, port = self._sock.getsockname()[:2]
+        return str(host), int(port)
+
+    def peers(self) -> list[Address]:
+        """Where telemetry goes: the configured remote plus recently heard senders."""
+        now = time.monotonic()
+        for addr in [a for a, p in self._peers.items() if now - p.last_seen_s > PEER_TIMEOUT_S]:
+            del self._peers[addr]
+        out = [self.remote] if self.remote is not None else []
+        out.extend(a for a in self._peers if a != self.remote)
+        return out
+
+    def receive(self) -> list[tuple[Any, Address]]:
+        """Every valid message waiting on the socket, with its sender; never raises on input."""
+        if self._sock is None:
+            return []
+        out: list[tuple[Any, Address]] = []
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                data, raw_addr = self._sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            except OSError:
+                # ICMP port unreachable from a remote nobody listens on surfaces here on Linux.
+                continue
+            addr: Address = (str(raw_addr[0]), int(raw_addr[1]))
+            peer = self._peers.get(addr)
+            if peer is None:
+                parser = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+                parser.robust_parsing = True
+                peer = _Peer(parser=parser, last_seen_s=0.0)
+            msgs = self._parse(peer.parser, data)
+            if not msgs:
+                continue
+            peer.last_seen_s = time.monotonic()
+            if addr not in self._peers and len(self._peers) < MAX_PEERS:
+                self._peers[addr] = peer
+            for msg in msgs:
+                peer.system_id = msg.get_srcSystem()
+                peer.component_id = msg.get_srcComponent()
+                out.append((msg, addr))
+        return out
+
+    def _parse(self, parser: Any, data: bytes) -> list[Any]:
+        good: list[Any] = []
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception:  # pymavlink raises MAVError on some malformed input
+            self.stats.bad_packets += 1
+            return good
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA" or msg.get_msgId() < 0:
+                self.stats.bad_packets += 1
+                continue
+            self.stats.received += 1
+            good.append(msg)
+        return good
+
+    def send(self, msg: Any, to: Address | None = None) -> None:
+        """Send one message to one address, or to every peer when ``to`` is None."""
+        if self._sock is None:
+            return
+        buf = msg.pack(self._tx)
+        self._tx.seq = (self._tx.seq + 1) % 256
+        for addr in [to] if to is not None else self.peers():
+            try:
+                self._sock.sendto(buf, addr)
+                self.stats.sent += 1
+            except OSError:
+                # Full buffers, or an unreachable remote: telemetry is best-effort like PX4's.
+                self.stats.send_errors += 1

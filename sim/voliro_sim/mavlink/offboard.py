@@ -1,0 +1,190 @@
+"""Combine SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET into one 6-DOF Setpoint.
+
+The contract (docs/architecture.md): the setpoint is the latest position target (position,
+velocity, acceleration, NED) plus the latest attitude target (quaternion, body rates, FRD).
+Rules, as in docs/mavlink.md:
+- fields whose type_mask bit says "ignore" are not used: an ignored position axis holds the
+  current estimate on that axis, ignored velocity/acceleration are zero;
+- the attitude is the latest SET_ATTITUDE_TARGET quaternion; without one, the level attitude
+  of the position target's yaw; without that, the attitude being held (the current setpoint's);
+- the angular velocity is the attitude target's body rates, else the position target's yaw
+  rate about the vertical;
+- a message with a NaN/inf in a used field, an unknown frame, FORCE_SET, or a value outside the
+  endpoint's sanity bounds is refused whole (the previous setpoint stays) with a reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from voliro_sim.mavlink import frames
+from voliro_sim.mavlink.dialect import voliro as mavlink
+from voliro_sim.types import FloatArray, KinematicState, Setpoint
+
+# Sanity bounds of the protocol layer (not vehicle limits: the flight software applies those).
+MAX_POSITION_M = 1000.0
+MAX_VELOCITY_M_S = 100.0
+MAX_ACCELERATION_M_S2 = 100.0
+MAX_RATE_RAD_S = 50.0
+# A quaternion further than this from unit norm is refused, closer ones are normalised.
+QUAT_NORM_TOLERANCE = 0.1
+
+_PT = mavlink
+_POS_IGNORE = (
+    _PT.POSITION_TARGET_TYPEMASK_X_IGNORE,
+    _PT.POSITION_TARGET_TYPEMASK_Y_IGNORE,
+    _PT.POSITION_TARGET_TYPEMASK_Z_IGNORE,
+)
+_VEL_IGNORE = (
+    _PT.POSITION_TARGET_TYPEMASK_VX_IGNORE,
+    _PT.POSITION_TARGET_TYPEMASK_VY_IGNORE,
+    _PT.POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+)
+_ACC_IGNORE = (
+    _PT.POSITION_TARGET_TYPEMASK_AX_IGNORE,
+    _PT.POSITION_TARGET_TYPEMASK_AY_IGNORE,
+    _PT.POSITION_TARGET_TYPEMASK_AZ_IGNORE,
+)
+_RATE_IGNORE = (
+    _PT.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
+    _PT.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
+    _PT.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+)
+
+
+class SetpointError(ValueError):
+    """A setpoint message that is ignored; the message says why (sent as STATUSTEXT)."""
+
+
+@dataclass
+class _PositionTarget:
+    position_ned: list[float | None]  # None = axis ignored
+    velocity_ned: FloatArray
+    acceleration_ned: FloatArray
+    yaw_rad: float | None
+    yaw_rate_rad_s: float | None
+
+
+@dataclass
+class _AttitudeTarget:
+    quat_enu_flu: FloatArray | None
+    rates_flu: FloatArray | None
+
+
+def _finite(name: str, value: float, bound: float) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise SetpointError(f"offboard setpoint ignored: {name} is not finite")
+    if abs(v) > bound:
+        raise SetpointError(f"offboard setpoint ignored: |{name}| = {abs(v):.3g} > {bound:g}")
+    return v
+
+
+class OffboardAssembler:
+    """Keeps the latest position and attitude targets and builds the combined Setpoint."""
+
+    def __init__(self) -> None:
+        self._pos: _PositionTarget | None = None
+        self._att: _AttitudeTarget | None = None
+
+    def reset(self) -> None:
+        self._pos = None
+        self._att = None
+
+    def position_target(
+        self, msg: Any, estimate: KinematicState, held: Setpoint | None
+    ) -> Setpoint:
+        """Accept a SET_POSITION_TARGET_LOCAL_NED; raises SetpointError."""
+        if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
+            raise SetpointError(
+                f"offboard setpoint ignored: frame {msg.coordinate_frame}"
+                " (only MAV_FRAME_LOCAL_NED)"
+            )
+        mask = int(msg.type_mask)
+        if mask & mavlink.POSITION_TARGET_TYPEMASK_FORCE_SET:
+            raise SetpointError("offboard setpoint ignored: force setpoints are not supported")
+        pos: list[float | None] = []
+        for name, bit, value in zip("xyz", _POS_IGNORE, (msg.x, msg.y, msg.z), strict=True):
+            pos.append(None if mask & bit else _finite(name, value, MAX_POSITION_M))
+        vel = np.zeros(3)
+        for i, (name, bit, value) in enumerate(
+            zip(("vx", "vy", "vz"), _VEL_IGNORE, (msg.vx, msg.vy, msg.vz), strict=True)
+        ):
+            if not mask & bit:
+                vel[i] = _finite(name, value, MAX_VELOCITY_M_S)
+        acc = np.zeros(3)
+        for i, (name, bit, value) in enumerate(
+            zip(("afx", "afy", "afz"), _ACC_IGNORE, (msg.afx, msg.afy, msg.afz), strict=True)
+        ):
+            if not mask & bit:
+                acc[i] = _finite(name, value, MAX_ACCELERATION_M_S2)
+        yaw = None
+        if not mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE:
+            yaw = _finite("yaw", msg.yaw, 4.0 * math.pi)
+        yaw_rate = None
+        if not mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE:
+            yaw_rate = _finite("yaw_rate", msg.yaw_rate, MAX_RATE_RAD_S)
+        self._pos = _PositionTarget(pos, vel, acc, yaw, yaw_rate)
+        return self._build(estimate, held)
+
+    def attitude_target(
+        self, msg: Any, estimate: KinematicState, held: Setpoint | None
+    ) -> Setpoint:
+        """Accept a SET_ATTITUDE_TARGET; raises SetpointError."""
+        mask = int(msg.type_mask)
+        quat = None
+        if not mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            q = np.array([_finite(f"q[{i}]", v, 2.0) for i, v in enumerate(msg.q)])
+            norm = float(np.linalg.norm(q))
+            if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+                raise SetpointError(f"offboard setpoint ignored: |q| = {norm:.3g} is not 1")
+            quat = frames.quat_ned_frd_to_enu_flu(q / norm)
+        rates = None
+        if any(not mask & bit for bit in _RATE_IGNORE):
+            frd = np.zeros(3)
+            values = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+            for i, (name, bit, value) in enumerate(
+                zip(("roll_rate", "pitch_rate", "yaw_rate"), _RATE_IGNORE, values, strict=True)
+            ):
+                if not mask & bit:
+                    frd[i] = _finite(name, value, MAX_RATE_RAD_S)
+            rates = frames.frd_to_flu(frd)
+        if quat is None and rates is None:
+            raise SetpointError("offboard setpoint ignored: attitude target ignores everything")
+        self._att = _AttitudeTarget(quat, rates)
+        return self._build(estimate, held)
+
+    def _build(self, estimate: KinematicState, held: Setpoint | None) -> Setpoint:
+        sp = Setpoint()
+        est_ned = frames.enu_to_ned(estimate.position_m)
+        held_quat = held.quat_wxyz if held is not None else estimate.quat_wxyz
+        if self._pos is not None:
+            ned = np.array(
+                [est_ned[i] if v is None else v for i, v in enumerate(self._pos.position_ned)]
+            )
+            sp.position_m = frames.ned_to_enu(ned)
+            sp.velocity_m_s = frames.ned_to_enu(self._pos.velocity_ned)
+            sp.acceleration_m_s2 = frames.ned_to_enu(self._pos.acceleration_ned)
+        else:
+            sp.position_m = (
+                np.array(held.position_m, dtype=np.float64)
+                if held is not None
+                else np.array(estimate.position_m, dtype=np.float64)
+            )
+        att = self._att
+        if att is not None and att.quat_enu_flu is not None:
+            sp.quat_wxyz = att.quat_enu_flu
+        elif self._pos is not None and self._pos.yaw_rad is not None:
+            sp.quat_wxyz = frames.quat_from_yaw_ned(self._pos.yaw_rad)
+        else:
+            sp.quat_wxyz = np.array(held_quat, dtype=np.float64)
+        if att is not None and att.rates_flu is not None:
+            sp.angular_velocity_rad_s = att.rates_flu
+        elif self._pos is not None and self._pos.yaw_rate_rad_s is not None:
+            # NED yaw rate is about down; body FLU z is up (level attitude).
+            sp.angular_velocity_rad_s = np.array([0.0, 0.0, -self._pos.yaw_rate_rad_s])
+        return sp
