@@ -33,7 +33,7 @@ const st = {
 
 const tokenInput = h("input", { id: "token", type: "password", autocomplete: "off", placeholder: "control token", size: 14 });
 const tokenMsg = h("span", { class: "token-msg", role: "status", "data-testid": "token-status" });
-const tokenSave = h("button", { type: "button", class: "btn" }, "Use token");
+const tokenSave = h("button", { type: "submit", class: "btn" }, "Use token");
 const tokenClear = h("button", { type: "button", class: "btn" }, "Forget");
 
 async function saveToken(): Promise<void> {
@@ -49,8 +49,6 @@ async function saveToken(): Promise<void> {
     tokenMsg.className = "token-msg bad";
   }
 }
-tokenSave.addEventListener("click", () => void saveToken());
-tokenInput.addEventListener("keydown", (e) => { if (e.key === "Enter") void saveToken(); });
 tokenClear.addEventListener("click", () => ctx.setToken(null));
 
 function showTokenState(has: boolean): void {
@@ -65,7 +63,9 @@ const header = h("header", { class: "top" },
   h("div", { class: "brand" }, "VoliroX GCS"),
   h("nav", { "aria-label": "Pages" }, navLinks.live, navLinks.trajectories, navLinks.flights),
   h("div", { class: "status", "aria-live": "off" }, st.link, st.mode, st.armed, st.battery, st.flight),
-  h("div", { class: "token" }, h("label", { for: "token" }, "Token"), tokenInput, tokenSave, tokenClear, tokenMsg),
+  h("form", { class: "token", onsubmit: (e: Event) => { e.preventDefault(); void saveToken(); } },
+    h("input", { type: "text", name: "username", autocomplete: "username", value: "operator", hidden: true }),
+    h("label", { for: "token" }, "Token"), tokenInput, tokenSave, tokenClear, tokenMsg),
 );
 const main = h("main", { id: "page", tabindex: "-1" });
 document.body.append(header, banner, main);

@@ -186,6 +186,8 @@ export interface MapSpec {
   log?: boolean;
   /** Clip the colour range (e.g. condition numbers that go to infinity). */
   clipMax?: number;
+  /** Colour range; give two maps the same one to compare them. Default: their own data. */
+  range?: [number, number];
   points?: ArrayLike<ArrayLike<number>>;
 }
 
@@ -207,7 +209,7 @@ export function sphereMap(spec: MapSpec, nearest: Int32Array, gridW: number, gri
   const canvas = h("canvas", { width: W + left + right, height: H + top + bottom, role: "img",
     "aria-label": `${spec.title} over force directions (azimuth/elevation)` });
   const ctx = canvas.getContext("2d");
-  const [lo, hi] = finiteRange(spec.values, !!spec.log, spec.clipMax);
+  const [lo, hi] = spec.range ?? finiteRange(spec.values, !!spec.log, spec.clipMax);
   const norm = (v: number | null): number => {
     if (v == null || Number.isNaN(v)) return NaN;
     const c = Math.min(spec.clipMax ?? Infinity, v);

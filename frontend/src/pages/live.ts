@@ -226,14 +226,14 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     h("h1", { class: "sr-only" }, "Live"),
     h("div", { class: "live-grid" },
       h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox),
-      h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers),
+      h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers),
+        commands),
       h("section", { class: "card wide", "aria-label": "Position and tracking plots" }, h("div", { class: "two" }, posPlot.el, errPlot.el)),
       h("section", { class: "card", "aria-labelledby": "rotor-h" }, h("h2", { id: "rotor-h" }, "Rotor power"), totalPower,
         h("div", { class: "bars" }, ...bars.map((b) => b.el))),
       h("section", { class: "card", "aria-labelledby": "tilt-h" }, h("h2", { id: "tilt-h" }, "Tilt angles (commanded vs measured)"),
         h("ul", { class: "tilt-list" }, ...tiltNums.map((n, i) => h("li", {}, `arm ${i + 1}: `, n)))),
       h("section", { class: "card wide", "aria-label": "Tilt angle plots" }, h("div", { class: "tilts" }, ...tiltPlots.map((p) => p.el))),
-      commands,
       paramSection));
   return () => disposers.forEach((d) => d());
 };

@@ -6,7 +6,7 @@ import { h, message } from "../dom";
 import { lttbIndices, pick } from "../downsample";
 import { fmtDuration, fmtEnergy, fmtNum } from "../format";
 import { perf } from "../perf";
-import { column, nearestGrid, PALETTE, sphereMap, timePlot, type TimePlot } from "../plots";
+import { column, finiteRange, nearestGrid, PALETTE, sphereMap, timePlot, type TimePlot } from "../plots";
 import type { AnalysisMaps, FlightReport } from "../types";
 
 const errorText = (e: unknown) => (e instanceof Error ? e.message : String(e));
@@ -57,16 +57,21 @@ export function reportPlots(r: FlightReport): { el: HTMLElement; plots: TimePlot
 export function reportMaps(m: AnalysisMaps, r: FlightReport | null): HTMLElement {
   const nearest = nearestGrid(m.directions, GRID_W, GRID_H);
   const pts = r?.hover_points.force_dir_b;
-  const map = (title: string, unit: string, values: (number | null)[], extra: { log?: boolean; clipMax?: number; points?: boolean } = {}) =>
-    sphereMap({ title, unit, values, log: extra.log, clipMax: extra.clipMax, points: extra.points ? pts : undefined }, nearest, GRID_W, GRID_H);
+  type Extra = { log?: boolean; clipMax?: number; points?: boolean; range?: [number, number] };
+  const map = (title: string, unit: string, values: (number | null)[], extra: Extra = {}) =>
+    sphereMap({ title, unit, values, log: extra.log, clipMax: extra.clipMax, range: extra.range,
+      points: extra.points ? pts : undefined }, nearest, GRID_W, GRID_H);
+  // pairs share one colour scale so they can be compared by eye
+  const envRange = finiteRange([...m.force_envelope_n, ...m.force_envelope_physical_n], false);
+  const condRange = finiteRange([...m.cond_plain, ...m.cond_handled], true, COND_CLIP);
   return h("div", { class: "maps" },
     map("Hover power", "W", m.hover_power_w, { points: true }),
     map("η_P (power efficiency)", "", m.eta_p, { points: true }),
     map("η_f (force efficiency)", "", m.eta_f, { points: true }),
-    map("Force envelope (allocator)", "N", m.force_envelope_n),
-    map("Force envelope (physical)", "N", m.force_envelope_physical_n),
-    map("Condition number, plain pseudo-inverse", "", m.cond_plain, { log: true, clipMax: COND_CLIP }),
-    map("Condition number, singularity handling", "", m.cond_handled, { log: true, clipMax: COND_CLIP }));
+    map("Force envelope (allocator)", "N", m.force_envelope_n, { range: envRange }),
+    map("Force envelope (physical)", "N", m.force_envelope_physical_n, { range: envRange }),
+    map("Condition number, plain pseudo-inverse", "", m.cond_plain, { log: true, clipMax: COND_CLIP, range: condRange }),
+    map("Condition number, singularity handling", "", m.cond_handled, { log: true, clipMax: COND_CLIP, range: condRange }));
 }
 
 export const reportPage: Page = (ctx: AppContext, root: HTMLElement) => {

@@ -103,7 +103,8 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
   }
 
   // --- preview ---
-  const previewBox = h("div", { class: "preview", "data-testid": "preview" });
+  const previewBox = h("div", { class: "preview", "data-testid": "preview" },
+    message("info", "Choose Preview on a trajectory to see its position, attitude, speed and path."));
   let previewPlots: { destroy(): void }[] = [];
   async function select(id: string): Promise<void> {
     selected = id;
