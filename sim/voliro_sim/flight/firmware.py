@@ -1,0 +1,487 @@
+"""The flight software as firmware runs it: modes, arming checks, failsafes, the control loop.
+
+Every control period (``SimConfig.control_rate_hz``, 250 Hz by default) ``update`` takes the
+state estimate and the measured tilt angles and returns the actuator commands:
+
+    failsafes -> mode logic -> setpoint -> controller (eq. f_d) + integral action
+    -> allocation (alpha_prev = measured tilt angles) -> rotor speeds and tilt commands
+
+Integral action is the one addition to the paper's law: PX4-like integrators on the position
+and attitude errors (VX_KI_P, VX_KI_R; 0 turns them off), which remove the steady errors that
+unmodelled losses (coaxial wake), mass and CoM errors leave under a pure PD law. They run only
+while airborne and are clamped (anti-windup).
+
+Failsafes, as PX4: offboard setpoints older than COM_OF_LOSS_T -> hold, and after
+VX_OBL_HOLD_T -> land; battery below BAT_LOW_THR -> warning, below BAT_CRIT_THR -> land; a
+crash -> motors stopped. Landing ends with auto-disarm after COM_DISARM_LAND on the ground.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from voliro_sim.allocation import SingularityHandlingAllocator
+from voliro_sim.control import GeometricController
+from voliro_sim.flight.modes import (
+    ACCEPTED,
+    SEVERITY_CRITICAL,
+    SEVERITY_INFO,
+    SEVERITY_WARNING,
+    CommandResult,
+    FlightMode,
+)
+from voliro_sim.flight.params import ParameterStore
+from voliro_sim.flight.profiles import Descent, PoseLeg, yaw_only
+from voliro_sim.model import VehicleModel
+from voliro_sim.model.params import ControllerParams, SingularityParams
+from voliro_sim.physics.layout import FloatArray
+from voliro_sim.so3 import quat_to_rot, rotation_angle_rad
+from voliro_sim.trajectory import Trajectory
+from voliro_sim.types import KinematicState, Setpoint
+
+# Rotor thrust when armed on the ground, fraction of full (PX4 spins armed motors at idle).
+IDLE_THRUST_FRACTION = 0.05
+# Land detector: body origin within this height of the floor and slower than LANDED_SPEED.
+LANDED_HEIGHT_M = 0.03
+LANDED_SPEED_M_S = 0.2
+# Arming check: tilt of the estimate beyond this means the vehicle is not standing on its gear.
+ARMING_MAX_TILT_DEG = 10.0
+# Transfer to a trajectory's start pose (PLAYBACK): speed and rate limits of the leg.
+TRANSFER_SPEED_M_S = 0.5
+TRANSFER_RATE_RAD_S = 0.5
+# A trajectory farther than this from the current pose gets a transfer leg first.
+TRANSFER_POS_TOL_M = 0.05
+TRANSFER_ATT_TOL_RAD = math.radians(3.0)
+# Anti-windup: limits of the integrated position (m s) and attitude (rad s) errors.
+INT_POS_LIMIT = 0.5
+INT_ATT_LIMIT = 0.2
+# Landing: the descent setpoint stops this far below the floor (keeps the vehicle pressed
+# down until the land detector cuts the motors, without asking for a large downward force).
+LAND_FLOOR_M = -0.1
+
+
+@dataclass
+class ActuatorCommand:
+    alpha_rad: FloatArray
+    omega_rad_s: FloatArray
+    armed: bool
+
+
+@dataclass
+class FirmwareStatus:
+    """What the flight software reports besides the actuator commands."""
+
+    setpoint: Setpoint | None = None
+    desired_wrench_b: FloatArray = field(default_factory=lambda: np.zeros(6))
+    alpha_cmd_rad: FloatArray = field(default_factory=lambda: np.zeros(6))
+    k_t: float = 0.0
+    k_alpha: FloatArray = field(default_factory=lambda: np.zeros(6))
+    trajectory_progress: float = 0.0
+    trajectory_name: str | None = None
+
+
+class FlightSoftware:
+    """Modes, checks, failsafes and the control loop of the simulated vehicle."""
+
+    def __init__(self, model: VehicleModel, params: ParameterStore, control_dt_s: float,
+                 builtin_trajectory: Callable[[int], Trajectory] | None = None) -> None:
+        self.model = model
+        self.params = params
+        self.dt_s = control_dt_s
+        self.controller = GeometricController(model, angular_feedforward=True)
+        self.allocator = SingularityHandlingAllocator(model)
+        self._builtin = builtin_trajectory
+        self.armed = False
+        self.mode = FlightMode.IDLE
+        self.status = FirmwareStatus()
+        self._texts: list[tuple[int, str]] = []
+        self._time_s = 0.0
+        self._est: KinematicState | None = None
+        self._on_ground = True
+        self._crashed = False
+        # mode state
+        self._hold_sp: Setpoint | None = None
+        self._leg: PoseLeg | None = None
+        self._descent: Descent | None = None
+        self._touchdown_s: float | None = None
+        self._traj: Trajectory | None = None
+        self._traj_t0_s = 0.0
+        self._offboard_sp: Setpoint | None = None
+        self._offboard_stamp_s = -math.inf
+        self._obl_hold_since_s: float | None = None
+        self._bat_warned = False
+        self._bat_crit = False
+        self._int_p = np.zeros(3)
+        self._int_R = np.zeros(3)
+        self._omega_idle = math.sqrt(IDLE_THRUST_FRACTION * model.omega_sq_full)
+        params.add_listener(self._on_param)
+        for name in ("VX_KP", "VX_PHI0", "VX_TILT_RATE", "VX_ROTOR_LIM"):
+            self._on_param(name, params.get(name))
+
+    # ------------------------------------------------------------------ parameters
+    def _on_param(self, name: str, _value: float | int) -> None:
+        p = self.params
+        if name in ("VX_KP", "VX_KV", "VX_KR", "VX_KW"):
+            self.controller.gains = ControllerParams(
+                k_p=float(p.get("VX_KP")), k_v=float(p.get("VX_KV")),
+                k_R=float(p.get("VX_KR")), k_omega=float(p.get("VX_KW")),
+            )
+        elif name in ("VX_PHI0", "VX_PHID", "VX_PHIT", "VX_CT", "VX_OMEGA_U"):
+            self.allocator.singularity = SingularityParams(
+                phi_0_deg=float(p.get("VX_PHI0")), phi_d_deg=float(p.get("VX_PHID")),
+                phi_t_deg=float(p.get("VX_PHIT")), c_t_deg=float(p.get("VX_CT")),
+                omega_u_rad_s=float(p.get("VX_OMEGA_U")),
+            )
+        elif name == "VX_TILT_RATE":
+            self.allocator.tilt_rate_limit_rad_s = float(p.get(name))
+        elif name == "VX_ROTOR_LIM":
+            self.allocator.omega_sq_max = float(p.get(name)) * self.model.omega_sq_full
+
+    # ------------------------------------------------------------------ status texts
+    def say(self, severity: int, text: str) -> None:
+        self._texts.append((severity, text))
+
+    def pop_status_texts(self) -> list[tuple[int, str]]:
+        texts, self._texts = self._texts, []
+        return texts
+
+    def _refuse(self, text: str) -> CommandResult:
+        self.say(SEVERITY_CRITICAL, text)
+        return CommandResult(False, text)
+
+    # ------------------------------------------------------------------ commands
+    @property
+    def airborne(self) -> bool:
+        return not self._on_ground
+
+    def arm(self, battery_remaining: float) -> CommandResult:
+        if self.armed:
+            return ACCEPTED
+        if self._crashed:
+            return self._refuse("Arming denied: vehicle crashed, restart the simulator")
+        if self.airborne:
+            return self._refuse("Arming denied: vehicle is not landed")
+        if battery_remaining < float(self.params.get("BAT_CRIT_THR")):
+            return self._refuse(
+                f"Arming denied: battery critically low ({100 * battery_remaining:.0f}%)"
+            )
+        est = self._est
+        if est is None or not _finite(est):
+            return self._refuse("Arming denied: no valid state estimate")
+        if rotation_angle_rad(est.R, quat_to_rot(yaw_only(est.quat_wxyz))) > math.radians(
+            ARMING_MAX_TILT_DEG
+        ):
+            return self._refuse("Arming denied: vehicle is not level")
+        if self.mode == FlightMode.OFFBOARD and not self._offboard_fresh():
+            return self._refuse("Arming denied: offboard mode without a setpoint stream")
+        self.armed = True
+        self._reset_integrators()
+        self.say(SEVERITY_INFO, "Armed")
+        return ACCEPTED
+
+    def disarm(self, force: bool = False) -> CommandResult:
+        if not self.armed:
+            return ACCEPTED
+        if self.airborne and not force:
+            return self._refuse("Disarming denied: vehicle is not landed")
+        self._disarm("Disarmed")
+        return ACCEPTED
+
+    def _disarm(self, text: str, severity: int = SEVERITY_INFO) -> None:
+        self.armed = False
+        self.mode = FlightMode.IDLE
+        self._traj = None
+        self._leg = None
+        self._descent = None
+        self.say(severity, text)
+
+    def takeoff(self, altitude_m: float | None = None) -> CommandResult:
+        alt = float(self.params.get("MIS_TAKEOFF_ALT")) if altitude_m is None else altitude_m
+        spec = self.params.spec("MIS_TAKEOFF_ALT")
+        if not math.isfinite(alt) or not spec.min <= alt <= spec.max:
+            return self._refuse(
+                f"Takeoff denied: altitude {alt!r} m outside [{spec.min:g}, {spec.max:g}] m"
+            )
+        if not self.armed:
+            return self._refuse("Takeoff denied: vehicle is not armed")
+        if self._crashed:
+            return self._refuse("Takeoff denied: vehicle crashed")
+        est = self._require_est()
+        target = est.position_m.copy()
+        target[2] = alt
+        speed = float(self.params.get("MPC_TKO_SPEED"))
+        self._leg = PoseLeg(self._time_s, est.position_m, yaw_only(est.quat_wxyz), target,
+                            yaw_only(est.quat_wxyz), speed, TRANSFER_RATE_RAD_S)
+        self.mode = FlightMode.TAKEOFF
+        self.say(SEVERITY_INFO, f"Takeoff to {alt:.2f} m")
+        return ACCEPTED
+
+    def land(self) -> CommandResult:
+        if not self.armed:
+            return self._refuse("Land denied: vehicle is not armed")
+        est = self._require_est()
+        sp = self.status.setpoint
+        start_p = est.position_m if sp is None else sp.position_m
+        start_q = est.quat_wxyz if sp is None else sp.quat_wxyz
+        level = yaw_only(start_q)
+        # Level first (an omnidirectional vehicle may be anywhere in attitude), then descend.
+        self._leg = None
+        if rotation_angle_rad(quat_to_rot(start_q), quat_to_rot(level)) > math.radians(2.0):
+            self._leg = PoseLeg(self._time_s, start_p, start_q, start_p, level,
+                                TRANSFER_SPEED_M_S, TRANSFER_RATE_RAD_S)
+        t0 = self._time_s if self._leg is None else self._leg.end_s
+        self._descent = Descent(t0, start_p, level, float(self.params.get("MPC_LAND_SPEED")),
+                                LAND_FLOOR_M)
+        self._touchdown_s = None
+        self.mode = FlightMode.LAND
+        self.say(SEVERITY_INFO, "Landing")
+        return ACCEPTED
+
+    def hold(self) -> CommandResult:
+        if not self.armed or not self.airborne:
+            self.mode = FlightMode.IDLE
+            self._traj = None
+            return ACCEPTED
+        self._enter_hold()
+        return ACCEPTED
+
+    def _enter_hold(self) -> None:
+        est = self._require_est()
+        sp = self.status.setpoint
+        # Hold the last setpoint's pose when there is one (no jump), else the estimate.
+        pos = est.position_m if sp is None else sp.position_m
+        quat = est.quat_wxyz if sp is None else sp.quat_wxyz
+        self._hold_sp = Setpoint.hold(pos.copy(), quat.copy())
+        self.mode = FlightMode.HOLD
+        self._traj = None
+        self._leg = None
+        self._descent = None
+
+    def set_mode(self, mode: FlightMode) -> CommandResult:
+        if mode == FlightMode.IDLE or mode == FlightMode.HOLD:
+            self._obl_hold_since_s = None
+            return self.hold()
+        if mode == FlightMode.TAKEOFF:
+            return self.takeoff()
+        if mode == FlightMode.LAND:
+            return self.land()
+        if mode == FlightMode.OFFBOARD:
+            if not self._offboard_fresh():
+                return self._refuse("Offboard denied: no offboard setpoint stream")
+            self.mode = FlightMode.OFFBOARD
+            self._obl_hold_since_s = None
+            self._traj = None
+            self.say(SEVERITY_INFO, "Offboard")
+            return ACCEPTED
+        if mode == FlightMode.PLAYBACK:
+            if self._builtin is None:
+                return self._refuse("Playback denied: no built-in trajectories")
+            return self.start_playback(self._builtin(int(self.params.get("VX_TRAJ"))))
+        return self._refuse(f"Mode {mode} not supported")
+
+    def start_playback(self, trajectory: Trajectory) -> CommandResult:
+        if not self.armed:
+            return self._refuse("Playback denied: vehicle is not armed")
+        if not self.airborne:
+            return self._refuse("Playback denied: take off first")
+        est = self._require_est()
+        start = trajectory.sample(0.0)
+        sp = self.status.setpoint
+        p0 = est.position_m if sp is None else sp.position_m
+        q0 = est.quat_wxyz if sp is None else sp.quat_wxyz
+        self._leg = None
+        d_pos = float(np.linalg.norm(start.position_m - p0))
+        d_att = rotation_angle_rad(quat_to_rot(q0), start.R)
+        if d_pos > TRANSFER_POS_TOL_M or d_att > TRANSFER_ATT_TOL_RAD:
+            self._leg = PoseLeg(self._time_s, p0, q0, start.position_m, start.quat_wxyz,
+                                TRANSFER_SPEED_M_S, TRANSFER_RATE_RAD_S)
+        self._traj = trajectory
+        self._traj_t0_s = self._time_s if self._leg is None else self._leg.end_s
+        self.mode = FlightMode.PLAYBACK
+        self.say(SEVERITY_INFO, f"Playback of {trajectory.name} ({trajectory.duration_s:.1f} s)")
+        return ACCEPTED
+
+    def set_offboard_setpoint(self, setpoint: Setpoint, time_s: float) -> bool:
+        """Store a streamed setpoint; False (and ignored) if it has non-finite values."""
+        values = (setpoint.position_m, setpoint.velocity_m_s, setpoint.acceleration_m_s2,
+                  setpoint.quat_wxyz, setpoint.angular_velocity_rad_s,
+                  setpoint.angular_acceleration_rad_s2)
+        if not all(np.all(np.isfinite(v)) for v in values):
+            return False
+        q = np.asarray(setpoint.quat_wxyz, dtype=np.float64)
+        n = float(np.linalg.norm(q))
+        if not n > 0.5:
+            return False
+        self._offboard_sp = Setpoint(
+            position_m=np.array(setpoint.position_m, dtype=np.float64),
+            velocity_m_s=np.array(setpoint.velocity_m_s, dtype=np.float64),
+            acceleration_m_s2=np.array(setpoint.acceleration_m_s2, dtype=np.float64),
+            quat_wxyz=q / n,
+            angular_velocity_rad_s=np.array(setpoint.angular_velocity_rad_s, dtype=np.float64),
+            angular_acceleration_rad_s2=np.array(setpoint.angular_acceleration_rad_s2,
+                                                 dtype=np.float64),
+        )
+        self._offboard_stamp_s = time_s
+        return True
+
+    def _offboard_fresh(self) -> bool:
+        timeout_s = float(self.params.get("COM_OF_LOSS_T"))
+        return self._offboard_sp is not None and self._time_s - self._offboard_stamp_s <= timeout_s
+
+    def _require_est(self) -> KinematicState:
+        if self._est is None:
+            raise RuntimeError("flight software has no state estimate yet (call update first)")
+        return self._est
+
+    # ------------------------------------------------------------------ the loop
+    def update(self, time_s: float, est: KinematicState, alpha_meas_rad: FloatArray,
+               crashed: bool, battery_remaining: float) -> ActuatorCommand:
+        """One control period: failsafes, mode logic, setpoint, control and allocation."""
+        self._time_s = time_s
+        self._est = est
+        ok = _finite(est)
+        self._on_ground = ok and (est.position_m[2] < LANDED_HEIGHT_M
+                                  and float(np.linalg.norm(est.velocity_m_s)) < LANDED_SPEED_M_S)
+        if (crashed or not ok) and not self._crashed:
+            self._crashed = True
+            self._disarm("Crash detected: motors stopped", SEVERITY_CRITICAL)
+        self._battery_failsafe(battery_remaining)
+        if not self.armed:
+            return self._idle(alpha_meas_rad, armed=False)
+        sp = self._mode_setpoint()
+        if not self.armed:  # the mode logic disarmed (landed)
+            return self._idle(alpha_meas_rad, armed=False)
+        if sp is None:
+            return self._idle(alpha_meas_rad, armed=True)
+        out = self.controller.update(est, sp)
+        wrench = out.wrench_b.copy()
+        if self.airborne:
+            self._int_p = np.clip(self._int_p + out.e_p * self.dt_s, -INT_POS_LIMIT, INT_POS_LIMIT)
+            self._int_R = np.clip(self._int_R + out.e_R * self.dt_s, -INT_ATT_LIMIT, INT_ATT_LIMIT)
+        ki_p = float(self.params.get("VX_KI_P"))
+        ki_R = float(self.params.get("VX_KI_R"))
+        wrench[:3] -= self.model.mass_kg * (est.R.T @ (ki_p * self._int_p))
+        wrench[3:] -= self.model.inertia_kg_m2 @ (ki_R * self._int_R)
+        res = self.allocator.allocate(wrench, alpha_meas_rad, self.dt_s)
+        st = self.status
+        st.setpoint = sp
+        st.desired_wrench_b = wrench
+        st.alpha_cmd_rad = res.alpha_rad
+        st.k_t = res.k_t
+        st.k_alpha = res.k_alpha
+        return ActuatorCommand(res.alpha_rad, np.sqrt(res.omega_sq), armed=True)
+
+    def _idle(self, alpha_meas_rad: FloatArray, armed: bool) -> ActuatorCommand:
+        self._reset_integrators()
+        st = self.status
+        st.setpoint = None
+        st.desired_wrench_b = np.zeros(6)
+        st.k_t = 0.0
+        st.k_alpha = np.zeros(6)
+        if not self._crashed:
+            st.alpha_cmd_rad = np.array(alpha_meas_rad, dtype=np.float64)
+        omega = np.full(12, self._omega_idle if armed else 0.0)
+        return ActuatorCommand(st.alpha_cmd_rad.copy(), omega, armed=armed)
+
+    def _reset_integrators(self) -> None:
+        self._int_p[:] = 0.0
+        self._int_R[:] = 0.0
+
+    def _battery_failsafe(self, remaining: float) -> None:
+        if remaining < float(self.params.get("BAT_LOW_THR")) and not self._bat_warned:
+            self._bat_warned = True
+            self.say(SEVERITY_WARNING, f"Low battery: {100 * remaining:.0f}% remaining")
+        if remaining < float(self.params.get("BAT_CRIT_THR")) and not self._bat_crit:
+            self._bat_crit = True
+            self.say(SEVERITY_CRITICAL, "Critical battery: landing")
+            if self.armed and self.airborne and self.mode != FlightMode.LAND:
+                self.land()
+
+    def _mode_setpoint(self) -> Setpoint | None:
+        t = self._time_s
+        mode = self.mode
+        st = self.status
+        st.trajectory_name = self._traj.name if self._traj is not None else None
+        if mode == FlightMode.IDLE:
+            return None
+        if mode == FlightMode.TAKEOFF:
+            leg = self._leg
+            assert leg is not None
+            if t >= leg.end_s:
+                self._hold_sp = Setpoint.hold(leg.p1.copy(), leg.q1.copy())
+                self.mode = FlightMode.HOLD
+                self._leg = None
+                self.say(SEVERITY_INFO, "Takeoff complete, holding")
+                return self._hold_sp
+            return leg.sample(t)
+        if mode == FlightMode.HOLD:
+            if self._obl_hold_since_s is not None and (
+                t - self._obl_hold_since_s >= float(self.params.get("VX_OBL_HOLD_T"))
+            ):
+                self._obl_hold_since_s = None
+                self.say(SEVERITY_CRITICAL, "Failsafe: offboard lost, landing")
+                self.land()
+                return self._mode_setpoint()
+            if not self.airborne and self._hold_sp is None:
+                return None
+            if self._hold_sp is None:
+                self._enter_hold()
+            return self._hold_sp
+        if mode == FlightMode.LAND:
+            return self._land_setpoint(t)
+        if mode == FlightMode.OFFBOARD:
+            if not self._offboard_fresh():
+                self.say(SEVERITY_CRITICAL, "Failsafe: offboard setpoints lost, holding")
+                if self.airborne:
+                    self._enter_hold()
+                    self._obl_hold_since_s = t
+                    return self._hold_sp
+                self._disarm("Offboard lost on the ground: disarmed")
+                return None
+            return self._offboard_sp
+        if mode == FlightMode.PLAYBACK:
+            traj = self._traj
+            assert traj is not None
+            if self._leg is not None and t < self._leg.end_s:
+                st.trajectory_progress = 0.0
+                return self._leg.sample(t)
+            tau = t - self._traj_t0_s
+            st.trajectory_progress = min(1.0, max(0.0, tau / traj.duration_s))
+            if tau > traj.duration_s:
+                end = traj.sample(traj.duration_s)
+                self.say(SEVERITY_INFO, f"Playback of {traj.name} complete, holding")
+                self._hold_sp = Setpoint.hold(end.position_m.copy(), end.quat_wxyz.copy())
+                self.mode = FlightMode.HOLD
+                self._traj = None
+                self._leg = None
+                return self._hold_sp
+            return traj.sample(tau)
+        return None
+
+    def _land_setpoint(self, t: float) -> Setpoint | None:
+        est = self._require_est()
+        if self._leg is not None and t < self._leg.end_s:
+            return self._leg.sample(t)
+        descent = self._descent
+        assert descent is not None
+        if est.position_m[2] < LANDED_HEIGHT_M:
+            # Touchdown: rotors to idle, disarm after COM_DISARM_LAND on the ground.
+            if self._touchdown_s is None:
+                self._touchdown_s = t
+                self.say(SEVERITY_INFO, "Landing detected")
+            if t - self._touchdown_s >= float(self.params.get("COM_DISARM_LAND")):
+                self._disarm("Landed: disarmed")
+            return None
+        self._touchdown_s = None
+        return descent.sample(t)
+
+
+def _finite(est: KinematicState) -> bool:
+    return bool(
+        np.all(np.isfinite(est.position_m)) and np.all(np.isfinite(est.velocity_m_s))
+        and np.all(np.isfinite(est.quat_wxyz)) and np.all(np.isfinite(est.angular_velocity_rad_s))
+    )

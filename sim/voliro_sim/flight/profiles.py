@@ -1,0 +1,113 @@
+"""Setpoint generators of the automatic modes: take-off climb, landing descent, transfer.
+
+All rest-to-rest legs use the minimum-jerk profile s(u) = 10u^3 - 15u^4 + 6u^5 (Flash & Hogan
+1985) with its velocity and acceleration as feed-forward; attitude moves along the geodesic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from voliro_sim.physics.layout import FloatArray
+from voliro_sim.so3 import quat_from_axis_angle, quat_mul, quat_to_rot, rotation_angle_rad
+from voliro_sim.types import Setpoint
+
+MIN_JERK_PEAK = 1.875  # peak of ds/du
+
+
+def _min_jerk(u: float) -> tuple[float, float, float]:
+    u = min(max(u, 0.0), 1.0)
+    s = 10 * u**3 - 15 * u**4 + 6 * u**5
+    ds = 30 * u**2 - 60 * u**3 + 30 * u**4
+    dds = 60 * u - 180 * u**2 + 120 * u**3
+    return s, ds, dds
+
+
+def yaw_only(quat_wxyz: FloatArray) -> FloatArray:
+    """The attitude with roll and pitch removed (heading kept): level on the gear."""
+    w, x, y, z = quat_wxyz
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
+
+
+class PoseLeg:
+    """Minimum-jerk move between two poses starting at t0_s, lasting duration_s."""
+
+    def __init__(
+        self,
+        t0_s: float,
+        p0_m: FloatArray,
+        q0_wxyz: FloatArray,
+        p1_m: FloatArray,
+        q1_wxyz: FloatArray,
+        max_speed_m_s: float,
+        max_rate_rad_s: float,
+        min_duration_s: float = 0.5,
+    ) -> None:
+        self.t0_s = t0_s
+        self.p0 = np.array(p0_m, dtype=np.float64)
+        self.p1 = np.array(p1_m, dtype=np.float64)
+        self.q0 = np.array(q0_wxyz, dtype=np.float64)
+        q1 = np.array(q1_wxyz, dtype=np.float64)
+        if float(np.dot(self.q0, q1)) < 0.0:
+            q1 = -q1  # shorter arc
+        self.q1 = q1
+        dist = float(np.linalg.norm(self.p1 - self.p0))
+        R0, R1 = quat_to_rot(self.q0), quat_to_rot(q1)
+        self.angle_rad = rotation_angle_rad(R0, R1)
+        E = R0.T @ R1  # relative rotation in the start body frame
+        axis = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+        n = float(np.linalg.norm(axis))
+        if n > 1e-9:
+            self.axis_b = axis / n
+        elif self.angle_rad > 1e-6:  # 180 deg: any axis perpendicular to the rotation plane
+            w, v = np.linalg.eigh(E + E.T)
+            self.axis_b = v[:, int(np.argmax(w))]
+        else:
+            self.axis_b = np.array([0.0, 0.0, 1.0])
+        self.duration_s = max(
+            min_duration_s,
+            MIN_JERK_PEAK * dist / max_speed_m_s,
+            MIN_JERK_PEAK * self.angle_rad / max_rate_rad_s,
+        )
+
+    @property
+    def end_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+    def sample(self, t_s: float) -> Setpoint:
+        T = self.duration_s
+        s, ds, dds = _min_jerk((t_s - self.t0_s) / T)
+        d = self.p1 - self.p0
+        q = quat_mul(self.q0, quat_from_axis_angle(self.axis_b, s * self.angle_rad))
+        return Setpoint(
+            position_m=self.p0 + s * d,
+            velocity_m_s=ds / T * d,
+            acceleration_m_s2=dds / (T * T) * d,
+            quat_wxyz=q,
+            angular_velocity_rad_s=ds / T * self.angle_rad * self.axis_b,
+            angular_acceleration_rad_s2=dds / (T * T) * self.angle_rad * self.axis_b,
+        )
+
+
+class Descent:
+    """Constant-speed descent from p0 (the landing setpoint), attitude level at the heading."""
+
+    def __init__(self, t0_s: float, p0_m: FloatArray, quat_wxyz: FloatArray, speed_m_s: float,
+                 floor_m: float) -> None:
+        self.t0_s = t0_s
+        self.p0 = np.array(p0_m, dtype=np.float64)
+        self.q = yaw_only(np.asarray(quat_wxyz, dtype=np.float64))
+        self.speed_m_s = speed_m_s
+        self.floor_m = floor_m
+
+    def sample(self, t_s: float) -> Setpoint:
+        z = self.p0[2] - self.speed_m_s * max(0.0, t_s - self.t0_s)
+        p = self.p0.copy()
+        v = np.zeros(3)
+        if z > self.floor_m:
+            v[2] = -self.speed_m_s
+        p[2] = max(z, self.floor_m)
+        return Setpoint(position_m=p, velocity_m_s=v, quat_wxyz=self.q.copy())

@@ -1,0 +1,63 @@
+"""Runner: drives a Simulator in real time, at a speed factor, or in lockstep.
+
+``speed=None`` is lockstep, as fast as possible (deterministic: no wall clock is read for the
+simulation itself). ``speed=k`` paces simulated time at k x wall time: after each control
+period (4 ms at the defaults) the runner sleeps until that period's wall-clock due time.
+``on_tick(sim)`` is called after every control period, where the MAVLink endpoint reads
+snapshots and feeds in commands. ``stop()`` is thread-safe.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+from voliro_sim.flight.simulator import Simulator
+
+
+class Runner:
+    def __init__(
+        self,
+        sim: Simulator,
+        speed: float | None = None,
+        on_tick: Callable[[Simulator], None] | None = None,
+    ) -> None:
+        if speed is not None and not speed > 0.0:
+            raise ValueError(f"speed must be > 0 (or None for lockstep), got {speed!r}")
+        self.sim = sim
+        self.speed = speed
+        self.on_tick = on_tick
+        self._stop = threading.Event()
+        # Lateness of each control period against its wall-clock due time (s), real-time modes.
+        self.lateness_s: list[float] = []
+        self.record_lateness = False
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    @property
+    def stopped(self) -> bool:
+        return self._stop.is_set()
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Run until stop() or for duration_s of simulated time."""
+        self._stop.clear()
+        sim = self.sim
+        t_end = None if duration_s is None else sim.time_s + duration_s
+        wall0 = time.perf_counter()
+        sim0 = sim.time_s
+        while not self._stop.is_set():
+            if t_end is not None and sim.time_s >= t_end - 0.5 * sim.dt_s:
+                break
+            sim.step_control_period()
+            if self.on_tick is not None:
+                self.on_tick(sim)
+            if self.speed is not None:
+                due = wall0 + (sim.time_s - sim0) / self.speed
+                now = time.perf_counter()
+                if now < due:
+                    time.sleep(due - now)
+                    now = time.perf_counter()
+                if self.record_lateness:
+                    self.lateness_s.append(now - due)
