@@ -60,8 +60,10 @@ x-gcs: &gcs
     start_period: 30s
 
 services:
-  # The simulated VoliroX: sends its ground-station link to gcs:14550 (as PX4 SITL does to
-  # 14550) and serves the MAVLink API link on UDP 14540 for MAVSDK scripts on the host.
+  # The simulated VoliroX, with PX4 SITL's ports: it sends its ground-station link to gcs:14550
+  # (from its local port 18570); its MAVLink API link binds UDP 14580, published on the host's
+  # 127.0.0.1:14540 for MAVSDK scripts, which connect with udpout://127.0.0.1:14540 (the vehicle
+  # answers whoever talks to it). Its links bind 0.0.0.0 inside the container.
   sim:
     build:
       context: .
@@ -75,8 +77,12 @@ services:
       - gcs
       - --gcs-port
       - "14550"
-      - --api-port
-      - "14540"
+      - --bind-host
+      - 0.0.0.0
+      - --gcs-bind-port
+      - "18570"
+      - --api-bind-port
+      - "14580"
       - --speed
       - ${VOLIRO_SIM_SPEED:-1}
       - --seed
@@ -87,13 +93,14 @@ services:
       - voliro-sim-logs:/data/sim-logs
     ports:
       - name: mavlink-api
-        target: 14540
+        target: 14580
         published: "14540"
         host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
         protocol: udp
     healthcheck:
+      # Each check becomes a telemetry peer of the API link for a few seconds: check seldom.
       test: ["CMD", "python", "/usr/local/bin/voliro-sim-healthcheck"]
-      interval: 10s
+      interval: 30s
       timeout: 5s
       retries: 3
       start_period: 20s

@@ -40,9 +40,12 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1
 USER voliro
 WORKDIR /home/voliro
-# 14540/udp: the MAVLink API link for MAVSDK scripts (PX4 SITL port). The simulator sends its
-# ground-station link to UDP 14550 of the host given by --host.
-EXPOSE 14540/udp
-HEALTHCHECK --interval=10s --timeout=5s --start-period=20s --retries=3 \
+# PX4 SITL's ports: the ground-station link binds 18570 and sends to --host:14550, the MAVLink
+# API link binds 14580 and sends to --host:14540. MAVSDK scripts outside the container connect
+# to the published 14580 with udpout:// (the vehicle answers whoever talks to it). The links
+# bind 0.0.0.0 so that published ports and other containers reach them.
+EXPOSE 14580/udp 18570/udp
+HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
     CMD ["python", "/usr/local/bin/voliro-sim-healthcheck"]
-CMD ["voliro-sim", "run", "--api-port", "14540", "--gcs-port", "14550", "--log-dir", "/data/sim-logs"]
+CMD ["voliro-sim", "run", "--bind-host", "0.0.0.0", "--gcs-bind-port", "18570", \
+     "--api-bind-port", "14580", "--log-dir", "/data/sim-logs"]

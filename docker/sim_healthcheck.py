@@ -1,9 +1,10 @@
 """Container healthcheck of the simulator: its MAVLink API link must answer with a HEARTBEAT.
 
-Used by docker/sim.Dockerfile and docker-compose.yml. Sends a GCS HEARTBEAT to the API port
-(127.0.0.1:14540 inside the container, or HOST:PORT given as the first argument) and waits for
-the vehicle's HEARTBEAT, as a MAVSDK script connecting to that port would. Exit 0 = healthy,
-1 = not (the reason on stderr).
+Used by docker/sim.Dockerfile and docker-compose.yml. Sends a GCS HEARTBEAT to the local port
+the API link binds (`voliro-sim run --api-bind-port`, 14580 as in PX4 SITL; HOST:PORT as the
+first argument overrides it) and waits for the vehicle's HEARTBEAT: the simulator answers
+whoever talks to it, as a MAVSDK script with udpout:// would. Exit 0 = healthy, 1 = not (the
+reason on stderr).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import time
 
 from pymavlink import mavutil
 
-DEFAULT_ADDRESS = "127.0.0.1:14540"  # the API port the image's command gives --api-port
+DEFAULT_ADDRESS = "127.0.0.1:14580"  # --api-bind-port of the image's command
 TIMEOUT_S = 4.0
 HEARTBEAT_PERIOD_S = 0.5
 

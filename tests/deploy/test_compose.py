@@ -175,12 +175,43 @@ def test_compose_port_without_host_ip_flagged(compose: dict[str, Any]) -> None:
 
 
 def test_compose_ports_web_viser_and_mavlink_api_published(compose: dict[str, Any]) -> None:
-    ports = {(p.service, p.target, p.protocol) for p in published_ports(compose, {})}
-    assert ("gcs", str(WEB_PORT), "tcp") in ports
-    assert ("gcs", str(VISER_PORT), "tcp") in ports
-    assert ("sim", str(MAVLINK_API_PORT), "udp") in ports
+    ports = {(p.service, p.published, p.protocol): p for p in published_ports(compose, {})}
+    assert ports[("gcs", str(WEB_PORT), "tcp")].target == str(WEB_PORT)
+    assert ports[("gcs", str(VISER_PORT), "tcp")].target == str(VISER_PORT)
+    # MAVSDK scripts on the host talk to 14540; inside, the API link binds --api-bind-port.
+    api = ports[("sim", str(MAVLINK_API_PORT), "udp")]
+    argv = command_of(compose["services"]["sim"])
+    assert api.target == argv[argv.index("--api-bind-port") + 1]
+    assert argv[argv.index("--bind-host") + 1] == "0.0.0.0"
+    assert argv[argv.index("--host") + 1] == "gcs", "the sim sends its GCS link to gcs"
     for p in published_ports(compose, {}):  # the web app links to the 3D view by port number
-        assert p.published == p.target, f"{p.service}: host port {p.published} != {p.target}"
+        if p.protocol == "tcp":
+            assert p.published == p.target, f"{p.service}: host port {p.published} != {p.target}"
+
+
+def test_compose_sim_healthcheck_asks_the_api_link_port(compose: dict[str, Any]) -> None:
+    text = (REPO / "docker" / "sim_healthcheck.py").read_text()
+    match = re.search(r'DEFAULT_ADDRESS = "127\.0\.0\.1:(\d+)"', text)
+    assert match is not None
+    argv = command_of(compose["services"]["sim"])
+    assert match[1] == argv[argv.index("--api-bind-port") + 1]
+    cmd = exec_form(parse_dockerfile((REPO / "docker" / "sim.Dockerfile").read_text()), "CMD")
+    assert cmd is not None and match[1] == cmd[cmd.index("--api-bind-port") + 1]
+
+
+def test_compose_gcs_link_matches_sim_target(compose: dict[str, Any]) -> None:
+    """The simulator sends to gcs:<--gcs-port>; the ground station listens on that port."""
+    argv = command_of(compose["services"]["sim"])
+    gcs_port = argv[argv.index("--gcs-port") + 1]
+    link = environment_of(compose["services"]["gcs"])["VOLIRO_GCS_LINK"]
+    assert link == f"udpin://0.0.0.0:{gcs_port}"
+    try:
+        from voliro_gcs.link.link import mavutil_device
+    except ImportError:
+        return
+    for svc in services_running(compose, "voliro-gcs").values():
+        url = interpolate(environment_of(svc)["VOLIRO_GCS_LINK"] or "", {})
+        mavutil_device(url)  # raises ValueError naming the URL if the link cannot parse it
 
 
 def test_compose_services_listen_on_all_container_interfaces(compose: dict[str, Any]) -> None:

@@ -143,19 +143,24 @@ def test_sim_healthcheck_no_vehicle_unhealthy() -> None:
 def test_sim_healthcheck_real_simulator_healthy(tmp_path: Path) -> None:
     if importlib.util.find_spec("voliro_sim.commands.run") is None:
         pytest.skip("`voliro-sim run` is not there yet")
-    api_port, gcs_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
+    ports = [free_port(socket.SOCK_DGRAM) for _ in range(4)]
+    api_bind_port = ports[0]
     argv = [
         sys.executable,
         "-c",
         "import sys, voliro_sim.cli as m; sys.exit(m.main())",
         "run",
+        "--api-bind-port",
+        str(api_bind_port),
+        "--gcs-bind-port",
+        str(ports[1]),
         "--api-port",
-        str(api_port),
+        str(ports[2]),
         "--gcs-port",
-        str(gcs_port),
+        str(ports[3]),
         "--log-dir",
         str(tmp_path / "logs"),
     ]
     env = dict(os.environ)
     with process(argv, env) as proc:
-        wait_healthy(proc, [str(SIM_CHECK), f"127.0.0.1:{api_port}"], env)
+        wait_healthy(proc, [str(SIM_CHECK), f"127.0.0.1:{api_bind_port}"], env)
