@@ -21,6 +21,9 @@ from voliro_gcs.api.errors import BodySizeLimit, install_error_handlers
 from voliro_gcs.api.routes import ROUTERS
 from voliro_gcs.api.routes.state import telemetry_router
 from voliro_gcs.api.services import Services
+from voliro_gcs.catalog import FlightCatalog
+from voliro_gcs.link import MavlinkLink
+from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.scene import VehicleScene, scene_input_from_state
 from voliro_gcs.settings import Settings, ensure_token
 from voliro_gcs.trajectories import TrajectoryStore
@@ -29,13 +32,9 @@ log = logging.getLogger(__name__)
 
 
 def _build_services(settings: Settings, token: str, model: VehicleModel) -> Services:
-    from voliro_gcs.catalog import FlightCatalog
-    from voliro_gcs.link import MavlinkLink
-    from voliro_gcs.recorder import FlightRecorder
-
-    catalog = FlightCatalog(settings.resolved_database_url)
-    link = MavlinkLink(settings.link)
-    recorder = FlightRecorder(settings.flights_dir, catalog)
+    catalog = FlightCatalog(settings.resolved_database_url)  # opens the database
+    link = MavlinkLink(settings.link, model)
+    recorder = FlightRecorder(settings.flights_dir, catalog, model)
     store = TrajectoryStore(settings.trajectories_dir, model)
     return Services(
         settings=settings,
@@ -54,7 +53,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     token = ensure_token(settings)
     model = VehicleModel.from_file(settings.vehicle_config)
-    services = _build_services(settings, token, model)
+    services = await asyncio.to_thread(_build_services, settings, token, model)
     await asyncio.to_thread(services.store.open)
     await services.start()
     if settings.viser_enabled:

@@ -15,11 +15,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from voliro_sim.model import VehicleModel
+from voliro_sim.trajectory import Trajectory
 from voliro_sim.types import Setpoint
 
-from voliro_gcs.link import LinkError
+from voliro_gcs.catalog import FlightCatalog
+from voliro_gcs.link import LinkError, MavlinkLink
+from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.settings import Settings
-from voliro_gcs.state.models import VehicleState
+from voliro_gcs.state.models import ExecutorStatus, VehicleState
 from voliro_gcs.trajectories import ModeResult, TrajectoryExecutor, TrajectoryStore
 
 if TYPE_CHECKING:
@@ -27,6 +30,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+PLAN_SAMPLES = 400  # points of the planned path drawn in the 3D view
 MODE_OFFBOARD = "OFFBOARD"
 MODE_HOLD = "HOLD"
 
@@ -52,9 +56,9 @@ class Services:
     settings: Settings
     token: str
     model: VehicleModel
-    link: Any  # voliro_gcs.link.MavlinkLink
-    catalog: Any  # voliro_gcs.catalog.FlightCatalog
-    recorder: Any  # voliro_gcs.recorder.FlightRecorder
+    link: MavlinkLink
+    catalog: FlightCatalog
+    recorder: FlightRecorder
     store: TrajectoryStore
     executor: TrajectoryExecutor = field(init=False)
     notifier: StateNotifier = field(init=False)
@@ -63,21 +67,78 @@ class Services:
     maps_lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     background: set[asyncio.Task[None]] = field(default_factory=set)
     reports: dict[str, Any] = field(default_factory=dict)  # flight id -> FlightReport
+    # The vehicle's parameters as last read, for the recording's metadata (the recorder asks
+    # synchronously at the start of a flight; reading them takes a round trip).
+    param_cache: dict[str, float | int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.executor = TrajectoryExecutor(LinkPort(self))
+        self.executor.on_start = self._on_trajectory_start
+        self.executor.on_status = self._on_executor_status
         self.notifier = StateNotifier()
+        self.recorder.params_provider = lambda: dict(self.param_cache)
+        self._loop: asyncio.AbstractEventLoop | None = None
 
     async def start(self) -> None:
-        self.notifier.bind(asyncio.get_running_loop())
+        """Recover interrupted recordings, then record and serve what the link receives."""
+        self._loop = asyncio.get_running_loop()
+        recovered = await asyncio.to_thread(self.recorder.recover)
+        if recovered:
+            log.warning("recovered %d interrupted flight(s): %s", len(recovered), recovered)
+        self.notifier.bind(self._loop)
+        self.recorder.attach(self.link)
         self.link.add_listener(self.notifier.on_message)
+        self.link.add_link_listener(self._on_link_state)
         await self.link.start()
 
     async def stop(self) -> None:
         for task in list(self.background):
             task.cancel()
         await asyncio.gather(*self.background, return_exceptions=True)
+        await asyncio.to_thread(self.recorder.close)
         await self.link.stop()
+        await asyncio.to_thread(self.catalog.close)
+
+    def spawn(self, coro: Any) -> asyncio.Task[Any]:
+        task: asyncio.Task[Any] = asyncio.ensure_future(coro)
+        self.background.add(task)
+        task.add_done_callback(self.background.discard)
+        return task
+
+    # ------------------------------------------------------------------ wiring
+    def _on_link_state(self, _old: str, new: str) -> None:
+        # receive thread: refresh the parameter cache on (re)connection
+        loop = self._loop
+        if new == "connected" and loop is not None and not loop.is_closed():
+            loop.call_soon_threadsafe(lambda: self.spawn(self.refresh_params()))
+
+    async def refresh_params(self) -> None:
+        try:
+            values = await self.link.param_list()
+        except LinkError as exc:
+            log.info("parameter list not read: %s", exc)
+            return
+        self.param_cache.update({p.name: p.value for p in values})
+
+    def _on_trajectory_start(self, trajectory_id: str, traj: Trajectory) -> None:
+        try:
+            text = self.store.source_text(trajectory_id)
+        except Exception:  # the metadata is a courtesy; never block a flight on it
+            text = None
+        self.recorder.set_trajectory(
+            trajectory_id,
+            traj.name,
+            text,
+            extra={"duration_s": float(traj.duration_s), "builtin": text is None},
+        )
+        if self.scene is not None:
+            t = np.linspace(0.0, traj.duration_s, PLAN_SAMPLES)
+            self.scene.set_planned_trajectory(np.asarray(traj.sample_many(t).position))
+            self.scene.clear_trail()
+
+    def _on_executor_status(self, status: ExecutorStatus) -> None:
+        self.link.state.executor = status
+        self.recorder.on_executor_status(status)
 
     # ------------------------------------------------------------------ state
     def vehicle_state(self) -> VehicleState:

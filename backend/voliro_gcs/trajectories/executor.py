@@ -37,6 +37,7 @@ PRESTREAM_S = 0.5  # setpoints streamed before asking for OFFBOARD
 APPROACH_TOLERANCE_M = 0.15
 APPROACH_TOLERANCE_RAD = np.deg2rad(10.0)
 APPROACH_TIMEOUT_S = 15.0
+STATUS_EVERY = 10  # setpoints between on_status progress reports (5 Hz at 50 Hz)
 APPROACH_SKIP_M = 0.3  # closer than this at the start: no approach phase needed
 OFFBOARD_WAIT_S = 3.0  # the vehicle must report OFFBOARD within this after the command
 
@@ -83,8 +84,11 @@ class TrajectoryExecutor:
         self._task: asyncio.Task[None] | None = None
         self._abort = asyncio.Event()
         self._t0 = 0.0
+        # Hooks (the app wires the recorder and the scene): on_start when a trajectory is
+        # accepted; on_status when the trajectory clock starts, about every STATUS_EVERY
+        # setpoints while flying, and at the end.
         self.on_start: Callable[[str, Trajectory], None] | None = None
-        self.on_finish: Callable[[ExecutorStatus], None] | None = None
+        self.on_status: Callable[[ExecutorStatus], None] | None = None
 
     @property
     def running(self) -> bool:
@@ -143,8 +147,14 @@ class TrajectoryExecutor:
         if self._t0 > 0:
             self.status.elapsed_s = time.monotonic() - self._t0
         log.info("executor %s: %s", state, message)
-        if self.on_finish is not None:
-            self.on_finish(self.status.model_copy())
+        self._report()
+
+    def _report(self) -> None:
+        if self.on_status is not None:
+            try:
+                self.on_status(self.snapshot())
+            except Exception:  # a hook must never stop the stream
+                log.exception("executor status hook failed")
 
     async def _stream(
         self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
@@ -225,11 +235,17 @@ class TrajectoryExecutor:
 
         self.status.message = "flying"
         self._t0 = time.monotonic()
+        self._report()
         duration_s = float(traj.duration_s)
+        ticks = 0
 
         def at(t: float) -> Setpoint:
+            nonlocal ticks
             self.status.progress = min(1.0, t / duration_s) if duration_s > 0 else 1.0
             self.status.elapsed_s = t
+            ticks += 1
+            if ticks % STATUS_EVERY == 0:
+                self._report()
             return traj.sample(t)
 
         def until(t: float) -> bool:

@@ -259,6 +259,11 @@ class TrajectoryStore:
             raise TrajectoryInvalidError(
                 f"{filename!r} is not a valid {fmt} trajectory: {exc}", list(exc.issues)
             ) from None
+        except (ValueError, TypeError, RecursionError, MemoryError) as exc:
+            # the parsers (json, yaml) on hostile input: nesting too deep, odd types
+            raise UploadRejectedError(
+                f"{filename!r} could not be parsed as {fmt}: {type(exc).__name__}: {exc}"[:300]
+            ) from None
         issues: list[TrajectoryIssue] = validate_trajectory(traj, self.model)
         if issues:
             raise TrajectoryInvalidError(

@@ -14,21 +14,26 @@ from fastapi.responses import StreamingResponse
 
 from voliro_gcs.api.deps import Authorized, ServicesDep
 from voliro_gcs.api.services import Services
+from voliro_gcs.catalog import FlightNotFoundError, FlightSummary
 
 router = APIRouter(prefix="/flights", tags=["flights"])
 RANGE_RE = re.compile(r"^bytes=(\d*)-(\d*)$")
 CHUNK_BYTES = 256 * 1024
 
 
-def _flight_or_404(services: Services, flight_id: str) -> Any:
-    flight = services.catalog.get(flight_id)
+def _flight_or_404(services: Services, flight_id: str) -> FlightSummary:
+    flight: FlightSummary | None = services.catalog.get(flight_id)
     if flight is None:
         raise HTTPException(status_code=404, detail=f"no flight with id {flight_id!r}")
     return flight
 
 
+def _recording_now(services: Services, flight_id: str) -> bool:
+    return bool(services.recorder.active and services.recorder.flight_id == flight_id)
+
+
 def _mcap_path(services: Services, flight_id: str) -> Path:
-    path: Path = services.recorder.path_of(flight_id)
+    path: Path = services.catalog.path_of(flight_id)
     if not path.is_file():
         raise HTTPException(
             status_code=404, detail=f"the MCAP file of flight {flight_id} is missing"
@@ -37,12 +42,13 @@ def _mcap_path(services: Services, flight_id: str) -> Path:
 
 
 @router.get("")
-def list_flights(services: ServicesDep) -> list[Any]:
-    return list(services.catalog.list())
+def list_flights(services: ServicesDep) -> list[FlightSummary]:
+    flights: list[FlightSummary] = services.catalog.list()
+    return flights
 
 
 @router.get("/{flight_id}")
-def get_flight(services: ServicesDep, flight_id: str) -> Any:
+def get_flight(services: ServicesDep, flight_id: str) -> FlightSummary:
     return _flight_or_404(services, flight_id)
 
 
@@ -122,14 +128,14 @@ def download_mcap(
 
 @router.get("/{flight_id}/report")
 async def flight_report(services: ServicesDep, flight_id: str) -> Any:
-    from voliro_gcs.analysis import compute_report
-
     _flight_or_404(services, flight_id)
-    if services.recorder.active and services.recorder.flight_id == flight_id:
+    if _recording_now(services, flight_id):
         raise HTTPException(status_code=409, detail=f"flight {flight_id} is still recording")
     path = _mcap_path(services, flight_id)
     cached = services.reports.get(flight_id)
     if cached is None:
+        from voliro_gcs.analysis import compute_report  # heavy (numpy/mcap): on first use
+
         cached = await asyncio.to_thread(compute_report, path, services.model)
         services.reports[flight_id] = cached
     return cached
@@ -138,9 +144,13 @@ async def flight_report(services: ServicesDep, flight_id: str) -> Any:
 @router.delete("/{flight_id}", status_code=204, dependencies=[Authorized])
 def delete_flight(services: ServicesDep, flight_id: str) -> Response:
     _flight_or_404(services, flight_id)
-    if services.recorder.active and services.recorder.flight_id == flight_id:
+    if _recording_now(services, flight_id):
         raise HTTPException(status_code=409, detail=f"flight {flight_id} is still recording")
-    services.catalog.delete(flight_id)
-    services.recorder.path_of(flight_id).unlink(missing_ok=True)
+    try:
+        services.catalog.delete(flight_id)  # the row and the file, both or neither
+    except FlightNotFoundError:
+        raise HTTPException(status_code=404, detail=f"no flight with id {flight_id!r}") from None
+    except ValueError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from None
     services.reports.pop(flight_id, None)
     return Response(status_code=204)

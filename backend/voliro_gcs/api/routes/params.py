@@ -10,7 +10,7 @@ from fastapi import APIRouter, HTTPException, Path
 from pydantic import BaseModel, ConfigDict, StrictFloat, StrictInt
 
 from voliro_gcs.api.deps import Authorized, ServicesDep
-from voliro_gcs.link import LinkError, LinkTimeoutError, ParamError
+from voliro_gcs.link import LinkError, LinkTimeoutError, ParamError, ParamValue
 
 router = APIRouter(prefix="/params", tags=["params"])
 PARAM_NAME_RE = re.compile(r"^[A-Za-z0-9_]{1,16}$")
@@ -26,6 +26,11 @@ class Param(BaseModel):
 class ParamUpdate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     value: StrictInt | StrictFloat
+
+
+def _param(p: ParamValue) -> Param:
+    kind: Literal["float", "int32"] = "int32" if p.type == "int32" else "float"
+    return Param(name=p.name, value=p.value, type=kind)
 
 
 def _check_name(name: str) -> None:
@@ -52,7 +57,7 @@ async def list_params(services: ServicesDep) -> list[Param]:
         raise HTTPException(status_code=504, detail=str(exc)) from None
     except LinkError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
-    return [Param(name=p.name, value=p.value, type=p.type) for p in values]
+    return [_param(p) for p in values]
 
 
 @router.get("/{name}", responses={404: {"description": "unknown parameter"}})
@@ -65,7 +70,7 @@ async def get_param(services: ServicesDep, name: ParamName) -> Param:
         raise HTTPException(status_code=404, detail=str(exc)) from None
     except LinkError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
-    return Param(name=p.name, value=p.value, type=p.type)
+    return _param(p)
 
 
 @router.put(
@@ -97,4 +102,4 @@ async def set_param(services: ServicesDep, name: ParamName, body: ParamUpdate) -
         raise HTTPException(status_code=422, detail=str(exc)) from None
     except LinkError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
-    return Param(name=p.name, value=p.value, type=p.type)
+    return _param(p)

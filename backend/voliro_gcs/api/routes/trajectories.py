@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query, Response, UploadFile
@@ -77,7 +78,8 @@ async def upload_trajectory(services: ServicesDep, file: UploadFile) -> Any:
         raise HTTPException(status_code=422, detail="the uploaded file has no name")
     data = b"".join(chunks)
     try:
-        summary = services.store.add(filename, data)
+        # parsing and the envelope check take a while on long files: off the event loop
+        summary = await asyncio.to_thread(services.store.add, filename, data)
     except UploadRejectedError as exc:
         raise HTTPException(status_code=422, detail=str(exc)) from None
     except TrajectoryInvalidError as exc:

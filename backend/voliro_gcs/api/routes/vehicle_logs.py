@@ -78,9 +78,12 @@ def _status(services: Services, log_id: int) -> LogDownloadStatus | None:
             size = log_path(services, log_id).stat().st_size
             return LogDownloadStatus(id=log_id, state="done", received_bytes=size, size_bytes=size)
         return None
+    state: Literal["running", "done", "failed"] = (
+        "done" if dl.state == "done" else "failed" if dl.state == "failed" else "running"
+    )
     return LogDownloadStatus(
         id=log_id,
-        state=dl.state,
+        state=state,
         received_bytes=dl.received_bytes,
         size_bytes=dl.size_bytes,
         message=dl.message,
