@@ -138,7 +138,12 @@ def test_trajectory_compiled_sample_matches_vectorised_samples() -> None:
     ts = np.concatenate(
         [[-0.5], np.linspace(0.0, traj.duration_s, 97), traj.t_s, [traj.duration_s + 1]]
     )
-    many = traj.sample_many(ts)
+    many = traj.sample_many_numpy(ts)
+    compiled = traj.sample_many(ts)
+    for name in ("position_m", "velocity_m_s", "acceleration_m_s2", "quat_wxyz"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(many, name), atol=1e-10)
+    for name in ("angular_velocity_rad_s", "angular_acceleration_rad_s2"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(many, name), atol=1e-10)
     for i, t in enumerate(ts):
         sp = traj.sample(float(t))
         np.testing.assert_allclose(sp.position_m, many.position_m[i], atol=1e-12)

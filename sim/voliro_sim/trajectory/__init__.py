@@ -22,6 +22,7 @@ from voliro_sim.trajectory.formats import (
     trajectory_to_text,
 )
 from voliro_sim.trajectory.issues import MAX_ISSUES_PER_KIND, TrajectoryError, TrajectoryIssue
+from voliro_sim.trajectory.validation import TrajectoryLimits, validate_trajectory
 
 __all__ = [
     "BUILTIN_TRAJECTORIES",
@@ -34,6 +35,7 @@ __all__ = [
     "TrajectoryError",
     "TrajectoryFormat",
     "TrajectoryIssue",
+    "TrajectoryLimits",
     "TrajectorySamples",
     "builtin_trajectory",
     "euler_deg_to_quat",
@@ -41,4 +43,5 @@ __all__ = [
     "parse_trajectory",
     "trajectory_to_document",
     "trajectory_to_text",
+    "validate_trajectory",
 ]

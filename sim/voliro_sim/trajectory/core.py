@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from voliro_sim.trajectory import so3_chart as ch
+from voliro_sim.trajectory.fast import sample_into, sample_many_into
 from voliro_sim.trajectory.issues import IssueCollector
 from voliro_sim.types import Setpoint
 
@@ -296,7 +297,25 @@ class Trajectory:
 
     # ------------------------------------------------------------------ sampling
     def sample_many(self, t_s: ArrayLike) -> TrajectorySamples:
-        """Vectorised samples at times t_s (N,) seconds; outside [0, duration] hold at rest."""
+        """Samples at times t_s (N,) seconds; outside [0, duration] hold at rest (compiled)."""
+        times = np.ascontiguousarray(np.atleast_1d(np.asarray(t_s, dtype=np.float64)))
+        if times.ndim != 1:
+            raise ValueError(f"t_s must be a 1-D array of times, got shape {times.shape}")
+        out = np.empty((times.shape[0], 19))
+        sample_many_into(times, self.t_s, self._pos_coef, self._phi_coef, self._q_chain, out)
+        return TrajectorySamples(
+            times,
+            out[:, 0:3],
+            out[:, 3:6],
+            out[:, 6:9],
+            out[:, 9:13],
+            out[:, 13:16],
+            out[:, 16:19],
+        )
+
+    def sample_many_numpy(self, t_s: ArrayLike) -> TrajectorySamples:
+        """The same samples as `sample_many` computed with vectorised numpy from the formulas of
+        this module and `so3_chart`: the reference the compiled kernel is tested against."""
         times = np.atleast_1d(np.asarray(t_s, dtype=np.float64))
         T = self.duration_s
         tc = np.clip(times, 0.0, T)
@@ -313,23 +332,21 @@ class Trajectory:
         return TrajectorySamples(times, pos, vel, acc, quat, w, wd)
 
     def sample(self, t_s: float) -> Setpoint:
-        """The setpoint at time t_s (seconds from the start); holds at rest outside."""
-        from voliro_sim.trajectory.fast import sample_into
+        """The setpoint at time t_s (seconds from the start); holds at rest outside.
 
-        out = self._scratch
+        Compiled (``fast.sample_into``, about a microsecond); the arrays of the returned
+        Setpoint are views of one fresh buffer, so they are the caller's to keep or modify.
+        """
+        out = np.empty(19)
         sample_into(float(t_s), self.t_s, self._pos_coef, self._phi_coef, self._q_chain, out)
         return Setpoint(
-            position_m=out[0:3].copy(),
-            velocity_m_s=out[3:6].copy(),
-            acceleration_m_s2=out[6:9].copy(),
-            quat_wxyz=out[9:13].copy(),
-            angular_velocity_rad_s=out[13:16].copy(),
-            angular_acceleration_rad_s2=out[16:19].copy(),
+            position_m=out[0:3],
+            velocity_m_s=out[3:6],
+            acceleration_m_s2=out[6:9],
+            quat_wxyz=out[9:13],
+            angular_velocity_rad_s=out[13:16],
+            angular_acceleration_rad_s2=out[16:19],
         )
-
-    @cached_property
-    def _scratch(self) -> FloatArray:
-        return np.zeros(19)
 
     def times(self, rate_hz: float) -> FloatArray:
         """Uniform sample times over [0, duration] at rate_hz, including both ends."""

@@ -115,3 +115,19 @@ def _sample_into_py(
 
 
 sample_into = _jit(_sample_into_py)
+
+
+def _sample_many_into_py(
+    times: FloatArray,
+    knots: FloatArray,
+    pos_coef: FloatArray,
+    phi_coef: FloatArray,
+    q_chain: FloatArray,
+    out: FloatArray,
+) -> None:
+    """sample_into for each of times (N,) into the rows of out (N, 19)."""
+    for i in range(times.shape[0]):
+        sample_into(times[i], knots, pos_coef, phi_coef, q_chain, out[i])
+
+
+sample_many_into = _jit(_sample_many_into_py)
