@@ -298,3 +298,107 @@ def vehicle_factory(gcs_port: int) -> Iterator[Any]:
     yield make
     for peer in peers:
         peer.stop()
+
+
+class SyntheticFeed:
+    """Feeds real MAVLink messages (packed, then parsed, so raw bytes exist) through a state
+    tracker and a recorder in the order the link uses, with a controlled clock.
+
+    A test/benchmark driver of the recording path without sockets; the link test above covers
+    the sockets.
+    """
+
+    def __init__(self, tracker: Any, recorder: Any, t0_ns: int = 1_000_000_000_000) -> None:
+        self.tracker = tracker
+        self.recorder = recorder
+        self.enc = make_mav(None, 1, 1)
+        self.dec = make_mav(None, 255, 190)
+        self.t_ns = t0_ns
+        self.boot_ms = 0
+        self.count = 0
+
+    def send(self, msg: Any) -> None:
+        for parsed in self.dec.parse_buffer(msg.pack(self.enc)) or []:
+            self.tracker.apply(parsed)
+            self.recorder.on_message(parsed, self.t_ns)
+            self.count += 1
+
+    def step(
+        self,
+        dt_s: float,
+        *,
+        pos_enu: tuple[float, float, float],
+        q_enu: tuple[float, float, float, float],
+        sp_pos_enu: tuple[float, float, float],
+        sp_q_enu: tuple[float, float, float, float],
+        armed: bool = True,
+        landed: bool = False,
+        rpm: float = 5000.0,
+        esc_v: float = 24.0,
+        esc_i: float = 1.5,
+        tilt: float = 0.0,
+        wrench_frd: tuple[float, ...] = (0.0, 0.0, -39.24, 0.0, 0.0, 0.0),
+        bat_v: float = 24.0,
+        bat_i: float = 18.0,
+        heartbeat: bool = False,
+        vel_enu: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> None:
+        from voliro_gcs.link import frames
+
+        self.t_ns += int(dt_s * 1e9)
+        self.boot_ms += round(dt_s * 1000)
+        t = self.boot_ms
+        if heartbeat:
+            base = CUSTOM_MODE_FLAG | (ARMED_FLAG if armed else 0)
+            self.send(
+                mavlink.MAVLink_heartbeat_message(
+                    MAV_TYPE_DODECAROTOR, PX4_AUTOPILOT, base, HOLD_CUSTOM_MODE, 4, 3
+                )
+            )
+            self.send(mavlink.MAVLink_extended_sys_state_message(0, 1 if landed else 2))
+            volt = [int(bat_v * 1000)] + [65535] * 9
+            self.send(
+                mavlink.MAVLink_battery_status_message(
+                    0, 0, 0, 2500, volt, int(bat_i * 100), -1, -1, 80
+                )
+            )
+        q_ned = frames.quat_enu_flu_to_ned_frd(q_enu)
+        self.send(mavlink.MAVLink_attitude_quaternion_message(t, *q_ned, 0.0, 0.0, 0.0))
+        self.send(
+            mavlink.MAVLink_local_position_ned_message(
+                t, *frames.enu_to_ned(pos_enu), *frames.enu_to_ned(vel_enu)
+            )
+        )
+        sp = frames.enu_to_ned(sp_pos_enu)
+        self.send(
+            mavlink.MAVLink_position_target_local_ned_message(
+                t, 1, 3072, *sp, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+        )
+        self.send(
+            mavlink.MAVLink_attitude_target_message(
+                t, 64, list(frames.quat_enu_flu_to_ned_frd(sp_q_enu)), 0, 0, 0, 0
+            )
+        )
+        tilt_arr = [tilt] * 12 + [0.0] * 46
+        self.send(mavlink.MAVLink_debug_float_array_message(t * 1000, b"TILT", 1, tilt_arr))
+        self.send(
+            mavlink.MAVLink_debug_float_array_message(
+                t * 1000, b"WRENCH", 2, list(wrench_frd) * 2 + [0.0] * 46
+            )
+        )
+        for base in (0, 4, 8):
+            self.send(
+                mavlink.MAVLink_esc_status_message(
+                    base, t * 1000, [int(rpm)] * 4, [esc_v] * 4, [esc_i] * 4
+                )
+            )
+
+
+@pytest.fixture
+def catalog(tmp_path: Any) -> Iterator[Any]:
+    from voliro_gcs.catalog import FlightCatalog
+
+    cat = FlightCatalog(f"sqlite:///{tmp_path / 'catalog.sqlite'}")
+    yield cat
+    cat.close()

@@ -1,0 +1,455 @@
+"""Flight reports from a recording: tracking and efficiency metrics (docs/api.md FlightReport).
+
+``compute_report(mcap_path, model)`` reads the typed topics of a recording
+(docs/mcap-layout.md) once with the mcap reader and computes, vectorised:
+
+- Tracking: position error ||p - p_sp|| and attitude error (geodesic angle) against the
+  recorded setpoint (the vehicle's reported target, sample-and-hold at each pose). Evaluated
+  while the executor reports "running" if the recording has ``/executor/status``, else
+  whenever a setpoint exists and the vehicle is armed and not landed.
+- Energy: integral of battery V * I over the flight (trapezoid); without battery current, the
+  battery's own energy counter; without both, the integral of the rotors' V * I.
+- eta_P = p_h / p (NOTES.md note 4) with p_h = ``VehicleModel.hover_power_w`` and p the sum of
+  the rotors' V * I (battery V * I where the ESCs do not report); eta_f = ||sum f_j t_j|| /
+  sum f_j (Ryll 2016) with the recorded rotor thrusts and the measured (else commanded) tilt
+  angles through ``VehicleModel.thrust_directions``. Both while airborne (armed, not landed).
+- Time near singularities: the desired body force within phi_t of the z_b axis or the
+  z_b plane (rank loss) or within phi_d of an arm axis (the config's ``[singularity]``), while
+  airborne. None when the vehicle does not report its desired wrench (PX4).
+- Hover points for the efficiency map: samples at rest (|v| < HOVER_SPEED_M_S, |omega| <
+  HOVER_RATE_RAD_S), force direction R^T e_z in the body frame, with eta_P, eta_f and power.
+- Series for plots, downsampled to at most ``MAX_SERIES_POINTS`` on the pose timeline.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from numpy.typing import NDArray
+from pydantic import BaseModel
+from voliro_sim.model import ARM_OF_ROTOR, VehicleModel
+
+from voliro_gcs.recorder import schemas
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+MAX_SERIES_POINTS = 2000
+MAX_HOVER_POINTS = 500
+# "At rest" for the hover points: analysis thresholds, not vehicle parameters.
+HOVER_SPEED_M_S = 0.1
+HOVER_RATE_RAD_S = 0.1
+# Gaps longer than this (link loss) do not count as time near a singularity.
+MAX_SAMPLE_GAP_S = 0.2
+PROGRESS_EVERY_MESSAGES = 5000
+
+
+class ReportError(ValueError):
+    """The file is missing, not an MCAP, or not a flight recording."""
+
+
+class ReportMetrics(BaseModel):
+    pos_err_rms_m: float | None = None
+    pos_err_max_m: float | None = None
+    att_err_rms_deg: float | None = None
+    att_err_max_deg: float | None = None
+    energy_j: float | None = None
+    eta_p_mean: float | None = None
+    eta_f_mean: float | None = None
+    time_near_singularity_s: float | None = None
+
+
+class ReportSeries(BaseModel):
+    t_s: list[float] = []
+    position_m: list[list[float] | None] = []
+    setpoint_position_m: list[list[float] | None] = []
+    euler_deg: list[list[float] | None] = []
+    setpoint_euler_deg: list[list[float] | None] = []
+    tilt_meas_rad: list[list[float] | None] = []
+    tilt_cmd_rad: list[list[float] | None] = []
+    rotor_power_w: list[list[float] | None] = []
+    battery_voltage_v: list[float | None] = []
+    battery_remaining: list[float | None] = []
+    eta_p: list[float | None] = []
+    eta_f: list[float | None] = []
+    pos_err_m: list[float | None] = []
+    att_err_deg: list[float | None] = []
+
+
+class HoverPoints(BaseModel):
+    force_dir_b: list[list[float]] = []
+    eta_p: list[float | None] = []
+    eta_f: list[float | None] = []
+    power_w: list[float | None] = []
+
+
+class FlightReport(BaseModel):
+    flight_id: str
+    duration_s: float
+    metrics: ReportMetrics
+    series: ReportSeries
+    hover_points: HoverPoints
+
+
+# ---------------------------------------------------------------------- reading
+_TOPICS = (
+    schemas.TOPIC_POSE,
+    schemas.TOPIC_SETPOINT,
+    schemas.TOPIC_TWIST,
+    schemas.TOPIC_TILT,
+    schemas.TOPIC_ROTORS,
+    schemas.TOPIC_BATTERY,
+    schemas.TOPIC_WRENCH,
+    schemas.TOPIC_MODE,
+    schemas.TOPIC_EXECUTOR,
+)
+
+
+def _nan(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
+def _nans(values: list[Any]) -> list[float]:
+    return [math.nan if v is None else float(v) for v in values]
+
+
+class _Topic:
+    """Log times (s) and decoded rows of one topic."""
+
+    def __init__(self) -> None:
+        self.t: list[int] = []
+        self.rows: list[Any] = []
+
+    def times_s(self, t0_ns: int) -> FloatArray:
+        return np.asarray((np.asarray(self.t, dtype=np.int64) - t0_ns) * 1e-9, dtype=np.float64)
+
+
+def _read(
+    path: Path, progress: Callable[[float], None] | None
+) -> tuple[dict[str, _Topic], int, int, str]:
+    topics = {name: _Topic() for name in _TOPICS}
+    if not path.is_file():
+        raise ReportError(f"{path}: no such file")
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                raise ReportError(
+                    f"{path}: MCAP without summary (an interrupted recording? recover it first)"
+                )
+            stats = summary.statistics
+            t_start, t_end = stats.message_start_time, stats.message_end_time
+            span = max(1, t_end - t_start)
+            flight_id = path.stem
+            for meta in reader.iter_metadata():
+                if meta.name == "flight" and meta.metadata.get("flight_id"):
+                    flight_id = meta.metadata["flight_id"]
+            wanted = [c.topic for c in summary.channels.values() if c.topic in topics]
+            loads = json.loads
+            messages = reader.iter_messages(topics=wanted, log_time_order=False)
+            for n, (_schema, channel, message) in enumerate(messages, start=1):
+                topic = topics[channel.topic]
+                topic.t.append(message.log_time)
+                topic.rows.append(loads(message.data))
+                if progress is not None and n % PROGRESS_EVERY_MESSAGES == 0:
+                    progress(min(1.0, (message.log_time - t_start) / span))
+    except ReportError:
+        raise
+    except (McapError, OSError, ValueError, KeyError, EOFError) as exc:
+        raise ReportError(
+            f"{path}: not a readable MCAP flight recording ({type(exc).__name__}: {exc})"
+        ) from exc
+    if progress is not None:
+        progress(1.0)
+    return topics, t_start, t_end, flight_id
+
+
+# ---------------------------------------------------------------------- helpers
+def _hold(t_src: FloatArray, values: FloatArray, t_query: FloatArray) -> FloatArray:
+    """Sample-and-hold ``values`` (N, ...) at ``t_query``; NaN before the first sample."""
+    shape = (len(t_query), *values.shape[1:])
+    if len(t_src) == 0:
+        return np.full(shape, np.nan)
+    idx = np.searchsorted(t_src, t_query, side="right") - 1
+    out = values[np.clip(idx, 0, None)].astype(np.float64, copy=True)
+    out[idx < 0] = np.nan
+    return out
+
+
+def _order(t: FloatArray) -> NDArray[np.intp]:
+    return np.argsort(t, kind="stable")
+
+
+def _quat_euler_deg(q: FloatArray) -> FloatArray:
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.asarray(np.degrees(np.stack([roll, pitch, yaw], axis=1)), dtype=np.float64)
+
+
+def _mean(values: FloatArray, mask: BoolArray | None = None) -> float | None:
+    v = values if mask is None else values[mask]
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else None
+
+
+def _rms_max(values: FloatArray) -> tuple[float | None, float | None]:
+    v = values[np.isfinite(values)]
+    if not v.size:
+        return None, None
+    return float(np.sqrt(np.mean(v * v))), float(v.max())
+
+
+def _trapz(t: FloatArray, y: FloatArray) -> float | None:
+    ok = np.isfinite(y)
+    if ok.sum() < 2:
+        return None
+    tt, yy = t[ok], y[ok]
+    return float(np.sum(0.5 * (yy[1:] + yy[:-1]) * np.diff(tt)))
+
+
+def _opt_list(a: FloatArray) -> list[Any]:
+    """Rows (or scalars) with NaN -> None, for JSON."""
+    out: list[Any] = []
+    if a.ndim == 1:
+        for v in a.tolist():
+            out.append(None if v != v else v)  # NaN != NaN
+        return out
+    finite: list[bool] = [bool(x) for x in np.asarray(np.isfinite(a).all(axis=1))]
+    for ok, row in zip(finite, a.tolist(), strict=True):
+        out.append(row if ok else None)
+    return out
+
+
+def _pose_arrays(topic: _Topic, t0_ns: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    t = topic.times_s(t0_ns)
+    if not topic.rows:
+        return t, np.zeros((0, 3)), np.zeros((0, 4))
+    p = np.array([[r["pose"]["position"][k] for k in "xyz"] for r in topic.rows], dtype=np.float64)
+    q = np.array(
+        [[r["pose"]["orientation"][k] for k in "wxyz"] for r in topic.rows], dtype=np.float64
+    )
+    o = _order(t)
+    return t[o], p[o], q[o]
+
+
+def _field(topic: _Topic, t0_ns: int, name: str, width: int) -> tuple[FloatArray, FloatArray]:
+    t = topic.times_s(t0_ns)
+    if not topic.rows:
+        return t, np.zeros((0, width)) if width else np.zeros(0)
+    if width:
+        v = np.array([_nans(r[name]) for r in topic.rows], dtype=np.float64)
+    else:
+        v = np.array([_nan(r[name]) for r in topic.rows], dtype=np.float64)
+    o = _order(t)
+    return t[o], v[o]
+
+
+def _airborne(topics: dict[str, _Topic], t0_ns: int, t_query: FloatArray) -> BoolArray:
+    mode = topics[schemas.TOPIC_MODE]
+    if not mode.rows:
+        return np.ones(len(t_query), dtype=bool)
+    t = mode.times_s(t0_ns)
+    flag = np.array([1.0 if r["armed"] and r.get("landed") is not True else 0.0 for r in mode.rows])
+    o = _order(t)
+    held = _hold(t[o], flag[o], t_query)
+    return np.asarray(held == 1.0)
+
+
+def _executing(topics: dict[str, _Topic], t0_ns: int, t_query: FloatArray) -> BoolArray | None:
+    ex = topics[schemas.TOPIC_EXECUTOR]
+    if not ex.rows:
+        return None
+    t = ex.times_s(t0_ns)
+    flag = np.array([1.0 if r["state"] == "running" else 0.0 for r in ex.rows])
+    o = _order(t)
+    return np.asarray(_hold(t[o], flag[o], t_query) == 1.0)
+
+
+def _force_efficiency(model: VehicleModel, alpha: FloatArray, thrust: FloatArray) -> FloatArray:
+    """eta_f per sample: alpha (N, 6) rad, thrust (N, 12) N."""
+    a = alpha[:, ARM_OF_ROTOR]  # (N, 12)
+    dirs = np.sin(a)[:, :, None] * model.tilt_axes[ARM_OF_ROTOR][None] + np.cos(a)[
+        :, :, None
+    ] * np.array([0.0, 0.0, 1.0])
+    force = np.einsum("nj,njk->nk", thrust, dirs)
+    total = thrust.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, np.linalg.norm(force, axis=1) / total, np.nan)
+
+
+def _near_singular(model: VehicleModel, force_b: FloatArray) -> BoolArray:
+    s = model.params.singularity
+    norm = np.linalg.norm(force_b, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = force_b / norm[:, None]
+    axis_angle = np.degrees(np.arccos(np.clip(np.abs(u[:, 2]), 0.0, 1.0)))  # to the z_b line
+    rank_loss = np.minimum(axis_angle, 90.0 - axis_angle) < s.phi_t_deg
+    arm_cos = np.abs(u @ model.arm_axes.T)  # (N, 6)
+    arm_angle = np.degrees(np.arccos(np.clip(arm_cos, 0.0, 1.0)))
+    arm = (arm_angle < s.phi_d_deg).any(axis=1)
+    return np.asarray((rank_loss | arm) & (norm > 1e-9))
+
+
+# ---------------------------------------------------------------------- the report
+def compute_report(
+    mcap_path: str | Path,
+    model: VehicleModel,
+    progress: Callable[[float], None] | None = None,
+) -> FlightReport:
+    """The FlightReport of one recording; ``progress(fraction)`` while reading large files.
+
+    Raises ReportError naming the problem for a missing, truncated or foreign file.
+    """
+    path = Path(mcap_path)
+    topics, t_start, t_end, flight_id = _read(path, progress)
+    t0 = t_start
+    duration_s = max(0.0, (t_end - t_start) * 1e-9)
+
+    tp, p, q = _pose_arrays(topics[schemas.TOPIC_POSE], t0)
+    ts, sp_p, sp_q = _pose_arrays(topics[schemas.TOPIC_SETPOINT], t0)
+    t_tw, vel = _field(topics[schemas.TOPIC_TWIST], t0, "velocity_m_s", 3)
+    _, omega = _field(topics[schemas.TOPIC_TWIST], t0, "angular_velocity_rad_s", 3)
+    t_tilt, tilt_meas = _field(topics[schemas.TOPIC_TILT], t0, "meas_rad", 6)
+    _, tilt_cmd = _field(topics[schemas.TOPIC_TILT], t0, "cmd_rad", 6)
+    t_rot, rotor_power = _field(topics[schemas.TOPIC_ROTORS], t0, "power_w", 12)
+    _, rotor_thrust = _field(topics[schemas.TOPIC_ROTORS], t0, "thrust_n", 12)
+    t_bat, bat_v = _field(topics[schemas.TOPIC_BATTERY], t0, "voltage_v", 0)
+    _, bat_i = _field(topics[schemas.TOPIC_BATTERY], t0, "current_a", 0)
+    _, bat_rem = _field(topics[schemas.TOPIC_BATTERY], t0, "remaining", 0)
+    _, bat_used = _field(topics[schemas.TOPIC_BATTERY], t0, "energy_used_j", 0)
+    t_wr, wrench_des = _field(topics[schemas.TOPIC_WRENCH], t0, "desired_b", 6)
+
+    # --- tracking, on the pose timeline
+    sp_p_at = _hold(ts, sp_p, tp)
+    sp_q_at = _hold(ts, sp_q, tp)
+    pos_err = np.linalg.norm(p - sp_p_at, axis=1) if len(tp) else np.zeros(0)
+    dot = np.abs(np.sum(q * sp_q_at, axis=1)) if len(tp) else np.zeros(0)
+    att_err = np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
+    att_err[~np.isfinite(dot)] = np.nan
+    airborne_p = _airborne(topics, t0, tp)
+    window = _executing(topics, t0, tp)
+    if window is None:
+        window = airborne_p
+    pos_rms, pos_max = _rms_max(pos_err[window])
+    att_rms, att_max = _rms_max(att_err[window])
+
+    # --- power, efficiency, on the rotor timeline (battery timeline without ESC data)
+    bat_power = bat_v * bat_i
+    if len(t_rot) and np.isfinite(rotor_power).all(axis=1).any():
+        t_eff = t_rot
+        power = np.where(np.isfinite(rotor_power).all(axis=1), rotor_power.sum(axis=1), np.nan)
+        missing = ~np.isfinite(power)
+        power[missing] = _hold(t_bat, bat_power, t_eff)[missing]
+    else:
+        t_eff = t_bat
+        power = bat_power
+    airborne_e = _airborne(topics, t0, t_eff)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eta_p = np.where((power > 0) & airborne_e, model.hover_power_w / power, np.nan)
+    eta_f = np.full(len(t_eff), np.nan)
+    if len(t_rot) and len(t_tilt):
+        alpha = _hold(t_tilt, tilt_meas, t_rot)
+        alpha_cmd = _hold(t_tilt, tilt_cmd, t_rot)
+        use_cmd = ~np.isfinite(alpha).all(axis=1)
+        alpha[use_cmd] = alpha_cmd[use_cmd]
+        ok = np.isfinite(alpha).all(axis=1) & np.isfinite(rotor_thrust).all(axis=1)
+        ef = np.full(len(t_rot), np.nan)
+        if ok.any():
+            ef[ok] = _force_efficiency(model, alpha[ok], rotor_thrust[ok])
+        ef[~_airborne(topics, t0, t_rot)] = np.nan
+        eta_f = _hold(t_rot, ef, t_eff) if t_eff is not t_rot else ef
+
+    # --- energy
+    energy = _trapz(t_bat, bat_power)
+    if energy is None:
+        used = bat_used[np.isfinite(bat_used)]
+        energy = float(used[-1] - used[0]) if used.size >= 2 else None
+    if energy is None and len(t_rot):
+        energy = _trapz(
+            t_rot, np.where(np.isfinite(rotor_power).all(axis=1), rotor_power.sum(axis=1), np.nan)
+        )
+
+    # --- singularities
+    near_s: float | None = None
+    if len(t_wr):
+        flagged = _near_singular(model, wrench_des[:, :3]) & _airborne(topics, t0, t_wr)
+        dt = np.diff(t_wr, append=t_wr[-1])
+        dt = np.where(dt > MAX_SAMPLE_GAP_S, 0.0, dt)
+        near_s = float(dt[flagged].sum())
+
+    # --- hover points
+    hover = HoverPoints()
+    if len(tp) and len(t_tw):
+        v_at = _hold(t_tw, vel, tp)
+        w_at = _hold(t_tw, omega, tp)
+        rest = (
+            (np.linalg.norm(v_at, axis=1) < HOVER_SPEED_M_S)
+            & (np.linalg.norm(w_at, axis=1) < HOVER_RATE_RAD_S)
+            & airborne_p
+        )
+        idx = np.flatnonzero(rest)
+        if idx.size:
+            idx = idx[np.linspace(0, idx.size - 1, min(MAX_HOVER_POINTS, idx.size)).astype(int)]
+            qw, qx, qy, qz = q[idx, 0], q[idx, 1], q[idx, 2], q[idx, 3]
+            # R^T e_z: the world-up direction (the hover force) seen in the body frame.
+            dirs = np.stack(
+                [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)],
+                axis=1,
+            )
+            hover = HoverPoints(
+                force_dir_b=dirs.tolist(),
+                eta_p=_opt_list(_hold(t_eff, eta_p, tp[idx])),
+                eta_f=_opt_list(_hold(t_eff, eta_f, tp[idx])),
+                power_w=_opt_list(_hold(t_eff, power, tp[idx])),
+            )
+
+    # --- series on the (downsampled) pose timeline
+    series = ReportSeries()
+    if len(tp):
+        k = np.unique(np.linspace(0, len(tp) - 1, min(MAX_SERIES_POINTS, len(tp))).astype(int))
+        tg = tp[k]
+        series = ReportSeries(
+            t_s=tg.tolist(),
+            position_m=_opt_list(p[k]),
+            setpoint_position_m=_opt_list(sp_p_at[k]),
+            euler_deg=_opt_list(_quat_euler_deg(q[k])),
+            setpoint_euler_deg=_opt_list(_quat_euler_deg(sp_q_at[k])),
+            tilt_meas_rad=_opt_list(_hold(t_tilt, tilt_meas, tg)),
+            tilt_cmd_rad=_opt_list(_hold(t_tilt, tilt_cmd, tg)),
+            rotor_power_w=_opt_list(_hold(t_rot, rotor_power, tg)),
+            battery_voltage_v=_opt_list(_hold(t_bat, bat_v, tg)),
+            battery_remaining=_opt_list(_hold(t_bat, bat_rem, tg)),
+            eta_p=_opt_list(_hold(t_eff, eta_p, tg)),
+            eta_f=_opt_list(_hold(t_eff, eta_f, tg)),
+            pos_err_m=_opt_list(pos_err[k]),
+            att_err_deg=_opt_list(att_err[k]),
+        )
+
+    airborne_eff = airborne_e
+    metrics = ReportMetrics(
+        pos_err_rms_m=pos_rms,
+        pos_err_max_m=pos_max,
+        att_err_rms_deg=att_rms,
+        att_err_max_deg=att_max,
+        energy_j=energy,
+        eta_p_mean=_mean(eta_p, airborne_eff),
+        eta_f_mean=_mean(eta_f, airborne_eff),
+        time_near_singularity_s=near_s,
+    )
+    return FlightReport(
+        flight_id=flight_id,
+        duration_s=duration_s,
+        metrics=metrics,
+        series=series,
+        hover_points=hover,
+    )

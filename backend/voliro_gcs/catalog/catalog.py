@@ -1,0 +1,208 @@
+"""FlightCatalog: the index of recorded flights and their summary metrics (SQLAlchemy 2.0).
+
+SQLite in the data directory by default; any SQLAlchemy URL (PostgreSQL for a shared
+deployment) works. One row per MCAP file; the API's FlightSummary (docs/api.md) is the public
+view of a row. Every change is one transaction; ``delete`` removes the file and the row
+together or neither.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel
+from sqlalchemy import DateTime, Float, Integer, String, create_engine, select
+from sqlalchemy.engine import Engine, make_url
+from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
+from sqlalchemy.pool import StaticPool
+
+FlightStatus = Literal["recording", "complete", "recovered"]
+STATUSES: tuple[str, ...] = ("recording", "complete", "recovered")
+
+
+class FlightNotFoundError(KeyError):
+    """No flight with this id in the catalog."""
+
+    def __str__(self) -> str:
+        return f"no flight {self.args[0]!r} in the catalog"
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class FlightRow(Base):
+    __tablename__ = "flights"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    path: Mapped[str] = mapped_column(String(1024))
+    started_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True))
+    status: Mapped[str] = mapped_column(String(16), default="recording")
+    duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    trajectory: Mapped[str | None] = mapped_column(String(256), nullable=True)
+    energy_j: Mapped[float | None] = mapped_column(Float, nullable=True)
+    pos_err_max_m: Mapped[float | None] = mapped_column(Float, nullable=True)
+    att_err_max_deg: Mapped[float | None] = mapped_column(Float, nullable=True)
+    eta_p_mean: Mapped[float | None] = mapped_column(Float, nullable=True)
+    eta_f_mean: Mapped[float | None] = mapped_column(Float, nullable=True)
+    size_bytes: Mapped[int] = mapped_column(Integer, default=0)
+
+
+class FlightSummary(BaseModel):
+    """docs/api.md FlightSummary."""
+
+    id: str
+    started_at: dt.datetime
+    duration_s: float | None = None
+    trajectory: str | None = None
+    energy_j: float | None = None
+    pos_err_max_m: float | None = None
+    att_err_max_deg: float | None = None
+    eta_p_mean: float | None = None
+    eta_f_mean: float | None = None
+    size_bytes: int = 0
+    status: FlightStatus = "recording"
+
+
+SUMMARY_FIELDS = (
+    "duration_s", "trajectory", "energy_j", "pos_err_max_m", "att_err_max_deg",
+    "eta_p_mean", "eta_f_mean", "size_bytes", "status",
+)  # fmt: skip
+
+
+def _to_summary(row: FlightRow) -> FlightSummary:
+    started = row.started_at
+    if started.tzinfo is None:  # SQLite drops the zone; we store UTC
+        started = started.replace(tzinfo=dt.UTC)
+    return FlightSummary(
+        id=row.id,
+        started_at=started,
+        duration_s=row.duration_s,
+        trajectory=row.trajectory,
+        energy_j=row.energy_j,
+        pos_err_max_m=row.pos_err_max_m,
+        att_err_max_deg=row.att_err_max_deg,
+        eta_p_mean=row.eta_p_mean,
+        eta_f_mean=row.eta_f_mean,
+        size_bytes=row.size_bytes,
+        status=row.status,  # type: ignore[arg-type]
+    )
+
+
+class FlightCatalog:
+    """Add, update, list, get and delete flights. Thread-safe: one session per call."""
+
+    def __init__(self, url: str) -> None:
+        self.url = url
+        self._engine: Engine = _make_engine(url)
+        Base.metadata.create_all(self._engine)
+
+    def close(self) -> None:
+        self._engine.dispose()
+
+    @contextlib.contextmanager
+    def _session(self) -> Iterator[Session]:
+        with Session(self._engine, expire_on_commit=False) as session, session.begin():
+            yield session
+
+    def add(
+        self, flight_id: str, path: str | Path, started_at: dt.datetime, **fields: Any
+    ) -> FlightSummary:
+        _check_fields(fields)
+        row = FlightRow(id=flight_id, path=str(Path(path).resolve()), started_at=started_at)
+        row.status = "recording"
+        row.size_bytes = 0
+        for key, value in fields.items():
+            setattr(row, key, value)
+        with self._session() as s:
+            if s.get(FlightRow, flight_id) is not None:
+                raise ValueError(f"flight {flight_id!r} is already in the catalog")
+            s.add(row)
+        return _to_summary(row)
+
+    def update(self, flight_id: str, **fields: Any) -> FlightSummary:
+        _check_fields(fields)
+        with self._session() as s:
+            row = s.get(FlightRow, flight_id)
+            if row is None:
+                raise FlightNotFoundError(flight_id)
+            for key, value in fields.items():
+                setattr(row, key, value)
+        return _to_summary(row)
+
+    def get(self, flight_id: str) -> FlightSummary | None:
+        """The flight's summary, None if the catalog has no such flight."""
+        with self._session() as s:
+            row = s.get(FlightRow, flight_id)
+            return None if row is None else _to_summary(row)
+
+    def path_of(self, flight_id: str) -> Path:
+        with self._session() as s:
+            row = s.get(FlightRow, flight_id)
+            if row is None:
+                raise FlightNotFoundError(flight_id)
+            return Path(row.path)
+
+    def list(self, status: str | None = None) -> list[FlightSummary]:
+        """All flights, newest first (optionally only those with ``status``)."""
+        with self._session() as s:
+            query = select(FlightRow).order_by(FlightRow.started_at.desc(), FlightRow.id.desc())
+            if status is not None:
+                query = query.where(FlightRow.status == status)
+            return [_to_summary(r) for r in s.scalars(query)]
+
+    def known_paths(self) -> set[Path]:
+        with self._session() as s:
+            return {Path(p) for p in s.scalars(select(FlightRow.path))}
+
+    def delete(self, flight_id: str) -> None:
+        """Remove the flight's row and its file, both or neither.
+
+        The file is first renamed aside; if the row cannot be deleted it is renamed back.
+        """
+        path: Path | None = None
+        aside: Path | None = None
+        try:
+            with self._session() as s:
+                row = s.get(FlightRow, flight_id)
+                if row is None:
+                    raise FlightNotFoundError(flight_id)
+                if row.status == "recording":
+                    raise ValueError(f"flight {flight_id!r} is still being recorded; stop it first")
+                path = Path(row.path)
+                if path.exists():
+                    aside = path.with_name(path.name + ".deleting")
+                    os.replace(path, aside)
+                s.delete(row)
+        except Exception:
+            if aside is not None and path is not None:
+                os.replace(aside, path)  # the row is still there: so is the file
+            raise
+        if aside is not None:
+            with contextlib.suppress(FileNotFoundError):
+                aside.unlink()
+
+
+def _check_fields(fields: dict[str, Any]) -> None:
+    unknown = sorted(set(fields) - set(SUMMARY_FIELDS))
+    if unknown:
+        raise ValueError(f"unknown flight field {unknown[0]!r}; known: {', '.join(SUMMARY_FIELDS)}")
+    status = fields.get("status")
+    if status is not None and status not in STATUSES:
+        raise ValueError(f"flight status {status!r} is not one of {', '.join(STATUSES)}")
+
+
+def _make_engine(url: str) -> Engine:
+    parsed = make_url(url)
+    if parsed.get_backend_name() == "sqlite":
+        database = parsed.database
+        if database and database != ":memory:":
+            Path(database).parent.mkdir(parents=True, exist_ok=True)
+            return create_engine(url, connect_args={"check_same_thread": False})
+        return create_engine(url, connect_args={"check_same_thread": False}, poolclass=StaticPool)
+    return create_engine(url, pool_pre_ping=True)

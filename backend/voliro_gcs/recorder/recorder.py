@@ -1,0 +1,582 @@
+"""FlightRecorder: one MCAP file per flight, from arm to disarm (or started by hand).
+
+Attached to the link (``attach(link)``) it sees every message in the link's receive thread,
+after the state tracker applied it: each message goes to ``/mavlink/raw`` as received, and the
+vehicle's messages that carry a quantity become the typed topics of ``recorder.schemas``
+(world ENU / body FLU, taken from the tracker, so the frames are converted once, in
+``link.frames``). A recording started by arming stops on disarm and when the link is lost
+(so a recording always ends cleanly); a manual one only on ``stop``. On ``stop`` the summary
+metrics are computed from the file (``analysis.compute_report``) and put in the catalog.
+
+Crash safety: ``recorder.writer`` flushes a chunk about every second; ``recover()`` (call it at
+start-up) rewrites every file the catalog still lists as "recording", and every MCAP in the
+directory the catalog does not know, into a valid MCAP and catalogs it as "recovered".
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import json
+import logging
+import math
+import re
+import secrets
+import threading
+import time
+from collections.abc import Callable
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from voliro_sim.model import N_ARMS, VehicleModel
+
+from voliro_gcs.catalog import FlightCatalog
+from voliro_gcs.recorder import schemas
+from voliro_gcs.recorder.recovery import recover_file
+from voliro_gcs.recorder.writer import FlightWriter
+from voliro_gcs.state.models import ExecutorStatus, RecordingState
+from voliro_gcs.state.tracker import VehicleStateTracker
+
+log = logging.getLogger(__name__)
+
+FLIGHT_ID_RE = re.compile(r"^[0-9]{8}T[0-9]{6}Z-[0-9a-f]{6}$")
+# MAV_SEVERITY -> foxglove.LogLevel
+_LOG_LEVEL = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
+
+
+def software_version() -> str:
+    parts = []
+    for pkg in ("voliro-gcs", "voliro-sim", "pymavlink", "mcap"):
+        try:
+            parts.append(f"{pkg} {version(pkg)}")
+        except PackageNotFoundError:
+            parts.append(f"{pkg} unknown")
+    return ", ".join(parts)
+
+
+def new_flight_id(now: dt.datetime | None = None) -> str:
+    now = now or dt.datetime.now(dt.UTC)
+    return f"{now.strftime('%Y%m%dT%H%M%SZ')}-{secrets.token_hex(3)}"
+
+
+def _stamp(boot_time_ns: int) -> dict[str, int]:
+    return {"sec": boot_time_ns // 1_000_000_000, "nsec": boot_time_ns % 1_000_000_000}
+
+
+def _xyz(v: tuple[float, ...] | list[float]) -> dict[str, float]:
+    return {"x": v[0], "y": v[1], "z": v[2]}
+
+
+def _xyzw(q: tuple[float, ...] | list[float]) -> dict[str, float]:
+    return {"x": q[1], "y": q[2], "z": q[3], "w": q[0]}  # ours are wxyz
+
+
+class FlightRecorder:
+    """Records flights into ``flights_dir`` and catalogs them (see module docstring)."""
+
+    def __init__(
+        self,
+        flights_dir: str | Path,
+        catalog: FlightCatalog,
+        model: VehicleModel | None = None,
+        *,
+        auto_record: bool = True,
+        flush_interval_s: float = 1.0,
+        compute_summary: bool = True,
+        params_provider: Callable[[], dict[str, float | int]] | None = None,
+    ) -> None:
+        self.flights_dir = Path(flights_dir)
+        self.catalog = catalog
+        self.model = model or VehicleModel.default()
+        self.auto_record = auto_record
+        self.flush_interval_s = flush_interval_s
+        self.compute_summary = compute_summary
+        self.params_provider = params_provider
+        self._tracker: VehicleStateTracker | None = None
+        self._link: Any = None
+        self._writer: FlightWriter | None = None
+        self._flight_id: str | None = None
+        self._reason = ""
+        self._lock = threading.RLock()
+        self._armed = False
+        self._have_esc = False
+        self._trajectory: dict[str, str] | None = None
+        self._trajectory_name: str | None = None
+        self._timer: threading.Thread | None = None
+        self._summaries: list[threading.Thread] = []
+        self._closed = False
+
+    # ------------------------------------------------------------------ wiring
+    def attach(self, link: Any) -> None:
+        """Record what ``link`` (a MavlinkLink) receives; start/stop with its arming."""
+        self._link = link
+        self._tracker = link.state
+        link.add_listener(self.on_message)
+        link.add_link_listener(self._on_link_state)
+
+    @property
+    def tracker(self) -> VehicleStateTracker:
+        if self._tracker is None:
+            self._tracker = VehicleStateTracker(self.model)
+        return self._tracker
+
+    @tracker.setter
+    def tracker(self, tracker: VehicleStateTracker) -> None:
+        self._tracker = tracker
+
+    @property
+    def active(self) -> bool:
+        return self._writer is not None
+
+    @property
+    def flight_id(self) -> str | None:
+        return self._flight_id
+
+    def path_of(self, flight_id: str) -> Path:
+        """Where the flight's MCAP lives (ValueError for a malformed id)."""
+        if not FLIGHT_ID_RE.match(flight_id):
+            raise ValueError(f"{flight_id!r} is not a flight id (like 20261213T081700Z-a1b2c3)")
+        return self.flights_dir / f"{flight_id}.mcap"
+
+    # ------------------------------------------------------------------ start / stop
+    def start(self, reason: str = "manual") -> str:
+        """Start a new recording (no-op returning the current id if one runs)."""
+        with self._lock:
+            if self._writer is not None and self._flight_id is not None:
+                return self._flight_id
+            if self._closed:
+                raise RuntimeError("recorder is closed")
+            self.flights_dir.mkdir(parents=True, exist_ok=True)
+            started = dt.datetime.now(dt.UTC)
+            flight_id = new_flight_id(started)
+            path = self.path_of(flight_id)
+            self.catalog.add(flight_id, path, started, trajectory=self._trajectory_name)
+            writer = FlightWriter(path, flush_interval_s=self.flush_interval_s)
+            writer.add_metadata(
+                "flight",
+                {
+                    "flight_id": flight_id,
+                    "started_at_utc": started.isoformat(),
+                    "start_reason": reason,
+                    "link_url": str(getattr(self._link, "url", "")),
+                },
+            )
+            writer.add_metadata("software", {"version": software_version()})
+            writer.add_metadata(
+                "vehicle_config", {"toml_tables_json": json.dumps(self.model.params.to_dict())}
+            )
+            params = self._parameters()
+            if params:
+                writer.add_metadata("parameters", {k: repr(v) for k, v in sorted(params.items())})
+            if self._trajectory is not None:
+                writer.add_metadata("trajectory", self._trajectory)
+            self._writer = writer
+            self._flight_id = flight_id
+            self._reason = reason
+            self.tracker.recording = RecordingState(active=True, flight_id=flight_id)
+            self._timer = threading.Thread(target=self._tick, args=(writer,), daemon=True)
+            self._timer.start()
+            log.info("recording flight %s (%s) to %s", flight_id, reason, path)
+            return flight_id
+
+    def stop(self, wait_summary: bool = False) -> str | None:
+        """Finish the file, mark it complete and compute its summary (in a thread unless
+        ``wait_summary``). Returns the flight id, None if nothing was recording."""
+        with self._lock:
+            writer, flight_id = self._writer, self._flight_id
+            if writer is None or flight_id is None:
+                return None
+            self._writer = None
+            self._flight_id = None
+            writer.close()
+            self.tracker.recording = RecordingState(active=False, flight_id=None)
+        size = writer.path.stat().st_size
+        self.catalog.update(flight_id, status="complete", size_bytes=size)
+        log.info("flight %s recorded: %d messages, %d bytes", flight_id, writer.message_count, size)
+        if self.compute_summary:
+            if wait_summary:
+                self._summarise(flight_id, writer.path)
+            else:
+                t = threading.Thread(
+                    target=self._summarise, args=(flight_id, writer.path), daemon=True
+                )
+                self._summaries.append(t)
+                t.start()
+        return flight_id
+
+    async def start_manual(self) -> str:
+        import asyncio
+
+        return await asyncio.to_thread(self.start, "manual")
+
+    async def stop_manual(self) -> str | None:
+        import asyncio
+
+        return await asyncio.to_thread(self.stop)
+
+    def wait_idle(self, timeout_s: float = 30.0) -> None:
+        """Wait for summary computations still running (tests, shutdown)."""
+        deadline = time.monotonic() + timeout_s
+        for t in list(self._summaries):
+            t.join(max(0.0, deadline - time.monotonic()))
+        self._summaries = [t for t in self._summaries if t.is_alive()]
+
+    def close(self) -> None:
+        self.stop(wait_summary=False)
+        self.wait_idle()
+        self._closed = True
+
+    def _tick(self, writer: FlightWriter) -> None:
+        while not writer.closed:
+            time.sleep(min(0.25, self.flush_interval_s / 2))
+            writer.tick()
+
+    def _parameters(self) -> dict[str, float | int]:
+        if self.params_provider is None:
+            return {}
+        try:
+            return dict(self.params_provider())
+        except Exception:
+            log.exception("parameter snapshot for the recording failed")
+            return {}
+
+    def _summarise(self, flight_id: str, path: Path, status: str | None = None) -> None:
+        from voliro_gcs.analysis import compute_report
+
+        try:
+            report = compute_report(path, self.model)
+        except Exception:
+            log.exception("summary of flight %s failed", flight_id)
+            return
+        m = report.metrics
+        fields: dict[str, Any] = {
+            "duration_s": report.duration_s,
+            "energy_j": m.energy_j,
+            "pos_err_max_m": m.pos_err_max_m,
+            "att_err_max_deg": m.att_err_max_deg,
+            "eta_p_mean": m.eta_p_mean,
+            "eta_f_mean": m.eta_f_mean,
+            "size_bytes": path.stat().st_size,
+        }
+        if status is not None:
+            fields["status"] = status
+        try:
+            self.catalog.update(flight_id, **fields)
+        except Exception:
+            log.exception("catalog update of flight %s failed", flight_id)
+
+    # ------------------------------------------------------------------ metadata from others
+    def set_trajectory(
+        self,
+        trajectory_id: str,
+        name: str,
+        text: str | None = None,
+        extra: dict[str, Any] | None = None,
+    ) -> None:
+        """The trajectory about to be flown: written as metadata "trajectory" now (or at the
+        next start) and as the catalog's trajectory name."""
+        meta = {"id": trajectory_id, "name": name}
+        if text is not None:
+            meta["text"] = text
+        for k, v in (extra or {}).items():
+            meta[k] = v if isinstance(v, str) else json.dumps(v)
+        with self._lock:
+            self._trajectory = meta
+            self._trajectory_name = name
+            if self._writer is not None and self._flight_id is not None:
+                self._writer.add_metadata("trajectory", meta)
+                self.catalog.update(self._flight_id, trajectory=name)
+
+    def on_executor_status(self, status: ExecutorStatus) -> None:
+        """Record the executor's state; the report bounds its tracking metrics to "running"."""
+        writer = self._writer
+        if writer is None:
+            return
+        now = time.monotonic_ns()
+        writer.write_json(
+            schemas.TOPIC_EXECUTOR,
+            {
+                "timestamp": _stamp(self.tracker.boot_time_ms * 1_000_000),
+                "state": status.state,
+                "trajectory_id": status.trajectory_id,
+                "progress": min(1.0, max(0.0, float(status.progress))),
+            },
+            now,
+            self.tracker.boot_time_ms * 1_000_000,
+        )
+
+    # ------------------------------------------------------------------ link callbacks
+    def _on_link_state(self, old: str, new: str) -> None:
+        if new == "lost" and self._reason == "arm" and self.active:
+            log.warning("link lost: ending recording %s", self._flight_id)
+            self.stop()
+            self._armed = False
+
+    def on_message(self, msg: Any, log_time_ns: int) -> None:
+        """Listener: record one received message (runs in the link's receive thread)."""
+        tracker = self.tracker
+        link = self._link
+        from_vehicle = link is None or msg.get_srcSystem() == link.target_system
+        mtype = msg.get_type()
+        if from_vehicle and mtype == "HEARTBEAT" and self.auto_record:
+            armed = tracker.armed
+            if armed and not self._armed and not self.active:
+                self.start("arm")
+            elif not armed and self._armed and self.active and self._reason == "arm":
+                self.stop()
+            self._armed = armed
+        writer = self._writer
+        if writer is None:
+            return
+        pub_ns = tracker.boot_time_ms * 1_000_000
+        writer.write_raw(bytes(msg.get_msgbuf()), log_time_ns, pub_ns)
+        if from_vehicle:
+            topic_writer = _TOPIC_WRITERS.get(mtype)
+            if topic_writer is not None:
+                topic_writer(self, writer, msg, log_time_ns, pub_ns)
+
+    # ------------------------------------------------------------------ typed topics
+    def _pose(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        tr = self.tracker
+        p, q = tr.position_m, tr.quat_wxyz
+        if p is None or q is None:
+            return
+        stamp = _stamp(pub_ns)
+        w.write_json(
+            schemas.TOPIC_POSE,
+            {
+                "timestamp": stamp,
+                "frame_id": "world",
+                "pose": {"position": _xyz(p), "orientation": _xyzw(q)},
+            },
+            t_ns,
+            pub_ns,
+        )
+        if tr.velocity_m_s is not None and tr.angular_velocity_rad_s is not None:
+            w.write_json(
+                schemas.TOPIC_TWIST,
+                {
+                    "timestamp": stamp,
+                    "velocity_m_s": list(tr.velocity_m_s),
+                    "angular_velocity_rad_s": list(tr.angular_velocity_rad_s),
+                },
+                t_ns,
+                pub_ns,
+            )
+        transforms = [
+            {
+                "timestamp": stamp,
+                "parent_frame_id": "world",
+                "child_frame_id": "body",
+                "translation": _xyz(p),
+                "rotation": _xyzw(q),
+            },
+        ]
+        tilt = tr.tilt_meas_rad if all(a is not None for a in tr.tilt_meas_rad) else tr.tilt_cmd_rad
+        model = self.model
+        for i in range(N_ARMS):
+            alpha = tilt[i] or 0.0
+            axis = model.arm_axes[i]
+            h = 0.5 * alpha
+            s = math.sin(h)
+            transforms.append(
+                {
+                    "timestamp": stamp,
+                    "parent_frame_id": "body",
+                    "child_frame_id": f"arm_{i + 1}",
+                    "translation": _xyz(list(model.arm_positions_m[i])),
+                    "rotation": {
+                        "x": s * axis[0],
+                        "y": s * axis[1],
+                        "z": s * axis[2],
+                        "w": math.cos(h),
+                    },
+                }
+            )
+        w.write_json(schemas.TOPIC_TF, {"transforms": transforms}, t_ns, pub_ns)
+
+    def _setpoint(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        tr = self.tracker
+        p, q = tr.sp_position_m, tr.sp_quat_wxyz
+        if p is None or q is None:
+            return
+        w.write_json(
+            schemas.TOPIC_SETPOINT,
+            {
+                "timestamp": _stamp(pub_ns),
+                "frame_id": "world",
+                "pose": {"position": _xyz(p), "orientation": _xyzw(q)},
+            },
+            t_ns,
+            pub_ns,
+        )
+
+    def _debug_array(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        tr = self.tracker
+        if msg.name == "TILT":
+            self._tilt(w, t_ns, pub_ns)
+        elif (
+            msg.name == "WRENCH"
+            and tr.wrench_desired_b is not None
+            and tr.wrench_achieved_b is not None
+        ):
+            w.write_json(
+                schemas.TOPIC_WRENCH,
+                {
+                    "timestamp": _stamp(pub_ns),
+                    "desired_b": list(tr.wrench_desired_b),
+                    "achieved_b": list(tr.wrench_achieved_b),
+                },
+                t_ns,
+                pub_ns,
+            )
+
+    def _tilt(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
+        tr = self.tracker
+        w.write_json(
+            schemas.TOPIC_TILT,
+            {
+                "timestamp": _stamp(pub_ns),
+                "cmd_rad": list(tr.tilt_cmd_rad),
+                "meas_rad": list(tr.tilt_meas_rad),
+            },
+            t_ns,
+            pub_ns,
+        )
+
+    def _rotors(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
+        tr = self.tracker
+        thrust = tr.rotor_thrust_n()
+        w.write_json(
+            schemas.TOPIC_ROTORS,
+            {
+                "timestamp": _stamp(pub_ns),
+                "rpm": list(tr.rotor_rpm),
+                "voltage_v": list(tr.rotor_voltage_v),
+                "current_a": list(tr.rotor_current_a),
+                "power_w": tr.rotor_power_w(),
+                "thrust_n": thrust if thrust is not None else [None] * len(tr.rotor_rpm),
+                "output": list(tr.rotor_output),
+            },
+            t_ns,
+            pub_ns,
+        )
+
+    def _esc_status(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        self._have_esc = True
+        if msg.index + 4 >= len(self.tracker.rotor_rpm):  # the last batch completes a sample
+            self._rotors(w, t_ns, pub_ns)
+
+    def _actuator_outputs(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        if not self._have_esc:  # PX4 without ESC telemetry: the outputs are all we have
+            self._rotors(w, t_ns, pub_ns)
+        if not self.tracker._have_tilt_array:
+            self._tilt(w, t_ns, pub_ns)
+
+    def _battery(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        tr = self.tracker
+        if msg.get_type() == "SYS_STATUS" and tr._have_battery_status:
+            return
+        w.write_json(
+            schemas.TOPIC_BATTERY,
+            {
+                "timestamp": _stamp(pub_ns),
+                "voltage_v": tr.battery_voltage_v,
+                "current_a": tr.battery_current_a,
+                "remaining": tr.battery_remaining,
+                "energy_used_j": tr.battery_energy_used_j,
+            },
+            t_ns,
+            pub_ns,
+        )
+
+    def _mode(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        tr = self.tracker
+        w.write_json(
+            schemas.TOPIC_MODE,
+            {
+                "timestamp": _stamp(pub_ns),
+                "mode": tr.mode,
+                "custom_mode": tr.custom_mode,
+                "armed": tr.armed,
+                "landed": tr.landed,
+            },
+            t_ns,
+            pub_ns,
+        )
+
+    def _statustext(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        w.write_json(
+            schemas.TOPIC_LOG,
+            {
+                "timestamp": _stamp(pub_ns),
+                "level": _LOG_LEVEL.get(int(msg.severity), 0),
+                "message": str(msg.text),
+                "name": "vehicle",
+                "file": "",
+                "line": 0,
+            },
+            t_ns,
+            pub_ns,
+        )
+
+    # ------------------------------------------------------------------ crash recovery
+    def recover(self) -> list[str]:
+        """Make every interrupted recording a valid, catalogued MCAP (status "recovered").
+
+        Candidates: flights the catalog lists as "recording" (the process died before
+        ``stop``) and ``*.mcap`` files in the directory the catalog does not know.
+        Returns the recovered flight ids.
+        """
+        if self.active:
+            raise RuntimeError("recover() must run before recording starts")
+        recovered: list[str] = []
+        candidates: dict[str, Path] = {}
+        for flight in self.catalog.list(status="recording"):
+            candidates[flight.id] = self.catalog.path_of(flight.id)
+        known = self.catalog.known_paths()
+        if self.flights_dir.is_dir():
+            for path in sorted(self.flights_dir.glob("*.mcap")):
+                if path.resolve() not in known and FLIGHT_ID_RE.match(path.stem):
+                    candidates[path.stem] = path
+        for flight_id, path in candidates.items():
+            if not path.is_file():
+                log.warning(
+                    "flight %s: file %s is gone; dropping it from the catalog", flight_id, path
+                )
+                with contextlib.suppress(Exception):
+                    self.catalog.update(flight_id, status="recovered", size_bytes=0)
+                continue
+            try:
+                stats = recover_file(path)
+            except Exception:
+                log.exception("flight %s: %s could not be recovered", flight_id, path)
+                continue
+            if self.catalog.get(flight_id) is None:
+                started = _started_from_id(flight_id)
+                self.catalog.add(flight_id, path, started)
+            self.catalog.update(flight_id, status="recovered", size_bytes=path.stat().st_size)
+            log.warning("flight %s recovered: %d messages kept", flight_id, stats.messages)
+            if self.compute_summary:
+                self._summarise(flight_id, path, status="recovered")
+            recovered.append(flight_id)
+        return recovered
+
+
+def _started_from_id(flight_id: str) -> dt.datetime:
+    return dt.datetime.strptime(flight_id.split("-")[0], "%Y%m%dT%H%M%SZ").replace(tzinfo=dt.UTC)
+
+
+_TOPIC_WRITERS: dict[str, Callable[[FlightRecorder, FlightWriter, Any, int, int], None]] = {
+    "LOCAL_POSITION_NED": FlightRecorder._pose,
+    "POSITION_TARGET_LOCAL_NED": FlightRecorder._setpoint,
+    "DEBUG_FLOAT_ARRAY": FlightRecorder._debug_array,
+    "ESC_STATUS": FlightRecorder._esc_status,
+    "ACTUATOR_OUTPUT_STATUS": FlightRecorder._actuator_outputs,
+    "BATTERY_STATUS": FlightRecorder._battery,
+    "SYS_STATUS": FlightRecorder._battery,
+    "HEARTBEAT": FlightRecorder._mode,
+    "EXTENDED_SYS_STATE": FlightRecorder._mode,
+    "STATUSTEXT": FlightRecorder._statustext,
+}

@@ -1,0 +1,246 @@
+"""Topics and JSON Schemas of a flight recording (docs/mcap-layout.md).
+
+Foxglove well-known schemas (``foxglove.FrameTransforms``, ``foxglove.PoseInFrame``,
+``foxglove.Log``) in their JSON-Schema form, schema encoding ``jsonschema`` and message
+encoding ``json``, as Foxglove and Lichtblick read them; our own ``voliro.*`` messages with
+real JSON Schemas (the tests validate recorded messages against them). The raw MAVLink
+channel has no schema (schema id 0) and message encoding ``mavlink``: its data are the bytes of
+each MAVLink frame exactly as received.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+SCHEMA_ENCODING = "jsonschema"
+MESSAGE_ENCODING = "json"
+RAW_MAVLINK_ENCODING = "mavlink"
+
+TOPIC_RAW = "/mavlink/raw"
+TOPIC_TF = "/tf"
+TOPIC_POSE = "/vehicle/pose"
+TOPIC_SETPOINT = "/vehicle/setpoint"
+TOPIC_TWIST = "/vehicle/twist"
+TOPIC_ROTORS = "/vehicle/rotors"
+TOPIC_TILT = "/vehicle/tilt"
+TOPIC_WRENCH = "/vehicle/wrench"
+TOPIC_BATTERY = "/vehicle/battery"
+TOPIC_MODE = "/vehicle/mode"
+TOPIC_LOG = "/vehicle/log"
+TOPIC_EXECUTOR = "/executor/status"
+
+_TIME: dict[str, Any] = {
+    "type": "object",
+    "title": "time",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
+}
+
+
+def _vector3(description: str) -> dict[str, Any]:
+    return {
+        "title": "foxglove.Vector3",
+        "description": description,
+        "type": "object",
+        "properties": {
+            k: {"type": "number", "description": f"{k} coordinate length"} for k in "xyz"
+        },
+    }
+
+
+def _quaternion(description: str) -> dict[str, Any]:
+    return {
+        "title": "foxglove.Quaternion",
+        "description": description,
+        "type": "object",
+        "properties": {k: {"type": "number", "description": f"{k} value"} for k in "xyzw"},
+    }
+
+
+FRAME_TRANSFORMS: dict[str, Any] = {
+    "title": "foxglove.FrameTransforms",
+    "description": "An array of FrameTransform messages",
+    "type": "object",
+    "properties": {
+        "transforms": {
+            "type": "array",
+            "description": "Array of transforms",
+            "items": {
+                "title": "foxglove.FrameTransform",
+                "description": "A transform between two reference frames in 3D space",
+                "type": "object",
+                "properties": {
+                    "timestamp": {**_TIME, "description": "Timestamp of transform"},
+                    "parent_frame_id": {
+                        "type": "string",
+                        "description": "Name of the parent frame",
+                    },
+                    "child_frame_id": {"type": "string", "description": "Name of the child frame"},
+                    "translation": _vector3("Translation component of the transform"),
+                    "rotation": _quaternion("Rotation component of the transform"),
+                },
+            },
+        }
+    },
+}
+
+POSE_IN_FRAME: dict[str, Any] = {
+    "title": "foxglove.PoseInFrame",
+    "description": "A timestamped pose for an object or reference frame in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": {**_TIME, "description": "Timestamp of pose"},
+        "frame_id": {
+            "type": "string",
+            "description": "Frame of reference for pose position and orientation",
+        },
+        "pose": {
+            "title": "foxglove.Pose",
+            "description": "Pose in 3D space",
+            "type": "object",
+            "properties": {
+                "position": _vector3("Point denoting position in 3D space"),
+                "orientation": _quaternion("Quaternion denoting orientation in 3D space"),
+            },
+        },
+    },
+}
+
+LOG: dict[str, Any] = {
+    "title": "foxglove.Log",
+    "description": "A log message",
+    "type": "object",
+    "properties": {
+        "timestamp": {**_TIME, "description": "Timestamp of log message"},
+        "level": {
+            "title": "foxglove.LogLevel",
+            "description": "Log level",
+            "oneOf": [
+                {"title": "UNKNOWN", "const": 0},
+                {"title": "DEBUG", "const": 1},
+                {"title": "INFO", "const": 2},
+                {"title": "WARNING", "const": 3},
+                {"title": "ERROR", "const": 4},
+                {"title": "FATAL", "const": 5},
+            ],
+        },
+        "message": {"type": "string", "description": "Log message"},
+        "name": {"type": "string", "description": "Process or node name"},
+        "file": {"type": "string", "description": "Filename"},
+        "line": {"type": "integer", "minimum": 0, "description": "Line number in the file"},
+    },
+}
+
+
+def _array(n: int, description: str, nullable: bool = False) -> dict[str, Any]:
+    item: dict[str, Any] = {"type": ["number", "null"]} if nullable else {"type": "number"}
+    return {
+        "type": "array",
+        "items": item,
+        "minItems": n,
+        "maxItems": n,
+        "description": description,
+    }
+
+
+def _nullable_number(description: str) -> dict[str, Any]:
+    return {"type": ["number", "null"], "description": description}
+
+
+def _voliro(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "description": description,
+        "type": "object",
+        "properties": {"timestamp": {**_TIME, "description": "vehicle boot time"}, **properties},
+        "required": ["timestamp", *properties],
+        "additionalProperties": False,
+    }
+
+
+ROTORS = _voliro(
+    "voliro.Rotors",
+    "The 12 rotors (index 0..11 = rotor 1..12; 0..5 upper on arms 1..6, 6..11 lower); "
+    "null where the vehicle does not report the value",
+    {
+        "rpm": _array(12, "measured speed, rpm", nullable=True),
+        "voltage_v": _array(12, "ESC voltage, V", nullable=True),
+        "current_a": _array(12, "ESC current, A", nullable=True),
+        "power_w": _array(12, "electrical power V * I, W", nullable=True),
+        "thrust_n": _array(
+            12, "thrust from speed, c_f omega^2 (or output x full thrust), N", nullable=True
+        ),
+        "output": _array(12, "rotor output, thrust fraction of full 0..1", nullable=True),
+    },
+)
+TILT = _voliro(
+    "voliro.Tilt",
+    "Tilt angles of arms 1..6 (continuous, rad); null where not reported",
+    {
+        "cmd_rad": _array(6, "commanded tilt angle, rad", nullable=True),
+        "meas_rad": _array(6, "measured tilt angle, rad", nullable=True),
+    },
+)
+WRENCH = _voliro(
+    "voliro.Wrench",
+    "Body wrench [Fx, Fy, Fz, Mx, My, Mz] in body FLU, N and N m",
+    {
+        "desired_b": _array(6, "desired wrench from the controller"),
+        "achieved_b": _array(6, "wrench the actuators achieve"),
+    },
+)
+BATTERY = _voliro(
+    "voliro.Battery",
+    "Battery state; null where not reported",
+    {
+        "voltage_v": _nullable_number("voltage, V"),
+        "current_a": _nullable_number("current, A"),
+        "remaining": _nullable_number("remaining charge 0..1"),
+        "energy_used_j": _nullable_number("energy used since boot, J"),
+    },
+)
+TWIST = _voliro(
+    "voliro.Twist",
+    "Velocity in world ENU and angular velocity in body FLU",
+    {
+        "velocity_m_s": _array(3, "linear velocity, world ENU, m/s"),
+        "angular_velocity_rad_s": _array(3, "angular velocity, body FLU, rad/s"),
+    },
+)
+MODE = _voliro(
+    "voliro.Mode",
+    "Flight mode (PX4 names), armed and landed state, from HEARTBEAT and EXTENDED_SYS_STATE",
+    {
+        "mode": {"type": ["string", "null"]},
+        "custom_mode": {"type": ["integer", "null"]},
+        "armed": {"type": "boolean"},
+        "landed": {"type": ["boolean", "null"]},
+    },
+)
+EXECUTOR = _voliro(
+    "voliro.ExecutorStatus",
+    "Trajectory executor status (running windows bound the report's tracking metrics)",
+    {
+        "state": {"enum": ["idle", "running", "done", "aborted", "failed"]},
+        "trajectory_id": {"type": ["string", "null"]},
+        "progress": {"type": "number", "minimum": 0, "maximum": 1},
+    },
+)
+
+# topic -> (schema name, JSON Schema); the raw channel is separate (no schema).
+TOPIC_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
+    TOPIC_TF: ("foxglove.FrameTransforms", FRAME_TRANSFORMS),
+    TOPIC_POSE: ("foxglove.PoseInFrame", POSE_IN_FRAME),
+    TOPIC_SETPOINT: ("foxglove.PoseInFrame", POSE_IN_FRAME),
+    TOPIC_LOG: ("foxglove.Log", LOG),
+    TOPIC_TWIST: ("voliro.Twist", TWIST),
+    TOPIC_ROTORS: ("voliro.Rotors", ROTORS),
+    TOPIC_TILT: ("voliro.Tilt", TILT),
+    TOPIC_WRENCH: ("voliro.Wrench", WRENCH),
+    TOPIC_BATTERY: ("voliro.Battery", BATTERY),
+    TOPIC_MODE: ("voliro.Mode", MODE),
+    TOPIC_EXECUTOR: ("voliro.ExecutorStatus", EXECUTOR),
+}
