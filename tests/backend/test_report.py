@@ -8,13 +8,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import SyntheticFeed  # type: ignore[import-not-found]
 from mcap.writer import Writer
 from voliro_gcs.analysis import ReportError, compute_report
 from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.state import VehicleStateTracker
 from voliro_sim.model import VehicleModel
-
-from conftest import SyntheticFeed  # type: ignore[import-not-found]
 
 MODEL = VehicleModel.default()
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
@@ -126,9 +125,9 @@ def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any) -> None:
         "eta_p_mean", "eta_f_mean", "time_near_singularity_s",
     }  # fmt: skip
     assert set(data["series"]) == {
-        "t_s", "position_m", "setpoint_position_m", "euler_deg", "setpoint_euler_deg", "tilt_meas_rad",
-        "tilt_cmd_rad", "rotor_power_w", "battery_voltage_v", "battery_remaining", "eta_p", "eta_f",
-        "pos_err_m", "att_err_deg",
+        "t_s", "position_m", "setpoint_position_m", "euler_deg", "setpoint_euler_deg",
+        "tilt_meas_rad", "tilt_cmd_rad", "rotor_power_w", "battery_voltage_v",
+        "battery_remaining", "eta_p", "eta_f", "pos_err_m", "att_err_deg",
     }  # fmt: skip
     assert set(data["hover_points"]) == {"force_dir_b", "eta_p", "eta_f", "power_w"}
     assert (
