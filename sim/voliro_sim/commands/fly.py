@@ -1,0 +1,186 @@
+"""`voliro-sim fly TRAJECTORY`: fly a built-in or file trajectory headless, print the metrics.
+
+Exit codes: 0 flown, 1 crashed or the flight could not complete (the reason is printed),
+2 bad input (unknown trajectory, invalid file, bad config), 3 left the geofence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+EXIT_OK = 0
+EXIT_FLIGHT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_GEOFENCE = 3
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("trajectory", metavar="TRAJECTORY",
+                        help="a built-in name (hover, paper-translation, paper-rotation, "
+                             "paper-flip, paper-singular-translation, paper-cartwheel) or a "
+                             ".csv/.json/.yaml trajectory file")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--config", metavar="PATH", help="vehicle TOML (default: VoliroX)")
+    parser.add_argument("--seed", type=int, default=0, help="noise/gust seed (default 0)")
+    g = parser.add_argument_group("model errors and unmodelled effects (robustness case)")
+    g.add_argument("--robustness", action="store_true",
+                   help="the issue's robustness case: coaxial interference, +5%% mass, "
+                        "1 cm CoM error (x_b)")
+    g.add_argument("--coaxial-interference", action="store_true",
+                   help="lower rotors lose thrust in the upper rotors' wake")
+    g.add_argument("--airflow-interference", action="store_true",
+                   help="arms in another arm's wake lose thrust (the paper's cartwheel remark)")
+    g.add_argument("--mass-error", type=float, default=None, metavar="FRACTION",
+                   help="true mass = (1 + FRACTION) x model mass, e.g. 0.05")
+    g.add_argument("--com-error-m", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="true centre of mass offset from the model's, body frame, m")
+    d = parser.add_argument_group("disturbances")
+    d.add_argument("--wind", type=float, nargs=3, default=None, metavar=("E", "N", "U"),
+                   help="mean wind, world ENU, m/s")
+    d.add_argument("--gust-std", type=float, default=None, metavar="M_S",
+                   help="gust standard deviation, m/s")
+    parser.add_argument("--geofence-m", type=float, default=20.0, metavar="M",
+                        help="horizontal radius and altitude of the geofence (default 20 m)")
+
+
+def _fail(message: str, as_json: bool, code: int, extra: dict[str, Any] | None = None) -> int:
+    if as_json:
+        print(json.dumps({"error": message, **(extra or {})}))
+    else:
+        print(f"voliro-sim fly: {message}", file=sys.stderr)
+    return code
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+    from pathlib import Path
+
+    from voliro_sim.flight.headless import Geofence, fly_trajectory
+    from voliro_sim.model import ConfigError, VehicleModel
+    from voliro_sim.physics import SimConfig, SimConfigError
+    from voliro_sim.trajectory import (
+        BUILTIN_TRAJECTORIES,
+        TrajectoryError,
+        builtin_trajectory,
+        load_trajectory,
+        validate_trajectory,
+    )
+
+    as_json: bool = args.json
+    try:
+        model = VehicleModel.from_file(args.config) if args.config else VehicleModel.default()
+    except ConfigError as exc:
+        return _fail(str(exc), as_json, EXIT_BAD_INPUT)
+
+    name: str = args.trajectory
+    if name in BUILTIN_TRAJECTORIES:
+        traj = builtin_trajectory(name)
+    else:
+        path = Path(name)
+        if not path.is_file():
+            return _fail(f"{name!r} is neither a built-in trajectory "
+                         f"({', '.join(BUILTIN_TRAJECTORIES)}) nor a file", as_json,
+                         EXIT_BAD_INPUT)
+        try:
+            traj = load_trajectory(path)
+        except (TrajectoryError, ValueError, OSError) as exc:
+            details = ""
+            issues = getattr(exc, "issues", None)
+            if issues:
+                details = "; ".join(_issue_text(i) for i in issues[:5])
+            return _fail(f"invalid trajectory file {name}: {exc}" + (f" ({details})" if details
+                                                                    else ""),
+                         as_json, EXIT_BAD_INPUT)
+        problems = validate_trajectory(traj, model)
+        if problems:
+            text = "; ".join(_issue_text(i) for i in problems[:5])
+            more = f" (+{len(problems) - 5} more)" if len(problems) > 5 else ""
+            return _fail(f"trajectory {name} fails validation: {text}{more}", as_json,
+                         EXIT_BAD_INPUT)
+
+    cfg = SimConfig()
+    if args.robustness:
+        cfg = cfg.with_robustness_case()
+    if args.coaxial_interference:
+        cfg = replace(cfg, coaxial_interference=True)
+    if args.airflow_interference:
+        cfg = replace(cfg, airflow_interference=True)
+    if args.mass_error is not None:
+        cfg = replace(cfg, mass_error_fraction=args.mass_error)
+    if args.com_error_m is not None:
+        cfg = replace(cfg, com_error_m=tuple(args.com_error_m))
+    if args.wind is not None:
+        cfg = replace(cfg, wind_mean_m_s=tuple(args.wind))
+    if args.gust_std is not None:
+        cfg = replace(cfg, wind_gust_std_m_s=args.gust_std)
+    try:
+        cfg = cfg.validated()
+    except SimConfigError as exc:
+        return _fail(str(exc), as_json, EXIT_BAD_INPUT)
+    if not (math.isfinite(args.geofence_m) and args.geofence_m > 0.0):
+        return _fail("--geofence-m must be a positive number", as_json, EXIT_BAD_INPUT)
+
+    result = fly_trajectory(model, traj, cfg, seed=args.seed,
+                            geofence=Geofence(args.geofence_m, args.geofence_m))
+    out = result.to_json()
+    out["seed"] = args.seed
+    out["config"] = {
+        "coaxial_interference": cfg.coaxial_interference,
+        "airflow_interference": cfg.airflow_interference,
+        "mass_error_fraction": cfg.mass_error_fraction,
+        "com_error_m": list(cfg.com_error_m),
+        "wind_mean_m_s": list(cfg.wind_mean_m_s),
+        "wind_gust_std_m_s": cfg.wind_gust_std_m_s,
+    }
+    if as_json:
+        print(json.dumps(out, allow_nan=False, default=_nan_safe))
+    else:
+        _print_text(out)
+    if result.crashed:
+        if not as_json:
+            print("voliro-sim fly: the vehicle crashed", file=sys.stderr)
+        return EXIT_FLIGHT_FAILED
+    if result.geofence_violation is not None:
+        if not as_json:
+            print(f"voliro-sim fly: left the geofence: {result.geofence_violation}",
+                  file=sys.stderr)
+        return EXIT_GEOFENCE
+    if result.failure is not None:
+        if not as_json:
+            print(f"voliro-sim fly: {result.failure}", file=sys.stderr)
+        return EXIT_FLIGHT_FAILED
+    return EXIT_OK
+
+
+def _issue_text(issue: Any) -> str:
+    where = f"sample {issue.index}" if getattr(issue, "index", None) is not None else "trajectory"
+    limit = f" (limit {issue.limit})" if getattr(issue, "limit", None) else ""
+    return f"{where} {issue.field}: {issue.message}{limit}"
+
+
+def _nan_safe(value: Any) -> Any:
+    return None if isinstance(value, float) and not math.isfinite(value) else str(value)
+
+
+def _print_text(out: dict[str, Any]) -> None:
+    def fmt(v: Any, scale: float = 1.0, unit: str = "", digits: int = 3) -> str:
+        if isinstance(v, float) and math.isfinite(v):
+            return f"{v * scale:.{digits}f}{unit}"
+        return str(v)
+
+    print(f"trajectory      {out['trajectory']}  (seed {out['seed']})")
+    print(f"position error  max {fmt(out['pos_err_max_m'], 100, ' cm', 2)}   "
+          f"rms {fmt(out['pos_err_rms_m'], 100, ' cm', 2)}")
+    print(f"attitude error  max {fmt(out['att_err_max_deg'], 1, ' deg', 2)}  "
+          f"rms {fmt(out['att_err_rms_deg'], 1, ' deg', 2)}")
+    print(f"energy          {fmt(out['energy_J'], 1, ' J', 0)}   "
+          f"mean power {fmt(out['power_mean_W'], 1, ' W', 0)}")
+    print(f"efficiency      eta_P {fmt(out['eta_P_mean'])}   eta_f {fmt(out['eta_f_mean'])}")
+    print(f"crashed         {out['crashed']}   left geofence {out['left_geofence']}")
+    rtf = out.get("real_time_factor")
+    print(f"sim time        {fmt(out['sim_time_s'], 1, ' s', 1)} in "
+          f"{fmt(out['wall_time_s'], 1, ' s', 2)} wall ({fmt(rtf, 1, 'x', 0)} real time)")

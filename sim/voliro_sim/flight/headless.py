@@ -1,0 +1,197 @@
+"""Headless flights in lockstep: arm, take off to the trajectory's start, fly it, measure.
+
+Used by ``voliro-sim fly``, the paper-reproduction table and the slow acceptance tests.
+Tracking errors compare the *true* pose of the body origin (the simulator's ground truth, as
+the paper's VICON) with the setpoint, over the trajectory itself (not the take-off or the
+transfer to its start). Efficiency follows the paper and NOTES.md note 4:
+eta_P = p_h / sum_j P_j (p_h: the model's horizontal-hover power) and the wasted-force index
+eta_f = ||F_b|| / sum_j f_j (Ryll 2016).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from voliro_sim.flight.modes import FlightMode
+from voliro_sim.flight.simulator import SimSnapshot, Simulator
+from voliro_sim.model import VehicleModel
+from voliro_sim.physics import SimConfig
+from voliro_sim.so3 import rotation_angle_rad
+from voliro_sim.trajectory import Trajectory
+
+# Take-off and settle before the trajectory: PX4-like take-off, then a short hold.
+SETTLE_S = 2.0
+MIN_TAKEOFF_ALT_M = 0.5
+
+
+@dataclass
+class Geofence:
+    """A cylinder around the take-off point (PX4 GF_MAX_HOR_DIST / GF_MAX_VER_DIST)."""
+
+    max_horizontal_m: float = 20.0
+    max_altitude_m: float = 20.0
+
+    def violation(self, position_m: np.ndarray[Any, Any]) -> str | None:
+        r = math.hypot(float(position_m[0]), float(position_m[1]))
+        if r > self.max_horizontal_m:
+            return f"{r:.1f} m from the take-off point (limit {self.max_horizontal_m:g} m)"
+        if position_m[2] > self.max_altitude_m:
+            return f"altitude {position_m[2]:.1f} m (limit {self.max_altitude_m:g} m)"
+        return None
+
+
+@dataclass
+class TrackingMetrics:
+    """Accumulates tracking and efficiency over snapshots."""
+
+    hover_power_w: float
+    pos_err_m: list[float] = field(default_factory=list)
+    att_err_deg: list[float] = field(default_factory=list)
+    eta_p: list[float] = field(default_factory=list)
+    eta_f: list[float] = field(default_factory=list)
+    power_w: list[float] = field(default_factory=list)
+    energy_start_j: float | None = None
+    energy_end_j: float = 0.0
+    t_start_s: float = 0.0
+    t_end_s: float = 0.0
+
+    def add(self, s: SimSnapshot) -> None:
+        sp = s.setpoint
+        if sp is None:
+            return
+        if self.energy_start_j is None:
+            self.energy_start_j = s.energy_used_j
+            self.t_start_s = s.time_s
+        self.energy_end_j = s.energy_used_j
+        self.t_end_s = s.time_s
+        ts = s.true_state
+        self.pos_err_m.append(float(np.linalg.norm(ts.position_m - sp.position_m)))
+        self.att_err_deg.append(math.degrees(rotation_angle_rad(ts.R, sp.R)))
+        p_total = float(np.sum(s.rotor_power_w))
+        f_total = float(np.sum(s.rotor_thrust_n))
+        self.power_w.append(p_total)
+        if p_total > 0.0:
+            self.eta_p.append(self.hover_power_w / p_total)
+        if f_total > 0.0:
+            self.eta_f.append(float(np.linalg.norm(s.achieved_wrench_b[:3])) / f_total)
+
+    def result(self) -> dict[str, float]:
+        pe = np.asarray(self.pos_err_m)
+        ae = np.asarray(self.att_err_deg)
+
+        def mean(v: list[float]) -> float:
+            return float(np.mean(v)) if v else float("nan")
+
+        return {
+            "pos_err_max_m": float(pe.max()) if pe.size else float("nan"),
+            "pos_err_rms_m": float(np.sqrt(np.mean(pe**2))) if pe.size else float("nan"),
+            "att_err_max_deg": float(ae.max()) if ae.size else float("nan"),
+            "att_err_rms_deg": float(np.sqrt(np.mean(ae**2))) if ae.size else float("nan"),
+            "energy_J": self.energy_end_j - (self.energy_start_j or 0.0),
+            "power_mean_W": mean(self.power_w),
+            "eta_P_mean": mean(self.eta_p),
+            "eta_f_mean": mean(self.eta_f),
+            "flown_s": self.t_end_s - self.t_start_s,
+        }
+
+
+@dataclass
+class FlightResult:
+    trajectory: str
+    metrics: dict[str, float]
+    crashed: bool
+    geofence_violation: str | None
+    failure: str | None  # why the flight did not complete (refused command, timeout, ...)
+    sim_time_s: float
+    wall_time_s: float
+    status_texts: list[tuple[int, str]]
+
+    @property
+    def ok(self) -> bool:
+        return not self.crashed and self.geofence_violation is None and self.failure is None
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "trajectory": self.trajectory,
+            **self.metrics,
+            "crashed": self.crashed,
+            "left_geofence": self.geofence_violation is not None,
+            "geofence_violation": self.geofence_violation,
+            "failure": self.failure,
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "real_time_factor": self.sim_time_s / self.wall_time_s if self.wall_time_s else None,
+        }
+
+
+def fly_trajectory(
+    model: VehicleModel,
+    trajectory: Trajectory,
+    config: SimConfig | None = None,
+    seed: int = 0,
+    geofence: Geofence | None = None,
+) -> FlightResult:
+    """Fly ``trajectory`` headless as fast as possible and measure it."""
+    fence = geofence if geofence is not None else Geofence()
+    sim = Simulator(model, config, seed=seed)
+    metrics = TrackingMetrics(hover_power_w=model.hover_power_w)
+    texts: list[tuple[int, str]] = []
+    wall0 = time.perf_counter()
+    violation: str | None = None
+    failure: str | None = None
+
+    def finish() -> FlightResult:
+        texts.extend(sim.pop_status_texts())
+        return FlightResult(
+            trajectory=trajectory.name, metrics=metrics.result(),
+            crashed=sim.engine.crashed, geofence_violation=violation, failure=failure,
+            sim_time_s=sim.time_s, wall_time_s=time.perf_counter() - wall0, status_texts=texts,
+        )
+
+    def advance_until(done: Any, timeout_s: float, record: bool = False) -> bool:
+        nonlocal violation
+        t_end = sim.time_s + timeout_s
+        while sim.time_s < t_end:
+            sim.step_control_period()
+            s = sim.snapshot()
+            if record and s.trajectory_progress > 0.0:
+                metrics.add(s)
+            if s.crashed:
+                return False
+            violation = fence.violation(s.true_state.position_m)
+            if violation is not None:
+                return False
+            if done(s):
+                return True
+        return False
+
+    sim.run_for(0.1)  # a first estimate and control period
+    res = sim.arm()
+    if not res.accepted:
+        failure = res.reason
+        return finish()
+    start = trajectory.sample(0.0)
+    alt = max(MIN_TAKEOFF_ALT_M, float(start.position_m[2]))
+    res = sim.takeoff(alt)
+    if not res.accepted:
+        failure = res.reason
+        return finish()
+    climb_s = 30.0 + alt / float(sim.params.get("MPC_TKO_SPEED"))
+    if not advance_until(lambda s: s.mode == FlightMode.HOLD, climb_s):
+        failure = failure or "take-off did not complete"
+        return finish()
+    sim.run_for(SETTLE_S)
+    res = sim.start_playback(trajectory)
+    if not res.accepted:
+        failure = res.reason
+        return finish()
+    timeout = trajectory.duration_s + 120.0
+    completed = advance_until(lambda s: s.mode != FlightMode.PLAYBACK, timeout, record=True)
+    if not completed and not sim.engine.crashed and violation is None:
+        failure = "trajectory did not complete in time"
+    return finish()

@@ -1,0 +1,231 @@
+"""Simulated hardware: contact, rotors, servos, power/battery, interference, estimator, RK4."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from voliro_sim.model import VehicleModel
+from voliro_sim.physics import (
+    MocapEstimator,
+    PhysicsEngine,
+    SimConfig,
+    SimConfigError,
+    coaxial_lower_factor,
+    true_state,
+)
+from voliro_sim.physics.layout import (
+    O_BAT_I,
+    O_BAT_V,
+    O_POWER,
+    O_THRUST,
+    P_BAT_R,
+    X_ALPHA,
+    X_CHARGE,
+    X_ENERGY,
+    X_POS,
+    X_ROTOR,
+    X_VEL,
+)
+
+MODEL = VehicleModel.default()
+HOVER_OMEGA_RAD_S = math.sqrt(MODEL.weight_n / 12 / MODEL.c_f)
+
+
+def engine(config: SimConfig | None = None, z_m: float = 0.0, **kw: object) -> PhysicsEngine:
+    return PhysicsEngine(MODEL, config or SimConfig(), position_m=np.array([0.0, 0.0, z_m]), **kw)
+
+
+def test_physics_compiled_step_matches_plain_numpy_reference() -> None:
+    cfg = SimConfig(coaxial_interference=True, airflow_interference=True,
+                    com_error_m=(0.01, -0.005, 0.002), mass_error_fraction=0.05)
+    fast, ref = engine(cfg, z_m=2.0), engine(cfg, z_m=2.0, use_reference=True)
+    rng = np.random.default_rng(3)
+    for k in range(400):
+        alpha = rng.normal(0.0, 1.0, 6) + (1.5 if k > 200 else 0.0)  # tilted arms: airflow hits
+        omega = HOVER_OMEGA_RAD_S * (1.0 + 0.2 * rng.normal(size=12))
+        for e in (fast, ref):
+            e.command(alpha, omega, armed=True)
+            e.set_disturbance([1.0, -0.5, 0.2], [0.3, 0.0, -0.2], [0.01, 0.02, -0.01])
+            e.advance(1)
+    np.testing.assert_allclose(fast.x, ref.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.out, ref.out, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.hist, ref.hist, rtol=0, atol=1e-9)
+
+
+def test_ground_contact_disarmed_vehicle_rests_without_sinking() -> None:
+    e = engine()
+    e.advance(2000)
+    assert e.landed
+    assert e.x[X_POS + 2] == 0.0
+    assert np.all(e.x[X_VEL : X_VEL + 3] == 0.0)
+
+
+def test_ground_contact_takes_off_only_when_thrust_exceeds_weight() -> None:
+    e = engine()
+    e.command(np.zeros(6), np.full(12, 0.95 * HOVER_OMEGA_RAD_S), armed=True)
+    e.advance(500)
+    assert e.landed and e.x[X_POS + 2] == 0.0
+    e.command(np.zeros(6), np.full(12, 1.1 * HOVER_OMEGA_RAD_S), armed=True)
+    e.advance(500)
+    assert not e.landed
+    assert e.x[X_POS + 2] > 0.01
+
+
+def test_ground_contact_soft_landing_does_not_bounce_or_crash() -> None:
+    e = engine(z_m=0.1)  # free fall from 10 cm: 1.4 m/s at touchdown
+    heights = []
+    for _ in range(600):
+        e.advance(1)
+        heights.append(e.x[X_POS + 2])
+    touchdown = int(np.argmax(np.asarray(heights) <= 0.0))
+    assert touchdown > 0
+    assert np.all(np.asarray(heights[touchdown:]) == 0.0)  # no bounce, no sinking
+    assert e.landed and not e.crashed
+
+
+def test_ground_contact_hard_impact_is_a_crash_and_cuts_rotors() -> None:
+    e = engine(z_m=1.0)  # 4.4 m/s at touchdown, above crash_speed_m_s
+    e.command(np.zeros(6), np.full(12, 0.5 * HOVER_OMEGA_RAD_S), armed=True)
+    e.advance(1500)
+    assert e.crashed
+    assert np.all(e.x[X_ROTOR : X_ROTOR + 12] < 1.0)
+
+
+def test_rotors_first_order_with_separate_spin_up_and_down_constants() -> None:
+    r = MODEL.params.rotor
+    dt = SimConfig().dt_s
+    e = engine()
+    target = 800.0
+    e.command(np.zeros(6), np.full(12, target), armed=True)
+    n_up = round(r.time_constant_up_s / dt)
+    e.advance(n_up)
+    assert e.x[X_ROTOR] == pytest.approx(target * (1 - math.exp(-n_up * dt / r.time_constant_up_s)))
+    e.advance(1000)
+    e.command(np.zeros(6), np.zeros(12), armed=True)
+    n_down = round(r.time_constant_down_s / dt)
+    e.advance(n_down)
+    expected = target * math.exp(-n_down * dt / r.time_constant_down_s)
+    assert e.x[X_ROTOR] == pytest.approx(expected, rel=1e-6)
+
+
+def test_rotors_saturate_at_the_free_rotor_max_thrust() -> None:
+    e = engine()
+    e.command(np.zeros(6), np.full(12, 1e5), armed=True)
+    e.advance(300)
+    assert e.out[O_THRUST] == pytest.approx(MODEL.params.rotor.max_thrust_n, rel=1e-6)
+
+
+def test_rotors_disarmed_ignore_commands() -> None:
+    e = engine()
+    e.command(np.zeros(6), np.full(12, 800.0), armed=False)
+    e.advance(100)
+    assert np.all(e.x[X_ROTOR : X_ROTOR + 12] == 0.0)
+    assert np.all(e.out[O_POWER : O_POWER + 12] == 0.0)
+
+
+def test_servos_large_step_moves_at_the_rate_limit() -> None:
+    rate = MODEL.params.tilt.rate_limit_rad_s
+    e = engine()
+    e.command(np.full(6, 2.0), np.zeros(12), armed=False)
+    e.advance(100)  # 0.1 s
+    np.testing.assert_allclose(e.x[X_ALPHA : X_ALPHA + 6], rate * 0.1, rtol=1e-9)
+
+
+def test_servos_small_step_is_first_order_at_the_bandwidth() -> None:
+    bw = MODEL.params.tilt.servo_bandwidth_rad_s
+    dt = SimConfig().dt_s
+    step = 0.001  # far below the rate limit per step
+    e = engine()
+    e.command(np.full(6, step), np.zeros(12), armed=False)
+    n = 4
+    e.advance(n)
+    assert e.x[X_ALPHA] == pytest.approx(step * (1 - math.exp(-bw * n * dt)), rel=1e-9)
+
+
+def test_energy_bookkeeping_power_current_voltage_and_integrals() -> None:
+    cfg = SimConfig()
+    e = engine(cfg)
+    omega = 0.9 * HOVER_OMEGA_RAD_S
+    e.command(np.zeros(6), np.full(12, omega), armed=True)
+    e.advance(1000)
+    energy0, charge0 = e.x[X_ENERGY], e.x[X_CHARGE]
+    n = 1000
+    e.advance(n)  # the rotors have settled: constant power
+    thrust_free = MODEL.c_f * e.x[X_ROTOR : X_ROTOR + 12] ** 2
+    np.testing.assert_allclose(e.out[O_POWER : O_POWER + 12], MODEL.rotor_power_w(thrust_free))
+    p_total = float(np.sum(e.out[O_POWER : O_POWER + 12]))
+    v, i = e.out[O_BAT_V], e.out[O_BAT_I]
+    assert v * i == pytest.approx(p_total, rel=1e-9)
+    b = MODEL.params.battery
+    assert v < b.cells_series * b.cell_full_v  # sag under load
+    assert e.prm[P_BAT_R] == pytest.approx(b.pack_resistance_ohm / b.packs_parallel)
+    assert e.x[X_ENERGY] - energy0 == pytest.approx(p_total * n * cfg.dt_s, rel=1e-4)
+    assert e.x[X_CHARGE] - charge0 == pytest.approx(i * n * cfg.dt_s, rel=1e-4)
+
+
+def test_coaxial_interference_lower_rotor_thrust_factor_from_config() -> None:
+    r = MODEL.params.rotor
+    factor = coaxial_lower_factor(MODEL)
+    assert factor == pytest.approx((r.coaxial_pair_max_thrust_n - r.max_thrust_n) / r.max_thrust_n)
+    e = engine(SimConfig(coaxial_interference=True))
+    e.command(np.zeros(6), np.full(12, 1e5), armed=True)
+    e.advance(300)
+    pair = e.out[O_THRUST] + e.out[O_THRUST + 6]
+    assert pair == pytest.approx(r.coaxial_pair_max_thrust_n, rel=1e-6)  # the paper's 25 N
+    assert e.out[O_THRUST + 6] / e.out[O_THRUST] == pytest.approx(factor)
+
+
+def test_airflow_interference_only_when_arms_blow_on_neighbours() -> None:
+    on = engine(SimConfig(airflow_interference=True), z_m=5.0)
+    on.command(np.zeros(6), np.full(12, HOVER_OMEGA_RAD_S), armed=True)
+    on.advance(50)
+    assert on.out[O_THRUST] == pytest.approx(MODEL.c_f * on.x[X_ROTOR] ** 2)  # untilted: none
+    on.command(np.full(6, math.pi / 2), np.full(12, HOVER_OMEGA_RAD_S), armed=True)
+    on.advance(600)  # arms at 90 deg: wakes run tangentially into the neighbours
+    free = MODEL.c_f * on.x[X_ROTOR : X_ROTOR + 12] ** 2
+    assert np.all(on.out[O_THRUST : O_THRUST + 12] < 0.99 * free)
+
+
+def test_rigid_body_airframe_drag_slows_a_fall() -> None:
+    e = engine(z_m=10.0)
+    e.advance(1000)
+    assert e.x[X_VEL + 2] > -MODEL.gravity_m_s2  # drag opposes the fall
+
+
+def test_rigid_body_hover_equilibrium_holds_position() -> None:
+    e = engine(z_m=1.0)
+    e.x[X_ROTOR : X_ROTOR + 12] = HOVER_OMEGA_RAD_S
+    e.command(np.zeros(6), np.full(12, HOVER_OMEGA_RAD_S), armed=True)
+    e.advance(2000)
+    np.testing.assert_allclose(e.x[X_POS : X_POS + 3], [0.0, 0.0, 1.0], atol=1e-9)
+
+
+def test_rigid_body_free_fall_without_drag_matches_gravity() -> None:
+    e = engine(SimConfig(drag_area_m2=0.0), z_m=10.0)
+    e.advance(1000)
+    assert e.x[X_POS + 2] == pytest.approx(10.0 - 0.5 * MODEL.gravity_m_s2, abs=1e-9)
+
+
+def test_estimator_is_delayed_by_the_latency_and_noisy_by_the_config() -> None:
+    cfg = SimConfig()
+    e = engine(z_m=10.0)
+    est = MocapEstimator(cfg, np.random.default_rng(0))
+    lag = round(cfg.mocap_latency_s * cfg.physics_rate_hz)
+    heights, errors = [], []
+    for _ in range(300):
+        e.advance(1)
+        heights.append(true_state(e.hist, e.newest).position_m[2])
+        if len(heights) > lag:
+            errors.append(est.estimate(e.hist, e.newest).position_m[2] - heights[-1 - lag])
+    assert abs(np.mean(errors)) < 3e-4
+    assert np.std(errors) == pytest.approx(cfg.mocap_position_noise_m, rel=0.2)
+
+
+def test_sim_config_rejects_bad_settings_with_the_field_name() -> None:
+    with pytest.raises(SimConfigError, match="control_rate_hz"):
+        SimConfig(control_rate_hz=300.0).validated()
+    with pytest.raises(SimConfigError, match="mocap_position_noise_m"):
+        replace(SimConfig(), mocap_position_noise_m=float("nan")).validated()
