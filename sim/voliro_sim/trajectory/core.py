@@ -28,8 +28,9 @@ Outside [0, duration_s] the setpoint holds the first / last pose at rest.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -182,6 +183,37 @@ def _poly_eval(c: FloatArray, tau: FloatArray) -> tuple[FloatArray, FloatArray, 
     return p, v, a
 
 
+class KeyframeSequence(Sequence[Keyframe]):
+    """Read-only view of a trajectory's keyframes; builds each `Keyframe` only when read."""
+
+    def __init__(self, traj: Trajectory) -> None:
+        self._traj = traj
+
+    def __len__(self) -> int:
+        return self._traj.n_keyframes
+
+    @overload
+    def __getitem__(self, i: int) -> Keyframe: ...
+    @overload
+    def __getitem__(self, i: slice) -> tuple[Keyframe, ...]: ...
+    def __getitem__(self, i: int | slice) -> Keyframe | tuple[Keyframe, ...]:
+        if isinstance(i, slice):
+            return tuple(self[k] for k in range(*i.indices(len(self))))
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"keyframe index {i} out of range for {n} keyframes")
+        tr = self._traj
+        v = tr.velocity_m_s[i]
+        w = tr.angular_velocity_rad_s[i]
+        return Keyframe(
+            float(tr.t_s[i]),
+            tr.position_m[i].copy(),
+            tr.quat_wxyz[i].copy(),
+            None if np.isnan(v).any() else v.copy(),
+            None if np.isnan(w).any() else w.copy(),
+        )
+
+
 class Trajectory:
     """Timed 6-DOF keyframes with C2 interpolation (module docstring) and feed-forward.
 
@@ -234,22 +266,10 @@ class Trajectory:
     def n_keyframes(self) -> int:
         return int(self.t_s.shape[0])
 
-    @cached_property
-    def keyframes(self) -> tuple[Keyframe, ...]:
-        out = []
-        for i in range(self.n_keyframes):
-            v = self.velocity_m_s[i]
-            w = self.angular_velocity_rad_s[i]
-            out.append(
-                Keyframe(
-                    float(self.t_s[i]),
-                    self.position_m[i].copy(),
-                    self.quat_wxyz[i].copy(),
-                    None if np.isnan(v).any() else v.copy(),
-                    None if np.isnan(w).any() else w.copy(),
-                )
-            )
-        return tuple(out)
+    @property
+    def keyframes(self) -> KeyframeSequence:
+        """The keyframes as given (quaternions normalised, times shifted to start at 0)."""
+        return KeyframeSequence(self)
 
     def _precompute(self) -> None:
         t, p, q = self.t_s, self.position_m, self.quat_wxyz
@@ -267,11 +287,9 @@ class Trajectory:
         a = _knot_accelerations(a_s, a_e, v)
         self._pos_coef = _quintic_coefficients(p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:], h)
         # --- orientation: a sign-continuous chain so q_k . q_{k+1} >= 0 (shorter arc)
-        qc = q.copy()
-        for k in range(1, K):
-            if float(qc[k - 1] @ qc[k]) < 0.0:
-                qc[k] = -qc[k]
-        self._q_chain = qc
+        flip = np.where(np.einsum("ij,ij->i", q[:-1], q[1:]) < 0.0, -1.0, 1.0)
+        qc = q * np.concatenate([[1.0], np.cumprod(flip)])[:, None]
+        self._q_chain: FloatArray = np.ascontiguousarray(qc)
         theta = ch.log_quat(ch.quat_mul(ch.quat_conj(qc[:-1]), qc[1:]))  # (K-1, 3)
         w = self.angular_velocity_rad_s.copy()
         w_given = np.isnan(w).sum(axis=1) == 0

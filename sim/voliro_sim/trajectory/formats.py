@@ -13,6 +13,7 @@ keyframe indices (the CSV's data rows, header and comment lines excluded; the JS
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -133,17 +134,16 @@ def load_trajectory(path: str | Path) -> Trajectory:
 # ---------------------------------------------------------------------------- CSV
 def _parse_csv(s: str, name: str) -> Trajectory:
     col = IssueCollector()
-    rows: list[tuple[int, list[str]]] = []  # (line number, fields)
+    rows: list[tuple[int, str]] = []  # (line number, data line)
     header: list[str] | None = None
     for lineno, raw in enumerate(s.splitlines(), start=1):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
-        fields = [f.strip() for f in line.split(",")]
         if header is None:
-            header = [f.lower() for f in fields]
+            header = [f.strip().lower() for f in line.split(",")]
         else:
-            rows.append((lineno, fields))
+            rows.append((lineno, line))
     if header is None:
         raise TrajectoryError(
             [
@@ -192,22 +192,19 @@ def _parse_csv(s: str, name: str) -> Trajectory:
     if not rows:
         raise TrajectoryError([TrajectoryIssue(None, "keyframes", "no data rows after the header")])
     K = len(rows)
-    data = np.full((K, len(header)), np.nan)
     bad_rows: set[int] = set()
-    for i, (lineno, fields) in enumerate(rows):
-        if len(fields) != len(header):
-            col.add(
-                i, "row", f"line {lineno} has {len(fields)} fields, the header has {len(header)}"
-            )
-            bad_rows.add(i)
-            continue
-        for j, f in enumerate(fields):
-            try:
-                data[i, j] = float(f)
-            except ValueError:
-                what = "is empty" if f == "" else f"{f!r} is not a number"
-                col.add(i, header[j], f"line {lineno}: {what}")
-                bad_rows.add(i)
+    try:  # fast path (numpy's C parser) for well-formed files; errors are located below
+        data = np.loadtxt(
+            io.StringIO("\n".join(r[1] for r in rows)),
+            delimiter=",",
+            ndmin=2,
+            dtype=np.float64,
+            comments=None,
+        )
+        if data.shape != (K, len(header)):
+            raise ValueError("shape")
+    except ValueError:
+        data = _parse_csv_rows(rows, header, col, bad_rows)
 
     def cols(names: Sequence[str]) -> np.ndarray[Any, np.dtype[np.float64]]:
         return data[:, [idx[c] for c in names]]
@@ -224,6 +221,29 @@ def _parse_csv(s: str, name: str) -> Trajectory:
         vel,
         angvel,
     )
+
+
+def _parse_csv_rows(
+    rows: list[tuple[int, str]], header: list[str], col: IssueCollector, bad_rows: set[int]
+) -> np.ndarray[Any, np.dtype[np.float64]]:
+    """Row-by-row parse that names every unreadable field (row index, column, line)."""
+    data = np.full((len(rows), len(header)), np.nan)
+    for i, (lineno, line) in enumerate(rows):
+        fields = [f.strip() for f in line.split(",")]
+        if len(fields) != len(header):
+            col.add(
+                i, "row", f"line {lineno} has {len(fields)} fields, the header has {len(header)}"
+            )
+            bad_rows.add(i)
+            continue
+        for j, f in enumerate(fields):
+            try:
+                data[i, j] = float(f)
+            except ValueError:
+                what = "is empty" if f == "" else f"{f!r} is not a number"
+                col.add(i, header[j], f"line {lineno}: {what}")
+                bad_rows.add(i)
+    return data
 
 
 def _is_number(s: str) -> bool:
