@@ -515,7 +515,7 @@ class MavlinkEndpoint:
             self._status(mavlink.MAV_SEVERITY_WARNING, f"param set: unknown parameter {name!r}")
             return
         value: float | int
-        raw = bytes(msg.get_payload()[0:4]).ljust(4, b"\0")  # param_value, as sent
+        raw = _raw_payload(msg)[0:4]  # param_value's bytes exactly as sent
         if self.sim.params.type_of(name) == "int32":
             if msg.param_type in _INT_PARAM_TYPES:
                 value = struct.unpack("<i", raw)[0]
@@ -641,6 +641,17 @@ class MavlinkEndpoint:
             other.transfer = None
         n = self.store.erase()
         self._status(mavlink.MAV_SEVERITY_INFO, f"erased {n} onboard logs")
+
+
+def _raw_payload(msg: Any) -> bytes:
+    """The message's payload bytes as received, zero-padded back to full length (MAVLink 2
+    truncates trailing zeros). Floats decoded by pymavlink lose signalling-NaN bit patterns,
+    which bytewise-encoded int32 parameters can be."""
+    buf = bytes(msg.get_msgbuf())
+    header_len = 10 if buf[0] == 0xFD else 6
+    payload = buf[header_len : header_len + buf[1]]
+    full_len: int = msg.unpacker.size
+    return payload.ljust(full_len, b"\0")
 
 
 def _param_id(msg: Any) -> str:
