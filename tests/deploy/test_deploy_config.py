@@ -155,3 +155,28 @@ def test_configuration_doc_table_matches_example(example: dict[str, Documented])
         flag = "none" if cells[2] in ("-", "—", "none") else cells[2]
         assert (cells[1], flag) == (example[name].env, example[name].flag), name
         assert cells[3].strip('`"') == example[name].default.strip('"'), name
+
+
+def test_configuration_doc_simulator_flags_match_run_cli() -> None:
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, voliro_sim.cli as m; sys.exit(m.main())",
+            "run",
+            "--help",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+    )
+    if "invalid choice" in result.stderr:
+        pytest.skip("`voliro-sim run` is not implemented yet")
+    assert result.returncode == 0, result.stderr
+    cli = set(re.findall(r"(?<![\w-])(--[a-z][a-z-]*)", result.stdout)) - {"--help"}
+    text = CONFIG_DOC.read_text(encoding="utf-8")
+    section = text.split("## Simulator flags", 1)[1].split("\n## ", 1)[0]
+    documented = set(re.findall(r"^\| `(--[a-z-]+)` \|", section, flags=re.MULTILINE))
+    assert sorted(cli - documented) == [], "flags missing from docs/configuration.md"
+    assert sorted(documented - cli) == [], "documented flags the CLI does not have"

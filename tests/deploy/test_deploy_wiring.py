@@ -1,0 +1,98 @@
+"""The compose stack's wiring, run for real without Docker.
+
+The `sim` service's command and the `gcs` service's environment are taken from
+docker-compose.yml and run as local processes, with only the addresses moved to loopback and
+free ports (the containers' fixed ports and the `gcs` host name would collide or not resolve
+here). If the compose file links the two wrongly (the simulator sending where the ground
+station does not listen, a flag or variable the programs do not know), the ground station
+never sees the vehicle and this fails.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import socket
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+from deploy_checks import environment_of, interpolate, interpolate_tree, load_compose
+from test_deploy_healthchecks import GCS_CHECK, SIM_CHECK, free_port, process, wait_healthy
+
+CONNECT_TIMEOUT_S = 60.0
+
+pytestmark = pytest.mark.slow
+
+
+def replace_flag_values(argv: list[str], values: dict[str, str]) -> list[str]:
+    out = list(argv)
+    for flag, value in values.items():
+        assert flag in out, f"compose command has no {flag}: {argv}"
+        out[out.index(flag) + 1] = value
+    return out
+
+
+def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> None:
+    for module in ("voliro_gcs.app", "voliro_sim.commands.run"):
+        if importlib.util.find_spec(module) is None:
+            pytest.skip(f"{module} is not there yet")
+    compose = load_compose()
+    sim_argv = [str(w) for w in interpolate_tree(compose["services"]["sim"]["command"], {})]
+    gcs_env = {
+        k: interpolate(v, {})
+        for k, v in environment_of(compose["services"]["gcs"]).items()
+        if v is not None
+    }
+    udp = [free_port(socket.SOCK_DGRAM) for _ in range(4)]
+    mavlink_port, api_bind_port = udp[0], udp[1]
+    sim_argv = replace_flag_values(
+        sim_argv,
+        {
+            "--host": "127.0.0.1",  # compose: the service name gcs
+            "--gcs-port": str(mavlink_port),
+            "--bind-host": "127.0.0.1",
+            "--gcs-bind-port": str(udp[2]),
+            "--api-bind-port": str(api_bind_port),
+            "--log-dir": str(tmp_path / "sim-logs"),
+        },
+    )
+    assert sim_argv[:2] == ["voliro-sim", "run"]
+    sim_cmd = [sys.executable, "-c", "import sys, voliro_sim.cli as m; sys.exit(m.main())"]
+    sim_cmd += [*sim_argv[1:], "--api-port", str(udp[3])]
+
+    assert gcs_env["VOLIRO_GCS_LINK"] == f"udpin://0.0.0.0:{sim_argv_port(compose)}"
+    api_port, viser_port = free_port(), free_port()
+    gcs_env |= {
+        "VOLIRO_GCS_HOST": "127.0.0.1",
+        "VOLIRO_GCS_PORT": str(api_port),
+        "VOLIRO_GCS_VISER_PORT": str(viser_port),
+        "VOLIRO_GCS_DATA_DIR": str(tmp_path / "data"),
+        "VOLIRO_GCS_LINK": f"udpin://127.0.0.1:{mavlink_port}",
+    }
+    gcs_env.pop("VOLIRO_GCS_FRONTEND_DIR")  # the image's path; here the repo's build, if any
+    env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")} | gcs_env
+    gcs_cmd = [sys.executable, "-c", "import sys, voliro_gcs.cli as m; sys.exit(m.main())"]
+    gcs_cmd += compose["services"]["gcs"]["command"][1:]
+
+    with process(gcs_cmd, env) as gcs, process(sim_cmd, dict(os.environ)) as sim:
+        wait_healthy(gcs, [str(GCS_CHECK)], env)
+        wait_healthy(sim, [str(SIM_CHECK), f"127.0.0.1:{api_bind_port}"], dict(os.environ))
+        deadline = time.monotonic() + CONNECT_TIMEOUT_S
+        state = None
+        while time.monotonic() < deadline:
+            url = f"http://127.0.0.1:{api_port}/api/health"
+            with urllib.request.urlopen(url, timeout=5) as response:
+                state = json.loads(response.read())["link"]["state"]
+            if state == "connected":
+                break
+            time.sleep(0.5)
+        assert state == "connected", f"the ground station never saw the vehicle ({state})"
+
+
+def sim_argv_port(compose: dict[str, object]) -> str:
+    argv = [str(w) for w in compose["services"]["sim"]["command"]]  # type: ignore[index]
+    return argv[argv.index("--gcs-port") + 1]
