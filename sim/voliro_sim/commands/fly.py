@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         "wind_gust_std_m_s": cfg.wind_gust_std_m_s,
     }
     if as_json:
-        print(json.dumps(out, allow_nan=False, default=_nan_safe))
+        print(json.dumps(_json_safe(out), allow_nan=False))
     else:
         _print_text(out)
     if result.crashed:
@@ -162,8 +162,15 @@ def _issue_text(issue: Any) -> str:
     return f"{where} {issue.field}: {issue.message}{limit}"
 
 
-def _nan_safe(value: Any) -> Any:
-    return None if isinstance(value, float) and not math.isfinite(value) else str(value)
+def _json_safe(value: Any) -> Any:
+    """NaN/inf (a metric with no samples) -> null; JSON has no NaN."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def _print_text(out: dict[str, Any]) -> None:

@@ -481,7 +481,7 @@ class FlightSoftware:
 
 
 def _finite(est: KinematicState) -> bool:
-    return bool(
-        np.all(np.isfinite(est.position_m)) and np.all(np.isfinite(est.velocity_m_s))
-        and np.all(np.isfinite(est.quat_wxyz)) and np.all(np.isfinite(est.angular_velocity_rad_s))
-    )
+    # One reduction instead of four: a NaN or inf anywhere makes the sum non-finite.
+    total = (float(est.position_m.sum()) + float(est.velocity_m_s.sum())
+             + float(est.quat_wxyz.sum()) + float(est.angular_velocity_rad_s.sum()))
+    return math.isfinite(total)

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 
 from voliro_sim.physics.config import SimConfig
 from voliro_sim.physics.layout import H_OMEGA, H_POS, H_QUAT, H_VEL, FloatArray
-from voliro_sim.so3 import quat_mul, quat_normalize
 from voliro_sim.types import KinematicState
 
 
@@ -28,24 +28,45 @@ class MocapEstimator:
         self._att_std = math.radians(config.mocap_attitude_noise_deg)
         self._vel_std = config.velocity_noise_m_s
         self._gyro_std = config.gyro_noise_rad_s
+        self._stds: FloatArray = np.array(
+            [self._pos_std, self._att_std, self._vel_std, self._gyro_std]
+        )
 
     def estimate(self, hist: FloatArray, newest: int) -> KinematicState:
         """The estimate now; hist[newest] is the current state, the oldest row the delayed one."""
         n = hist.shape[0]
-        old = hist[(newest + 1) % n]  # the row written n - 1 steps ago
-        now = hist[newest]
         noise = self._rng.standard_normal(12)
-        pos = old[H_POS : H_POS + 3] + self._pos_std * noise[0:3]
-        vel = old[H_VEL : H_VEL + 3] + self._vel_std * noise[3:6]
-        half = 0.5 * self._att_std * noise[6:9]
-        dq = np.array([1.0, half[0], half[1], half[2]])
-        quat = quat_normalize(quat_mul(old[H_QUAT : H_QUAT + 4], dq))
-        if quat[0] < 0.0:
-            quat = -quat
-        omega = now[H_OMEGA : H_OMEGA + 3] + self._gyro_std * noise[9:12]
+        out = np.empty(13)
+        _estimate_kernel(hist, newest, (newest + 1) % n, noise, self._stds, out)
         return KinematicState(
-            position_m=pos, velocity_m_s=vel, quat_wxyz=quat, angular_velocity_rad_s=omega
+            position_m=out[0:3], velocity_m_s=out[3:6], quat_wxyz=out[6:10],
+            angular_velocity_rad_s=out[10:13],
         )
+
+
+@nb.njit(cache=True, fastmath=False)
+def _estimate_kernel(hist: FloatArray, newest: int, oldest: int, noise: FloatArray,
+                     stds: FloatArray, out: FloatArray) -> None:
+    """Delayed pose and velocity plus noise, current gyro rates plus noise (see module doc)."""
+    for i in range(3):
+        out[i] = hist[oldest, H_POS + i] + stds[0] * noise[i]
+        out[3 + i] = hist[oldest, H_VEL + i] + stds[2] * noise[3 + i]
+        out[10 + i] = hist[newest, H_OMEGA + i] + stds[3] * noise[9 + i]
+    # q * dq with dq = (1, h) for the small rotation h = std/2 * n, then normalised.
+    w, x, y, z = (hist[oldest, H_QUAT], hist[oldest, H_QUAT + 1], hist[oldest, H_QUAT + 2],
+                  hist[oldest, H_QUAT + 3])
+    a, b, c = 0.5 * stds[1] * noise[6], 0.5 * stds[1] * noise[7], 0.5 * stds[1] * noise[8]
+    qw = w - x * a - y * b - z * c
+    qx = w * a + x + y * c - z * b
+    qy = w * b - x * c + y + z * a
+    qz = w * c + x * b - y * a + z
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    if qw < 0.0:
+        norm = -norm
+    out[6] = qw / norm
+    out[7] = qx / norm
+    out[8] = qy / norm
+    out[9] = qz / norm
 
 
 def true_state(hist: FloatArray, newest: int) -> KinematicState:

@@ -30,6 +30,5 @@ class WindModel:
             a = math.exp(-dt_s / self.gust_tau_s)
             noise = self._rng.standard_normal(3)
             self._gust = a * self._gust + self.gust_std_m_s * math.sqrt(1.0 - a * a) * noise
-        else:
-            self._gust[:] = 0.0
-        return self.mean_m_s + self._gust
+            return self.mean_m_s + self._gust
+        return self.mean_m_s

@@ -1,0 +1,110 @@
+"""Simulator speed: real-time factor of the full loop and real-time pacing, one JSON per line.
+
+1. physics step alone: the compiled step (numba, JIT warmed up outside the timed region)
+   against the plain-numpy reference step (``voliro_sim.physics.reference``), steps/s.
+2. full loop in lockstep (1 kHz physics, 250 Hz estimator + controller + allocation), hovering:
+   real-time factor with the compiled physics against the same loop on the numpy step.
+3. real-time mode at 1x: lateness of each control period against its wall-clock due time
+   (p50/p99/max, ms); the issue's target is p99 < 1 ms.
+
+For scale (issue 3): gym-pybullet-drones ~16x real time for one drone at 240 Hz, Flightmare
+~35,000 steps/s; target here >= 100x real time at 1 kHz physics on one core.
+Run: uv run python benchmarks/bench_sim.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from voliro_sim.flight import Runner, SimConfig, Simulator
+from voliro_sim.model import VehicleModel
+from voliro_sim.physics import PhysicsEngine, warm_up_jit
+
+
+def emit(**fields: object) -> None:
+    print(json.dumps(fields), flush=True)
+
+
+def hovering_sim(model: VehicleModel, use_reference: bool = False) -> Simulator:
+    sim = Simulator(model, SimConfig(), seed=0)
+    sim.run_for(0.05)
+    sim.arm()
+    sim.takeoff(1.5)
+    sim.run_for(4.0)
+    sim.engine.use_reference = use_reference
+    return sim
+
+
+def bench_physics_step(model: VehicleModel, n_fast: int, n_ref: int) -> None:
+    omega = np.full(12, np.sqrt(model.weight_n / 12 / model.c_f))
+    fast = PhysicsEngine(model, SimConfig(), position_m=np.array([0.0, 0.0, 1.0]))
+    ref = PhysicsEngine(model, SimConfig(), position_m=np.array([0.0, 0.0, 1.0]),
+                        use_reference=True)
+    for e in (fast, ref):
+        e.command(np.zeros(6), omega, armed=True)
+    t0 = time.perf_counter()
+    for _ in range(n_fast // 4):
+        fast.advance(4)
+    fast_s = (time.perf_counter() - t0) / n_fast
+    t0 = time.perf_counter()
+    ref.advance(n_ref)
+    ref_s = (time.perf_counter() - t0) / n_ref
+    emit(benchmark="physics_step", steps_per_s=1.0 / fast_s, baseline="plain numpy step",
+         baseline_steps_per_s=1.0 / ref_s, speedup=ref_s / fast_s)
+
+
+def bench_full_loop(model: VehicleModel, sim_s: float, ref_sim_s: float) -> None:
+    sim = hovering_sim(model)
+    t0 = time.perf_counter()
+    Runner(sim, speed=None).run(sim_s)
+    rtf = sim_s / (time.perf_counter() - t0)
+    ref = hovering_sim(model, use_reference=True)
+    t0 = time.perf_counter()
+    Runner(ref, speed=None).run(ref_sim_s)
+    ref_rtf = ref_sim_s / (time.perf_counter() - t0)
+    emit(benchmark="full_loop_lockstep", physics_hz=sim.config.physics_rate_hz,
+         control_hz=sim.config.control_rate_hz, real_time_factor=rtf,
+         baseline="same loop, plain numpy physics step", baseline_real_time_factor=ref_rtf,
+         speedup=rtf / ref_rtf, target_real_time_factor=100.0)
+
+
+def bench_real_time(model: VehicleModel, sim_s: float) -> None:
+    sim = hovering_sim(model)
+    runner = Runner(sim, speed=1.0)
+    runner.record_lateness = True
+    runner.run(sim_s)
+    late_ms = 1e3 * np.asarray(runner.lateness_s)
+    # Baseline: the same pacing loop with an empty step (the sleep jitter of this machine).
+    t_due = time.perf_counter()
+    jitter = []
+    for _ in range(len(late_ms)):
+        t_due += 1.0 / sim.config.control_rate_hz
+        now = time.perf_counter()
+        if now < t_due:
+            time.sleep(t_due - now)
+        jitter.append(time.perf_counter() - t_due)
+    jit_ms = 1e3 * np.asarray(jitter)
+    emit(benchmark="real_time_1x_lateness", periods=int(late_ms.size),
+         p50_ms=float(np.percentile(late_ms, 50)), p99_ms=float(np.percentile(late_ms, 99)),
+         max_ms=float(late_ms.max()), baseline="empty step, same pacing (OS sleep jitter)",
+         baseline_p99_ms=float(np.percentile(jit_ms, 99)), target_p99_ms=1.0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter runs")
+    args = parser.parse_args()
+    model = VehicleModel.default()
+    warm_up_jit()
+    hovering_sim(model).run_for(0.1)  # compile/load every kernel of the loop
+    k = 0.2 if args.quick else 1.0
+    bench_physics_step(model, n_fast=int(200_000 * k), n_ref=int(5_000 * k))
+    bench_full_loop(model, sim_s=20.0 * k, ref_sim_s=2.0 * k)
+    bench_real_time(model, sim_s=10.0 * k)
+
+
+if __name__ == "__main__":
+    main()
