@@ -4,7 +4,7 @@ export interface PerfMarks {
   firstTelemetryMs: number | null;  // first telemetry frame rendered (ms since navigation start)
   liveFrames: number;               // live plot redraws
   telemetryFrames: number;          // telemetry frames received
-  reportDrawnMs: number | null;     // report page: all plots and maps drawn (ms since load start)
+  reportDrawnMs: number | null;     // report page: all plots and maps drawn (ms since navigation start)
 }
 
 const marks: PerfMarks = { firstTelemetryMs: null, liveFrames: 0, telemetryFrames: 0, reportDrawnMs: null };

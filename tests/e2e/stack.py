@@ -197,6 +197,13 @@ def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
             str(gcs_udp),
             "--api-port",
             str(sim_api_udp),
+            # the vehicle's own ports: any free one, so parallel runs never collide
+            "--gcs-bind-port",
+            "0",
+            "--api-bind-port",
+            "0",
+            "--log-dir",
+            str(workdir / "sim-logs"),
             "--speed",
             str(speed),
         ],

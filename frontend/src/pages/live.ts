@@ -17,6 +17,13 @@ const N_ROTORS = 12;
 // ring columns: pos xyz, setpoint xyz, pos err, att err, tilt meas x6, tilt cmd x6
 const COL = { pos: 0, sp: 3, posErr: 6, attErr: 7, tiltMeas: 8, tiltCmd: 14, n: 20 };
 
+const VIEW3D_KEY = "voliro.view3d";
+
+function view3dWanted(): boolean {
+  if (new URLSearchParams(location.search).get("view3d") === "0") return false;
+  try { return localStorage.getItem(VIEW3D_KEY) !== "0"; } catch { return true; }
+}
+
 function errorText(e: unknown): string {
   return e instanceof ApiError || e instanceof Error ? e.message : String(e);
 }
@@ -26,13 +33,28 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
   const disposers: (() => void)[] = [];
 
   // --- 3D view ---
+  // The viser view renders WebGL in the page's process; without a GPU (software rendering) it
+  // can starve the plots, so it can be hidden (remembered; ?view3d=0 hides it too).
   const viewBox = h("div", { class: "viewer" });
+  const viewToggle = h("button", { type: "button", class: "btn", "data-testid": "view3d-toggle" });
+  let show3d = view3dWanted();
   function showViewer(): void {
+    viewToggle.textContent = show3d ? "Hide 3D view" : "Show 3D view";
+    viewToggle.setAttribute("aria-pressed", String(show3d));
     const url = ctx.health?.viser_url;
+    if (!show3d) {
+      viewBox.replaceChildren(message("info", "3D view hidden. It needs a GPU to render smoothly."));
+      return;
+    }
     viewBox.replaceChildren(url
       ? h("iframe", { src: url, title: "3D view of the vehicle (viser)", "data-testid": "viser" })
       : message("info", ctx.health ? "The ground station did not report a 3D view URL (viser_url in /api/health)." : "Loading the 3D view..."));
   }
+  viewToggle.addEventListener("click", () => {
+    show3d = !show3d;
+    try { localStorage.setItem(VIEW3D_KEY, show3d ? "1" : "0"); } catch { /* private mode */ }
+    showViewer();
+  });
   showViewer();
   if (!ctx.health) ctx.api.health().then((hl) => { ctx.health = hl; showViewer(); }).catch((e) => viewBox.replaceChildren(message("error", errorText(e))));
 
@@ -225,7 +247,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
   root.append(
     h("h1", { class: "sr-only" }, "Live"),
     h("div", { class: "live-grid" },
-      h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox),
+      h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox, h("div", { class: "row" }, viewToggle)),
       h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers),
         commands),
       h("section", { class: "card wide", "aria-label": "Position and tracking plots" }, h("div", { class: "two" }, posPlot.el, errPlot.el)),

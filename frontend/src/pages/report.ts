@@ -76,7 +76,6 @@ export function reportMaps(m: AnalysisMaps, r: FlightReport | null): HTMLElement
 
 export const reportPage: Page = (ctx: AppContext, root: HTMLElement) => {
   const flightId = decodeURIComponent(location.hash.split("/")[2] ?? "");
-  const t0 = performance.now();
   const summary = h("div", { "data-testid": "report-metrics" }, message("info", "Loading the report..."));
   const plotsBox = h("div", { "data-testid": "report-plots" });
   const mapsBox = h("div", { "data-testid": "report-maps" }, message("info", "Computing the maps..."));
@@ -113,9 +112,10 @@ export const reportPage: Page = (ctx: AppContext, root: HTMLElement) => {
 
   Promise.allSettled([reportP, mapsP]).then(([rr, mm]) => {
     if (disposed) return;
-    if (mm.status === "rejected") { mapsBox.replaceChildren(message("error", errorText(mm.reason))); return; }
-    mapsBox.replaceChildren(reportMaps(mm.value, rr.status === "fulfilled" ? rr.value : null));
-    requestAnimationFrame(() => perf.reportDrawn(performance.now() - t0));
+    if (mm.status === "rejected") mapsBox.replaceChildren(message("error", errorText(mm.reason)));
+    else mapsBox.replaceChildren(reportMaps(mm.value, rr.status === "fulfilled" ? rr.value : null));
+    // after the next paint everything above is on screen
+    requestAnimationFrame(() => perf.reportDrawn(performance.now()));
   });
   return () => { disposed = true; plots.forEach((p) => p.destroy()); };
 };
