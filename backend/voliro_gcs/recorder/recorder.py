@@ -100,7 +100,6 @@ class FlightRecorder:
         self._reason = ""
         self._lock = threading.RLock()
         self._armed = False
-        self._have_esc = False
         self._trajectory: dict[str, str] | None = None
         self._trajectory_name: str | None = None
         self._timer: threading.Thread | None = None
@@ -187,12 +186,15 @@ class FlightRecorder:
             writer, flight_id = self._writer, self._flight_id
             if writer is None or flight_id is None:
                 return None
-            self._writer = None
-            self._flight_id = None
+            # Finish the file and catalog it before anyone sees "not recording".
             writer.close()
-            self.tracker.recording = RecordingState(active=False, flight_id=None)
-        size = writer.path.stat().st_size
-        self.catalog.update(flight_id, status="complete", size_bytes=size)
+            size = writer.path.stat().st_size
+            try:
+                self.catalog.update(flight_id, status="complete", size_bytes=size)
+            finally:
+                self._writer = None
+                self._flight_id = None
+                self.tracker.recording = RecordingState(active=False, flight_id=None)
         log.info("flight %s recorded: %d messages, %d bytes", flight_id, writer.message_count, size)
         if self.compute_summary:
             if wait_summary:
@@ -201,8 +203,8 @@ class FlightRecorder:
                 t = threading.Thread(
                     target=self._summarise, args=(flight_id, writer.path), daemon=True
                 )
-                self._summaries.append(t)
                 t.start()
+                self._summaries.append(t)
         return flight_id
 
     async def start_manual(self) -> str:
@@ -464,12 +466,11 @@ class FlightRecorder:
         )
 
     def _esc_status(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        self._have_esc = True
         if msg.index + 4 >= len(self.tracker.rotor_rpm):  # the last batch completes a sample
             self._rotors(w, t_ns, pub_ns)
 
     def _actuator_outputs(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        if not self._have_esc:  # PX4 without ESC telemetry: the outputs are all we have
+        if any(r is None for r in self.tracker.rotor_rpm):  # no ESC telemetry (PX4 without it)
             self._rotors(w, t_ns, pub_ns)
         if not self.tracker._have_tilt_array:
             self._tilt(w, t_ns, pub_ns)

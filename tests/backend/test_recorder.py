@@ -1,0 +1,179 @@
+"""FlightRecorder over a real link: arm-to-disarm files, topics, schemas, counts, link loss."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import pytest
+from mcap.reader import make_reader
+from voliro_gcs.link import MavlinkLink
+from voliro_gcs.link.dialect import make_mav
+from voliro_gcs.recorder import FlightRecorder, schemas
+from voliro_sim.model import VehicleModel
+
+MODEL = VehicleModel.default()
+TYPED_TOPICS = {
+    "/tf", "/vehicle/pose", "/vehicle/setpoint", "/vehicle/twist", "/vehicle/rotors",
+    "/vehicle/tilt", "/vehicle/wrench", "/vehicle/battery", "/vehicle/mode",
+}  # fmt: skip
+
+
+async def _until(predicate: Any, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        await asyncio.sleep(0.02)
+    return bool(predicate())
+
+
+def _read(path: Path) -> tuple[Any, list[tuple[Any, Any, Any]], dict[str, dict[str, str]]]:
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        messages = list(reader.iter_messages())
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return summary, messages, metadata
+
+
+@pytest.fixture
+async def rig(gcs_port: int, fake_vehicle: Any, catalog: Any, tmp_path: Path) -> Any:
+    link = MavlinkLink(f"udpin://127.0.0.1:{gcs_port}", MODEL)
+    recorder = FlightRecorder(
+        tmp_path / "flights", catalog, MODEL, params_provider=lambda: {"VX_TRAJ": 2}
+    )
+    recorder.attach(link)
+    counted: Counter[str] = Counter()
+
+    def count(msg: Any, _t: int) -> None:  # runs after the recorder's listener
+        if recorder.active:
+            counted[msg.get_type()] += 1
+
+    link.add_listener(count)
+    await link.start()
+    await link.wait_connected(5.0)
+    yield link, recorder, counted
+    await link.stop()
+    recorder.close()
+
+
+async def test_recorder_arm_to_disarm_file_has_documented_topics_and_counts(
+    rig: Any, catalog: Any
+) -> None:
+    link, recorder, counted = rig
+    assert (await link.arm()).accepted
+    assert await _until(lambda: recorder.active)
+    flight_id = recorder.flight_id
+    recorder.set_trajectory("builtin:hover", "hover")
+    await asyncio.sleep(1.5)
+    assert (await link.disarm()).accepted
+    assert await _until(lambda: not recorder.active)
+    recorder.wait_idle()
+    path = recorder.path_of(flight_id)
+    summary, messages, metadata = _read(path)
+
+    topics = {c.topic for c in summary.channels.values()}
+    assert TYPED_TOPICS | {"/mavlink/raw"} <= topics
+    assert all(t.startswith("/") for t in topics)
+    names = {summary.schemas[c.schema_id].name for c in summary.channels.values() if c.schema_id}
+    assert {
+        "foxglove.FrameTransforms",
+        "foxglove.PoseInFrame",
+        "voliro.Rotors",
+        "voliro.Tilt",
+    } <= names
+    assert {s.encoding for s in summary.schemas.values()} == {"jsonschema"}
+
+    # every raw frame decodes, and the counts equal what the link received while recording
+    dec = make_mav(None, 255, 190)
+    raw_types: Counter[str] = Counter()
+    seen_topics: Counter[str] = Counter()
+    validators: dict[int, Any] = {}
+    last_esc_batches = 0
+    for schema, channel, message in messages:
+        seen_topics[channel.topic] += 1
+        if channel.topic == "/mavlink/raw":
+            assert channel.message_encoding == "mavlink"
+            for m in dec.parse_buffer(message.data) or []:
+                raw_types[m.get_type()] += 1
+                last_esc_batches += m.get_type() == "ESC_STATUS" and m.index == 8
+            continue
+        if schema.id not in validators:
+            validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+        validators[schema.id].validate(json.loads(message.data))
+        assert message.publish_time >= 0 and message.log_time > 0
+    assert raw_types == counted
+    assert sum(raw_types.values()) > 500
+    assert set(seen_topics) >= TYPED_TOPICS
+    assert seen_topics["/vehicle/pose"] == counted["LOCAL_POSITION_NED"]
+    assert seen_topics["/vehicle/rotors"] == last_esc_batches  # one sample per 12 ESCs
+
+    # ENU pose in the file; world -> body -> arm_i transforms
+    pose = next(json.loads(m.data) for _, c, m in messages if c.topic == "/vehicle/pose")
+    assert pose["frame_id"] == "world"
+    assert [pose["pose"]["position"][k] for k in "xyz"] == pytest.approx([2.0, 1.0, 1.5])
+    tf = next(json.loads(m.data) for _, c, m in messages if c.topic == "/tf")
+    assert [t["child_frame_id"] for t in tf["transforms"]] == ["body"] + [
+        f"arm_{i}" for i in range(1, 7)
+    ]
+
+    assert {"flight", "software", "vehicle_config", "parameters", "trajectory"} <= set(metadata)
+    assert json.loads(metadata["vehicle_config"]["toml_tables_json"])["mass"]["mass_kg"] == 4.0
+    assert metadata["trajectory"]["name"] == "hover"
+    assert metadata["parameters"]["VX_TRAJ"] == "2"
+
+    flight = catalog.get(flight_id)
+    assert flight is not None and flight.status == "complete" and flight.trajectory == "hover"
+    assert flight.size_bytes == path.stat().st_size and 1.0 < flight.duration_s < 6.0
+    assert flight.pos_err_max_m == pytest.approx(0.1, abs=1e-3)  # the peer's setpoint is 0.1 m off
+
+
+async def test_recorder_manual_start_stop_while_disarmed(rig: Any, catalog: Any) -> None:
+    _link, recorder, _ = rig
+    flight_id = await recorder.start_manual()
+    assert recorder.active and recorder.flight_id == flight_id
+    assert (await recorder.start_manual()) == flight_id  # no second file
+    await asyncio.sleep(0.5)
+    assert await recorder.stop_manual() == flight_id
+    assert not recorder.active and await recorder.stop_manual() is None
+    recorder.wait_idle()
+    _, messages, metadata = _read(recorder.path_of(flight_id))
+    assert metadata["flight"]["start_reason"] == "manual"
+    assert any(c.topic == "/mavlink/raw" for _, c, _ in messages)
+    assert catalog.get(flight_id).status == "complete"
+
+
+async def test_recorder_link_loss_ends_arm_recording_cleanly(
+    rig: Any, fake_vehicle: Any, catalog: Any
+) -> None:
+    link, recorder, _ = rig
+    assert (await link.arm()).accepted
+    assert await _until(lambda: recorder.active)
+    flight_id = recorder.flight_id
+    await asyncio.sleep(0.5)
+    fake_vehicle.pause()
+    assert await _until(lambda: not recorder.active, 4.0)
+    recorder.wait_idle()
+    summary, _, _ = _read(recorder.path_of(flight_id))  # a finished, indexed file
+    assert summary.statistics.message_count > 0
+    assert catalog.get(flight_id).status == "complete"
+    fake_vehicle.resume()  # still armed: the returning link starts a new recording
+    assert await _until(lambda: recorder.active and recorder.flight_id != flight_id, 5.0)
+
+
+def test_recorder_path_of_rejects_malformed_ids(tmp_path: Path, catalog: Any) -> None:
+    rec = FlightRecorder(tmp_path, catalog, MODEL)
+    with pytest.raises(ValueError, match="not a flight id"):
+        rec.path_of("../../etc/passwd")
+
+
+def test_recorder_schemas_are_valid_json_schemas() -> None:
+    for name, schema in schemas.TOPIC_SCHEMAS.values():
+        jsonschema.Draft202012Validator.check_schema(schema)
+        assert schema["title"] == name
