@@ -57,7 +57,8 @@ x-gcs: &gcs
     interval: 10s
     timeout: 5s
     retries: 3
-    start_period: 30s
+    # The first start compiles the numba kernels (tens of seconds on a small machine).
+    start_period: 60s
 
 services:
   # The simulated VoliroX, with PX4 SITL's ports: it sends its ground-station link to gcs:14550
@@ -103,7 +104,7 @@ services:
       interval: 30s
       timeout: 5s
       retries: 3
-      start_period: 20s
+      start_period: 60s
 
   # The ground station flying the simulator: web app + API on 8000, viser 3D view on 8080.
   gcs:

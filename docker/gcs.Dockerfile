@@ -44,11 +44,15 @@ RUN useradd --create-home --uid 1000 voliro \
 COPY --from=build /opt/venv /opt/venv
 COPY --from=frontend /src/frontend/dist /opt/voliro/frontend
 COPY docker/gcs_healthcheck.py /usr/local/bin/voliro-gcs-healthcheck
-# Inside a container the API must listen on all of the container's interfaces to be reachable
-# through a published port; docker-compose.yml publishes it on the host's 127.0.0.1 only.
+# Inside a container the API and the MAVLink link must listen on all of the container's
+# interfaces to be reachable through a published port; docker-compose.yml publishes them on
+# the host's 127.0.0.1 only. numba caches its compiled kernels next to the sources by default; /opt/venv is read-only
+# to the runtime user, so the cache lives in its home (kept as long as the container).
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
+    NUMBA_CACHE_DIR=/home/voliro/.cache/numba \
     VOLIRO_GCS_HOST=0.0.0.0 \
+    VOLIRO_GCS_LINK=udpin://0.0.0.0:14550 \
     VOLIRO_GCS_PORT=8000 \
     VOLIRO_GCS_VISER_PORT=8080 \
     VOLIRO_GCS_DATA_DIR=/data \
@@ -58,6 +62,6 @@ WORKDIR /home/voliro
 VOLUME ["/data"]
 # 8000: web app + REST/WebSocket API; 8080: viser 3D view; 14550/udp: MAVLink from the vehicle.
 EXPOSE 8000 8080 14550/udp
-HEALTHCHECK --interval=10s --timeout=5s --start-period=30s --retries=3 \
+HEALTHCHECK --interval=10s --timeout=5s --start-period=60s --retries=3 \
     CMD ["python", "/usr/local/bin/voliro-gcs-healthcheck"]
 CMD ["voliro-gcs", "serve"]

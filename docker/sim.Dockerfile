@@ -36,8 +36,11 @@ FROM ${PYTHON_IMAGE} AS runtime
 RUN useradd --create-home --uid 1000 voliro && mkdir -p /data/sim-logs && chown -R voliro /data
 COPY --from=build /opt/venv /opt/venv
 COPY docker/sim_healthcheck.py /usr/local/bin/voliro-sim-healthcheck
+# numba caches its compiled kernels next to the sources by default; /opt/venv is read-only
+# to the runtime user, so the cache lives in its home (kept as long as the container).
 ENV PATH=/opt/venv/bin:$PATH \
-    PYTHONUNBUFFERED=1
+    PYTHONUNBUFFERED=1 \
+    NUMBA_CACHE_DIR=/home/voliro/.cache/numba
 USER voliro
 WORKDIR /home/voliro
 # PX4 SITL's ports: the ground-station link binds 18570 and sends to --host:14550, the MAVLink
@@ -45,7 +48,7 @@ WORKDIR /home/voliro
 # to the published 14580 with udpout:// (the vehicle answers whoever talks to it). The links
 # bind 0.0.0.0 so that published ports and other containers reach them.
 EXPOSE 14580/udp 18570/udp
-HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
+HEALTHCHECK --interval=30s --timeout=5s --start-period=60s --retries=3 \
     CMD ["python", "/usr/local/bin/voliro-sim-healthcheck"]
 CMD ["voliro-sim", "run", "--bind-host", "0.0.0.0", "--gcs-bind-port", "18570", \
      "--api-bind-port", "14580", "--log-dir", "/data/sim-logs"]

@@ -7,15 +7,20 @@ documented command that stops working fails here.
 
 from __future__ import annotations
 
+import json
+import os
 import re
 import shlex
+import socket
 import subprocess
 import sys
 import textwrap
+import urllib.request
 from pathlib import Path
 
 import pytest
 from deploy_checks import REPO, interpolation_variables, load_compose
+from deploy_procs import GCS_CHECK, GCS_MAIN, free_port, process, wait_healthy
 
 OPERATIONS = REPO / "docs" / "operations.md"
 CONFIGURATION = REPO / "docs" / "configuration.md"
@@ -47,27 +52,41 @@ def anchors(doc: Path) -> set[str]:
 
 
 # ----------------------------------------------------------------------------- recovery
+FLIGHT_ID = "20261213T081700Z-a1b2c3"
+
+
+def write_killed_recording(path: Path, messages: int = 2000) -> None:
+    """An MCAP as a recorder process leaves it when killed mid-flight (os._exit, no close)."""
+    writer_script = textwrap.dedent(f"""
+        import os
+        from pathlib import Path
+        from voliro_gcs.recorder.writer import FlightWriter
+        w = FlightWriter(Path({str(path)!r}), flush_interval_s=0.0)
+        w.add_metadata("flight", {{"flight_id": "test"}})
+        for i in range({messages}):
+            w.write_raw(bytes([0xFD]) + i.to_bytes(4, "little"), i * 1000, i * 1000)
+        os._exit(9)
+    """)
+    result = subprocess.run(
+        [sys.executable, "-c", writer_script], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 9, result.stderr
+
+
 def test_operations_recover_by_hand_command_repairs_killed_recording(tmp_path: Path) -> None:
     pytest.importorskip("voliro_gcs.recorder.recovery")
     from mcap.reader import make_reader
 
     damaged = tmp_path / "20261213T081700Z-a1b2c3.mcap"
-    # A recorder process killed (SIGKILL-like os._exit) mid-flight, without close().
-    writer_script = textwrap.dedent(f"""
-        import os
-        from pathlib import Path
-        from voliro_gcs.recorder.writer import FlightWriter
-        w = FlightWriter(Path({str(damaged)!r}), flush_interval_s=0.0)
-        w.add_metadata("flight", {{"flight_id": "test"}})
-        for i in range(2000):
-            w.write_raw(bytes([0xFD]) + i.to_bytes(4, "little"), i * 1000, i * 1000)
-        os._exit(9)
-    """)
-    subprocess.run([sys.executable, "-c", writer_script], check=False, timeout=120)
-    with damaged.open("rb") as f, pytest.raises(Exception):  # noqa: B017 - any reader error
-        make_reader(f).get_summary().statistics.message_count  # noqa: B018
+    write_killed_recording(damaged)
+    with damaged.open("rb") as f:
+        try:
+            summary = make_reader(f).get_summary()
+        except Exception:  # a reader may also refuse the torn file outright
+            summary = None
+    assert summary is None, "a killed recording has no summary section"
 
-    copy = tmp_path / "damaged-copy.mcap"
+    copy = tmp_path / "damaged-copy.mcap"  # the name the documented command uses
     copy.write_bytes(damaged.read_bytes())
     argv = doc_command(OPERATIONS, 'uv run python -c "from voliro_gcs.recorder.recovery')
     result = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=120)
@@ -79,6 +98,30 @@ def test_operations_recover_by_hand_command_repairs_killed_recording(tmp_path: P
         assert summary is not None and summary.statistics is not None
         assert 0 < summary.statistics.message_count <= 2000
         assert [m.name for m in reader.iter_metadata()] == ["flight"]
+
+
+@pytest.mark.slow
+def test_operations_ground_station_start_recovers_killed_recording(tmp_path: Path) -> None:
+    """docs/operations.md: on start, an uncatalogued flight file is recovered and catalogued."""
+    pytest.importorskip("voliro_gcs.app")
+    data = tmp_path / "data"
+    (data / "flights").mkdir(parents=True)
+    write_killed_recording(data / "flights" / f"{FLIGHT_ID}.mcap")
+    api_port = free_port()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")}
+    env |= {
+        "VOLIRO_GCS_PORT": str(api_port),
+        "VOLIRO_GCS_VISER_PORT": str(free_port()),
+        "VOLIRO_GCS_DATA_DIR": str(data),
+        "VOLIRO_GCS_LINK": f"udpin://127.0.0.1:{free_port(socket.SOCK_DGRAM)}",
+    }
+    with process([*GCS_MAIN, "serve"], env) as server:
+        wait_healthy(server, [str(GCS_CHECK)], env)
+        url = f"http://127.0.0.1:{api_port}/api/flights"
+        with urllib.request.urlopen(url, timeout=10) as response:
+            flights = json.loads(response.read())
+        assert [(f["id"], f["status"]) for f in flights] == [(FLIGHT_ID, "recovered")]
+        assert "recovered" in server.log_tail()
 
 
 # ----------------------------------------------------------------------------- backups

@@ -12,36 +12,21 @@ import http.server
 import importlib.util
 import os
 import socket
-import subprocess
-import sys
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from deploy_checks import REPO
-
-GCS_CHECK = REPO / "docker" / "gcs_healthcheck.py"
-SIM_CHECK = REPO / "docker" / "sim_healthcheck.py"
-START_TIMEOUT_S = 90.0  # first start imports numba-compiled modules on a shared 2-core box
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def run_check(script: Path, *args: str, env: dict[str, str] | None = None) -> int:
-    result = subprocess.run(
-        [sys.executable, str(script), *args],
-        capture_output=True,
-        text=True,
-        timeout=30,
-        env=env or dict(os.environ),
-    )
-    return result.returncode
+from deploy_procs import (
+    GCS_CHECK,
+    GCS_MAIN,
+    SIM_CHECK,
+    SIM_MAIN,
+    free_port,
+    process,
+    run_check,
+    wait_healthy,
+)
 
 
 @contextlib.contextmanager
@@ -65,32 +50,6 @@ def http_server(body: bytes, path: str = "/api/health") -> Iterator[int]:
     finally:
         server.shutdown()
         server.server_close()
-
-
-@contextlib.contextmanager
-def process(argv: list[str], env: dict[str, str]) -> Iterator[subprocess.Popen[bytes]]:
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        yield proc
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-def wait_healthy(proc: subprocess.Popen[bytes], check: list[str], env: dict[str, str]) -> None:
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            stderr = proc.stderr.read().decode() if proc.stderr else ""
-            raise AssertionError(f"server exited with {proc.returncode}: {stderr[-2000:]}")
-        if run_check(Path(check[0]), *check[1:], env=env) == 0:
-            return
-        time.sleep(0.5)
-    raise AssertionError(f"{check[0]} never passed within {START_TIMEOUT_S} s")
 
 
 # ----------------------------------------------------------------------------- ground station
@@ -127,7 +86,7 @@ def test_gcs_healthcheck_real_ground_station_healthy(tmp_path: Path) -> None:
         "VOLIRO_GCS_DATA_DIR": str(tmp_path / "data"),
         "VOLIRO_GCS_LINK": f"udpin://127.0.0.1:{mavlink_port}",
     }
-    argv = [sys.executable, "-c", "import sys, voliro_gcs.cli as m; sys.exit(m.main())", "serve"]
+    argv = [*GCS_MAIN, "serve"]
     with process(argv, env) as proc:
         wait_healthy(proc, [str(GCS_CHECK)], env)
     assert (tmp_path / "data" / "token").is_file(), "the token is generated into the data dir"
@@ -146,9 +105,7 @@ def test_sim_healthcheck_real_simulator_healthy(tmp_path: Path) -> None:
     ports = [free_port(socket.SOCK_DGRAM) for _ in range(4)]
     api_bind_port = ports[0]
     argv = [
-        sys.executable,
-        "-c",
-        "import sys, voliro_sim.cli as m; sys.exit(m.main())",
+        *SIM_MAIN,
         "run",
         "--api-bind-port",
         str(api_bind_port),

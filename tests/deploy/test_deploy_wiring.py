@@ -14,14 +14,13 @@ import importlib.util
 import json
 import os
 import socket
-import sys
 import time
 import urllib.request
 from pathlib import Path
 
 import pytest
 from deploy_checks import environment_of, interpolate, interpolate_tree, load_compose
-from test_deploy_healthchecks import GCS_CHECK, SIM_CHECK, free_port, process, wait_healthy
+from deploy_procs import GCS_CHECK, GCS_MAIN, SIM_CHECK, SIM_MAIN, free_port, process, wait_healthy
 
 CONNECT_TIMEOUT_S = 60.0
 
@@ -61,8 +60,7 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
         },
     )
     assert sim_argv[:2] == ["voliro-sim", "run"]
-    sim_cmd = [sys.executable, "-c", "import sys, voliro_sim.cli as m; sys.exit(m.main())"]
-    sim_cmd += [*sim_argv[1:], "--api-port", str(udp[3])]
+    sim_cmd = [*SIM_MAIN, *sim_argv[1:], "--api-port", str(udp[3])]
 
     assert gcs_env["VOLIRO_GCS_LINK"] == f"udpin://0.0.0.0:{sim_argv_port(compose)}"
     api_port, viser_port = free_port(), free_port()
@@ -75,8 +73,7 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
     }
     gcs_env.pop("VOLIRO_GCS_FRONTEND_DIR")  # the image's path; here the repo's build, if any
     env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")} | gcs_env
-    gcs_cmd = [sys.executable, "-c", "import sys, voliro_gcs.cli as m; sys.exit(m.main())"]
-    gcs_cmd += compose["services"]["gcs"]["command"][1:]
+    gcs_cmd = [*GCS_MAIN, *compose["services"]["gcs"]["command"][1:]]
 
     with process(gcs_cmd, env) as gcs, process(sim_cmd, dict(os.environ)) as sim:
         wait_healthy(gcs, [str(GCS_CHECK)], env)
