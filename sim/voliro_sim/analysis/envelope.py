@@ -97,12 +97,14 @@ class RayMaximum:
 
     upper: dual value (a valid upper bound for every ray); lower: value of a feasible primal
     point exactly on the ray; residual: off-ray wrench of the raw recovered primal before its
-    correction (same units as the envelope).
+    correction (same units as the envelope); primal: that feasible point, (N, 2m) blocks
+    x_j = f_j (sin alpha_j, cos alpha_j) in the units of the radius (per-rotor thrust, N).
     """
 
     upper: FloatArray
     lower: FloatArray
     residual: FloatArray
+    primal: FloatArray
 
     @property
     def relative_gap(self) -> FloatArray:
@@ -202,8 +204,9 @@ def ray_maximum(
     x = x - off_ray @ np.linalg.pinv(B).T
     block = np.linalg.norm(x.reshape(n_rays, m, 2), axis=2).max(axis=1)
     shrink = np.minimum(1.0, radius / np.maximum(block, 1e-300))
-    lower = shrink * np.einsum("nk,nk->n", x @ B.T, rays)
-    return RayMaximum(upper=upper, lower=lower, residual=np.linalg.norm(off_ray, axis=1))
+    x = shrink[:, None] * x
+    lower = np.einsum("nk,nk->n", x @ B.T, rays)
+    return RayMaximum(upper=upper, lower=lower, residual=np.linalg.norm(off_ray, axis=1), primal=x)
 
 
 def _physical(model: VehicleModel, rays: FloatArray, limit: Limit, newton_steps: int) -> RayMaximum:
