@@ -41,18 +41,16 @@ x-gcs: &gcs
     VOLIRO_GCS_LINK: udpin://0.0.0.0:14550
   volumes:
     - voliro-data:/data
-  ports: &gcs-ports
-    - name: web
-      target: 8000
+  ports:
+    - target: 8000 # web app + REST/WebSocket API
       published: "8000"
       host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
       protocol: tcp
-    - name: viser
-      target: 8080
+    - target: 8080 # viser 3D view
       published: "8080"
       host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
       protocol: tcp
-  healthcheck: &gcs-health
+  healthcheck:
     test: ["CMD", "python", "/usr/local/bin/voliro-gcs-healthcheck"]
     interval: 10s
     timeout: 5s
@@ -93,8 +91,7 @@ services:
     volumes:
       - voliro-sim-logs:/data/sim-logs
     ports:
-      - name: mavlink-api
-        target: 14580
+      - target: 14580 # MAVLink API link, for MAVSDK scripts on the host
         published: "14540"
         host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
         protocol: udp
@@ -124,18 +121,15 @@ services:
       <<: *gcs-env
       VOLIRO_GCS_LINK: ${VOLIRO_GCS_LINK:-udpin://0.0.0.0:14550}
     ports:
-      - name: web
-        target: 8000
+      - target: 8000 # web app + REST/WebSocket API
         published: "8000"
         host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
         protocol: tcp
-      - name: viser
-        target: 8080
+      - target: 8080 # viser 3D view
         published: "8080"
         host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
         protocol: tcp
-      - name: mavlink
-        target: 14550
+      - target: 14550 # MAVLink from the vehicle
         published: "14550"
         host_ip: ${VOLIRO_PX4_PUBLISH_ADDR:-127.0.0.1}
         protocol: udp
