@@ -1,0 +1,154 @@
+"""Crash safety: a recording process killed with SIGKILL is recovered on the next start."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from conftest import SyntheticFeed  # type: ignore[import-not-found]
+from mcap.reader import make_reader
+from voliro_gcs.analysis import compute_report
+from voliro_gcs.catalog import FlightCatalog
+from voliro_gcs.recorder import FlightRecorder, recover_file
+from voliro_gcs.state import VehicleStateTracker
+from voliro_sim.model import VehicleModel
+
+MODEL = VehicleModel.default()
+HERE = Path(__file__).resolve().parent
+IDENTITY = (1.0, 0.0, 0.0, 0.0)
+
+CHILD = textwrap.dedent(
+    """
+    import sys, time
+    sys.path.insert(0, {here!r})
+    from conftest import SyntheticFeed
+    from voliro_gcs.catalog import FlightCatalog
+    from voliro_gcs.recorder import FlightRecorder
+    from voliro_gcs.state import VehicleStateTracker
+    from voliro_sim.model import VehicleModel
+
+    model = VehicleModel.default()
+    rec = FlightRecorder({flights!r}, FlightCatalog({url!r}), model, compute_summary=False)
+    rec.tracker = tracker = VehicleStateTracker(model)
+    feed = SyntheticFeed(tracker, rec)
+    print("FLIGHT", rec.start("arm"), flush=True)
+    ident = (1.0, 0.0, 0.0, 0.0)
+    i = 0
+    while True:
+        for _ in range(5):
+            feed.step(0.02, pos_enu=(0.0, 0.0, 1.5), q_enu=ident, sp_pos_enu=(0.0, 0.0, 1.5),
+                      sp_q_enu=ident, heartbeat=i % 10 == 0)
+            i += 1
+        print("COUNT", rec._writer.message_count, time.monotonic(), flush=True)
+        time.sleep(0.1)
+    """
+)
+
+
+def _count_messages(path: Path) -> int:
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    return int(summary.statistics.message_count)
+
+
+def _has_summary(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            return make_reader(f).get_summary() is not None
+    except Exception:
+        return False
+
+
+@pytest.mark.slow
+def test_recorder_kill9_recovered_losing_at_most_about_1s(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'catalog.sqlite'}"
+    flights = tmp_path / "flights"
+    code = CHILD.format(here=str(HERE), flights=str(flights), url=url)
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    counts: list[tuple[int, float]] = []
+    flight_id = ""
+    try:
+        assert child.stdout is not None
+        t_start = None
+        for line in child.stdout:
+            kind, *rest = line.split()
+            if kind == "FLIGHT":
+                flight_id = rest[0]
+            elif kind == "COUNT":
+                counts.append((int(rest[0]), float(rest[1])))
+                t_start = t_start or time.monotonic()
+                if time.monotonic() - t_start > 3.0:
+                    break
+        killed_at = time.monotonic()
+        os.kill(child.pid, signal.SIGKILL)
+    finally:
+        child.kill()
+        child.wait(10)
+    assert child.returncode == -signal.SIGKILL and flight_id
+    path = flights / f"{flight_id}.mcap"
+    assert not _has_summary(path)  # truncated: no summary, no footer
+
+    catalog = FlightCatalog(url)
+    try:
+        assert catalog.get(flight_id).status == "recording"
+        recorder = FlightRecorder(flights, catalog, MODEL)
+        assert recorder.recover() == [flight_id]
+        kept = _count_messages(path)
+        # everything written 1.5 s before the kill is in the file (1 s flushes + timer slack)
+        must_keep = max(n for n, t in counts if t <= killed_at - 1.5)
+        assert kept >= must_keep
+        assert kept <= counts[-1][0] + 200
+        flight = catalog.get(flight_id)
+        assert flight.status == "recovered" and flight.size_bytes == path.stat().st_size
+        assert flight.duration_s is not None and flight.duration_s > 1.0  # summary computed
+        assert compute_report(path, MODEL).metrics.pos_err_max_m == pytest.approx(0.0, abs=1e-6)
+        assert recorder.recover() == []  # idempotent
+    finally:
+        catalog.close()
+
+
+def test_recorder_recover_catalogs_unknown_truncated_file(tmp_path: Path, catalog: Any) -> None:
+    flights = tmp_path / "flights"
+    rec = FlightRecorder(flights, catalog, MODEL, compute_summary=False, flush_interval_s=0.0)
+    rec.tracker = tracker = VehicleStateTracker(MODEL)
+    feed = SyntheticFeed(tracker, rec)
+    flight_id = rec.start("manual")
+    for i in range(300):
+        pose = dict(pos_enu=(0, 0, 1.5), q_enu=IDENTITY, sp_pos_enu=(0, 0, 1.5), sp_q_enu=IDENTITY)
+        feed.step(0.02, heartbeat=i % 10 == 0, **pose)
+    rec.stop()
+    full = rec.path_of(flight_id)
+    total = _count_messages(full)
+    # a torn copy under a new id the catalog does not know
+    other_id = flight_id[:-6] + "abcdef"
+    torn = flights / f"{other_id}.mcap"
+    data = full.read_bytes()
+    torn.write_bytes(data[: int(len(data) * 0.6)])
+    recovered = FlightRecorder(flights, catalog, MODEL).recover()
+    assert recovered == [other_id]
+    assert 0 < _count_messages(torn) < total
+    assert catalog.get(other_id).status == "recovered"
+
+
+def test_recover_file_keeps_a_complete_file_whole(tmp_path: Path, catalog: Any) -> None:
+    rec = FlightRecorder(tmp_path, catalog, MODEL, compute_summary=False)
+    rec.tracker = tracker = VehicleStateTracker(MODEL)
+    feed = SyntheticFeed(tracker, rec)
+    fid = rec.start()
+    for _ in range(50):
+        feed.step(0.02, pos_enu=(0, 0, 1), q_enu=IDENTITY, sp_pos_enu=(0, 0, 1), sp_q_enu=IDENTITY)
+    rec.stop()
+    path = rec.path_of(fid)
+    before = _count_messages(path)
+    shutil.copy(path, tmp_path / "copy.mcap")
+    stats = recover_file(tmp_path / "copy.mcap")
+    assert stats.complete and stats.messages == before == _count_messages(tmp_path / "copy.mcap")
