@@ -189,9 +189,10 @@ class MavlinkEndpoint:
                 except Exception as exc:  # a bug on one message must not stop the vehicle
                     self._status(mavlink.MAV_SEVERITY_ERROR, f"{msg.get_type()} failed: {exc}")
         snap = self.sim.snapshot()
+        # The log first, so that the text of an arming ("Armed") lands in the new file.
+        self._update_log(snap)
         for severity, text in self.sim.pop_status_texts():
             self._broadcast_status(severity, text, snap.boot_time_us)
-        self._update_log(snap)
         t = snap.time_s
         for ls in self._links:
             for mid, period in ls.period_s.items():
@@ -538,9 +539,7 @@ class MavlinkEndpoint:
             return  # a reply to a request of ours; we send none
         now_ns = int(self.sim.snapshot().boot_time_us) * 1000
         ls.link.send(
-            ls.link.mav.timesync_encode(
-                now_ns, msg.ts1, msg.get_srcSystem(), msg.get_srcComponent()
-            ),
+            ls.link.mav.timesync_encode(now_ns, msg.ts1),
             to=addr,
         )
 
@@ -549,7 +548,7 @@ class MavlinkEndpoint:
             return
         # No uploadable missions: PLAYBACK flies the built-in chosen by VX_TRAJ.
         count = ls.link.mav.mission_count_encode(
-            msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type, 0
+            msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type
         )
         ls.link.send(count, to=addr)
 
