@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from voliro_sim.analysis import force_envelope_physical, torque_envelope_physical
 from voliro_sim.model import VehicleModel
 from voliro_sim.so3 import quat_from_axis_angle
 from voliro_sim.trajectory import (
@@ -108,15 +109,20 @@ def test_validate_force_envelope_violation_is_reported(model: VehicleModel) -> N
     assert issues[0].index == 1 and "envelope" in (issues[0].limit or "")
     # the required force at the peak is really beyond 80 % of the vehicle's
     F = feed_forward_wrench(model, traj.sample_many([issues[0].t_s]))[0, :3]
-    assert np.linalg.norm(F) > 0.8 * model.weight_n
+    env = force_envelope_physical(model, (F / np.linalg.norm(F))[None, :], limit="limit")
+    assert np.linalg.norm(F) > 0.8 * env[0]
 
 
 def test_validate_torque_envelope_violation_is_reported(model: VehicleModel) -> None:
     traj = _rotate(0.12, (1.0, 0.0, 0.0), 60.0)  # roll: peak 5.77 * 1.05 / 0.12^2 = 420 rad/s^2
     limits = replace(LOOSE, envelope_fraction=0.8)
     issues = validate_trajectory(traj, model, limits)
-    assert "torque" in _fields(issues)
-    assert _fields(issues) <= {"torque", "force"}
+    assert "torque" in _fields(issues) and "force" not in _fields(issues)
+    # (the allocation would also have to swing arms round: tilt_rate may be reported too)
+    iss = next(i for i in issues if i.field == "torque")
+    tau = feed_forward_wrench(model, traj.sample_many([iss.t_s]))[0, 3:]
+    env = torque_envelope_physical(model, (tau / np.linalg.norm(tau))[None, :], limit="limit")
+    assert np.linalg.norm(tau) > 0.8 * env[0]
 
 
 def test_validate_tilt_rate_violation_names_arm(model: VehicleModel) -> None:

@@ -48,8 +48,8 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 # Directions at which the physical envelopes are tabulated once per model (Fibonacci sphere,
-# ~3.6 deg apart); a sample's envelope is the least of its 3 nearest table directions.
-ENVELOPE_TABLE_DIRECTIONS = 3000
+# ~5 deg apart, about 2 s of SOCPs); a sample's envelope is the least of its 3 nearest ones.
+ENVELOPE_TABLE_DIRECTIONS = 1500
 ENVELOPE_NEIGHBOURS = 3
 # A rate limit high enough never to bind, for the tilt-rate check (the setter wants finite).
 _UNLIMITED_RATE_RAD_S = 1e9
