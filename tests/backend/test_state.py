@@ -1,0 +1,212 @@
+"""VehicleStateTracker from MAVLink streams: simulator-like, PX4-like, and the JSON shape."""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from typing import Any
+
+import pytest
+from voliro_gcs.link import frames
+from voliro_gcs.link.dialect import DIALECT, make_mav
+from voliro_gcs.state import VehicleState, VehicleStateTracker, px4_custom_mode, px4_mode_name
+from voliro_sim.model import VehicleModel
+
+mav: Any = DIALECT
+MODEL = VehicleModel.default()
+ENC = make_mav(None, 1, 1)
+DEC = make_mav(None, 255, 190)
+HOLD = (4 << 16) | (3 << 24)
+
+
+def feed(tracker: VehicleStateTracker, *msgs: Any) -> None:
+    for m in msgs:
+        for parsed in DEC.parse_buffer(m.pack(ENC)) or []:
+            tracker.apply(parsed)
+
+
+def common_stream(armed: bool = True) -> list[Any]:
+    q_ned = frames.quat_enu_flu_to_ned_frd(
+        (math.cos(0.05), 0.0, 0.0, math.sin(0.05))
+    )  # yaw 5.73 deg
+    return [
+        mav.MAVLink_heartbeat_message(29, 12, 1 | (128 if armed else 0), HOLD, 4, 3),
+        mav.MAVLink_extended_sys_state_message(0, 2),
+        mav.MAVLink_local_position_ned_message(1000, 1.0, 2.0, -1.5, 0.1, 0.2, -0.3),
+        mav.MAVLink_attitude_quaternion_message(1000, *q_ned, 0.1, 0.2, 0.3),
+        mav.MAVLink_position_target_local_ned_message(
+            1000, 1, 3072, 1.0, 2.0, -1.2, 0, 0, 0, 0, 0, 0, 0, 0
+        ),
+        mav.MAVLink_attitude_target_message(
+            1000, 64, list(frames.quat_enu_flu_to_ned_frd((1, 0, 0, 0))), 0, 0, 0, 0
+        ),
+        mav.MAVLink_battery_status_message(
+            0, 0, 0, 2500, [24000] + [65535] * 9, 2000, 5000, 123, 87
+        ),
+    ]
+
+
+def sim_stream() -> list[Any]:
+    tilt = [0.1 * (i + 1) for i in range(6)] + [0.2 * (i + 1) for i in range(6)] + [0.0] * 46
+    wrench = [1.0, 2.0, -39.0, 0.1, 0.2, 0.3, 1.5, 2.5, -38.0, 0.0, 0.0, 0.0] + [0.0] * 46
+    esc = [
+        mav.MAVLink_esc_status_message(b, 0, [5000] * 4, [24.0] * 4, [1.5] * 4) for b in (0, 4, 8)
+    ]
+    return [
+        *common_stream(),
+        mav.MAVLink_debug_float_array_message(1_000_000, b"TILT", 1, tilt),
+        mav.MAVLink_debug_float_array_message(1_000_000, b"WRENCH", 2, wrench),
+        *esc,
+    ]
+
+
+def px4_stream() -> list[Any]:
+    params = []
+    for n in range(6):
+        params.append(
+            mav.MAVLink_param_value_message(f"CA_SV_TL{n}_MINA".encode(), -90.0, 9, 100, 2 * n)
+        )
+        params.append(
+            mav.MAVLink_param_value_message(f"CA_SV_TL{n}_MAXA".encode(), 90.0, 9, 100, 2 * n + 1)
+        )
+    outputs = [0.3] * 12 + [0.5, -0.5, 0.0, 1.0, -1.0, 0.25] + [0.0] * 14
+    return [*common_stream(), *params, mav.MAVLink_actuator_output_status_message(0, 18, outputs)]
+
+
+def test_state_sim_stream_fills_everything_in_enu_flu() -> None:
+    tr = VehicleStateTracker(MODEL)
+    feed(tr, *sim_stream())
+    s = tr.snapshot()
+    assert s.mode == "HOLD" and s.armed and s.landed is False and s.boot_time_ms == 1000
+    assert s.position_m == pytest.approx([2.0, 1.0, 1.5])
+    assert s.velocity_m_s == pytest.approx([0.2, 0.1, 0.3])
+    assert s.angular_velocity_rad_s == pytest.approx([0.1, -0.2, -0.3])
+    assert s.euler_deg == pytest.approx([0.0, 0.0, math.degrees(0.1)], abs=1e-4)
+    assert (
+        s.battery.voltage_v == 24.0 and s.battery.current_a == 20.0 and s.battery.remaining == 0.87
+    )
+    assert s.battery.energy_used_j == 12300.0  # 123 hJ
+    assert [a.tilt_meas_rad for a in s.arms] == pytest.approx([0.1 * (i + 1) for i in range(6)])
+    assert [a.tilt_cmd_rad for a in s.arms] == pytest.approx([0.2 * (i + 1) for i in range(6)])
+    assert s.wrench is not None and s.wrench.desired_b == pytest.approx(
+        [1.0, -2.0, 39.0, 0.1, -0.2, -0.3]
+    )
+    assert all(
+        r.power_w == pytest.approx(36.0) for r in s.rotors
+    ) and s.total_power_w == pytest.approx(432.0)
+    assert s.setpoint is not None and s.setpoint.position_m == pytest.approx([2.0, 1.0, 1.2])
+    assert s.tracking is not None and s.tracking.pos_err_m == pytest.approx(0.3, abs=1e-6)
+    assert s.tracking.att_err_deg == pytest.approx(math.degrees(0.1), abs=1e-3)
+    assert s.efficiency is not None
+    assert s.efficiency.eta_p == pytest.approx(MODEL.hover_power_w / 432.0)
+    # eta_f from rpm thrust and the measured tilts: all rotors equal, tilted arms waste force
+    assert 0.0 < s.efficiency.eta_f < 1.0
+    assert s.not_reported == []
+
+
+def test_state_px4_stream_marks_missing_quantities_not_reported() -> None:
+    tr = VehicleStateTracker(MODEL)
+    feed(tr, *px4_stream())
+    s = tr.snapshot()
+    assert s.wrench is None
+    assert all(a.tilt_meas_rad is None for a in s.arms)
+    # servo output -1..1 over CA_SV_TL{n}_MINA..MAXA = -90..90 deg
+    expected_deg = [45.0, -45.0, 0.0, 90.0, -90.0, 22.5]
+    assert [a.tilt_cmd_rad for a in s.arms] == pytest.approx(
+        [math.radians(d) for d in expected_deg]
+    )
+    assert all(r.rpm is None and r.power_w is None for r in s.rotors)
+    assert {"wrench", "arms.tilt_meas_rad", "rotors.rpm", "rotors.power_w"} <= set(s.not_reported)
+    assert s.total_power_w == pytest.approx(24.0 * 20.0)  # battery V * I without ESC telemetry
+    assert s.efficiency is not None and s.efficiency.eta_p == pytest.approx(
+        MODEL.hover_power_w / 480.0
+    )
+    assert s.efficiency.eta_f is not None  # from rotor outputs x full thrust and commanded tilt
+
+
+def test_state_pwm_outputs_are_not_interpreted() -> None:
+    tr = VehicleStateTracker(MODEL)
+    outputs = [1500.0] * 18 + [0.0] * 14  # PX4 reporting PWM microseconds
+    feed(tr, *common_stream(), mav.MAVLink_actuator_output_status_message(0, 18, outputs))
+    s = tr.snapshot()
+    assert all(a.tilt_cmd_rad is None for a in s.arms) and "efficiency.eta_f" in s.not_reported
+
+
+def test_state_nothing_received_is_all_not_reported() -> None:
+    s = VehicleStateTracker(MODEL).snapshot()
+    assert s.link.state == "waiting" and s.position_m is None and s.efficiency is None
+    assert {
+        "position_m",
+        "quat_wxyz",
+        "battery.voltage_v",
+        "setpoint",
+        "wrench",
+        "tracking",
+    } <= set(s.not_reported)
+
+
+def test_state_disarmed_has_no_efficiency() -> None:
+    tr = VehicleStateTracker(MODEL)
+    feed(tr, *common_stream(armed=False))
+    assert tr.snapshot().efficiency is None
+
+
+def test_state_attitude_fallback_without_quaternion() -> None:
+    tr = VehicleStateTracker(MODEL)
+    feed(tr, mav.MAVLink_attitude_message(10, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0))  # heading east
+    assert tr.snapshot().quat_wxyz == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-6)  # float32
+
+
+def test_state_px4_mode_names_round_trip() -> None:
+    for name in ("HOLD", "TAKEOFF", "LAND", "MISSION", "OFFBOARD", "POSCTL", "RTL"):
+        main, sub = px4_custom_mode(name)
+        assert px4_mode_name((main << 16) | (sub << 24)) == name
+
+
+def test_state_json_matches_api_shape() -> None:
+    tr = VehicleStateTracker(MODEL)
+    feed(tr, *sim_stream())
+    data = json.loads(tr.snapshot().model_dump_json())
+    assert set(data) == {
+        "time_s", "boot_time_ms", "link", "mode", "armed", "landed", "position_m", "velocity_m_s",
+        "quat_wxyz", "euler_deg", "angular_velocity_rad_s", "battery", "rotors", "arms",
+        "total_power_w", "setpoint", "wrench", "efficiency", "tracking", "recording", "executor",
+        "not_reported",
+    }  # fmt: skip
+    assert set(data["link"]) == {"state", "url", "last_heartbeat_s", "autopilot"}
+    assert set(data["battery"]) == {"voltage_v", "current_a", "remaining", "energy_used_j"}
+    assert len(data["rotors"]) == 12 and set(data["rotors"][0]) == {
+        "index",
+        "rpm",
+        "voltage_v",
+        "current_a",
+        "power_w",
+    }
+    assert [r["index"] for r in data["rotors"]] == list(range(1, 13))
+    assert len(data["arms"]) == 6 and set(data["arms"][0]) == {
+        "index",
+        "tilt_cmd_rad",
+        "tilt_meas_rad",
+    }
+    assert set(data["setpoint"]) == {"position_m", "quat_wxyz", "velocity_m_s"}
+    assert set(data["wrench"]) == {"desired_b", "achieved_b"}
+    assert set(data["efficiency"]) == {"eta_p", "eta_f"}
+    assert set(data["tracking"]) == {"pos_err_m", "att_err_deg"}
+    assert set(data["recording"]) == {"active", "flight_id"}
+    assert set(data["executor"]) == {
+        "state",
+        "trajectory_id",
+        "progress",
+        "elapsed_s",
+        "duration_s",
+        "message",
+    }
+    VehicleState.model_validate(data)
+
+
+def test_state_int32_param_bytes_do_not_confuse_tilt_ranges() -> None:
+    tr = VehicleStateTracker(MODEL)
+    as_float = struct.unpack("<f", struct.pack("<i", 3))[0]
+    feed(tr, mav.MAVLink_param_value_message(b"VX_TRAJ", as_float, 6, 10, 0))
+    assert all(v is None for v in tr.servo_min_deg)
