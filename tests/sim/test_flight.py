@@ -234,3 +234,22 @@ def test_external_wrench_pushes_the_vehicle() -> None:
     assert sim.snapshot().true_state.position_m[0] > 0.002
     sim.run_for(3.0)
     assert sim.snapshot().true_state.position_m[0] == pytest.approx(0.0, abs=0.01)
+
+
+def test_compiled_control_period_matches_the_plain_controller_and_allocator() -> None:
+    from voliro_sim.trajectory import builtin_trajectory
+
+    sims = []
+    for compiled in (True, False):
+        sim = Simulator(MODEL, SimConfig(wind_gust_std_m_s=0.5), seed=3)
+        sim.fsw.use_compiled = compiled
+        sim.run_for(0.05)
+        sim.arm()
+        sim.takeoff(HOVER_Z_M)
+        sim.run_for(5.0)
+        sim.start_playback(builtin_trajectory("paper-flip"))
+        sim.run_for(6.0)  # through the singular 90 deg pitch
+        sims.append(sim)
+    np.testing.assert_allclose(sims[0].engine.x, sims[1].engine.x, rtol=0, atol=1e-8)
+    a, b = sims[0].snapshot(), sims[1].snapshot()
+    np.testing.assert_allclose(a.desired_wrench_b, b.desired_wrench_b, rtol=0, atol=1e-6)

@@ -25,7 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from voliro_sim.allocation import SingularityHandlingAllocator
+from voliro_sim.allocation import _kernels as alloc_kern
 from voliro_sim.control import GeometricController
+from voliro_sim.flight import fastctrl as fc
 from voliro_sim.flight.modes import (
     ACCEPTED,
     SEVERITY_CRITICAL,
@@ -115,8 +117,18 @@ class FlightSoftware:
         self._obl_hold_since_s: float | None = None
         self._bat_warned = False
         self._bat_crit = False
-        self._int_p = np.zeros(3)
-        self._int_R = np.zeros(3)
+        # Integrated e_p (m s) and e_R (rad s), shared by the compiled and the plain path.
+        self._integ = np.zeros(6)
+        self._int_p = self._integ[0:3]
+        self._int_R = self._integ[3:6]
+        # The compiled control period (flight.fastctrl) unless switched to the plain path.
+        self.use_compiled = True
+        self._cp = fc.pack_controller(model, self.controller.include_coriolis,
+                                      self.controller.angular_feedforward)
+        self._est_buf = np.zeros(13)
+        self._sp_buf = np.zeros(19)
+        self._aout = np.zeros(alloc_kern.OUT_SIZE)
+        self._res = np.zeros(fc.R_SIZE)
         self._omega_idle = math.sqrt(IDLE_THRUST_FRACTION * model.omega_sq_full)
         params.add_listener(self._on_param)
         for name in ("VX_KP", "VX_PHI0", "VX_TILT_RATE", "VX_ROTOR_LIM"):
@@ -125,6 +137,7 @@ class FlightSoftware:
     # ------------------------------------------------------------------ parameters
     def _on_param(self, name: str, _value: float | int) -> None:
         p = self.params
+        self._refresh_compiled_gains()
         if name in ("VX_KP", "VX_KV", "VX_KR", "VX_KW"):
             self.controller.gains = ControllerParams(
                 k_p=float(p.get("VX_KP")), k_v=float(p.get("VX_KV")),
@@ -140,6 +153,17 @@ class FlightSoftware:
             self.allocator.tilt_rate_limit_rad_s = float(p.get(name))
         elif name == "VX_ROTOR_LIM":
             self.allocator.omega_sq_max = float(p.get(name)) * self.model.omega_sq_full
+
+    def _refresh_compiled_gains(self) -> None:
+        p, cp, c = self.params, self._cp, self.controller
+        cp[fc.CP_KP], cp[fc.CP_KV] = float(p.get("VX_KP")), float(p.get("VX_KV"))
+        cp[fc.CP_KR], cp[fc.CP_KW] = float(p.get("VX_KR")), float(p.get("VX_KW"))
+        cp[fc.CP_KIP], cp[fc.CP_KIR] = float(p.get("VX_KI_P")), float(p.get("VX_KI_R"))
+        cp[fc.CP_INT_P_LIM], cp[fc.CP_INT_R_LIM] = INT_POS_LIMIT, INT_ATT_LIMIT
+        cp[fc.CP_MASS] = c.mass_kg
+        cp[fc.CP_COM : fc.CP_COM + 3] = c.com_offset_m
+        cp[fc.CP_CORIOLIS] = 1.0 if c.include_coriolis else 0.0
+        cp[fc.CP_FF] = 1.0 if c.angular_feedforward else 0.0
 
     # ------------------------------------------------------------------ status texts
     def say(self, severity: int, text: str) -> None:
@@ -344,8 +368,9 @@ class FlightSoftware:
         self._time_s = time_s
         self._est = est
         ok = _finite(est)
-        self._on_ground = ok and (est.position_m[2] < LANDED_HEIGHT_M
-                                  and float(np.linalg.norm(est.velocity_m_s)) < LANDED_SPEED_M_S)
+        v = est.velocity_m_s
+        speed = math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
+        self._on_ground = ok and est.position_m[2] < LANDED_HEIGHT_M and speed < LANDED_SPEED_M_S
         if (crashed or not ok) and not self._crashed:
             self._crashed = True
             self._disarm("Crash detected: motors stopped", SEVERITY_CRITICAL)
@@ -357,18 +382,36 @@ class FlightSoftware:
             return self._idle(alpha_meas_rad, armed=False)
         if sp is None:
             return self._idle(alpha_meas_rad, armed=True)
+        st = self.status
+        st.setpoint = sp
+        if self.use_compiled:
+            a = self.allocator
+            k_t = fc.control_step(
+                fc.pack_state(est, self._est_buf), fc.pack_setpoint(sp, self._sp_buf), self._cp,
+                self._integ, self.airborne, self.dt_s, a._pinv, a._arm_axes, a._bias, a._cfg,
+                alpha_meas_rad, self._aout, self._res,
+            )
+            if k_t < 0.0:
+                raise ValueError("desired wrench is not finite")
+            r = self._res
+            st.desired_wrench_b = r[fc.R_WRENCH : fc.R_WRENCH + 6].copy()
+            st.alpha_cmd_rad = r[fc.R_ALPHA : fc.R_ALPHA + 6].copy()
+            st.k_t = k_t
+            st.k_alpha = r[fc.R_KALPHA : fc.R_KALPHA + 6].copy()
+            return ActuatorCommand(st.alpha_cmd_rad.copy(), r[fc.R_OMEGA : fc.R_OMEGA + 12].copy(),
+                                   armed=True)
         out = self.controller.update(est, sp)
         wrench = out.wrench_b.copy()
         if self.airborne:
-            self._int_p = np.clip(self._int_p + out.e_p * self.dt_s, -INT_POS_LIMIT, INT_POS_LIMIT)
-            self._int_R = np.clip(self._int_R + out.e_R * self.dt_s, -INT_ATT_LIMIT, INT_ATT_LIMIT)
+            self._int_p[:] = np.clip(self._int_p + out.e_p * self.dt_s, -INT_POS_LIMIT,
+                                     INT_POS_LIMIT)
+            self._int_R[:] = np.clip(self._int_R + out.e_R * self.dt_s, -INT_ATT_LIMIT,
+                                     INT_ATT_LIMIT)
         ki_p = float(self.params.get("VX_KI_P"))
         ki_R = float(self.params.get("VX_KI_R"))
         wrench[:3] -= self.model.mass_kg * (est.R.T @ (ki_p * self._int_p))
         wrench[3:] -= self.model.inertia_kg_m2 @ (ki_R * self._int_R)
         res = self.allocator.allocate(wrench, alpha_meas_rad, self.dt_s)
-        st = self.status
-        st.setpoint = sp
         st.desired_wrench_b = wrench
         st.alpha_cmd_rad = res.alpha_rad
         st.k_t = res.k_t
@@ -388,8 +431,7 @@ class FlightSoftware:
         return ActuatorCommand(st.alpha_cmd_rad.copy(), omega, armed=armed)
 
     def _reset_integrators(self) -> None:
-        self._int_p[:] = 0.0
-        self._int_R[:] = 0.0
+        self._integ[:] = 0.0
 
     def _battery_failsafe(self, remaining: float) -> None:
         if remaining < float(self.params.get("BAT_LOW_THR")) and not self._bat_warned:
