@@ -28,12 +28,13 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
 
 
 @pytest.fixture(scope="session")
-def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+def browser(tmp_path_factory: pytest.TempPathFactory, stack: Stack) -> Iterator[Any]:
     from playwright.sync_api import sync_playwright
 
+    viser = f"http://127.0.0.1:{stack.viser_port}"
     with (
         sync_playwright() as pw,
-        browser_context(pw, tmp_path_factory.mktemp("chromium-profile")) as ctx,
+        browser_context(pw, tmp_path_factory.mktemp("chromium-profile"), [viser]) as ctx,
     ):
         yield ctx
 
@@ -46,8 +47,8 @@ def page(browser: Any, stack: Stack) -> Any:
     return p
 
 
-def shot(page: Any, name: str, full_page: bool = True) -> Path:
+def shot(page: Any, name: str, full_page: bool = True, timeout_ms: float = 30_000) -> Path:
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     path = SCREENSHOTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=full_page)
+    page.screenshot(path=str(path), full_page=full_page, timeout=timeout_ms)
     return path

@@ -238,12 +238,17 @@ def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
 
 
 @contextlib.contextmanager
-def browser_context(playwright: Any, user_data_dir: Path) -> Any:
-    """A fresh persistent Chromium context (Debian's browser; never a downloaded one)."""
+def browser_context(playwright: Any, user_data_dir: Path, isolate: list[str] | None = None) -> Any:
+    """A fresh persistent Chromium context (Debian's browser; never a downloaded one).
+
+    `isolate`: origins to render in their own process (the viser view: its software WebGL
+    would otherwise run on the app's main thread, as both are on 127.0.0.1).
+    """
+    extra = [f"--isolate-origins={','.join(isolate)}"] if isolate else []
     ctx = playwright.chromium.launch_persistent_context(
         str(user_data_dir),
         executable_path=str(CHROMIUM),
-        args=CHROMIUM_ARGS,
+        args=[*CHROMIUM_ARGS, *extra],
         headless=True,
         viewport=VIEWPORT,
         accept_downloads=True,

@@ -80,6 +80,11 @@ def test_live_page_telemetry_updates_and_vehicle_shown(page: Any, stack: Stack) 
     )
     expect(page.locator("[data-testid=link-banner]")).to_be_hidden()
     expect(page.get_by_test_id("token-status")).to_have_text(re.compile("Read-only"))
+    # viser renders WebGL in software here (no GPU) and starves the page and the real-time
+    # simulator; hide it for the journey (shown again for the Live screenshot)
+    page.get_by_test_id("view3d-toggle").click()
+    expect(page.get_by_test_id("view3d-toggle")).to_have_attribute("aria-pressed", "false")
+    expect(page.get_by_test_id("viser")).to_have_count(0)
 
 
 def test_control_without_token_refused_in_words(page: Any) -> None:
@@ -122,7 +127,12 @@ def test_live_takeoff_vehicle_moves(page: Any, stack: Stack) -> None:
     expect(page.locator(".bar-value").first).to_have_text(re.compile(r"\d+\.\d W"))
     expect(page.get_by_test_id("live-eta-p")).to_have_text(re.compile(r"\d\.\d{3}"))
     assert int(page.locator("figure.plot").first.get_attribute("data-points") or 0) > 10
-    shot(page, "live")
+    page.get_by_test_id("view3d-toggle").click()
+    expect(page.get_by_test_id("viser")).to_be_visible()
+    page.wait_for_timeout(4000)  # let viser connect and draw the vehicle
+    # the viewport only: a full-page shot re-renders viser's canvas in software at full height
+    shot(page, "live", full_page=False, timeout_ms=90_000)
+    page.get_by_test_id("view3d-toggle").click()
 
 
 def test_invalid_trajectory_lists_issues_per_sample(page: Any, tmp_path: Path) -> None:

@@ -170,7 +170,9 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     cmdMsg.replaceChildren(message("info", `${label}: sending...`));
     try {
       const r = await ctx.api.command(name, alt);
-      cmdMsg.replaceChildren(message(r.accepted ? "ok" : "error", `${label}: ${r.accepted ? "accepted" : "refused"}${r.message ? ` (${r.message})` : ""}.`));
+      const verdict = r.accepted ? "accepted" : "refused";
+      const extra = r.message && r.message.toLowerCase() !== verdict ? ` (${r.message})` : "";
+      cmdMsg.replaceChildren(message(r.accepted ? "ok" : "error", `${label}: ${verdict}${extra}.`));
     } catch (e) {
       cmdMsg.replaceChildren(message("error", errorText(e)));
     }
