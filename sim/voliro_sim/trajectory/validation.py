@@ -331,17 +331,22 @@ def tilt_rates_needed(model: VehicleModel, t_s: FloatArray, wrench: FloatArray) 
     rate = np.full((n, 6), np.nan)
     if n < 2:
         return rate
-    dt0 = float(t_s[1] - t_s[0])
+    dt = np.diff(t_s)
     alpha = np.zeros(6)
     for _ in range(_SETTLE_STEPS):  # settle on the first sample (hover bias, initial attitude)
-        alpha = alloc.allocate(wrench[0], alpha, dt0).alpha_rad
+        alpha = alloc.allocate(wrench[0], alpha, float(dt[0])).alpha_rad
+    alphas = np.empty((n, 6))
+    k_alpha = np.zeros((n, 6))
+    alphas[0] = alpha
+    allocate = alloc.allocate
     for k in range(1, n):
-        dt = float(t_s[k] - t_s[k - 1])
-        res = alloc.allocate(wrench[k], alpha, dt)
-        d = res.alpha_rad - alpha
-        # remove the deliberate cable unwinding (step 4) from the step
-        unwind = np.minimum(res.k_alpha * omega_u * dt, np.abs(alpha)) * np.sign(alpha)
-        r = np.abs(d + unwind) / dt
-        rate[k] = np.where(res.k_alpha > 0.0, np.nan, r)
+        res = allocate(wrench[k], alpha, float(dt[k - 1]))
         alpha = res.alpha_rad
+        alphas[k] = alpha
+        k_alpha[k] = res.k_alpha
+    prev = alphas[:-1]
+    step = alphas[1:] - prev
+    # remove the deliberate cable unwinding (step 4) from each step
+    unwind = np.minimum(k_alpha[1:] * omega_u * dt[:, None], np.abs(prev)) * np.sign(prev)
+    rate[1:] = np.where(k_alpha[1:] > 0.0, np.nan, np.abs(step + unwind) / dt[:, None])
     return rate
