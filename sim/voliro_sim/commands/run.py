@@ -76,6 +76,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim.add_argument(
         "--wind", type=float, nargs=3, metavar=("E", "N", "U"), help="mean wind in world ENU, m/s"
     )
+    sim.add_argument(
+        "--external-force",
+        type=float,
+        nargs=3,
+        metavar=("E", "N", "U"),
+        help="constant external force on the vehicle, world ENU, N (a disturbance)",
+    )
+    sim.add_argument(
+        "--external-torque",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="constant external torque, body FLU, N m (with or without --external-force)",
+    )
     sim.add_argument("--gust-std", type=float, help="gust standard deviation per axis, m/s")
     sim.add_argument("--gust-tau", type=float, help="gust correlation time, s")
     sim.add_argument(
@@ -105,15 +119,6 @@ def _port(value: int, name: str, allow_zero: bool) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
-    from voliro_sim.flight import Runner, Simulator
-    from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
-    from voliro_sim.mavlink.telemetry import Home
-    from voliro_sim.model import ConfigError, VehicleModel
-    from voliro_sim.physics import SimConfig
-    from voliro_sim.physics.config import SimConfigError
-
     errors = [
         e
         for e in (
@@ -137,6 +142,15 @@ def run(args: argparse.Namespace) -> int:
             print(f"voliro-sim run: {e}", file=sys.stderr)
         return 2
 
+    from dataclasses import replace
+
+    from voliro_sim.flight import Runner, Simulator
+    from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
+    from voliro_sim.mavlink.telemetry import Home
+    from voliro_sim.model import ConfigError, VehicleModel
+    from voliro_sim.physics import SimConfig
+    from voliro_sim.physics.config import SimConfigError
+
     try:
         model = VehicleModel.from_file(args.config) if args.config else VehicleModel.default()
         sim_config = SimConfig(
@@ -150,7 +164,11 @@ def run(args: argparse.Namespace) -> int:
         if args.gust_tau is not None:
             sim_config = replace(sim_config, wind_gust_tau_s=args.gust_tau)
         sim = Simulator(model, sim_config.validated(), seed=args.seed)
-    except (ConfigError, SimConfigError, OSError) as exc:
+        if args.external_force is not None or args.external_torque is not None:
+            sim.add_external_wrench(
+                args.external_force or (0.0, 0.0, 0.0), args.external_torque or (0.0, 0.0, 0.0)
+            )
+    except (ConfigError, SimConfigError, OSError, ValueError) as exc:
         print(f"voliro-sim run: {exc}", file=sys.stderr)
         return 2
 
