@@ -179,3 +179,11 @@ def test_so3_chart_inverse_jacobian_inverts_jacobian() -> None:
     phi[:5] *= 1e-5  # series branch
     v = rng.normal(size=(200, 3))
     np.testing.assert_allclose(ch.jr_inv_apply(phi, ch.jr_apply(phi, v)), v, atol=1e-9)
+
+
+def test_trajectory_sample_non_finite_time_is_rejected() -> None:
+    traj = _smooth_random_trajectory()
+    with pytest.raises(ValueError, match="finite"):
+        traj.sample(float("nan"))
+    with pytest.raises(ValueError, match="finite"):
+        traj.sample_many([0.0, float("inf")])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,10 +16,12 @@ from voliro_sim.trajectory import (
     Trajectory,
     TrajectoryLimits,
     builtin_trajectory,
+    load_trajectory,
     validate_trajectory,
 )
 from voliro_sim.trajectory.validation import feed_forward_wrench
 
+EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples"
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 # Limits loose enough that only the check under test can fire.
 LOOSE = TrajectoryLimits(
@@ -61,6 +64,12 @@ def _fields(issues: list) -> set[str]:  # type: ignore[type-arg]
 @pytest.mark.parametrize("name", BUILTIN_TRAJECTORIES)
 def test_validate_builtin_passes_with_default_model(name: str, model: VehicleModel) -> None:
     issues = validate_trajectory(builtin_trajectory(name), model)
+    assert issues == [], [str(i) for i in issues]
+
+
+@pytest.mark.parametrize("name", ["square.csv", "square.json", "flip.yaml"])
+def test_validate_documented_examples_pass(name: str, model: VehicleModel) -> None:
+    issues = validate_trajectory(load_trajectory(EXAMPLES / name), model)
     assert issues == [], [str(i) for i in issues]
 
 

@@ -319,6 +319,8 @@ class Trajectory:
         times = np.ascontiguousarray(np.atleast_1d(np.asarray(t_s, dtype=np.float64)))
         if times.ndim != 1:
             raise ValueError(f"t_s must be a 1-D array of times, got shape {times.shape}")
+        if not np.isfinite(times).all():
+            raise ValueError("sample times must be finite")
         out = np.empty((times.shape[0], 19))
         sample_many_into(times, self.t_s, self._pos_coef, self._phi_coef, self._q_chain, out)
         return TrajectorySamples(
@@ -355,8 +357,11 @@ class Trajectory:
         Compiled (``fast.sample_into``, about a microsecond); the arrays of the returned
         Setpoint are views of one fresh buffer, so they are the caller's to keep or modify.
         """
+        t = float(t_s)
+        if not math.isfinite(t):
+            raise ValueError(f"sample time must be finite, got {t_s!r}")
         out = np.empty(19)
-        sample_into(float(t_s), self.t_s, self._pos_coef, self._phi_coef, self._q_chain, out)
+        sample_into(t, self.t_s, self._pos_coef, self._phi_coef, self._q_chain, out)
         return Setpoint(
             position_m=out[0:3],
             velocity_m_s=out[3:6],
