@@ -1,0 +1,96 @@
+"""`voliro-gcs report FLIGHT.mcap [--json]`: the flight report the API serves, on the terminal.
+
+Text by default (metrics with units), the FlightReport JSON of docs/api.md with ``--json``.
+Files larger than ``--progress-above-mb`` show a tqdm progress bar on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+DEFAULT_PROGRESS_ABOVE_MB = 20.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mcap", type=Path, metavar="FLIGHT.mcap", help="a recording of voliro-gcs")
+    parser.add_argument("--json", action="store_true", help="print the FlightReport as JSON")
+    parser.add_argument(
+        "--vehicle-config",
+        type=Path,
+        default=None,
+        help="vehicle TOML (default: the VoliroX config shipped with voliro-sim)",
+    )
+    parser.add_argument(
+        "--progress-above-mb",
+        type=float,
+        default=DEFAULT_PROGRESS_ABOVE_MB,
+        help="show a progress bar for files above this size in MB "
+        f"(default {DEFAULT_PROGRESS_ABOVE_MB:g})",
+    )
+
+
+def _fmt(value: float | None, unit: str, digits: int = 3) -> str:
+    return "not reported" if value is None else f"{value:.{digits}f} {unit}".rstrip()
+
+
+def format_report(report: Any) -> str:
+    m = report.metrics
+    rows = [
+        ("flight", report.flight_id),
+        ("duration", _fmt(report.duration_s, "s", 1)),
+        ("position error RMS", _fmt(m.pos_err_rms_m, "m", 4)),
+        ("position error max", _fmt(m.pos_err_max_m, "m", 4)),
+        ("attitude error RMS", _fmt(m.att_err_rms_deg, "deg", 2)),
+        ("attitude error max", _fmt(m.att_err_max_deg, "deg", 2)),
+        ("energy", _fmt(m.energy_j, "J", 0)),
+        ("eta_P mean (p_h / p)", _fmt(m.eta_p_mean, "", 3)),
+        ("eta_f mean (||F|| / sum f)", _fmt(m.eta_f_mean, "", 3)),
+        ("time near singularities", _fmt(m.time_near_singularity_s, "s", 2)),
+        ("hover points", str(len(report.hover_points.force_dir_b))),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def run(args: argparse.Namespace) -> int:
+    from voliro_sim.model import ConfigError, VehicleModel
+
+    from voliro_gcs.analysis import ReportError, compute_report
+
+    path: Path = args.mcap
+    if not path.is_file():
+        print(f"voliro-gcs report: error: {path}: no such file", file=sys.stderr)
+        return 2
+    try:
+        model = (
+            VehicleModel.from_file(args.vehicle_config)
+            if args.vehicle_config
+            else VehicleModel.default()
+        )
+    except ConfigError as exc:
+        print(f"voliro-gcs report: error: {exc}", file=sys.stderr)
+        return 2
+    bar: Any = None
+    progress = None
+    if path.stat().st_size > args.progress_above_mb * 1e6:
+        from tqdm import tqdm
+
+        bar = tqdm(total=100, unit="%", desc=path.name, file=sys.stderr, leave=False)
+
+        def progress(fraction: float) -> None:
+            bar.n = round(100 * fraction)
+            bar.refresh()
+
+    try:
+        report = compute_report(path, model, progress=progress)
+    except ReportError as exc:
+        print(f"voliro-gcs report: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if bar is not None:
+            bar.close()
+    print(report.model_dump_json(indent=2) if args.json else format_report(report))
+    return 0
