@@ -38,7 +38,9 @@ x-gcs: &gcs
     # No value: taken from your shell if set there, else unset, and then a token is generated
     # on first start, stored in the data volume (/data/token) and printed once.
     VOLIRO_GCS_TOKEN:
-    VOLIRO_GCS_LINK: udpin://0.0.0.0:14550
+    # The ground station speaks first to the simulator's ground-station link (PX4 SITL's port
+    # 18570), which then streams to it: neither needs the other's address in advance.
+    VOLIRO_GCS_LINK: udpout://sim:18570
   volumes:
     - voliro-data:/data
   ports:
@@ -59,10 +61,10 @@ x-gcs: &gcs
     start_period: 60s
 
 services:
-  # The simulated VoliroX, with PX4 SITL's ports: it sends its ground-station link to gcs:14550
-  # (from its local port 18570); its MAVLink API link binds UDP 14580, published on the host's
-  # 127.0.0.1:14540 for MAVSDK scripts, which connect with udpout://127.0.0.1:14540 (the vehicle
-  # answers whoever talks to it). Its links bind 0.0.0.0 inside the container.
+  # The simulated VoliroX, with PX4 SITL's ports: its ground-station link binds UDP 18570 (the
+  # ground station connects to it), its MAVLink API link binds UDP 14580, published on the
+  # host's 127.0.0.1:14540 for MAVSDK scripts, which connect with udpout://127.0.0.1:14540 (the
+  # vehicle answers whoever talks to it). Its links bind 0.0.0.0 inside the container.
   sim:
     build:
       context: .
@@ -72,10 +74,6 @@ services:
     command:
       - voliro-sim
       - run
-      - --host
-      - gcs
-      - --gcs-port
-      - "14550"
       - --bind-host
       - 0.0.0.0
       - --gcs-bind-port
@@ -166,8 +164,8 @@ services:
       retries: 10
       start_period: 10s
 
-  # The simulator stack with the catalog in PostgreSQL. The network alias "gcs" is where the
-  # simulator sends its link, so run this instead of (not next to) the service gcs.
+  # The simulator stack with the catalog in PostgreSQL: run it instead of (not next to) the
+  # service gcs, which publishes the same ports.
   gcs-postgres:
     <<: *gcs
     profiles: [postgres]
@@ -179,9 +177,6 @@ services:
         condition: service_healthy
       sim:
         condition: service_started
-    networks:
-      default:
-        aliases: [gcs]
 
 volumes:
   # Flights (MCAP), uploaded trajectories, onboard logs, the API token and the SQLite catalog.

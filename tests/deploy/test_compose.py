@@ -183,7 +183,6 @@ def test_compose_ports_web_viser_and_mavlink_api_published(compose: dict[str, An
     argv = command_of(compose["services"]["sim"])
     assert api.target == argv[argv.index("--api-bind-port") + 1]
     assert argv[argv.index("--bind-host") + 1] == "0.0.0.0"
-    assert argv[argv.index("--host") + 1] == "gcs", "the sim sends its GCS link to gcs"
     for p in published_ports(compose, {}):  # the web app links to the 3D view by port number
         if p.protocol == "tcp":
             assert p.published == p.target, f"{p.service}: host port {p.published} != {p.target}"
@@ -200,11 +199,13 @@ def test_compose_sim_healthcheck_asks_the_api_link_port(compose: dict[str, Any])
 
 
 def test_compose_gcs_link_matches_sim_target(compose: dict[str, Any]) -> None:
-    """The simulator sends to gcs:<--gcs-port>; the ground station listens on that port."""
+    """The ground stations of the simulator stack connect to the sim's GCS link port."""
     argv = command_of(compose["services"]["sim"])
-    gcs_port = argv[argv.index("--gcs-port") + 1]
-    link = environment_of(compose["services"]["gcs"])["VOLIRO_GCS_LINK"]
-    assert link == f"udpin://0.0.0.0:{gcs_port}"
+    gcs_bind_port = argv[argv.index("--gcs-bind-port") + 1]
+    for name, svc in compose["services"].items():
+        if "sim" in (svc.get("depends_on") or {}):
+            link = environment_of(svc)["VOLIRO_GCS_LINK"]
+            assert link == f"udpout://sim:{gcs_bind_port}", name
     try:
         from voliro_gcs.link.link import mavutil_device
     except ImportError:

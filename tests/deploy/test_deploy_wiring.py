@@ -2,9 +2,9 @@
 
 The `sim` service's command and the `gcs` service's environment are taken from
 docker-compose.yml and run as local processes, with only the addresses moved to loopback and
-free ports (the containers' fixed ports and the `gcs` host name would collide or not resolve
-here). If the compose file links the two wrongly (the simulator sending where the ground
-station does not listen, a flag or variable the programs do not know), the ground station
+free ports (the containers' fixed ports and the `sim` host name would collide or not resolve
+here). If the compose file links the two wrongly (the ground station talking to a port the
+simulator does not serve, a flag or variable the programs do not know), the ground station
 never sees the vehicle and this fails.
 """
 
@@ -47,29 +47,30 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
         if v is not None
     }
     udp = [free_port(socket.SOCK_DGRAM) for _ in range(4)]
-    mavlink_port, api_bind_port = udp[0], udp[1]
+    gcs_bind_port, api_bind_port = udp[0], udp[1]
     sim_argv = replace_flag_values(
         sim_argv,
         {
-            "--host": "127.0.0.1",  # compose: the service name gcs
-            "--gcs-port": str(mavlink_port),
             "--bind-host": "127.0.0.1",
-            "--gcs-bind-port": str(udp[2]),
+            "--gcs-bind-port": str(gcs_bind_port),
             "--api-bind-port": str(api_bind_port),
             "--log-dir": str(tmp_path / "sim-logs"),
         },
     )
     assert sim_argv[:2] == ["voliro-sim", "run"]
-    sim_cmd = [*SIM_MAIN, *sim_argv[1:], "--api-port", str(udp[3])]
+    # Where the sim pushes its links by default (its own loopback in the container): free
+    # ports here, so a developer's own ground station on 14550 is not disturbed.
+    sim_cmd = [*SIM_MAIN, *sim_argv[1:], "--gcs-port", str(udp[2]), "--api-port", str(udp[3])]
 
-    assert gcs_env["VOLIRO_GCS_LINK"] == f"udpin://0.0.0.0:{sim_argv_port(compose)}"
+    link = gcs_env["VOLIRO_GCS_LINK"]
+    assert link == f"udpout://sim:{sim_flag(compose, '--gcs-bind-port')}", link
     api_port, viser_port = free_port(), free_port()
     gcs_env |= {
         "VOLIRO_GCS_HOST": "127.0.0.1",
         "VOLIRO_GCS_PORT": str(api_port),
         "VOLIRO_GCS_VISER_PORT": str(viser_port),
         "VOLIRO_GCS_DATA_DIR": str(tmp_path / "data"),
-        "VOLIRO_GCS_LINK": f"udpin://127.0.0.1:{mavlink_port}",
+        "VOLIRO_GCS_LINK": f"udpout://127.0.0.1:{gcs_bind_port}",  # compose: the host sim
     }
     gcs_env.pop("VOLIRO_GCS_FRONTEND_DIR")  # the image's path; here the repo's build, if any
     env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")} | gcs_env
@@ -90,6 +91,6 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
         assert state == "connected", f"the ground station never saw the vehicle ({state})"
 
 
-def sim_argv_port(compose: dict[str, object]) -> str:
+def sim_flag(compose: dict[str, object], flag: str) -> str:
     argv = [str(w) for w in compose["services"]["sim"]["command"]]  # type: ignore[index]
-    return argv[argv.index("--gcs-port") + 1]
+    return argv[argv.index(flag) + 1]
