@@ -95,6 +95,12 @@ class _ProjectionAllocator:
         cfg[kern.CFG_COS_PHI_T] = math.cos(math.radians(value.phi_t_deg))
         cfg[kern.CFG_SIN_PHI_T] = math.sin(math.radians(value.phi_t_deg))
 
+    def kernel_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(A^+, arm axes, bias signs, packed parameters): the arrays ``_kernels.paper_step``
+        takes, for callers that fuse the step into their own compiled loop. The parameter array
+        is live: later assignments to the reassignable attributes update it in place."""
+        return self._pinv, self._arm_axes, self._bias, self._cfg
+
     def allocate(
         self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
     ) -> AllocationResult:

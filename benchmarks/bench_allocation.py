@@ -1,0 +1,193 @@
+"""Time per allocation step: the paper's method vs damped least squares vs the bare A^+ @ w.
+
+Prints one JSON object per line. Every figure and its baselines are measured in this run, on
+the same sequence of desired wrenches (a random walk around hover plus sweeps through the
+singular directions), chained through alpha_prev as the flight loop does.
+
+Measured at two levels:
+* "call": the Python-callable allocator objects as the simulator uses them (includes argument
+  checks, dispatch into the compiled kernel and building the AllocationResult);
+* "kernel": the compiled step functions called from a compiled loop: the arithmetic alone,
+  the figure that matters on a flight controller.
+Baselines: the bare product A^+ @ w (numpy call; and compiled), and DLS in two forms, our
+compiled derivative-level step (hand-written Cholesky) and the textbook numpy form
+(J built with numpy, np.linalg.solve of the 6x6 system every step).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+
+import numba
+import numpy as np
+from voliro_sim.allocation import (
+    DampedLeastSquaresAllocator,
+    PseudoInverseAllocator,
+    SingularityHandlingAllocator,
+)
+from voliro_sim.allocation import _kernels as kern
+from voliro_sim.model import ARM_OF_ROTOR, VehicleModel
+
+DT_S = 1.0 / 250.0
+N_STEPS = 5000
+REPEATS = 5
+
+
+def wrench_sequence(model: VehicleModel, n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 4.0 * math.pi, n)
+    w = np.zeros((n, 6))
+    # Force direction sweeping through the z_b-axis and the z_b-plane, magnitude ~ m g.
+    w[:, 0] = model.weight_n * np.sin(t)
+    w[:, 2] = model.weight_n * np.cos(t)
+    w[:, :3] += np.cumsum(rng.normal(0.0, 0.2, (n, 3)), axis=0)
+    w[:, 3:] = rng.normal(0.0, 0.5, (n, 3))
+    return w
+
+
+def best_of(fn: Callable[[], None], repeats: int = REPEATS) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+class NumpyDLS:
+    """Textbook DLS on the derivative-level Jacobian: numpy arrays and np.linalg.solve."""
+
+    def __init__(self, model: VehicleModel, damping_n: float) -> None:
+        self.A = model.allocation_matrix()
+        self.scale = model.omega_sq_limit
+        self.lam2 = damping_n**2
+        self.omega = np.full(12, model.weight_n / 12 / model.c_f)
+        self.rate = model.tilt_rate_limit_rad_s
+        self.omax = model.omega_sq_limit
+
+    def allocate(self, w: np.ndarray, alpha_prev: np.ndarray, dt: float) -> np.ndarray:
+        a = alpha_prev[ARM_OF_ROTOR]
+        s, c = np.sin(a), np.cos(a)
+        cols = s * self.A[:, 0::2] + c * self.A[:, 1::2]
+        dcols = (c * self.A[:, 0::2] - s * self.A[:, 1::2]) * self.omega
+        J = np.hstack([cols * self.scale, dcols[:, :6] + dcols[:, 6:]])
+        err = w - cols @ self.omega
+        dq = J.T @ np.linalg.solve(J @ J.T + self.lam2 * np.eye(6), err)
+        self.omega = np.clip(self.omega + self.scale * dq[:12], 0.0, self.omax)
+        step = self.rate * dt
+        return alpha_prev + np.clip(dq[12:], -step, step)
+
+
+@numba.njit(cache=True)
+def _loop_paper(pinv, arm_axes, bias, cfg, W, dt, out):
+    alpha = np.zeros(6)
+    acc = 0.0
+    for k in range(W.shape[0]):
+        acc += kern.paper_step(pinv, arm_axes, bias, cfg, W[k], alpha, dt, out)
+        for i in range(6):
+            alpha[i] = out[i]
+    return acc
+
+
+@numba.njit(cache=True)
+def _loop_dls(A, cfg, W, omega0, dt, jac, gram, err, out):
+    alpha = np.zeros(6)
+    omega = omega0.copy()
+    ok = True
+    for k in range(W.shape[0]):
+        ok &= kern.dls_step(A, cfg, W[k], alpha, omega, dt, jac, gram, err, out)
+        for i in range(6):
+            alpha[i] = out[kern.OUT_ALPHA + i]
+        for j in range(12):
+            omega[j] = out[kern.OUT_OMEGA + j]
+    return ok
+
+
+@numba.njit(cache=True)
+def _loop_bare(pinv, W, u):
+    acc = 0.0
+    for k in range(W.shape[0]):
+        for r in range(24):
+            s = 0.0
+            for c in range(6):
+                s += pinv[r, c] * W[k, c]
+            u[r] = s
+        acc += u[0]
+    return acc
+
+
+def main() -> None:
+    model = VehicleModel.default()
+    W = wrench_sequence(model, N_STEPS)
+    rows = list(W)
+    pinv = model.allocation_pinv()
+    handled = SingularityHandlingAllocator(model)
+    plain = PseudoInverseAllocator(model)
+    dls = DampedLeastSquaresAllocator(model)
+    numpy_dls = NumpyDLS(model, dls.damping_n)
+
+    def run(allocator: SingularityHandlingAllocator | PseudoInverseAllocator) -> None:
+        alpha = np.zeros(6)
+        for w in rows:
+            alpha = allocator.allocate(w, alpha, DT_S).alpha_rad
+
+    def run_dls() -> None:
+        dls.reset()
+        alpha = np.zeros(6)
+        for w in rows:
+            alpha = dls.allocate(w, alpha, DT_S).alpha_rad
+
+    def run_numpy_dls() -> None:
+        alpha = np.zeros(6)
+        for w in rows:
+            alpha = numpy_dls.allocate(w, alpha, DT_S)
+
+    def run_bare() -> None:
+        for w in rows:
+            pinv @ w
+
+    run(handled), run(plain), run_dls(), run_numpy_dls()  # warm-up (JIT, caches)
+    per_step = {
+        "handled_call": best_of(lambda: run(handled)) / N_STEPS,
+        "plain_call": best_of(lambda: run(plain)) / N_STEPS,
+        "dls_call": best_of(run_dls) / N_STEPS,
+        "dls_numpy_call": best_of(run_numpy_dls) / N_STEPS,
+        "bare_pinv_product_call": best_of(run_bare) / N_STEPS,
+    }
+    out = np.empty(kern.OUT_SIZE)
+    dout = np.empty(kern.DLS_OUT_SIZE)
+    omega0 = np.full(12, model.weight_n / 12 / model.c_f)
+    jac, gram, err = np.zeros((6, 18)), np.zeros((6, 6)), np.zeros(6)
+    u = np.empty(24)
+    args_h = (handled._pinv, handled._arm_axes, handled._bias, handled._cfg, W, DT_S, out)
+    args_d = (dls._A, dls._cfg, W, omega0, DT_S, jac, gram, err, dout)
+    _loop_paper(*args_h), _loop_dls(*args_d), _loop_bare(pinv, W, u)
+    per_step["handled_kernel"] = best_of(lambda: _loop_paper(*args_h)) / N_STEPS
+    per_step["dls_kernel"] = best_of(lambda: _loop_dls(*args_d)) / N_STEPS
+    per_step["bare_pinv_product_kernel"] = best_of(lambda: _loop_bare(pinv, W, u)) / N_STEPS
+
+    for name, seconds in per_step.items():
+        print(json.dumps({"benchmark": "allocation_step", "method": name,
+                          "us_per_step": round(seconds * 1e6, 4), "steps": N_STEPS}))  # fmt: skip
+    h, hk = per_step["handled_call"], per_step["handled_kernel"]
+    ratios = {
+        "benchmark": "allocation_ratios",
+        "dls_numpy_over_handled_call": per_step["dls_numpy_call"] / h,
+        "dls_over_handled_call": per_step["dls_call"] / h,
+        "handled_over_bare_call": h / per_step["bare_pinv_product_call"],
+        "dls_over_handled_kernel": per_step["dls_kernel"] / hk,
+        "handled_over_bare_kernel": hk / per_step["bare_pinv_product_kernel"],
+        "steps_per_second_handled_call": 1.0 / h,
+        "real_time_factor_at_250hz_handled_call": 1.0 / (h * 250.0),
+    }
+    ratios["target_5x_cheaper_than_dls_numpy"] = ratios["dls_numpy_over_handled_call"] >= 5.0
+    ratios["target_5x_cheaper_than_dls_compiled_kernel"] = ratios["dls_over_handled_kernel"] >= 5.0
+    ratios["target_within_10x_of_bare_call"] = ratios["handled_over_bare_call"] <= 10.0
+    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in ratios.items()}))
+
+
+if __name__ == "__main__":
+    main()
