@@ -23,6 +23,7 @@ from stack import Stack, wait_for
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 FLY_TIMEOUT_S = 120.0
+LOG_TIMEOUT_S = 180.0
 VALID_NAME = "e2e_square"
 journey: dict[str, Any] = {}
 
@@ -103,6 +104,24 @@ def test_wrong_token_rejected_then_right_token_enables_control(page: Any, stack:
     page.fill("#token", stack.token)
     page.get_by_role("button", name="Use token").click()
     expect(page.get_by_test_id("token-status")).to_have_text("Control enabled")
+
+
+def test_parameter_editor_validates_and_reports_refusal(page: Any) -> None:
+    expect = _expect()
+    page.fill("#param-filter", "VX_KP")
+    row = page.locator("tr[data-param='VX_KP']")
+    box = row.locator("input")
+    original = row.locator("td.mono").inner_text()
+    result = row.locator(".param-msg")
+    box.fill("abc")
+    box.press("Enter")
+    expect(result).to_have_text(re.compile("is not a number"))  # caught before sending
+    box.fill("-5")
+    row.get_by_role("button", name="Set").click()
+    expect(result).to_have_text(re.compile("rejected: .*range"))  # the vehicle's own reason
+    box.fill(original)
+    row.get_by_role("button", name="Set").click()
+    expect(result).to_have_text(re.compile("set to"))
 
 
 def test_live_takeoff_vehicle_moves(page: Any, stack: Stack) -> None:
@@ -200,7 +219,28 @@ def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
     row = page.locator("tr[data-flight]").first
     expect(row).to_contain_text(VALID_NAME)
     journey["flight_id"] = row.get_attribute("data-flight")
+
+
+def test_onboard_log_downloaded_with_progress(page: Any, tmp_path: Path) -> None:
+    from pyulog import ULog
+
+    expect = _expect()
+    page.get_by_role("button", name="List onboard logs").click()
+    rows = page.get_by_test_id("onboard-logs").locator("tr")
+    expect(rows.first).to_be_visible(timeout=60_000)
+    last = rows.last
+    last.get_by_role("button", name="Download").click()
+    link = last.get_by_role("link", name="save .ulg")
+    expect(link).to_be_visible(timeout=LOG_TIMEOUT_S * 1000)
+    size = float(last.locator("progress").evaluate("p => p.max"))
+    assert float(last.locator("progress").evaluate("p => p.value")) == size
     shot(page, "flights")
+    with page.expect_download() as dl:
+        link.click()
+    path = tmp_path / "onboard.ulg"
+    dl.value.save_as(str(path))
+    ulog = ULog(str(path))
+    assert ulog.data_list, "the downloaded ULog has no logged topics"
 
 
 def test_report_plots_and_maps_drawn(page: Any) -> None:
@@ -242,6 +282,21 @@ def test_mcap_download_is_valid_mcap(page: Any, tmp_path: Path) -> None:
         n = sum(1 for _ in reader.iter_messages())
     assert n == summary.statistics.message_count
     assert all(t.startswith("/") for t in topics), topics
+
+
+def test_flight_delete_needs_confirmation(page: Any) -> None:
+    expect = _expect()
+    flight_id = journey.get("flight_id")
+    assert flight_id, "no flight found by an earlier test"
+    page.goto(page.url.split("#")[0] + "#/flights")
+    row = page.locator(f"tr[data-flight='{flight_id}']")
+    row.get_by_role("button", name="Delete").click()
+    page.get_by_role("button", name="Cancel").click()
+    expect(row).to_have_count(1)
+    row.get_by_role("button", name="Delete").click()
+    _confirm(page)
+    expect(page.get_by_test_id("flights-msg")).to_have_text(re.compile("Deleted the flight"))
+    expect(row).to_have_count(0)
 
 
 def test_link_lost_banner_on_every_page(page: Any, stack: Stack) -> None:

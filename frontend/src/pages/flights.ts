@@ -111,6 +111,7 @@ export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
       h("p", {}, "Fetched over the MAVLink log protocol; slow links take a while."),
       h("button", { type: "button", class: "btn", onclick: () => void listLogs() }, "List onboard logs"), logMsg,
       h("table", { class: "list" }, h("thead", {}, h("tr", {}, ...["id", "time (UTC)", "size", "", "progress"].map((c) => h("th", { scope: "col" }, c)))), logBody)));
+  logBody.dataset.testid = "onboard-logs";
   void load();
   const refresh = setInterval(() => void load(), 5000);
   return () => { clearInterval(refresh); timers.forEach(clearTimeout); };
