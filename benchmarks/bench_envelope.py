@@ -42,6 +42,8 @@ def main() -> None:
     model = VehicleModel.default()
     d = fibonacci_sphere(N_DIRECTIONS)
     wrenches = np.concatenate([model.weight_n * d, np.zeros_like(d)], axis=1)
+    allocate_steady(model, wrenches)  # warm-up
+    force_envelope_certificate(model, d[:10])  # JIT compile (or load the cache) first
     baseline_s, _ = timed(lambda: allocate_steady(model, wrenches), repeats=5)
     print(json.dumps({"benchmark": "envelope_baseline", "what": "plain allocation of N wrenches",
                       "n": N_DIRECTIONS, "seconds": round(baseline_s, 5)}))  # fmt: skip
@@ -51,8 +53,8 @@ def main() -> None:
         "condition_map_plain": (lambda: condition_map(model, d, handled=False), 3),
         "condition_map_handled": (lambda: condition_map(model, d, handled=True), 3),
         "hover_efficiency": (lambda: hover_efficiency(model, d), 3),
-        "force_envelope_physical": (lambda: force_envelope_certificate(model, d), 1),
-        "torque_envelope_physical": (lambda: torque_envelope_certificate(model, d), 1),
+        "force_envelope_physical": (lambda: force_envelope_certificate(model, d), 3),
+        "torque_envelope_physical": (lambda: torque_envelope_certificate(model, d), 3),
     }
     for name, (fn, repeats) in cases.items():
         seconds, result = timed(fn, repeats)
