@@ -287,10 +287,23 @@ class MavlinkEndpoint:
         ls.link.send(ack, to=addr)
 
     def _result(self, r: CommandResult, severity: int = mavlink.MAV_SEVERITY_WARNING) -> int:
+        # The simulator's own texts (its refusal reason among them) go out before the ACK.
+        said = self._flush_sim_texts()
         if r.accepted:
             return int(mavlink.MAV_RESULT_ACCEPTED)
-        self._status(severity, r.reason or "command denied")
+        reason = r.reason or "command denied"
+        if reason not in said:
+            self._status(severity, reason)
         return int(mavlink.MAV_RESULT_DENIED)
+
+    def _flush_sim_texts(self) -> list[str]:
+        texts = self.sim.pop_status_texts()
+        if texts:
+            snap = self.sim.snapshot()
+            self._update_log(snap)  # an arming opens the log first, so "Armed" is in it
+            for severity, text in texts:
+                self._broadcast_status(severity, text, int(snap.boot_time_us))
+        return [t for _, t in texts]
 
     def _deny(self, reason: str) -> int:
         self._status(mavlink.MAV_SEVERITY_WARNING, reason)
