@@ -7,6 +7,7 @@ its environment variable, command-line flag and default, and agree with `voliro-
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import subprocess
 import sys
@@ -180,3 +181,51 @@ def test_configuration_doc_simulator_flags_match_run_cli() -> None:
     documented = set(re.findall(r"^\| `(--[a-z-]+)` \|", section, flags=re.MULTILINE))
     assert sorted(cli - documented) == [], "flags missing from docs/configuration.md"
     assert sorted(documented - cli) == [], "documented flags the CLI does not have"
+
+
+def test_configuration_doc_vehicle_recipe_error_message_as_documented(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Making your own vehicle file: the documented refusal is what the loader says."""
+    from voliro_sim.model import VehicleModel
+    from voliro_sim.model.params import DEFAULT_CONFIG_PATH
+
+    monkeypatch.chdir(tmp_path)
+    default = DEFAULT_CONFIG_PATH.read_text(encoding="utf-8")
+    Path("my_vehicle.toml").write_text(default, encoding="utf-8")
+    VehicleModel.from_file("my_vehicle.toml")  # the copy loads as it is
+    broken = re.sub(r"(?m)^mass_kg = .*$", "mass_kg = 0.0", default)
+    Path("my_vehicle.toml").write_text(broken, encoding="utf-8")
+    documented = "my_vehicle.toml: mass.mass_kg = 0.0 is out of range [0.1, 100.0]"
+    assert documented in CONFIG_DOC.read_text(encoding="utf-8")
+    with pytest.raises(ValueError) as error:
+        VehicleModel.from_file("my_vehicle.toml")
+    assert str(error.value) == documented
+
+
+@pytest.mark.parametrize("command", ["run", "fly", "envelope"])
+def test_configuration_doc_sim_commands_take_vehicle_config(command: str) -> None:
+    assert f"voliro-sim {command}" in CONFIG_DOC.read_text(encoding="utf-8")
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, voliro_sim.cli as m; sys.exit(m.main())",
+            command,
+            "--help",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+    )
+    assert result.returncode == 0, result.stderr
+    assert re.search(r"(?<![\w-])--config(?![\w-])", result.stdout)
+
+
+def test_configuration_doc_lists_every_vehicle_table() -> None:
+    from voliro_sim.model.params import VehicleParams
+
+    text = CONFIG_DOC.read_text(encoding="utf-8")
+    for field in dataclasses.fields(VehicleParams):
+        assert f"| `[{field.name}]` |" in text, field.name
