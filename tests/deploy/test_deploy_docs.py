@@ -206,3 +206,22 @@ def test_docs_voliro_variables_exist() -> None:
         text = doc.read_text(encoding="utf-8")
         used = {n for n in re.findall(r"\bVOLIRO_[A-Z0-9_]+\b", text) if not n.endswith("_")}
         assert sorted(used - known) == [], doc.name
+
+
+def test_operations_override_example_matches_compose() -> None:
+    """The docker-compose.override.yml example: valid Compose, the sim service's own command
+    plus --config, and only settings the ground station knows."""
+    import yaml
+    from deploy_checks import environment_of, interpolate_tree, schema_errors
+
+    text = OPERATIONS.read_text(encoding="utf-8")
+    block = text.split("# docker-compose.override.yml\n", 1)[1].split("```", 1)[0]
+    override = yaml.safe_load(block)
+    assert schema_errors(override) == []
+    compose = load_compose()
+    sim_command = [str(w) for w in interpolate_tree(compose["services"]["sim"]["command"], {})]
+    example = [str(w) for w in override["services"]["sim"]["command"]]
+    assert example == [*sim_command, "--config", "/config/vehicle.toml"]
+    settings = pytest.importorskip("voliro_gcs.settings")
+    known = {settings.ENV_PREFIX + n.upper() for n in settings.Settings.model_fields}
+    assert set(environment_of(override["services"]["gcs"])) <= known
