@@ -69,6 +69,49 @@ def _solve_spd5(H: np.ndarray, g: np.ndarray, out: np.ndarray) -> bool:
 
 
 @_njit
+def _on_ray_value(
+    B: np.ndarray,
+    B_pinv: np.ndarray,
+    radius: float,
+    e: np.ndarray,
+    x: np.ndarray,
+    w: np.ndarray,
+) -> tuple[float, float]:
+    """Move x onto the ray (least-squares correction B^+ of its off-ray wrench), scale it into
+    the disks; x is modified in place. Returns (value along the ray, off-ray norm before)."""
+    n_cols = x.shape[0]
+    along = 0.0
+    for k in range(6):
+        acc = 0.0
+        for col in range(n_cols):
+            acc += B[k, col] * x[col]
+        w[k] = acc
+        along += acc * e[k]
+    off = 0.0
+    for k in range(6):
+        w[k] -= along * e[k]
+        off += w[k] * w[k]
+    for col in range(n_cols):
+        acc = 0.0
+        for k in range(6):
+            acc += B_pinv[col, k] * w[k]
+        x[col] -= acc
+    block = 0.0
+    for j in range(n_cols // 2):
+        block = max(block, math.sqrt(x[2 * j] ** 2 + x[2 * j + 1] ** 2))
+    shrink = 1.0 if block <= radius else radius / block
+    value = 0.0
+    for k in range(6):
+        acc = 0.0
+        for col in range(n_cols):
+            acc += B[k, col] * x[col]
+        value += acc * e[k]
+    for col in range(n_cols):
+        x[col] *= shrink
+    return shrink * value, math.sqrt(off)
+
+
+@_njit
 def solve_rays(
     B: np.ndarray,
     B_pinv: np.ndarray,
@@ -98,6 +141,8 @@ def solve_rays(
     step = np.empty(5)
     H = np.empty((5, 5))
     x = np.empty(2 * m)
+    x2 = np.empty(2 * m)
+    norms = np.empty(m)
     w = np.empty(6)
     for n in range(rays.shape[0]):
         e = rays[n]
@@ -188,39 +233,58 @@ def solve_rays(
                 a += G[j, 0, p] * z[p]
                 b += G[j, 1, p] * z[p]
             nrm = math.sqrt(a * a + b * b)
+            norms[j] = nrm
             up += nrm
             s = radius / math.sqrt(nrm * nrm + eps * eps)
             x[2 * j] = a * s
             x[2 * j + 1] = b * s
         upper[n] = radius * up
-        # Wrench of x, its off-ray part, and the least-squares correction onto the ray.
-        along = 0.0
-        for k in range(6):
-            acc = 0.0
-            for col in range(2 * m):
-                acc += B[k, col] * x[col]
-            w[k] = acc
-            along += acc * e[k]
-        off = 0.0
-        for k in range(6):
-            w[k] -= along * e[k]
-            off += w[k] * w[k]
-        residual[n] = math.sqrt(off)
+        # Candidate 1: the smoothed primal, corrected onto the ray.
         for col in range(2 * m):
-            acc = 0.0
-            for k in range(6):
-                acc += B_pinv[col, k] * w[k]
-            x[col] -= acc
-        block = 0.0
+            x2[col] = x[col]
+        value, off = _on_ray_value(B, B_pinv, radius, e, x, w)
+        residual[n] = off
+        # Candidate 2 (active set): rotors with c_j ~ 0 are strictly inside their disk at the
+        # optimum; keep the others saturated along c_j and solve the free blocks and s by least
+        # squares, then correct as above. The better feasible candidate is the lower value.
+        c_max = 0.0
         for j in range(m):
-            block = max(block, math.sqrt(x[2 * j] ** 2 + x[2 * j + 1] ** 2))
-        shrink = 1.0 if block <= radius else radius / block
-        lo = 0.0
-        for k in range(6):
-            acc = 0.0
-            for col in range(2 * m):
-                acc += B[k, col] * x[col]
-            lo += acc * e[k]
-        lower[n] = shrink * lo
+            c_max = max(c_max, norms[j])
+        n_free = 0
+        for j in range(m):
+            if norms[j] < 1e-3 * c_max:
+                n_free += 1
+        if n_free > 0:
+            M = np.zeros((6, 2 * n_free + 1))
+            rhs = np.zeros(6)
+            col_free = 0
+            for j in range(m):
+                if norms[j] < 1e-3 * c_max:
+                    for k in range(6):
+                        M[k, col_free] = B[k, 2 * j]
+                        M[k, col_free + 1] = B[k, 2 * j + 1]
+                    col_free += 2
+                else:
+                    sa = radius * x2[2 * j] / max(math.hypot(x2[2 * j], x2[2 * j + 1]), 1e-300)
+                    sb = radius * x2[2 * j + 1] / max(math.hypot(x2[2 * j], x2[2 * j + 1]), 1e-300)
+                    x2[2 * j] = sa
+                    x2[2 * j + 1] = sb
+                    for k in range(6):
+                        rhs[k] -= B[k, 2 * j] * sa + B[k, 2 * j + 1] * sb
+            for k in range(6):
+                M[k, 2 * n_free] = -e[k]
+            sol = np.linalg.lstsq(M, rhs)[0]
+            col_free = 0
+            for j in range(m):
+                if norms[j] < 1e-3 * c_max:
+                    x2[2 * j] = sol[col_free]
+                    x2[2 * j + 1] = sol[col_free + 1]
+                    col_free += 2
+            value2, _ = _on_ray_value(B, B_pinv, radius, e, x2, w)
+            if value2 > value:
+                value = value2
+                for col in range(2 * m):
+                    x[col] = x2[col]
+        lower[n] = value
         for col in range(2 * m):
-            primal[n, col] = shrink * x[col]
+            primal[n, col] = x[col]
