@@ -16,11 +16,13 @@ Two envelopes per quantity (docs/allocation.md has the derivations):
 
   with the dual  s* = min_{y : e.y = 1} Omega_lim sum_j ||A_j^T y||. It is solved here by
   Newton's method on the 5-dimensional dual (compiled, ray by ray); any dual point y gives
-  a valid upper bound, the recovered primal a matching lower value, and the reported gap
-  certifies the optimum. The SOCP lets the upper and lower rotor of an arm tilt independently;
+  a valid upper bound, the recovered primal (active-set refined, moved exactly onto the ray,
+  scaled into the disks) a feasible lower value, and their gap certifies the optimum.
+  The SOCP lets the upper and lower rotor of an arm tilt independently;
   their columns differ only in the drag term (+-c_d), so the program is exact for c_d = 0 and a
   (tight, certified) upper bound on the true maximum otherwise, which is what the
-  "allocator <= physical" comparison needs.
+  "allocator <= physical" comparison needs. Checked against the one-tilt-per-arm LP: equal to
+  1e-7 for forces, within 0.09 % for torques (docs/allocation.md).
 """
 
 from __future__ import annotations
