@@ -39,8 +39,10 @@ RUN --mount=type=cache,target=/root/.cache/uv \
     uv sync --locked --no-dev --package voliro-gcs --extra postgres --no-editable
 
 FROM ${PYTHON_IMAGE} AS runtime
-RUN useradd --create-home --uid 1000 voliro \
-    && mkdir -p /data && chown voliro /data
+# The runtime user, by number so that USER needs no name lookup (uid/gid 1000).
+RUN groupadd --gid 1000 voliro \
+    && useradd --create-home --uid 1000 --gid 1000 voliro \
+    && mkdir -p /data && chown 1000:1000 /data
 COPY --from=build /opt/venv /opt/venv
 COPY --from=frontend /src/frontend/dist /opt/voliro/frontend
 COPY docker/gcs_healthcheck.py /usr/local/bin/voliro-gcs-healthcheck
@@ -57,7 +59,7 @@ ENV PATH=/opt/venv/bin:$PATH \
     VOLIRO_GCS_VISER_PORT=8080 \
     VOLIRO_GCS_DATA_DIR=/data \
     VOLIRO_GCS_FRONTEND_DIR=/opt/voliro/frontend
-USER voliro
+USER 1000:1000
 WORKDIR /home/voliro
 VOLUME ["/data"]
 # 8000: web app + REST/WebSocket API; 8080: viser 3D view; 14550/udp: MAVLink from the vehicle.

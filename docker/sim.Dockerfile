@@ -33,7 +33,10 @@ RUN --mount=type=cache,target=/root/.cache/uv \
     uv sync --locked --no-dev --package voliro-sim --no-editable
 
 FROM ${PYTHON_IMAGE} AS runtime
-RUN useradd --create-home --uid 1000 voliro && mkdir -p /data/sim-logs && chown -R voliro /data
+# The runtime user, by number so that USER needs no name lookup (uid/gid 1000).
+RUN groupadd --gid 1000 voliro \
+    && useradd --create-home --uid 1000 --gid 1000 voliro \
+    && mkdir -p /data/sim-logs && chown -R 1000:1000 /data
 COPY --from=build /opt/venv /opt/venv
 COPY docker/sim_healthcheck.py /usr/local/bin/voliro-sim-healthcheck
 # numba caches its compiled kernels next to the sources by default; /opt/venv is read-only
@@ -41,7 +44,7 @@ COPY docker/sim_healthcheck.py /usr/local/bin/voliro-sim-healthcheck
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     NUMBA_CACHE_DIR=/home/voliro/.cache/numba
-USER voliro
+USER 1000:1000
 WORKDIR /home/voliro
 # PX4 SITL's ports: the ground-station link binds 18570 and sends to --host:14550, the MAVLink
 # API link binds 14580 and sends to --host:14540. MAVSDK scripts outside the container connect
