@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 from voliro_sim.so3 import quat_from_axis_angle, quat_mul
 from voliro_sim.trajectory import Trajectory, TrajectoryError
 from voliro_sim.trajectory import so3_chart as ch
@@ -187,3 +188,38 @@ def test_trajectory_sample_non_finite_time_is_rejected() -> None:
         traj.sample(float("nan"))
     with pytest.raises(ValueError, match="finite"):
         traj.sample_many([0.0, float("inf")])
+
+
+def test_trajectory_interior_segments_are_the_clamped_cubic_spline() -> None:
+    rng = np.random.default_rng(RNG_SEED)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 2.0, 7))])
+    p = rng.normal(size=(8, 3))
+    traj = Trajectory(t, p, [[1.0, 0.0, 0.0, 0.0]] * 8)
+    spline = CubicSpline(t, p, bc_type="clamped")
+    ts = np.linspace(t[1], t[-2], 500)  # the end segments differ: zero acceleration at rest
+    s = traj.sample_many(ts)
+    np.testing.assert_allclose(s.position_m, spline(ts), atol=1e-9)
+    np.testing.assert_allclose(s.velocity_m_s, spline(ts, 1), atol=1e-9)
+    np.testing.assert_allclose(s.acceleration_m_s2, spline(ts, 2), atol=1e-8)
+
+
+def test_trajectory_dense_circle_feed_forward_is_accurate() -> None:
+    """A 1 m circle at 1 rad/s sampled at 10 Hz, yaw following, with a slow roll wobble:
+    centripetal acceleration and body rates match the analytic ones."""
+    t = np.arange(0.0, 20.001, 0.1)
+    p = np.stack([np.cos(t), np.sin(t), np.full_like(t, 1.5)], axis=1)
+    roll = 0.3 * np.sin(0.5 * t)
+    q = [
+        quat_mul(quat_from_axis_angle([0, 0, 1], a), quat_from_axis_angle([1, 0, 0], r))
+        for a, r in zip(t, roll, strict=True)
+    ]
+    traj = Trajectory(t, p, q)
+    ts = np.linspace(3.0, 17.0, 1000)
+    s = traj.sample_many(ts)
+    np.testing.assert_allclose(np.linalg.norm(s.acceleration_m_s2, axis=1), 1.0, atol=2e-3)
+    r, rd, rdd = 0.3 * np.sin(0.5 * ts), 0.15 * np.cos(0.5 * ts), -0.075 * np.sin(0.5 * ts)
+    # R = Rz(t) Rx(r): omega_body = [r', sin r, cos r]
+    w = np.stack([rd, np.sin(r), np.cos(r)], axis=1)
+    wd = np.stack([rdd, np.cos(r) * rd, -np.sin(r) * rd], axis=1)
+    np.testing.assert_allclose(s.angular_velocity_rad_s, w, atol=1e-3)
+    np.testing.assert_allclose(s.angular_acceleration_rad_s2, wd, atol=2e-2)

@@ -6,21 +6,23 @@ angular velocity and angular acceleration):
 * Every segment between two keyframes is a quintic Hermite polynomial in time that matches the
   value, first and second derivative at both keyframes. Continuity at the keyframes therefore
   holds by construction; what is left is choosing the derivatives at the keyframes.
-* Knot velocities: the keyframe's own velocity if the file gives one; otherwise zero at the
-  first and last keyframe (start and end at rest), and at interior keyframes the
-  shape-preserving (Fritsch-Butland / PCHIP) estimate per axis: zero where the motion
-  reverses or holds, else the weighted harmonic mean of the neighbouring secant slopes. So a
-  keyframe repeated to hold stays still, and an axis never overshoots a turning point.
-* Knot accelerations: zero at the first and last keyframe and for every axis whose knot
-  velocity is zero (rest, hold or turning point: the segment is then the minimum-jerk profile
-  of Flash & Hogan 1985); otherwise the mean of the two one-sided accelerations of the cubic
-  Hermite segments through the knot values.
+* Knot velocities: the C2 cubic spline through the keyframes (one tridiagonal solve), clamped
+  at every anchor: the first and last keyframe (their given velocity, else zero: start and
+  end at rest), every keyframe with a given velocity, and both ends of a hold (the same
+  position twice: zero velocity, so a repeated keyframe holds still instead of ringing).
+* Knot accelerations: the spline's (the mean of the two one-sided cubic accelerations, equal
+  at free knots), and zero at rest: first and last keyframe, holds, given zero velocities. A
+  segment between free knots is therefore exactly the cubic spline; a rest-to-rest segment is
+  the minimum-jerk profile of Flash & Hogan 1985 (peak speed 1.875 x distance / duration).
+  Like any spline, sparse unevenly timed waypoints can swing past them: validation samples
+  the interpolated path, and giving velocities (zero for stops) pins it down.
 * Orientation uses the same scheme in the tangent space: on segment k, R(t) = R_k Exp(phi(t))
   with phi a quintic from 0 to theta_k = Log(R_k^T R_{k+1}), taken along the shorter arc (q and
   -q are the same attitude). Knot angular velocities (body frame) come from the keyframe or the
-  same estimate applied to the secants theta_{k-1}/h, theta_k/h, and the chart's boundary
-  derivatives are mapped through the right Jacobian of SO(3) so omega and omega_dot are
-  continuous across keyframes (`so3_chart`).
+  same anchored spline on the mean segment rates theta_k / h_k (exact for turns about a fixed
+  axis, an estimate otherwise), and the chart's boundary derivatives are mapped through the
+  right Jacobian of SO(3), so omega and omega_dot are continuous across keyframes whatever
+  the estimate (`so3_chart`).
 
 Outside [0, duration_s] the setpoint holds the first / last pose at rest.
 """
@@ -34,6 +36,7 @@ from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import solve_banded
 
 from voliro_sim.trajectory import so3_chart as ch
 from voliro_sim.trajectory.fast import sample_into, sample_many_into
@@ -41,6 +44,7 @@ from voliro_sim.trajectory.issues import IssueCollector
 from voliro_sim.types import Setpoint
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 # |‖q‖ - 1| above this is an error (a typo, or not a quaternion); below it q is normalised.
 QUAT_NORM_TOLERANCE = 0.01
@@ -109,17 +113,28 @@ class TrajectorySamples:
         )
 
 
-def _pchip_slopes(
-    s_left: FloatArray, s_right: FloatArray, h_left: FloatArray, h_right: FloatArray
+def _spline_slopes(
+    secants: FloatArray, h: FloatArray, anchored: BoolArray, v_anchor: FloatArray
 ) -> FloatArray:
-    """Fritsch-Butland weighted harmonic mean of two secant slopes (per component), zero where
-    they differ in sign or either is zero (scipy's PchipInterpolator rule, non-uniform)."""
-    w1 = (2.0 * h_right + h_left)[:, None]
-    w2 = (h_right + 2.0 * h_left)[:, None]
-    same = (s_left * s_right) > 0.0
-    sl = np.where(same, s_left, 1.0)
-    sr = np.where(same, s_right, 1.0)
-    out: FloatArray = np.where(same, (w1 + w2) / (w1 / sl + w2 / sr), 0.0)
+    """Knot velocities (K, 3) of the C2 cubic spline through the knots, clamped at every
+    anchored knot to v_anchor (so each stretch between anchors is a clamped cubic spline).
+
+    Free interior knot k: h_k v_{k-1} + 2 (h_{k-1} + h_k) v_k + h_{k-1} v_{k+1}
+    = 3 (h_k s_{k-1} + h_{k-1} s_k), s = secant slopes (equal second derivatives on both sides);
+    one tridiagonal solve for all knots.
+    """
+    K = anchored.shape[0]
+    free = ~anchored
+    ab = np.zeros((3, K))  # banded storage: upper, main, lower diagonals
+    rhs = np.where(anchored[:, None], v_anchor, 0.0)
+    ab[1] = 1.0
+    k = np.flatnonzero(free[1:-1]) + 1  # the first and last knots are always anchored
+    hl, hr = h[k - 1], h[k]
+    ab[1, k] = 2.0 * (hl + hr)
+    ab[0, k + 1] = hl  # coefficient of v_{k+1} in row k
+    ab[2, k - 1] = hr  # coefficient of v_{k-1} in row k
+    rhs[k] = 3.0 * (hr[:, None] * secants[k - 1] + hl[:, None] * secants[k])
+    out: FloatArray = solve_banded((1, 1), ab, rhs)
     return out
 
 
@@ -134,14 +149,35 @@ def _hermite3_acc(
     return a0, a1
 
 
-def _knot_accelerations(a_start: FloatArray, a_end: FloatArray, v_knot: FloatArray) -> FloatArray:
+def _knot_accelerations(a_start: FloatArray, a_end: FloatArray, rest: BoolArray) -> FloatArray:
     """Knot accelerations from segment k's start acceleration a_start[k] and end acceleration
-    a_end[k] (both (K-1, 3)): zero at the ends and where the knot velocity is zero."""
-    K = v_knot.shape[0]
+    a_end[k] (both (K-1, 3)): their mean (equal at free knots of a spline), zero at rest."""
+    K = rest.shape[0]
     acc = np.zeros((K, 3))
     acc[1:-1] = 0.5 * (a_end[:-1] + a_start[1:])
-    acc[v_knot == 0.0] = 0.0
+    acc[rest] = 0.0
     return acc
+
+
+def _anchors(given: FloatArray, hold: BoolArray) -> tuple[BoolArray, FloatArray, BoolArray]:
+    """Anchored knots, their velocities, and the knots at rest.
+
+    Anchored: the first and last keyframe (velocity given, else zero), every keyframe with a
+    given velocity, and both ends of a hold segment (the same pose twice: zero velocity).
+    At rest (zero acceleration too): first, last, hold ends, and given velocities of zero.
+    """
+    K = given.shape[0]
+    is_given: BoolArray = np.isnan(given).sum(axis=1) == 0
+    hold_knot = np.zeros(K, dtype=bool)
+    hold_knot[:-1] |= hold
+    hold_knot[1:] |= hold
+    anchored = is_given | hold_knot
+    anchored[[0, -1]] = True
+    v = np.where(is_given[:, None], given, 0.0)
+    v[hold_knot & ~is_given] = 0.0
+    rest = hold_knot | (is_given & (v == 0.0).all(axis=1))
+    rest[[0, -1]] = True
+    return anchored, v, rest
 
 
 def _quintic_coefficients(
@@ -274,30 +310,27 @@ class Trajectory:
     def _precompute(self) -> None:
         t, p, q = self.t_s, self.position_m, self.quat_wxyz
         h = np.diff(t)
-        K = t.shape[0]
         # --- position
-        v = self.velocity_m_s.copy()
-        v_given = np.isnan(v).sum(axis=1) == 0
         sec = np.diff(p, axis=0) / h[:, None]
-        v_est = np.zeros((K, 3))
-        if K > 2:
-            v_est[1:-1] = _pchip_slopes(sec[:-1], sec[1:], h[:-1], h[1:])
-        v = np.where(v_given[:, None], v, v_est)
+        anchored, v_anchor, rest = _anchors(
+            self.velocity_m_s, (np.diff(p, axis=0) == 0.0).all(axis=1)
+        )
+        v = _spline_slopes(sec, h, anchored, v_anchor)
         a_s, a_e = _hermite3_acc(p[:-1], p[1:], v[:-1], v[1:], h)
-        a = _knot_accelerations(a_s, a_e, v)
+        a = _knot_accelerations(a_s, a_e, rest)
         self._pos_coef = _quintic_coefficients(p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:], h)
         # --- orientation: a sign-continuous chain so q_k . q_{k+1} >= 0 (shorter arc)
         flip = np.where(np.einsum("ij,ij->i", q[:-1], q[1:]) < 0.0, -1.0, 1.0)
         qc = q * np.concatenate([[1.0], np.cumprod(flip)])[:, None]
         self._q_chain: FloatArray = np.ascontiguousarray(qc)
         theta = ch.log_quat(ch.quat_mul(ch.quat_conj(qc[:-1]), qc[1:]))  # (K-1, 3)
-        w = self.angular_velocity_rad_s.copy()
-        w_given = np.isnan(w).sum(axis=1) == 0
-        rate = theta / h[:, None]  # the rotation axis is the same in frames k and k+1
-        w_est = np.zeros((K, 3))
-        if K > 2:
-            w_est[1:-1] = _pchip_slopes(rate[:-1], rate[1:], h[:-1], h[1:])
-        w = np.where(w_given[:, None], w, w_est)
+        # Knot rates from the same spline on the rotation increments: theta_k / h_k is the
+        # mean body rate over segment k (its axis is the same in frames k and k+1). Exact for
+        # turns about a fixed axis, an estimate otherwise; continuity holds either way.
+        anchored, w_anchor, w_rest = _anchors(
+            self.angular_velocity_rad_s, np.linalg.norm(theta, axis=1) == 0.0
+        )
+        w = _spline_slopes(theta / h[:, None], h, anchored, w_anchor)
         # chart of segment k (centred at q_k): phi from 0 to theta_k
         dphi0 = w[:-1]
         dphi1 = ch.jr_inv_apply(theta, w[1:])
@@ -306,7 +339,7 @@ class Trajectory:
         # end accelerations of segment k-1 seen in the chart of knot k: phi from -theta to 0
         dphi_prev = ch.jr_inv_apply(-theta, w[:-1])
         _, a_e = _hermite3_acc(-theta, zeros, dphi_prev, w[1:], h)
-        wd = _knot_accelerations(a_s, a_e, w)  # at phi = 0, omega_dot = phi_ddot
+        wd = _knot_accelerations(a_s, a_e, w_rest)  # at phi = 0, omega_dot = phi_ddot
         _, coupling = ch.chart_rates(theta, dphi1, zeros)  # J_r_dot phi_dot at the segment end
         ddphi1 = ch.jr_inv_apply(theta, wd[1:] - coupling)
         self._phi_coef = _quintic_coefficients(zeros, dphi0, wd[:-1], theta, dphi1, ddphi1, h)
