@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from voliro_sim.mavlink import frames
 from voliro_sim.so3 import quat_from_axis_angle, quat_to_rot
 

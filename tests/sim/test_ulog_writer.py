@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pyulog import ULog
-
 from voliro_sim.flight import Simulator
 from voliro_sim.mavlink.onboard_log import FlightLogger, LogStore
 from voliro_sim.mavlink.ulog import ULogError, ULogWriter

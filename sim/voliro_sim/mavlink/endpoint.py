@@ -120,8 +120,9 @@ class MavlinkEndpoint:
         self.sim = sim
         self.config = config or EndpointConfig()
         c = self.config
-        self.gcs = UdpLink("gcs", c.bind_host, c.gcs_bind_port, (c.host, c.gcs_port))
-        self.api = UdpLink("api", c.bind_host, c.api_bind_port, (c.host, c.api_port))
+        encoder = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self.gcs = UdpLink("gcs", c.bind_host, c.gcs_bind_port, (c.host, c.gcs_port), encoder)
+        self.api = UdpLink("api", c.bind_host, c.api_bind_port, (c.host, c.api_port), encoder)
         self._links = [
             _LinkState(self.gcs, _default_periods(), {}),
             _LinkState(self.api, _default_periods(), {}),
@@ -194,16 +195,21 @@ class MavlinkEndpoint:
         for severity, text in self.sim.pop_status_texts():
             self._broadcast_status(severity, text, snap.boot_time_us)
         t = snap.time_s
+        packed: dict[int, list[bytes]] = {}  # a stream due on both links is built once
         for ls in self._links:
             for mid, period in ls.period_s.items():
                 if period <= 0.0:
                     continue
                 due = ls.next_due_s.get(mid, t)
-                if t >= due:
+                if t + _TIME_EPS_S >= due:
                     # Keep the phase, but never build a backlog after a pause.
                     ls.next_due_s[mid] = max(due + period, t)
-                    for out in telemetry.STREAMS[mid][0](ls.link.mav, snap, self._ctx):
-                        ls.link.send(out)
+                    bufs = packed.get(mid)
+                    if bufs is None:
+                        msgs = telemetry.STREAMS[mid][0](ls.link.mav, snap, self._ctx)
+                        bufs = packed[mid] = [ls.link.pack(m) for m in msgs]
+                    for buf in bufs:
+                        ls.link.send_packed(buf)
             self._send_params(ls)
             self._send_log_data(ls)
 

@@ -27,6 +27,8 @@ _Q_ENU_TO_NED: FloatArray = np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0])
 # Rotation taking FRD body vectors to FLU body vectors: 180 deg about x.
 _Q_FLU_TO_FRD: FloatArray = np.array([0.0, 1.0, 0.0, 0.0])
 
+_WRENCH_FLU_TO_FRD: FloatArray = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+
 # PX4 CONSTANTS_RADIUS_OF_EARTH (geo.h), used by its local <-> global map projection.
 EARTH_RADIUS_M = 6371000.0
 
@@ -55,8 +57,7 @@ def frd_to_flu(v: ArrayLike) -> FloatArray:
 
 def wrench_flu_to_frd(w: ArrayLike) -> FloatArray:
     """A body wrench [Fx, Fy, Fz, Mx, My, Mz] FLU -> FRD (force and torque both flip y, z)."""
-    a = np.asarray(w, dtype=np.float64)
-    return np.concatenate([flu_to_frd(a[0:3]), flu_to_frd(a[3:6])])
+    return np.asarray(w, dtype=np.float64) * _WRENCH_FLU_TO_FRD
 
 
 def quat_enu_flu_to_ned_frd(q_wxyz: ArrayLike) -> FloatArray:

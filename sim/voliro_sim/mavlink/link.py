@@ -50,11 +50,16 @@ class UdpLink:
     bind_host: str
     bind_port: int
     remote: Address | None
+    # The encoder (and so the sequence counter) may be shared between links, so that a
+    # telemetry message is packed once and the same bytes go out on every link.
+    encoder: Any = None
     stats: LinkStats = field(default_factory=LinkStats)
 
     def __post_init__(self) -> None:
         self._sock: socket.socket | None = None
-        self._tx = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        if self.encoder is None:
+            self.encoder = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self._tx = self.encoder
         self._peers: dict[Address, _Peer] = {}
 
     @property
@@ -136,12 +141,21 @@ class UdpLink:
             good.append(msg)
         return good
 
+    def pack(self, msg: Any) -> bytes:
+        """The wire bytes of a message, with the next sequence number."""
+        buf: bytes = msg.pack(self._tx)
+        self._tx.seq = (self._tx.seq + 1) % 256
+        return buf
+
     def send(self, msg: Any, to: Address | None = None) -> None:
         """Send one message to one address, or to every peer when ``to`` is None."""
+        if self._sock is not None:
+            self.send_packed(self.pack(msg), to)
+
+    def send_packed(self, buf: bytes, to: Address | None = None) -> None:
+        """Send packed bytes to one address, or to every peer when ``to`` is None."""
         if self._sock is None:
             return
-        buf = msg.pack(self._tx)
-        self._tx.seq = (self._tx.seq + 1) % 256
         for addr in [to] if to is not None else self.peers():
             try:
                 self._sock.sendto(buf, addr)

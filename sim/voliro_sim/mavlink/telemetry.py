@@ -71,7 +71,10 @@ def _f(x: Any) -> float:
 
 
 def _fl(v: Any) -> list[float]:
-    return [_f(x) for x in np.ravel(v)]
+    out: list[float] = np.asarray(v, dtype=np.float64).ravel().tolist()
+    if all(math.isfinite(x) for x in out):
+        return out
+    return [x if math.isfinite(x) else 0.0 for x in out]
 
 
 def time_boot_ms(snap: Any) -> int:
@@ -389,18 +392,19 @@ def system_time(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     return [mav.system_time_encode(int(time.time() * 1e6), time_boot_ms(snap))]
 
 
-# message id -> (builder, default rate in Hz on both links; 0 = only on request)
+# message id -> (builder, default rate in Hz on both links; 0 = only on request). Near PX4's
+# defaults for a GCS link; TILT and WRENCH at the 50 Hz of the contract (docs/architecture.md).
 STREAMS: dict[int, tuple[Builder, float]] = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: (heartbeat, 1.0),
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: (sys_status, 1.0),
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (extended_sys_state, 2.0),
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: (battery_status, 1.0),
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: (system_time, 1.0),
-    mavlink.MAVLINK_MSG_ID_ATTITUDE: (attitude, 50.0),
-    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (attitude_quaternion, 50.0),
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (local_position_ned, 30.0),
-    mavlink.MAVLINK_MSG_ID_ODOMETRY: (odometry, 30.0),
-    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (global_position_int, 10.0),
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: (attitude, 20.0),
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (attitude_quaternion, 20.0),
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (local_position_ned, 20.0),
+    mavlink.MAVLINK_MSG_ID_ODOMETRY: (odometry, 10.0),
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (global_position_int, 5.0),
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: (home_position, 0.5),
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: (attitude_target, 10.0),
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (position_target_local_ned, 10.0),
