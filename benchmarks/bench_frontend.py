@@ -6,9 +6,11 @@ Prints one JSON object per line, each with its figure and a baseline measured in
 - live_plot_fps: redraws per second of the Live plots (position, tracking, six tilt plots) at
   50 Hz telemetry; baseline: a blank-canvas requestAnimationFrame loop (the display's rate).
 - report_draw_ms: load to all 7 plots and 7 maps painted for a 10-minute flight report at the
-  backend's 2,000-point cap; baseline: the same page with an empty series (fixed cost: maps,
-  layout). The report is built here (600 s of smooth signals) because recording a real
-  10-minute flight takes 10 minutes at speed 1; its size and shape are what the backend sends.
+  backend's 2,000-point cap; baseline: the same page with an empty series (fixed cost: maps
+  from the backend, layout). The report is built here (600 s of smooth signals) because
+  recording a real 10-minute flight takes 10 minutes at speed 1; its size and shape are what
+  the backend sends, and it is answered inside the page (fetch shim) so that its 1.5 MB do not
+  cross Playwright's driver.
 
 Run: `uv run python benchmarks/bench_frontend.py` (needs frontend/dist built and Chromium).
 """
@@ -179,11 +181,21 @@ def synthetic_report(flight_id: str, n: int, duration_s: float) -> dict[str, Any
     }
 
 
+FETCH_SHIM = """(() => {
+  const path = %s, body = %s, orig = window.fetch.bind(window);
+  const headers = {"Content-Type": "application/json"};
+  window.fetch = (input, init) => String(input).endsWith(path)
+    ? Promise.resolve(new Response(body, {status: 200, headers}))
+    : orig(input, init);
+})();"""
+
+
 def report_draw_ms(ctx: Any, base: str, flight_id: str, body: str) -> tuple[float, int]:
+    """Load to drawn; the report is answered inside the page (an in-page fetch shim), so its
+    1.5 MB do not cross Playwright's driver, and the maps come from the real backend."""
     page = ctx.new_page()
-    page.route(
-        f"**/api/flights/{flight_id}/report",
-        lambda r: r.fulfill(body=body, content_type="application/json"),
+    page.add_init_script(
+        FETCH_SHIM % (json.dumps(f"/api/flights/{flight_id}/report"), json.dumps(body))
     )
     page.goto(f"{base}/#/flights/{flight_id}")
     page.wait_for_function("() => window.__voliroPerf.reportDrawnMs !== null", timeout=60_000)

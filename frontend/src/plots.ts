@@ -25,11 +25,17 @@ export interface TimePlot {
 }
 
 /** A time-series plot that fills its container's width. x is seconds. */
+/** Width new plots start with (px) until their container is measured; set by pages that know it. */
+export let initialPlotWidth = 600;
+export function setInitialPlotWidth(px: number): void {
+  if (Number.isFinite(px) && px > 100) initialPlotWidth = Math.floor(px);
+}
+
 export function timePlot(title: string, yLabel: string, series: SeriesSpec[], height = 200, rightLabel?: string): TimePlot {
   const el = h("figure", { class: "plot", "aria-label": `${title} plot` });
   const opts: uPlot.Options = {
     title,
-    width: 600,
+    width: initialPlotWidth,
     height,
     scales: { x: { time: false } },
     legend: { live: false },

@@ -6,7 +6,7 @@ import { h, message } from "../dom";
 import { lttbIndices, pick } from "../downsample";
 import { fmtDuration, fmtEnergy, fmtNum } from "../format";
 import { perf } from "../perf";
-import { column, finiteRange, nearestGrid, PALETTE, sphereMap, timePlot, type TimePlot } from "../plots";
+import { column, finiteRange, nearestGrid, PALETTE, setInitialPlotWidth, sphereMap, timePlot, type TimePlot } from "../plots";
 import type { AnalysisMaps, FlightReport } from "../types";
 
 const errorText = (e: unknown) => (e instanceof Error ? e.message : String(e));
@@ -105,6 +105,8 @@ export const reportPage: Page = (ctx: AppContext, root: HTMLElement) => {
       kv("mean η_P / η_f", `${fmtNum(mt.eta_p_mean, 3)} / ${fmtNum(mt.eta_f_mean, 3)}`),
       kv("time near singularity", fmtNum(mt.time_near_singularity_s, 1, "s")),
       h("a", { class: "btn", href: ctx.api.mcapUrl(r.flight_id), download: `${r.flight_id}.mcap` }, "Download MCAP")));
+    // start the plots at their final width (two columns), so they draw once, not twice
+    setInitialPlotWidth((plotsBox.clientWidth || 1200) / 2 - 12);
     const rp = reportPlots(r);
     plots = rp.plots;
     plotsBox.replaceChildren(rp.el);
