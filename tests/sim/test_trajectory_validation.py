@@ -160,3 +160,10 @@ def test_trajectory_limits_reject_nonsense() -> None:
         TrajectoryLimits(max_speed_m_s=-1.0)
     with pytest.raises(ValueError, match="z_range_m"):
         TrajectoryLimits(z_range_m=(4.0, 0.3))
+
+
+def test_validate_too_long_trajectory_is_reported_without_sampling(model: VehicleModel) -> None:
+    t = [0.0, 5000.0]
+    traj = Trajectory(t, [HOVER_POSITION_M] * 2, [IDENTITY] * 2)
+    issues = validate_trajectory(traj, model)
+    assert [(i.index, i.field, i.limit) for i in issues] == [(1, "t", "max_duration_s = 1200")]

@@ -6,6 +6,7 @@ deg between keyframes) run when the `Trajectory` is built, so parsing already re
 ``limits.sample_rate_hz`` (the 250 Hz control rate by default) plus every keyframe time, and
 checks, in this order:
 
+0. the duration (``max_duration_s``; a longer trajectory is not sampled at all);
 1. the samples are finite;
 2. speed, acceleration and angular rate against `TrajectoryLimits`;
 3. the geofence, an axis-aligned box relative to the take-off point;
@@ -75,6 +76,9 @@ class TrajectoryLimits:
     tilt_rate_fraction: float = 0.9
     sample_rate_hz: float = 250.0
     max_issues_per_kind: int = 50
+    # Longer than the two 3800 mAh packs last at hover (~10 min): a mistake, and sampling it
+    # at 250 Hz would cost memory for nothing. Checked first; nothing else is then checked.
+    max_duration_s: float = 1200.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -84,6 +88,7 @@ class TrajectoryLimits:
             "envelope_fraction",
             "tilt_rate_fraction",
             "sample_rate_hz",
+            "max_duration_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -102,6 +107,15 @@ def validate_trajectory(
     """Every limit the trajectory breaks (module docstring); an empty list means flyable."""
     lim = limits if limits is not None else TrajectoryLimits()
     col = IssueCollector(lim.max_issues_per_kind)
+    if traj.duration_s > lim.max_duration_s:
+        col.add(
+            traj.n_keyframes - 1,
+            "t",
+            f"the trajectory lasts {traj.duration_s:.1f} s, longer than {lim.max_duration_s:g} s "
+            "(not checked further)",
+            f"max_duration_s = {lim.max_duration_s:g}",
+        )
+        return col.issues()
     grid = traj.times(lim.sample_rate_hz)
     t_all = np.union1d(grid, traj.t_s)
     s = traj.sample_many(t_all)
