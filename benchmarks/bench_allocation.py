@@ -32,8 +32,9 @@ from voliro_sim.allocation import _kernels as kern
 from voliro_sim.model import ARM_OF_ROTOR, VehicleModel
 
 DT_S = 1.0 / 250.0
-N_STEPS = 5000
-REPEATS = 5
+N_STEPS = 1000
+# Many short interleaved repeats, minimum taken: robust to other processes on shared cores.
+REPEATS = 30
 
 
 def wrench_sequence(model: VehicleModel, n: int, seed: int = 0) -> np.ndarray:
@@ -48,12 +49,16 @@ def wrench_sequence(model: VehicleModel, n: int, seed: int = 0) -> np.ndarray:
     return w
 
 
-def best_of(fn: Callable[[], None], repeats: int = REPEATS) -> float:
-    best = math.inf
+def best_of_interleaved(
+    fns: dict[str, Callable[[], object]], repeats: int = REPEATS
+) -> dict[str, float]:
+    """Minimum time of each function over ``repeats`` rounds, the functions taking turns."""
+    best = dict.fromkeys(fns, math.inf)
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
     return best
 
 
@@ -149,25 +154,26 @@ def main() -> None:
         for w in rows:
             pinv @ w
 
-    run(handled), run(plain), run_dls(), run_numpy_dls()  # warm-up (JIT, caches)
-    per_step = {
-        "handled_call": best_of(lambda: run(handled)) / N_STEPS,
-        "plain_call": best_of(lambda: run(plain)) / N_STEPS,
-        "dls_call": best_of(run_dls) / N_STEPS,
-        "dls_numpy_call": best_of(run_numpy_dls) / N_STEPS,
-        "bare_pinv_product_call": best_of(run_bare) / N_STEPS,
-    }
     out = np.empty(kern.OUT_SIZE)
     dout = np.empty(kern.DLS_OUT_SIZE)
     omega0 = np.full(12, model.weight_n / 12 / model.c_f)
     jac, gram, err = np.zeros((6, 18)), np.zeros((6, 6)), np.zeros(6)
     u = np.empty(24)
-    args_h = (handled._pinv, handled._arm_axes, handled._bias, handled._cfg, W, DT_S, out)
+    args_h = (*handled.kernel_arrays(), W, DT_S, out)
     args_d = (dls._A, dls._cfg, W, omega0, DT_S, jac, gram, err, dout)
-    _loop_paper(*args_h), _loop_dls(*args_d), _loop_bare(pinv, W, u)
-    per_step["handled_kernel"] = best_of(lambda: _loop_paper(*args_h)) / N_STEPS
-    per_step["dls_kernel"] = best_of(lambda: _loop_dls(*args_d)) / N_STEPS
-    per_step["bare_pinv_product_kernel"] = best_of(lambda: _loop_bare(pinv, W, u)) / N_STEPS
+    fns: dict[str, Callable[[], object]] = {
+        "handled_call": lambda: run(handled),
+        "plain_call": lambda: run(plain),
+        "dls_call": run_dls,
+        "dls_numpy_call": run_numpy_dls,
+        "bare_pinv_product_call": run_bare,
+        "handled_kernel": lambda: _loop_paper(*args_h),
+        "dls_kernel": lambda: _loop_dls(*args_d),
+        "bare_pinv_product_kernel": lambda: _loop_bare(pinv, W, u),
+    }
+    for fn in fns.values():  # warm-up (JIT compile or cache load)
+        fn()
+    per_step = {k: v / N_STEPS for k, v in best_of_interleaved(fns).items()}
 
     for name, seconds in per_step.items():
         print(json.dumps({"benchmark": "allocation_step", "method": name,
