@@ -57,18 +57,24 @@ def bench_physics_step(model: VehicleModel, n_fast: int, n_ref: int) -> None:
 
 
 def bench_full_loop(model: VehicleModel, sim_s: float, ref_sim_s: float) -> None:
+    # Wall clock and this process's CPU time: on a shared machine the CPU-time figure is the
+    # one-core cost; the wall-clock one includes waiting for the core.
     sim = hovering_sim(model)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     Runner(sim, speed=None).run(sim_s)
     rtf = sim_s / (time.perf_counter() - t0)
+    rtf_cpu = sim_s / (time.process_time() - c0)
     ref = hovering_sim(model, use_reference=True)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     Runner(ref, speed=None).run(ref_sim_s)
     ref_rtf = ref_sim_s / (time.perf_counter() - t0)
+    ref_rtf_cpu = ref_sim_s / (time.process_time() - c0)
     emit(benchmark="full_loop_lockstep", physics_hz=sim.config.physics_rate_hz,
          control_hz=sim.config.control_rate_hz, real_time_factor=rtf,
+         real_time_factor_cpu=rtf_cpu,
          baseline="same loop, plain numpy physics step", baseline_real_time_factor=ref_rtf,
-         speedup=rtf / ref_rtf, target_real_time_factor=100.0)
+         baseline_real_time_factor_cpu=ref_rtf_cpu, speedup=rtf_cpu / ref_rtf_cpu,
+         target_real_time_factor=100.0)
 
 
 def bench_real_time(model: VehicleModel, sim_s: float) -> None:

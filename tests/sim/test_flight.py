@@ -253,3 +253,21 @@ def test_compiled_control_period_matches_the_plain_controller_and_allocator() ->
     np.testing.assert_allclose(sims[0].engine.x, sims[1].engine.x, rtol=0, atol=1e-8)
     a, b = sims[0].snapshot(), sims[1].snapshot()
     np.testing.assert_allclose(a.desired_wrench_b, b.desired_wrench_b, rtol=0, atol=1e-6)
+
+
+def test_offboard_large_pose_step_is_flown_without_losing_control() -> None:
+    from voliro_sim.so3 import quat_from_axis_angle
+
+    sim = airborne_sim()
+    # 3 m away and upside down in one step: the leash paces what the controller is asked.
+    target = Setpoint.hold(np.array([3.0, 0.0, 2.0]),
+                           quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), math.pi))
+    sim.set_offboard_setpoint(target)
+    assert sim.set_mode(FlightMode.OFFBOARD).accepted
+    for _ in range(750):  # 15 s at 50 Hz
+        sim.set_offboard_setpoint(target)
+        sim.run_for(0.02)
+    s = sim.snapshot()
+    assert not s.crashed and s.mode == FlightMode.OFFBOARD
+    np.testing.assert_allclose(s.true_state.position_m, [3.0, 0.0, 2.0], atol=0.02)
+    assert s.setpoint is not None and s.setpoint.position_m[0] == 3.0  # reported as requested

@@ -37,7 +37,7 @@ from voliro_sim.flight.modes import (
     FlightMode,
 )
 from voliro_sim.flight.params import ParameterStore
-from voliro_sim.flight.profiles import Descent, PoseLeg, yaw_only
+from voliro_sim.flight.profiles import Descent, PoseLeg, leash, yaw_only
 from voliro_sim.model import VehicleModel
 from voliro_sim.model.params import ControllerParams, SingularityParams
 from voliro_sim.physics.layout import FloatArray
@@ -61,6 +61,12 @@ TRANSFER_ATT_TOL_RAD = math.radians(3.0)
 # Anti-windup: limits of the integrated position (m s) and attitude (rad s) errors.
 INT_POS_LIMIT = 0.5
 INT_ATT_LIMIT = 0.2
+# Setpoint leash: the setpoint used for control stays within these of the estimate (the
+# reported setpoint is the requested one). 0.15 m at k_p = 49 is 7 m/s^2 of demand; 0.1 rad of
+# attitude error turns the body at about k_R / k_omega x 0.1 = 0.75 rad/s, which the
+# rate-limited tilt arms (4 rad/s) can follow; beyond, they could not and thrust is lost.
+LEASH_POS_M = 0.15
+LEASH_ATT_RAD = 0.1
 # Landing: the descent setpoint stops this far below the floor (keeps the vehicle pressed
 # down until the land detector cuts the motors, without asking for a large downward force).
 LAND_FLOOR_M = -0.1
@@ -194,7 +200,7 @@ class FlightSoftware:
                 f"Arming denied: battery critically low ({100 * battery_remaining:.0f}%)"
             )
         est = self._est
-        if est is None or not _finite(est):
+        if est is None or not math.isfinite(float(fc.pack_state(est, np.zeros(13)).sum())):
             return self._refuse("Arming denied: no valid state estimate")
         if rotation_angle_rad(est.R, quat_to_rot(yaw_only(est.quat_wxyz))) > math.radians(
             ARMING_MAX_TILT_DEG
@@ -367,7 +373,8 @@ class FlightSoftware:
         """One control period: failsafes, mode logic, setpoint, control and allocation."""
         self._time_s = time_s
         self._est = est
-        ok = _finite(est)
+        # One reduction over the packed estimate: a NaN or inf anywhere makes the sum non-finite.
+        ok = math.isfinite(float(fc.pack_state(est, self._est_buf).sum()))
         v = est.velocity_m_s
         speed = math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
         self._on_ground = ok and est.position_m[2] < LANDED_HEIGHT_M and speed < LANDED_SPEED_M_S
@@ -384,22 +391,23 @@ class FlightSoftware:
             return self._idle(alpha_meas_rad, armed=True)
         st = self.status
         st.setpoint = sp
+        sp = leash(sp, est.position_m, est.quat_wxyz, LEASH_POS_M, LEASH_ATT_RAD)
         if self.use_compiled:
             a = self.allocator
             k_t = fc.control_step(
-                fc.pack_state(est, self._est_buf), fc.pack_setpoint(sp, self._sp_buf), self._cp,
+                self._est_buf, fc.pack_setpoint(sp, self._sp_buf), self._cp,
                 self._integ, self.airborne, self.dt_s, a._pinv, a._arm_axes, a._bias, a._cfg,
                 alpha_meas_rad, self._aout, self._res,
             )
             if k_t < 0.0:
                 raise ValueError("desired wrench is not finite")
+            # Views of the result buffer, valid until the next period (snapshot() copies them).
             r = self._res
-            st.desired_wrench_b = r[fc.R_WRENCH : fc.R_WRENCH + 6].copy()
-            st.alpha_cmd_rad = r[fc.R_ALPHA : fc.R_ALPHA + 6].copy()
+            st.desired_wrench_b = r[fc.R_WRENCH : fc.R_WRENCH + 6]
+            st.alpha_cmd_rad = r[fc.R_ALPHA : fc.R_ALPHA + 6]
             st.k_t = k_t
-            st.k_alpha = r[fc.R_KALPHA : fc.R_KALPHA + 6].copy()
-            return ActuatorCommand(st.alpha_cmd_rad.copy(), r[fc.R_OMEGA : fc.R_OMEGA + 12].copy(),
-                                   armed=True)
+            st.k_alpha = r[fc.R_KALPHA : fc.R_KALPHA + 6]
+            return ActuatorCommand(st.alpha_cmd_rad, r[fc.R_OMEGA : fc.R_OMEGA + 12], armed=True)
         out = self.controller.update(est, sp)
         wrench = out.wrench_b.copy()
         if self.airborne:
@@ -434,6 +442,8 @@ class FlightSoftware:
         self._integ[:] = 0.0
 
     def _battery_failsafe(self, remaining: float) -> None:
+        if self._bat_warned and self._bat_crit:
+            return
         if remaining < float(self.params.get("BAT_LOW_THR")) and not self._bat_warned:
             self._bat_warned = True
             self.say(SEVERITY_WARNING, f"Low battery: {100 * remaining:.0f}% remaining")
@@ -521,9 +531,3 @@ class FlightSoftware:
         self._touchdown_s = None
         return descent.sample(t)
 
-
-def _finite(est: KinematicState) -> bool:
-    # One reduction instead of four: a NaN or inf anywhere makes the sum non-finite.
-    total = (float(est.position_m.sum()) + float(est.velocity_m_s.sum())
-             + float(est.quat_wxyz.sum()) + float(est.angular_velocity_rad_s.sum()))
-    return math.isfinite(total)

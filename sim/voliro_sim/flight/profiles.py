@@ -111,3 +111,40 @@ class Descent:
             v[2] = -self.speed_m_s
         p[2] = max(z, self.floor_m)
         return Setpoint(position_m=p, velocity_m_s=v, quat_wxyz=self.q.copy())
+
+
+def leash(sp: Setpoint, est_pos_m: FloatArray, est_quat_wxyz: FloatArray, max_pos_m: float,
+          max_att_rad: float) -> Setpoint:
+    """The setpoint pulled to within max_pos_m and max_att_rad of the estimate.
+
+    A far setpoint (an offboard step, a hold after a disturbance) would otherwise ask for a
+    wrench the rate-limited tilt arms cannot follow; PX4 likewise limits what its position
+    controller demands. Within the leash the setpoint is returned unchanged (same object).
+    """
+    d = sp.position_m - est_pos_m
+    dist = math.sqrt(float(d[0]) ** 2 + float(d[1]) ** 2 + float(d[2]) ** 2)
+    q_sp = sp.quat_wxyz
+    dot = abs(float(np.dot(q_sp, est_quat_wxyz)))
+    angle = 2.0 * math.acos(min(1.0, dot))
+    if dist <= max_pos_m and angle <= max_att_rad:
+        return sp
+    pos = sp.position_m
+    if dist > max_pos_m:
+        pos = est_pos_m + d * (max_pos_m / dist)
+    quat = q_sp
+    if angle > max_att_rad:
+        q0 = np.asarray(est_quat_wxyz, dtype=np.float64)
+        q1 = q_sp if float(np.dot(q_sp, q0)) >= 0.0 else -q_sp
+        R0 = quat_to_rot(q0)
+        E = R0.T @ quat_to_rot(q1)
+        axis = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+        n = float(np.linalg.norm(axis))
+        if n > 1e-9:
+            quat = quat_mul(q0, quat_from_axis_angle(axis / n, max_att_rad))
+    return Setpoint(
+        position_m=np.array(pos, dtype=np.float64),
+        velocity_m_s=sp.velocity_m_s, acceleration_m_s2=sp.acceleration_m_s2,
+        quat_wxyz=np.array(quat, dtype=np.float64),
+        angular_velocity_rad_s=sp.angular_velocity_rad_s,
+        angular_acceleration_rad_s2=sp.angular_acceleration_rad_s2,
+    )

@@ -94,6 +94,7 @@ class Simulator:
         self._ext_force_w: FloatArray = np.zeros(3)
         self._ext_torque_b: FloatArray = np.zeros(3)
         self._ext_until_s = math.inf
+        self._disturbance_dirty = True  # push wind/external wrench to the physics next period
         counts = self.config.servo_encoder_counts_per_rev
         self._encoder_step_rad = 2.0 * math.pi / counts if counts > 0 else 0.0
         self._estimate = self.estimator.estimate(self.engine.hist, self.engine.newest)
@@ -139,10 +140,12 @@ class Simulator:
 
     def _control(self) -> None:
         t = self.time_s
-        wind = self.wind.update(1.0 / self.config.control_rate_hz)
         if t >= self._ext_until_s:
             self.clear_external_wrench()
-        self.engine.set_disturbance(wind, self._ext_force_w, self._ext_torque_b)
+        if self.wind.gust_std_m_s > 0.0 or self._disturbance_dirty:
+            wind = self.wind.update(1.0 / self.config.control_rate_hz)
+            self.engine.set_disturbance(wind, self._ext_force_w, self._ext_torque_b)
+            self._disturbance_dirty = False
         self._estimate = self.estimator.estimate(self.engine.hist, self.engine.newest)
         cmd = self.fsw.update(t, self._estimate, self.alpha_meas_rad, self.engine.crashed,
                               self.battery_remaining)
@@ -153,7 +156,12 @@ class Simulator:
     def alpha_meas_rad(self) -> FloatArray:
         alpha = self.engine.alpha_rad
         q = self._encoder_step_rad
-        return np.round(alpha / q) * q if q > 0.0 else alpha.copy()
+        if q <= 0.0:
+            return alpha.copy()
+        out = np.multiply(alpha, 1.0 / q)
+        np.rint(out, out=out)
+        out *= q
+        return out
 
     @property
     def battery_remaining(self) -> float:
@@ -248,11 +256,13 @@ class Simulator:
         self._ext_force_w, self._ext_torque_b = f.copy(), tq.copy()
         self._ext_until_s = math.inf if duration_s is None else self.time_s + duration_s
         self.engine.set_disturbance(self.engine.cmd[C_WIND : C_WIND + 3].copy(), f, tq)
+        self._disturbance_dirty = True
 
     def clear_external_wrench(self) -> None:
         self._ext_force_w = np.zeros(3)
         self._ext_torque_b = np.zeros(3)
         self._ext_until_s = math.inf
+        self._disturbance_dirty = True
 
     def set_wind(self, mean_m_s: ArrayLike, gust_std_m_s: float | None = None) -> None:
         """Mean wind (world ENU, m/s) and optionally the gust standard deviation."""
@@ -264,3 +274,4 @@ class Simulator:
             if not (math.isfinite(gust_std_m_s) and gust_std_m_s >= 0.0):
                 raise ValueError("gust standard deviation must be finite and >= 0")
             self.wind.gust_std_m_s = gust_std_m_s
+        self._disturbance_dirty = True
