@@ -119,20 +119,27 @@ def test_mavsdk_connect_fly_offboard_params_and_download_log(
         )
         assert telemetry.in_air()
 
-        # Offboard: stream setpoints first (PX4 semantics), then start; fly 0.1 m north.
-        target = PositionNedYaw(0.1, 0.0, -takeoff_alt_m, 90.0)  # heading east = current
+        # Offboard: stream setpoints first (PX4 semantics), then start; fly 0.3 m north,
+        # 0.2 m east and turn from heading 90 deg (body x east) to 60 deg.
+        target = PositionNedYaw(0.3, 0.2, -takeoff_alt_m, 60.0)
         for _ in range(10):
             offboard.set_position_ned(target)
             time.sleep(0.02)
         offboard.start()
         assert sim.snapshot().mode == FlightMode.OFFBOARD
 
-        def _near_target() -> bool:
+        def _at_target() -> bool:
             offboard.set_position_ned(target)
             p = telemetry.position_velocity_ned().position
-            return abs(p.north_m - 0.1) < 0.01 and abs(p.east_m) < 0.01
+            yaw_deg = telemetry.attitude_euler().yaw_deg
+            return (
+                abs(p.north_m - 0.3) < 0.02
+                and abs(p.east_m - 0.2) < 0.02
+                and abs(p.down_m + takeoff_alt_m) < 0.02
+                and abs(yaw_deg - 60.0) < 2.0
+            )
 
-        _until(_near_target, 15.0, "offboard target")
+        _until(_at_target, 20.0, "offboard target position and heading")
         offboard.stop()
 
         # Land; the flight software disarms on the ground, which closes the onboard log.
@@ -164,7 +171,7 @@ def test_mavsdk_connect_fly_offboard_params_and_download_log(
         assert not u.file_corruption
         pos_log = u.get_dataset("vehicle_local_position").data
         assert min(pos_log["z"]) < -0.9 * takeoff_alt_m  # the flight is in the log (NED)
-        assert max(pos_log["x"]) > 0.05  # including the offboard leg north
+        assert max(pos_log["x"]) > 0.25  # including the offboard leg north
         assert u.initial_parameters["VX_KP"] == pytest.approx(26.0)
     finally:
         drone.destroy()
