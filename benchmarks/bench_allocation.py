@@ -9,9 +9,11 @@ Measured at two levels:
   checks, dispatch into the compiled kernel and building the AllocationResult);
 * "kernel": the compiled step functions called from a compiled loop: the arithmetic alone,
   the figure that matters on a flight controller.
-Baselines: the bare product A^+ @ w (numpy call; and compiled), and DLS in two forms, our
-compiled derivative-level step (hand-written Cholesky) and the textbook numpy form
-(J built with numpy, np.linalg.solve of the 6x6 system every step).
+Kernels are also timed on a smooth "cruise" sequence, where the tilt reaches its target every
+step and the paper's step needs no sin/cos. Baselines: the bare product A^+ @ w (numpy call;
+and compiled), and DLS in two forms, our compiled derivative-level step (hand-written
+Cholesky) and the textbook numpy form (J built with numpy, np.linalg.solve of the 6x6 system
+every step).
 """
 
 from __future__ import annotations
@@ -47,6 +49,15 @@ def wrench_sequence(model: VehicleModel, n: int, seed: int = 0) -> np.ndarray:
     w[:, :3] += np.cumsum(rng.normal(0.0, 0.2, (n, 3)), axis=0)
     w[:, 3:] = rng.normal(0.0, 0.5, (n, 3))
     return w
+
+
+def smooth_sequence(model: VehicleModel, n: int, seed: int = 1) -> np.ndarray:
+    """Cruise: a steady lateral force with slow drift (the tilt reaches its target every step)."""
+    rng = np.random.default_rng(seed)
+    w = np.zeros((n, 6))
+    w[:, 0] = 0.4 * model.weight_n
+    w[:, 2] = model.weight_n
+    return w + np.cumsum(rng.normal(0.0, 0.02, (n, 6)), axis=0)
 
 
 def best_of_interleaved(
@@ -161,6 +172,9 @@ def main() -> None:
     u = np.empty(24)
     args_h = (*handled.kernel_arrays(), W, DT_S, out)
     args_d = (dls._A, dls._cfg, W, omega0, DT_S, jac, gram, err, dout)
+    W_smooth = smooth_sequence(model, N_STEPS)
+    args_hs = (*handled.kernel_arrays(), W_smooth, DT_S, out)
+    args_ds = (dls._A, dls._cfg, W_smooth, omega0, DT_S, jac, gram, err, dout)
     fns: dict[str, Callable[[], object]] = {
         "handled_call": lambda: run(handled),
         "plain_call": lambda: run(plain),
@@ -170,6 +184,8 @@ def main() -> None:
         "handled_kernel": lambda: _loop_paper(*args_h),
         "dls_kernel": lambda: _loop_dls(*args_d),
         "bare_pinv_product_kernel": lambda: _loop_bare(pinv, W, u),
+        "handled_kernel_smooth": lambda: _loop_paper(*args_hs),
+        "dls_kernel_smooth": lambda: _loop_dls(*args_ds),
     }
     for fn in fns.values():  # warm-up (JIT compile or cache load)
         fn()
@@ -186,6 +202,8 @@ def main() -> None:
         "handled_over_bare_call": h / per_step["bare_pinv_product_call"],
         "dls_over_handled_kernel": per_step["dls_kernel"] / hk,
         "handled_over_bare_kernel": hk / per_step["bare_pinv_product_kernel"],
+        "dls_over_handled_kernel_smooth": per_step["dls_kernel_smooth"]
+        / per_step["handled_kernel_smooth"],
         "steps_per_second_handled_call": 1.0 / h,
         "real_time_factor_at_250hz_handled_call": 1.0 / (h * 250.0),
     }

@@ -86,6 +86,9 @@ def paper_step(
             if phi < phi_t:
                 k_t = (1.0 - phi / phi_t) ** 2
     bias_rad = k_t * cfg[CFG_C_T]
+    # sin/cos of the bias, once per step (it is +-bias_rad on every arm).
+    sin_bias = math.sin(bias_rad) if bias_rad != 0.0 else 0.0
+    cos_bias = math.cos(bias_rad) if bias_rad != 0.0 else 1.0
     unwind_max = cfg[CFG_OMEGA_U] * dt_s
     max_step = cfg[CFG_RATE] * dt_s
     omega_sq_max = cfg[CFG_OMEGA_MAX]
@@ -118,6 +121,7 @@ def paper_step(
                 elif a_prev < 0.0:
                     d += unwind
         # 6. tilt-rate limit.
+        reached = k_a == 0.0 and -max_step <= d <= max_step
         if d > max_step:
             d = max_step
         elif d < -max_step:
@@ -125,9 +129,17 @@ def paper_step(
         a = a_prev + d
         out[OUT_ALPHA + i] = a
         out[OUT_K_ALPHA + i] = k_a
-        # 7. project each rotor's (sin, cos) pair onto the limited tilt angle.
-        sa = math.sin(a)
-        ca = math.cos(a)
+        # 7. project each rotor's (sin, cos) pair onto the limited tilt angle. When the arm
+        # reaches its target this step (the common case), sin/cos of alpha = target are the
+        # normalised summed pair rotated by the bias: no trigonometric calls.
+        r_sum = math.sqrt(s_sum * s_sum + c_sum * c_sum)
+        if reached and r_sum > 0.0:
+            sb = bias[i] * sin_bias
+            sa = (s_sum * cos_bias + c_sum * sb) / r_sum
+            ca = (c_sum * cos_bias - s_sum * sb) / r_sum
+        else:
+            sa = math.sin(a)
+            ca = math.cos(a)
         for j in (up, lo):
             om = sa * out[OUT_U + 2 * j] + ca * out[OUT_U + 2 * j + 1]
             if om < 0.0:
