@@ -442,14 +442,15 @@ class MavlinkEndpoint:
         return self._send_requested(ls, addr, mavlink.MAVLINK_MSG_ID_PROTOCOL_VERSION)
 
     def _autopilot_version(self, mav: Any) -> Any:
-        custom = (self.config.ver_sw or _package_version()).encode()[:8].ljust(8, b"\0")
+        # flight_sw_version: the PX4 release whose behaviour is followed; the simulator's own
+        # version goes in middleware_sw_version (same encoding).
         return mav.autopilot_version_encode(
             CAPABILITIES,
             PX4_COMPAT_VERSION,
-            PX4_COMPAT_VERSION,
+            _encode_version(self.config.ver_sw or _package_version()),
             0,
             0,
-            list(custom),
+            [0] * 8,
             [0] * 8,
             [0] * 8,
             0,
@@ -677,6 +678,12 @@ def _param_id(msg: Any) -> str:
     if isinstance(pid, bytes):
         pid = pid.decode("ascii", "replace")
     return str(pid).split("\0", 1)[0][:PARAM_ID_LEN]
+
+
+def _encode_version(text: str) -> int:
+    """'1.2.3...' as major << 24 | minor << 16 | patch << 8 | 255 (release), PX4's encoding."""
+    parts = [int(p) if p.isdigit() else 0 for p in text.split(".")[:3]] + [0, 0, 0]
+    return (parts[0] & 0xFF) << 24 | (parts[1] & 0xFF) << 16 | (parts[2] & 0xFF) << 8 | 0xFF
 
 
 def _package_version() -> str:
