@@ -19,7 +19,7 @@ from voliro_sim.trajectory import (
     load_trajectory,
     validate_trajectory,
 )
-from voliro_sim.trajectory.validation import feed_forward_wrench
+from voliro_sim.trajectory.validation import combined_wrench_usage, feed_forward_wrench
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples"
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
@@ -114,7 +114,7 @@ def test_validate_force_envelope_violation_is_reported(model: VehicleModel) -> N
     traj = _move(0.8, (3.0, 0.0, 1.5))
     limits = replace(LOOSE, envelope_fraction=0.8)
     issues = validate_trajectory(traj, model, limits)
-    assert _fields(issues) == {"force"}
+    assert _fields(issues) == {"force", "wrench"}  # the combined check agrees
     assert issues[0].index == 1 and "envelope" in (issues[0].limit or "")
     # the required force at the peak is really beyond 80 % of the vehicle's
     F = feed_forward_wrench(model, traj.sample_many([issues[0].t_s]))[0, :3]
@@ -132,6 +132,33 @@ def test_validate_torque_envelope_violation_is_reported(model: VehicleModel) -> 
     tau = feed_forward_wrench(model, traj.sample_many([iss.t_s]))[0, 3:]
     env = torque_envelope_physical(model, (tau / np.linalg.norm(tau))[None, :], limit="limit")
     assert np.linalg.norm(tau) > 0.8 * env[0]
+
+
+def test_validate_force_and_torque_together_beyond_envelope_is_reported(
+    model: VehicleModel,
+) -> None:
+    # roll 60 deg in 0.2 s and back while hovering: force (weight) about 46 % and torque about
+    # 58 % of their own envelopes, but together about 71 % of the wrench envelope
+    traj = _rotate(0.2, (1.0, 0.0, 0.0), 60.0)
+    issues = validate_trajectory(traj, model, replace(LOOSE, envelope_fraction=0.64))
+    assert "wrench" in _fields(issues) and not {"force", "torque"} & _fields(issues)
+    issues = [i for i in issues if i.field == "wrench"]  # (tilt_rate: arms swung round too)
+    assert issues[0].limit == "0.64 x physical wrench envelope at the rotor limit"
+    w = feed_forward_wrench(model, traj.sample_many([issues[0].t_s]))
+    assert combined_wrench_usage(model, w)[0] > 0.64
+
+
+def test_combined_wrench_usage_matches_single_envelopes_and_convexity(model: VehicleModel) -> None:
+    up = np.array([[0.0, 0.0, 1.0]])
+    roll = np.array([[1.0, 0.0, 0.0]])
+    s_f = force_envelope_physical(model, up, limit="limit")[0]
+    s_t = torque_envelope_physical(model, roll, limit="limit")[0]
+    pure = combined_wrench_usage(
+        model, np.array([[0, 0, 0.5 * s_f, 0, 0, 0], [0, 0, 0, 0.5 * s_t, 0, 0]])
+    )
+    np.testing.assert_allclose(pure, 0.5, rtol=1e-3)
+    both = combined_wrench_usage(model, np.array([[0, 0, 0.4 * s_f, 0.4 * s_t, 0, 0]]))[0]
+    assert 0.4 < both <= 0.8 + 1e-6  # at least each part, at most their sum (convex set with 0)
 
 
 def test_validate_tilt_rate_violation_names_arm(model: VehicleModel) -> None:

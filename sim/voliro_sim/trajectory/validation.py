@@ -15,7 +15,10 @@ checks, in this order:
    tau_b = J omega_dot + omega x J omega (the paper's eq. f_d and Euler's equation), must lie
    within ``envelope_fraction`` of the vehicle's physical envelope along its own direction
    (``voliro_sim.analysis.force_envelope_physical`` / ``torque_envelope_physical`` at the
-   80 % rotor limit), leaving the controller headroom for corrections;
+   80 % rotor limit), leaving the controller headroom for corrections; and force and torque
+   together must lie within that fraction of the 6-D wrench envelope along the wrench's own
+   direction (``voliro_sim.analysis.ray_maximum``, the same SOCP, exact per sample where the
+   cheap sufficient test "force usage + torque usage <= fraction" fails);
 5. the tilt-rate limit: the paper's allocator (``SingularityHandlingAllocator``) is run along
    the samples on that wrench with its rate limit lifted, and the tilt rate each arm would
    need is compared with ``tilt_rate_fraction`` x ``model.tilt_rate_limit_rad_s``. Excluded,
@@ -40,6 +43,12 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from voliro_sim.allocation import SingularityHandlingAllocator
+from voliro_sim.analysis import (
+    force_envelope_physical,
+    ray_maximum,
+    rotor_thrust_limit_n,
+    torque_envelope_physical,
+)
 from voliro_sim.model import VehicleModel
 from voliro_sim.trajectory import so3_chart as ch
 from voliro_sim.trajectory.core import Trajectory, TrajectorySamples
@@ -55,6 +64,8 @@ ENVELOPE_NEIGHBOURS = 3
 # A rate limit high enough never to bind, for the tilt-rate check (the setter wants finite).
 _UNLIMITED_RATE_RAD_S = 1e9
 _SETTLE_STEPS = 25
+# Samples given the exact combined force+torque SOCP at most (about 1 ms each).
+MAX_COMBINED_RAYS = 2000
 
 
 @dataclass(frozen=True)
@@ -248,8 +259,6 @@ class _EnvelopeTable:
     """The physical force and torque envelopes of one model, tabulated over directions."""
 
     def __init__(self, model: VehicleModel) -> None:
-        from voliro_sim.analysis import force_envelope_physical, torque_envelope_physical
-
         n = ENVELOPE_TABLE_DIRECTIONS
         i = np.arange(n) + 0.5
         z = 1.0 - 2.0 * i / n
@@ -296,6 +305,7 @@ def _check_envelope(
 ) -> None:
     table = _envelope_table(model)
     frac = lim.envelope_fraction
+    usages: list[FloatArray] = []
     for part, tab, field, unit in (
         (wrench[:, :3], table.force_n, "force", "N"),
         (wrench[:, 3:], table.torque_nm, "torque", "N m"),
@@ -313,6 +323,63 @@ def _check_envelope(
 
         limit = f"{frac:g} x physical {field} envelope at the rotor limit"
         _report_runs(col, traj, s.t_s, usage > frac, usage, field, limit, describe)
+        usages.append(usage)
+    _check_combined_wrench(col, traj, s, wrench, model, lim, usages[0] + usages[1])
+
+
+def combined_wrench_usage(model: VehicleModel, wrench: FloatArray) -> FloatArray:
+    """|w| / s*(w/|w|) (N,) for body wrenches w = [F, tau] (N, 6): the fraction of the
+    physical 6-D wrench envelope along each wrench's own direction at the rotor limit
+    (the SOCP of ``voliro_sim.analysis.ray_maximum``; 0 for a zero wrench)."""
+    mag = np.linalg.norm(wrench, axis=1)
+    out = np.zeros(mag.shape)
+    nz = mag > 1e-9
+    if nz.any():
+        B = model.allocation_matrix() / model.c_f  # per-rotor thrust vectors (N) -> wrench
+        best = ray_maximum(B, rotor_thrust_limit_n(model, "limit"), wrench[nz] / mag[nz, None])
+        out[nz] = mag[nz] / best.upper
+    return out
+
+
+def _check_combined_wrench(
+    col: IssueCollector,
+    traj: Trajectory,
+    s: TrajectorySamples,
+    wrench: FloatArray,
+    model: VehicleModel,
+    lim: TrajectoryLimits,
+    usage_sum: FloatArray,
+) -> None:
+    """Force and torque together. The wrench set is convex and holds 0, so force usage plus
+    torque usage <= fraction already proves the scaled wrench feasible; only the samples
+    failing that cheap test get the exact SOCP (at most MAX_COMBINED_RAYS of them, evenly
+    spread, and always the worst)."""
+    frac = lim.envelope_fraction
+    idx = np.flatnonzero(usage_sum > frac)
+    if idx.size == 0:
+        return
+    if idx.size > MAX_COMBINED_RAYS:
+        keep = np.unique(
+            np.concatenate(
+                [
+                    np.linspace(0, idx.size - 1, MAX_COMBINED_RAYS - 1).astype(int),
+                    [int(np.argmax(usage_sum[idx]))],
+                ]
+            )
+        )
+        idx = idx[keep]
+    usage = np.zeros(len(s))
+    usage[idx] = combined_wrench_usage(model, wrench[idx])
+
+    def describe(k: int) -> str:
+        F, tau = np.linalg.norm(wrench[k, :3]), np.linalg.norm(wrench[k, 3:])
+        return (
+            f"needs body force {F:.3g} N with torque {tau:.3g} N m together, "
+            f"{100 * usage[k]:.0f} % of what the vehicle can produce in that combination"
+        )
+
+    limit = f"{frac:g} x physical wrench envelope at the rotor limit"
+    _report_runs(col, traj, s.t_s, usage > frac, usage, "wrench", limit, describe)
 
 
 def _check_tilt_rate(
