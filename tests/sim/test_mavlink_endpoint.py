@@ -806,3 +806,38 @@ def test_mavlink_log_request_unknown_id_statustext(vehicle: Vehicle) -> None:
     c.drain()
     c.send(c.mav.log_request_data_encode(1, 1, 7, 0, 90))
     assert "log 7" in c.statustexts(1.5)
+
+
+def test_mavlink_non_finite_state_skips_samples_loop_survives(tmp_path: Path) -> None:
+    import dataclasses
+
+    from voliro_sim.types import KinematicState
+
+    sim = Simulator(VehicleModel.default(), seed=2)
+    with _udp_socket() as sink:
+        port = sink.getsockname()[1]
+        endpoint = MavlinkEndpoint(
+            sim,
+            EndpointConfig(
+                gcs_port=port, api_port=port, gcs_bind_port=0, api_bind_port=0, log_dir=None
+            ),
+        )
+        real_snapshot = sim.snapshot
+
+        def diverged() -> Any:
+            nan3 = np.full(3, math.nan)
+            est = KinematicState(
+                position_m=nan3,
+                velocity_m_s=nan3,
+                quat_wxyz=np.full(4, math.nan),
+                angular_velocity_rad_s=nan3,
+            )
+            return dataclasses.replace(real_snapshot(), estimate=est)
+
+        sim.snapshot = diverged  # type: ignore[method-assign]
+        with endpoint:
+            for _ in range(300):  # 1.2 s of simulated time: every stream comes due
+                sim.step_control_period()
+                endpoint.on_tick(sim)
+        assert endpoint.stream_errors > 0  # GLOBAL_POSITION_INT cannot carry NaN
+        assert endpoint.gcs.stats.sent > 100  # the other streams still went out

@@ -144,6 +144,7 @@ class MavlinkEndpoint:
         self._param_names: list[str] = list(sim.params.names())
         self._param_index = {n: i for i, n in enumerate(self._param_names)}
         self.started = False
+        self.stream_errors = 0  # stream samples skipped because a value could not be encoded
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -206,12 +207,21 @@ class MavlinkEndpoint:
                     ls.next_due_s[mid] = max(due + period, t)
                     bufs = packed.get(mid)
                     if bufs is None:
-                        msgs = telemetry.STREAMS[mid][0](ls.link.mav, snap, self._ctx)
-                        bufs = packed[mid] = [ls.link.pack(m) for m in msgs]
+                        bufs = packed[mid] = self._build_stream(ls, mid, snap)
                     for buf in bufs:
                         ls.link.send_packed(buf)
             self._send_params(ls)
             self._send_log_data(ls)
+
+    def _build_stream(self, ls: _LinkState, mid: int, snap: Any) -> list[bytes]:
+        try:
+            msgs = telemetry.STREAMS[mid][0](ls.link.mav, snap, self._ctx)
+        except (ValueError, OverflowError):
+            # A non-finite state (a diverged or crashed simulation) that a field cannot carry:
+            # skip this sample of the stream rather than stop the loop.
+            self.stream_errors += 1
+            return []
+        return [ls.link.pack(m) for m in msgs]
 
     # ------------------------------------------------------------------ dispatch
     def _handle(self, ls: _LinkState, msg: Any, addr: Address) -> None:
