@@ -21,8 +21,17 @@ from voliro_sim.flight.modes import FlightMode
 from voliro_sim.flight.simulator import SimSnapshot, Simulator
 from voliro_sim.model import VehicleModel
 from voliro_sim.physics import SimConfig
-from voliro_sim.so3 import rotation_angle_rad
+from voliro_sim.physics.layout import (
+    H_POS,
+    H_QUAT,
+    O_POWER,
+    O_THRUST,
+    O_WRENCH,
+    X_ENERGY,
+    FloatArray,
+)
 from voliro_sim.trajectory import Trajectory
+from voliro_sim.types import Setpoint
 
 # Take-off and settle before the trajectory: PX4-like take-off, then a short hold.
 SETTLE_S = 2.0
@@ -61,24 +70,41 @@ class TrackingMetrics:
     t_end_s: float = 0.0
 
     def add(self, s: SimSnapshot) -> None:
-        sp = s.setpoint
+        if s.setpoint is None:
+            return
+        self._add(s.time_s, s.true_state.position_m, s.true_state.quat_wxyz, s.setpoint,
+                  s.energy_used_j, float(np.sum(s.rotor_power_w)),
+                  float(np.sum(s.rotor_thrust_n)), s.achieved_wrench_b[:3])
+
+    def add_sim(self, sim: Simulator) -> None:
+        """As ``add(sim.snapshot())`` without building the snapshot (the lockstep hot path)."""
+        sp = sim.fsw.status.setpoint
         if sp is None:
             return
+        e = sim.engine
+        row = e.hist[e.newest]
+        out = e.out
+        self._add(sim.time_s, row[H_POS : H_POS + 3], row[H_QUAT : H_QUAT + 4], sp,
+                  float(e.x[X_ENERGY]), float(out[O_POWER : O_POWER + 12].sum()),
+                  float(out[O_THRUST : O_THRUST + 12].sum()), out[O_WRENCH : O_WRENCH + 3])
+
+    def _add(self, t_s: float, pos: FloatArray, quat: FloatArray, sp: Setpoint, energy_j: float,
+             p_total: float, f_total: float, force_b: FloatArray) -> None:
         if self.energy_start_j is None:
-            self.energy_start_j = s.energy_used_j
-            self.t_start_s = s.time_s
-        self.energy_end_j = s.energy_used_j
-        self.t_end_s = s.time_s
-        ts = s.true_state
-        self.pos_err_m.append(float(np.linalg.norm(ts.position_m - sp.position_m)))
-        self.att_err_deg.append(math.degrees(rotation_angle_rad(ts.R, sp.R)))
-        p_total = float(np.sum(s.rotor_power_w))
-        f_total = float(np.sum(s.rotor_thrust_n))
+            self.energy_start_j = energy_j
+            self.t_start_s = t_s
+        self.energy_end_j = energy_j
+        self.t_end_s = t_s
+        d = pos - sp.position_m
+        self.pos_err_m.append(math.sqrt(float(d @ d)))
+        # Geodesic angle between the attitudes: 2 acos |q . q_sp| (q and -q alike).
+        dot = min(1.0, abs(float(quat @ sp.quat_wxyz)))
+        self.att_err_deg.append(math.degrees(2.0 * math.acos(dot)))
         self.power_w.append(p_total)
         if p_total > 0.0:
             self.eta_p.append(self.hover_power_w / p_total)
         if f_total > 0.0:
-            self.eta_f.append(float(np.linalg.norm(s.achieved_wrench_b[:3])) / f_total)
+            self.eta_f.append(math.sqrt(float(force_b @ force_b)) / f_total)
 
     def result(self) -> dict[str, float]:
         pe = np.asarray(self.pos_err_m)
@@ -156,17 +182,17 @@ def fly_trajectory(
     def advance_until(done: Any, timeout_s: float, record: bool = False) -> bool:
         nonlocal violation
         t_end = sim.time_s + timeout_s
+        e = sim.engine
         while sim.time_s < t_end:
             sim.step_control_period()
-            s = sim.snapshot()
-            if record and s.trajectory_progress > 0.0:
-                metrics.add(s)
-            if s.crashed:
+            if record and sim.fsw.status.trajectory_progress > 0.0:
+                metrics.add_sim(sim)
+            if e.crashed:
                 return False
-            violation = fence.violation(s.true_state.position_m)
+            violation = fence.violation(e.hist[e.newest, H_POS : H_POS + 3])
             if violation is not None:
                 return False
-            if done(s):
+            if done(sim):
                 return True
         return False
 
