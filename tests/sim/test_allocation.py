@@ -322,3 +322,21 @@ def test_dls_damping_from_config_and_reassignable(model: VehicleModel) -> None:
     )
     with pytest.raises(ValueError, match="damping_fraction"):
         allocator.damping_fraction = -1.0
+
+
+def test_kernel_arrays_drive_the_same_step_and_stay_live(model: VehicleModel) -> None:
+    """Fused callers (the flight loop) call the compiled step with kernel_arrays()."""
+    from voliro_sim.allocation import _kernels as kern
+
+    allocator = SingularityHandlingAllocator(model)
+    pinv, axes, bias, cfg = allocator.kernel_arrays()
+    allocator.tilt_rate_limit_rad_s = 2.0  # must reach the live parameter array
+    wrench = np.array([12.0, -5.0, 35.0, 0.3, -0.2, 0.1])
+    alpha_prev = np.array([0.1, -0.2, 0.3, 2.0 * math.pi, -0.5, 0.0])
+    out = np.empty(kern.OUT_SIZE)
+    k_t = kern.paper_step(pinv, axes, bias, cfg, wrench, alpha_prev, DT_S, out)
+    res = allocator.allocate(wrench, alpha_prev, DT_S)
+    assert k_t == res.k_t
+    np.testing.assert_array_equal(out[kern.OUT_ALPHA : kern.OUT_OMEGA], res.alpha_rad)
+    np.testing.assert_array_equal(out[kern.OUT_OMEGA : kern.OUT_U], res.omega_sq)
+    assert np.max(np.abs(res.alpha_rad - alpha_prev)) <= 2.0 * DT_S * (1 + 1e-12)
