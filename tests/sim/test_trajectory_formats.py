@@ -160,6 +160,16 @@ keyframes:
     assert traj.name == "yaml-ok" and traj.n_keyframes == 2
 
 
+def test_parse_yaml_exponent_without_dot_is_a_number() -> None:
+    text = (
+        "keyframes:\n - {t: 0, position: [0, 0, 1.5], quat_wxyz: [1, 0, 0, 0]}\n"
+        " - {t: 2e0, position: [1e-1, 0, 1.5], quat_wxyz: [1, 0, 0, 0]}\n"
+    )
+    traj = parse_trajectory(text, "yaml")
+    assert traj.duration_s == pytest.approx(2.0)
+    assert traj.position_m[1, 0] == pytest.approx(0.1)
+
+
 def test_parse_yaml_syntax_error_names_line() -> None:
     issues = _issues("keyframes:\n  - {t: 0, position: [0, 0\n  - t: 1\n", "yaml")
     assert (

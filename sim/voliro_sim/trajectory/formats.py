@@ -16,6 +16,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -38,6 +39,18 @@ CSV_OPTIONAL_GROUPS = (("vx", "vy", "vz"), ("wx", "wy", "wz"))
 FRAMES = ("world_enu",)
 DOC_KEYS = {"name", "frame", "description", "keyframes"}
 KEYFRAME_KEYS = {"t", "position", "quat_wxyz", "euler_deg", "velocity", "angular_velocity"}
+
+
+class _YamlLoader(yaml.SafeLoader):
+    """SafeLoader that also reads exponent floats without a dot (1e-3, 2E5) as numbers, as
+    YAML 1.2 and JSON do; PyYAML's YAML 1.1 rules would make them strings."""
+
+
+_YamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 def euler_deg_to_quat(
@@ -98,7 +111,7 @@ def parse_trajectory(
         return _from_document(doc, name)
     if fmt == "yaml":
         try:
-            doc = yaml.safe_load(s)
+            doc = yaml.load(s, Loader=_YamlLoader)  # a SafeLoader subclass: no objects
         except yaml.YAMLError as e:
             mark = getattr(e, "problem_mark", None)
             where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
