@@ -225,3 +225,10 @@ def test_operations_override_example_matches_compose() -> None:
     settings = pytest.importorskip("voliro_gcs.settings")
     known = {settings.ENV_PREFIX + n.upper() for n in settings.Settings.model_fields}
     assert set(environment_of(override["services"]["gcs"])) <= known
+
+
+def test_configuration_compose_variables_table_matches_compose() -> None:
+    text = CONFIGURATION.read_text(encoding="utf-8")
+    section = text.split("## Docker Compose variables", 1)[1]
+    table = set(re.findall(r"^\| `(VOLIRO_[A-Z0-9_]+)` \|", section, flags=re.MULTILINE))
+    assert table == interpolation_variables(load_compose())
