@@ -19,7 +19,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from deploy_checks import REPO, interpolation_variables, load_compose
+from deploy_checks import REPO, environment_of, interpolation_variables, load_compose
 from deploy_procs import GCS_CHECK, GCS_MAIN, free_port, process, wait_healthy
 
 OPERATIONS = REPO / "docs" / "operations.md"
@@ -231,4 +231,11 @@ def test_configuration_compose_variables_table_matches_compose() -> None:
     text = CONFIGURATION.read_text(encoding="utf-8")
     section = text.split("## Docker Compose variables", 1)[1]
     table = set(re.findall(r"^\| `(VOLIRO_[A-Z0-9_]+)` \|", section, flags=re.MULTILINE))
-    assert table == interpolation_variables(load_compose())
+    compose = load_compose()
+    passed_through = {  # `NAME:` without a value: taken from the shell / .env as it is
+        name
+        for svc in compose["services"].values()
+        for name, value in environment_of(svc).items()
+        if value is None
+    }
+    assert table == interpolation_variables(compose) | passed_through
