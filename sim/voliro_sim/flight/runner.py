@@ -4,7 +4,9 @@
 simulation itself). ``speed=k`` paces simulated time at k x wall time: after each control
 period (4 ms at the defaults) the runner sleeps until that period's wall-clock due time.
 ``on_tick(sim)`` is called after every control period, where the MAVLink endpoint reads
-snapshots and feeds in commands. ``stop()`` is thread-safe.
+snapshots and feeds in commands. ``stop()`` is thread-safe. If the machine cannot keep up
+(more than ``MAX_CATCH_UP_S`` behind), the schedule is rebased instead of bursting to catch up,
+and the slip is counted in ``overruns``.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import time
 from collections.abc import Callable
 
 from voliro_sim.flight.simulator import Simulator
+
+MAX_CATCH_UP_S = 0.25
 
 
 class Runner:
@@ -32,6 +36,7 @@ class Runner:
         # Lateness of each control period against its wall-clock due time (s), real-time modes.
         self.lateness_s: list[float] = []
         self.record_lateness = False
+        self.overruns = 0
 
     def stop(self) -> None:
         self._stop.set()
@@ -61,3 +66,6 @@ class Runner:
                     now = time.perf_counter()
                 if self.record_lateness:
                     self.lateness_s.append(now - due)
+                if now - due > MAX_CATCH_UP_S:
+                    self.overruns += 1
+                    wall0 += now - due
