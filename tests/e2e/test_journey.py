@@ -146,20 +146,37 @@ def test_live_takeoff_vehicle_moves(page: Any, stack: Stack) -> None:
     expect(page.locator(".bar-value").first).to_have_text(re.compile(r"\d+\.\d W"))
     expect(page.get_by_test_id("live-eta-p")).to_have_text(re.compile(r"\d\.\d{3}"))
     assert int(page.locator("figure.plot").first.get_attribute("data-points") or 0) > 10
-    page.get_by_test_id("view3d-toggle").click()
-    expect(page.get_by_test_id("viser")).to_be_visible()
-    page.wait_for_timeout(4000)  # let viser connect and draw the vehicle
-    # the viewport only: a full-page shot re-renders viser's canvas in software at full height
-    shot(page, "live", full_page=False, timeout_ms=90_000)
-    page.get_by_test_id("view3d-toggle").click()
+    shot_with_3d_view(page, "live")
 
 
-def test_invalid_trajectory_lists_issues_per_sample(page: Any, tmp_path: Path) -> None:
+def shot_with_3d_view(page: Any, name: str) -> None:
+    """Screenshot of Live with the viser view, in a tab of its own that is closed afterwards:
+    without a GPU its software WebGL can stall every tab of the same site."""
+    view = page.context.new_page()
+    try:
+        view.goto(page.url.split("#")[0].split("?")[0] + "?view3d=1#/live")
+        _expect()(view.get_by_test_id("viser")).to_be_visible()
+        _expect()(view.get_by_test_id("hdr-armed")).to_have_text("ARMED")
+        view.wait_for_timeout(4000)  # let viser connect and draw the vehicle
+        # the viewport only: a full-page shot re-renders viser's canvas in software
+        shot(view, name, full_page=False, timeout_ms=90_000)
+    finally:
+        view.close()
+
+
+def test_invalid_trajectory_lists_issues_per_sample(page: Any) -> None:
     expect = _expect()
     page.goto(page.url.split("#")[0] + "#/trajectories")
-    bad = tmp_path / "e2e_bad.csv"
-    bad.write_text(INVALID_CSV)
-    page.set_input_files("#traj-file", str(bad))
+    # dropped on the drop zone, as a person drags a file from the desktop
+    dt = page.evaluate_handle(
+        """([name, text]) => {
+            const dt = new DataTransfer();
+            dt.items.add(new File([text], name, {type: "text/csv"}));
+            return dt;
+        }""",
+        ["e2e_bad.csv", INVALID_CSV],
+    )
+    page.dispatch_event("[data-testid=dropzone]", "drop", {"dataTransfer": dt})
     result = page.get_by_test_id("upload-result")
     expect(result).to_have_text(re.compile("e2e_bad.csv was rejected"))
     items = page.get_by_test_id("issues").locator("li")
@@ -196,6 +213,20 @@ def test_valid_trajectory_previewed_flown_with_progress(
     assert float(progress.evaluate("p => p.value")) == pytest.approx(1.0)
 
 
+def test_builtin_trajectory_aborted_vehicle_holds(page: Any, stack: Stack) -> None:
+    expect = _expect()
+    row = page.locator("tr[data-traj='hover']")
+    expect(row).to_contain_text("built-in")
+    row.get_by_role("button", name="Fly").click()
+    _confirm(page)
+    expect(page.get_by_test_id("exec-state")).to_have_text(
+        re.compile("running: hover"), timeout=30_000
+    )
+    page.get_by_test_id("exec-abort").click()
+    expect(page.get_by_test_id("exec-state")).to_have_text(re.compile("aborted"))
+    wait_for(lambda: stack.state()["mode"] == "HOLD", 30, "the vehicle to hold after abort", stack)
+
+
 def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
     expect = _expect()
     page.goto(page.url.split("#")[0] + "#/live")
@@ -217,7 +248,8 @@ def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
     )
     page.reload()
     row = page.locator("tr[data-flight]").first
-    expect(row).to_contain_text(VALID_NAME)
+    # the catalog names the trajectory flown (the last one: hover, after e2e_square)
+    expect(row).to_contain_text(re.compile(f"hover|{VALID_NAME}"))
     journey["flight_id"] = row.get_attribute("data-flight")
 
 
@@ -290,6 +322,10 @@ def test_flight_delete_needs_confirmation(page: Any) -> None:
     assert flight_id, "no flight found by an earlier test"
     page.goto(page.url.split("#")[0] + "#/flights")
     row = page.locator(f"tr[data-flight='{flight_id}']")
+    row.get_by_role("button", name="Delete").click()
+    page.keyboard.press("Escape")  # the confirmation is a dialog: Esc cancels
+    expect(page.locator("dialog")).to_have_count(0)
+    expect(row).to_have_count(1)
     row.get_by_role("button", name="Delete").click()
     page.get_by_role("button", name="Cancel").click()
     expect(row).to_have_count(1)

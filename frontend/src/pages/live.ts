@@ -20,7 +20,8 @@ const COL = { pos: 0, sp: 3, posErr: 6, attErr: 7, tiltMeas: 8, tiltCmd: 14, n: 
 const VIEW3D_KEY = "voliro.view3d";
 
 function view3dWanted(): boolean {
-  if (new URLSearchParams(location.search).get("view3d") === "0") return false;
+  const q = new URLSearchParams(location.search).get("view3d");
+  if (q === "0" || q === "1") return q === "1";
   try { return localStorage.getItem(VIEW3D_KEY) !== "0"; } catch { return true; }
 }
 
@@ -34,7 +35,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
 
   // --- 3D view ---
   // The viser view renders WebGL in the page's process; without a GPU (software rendering) it
-  // can starve the plots, so it can be hidden (remembered; ?view3d=0 hides it too).
+  // can starve the plots, so it can be hidden (remembered; ?view3d=0 / =1 overrides).
   const viewBox = h("div", { class: "viewer" });
   const viewToggle = h("button", { type: "button", class: "btn", "data-testid": "view3d-toggle" });
   let show3d = view3dWanted();
