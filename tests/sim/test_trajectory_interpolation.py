@@ -108,6 +108,15 @@ def test_trajectory_repeated_keyframe_holds_still() -> None:
     np.testing.assert_allclose(s.velocity_m_s, 0.0, atol=1e-12)
 
 
+def test_trajectory_repeated_attitude_with_rounding_holds_still() -> None:
+    q_a = [0.7071068, 0.0, 0.0, 0.7071068]  # 90 deg yaw, written to 7 decimals
+    q_b = [0.70710678, 0.0, 0.0, 0.70710678]
+    q = [[1, 0, 0, 0], q_a, q_b, [1, 0, 0, 0]]
+    traj = Trajectory([0.0, 3.0, 6.0, 9.0], [[0, 0, 1.5]] * 4, q)
+    s = traj.sample_many(np.linspace(3.0, 6.0, 31))
+    np.testing.assert_allclose(s.angular_velocity_rad_s, 0.0, atol=1e-9)
+
+
 def test_trajectory_given_velocities_are_honoured() -> None:
     v = [[0.0, 0.0, 0.0], [0.5, 0.2, 0.0], [0.0, 0.0, 0.0]]
     w = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]

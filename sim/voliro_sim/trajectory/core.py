@@ -50,6 +50,9 @@ BoolArray = NDArray[np.bool_]
 QUAT_NORM_TOLERANCE = 0.01
 # The shorter arc between keyframes this close to 180 deg apart is ill-defined.
 MAX_KEYFRAME_ROTATION_DEG = 179.0
+# Consecutive keyframes this close are a hold (rounding in a file must not make them a move).
+HOLD_TOLERANCE_M = 1e-6
+HOLD_TOLERANCE_RAD = 1e-6
 
 
 @dataclass(frozen=True)
@@ -313,7 +316,7 @@ class Trajectory:
         # --- position
         sec = np.diff(p, axis=0) / h[:, None]
         anchored, v_anchor, rest = _anchors(
-            self.velocity_m_s, (np.diff(p, axis=0) == 0.0).all(axis=1)
+            self.velocity_m_s, np.linalg.norm(np.diff(p, axis=0), axis=1) <= HOLD_TOLERANCE_M
         )
         v = _spline_slopes(sec, h, anchored, v_anchor)
         a_s, a_e = _hermite3_acc(p[:-1], p[1:], v[:-1], v[1:], h)
@@ -328,7 +331,7 @@ class Trajectory:
         # mean body rate over segment k (its axis is the same in frames k and k+1). Exact for
         # turns about a fixed axis, an estimate otherwise; continuity holds either way.
         anchored, w_anchor, w_rest = _anchors(
-            self.angular_velocity_rad_s, np.linalg.norm(theta, axis=1) == 0.0
+            self.angular_velocity_rad_s, np.linalg.norm(theta, axis=1) <= HOLD_TOLERANCE_RAD
         )
         w = _spline_slopes(theta / h[:, None], h, anchored, w_anchor)
         # chart of segment k (centred at q_k): phi from 0 to theta_k
