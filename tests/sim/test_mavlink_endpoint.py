@@ -476,6 +476,12 @@ def test_mavlink_set_mode_unavailable_and_playback(vehicle: Vehicle) -> None:
         lambda m: m.get_type() == "HEARTBEAT" and modes.decode_custom_mode(m.custom_mode) == (4, 4)
     )
     assert vehicle.sim.snapshot().mode == FlightMode.PLAYBACK
+    # Back to hold, then MISSION_START plays the built-in again.
+    ack, _ = c.command(mavlink.MAV_CMD_NAV_LOITER_UNLIM)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    ack, texts = c.command(mavlink.MAV_CMD_MISSION_START, 0.0, 0.0)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED, texts
+    assert vehicle.sim.snapshot().mode == FlightMode.PLAYBACK
 
 
 def test_mavlink_legacy_set_mode_message_switches(vehicle: Vehicle) -> None:
