@@ -27,10 +27,18 @@ export class SeriesRing {
     this.count = 0;
   }
 
-  /** Append one sample; a time earlier than the last one (vehicle reboot) restarts the buffer. */
+  /** Append one sample; a time earlier than the last one (vehicle reboot) restarts the buffer,
+   * the same time again (a frozen state while the link is lost) replaces the last sample. */
   push(t: number, values: ArrayLike<number | null | undefined>): void {
     if (values.length !== this.columns) throw new RangeError(`expected ${this.columns} values, got ${values.length}`);
-    if (this.count > 0 && t < this.lastTime()) this.clear();
+    if (this.count > 0) {
+      const last = this.lastTime();
+      if (t < last) this.clear();
+      else if (t === last) {
+        this.head = (this.head - 1 + this.capacity) % this.capacity;
+        this.count--;
+      }
+    }
     this.data[0][this.head] = t;
     for (let c = 0; c < this.columns; c++) {
       const v = values[c];

@@ -23,6 +23,16 @@ describe("SeriesRing", () => {
     r.push(5, [1]); r.push(6, [2]); r.push(0.1, [3]);
     expect(r.toColumns()).toEqual([[0.1], [3]]);
   });
+  it("test_ring_same_time_replaces_last", () => {
+    const r = new SeriesRing(4, 1);
+    r.push(1, [1]); r.push(2, [2]); r.push(2, [3]); r.push(2, [4]);
+    expect(r.toColumns()).toEqual([[1, 2], [1, 4]]);
+  });
+  it("test_ring_same_time_at_wraparound_keeps_order", () => {
+    const r = new SeriesRing(2, 1);
+    r.push(1, [1]); r.push(2, [2]); r.push(3, [3]); r.push(3, [30]);
+    expect(r.toColumns()).toEqual([[2, 3], [2, 30]]);
+  });
   it("test_ring_wrong_width_throws", () => {
     expect(() => new SeriesRing(3, 2).push(0, [1])).toThrow(/expected 2 values/);
     expect(() => new SeriesRing(0, 1)).toThrow(/capacity/);
