@@ -118,10 +118,13 @@ async def test_recorder_arm_to_disarm_file_has_documented_topics_and_counts(
     pose = next(json.loads(m.data) for _, c, m in messages if c.topic == "/vehicle/pose")
     assert pose["frame_id"] == "world"
     assert [pose["pose"]["position"][k] for k in "xyz"] == pytest.approx([2.0, 1.0, 1.5])
-    tf = next(json.loads(m.data) for _, c, m in messages if c.topic == "/tf")
-    assert [t["child_frame_id"] for t in tf["transforms"]] == ["body"] + [
-        f"arm_{i}" for i in range(1, 7)
+    children = [
+        [t["child_frame_id"] for t in json.loads(m.data)["transforms"]]
+        for _, c, m in messages
+        if c.topic == "/tf"
     ]
+    assert ["body"] in children  # world -> body at the pose rate
+    assert [f"arm_{i}" for i in range(1, 7)] in children  # body -> arm_i when the tilts move
 
     assert {"flight", "software", "vehicle_config", "parameters", "trajectory"} <= set(metadata)
     assert json.loads(metadata["vehicle_config"]["toml_tables_json"])["mass"]["mass_kg"] == 4.0

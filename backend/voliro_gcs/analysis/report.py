@@ -12,7 +12,9 @@
 - eta_P = p_h / p (NOTES.md note 4) with p_h = ``VehicleModel.hover_power_w`` and p the sum of
   the rotors' V * I (battery V * I where the ESCs do not report); eta_f = ||sum f_j t_j|| /
   sum f_j (Ryll 2016) with the recorded rotor thrusts and the measured (else commanded) tilt
-  angles through ``VehicleModel.thrust_directions``. Both while airborne (armed, not landed).
+  angles through ``VehicleModel.thrust_directions``; thrust f_j = c_f omega_j^2 from the
+  recorded rpm (the rotor output times the full thrust where rpm is not reported). Both
+  while airborne (armed, not landed).
 - Time near singularities: the desired body force within phi_t of the z_b axis or the
   z_b plane (rank loss) or within phi_d of an arm axis (the config's ``[singularity]``), while
   airborne. None when the vehicle does not report its desired wrench (PX4).
@@ -287,6 +289,17 @@ def _force_efficiency(model: VehicleModel, alpha: FloatArray, thrust: FloatArray
         return np.where(total > 0, np.linalg.norm(force, axis=1) / total, np.nan)
 
 
+def _rotor_thrust(model: VehicleModel, rpm: FloatArray, output: FloatArray) -> FloatArray:
+    """Rotor thrust per sample: c_f omega^2 from the measured speed, or, where a sample has
+    no speeds, the rotor output (thrust fraction of full) times the full rotor thrust."""
+    omega = rpm * (2.0 * math.pi / 60.0)
+    thrust = model.c_f * omega * omega
+    no_rpm = ~np.isfinite(thrust).all(axis=1) if thrust.ndim == 2 else np.zeros(0, dtype=bool)
+    if no_rpm.any():
+        thrust[no_rpm] = output[no_rpm] * model.rotor_full_thrust_n
+    return np.asarray(thrust, dtype=np.float64)
+
+
 def _near_singular(model: VehicleModel, force_b: FloatArray) -> BoolArray:
     s = model.params.singularity
     norm = np.linalg.norm(force_b, axis=1)
@@ -322,7 +335,9 @@ def compute_report(
     t_tilt, tilt_meas = _field(topics[schemas.TOPIC_TILT], t0, "meas_rad", 6)
     _, tilt_cmd = _field(topics[schemas.TOPIC_TILT], t0, "cmd_rad", 6)
     t_rot, rotor_power = _field(topics[schemas.TOPIC_ROTORS], t0, "power_w", 12)
-    _, rotor_thrust = _field(topics[schemas.TOPIC_ROTORS], t0, "thrust_n", 12)
+    _, rotor_rpm = _field(topics[schemas.TOPIC_ROTORS], t0, "rpm", 12)
+    _, rotor_output = _field(topics[schemas.TOPIC_ROTORS], t0, "output", 12)
+    rotor_thrust = _rotor_thrust(model, rotor_rpm, rotor_output)
     t_bat, bat_v = _field(topics[schemas.TOPIC_BATTERY], t0, "voltage_v", 0)
     _, bat_i = _field(topics[schemas.TOPIC_BATTERY], t0, "current_a", 0)
     _, bat_rem = _field(topics[schemas.TOPIC_BATTERY], t0, "remaining", 0)

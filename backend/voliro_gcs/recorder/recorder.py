@@ -24,7 +24,7 @@ import re
 import secrets
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,7 @@ log = logging.getLogger(__name__)
 
 FLIGHT_ID_RE = re.compile(r"^[0-9]{8}T[0-9]{6}Z-[0-9a-f]{6}$")
 # MAV_SEVERITY -> foxglove.LogLevel
+ARM_TF_STEP_RAD = 1e-3  # re-send body -> arm_i transforms after this much tilt motion
 _LOG_LEVEL = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
 
 
@@ -64,12 +65,39 @@ def _stamp(boot_time_ns: int) -> dict[str, int]:
     return {"sec": boot_time_ns // 1_000_000_000, "nsec": boot_time_ns % 1_000_000_000}
 
 
-def _xyz(v: tuple[float, ...] | list[float]) -> dict[str, float]:
-    return {"x": v[0], "y": v[1], "z": v[2]}
+_isfinite = math.isfinite
 
 
-def _xyzw(q: tuple[float, ...] | list[float]) -> dict[str, float]:
-    return {"x": q[1], "y": q[2], "z": q[3], "w": q[0]}  # ours are wxyz
+def _num(x: float | None) -> str:
+    """A JSON number (shortest round-trip repr), null for None/NaN/inf."""
+    return repr(float(x)) if x is not None and _isfinite(x) else "null"
+
+
+def _nums(values: Sequence[float | None]) -> str:
+    """Comma-separated JSON numbers. Fast path: float reprs never contain "n", while
+    "nan", "inf" and "None" do, so only then is each value checked."""
+    text = ",".join(map(repr, values))
+    if "n" in text:
+        return ",".join([_num(x) for x in values])
+    return text
+
+
+def _stamp_json(boot_time_ns: int) -> str:
+    return f'{{"sec":{boot_time_ns // 1_000_000_000},"nsec":{boot_time_ns % 1_000_000_000}}}'
+
+
+def _xyz_json(v: Sequence[float]) -> str:
+    x, y, z = _nums(v).split(",")
+    return f'{{"x":{x},"y":{y},"z":{z}}}'
+
+
+def _xyzw_json(q: Sequence[float]) -> str:  # ours are wxyz
+    w, x, y, z = _nums(q).split(",")
+    return f'{{"x":{x},"y":{y},"z":{z},"w":{w}}}'
+
+
+def _pose_json(p: Sequence[float], q: Sequence[float]) -> str:
+    return f'{{"position":{_xyz_json(p)},"orientation":{_xyzw_json(q)}}}'
 
 
 class FlightRecorder:
@@ -105,6 +133,14 @@ class FlightRecorder:
         self._timer: threading.Thread | None = None
         self._summaries: list[threading.Thread] = []
         self._closed = False
+        self._arm_axes = [tuple(float(c) for c in a) for a in self.model.arm_axes]
+        self._arm_tf_tilt: list[float | None] | None = None
+        self._arm_tf_time_ns = 0
+        self._arm_cache_key: tuple[float | None, ...] = ()
+        self._arm_cache: list[str] = []
+        self._arm_translations = [
+            _xyz_json([float(c) for c in p]) for p in self.model.arm_positions_m
+        ]
 
     # ------------------------------------------------------------------ wiring
     def attach(self, link: Any) -> None:
@@ -231,7 +267,7 @@ class FlightRecorder:
 
     def _tick(self, writer: FlightWriter) -> None:
         while not writer.closed:
-            time.sleep(min(0.25, self.flush_interval_s / 2))
+            time.sleep(max(0.01, min(0.25, self.flush_interval_s / 2)))
             writer.tick()
 
     def _parameters(self) -> dict[str, float | int]:
@@ -332,84 +368,92 @@ class FlightRecorder:
         if writer is None:
             return
         pub_ns = tracker.boot_time_ms * 1_000_000
-        writer.write_raw(bytes(msg.get_msgbuf()), log_time_ns, pub_ns)
+        writer.write_raw(msg.get_msgbuf(), log_time_ns, pub_ns)  # bytes as received
         if from_vehicle:
             topic_writer = _TOPIC_WRITERS.get(mtype)
             if topic_writer is not None:
                 topic_writer(self, writer, msg, log_time_ns, pub_ns)
 
     # ------------------------------------------------------------------ typed topics
+    # The high-rate topics are formatted from templates (json.dumps of nested dicts cost
+    # more than the rest of the receive path); non-finite numbers become null.
     def _pose(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
         tr = self.tracker
         p, q = tr.position_m, tr.quat_wxyz
         if p is None or q is None:
             return
-        stamp = _stamp(pub_ns)
-        w.write_json(
+        stamp = _stamp_json(pub_ns)
+        pose = _pose_json(p, q)
+        w.write_bytes(
             schemas.TOPIC_POSE,
-            {
-                "timestamp": stamp,
-                "frame_id": "world",
-                "pose": {"position": _xyz(p), "orientation": _xyzw(q)},
-            },
+            f'{{"timestamp":{stamp},"frame_id":"world","pose":{pose}}}',
             t_ns,
             pub_ns,
         )
-        if tr.velocity_m_s is not None and tr.angular_velocity_rad_s is not None:
-            w.write_json(
+        v, omega = tr.velocity_m_s, tr.angular_velocity_rad_s
+        if v is not None and omega is not None:
+            w.write_bytes(
                 schemas.TOPIC_TWIST,
-                {
-                    "timestamp": stamp,
-                    "velocity_m_s": list(tr.velocity_m_s),
-                    "angular_velocity_rad_s": list(tr.angular_velocity_rad_s),
-                },
+                f'{{"timestamp":{stamp},"velocity_m_s":[{_nums(v)}],'
+                f'"angular_velocity_rad_s":[{_nums(omega)}]}}',
                 t_ns,
                 pub_ns,
             )
-        transforms = [
-            {
-                "timestamp": stamp,
-                "parent_frame_id": "world",
-                "child_frame_id": "body",
-                "translation": _xyz(p),
-                "rotation": _xyzw(q),
-            },
-        ]
+        w.write_bytes(
+            schemas.TOPIC_TF,
+            f'{{"transforms":[{{"timestamp":{stamp},"parent_frame_id":"world","child_frame_id":"body",'
+            f'"translation":{_xyz_json(p)},"rotation":{_xyzw_json(q)}}}]}}',
+            t_ns,
+            pub_ns,
+        )
+
+    def _arm_transforms(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
+        """body -> arm_i on /tf when a tilt angle moved (> ARM_TF_STEP_RAD) or a second passed:
+        at hover the arms barely move, and Foxglove keeps the latest transform."""
+        tr = self.tracker
         tilt = tr.tilt_meas_rad if all(a is not None for a in tr.tilt_meas_rad) else tr.tilt_cmd_rad
-        model = self.model
-        for i in range(N_ARMS):
-            alpha = tilt[i] or 0.0
-            axis = model.arm_axes[i]
-            h = 0.5 * alpha
-            s = math.sin(h)
-            transforms.append(
-                {
-                    "timestamp": stamp,
-                    "parent_frame_id": "body",
-                    "child_frame_id": f"arm_{i + 1}",
-                    "translation": _xyz(list(model.arm_positions_m[i])),
-                    "rotation": {
-                        "x": s * axis[0],
-                        "y": s * axis[1],
-                        "z": s * axis[2],
-                        "w": math.cos(h),
-                    },
-                }
+        last = self._arm_tf_tilt
+        if (
+            last is not None
+            and t_ns - self._arm_tf_time_ns < 1_000_000_000
+            and all(
+                abs((a or 0.0) - (b or 0.0)) <= ARM_TF_STEP_RAD
+                for a, b in zip(tilt, last, strict=True)
             )
-        w.write_json(schemas.TOPIC_TF, {"transforms": transforms}, t_ns, pub_ns)
+        ):
+            return
+        self._arm_tf_tilt = list(tilt)
+        self._arm_tf_time_ns = t_ns
+        stamp = _stamp_json(pub_ns)
+        arms = ",".join(
+            f'{{"timestamp":{stamp},"parent_frame_id":"body","child_frame_id":"arm_{i + 1}",'
+            f'"translation":{self._arm_translations[i]},"rotation":{rotation}}}'
+            for i, rotation in enumerate(self._arm_rotations(tilt))
+        )
+        w.write_bytes(schemas.TOPIC_TF, f'{{"transforms":[{arms}]}}', t_ns, pub_ns)
+
+    def _arm_rotations(self, tilt: list[float | None]) -> list[str]:
+        """body -> arm_i rotations (about arm i's axis by its tilt), cached per tilt vector."""
+        key = tuple(tilt)
+        if key != self._arm_cache_key:
+            out = []
+            for i in range(N_ARMS):
+                h = 0.5 * (tilt[i] or 0.0)
+                sh = math.sin(h)
+                ax, ay, az = self._arm_axes[i]
+                x, y, z, w = _nums((sh * ax, sh * ay, sh * az, math.cos(h))).split(",")
+                out.append(f'{{"x":{x},"y":{y},"z":{z},"w":{w}}}')
+            self._arm_cache_key, self._arm_cache = key, out
+        return self._arm_cache
 
     def _setpoint(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
         tr = self.tracker
         p, q = tr.sp_position_m, tr.sp_quat_wxyz
         if p is None or q is None:
             return
-        w.write_json(
+        w.write_bytes(
             schemas.TOPIC_SETPOINT,
-            {
-                "timestamp": _stamp(pub_ns),
-                "frame_id": "world",
-                "pose": {"position": _xyz(p), "orientation": _xyzw(q)},
-            },
+            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{_pose_json(p, q)}}}',
             t_ns,
             pub_ns,
         )
@@ -418,49 +462,36 @@ class FlightRecorder:
         tr = self.tracker
         if msg.name == "TILT":
             self._tilt(w, t_ns, pub_ns)
-        elif (
-            msg.name == "WRENCH"
-            and tr.wrench_desired_b is not None
-            and tr.wrench_achieved_b is not None
-        ):
-            w.write_json(
-                schemas.TOPIC_WRENCH,
-                {
-                    "timestamp": _stamp(pub_ns),
-                    "desired_b": list(tr.wrench_desired_b),
-                    "achieved_b": list(tr.wrench_achieved_b),
-                },
-                t_ns,
-                pub_ns,
-            )
+            self._arm_transforms(w, t_ns, pub_ns)
+        elif msg.name == "WRENCH":
+            des, ach = tr.wrench_desired_b, tr.wrench_achieved_b
+            if des is not None and ach is not None:
+                w.write_bytes(
+                    schemas.TOPIC_WRENCH,
+                    f'{{"timestamp":{_stamp_json(pub_ns)},"desired_b":[{_nums(des)}],'
+                    f'"achieved_b":[{_nums(ach)}]}}',
+                    t_ns,
+                    pub_ns,
+                )
 
     def _tilt(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
         tr = self.tracker
-        w.write_json(
+        w.write_bytes(
             schemas.TOPIC_TILT,
-            {
-                "timestamp": _stamp(pub_ns),
-                "cmd_rad": list(tr.tilt_cmd_rad),
-                "meas_rad": list(tr.tilt_meas_rad),
-            },
+            f'{{"timestamp":{_stamp_json(pub_ns)},"cmd_rad":[{_nums(tr.tilt_cmd_rad)}],'
+            f'"meas_rad":[{_nums(tr.tilt_meas_rad)}]}}',
             t_ns,
             pub_ns,
         )
 
     def _rotors(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
         tr = self.tracker
-        thrust = tr.rotor_thrust_n()
-        w.write_json(
+        w.write_bytes(
             schemas.TOPIC_ROTORS,
-            {
-                "timestamp": _stamp(pub_ns),
-                "rpm": list(tr.rotor_rpm),
-                "voltage_v": list(tr.rotor_voltage_v),
-                "current_a": list(tr.rotor_current_a),
-                "power_w": tr.rotor_power_w(),
-                "thrust_n": thrust if thrust is not None else [None] * len(tr.rotor_rpm),
-                "output": list(tr.rotor_output),
-            },
+            f'{{"timestamp":{_stamp_json(pub_ns)},"rpm":[{_nums(tr.rotor_rpm)}],'
+            f'"voltage_v":[{_nums(tr.rotor_voltage_v)}],"current_a":[{_nums(tr.rotor_current_a)}],'
+            f'"power_w":[{_nums(tr.rotor_power_w())}],'
+            f'"output":[{_nums(tr.rotor_output)}]}}',
             t_ns,
             pub_ns,
         )
@@ -474,6 +505,7 @@ class FlightRecorder:
             self._rotors(w, t_ns, pub_ns)
         if not self.tracker._have_tilt_array:
             self._tilt(w, t_ns, pub_ns)
+            self._arm_transforms(w, t_ns, pub_ns)
 
     def _battery(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
         tr = self.tracker

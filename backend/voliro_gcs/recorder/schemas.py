@@ -170,9 +170,6 @@ ROTORS = _voliro(
         "voltage_v": _array(12, "ESC voltage, V", nullable=True),
         "current_a": _array(12, "ESC current, A", nullable=True),
         "power_w": _array(12, "electrical power V * I, W", nullable=True),
-        "thrust_n": _array(
-            12, "thrust from speed, c_f omega^2 (or output x full thrust), N", nullable=True
-        ),
         "output": _array(12, "rotor output, thrust fraction of full 0..1", nullable=True),
     },
 )

@@ -9,17 +9,122 @@ chunk is written and handed to the OS, which keeps it when the process dies).
 from __future__ import annotations
 
 import json
+import struct
 import threading
 import time
+from array import array
 from pathlib import Path
 from typing import IO, Any, cast
 
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.writer import CompressionType, Writer
 
 from voliro_gcs.recorder import schemas
 
 PROFILE = ""  # no ROS profile: JSON + raw MAVLink
 LIBRARY = "voliro-gcs recorder"
+
+
+# opcode, record length, channel id, sequence, log time, publish time (MCAP Message record)
+_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
+_MESSAGE_FIXED_BYTES = 2 + 4 + 8 + 8
+
+
+class _MessageIndex:
+    """A chunk's MessageIndex for one channel: (log_time, offset) pairs, packed in one go."""
+
+    __slots__ = ("channel_id", "records")
+
+    def __init__(self, channel_id: int) -> None:
+        self.channel_id = channel_id
+        self.records = array("Q")  # log_time, offset, log_time, offset, ...
+
+    def write(self, stream: Any) -> None:  # a mcap RecordBuilder (untyped)
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.records) * 8)
+        stream.write(self.records.tobytes())
+        stream.finish_record()
+
+
+class FastChunkBuilder:
+    """Drop-in for mcap's ChunkBuilder that packs Message records with one ``struct.pack``.
+
+    mcap's builder writes each field through a BytesIO (a dozen calls per message), which
+    made the recorder the slowest part of the receive path. Same records, same indexes; the
+    Writer still does compression, chunk/summary indexes and statistics. Installed by
+    ``FlightWriter`` when the Writer has the expected private slot (mcap 1.x), else the
+    library's own builder is kept.
+    """
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self.message_indices: dict[int, _MessageIndex] = {}
+        self.message_start_time = 0
+        self.message_end_time = 0
+        self.num_messages = 0
+
+    @property
+    def count(self) -> int:
+        return len(self._buf)
+
+    def end(self) -> bytes:
+        data = bytes(self._buf)
+        self._buf = bytearray()
+        return data
+
+    def _record(self, record: Any) -> None:
+        rb: Any = RecordBuilder()
+        record.write(rb)
+        self._buf += rb.end()
+
+    def add_channel(self, channel: Any) -> None:
+        self._record(channel)
+
+    def add_schema(self, schema: Any) -> None:
+        self._record(schema)
+
+    def add_message(self, message: Any) -> None:
+        """The ChunkBuilder interface (a mcap ``Message``)."""
+        self.add(
+            message.channel_id,
+            message.sequence,
+            message.log_time,
+            message.publish_time,
+            message.data,
+        )
+
+    def add(
+        self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes
+    ) -> None:
+        if self.num_messages == 0 or log_time < self.message_start_time:
+            self.message_start_time = log_time
+        if log_time > self.message_end_time:
+            self.message_end_time = log_time
+        index = self.message_indices.get(channel_id)
+        if index is None:
+            index = self.message_indices[channel_id] = _MessageIndex(channel_id)
+        buf = self._buf
+        index.records.append(log_time)
+        index.records.append(len(buf))
+        buf += _MESSAGE_HEADER.pack(
+            Opcode.MESSAGE,
+            _MESSAGE_FIXED_BYTES + len(data),
+            channel_id,
+            sequence,
+            log_time,
+            publish_time,
+        )
+        buf += data
+        self.num_messages += 1
+
+    def reset(self) -> None:
+        self._buf = bytearray()
+        self.message_indices = {}
+        self.message_start_time = 0
+        self.message_end_time = 0
+        self.num_messages = 0
 
 
 def _dumps(obj: Any) -> bytes:
@@ -44,12 +149,23 @@ class FlightWriter:
         self._writer: Any = cast(
             Any, Writer(self._file, chunk_size=chunk_size_bytes, compression=CompressionType.ZSTD)
         )
+        self.chunk_size_bytes = chunk_size_bytes
+        # The fast path (see FastChunkBuilder) needs mcap 1.x's private slots; without them
+        # every message goes through the public Writer.add_message.
+        self._fast: FastChunkBuilder | None = None
+        self._stats: Any = getattr(self._writer, "_Writer__statistics", None)
+        if hasattr(self._writer, "_Writer__chunk_builder") and self._stats is not None:
+            self._fast = FastChunkBuilder()
+            self._writer._Writer__chunk_builder = self._fast
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._channels: dict[str, int] = {}
         self._sequence: dict[int, int] = {}
         self._last_flush_s = time.monotonic()
         self._pending = False
         self.message_count = 0
+        self._t_first = 0
+        self._t_last = 0
+        self._channel_counts: dict[int, int] = {}
         self.closed = False
         schema_ids: dict[str, int] = {}
         for topic, (name, schema) in schemas.TOPIC_SCHEMAS.items():
@@ -71,6 +187,10 @@ class FlightWriter:
     def write_raw(self, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         self._add(self._channels[schemas.TOPIC_RAW], data, log_time_ns, publish_time_ns)
 
+    def write_bytes(self, topic: str, text: str, log_time_ns: int, publish_time_ns: int) -> None:
+        """A message already encoded as JSON text."""
+        self._add(self._channels[topic], text.encode(), log_time_ns, publish_time_ns)
+
     def write_json(self, topic: str, obj: Any, log_time_ns: int, publish_time_ns: int) -> None:
         self._add(self._channels[topic], _dumps(obj), log_time_ns, publish_time_ns)
 
@@ -80,16 +200,32 @@ class FlightWriter:
                 return
             seq = self._sequence.get(channel_id, 0)
             self._sequence[channel_id] = seq + 1
-            self._writer.add_message(
-                channel_id=channel_id,
-                log_time=log_time_ns,
-                data=data,
-                publish_time=publish_time_ns,
-                sequence=seq,
-            )
+            fast = self._fast
+            if fast is not None:
+                # What Writer.add_message does, minus building a Message object per call;
+                # the statistics are counted here and handed to the Writer at close.
+                if self.message_count == 0:
+                    self._t_first = log_time_ns
+                if log_time_ns > self._t_last:
+                    self._t_last = log_time_ns
+                self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + 1
+                fast.add(channel_id, seq, log_time_ns, publish_time_ns, data)
+                if fast.count > self.chunk_size_bytes:
+                    self._writer.flush()
+            else:
+                self._writer.add_message(
+                    channel_id=channel_id,
+                    log_time=log_time_ns,
+                    data=data,
+                    publish_time=publish_time_ns,
+                    sequence=seq,
+                )
             self.message_count += 1
             self._pending = True
-            self._maybe_flush_locked()
+            # Checking the clock on every message costs more than it is worth: every 32nd
+            # (at >= 100 msg/s that is well under the flush interval; tick() covers silence).
+            if self.message_count & 31 == 0 or self.flush_interval_s <= 0.0:
+                self._maybe_flush_locked()
 
     def _maybe_flush_locked(self) -> None:
         now_s = time.monotonic()
@@ -117,5 +253,12 @@ class FlightWriter:
             if self.closed:
                 return
             self.closed = True
+            if self._fast is not None and self.message_count:
+                stats = self._stats
+                stats.message_count = self.message_count
+                stats.message_start_time = self._t_first
+                stats.message_end_time = self._t_last
+                for channel_id, n in self._channel_counts.items():
+                    stats.channel_message_counts[channel_id] = n
             self._writer.finish()
             self._file.close()
