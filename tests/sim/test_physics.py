@@ -229,3 +229,24 @@ def test_sim_config_rejects_bad_settings_with_the_field_name() -> None:
         SimConfig(control_rate_hz=300.0).validated()
     with pytest.raises(SimConfigError, match="mocap_position_noise_m"):
         replace(SimConfig(), mocap_position_noise_m=float("nan")).validated()
+
+
+def test_wind_gusts_have_the_configured_mean_and_spread() -> None:
+    from voliro_sim.physics import WindModel
+
+    cfg = SimConfig(wind_mean_m_s=(2.0, 0.0, 0.0), wind_gust_std_m_s=0.5, wind_gust_tau_s=0.5)
+    wind = WindModel(cfg, np.random.default_rng(1))
+    samples = np.array([wind.update(0.004).copy() for _ in range(100_000)])
+    np.testing.assert_allclose(samples.mean(axis=0), [2.0, 0.0, 0.0], atol=0.05)
+    np.testing.assert_allclose(samples.std(axis=0), 0.5, rtol=0.1)
+
+
+def test_wind_drag_pushes_a_hovering_body_downwind() -> None:
+    e = engine(SimConfig(), z_m=5.0)
+    e.x[X_ROTOR : X_ROTOR + 12] = HOVER_OMEGA_RAD_S
+    e.command(np.zeros(6), np.full(12, HOVER_OMEGA_RAD_S), armed=True)
+    e.set_disturbance([3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    e.advance(500)
+    rho, cda = MODEL.params.power.air_density_kg_m3, SimConfig().drag_area_m2
+    expected_acc = 0.5 * rho * cda * 3.0**2 / MODEL.mass_kg
+    assert e.x[X_VEL] == pytest.approx(expected_acc * 0.5, rel=0.05)
