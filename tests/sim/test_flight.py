@@ -271,3 +271,19 @@ def test_offboard_large_pose_step_is_flown_without_losing_control() -> None:
     assert not s.crashed and s.mode == FlightMode.OFFBOARD
     np.testing.assert_allclose(s.true_state.position_m, [3.0, 0.0, 2.0], atol=0.02)
     assert s.setpoint is not None and s.setpoint.position_m[0] == 3.0  # reported as requested
+
+
+def test_hold_during_a_long_offboard_move_stops_where_the_vehicle_is() -> None:
+    sim = airborne_sim()
+    target = Setpoint.hold(np.array([3.0, 0.0, HOVER_Z_M]), np.array([1.0, 0.0, 0.0, 0.0]))
+    sim.set_offboard_setpoint(target)
+    assert sim.set_mode(FlightMode.OFFBOARD).accepted
+    for _ in range(75):  # 1.5 s of a 3 m move
+        sim.set_offboard_setpoint(target)
+        sim.run_for(0.02)
+    x_now = sim.snapshot().true_state.position_m[0]
+    assert 0.2 < x_now < 2.5
+    assert sim.hold().accepted and sim.mode == FlightMode.HOLD
+    sim.run_for(4.0)
+    x_held = sim.snapshot().true_state.position_m[0]
+    assert abs(x_held - x_now) < 0.5  # PX4-like: holds near where it was, not at the target

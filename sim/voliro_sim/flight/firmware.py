@@ -254,9 +254,7 @@ class FlightSoftware:
         if not self.armed:
             return self._refuse("Land denied: vehicle is not armed")
         est = self._require_est()
-        sp = self.status.setpoint
-        start_p = est.position_m if sp is None else sp.position_m
-        start_q = est.quat_wxyz if sp is None else sp.quat_wxyz
+        start_p, start_q = self._reference_pose(est)
         level = yaw_only(start_q)
         # Level first (an omnidirectional vehicle may be anywhere in attitude), then descend.
         self._leg = None
@@ -281,15 +279,21 @@ class FlightSoftware:
 
     def _enter_hold(self) -> None:
         est = self._require_est()
-        sp = self.status.setpoint
-        # Hold the last setpoint's pose when there is one (no jump), else the estimate.
-        pos = est.position_m if sp is None else sp.position_m
-        quat = est.quat_wxyz if sp is None else sp.quat_wxyz
+        pos, quat = self._reference_pose(est)
         self._hold_sp = Setpoint.hold(pos.copy(), quat.copy())
         self.mode = FlightMode.HOLD
         self._traj = None
         self._leg = None
         self._descent = None
+
+    def _reference_pose(self, est: KinematicState) -> tuple[FloatArray, FloatArray]:
+        """Where a new mode starts from: the last setpoint's pose when the vehicle is at it (no
+        jump), else the estimate (a far offboard target is not where PX4 would hold either)."""
+        sp = self.status.setpoint
+        if sp is not None and leash(sp, est.position_m, est.quat_wxyz, LEASH_POS_M,
+                                    LEASH_ATT_RAD) is sp:
+            return sp.position_m.copy(), sp.quat_wxyz.copy()
+        return est.position_m.copy(), est.quat_wxyz.copy()
 
     def set_mode(self, mode: FlightMode) -> CommandResult:
         if mode == FlightMode.IDLE or mode == FlightMode.HOLD:
@@ -320,9 +324,7 @@ class FlightSoftware:
             return self._refuse("Playback denied: take off first")
         est = self._require_est()
         start = trajectory.sample(0.0)
-        sp = self.status.setpoint
-        p0 = est.position_m if sp is None else sp.position_m
-        q0 = est.quat_wxyz if sp is None else sp.quat_wxyz
+        p0, q0 = self._reference_pose(est)
         self._leg = None
         d_pos = float(np.linalg.norm(start.position_m - p0))
         d_att = rotation_angle_rad(quat_to_rot(q0), start.R)
