@@ -36,9 +36,14 @@ export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
         h("button", { type: "button", class: "btn btn-danger", disabled: f.status === "recording",
           onclick: () => void remove(f) }, "Delete")))));
   }
+  let shown = "";
   async function load(): Promise<void> {
     try {
       flights = (await ctx.api.flights()).sort((a, b) => b.started_at.localeCompare(a.started_at));
+      // re-render only on change, so the periodic refresh never steals keyboard focus
+      const key = JSON.stringify(flights);
+      if (key === shown) return;
+      shown = key;
       render();
     } catch (e) {
       listMsg.replaceChildren(message("error", errorText(e)));

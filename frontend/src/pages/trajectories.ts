@@ -108,7 +108,8 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
   let previewPlots: { destroy(): void }[] = [];
   async function select(id: string): Promise<void> {
     selected = id;
-    renderList();
+    // mark the row in place (re-rendering would move keyboard focus off the button)
+    for (const tr of listBody.querySelectorAll<HTMLElement>("tr[data-traj]")) tr.classList.toggle("selected", tr.dataset.traj === id);
     previewPlots.forEach((p) => p.destroy());
     previewPlots = [];
     previewBox.replaceChildren(message("info", "Loading the preview..."));
