@@ -64,7 +64,9 @@ def wait_for(predicate: Callable[[], bool], timeout_s: float = 5.0) -> None:
 
 
 # ---------------------------------------------------------------------- health, docs, frontend
-def test_api_health_reports_version_link_and_viser_url(client: httpx.Client, gcs: GcsServer) -> None:
+def test_api_health_reports_version_link_and_viser_url(
+    client: httpx.Client, gcs: GcsServer
+) -> None:
     body = client.get("/api/health").json()
     assert body["status"] == "ok"
     assert body["version"]
@@ -155,10 +157,11 @@ def test_api_ws_telemetry_streams_vehicle_state_frames(gcs: GcsServer, vehicle: 
 @pytest.mark.parametrize("rate", ["0", "500", "fast"])
 def test_api_ws_telemetry_bad_rate_closes_with_reason(gcs: GcsServer, rate: str) -> None:
     url = gcs.url.replace("http://", "ws://") + f"/api/ws/telemetry?rate_hz={rate}"
-    with pytest.raises((ConnectionClosed, Exception)) as info:
-        with ws_client.connect(url, open_timeout=5) as ws:
-            ws.recv(timeout=5)
-    assert "rate_hz" in str(info.value) or "403" in str(info.value)
+    with ws_client.connect(url, open_timeout=5) as ws, pytest.raises(ConnectionClosed) as info:
+        ws.recv(timeout=5)
+    assert info.value.rcvd is not None
+    assert info.value.rcvd.code == 1008
+    assert "rate_hz" in info.value.rcvd.reason
 
 
 # ---------------------------------------------------------------------- commands
@@ -196,8 +199,8 @@ def test_api_takeoff_altitude_sent(client: httpx.Client, vehicle: Any) -> None:
 
 
 def test_api_command_without_vehicle_409(client: httpx.Client, gcs: GcsServer) -> None:
-    if gcs.services.link.link_state == "connected":
-        pytest.skip("a vehicle of an earlier test is still connected")
+    if gcs.services.link.link_state == "connected":  # an earlier test's vehicle, now stopped
+        gcs.wait_link("lost")
     r = client.post("/api/commands/arm", headers=AUTH)
     assert r.status_code == 409
     assert "link" in r.json()["detail"]

@@ -14,6 +14,7 @@ import httpx
 import pytest
 from test_api_support import AUTH, GcsServer, free_udp_port, make_settings
 
+JSON_AUTH = {**AUTH, "content-type": "application/json"}
 # (method, path, a valid-looking JSON body or None) for every mutating endpoint of docs/api.md
 MUTATING: list[tuple[str, str, Any]] = [
     ("POST", "/api/commands/arm", None),
@@ -71,7 +72,8 @@ def client(gcs: GcsServer) -> Iterator[httpx.Client]:
 
 
 def assert_clear_4xx(r: httpx.Response, *expected: int) -> None:
-    assert 400 <= r.status_code < 500, f"{r.request.method} {r.request.url}: {r.status_code} {r.text}"
+    where = f"{r.request.method} {r.request.url}"
+    assert 400 <= r.status_code < 500, f"{where}: {r.status_code} {r.text}"
     if expected:
         assert r.status_code in expected, f"{r.request.url}: {r.status_code} {r.text}"
     detail = r.json()["detail"]
@@ -99,7 +101,7 @@ def test_api_fuzz_wrong_token_403(client: httpx.Client, method: str, path: str, 
     assert_clear_4xx(r, 403)
 
 
-@pytest.mark.parametrize("header", ["Basic dXNlcjpwYXNz", "Bearer", "Bearer ", "token abc", ""])
+@pytest.mark.parametrize("header", ["Basic dXNlcjpwYXNz", "Bearer", "bearer\tx", "token abc", ""])
 def test_api_fuzz_malformed_authorization_401(client: httpx.Client, header: str) -> None:
     r = client.post("/api/commands/arm", headers={"Authorization": header})
     assert_clear_4xx(r, 401)
@@ -117,7 +119,7 @@ def test_api_fuzz_wrong_types_4xx(
     client: httpx.Client, method: str, path: str, body: Any
 ) -> None:
     raw = json.dumps(body, allow_nan=True).encode()
-    r = send(client, method, path, content=raw, headers={**AUTH, "content-type": "application/json"})
+    r = send(client, method, path, content=raw, headers=JSON_AUTH)
     assert_clear_4xx(r)
 
 
@@ -126,7 +128,7 @@ def test_api_fuzz_wrong_types_4xx(
 def test_api_fuzz_malformed_json_4xx(
     client: httpx.Client, method: str, path: str, raw: bytes
 ) -> None:
-    r = send(client, method, path, content=raw, headers={**AUTH, "content-type": "application/json"})
+    r = send(client, method, path, content=raw, headers=JSON_AUTH)
     assert_clear_4xx(r)
 
 
@@ -147,7 +149,7 @@ def test_api_fuzz_huge_body_413(client: httpx.Client, method: str, path: str, bo
     if path == "/api/trajectories":
         pytest.skip("multipart upload limit: test_api_fuzz_upload_* below")
     huge = b'{"value": "' + b"x" * (256 * 1024) + b'"}'
-    r = send(client, method, path, content=huge, headers={**AUTH, "content-type": "application/json"})
+    r = send(client, method, path, content=huge, headers=JSON_AUTH)
     assert_clear_4xx(r, 413)
 
 

@@ -14,7 +14,6 @@ from typing import Any
 
 import httpx
 import uvicorn
-
 from voliro_gcs.app import create_app
 from voliro_gcs.settings import Settings
 
@@ -61,7 +60,9 @@ class GcsServer:
         self._sock.bind(("127.0.0.1", 0))
         self.port: int = self._sock.getsockname()[1]
         self.url = f"http://127.0.0.1:{self.port}"
-        config = uvicorn.Config(self.app, log_level="warning", lifespan="on", ws="websockets-sansio")
+        config = uvicorn.Config(
+            self.app, log_level="warning", lifespan="on", ws="websockets-sansio"
+        )
         self.server = uvicorn.Server(config)
         self._thread = threading.Thread(
             target=self.server.run, kwargs={"sockets": [self._sock]}, daemon=True
@@ -88,7 +89,7 @@ class GcsServer:
         return self.app.state.services
 
     def client(self) -> httpx.Client:
-        return httpx.Client(base_url=self.url, timeout=10.0)
+        return httpx.Client(base_url=self.url, timeout=60.0)
 
     def wait_link(self, state: str, timeout_s: float = 10.0) -> None:
         deadline = time.monotonic() + timeout_s

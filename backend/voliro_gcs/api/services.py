@@ -90,6 +90,13 @@ class Services:
         self.link.add_listener(self.notifier.on_message)
         self.link.add_link_listener(self._on_link_state)
         await self.link.start()
+        self.spawn(asyncio.to_thread(self._warm_up))
+
+    def _warm_up(self) -> None:
+        try:
+            self.store.warm_up()
+        except Exception:  # an upload will then pay the first-call cost, or report the error
+            log.exception("trajectory validator warm-up failed")
 
     async def stop(self) -> None:
         for task in list(self.background):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import threading
 import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
@@ -32,12 +33,17 @@ from voliro_gcs.state.models import ExecutorStatus
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RATE_HZ = 50.0
+MIN_RATE_HZ = 50.0  # DESIGN.md: offboard setpoints at 50 Hz or more
+# The vehicle holds each setpoint until the next; with velocity and rate feed-forward it moves
+# on past a held pose, so it runs ahead of its setpoint by about the setpoint's age. Streaming
+# at a flight controller's control rate (PX4's and voliro-sim's 250 Hz) keeps that age ~2 ms,
+# which is what makes tracking through the link match tracking in-process (test_e2e_sim.py).
+DEFAULT_RATE_HZ = 250.0
 PRESTREAM_S = 0.5  # setpoints streamed before asking for OFFBOARD
 APPROACH_TOLERANCE_M = 0.15
 APPROACH_TOLERANCE_RAD = np.deg2rad(10.0)
 APPROACH_TIMEOUT_S = 15.0
-STATUS_EVERY = 10  # setpoints between on_status progress reports (5 Hz at 50 Hz)
+STATUS_REPORT_S = 0.2  # period of on_status progress reports while flying
 APPROACH_SKIP_M = 0.3  # closer than this at the start: no approach phase needed
 OFFBOARD_WAIT_S = 3.0  # the vehicle must report OFFBOARD within this after the command
 
@@ -73,7 +79,7 @@ class TrajectoryExecutor:
         prestream_s: float = PRESTREAM_S,
         approach_timeout_s: float = APPROACH_TIMEOUT_S,
     ) -> None:
-        if rate_hz < DEFAULT_RATE_HZ:
+        if rate_hz < MIN_RATE_HZ:
             raise ValueError(f"setpoint rate {rate_hz} Hz is below the required 50 Hz")
         self.port = port
         self.rate_hz = rate_hz
@@ -82,11 +88,11 @@ class TrajectoryExecutor:
         self.status = ExecutorStatus()
         self.setpoints_sent = 0
         self._task: asyncio.Task[None] | None = None
-        self._abort = asyncio.Event()
+        self._abort = threading.Event()
         self._t0 = 0.0
         # Hooks (the app wires the recorder and the scene): on_start when a trajectory is
-        # accepted; on_status when the trajectory clock starts, about every STATUS_EVERY
-        # setpoints while flying, and at the end.
+        # accepted; on_status when the trajectory clock starts, every STATUS_REPORT_S while
+        # flying, and at the end.
         self.on_start: Callable[[str, Trajectory], None] | None = None
         self.on_status: Callable[[ExecutorStatus], None] | None = None
 
@@ -105,7 +111,7 @@ class TrajectoryExecutor:
             raise ExecutorBusyError(
                 f"trajectory {self.status.trajectory_id!r} is still running; abort it first"
             )
-        self._abort = asyncio.Event()
+        self._abort = threading.Event()
         self._t0 = 0.0
         self.setpoints_sent = 0
         self.status = ExecutorStatus(
@@ -159,7 +165,16 @@ class TrajectoryExecutor:
     async def _stream(
         self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
     ) -> str | None:
-        """Send setpoints on absolute deadlines until ``until(t)``; returns a stop reason."""
+        """Stream setpoints until ``until(t)``; returns a stop reason (None = until was met).
+
+        The loop runs in its own thread, so API requests, WebSocket frames and the rest of
+        the event loop never delay a setpoint.
+        """
+        return await asyncio.to_thread(self._stream_blocking, setpoint_at, until)
+
+    def _stream_blocking(
+        self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
+    ) -> str | None:
         period_s = 1.0 / self.rate_hz
         start = time.monotonic()
         tick = 0
@@ -178,7 +193,7 @@ class TrajectoryExecutor:
             if delay < -period_s:  # stalled for more than a period: resync instead of bursting
                 tick = int((time.monotonic() - start) / period_s) + 1
                 delay = start + tick * period_s - time.monotonic()
-            await asyncio.sleep(max(0.0, delay))
+            self._abort.wait(max(0.0, delay))  # sleeps one period, wakes at once on abort
 
     async def _fly(self, traj: Trajectory) -> None:
         try:
@@ -200,7 +215,7 @@ class TrajectoryExecutor:
 
         async def streaming(task: Awaitable[ModeResult]) -> ModeResult:
             # keep the stream alive while the mode request waits for its COMMAND_ACK
-            done = asyncio.Event()
+            done = threading.Event()
             stream = asyncio.ensure_future(self._stream(lambda _t: first, lambda _t: done.is_set()))
             try:
                 return await task
@@ -238,13 +253,14 @@ class TrajectoryExecutor:
         self._report()
         duration_s = float(traj.duration_s)
         ticks = 0
+        report_every = max(1, round(STATUS_REPORT_S * self.rate_hz))
 
         def at(t: float) -> Setpoint:
             nonlocal ticks
             self.status.progress = min(1.0, t / duration_s) if duration_s > 0 else 1.0
             self.status.elapsed_s = t
             ticks += 1
-            if ticks % STATUS_EVERY == 0:
+            if ticks % report_every == 0:
                 self._report()
             return traj.sample(t)
 

@@ -198,6 +198,13 @@ class TrajectoryStore:
             if self._source_path(summary).is_file():
                 self._summaries[summary.id] = summary
 
+    def warm_up(self) -> None:
+        """Validate one built-in once: the validator's first call compiles its kernels and
+        builds the envelope table (seconds), which should not fall on the first upload."""
+        validate_trajectory(builtin_trajectory(BUILTIN_TRAJECTORIES[0]), self.model)
+        for name in BUILTIN_TRAJECTORIES:
+            self._builtin_summary(name)
+
     # ------------------------------------------------------------------ queries
     def list(self) -> list[TrajectorySummary]:
         builtins = [self._builtin_summary(name) for name in BUILTIN_TRAJECTORIES]

@@ -49,6 +49,8 @@ async def telemetry(websocket: WebSocket) -> None:
     try:
         rate_hz = parse_rate(websocket.query_params.get("rate_hz"))
     except ValueError as exc:
+        # accept first: a close before the handshake reaches the client as a bare HTTP 403
+        await websocket.accept()
         await websocket.close(code=status.WS_1008_POLICY_VIOLATION, reason=str(exc))
         return
     services = get_services_ws(websocket)
