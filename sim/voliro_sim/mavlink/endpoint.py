@@ -130,6 +130,7 @@ class MavlinkEndpoint:
         self._ctx = telemetry.TelemetryContext(model=sim.model, home=c.home)
         self._offboard = OffboardAssembler()
         self._next_poll_s = -math.inf
+        self._next_stream_s = -math.inf  # earliest simulated time a stream is due
         self._was_armed = False
         self._recent_texts: dict[str, float] = {}
         self.store = LogStore(c.log_dir)
@@ -190,13 +191,26 @@ class MavlinkEndpoint:
                     self._handle(ls, msg, addr)
                 except Exception as exc:  # a bug on one message must not stop the vehicle
                     self._status(mavlink.MAV_SEVERITY_ERROR, f"{msg.get_type()} failed: {exc}")
+        t = self.sim.time_s
+        texts = self.sim.pop_status_texts()
+        # Most ticks have nothing due: skip the snapshot and the stream table then.
+        if not (
+            texts
+            or t + _TIME_EPS_S >= self._next_stream_s
+            or self.sim.armed != self._was_armed
+            or self.logger.due(t)
+        ):
+            for ls in self._links:
+                self._send_params(ls)
+                self._send_log_data(ls)
+            return
         snap = self.sim.snapshot()
         # The log first, so that the text of an arming ("Armed") lands in the new file.
         self._update_log(snap)
-        for severity, text in self.sim.pop_status_texts():
+        for severity, text in texts:
             self._broadcast_status(severity, text, snap.boot_time_us)
-        t = snap.time_s
         packed: dict[int, list[bytes]] = {}  # a stream due on both links is built once
+        next_stream_s = math.inf
         for ls in self._links:
             for mid, period in ls.period_s.items():
                 if period <= 0.0:
@@ -204,14 +218,16 @@ class MavlinkEndpoint:
                 due = ls.next_due_s.get(mid, t)
                 if t + _TIME_EPS_S >= due:
                     # Keep the phase, but never build a backlog after a pause.
-                    ls.next_due_s[mid] = max(due + period, t)
+                    due = ls.next_due_s[mid] = max(due + period, t)
                     bufs = packed.get(mid)
                     if bufs is None:
                         bufs = packed[mid] = self._build_stream(ls, mid, snap)
                     for buf in bufs:
                         ls.link.send_packed(buf)
+                next_stream_s = min(next_stream_s, due)
             self._send_params(ls)
             self._send_log_data(ls)
+        self._next_stream_s = next_stream_s
 
     def _build_stream(self, ls: _LinkState, mid: int, snap: Any) -> list[bytes]:
         try:
@@ -405,6 +421,7 @@ class MavlinkEndpoint:
         else:
             ls.period_s[mid] = max(interval_us * 1e-6, self.config.poll_period_s)
         ls.next_due_s.pop(mid, None)
+        self._next_stream_s = -math.inf
         return int(mavlink.MAV_RESULT_ACCEPTED)
 
     def _cmd_get_message_interval(
