@@ -71,9 +71,10 @@ const main = h("main", { id: "page", tabindex: "-1" });
 document.body.append(header, banner, main);
 
 // --- status updates -------------------------------------------------------------------------
+const startedAtMs = performance.now();
 function refreshStatus(): void {
   const s = ctx.telemetry.latest;
-  const verdict = linkVerdict(ctx.streamState, s);
+  const verdict = linkVerdict(ctx.streamState, s, performance.now() - startedAtMs);
   banner.hidden = verdict.ok;
   if (!verdict.ok) setText(banner, verdict.reason);
   document.body.classList.toggle("link-lost", !verdict.ok);

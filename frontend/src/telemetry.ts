@@ -138,8 +138,14 @@ export class TelemetryStream {
 
 export type LinkVerdict = { ok: true } | { ok: false; reason: string };
 
-/** Is there a live link to the vehicle? Combines the ground-station socket and the MAVLink link. */
-export function linkVerdict(stream: StreamState, latest: VehicleState | null): LinkVerdict {
+/** The first connection gets this long before the banner calls the ground station unreachable. */
+export const CONNECT_GRACE_MS = 3000;
+
+/** Is there a live link to the vehicle? Combines the ground-station socket and the MAVLink link.
+ * `sinceStartMs`: time since the page started the stream (no banner flash while connecting). */
+export function linkVerdict(stream: StreamState, latest: VehicleState | null, sinceStartMs = Infinity): LinkVerdict {
+  const starting = sinceStartMs < CONNECT_GRACE_MS;
+  if (starting && !latest && (stream === "connecting" || stream === "open")) return { ok: true };
   if (stream === "closed" || stream === "connecting") {
     return { ok: false, reason: "Ground station unreachable: no telemetry connection (retrying)." };
   }

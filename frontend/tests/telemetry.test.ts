@@ -21,6 +21,13 @@ describe("linkVerdict", () => {
     const s = state({ link: { state: "lost", url: "udpin://x", last_heartbeat_s: 4.26, autopilot: null } });
     expect(linkVerdict("open", s)).toEqual({ ok: false, reason: "Vehicle link lost: last heartbeat 4.3 s ago (udpin://x)." });
   });
+  it("test_verdict_first_connect_grace_then_unreachable", () => {
+    expect(linkVerdict("connecting", null, 500)).toEqual({ ok: true });
+    expect(linkVerdict("open", null, 500)).toEqual({ ok: true });
+    expect(linkVerdict("closed", null, 500)).toMatchObject({ ok: false }); // refused at once: say so
+    expect(linkVerdict("connecting", null, 5000)).toMatchObject({ ok: false, reason: expect.stringMatching(/unreachable/) });
+    expect(linkVerdict("open", null, 5000)).toMatchObject({ ok: false, reason: expect.stringMatching(/first telemetry/) });
+  });
   it("test_verdict_connected_ok", () => {
     expect(linkVerdict("open", state())).toEqual({ ok: true });
   });

@@ -73,6 +73,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     row("position error", cells.posErr), row("attitude error", cells.attErr),
     row("η_P (power efficiency)", cells.etaP), row("η_f (force efficiency)", cells.etaF),
     row("total power", cells.power), row("trajectory", cells.exec)));
+  const notReported = h("p", { class: "note", "data-testid": "live-not-reported" });
 
   // --- plots ---
   const posPlot = timePlot("Position vs setpoint", "m", [
@@ -137,6 +138,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     const ex = s.executor;
     setText(cells.exec, ex && ex.state !== "idle" ? `${ex.state} ${Math.round(ex.progress * 100)} %` : "none");
     setText(totalPower, `total ${fmtPower(s.total_power_w)}`);
+    setText(notReported, s.not_reported?.length ? `Not reported by this vehicle: ${s.not_reported.join(", ")}.` : "");
     for (const r of s.rotors ?? []) if (r.power_w != null) barMaxW = Math.max(barMaxW, r.power_w);
     for (const r of s.rotors ?? []) {
       const b = bars[r.index - 1];
@@ -251,7 +253,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     h("h1", { class: "sr-only" }, "Live"),
     h("div", { class: "live-grid" },
       h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox, h("div", { class: "row" }, viewToggle)),
-      h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers),
+      h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers, notReported),
         commands),
       h("section", { class: "card wide", "aria-label": "Position and tracking plots" }, h("div", { class: "two" }, posPlot.el, errPlot.el)),
       h("section", { class: "card", "aria-labelledby": "rotor-h" }, h("h2", { id: "rotor-h" }, "Rotor power"), totalPower,
