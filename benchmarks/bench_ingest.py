@@ -50,24 +50,29 @@ def sim_like_stream(seconds: float, rate_hz: float = 50.0) -> list[bytes]:
     n = int(seconds * rate_hz)
     for k in range(n):
         t_ms = int(k * 1000 / rate_hz)
-        th = 0.2 * k / rate_hz
+        th = 0.2 * k / rate_hz  # a slow circle of 1 m radius, yawing with the path
         pos = enu_to_ned((math.cos(th), math.sin(th), 1.5))
+        sp = enu_to_ned((math.cos(th + 0.02), math.sin(th + 0.02), 1.5 + 0.01 * math.sin(5 * th)))
         q = quat_enu_flu_to_ned_frd((math.cos(th / 2), 0.0, 0.0, math.sin(th / 2)))
+        tilt = [0.3 * math.sin(th + i) for i in range(6)]
+        rpm = [int(5000 + 300 * math.sin(th + j)) for j in range(12)]
         msgs = [
             mav.MAVLink_attitude_quaternion_message(t_ms, *q, 0.01, 0.02, 0.2),
             mav.MAVLink_local_position_ned_message(t_ms, *pos, 0.1, 0.2, 0.0),
             mav.MAVLink_position_target_local_ned_message(
-                t_ms, 1, 3072, *pos, 0, 0, 0, 0, 0, 0, 0, 0
+                t_ms, 1, 3072, *sp, 0, 0, 0, 0, 0, 0, 0, 0
             ),
             mav.MAVLink_attitude_target_message(t_ms, 64, list(q), 0, 0, 0.2, 0),
             mav.MAVLink_actuator_output_status_message(t_ms * 1000, 18, [0.3] * 12 + [0.0] * 20),
-            mav.MAVLink_debug_float_array_message(t_ms * 1000, b"TILT", 1, [0.1] * 12 + [0.0] * 46),
+            mav.MAVLink_debug_float_array_message(
+                t_ms * 1000, b"TILT", 1, tilt + tilt + [0.0] * 46
+            ),
             mav.MAVLink_debug_float_array_message(
                 t_ms * 1000, b"WRENCH", 2, [0.0, 0.0, -39.2, 0, 0, 0] * 2 + [0.0] * 46
             ),
         ]
         msgs += [
-            mav.MAVLink_esc_status_message(b, t_ms * 1000, [5000] * 4, [24.0] * 4, [1.5] * 4)
+            mav.MAVLink_esc_status_message(b, t_ms * 1000, rpm[b : b + 4], [24.0] * 4, [1.5] * 4)
             for b in (0, 4, 8)
         ]
         if k % 10 == 0:
