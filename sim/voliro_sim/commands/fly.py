@@ -88,13 +88,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             traj = load_trajectory(path)
         except (TrajectoryError, ValueError, OSError) as exc:
-            details = ""
-            issues = getattr(exc, "issues", None)
-            if issues:
-                details = "; ".join(_issue_text(i) for i in issues[:5])
-            return _fail(f"invalid trajectory file {name}: {exc}" + (f" ({details})" if details
-                                                                    else ""),
-                         as_json, EXIT_BAD_INPUT)
+            # TrajectoryError's message already names the failing keyframes and limits.
+            return _fail(f"invalid trajectory file {name}: {exc}", as_json, EXIT_BAD_INPUT)
         problems = validate_trajectory(traj, model)
         if problems:
             text = "; ".join(_issue_text(i) for i in problems[:5])
