@@ -177,3 +177,29 @@ def test_run_cli_bad_option_exits_2_naming_it(args: list[str], message: str) -> 
     )
     assert proc.returncode == 2
     assert message in proc.stderr
+
+
+def test_run_cli_port_in_use_exits_1_naming_link() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "voliro_sim.cli",
+                "run",
+                "--duration",
+                "0.1",
+                "--no-logs",
+                "--gcs-bind-port",
+                "0",
+                "--api-bind-port",
+                str(port),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=STARTUP_S,
+        )
+    assert proc.returncode == 1
+    assert f"api link: 127.0.0.1:{port}" in proc.stderr

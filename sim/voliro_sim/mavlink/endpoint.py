@@ -149,8 +149,13 @@ class MavlinkEndpoint:
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
-        for ls in self._links:
-            ls.link.open()
+        try:
+            for ls in self._links:
+                ls.link.open()
+        except OSError:
+            for ls in self._links:
+                ls.link.close()
+            raise
         self.started = True
 
     def stop(self) -> None:

@@ -68,9 +68,15 @@ class UdpLink:
         return self._tx
 
     def open(self) -> None:
+        # No SO_REUSEADDR: on Linux it would let a second simulator share the port silently.
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind((self.bind_host, self.bind_port))
+        try:
+            sock.bind((self.bind_host, self.bind_port))
+        except OSError as exc:
+            sock.close()
+            raise OSError(
+                exc.errno, f"{self.name} link: {self.bind_host}:{self.bind_port}: {exc.strerror}"
+            ) from exc
         sock.setblocking(False)
         self._sock = sock
 
