@@ -74,12 +74,14 @@ DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
     "POSITION_TARGET_LOCAL_NED": 50.0,
     "ATTITUDE_TARGET": 50.0,
     "ACTUATOR_OUTPUT_STATUS": 50.0,
-    "DEBUG_FLOAT_ARRAY": 100.0,  # TILT and WRENCH, 50 Hz each
-    "ESC_STATUS": 150.0,  # 3 batches of 4 ESCs at 50 Hz
+    # The interval applies to the whole stream (PX4, docs/mavlink.md): each period sends the
+    # TILT and WRENCH arrays, and all three ESC_STATUS batches of 4 ESCs.
+    "DEBUG_FLOAT_ARRAY": 50.0,
+    "ESC_STATUS": 50.0,
     "BATTERY_STATUS": 5.0,
     "SYS_STATUS": 2.0,
     "EXTENDED_SYS_STATE": 2.0,
-    "ESC_INFO": 3.0,
+    "ESC_INFO": 1.0,
     "HOME_POSITION": 1.0,
 }
 TILT_SERVO_PARAMS = tuple(f"CA_SV_TL{n}_{end}" for n in range(6) for end in ("MINA", "MAXA"))
