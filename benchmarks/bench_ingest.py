@@ -4,7 +4,8 @@
    actuator outputs, TILT/WRENCH arrays, 12 ESCs, battery, heartbeat; one message per UDP
    datagram as the endpoint sends them) through
      - baseline: pymavlink's bare ``parse_buffer`` (nothing else), and
-     - the ground station's path: parse, ``VehicleStateTracker.apply``, ``FlightRecorder``
+     - the ground station's path: decode (the link's ``FrameDecoder``, which builds the same
+     pymavlink message objects), ``VehicleStateTracker.apply``, ``FlightRecorder``
        writing raw + typed topics to a real MCAP file (zstd, 1 s chunk flushes).
    Target: pipeline rate >= 50 % of the bare parse rate.
 2. ``ingest_loss``: a separate sender process streams 5,000 msg/s for a few seconds over
@@ -32,6 +33,7 @@ from typing import Any
 from mcap.reader import make_reader
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link import MavlinkLink
+from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.link.frames import enu_to_ned, quat_enu_flu_to_ned_frd
 from voliro_gcs.recorder import FlightRecorder
@@ -97,16 +99,21 @@ def _bare(stream: list[bytes]) -> tuple[int, float]:
     return n, time.perf_counter() - t0
 
 
+def _pipeline_decode(dec: Any) -> Any:
+    # the link's UDP receive path decodes with FrameDecoder (pymavlink's fallback inside)
+    return FrameDecoder(dec).decode
+
+
 def _pipeline(
     stream: list[bytes], tracker: VehicleStateTracker, recorder: FlightRecorder
 ) -> tuple[int, float]:
-    dec = make_mav(None, 255, 190)
+    decode = _pipeline_decode(make_mav(None, 255, 190))
     monotonic_ns = time.monotonic_ns
     apply, record = tracker.apply, recorder.on_message
     t0 = time.perf_counter()
     n = 0
     for data in stream:
-        for msg in dec.parse_buffer(data) or ():
+        for msg in decode(data):
             apply(msg)
             record(msg, monotonic_ns())
             n += 1

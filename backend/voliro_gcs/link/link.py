@@ -39,6 +39,7 @@ from voliro_sim.model import VehicleModel
 from voliro_sim.types import Setpoint
 
 from voliro_gcs.link import frames
+from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.state.models import LinkStateName
 from voliro_gcs.state.tracker import VehicleStateTracker, px4_custom_mode
@@ -221,6 +222,7 @@ class MavlinkLink:
         self.bytes_received = 0
         self._conn: Any = None
         self._mav: Any = None
+        self._decode: Callable[[bytes], Any] = lambda data: None
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
         self._send_lock = threading.Lock()
@@ -274,6 +276,10 @@ class MavlinkLink:
             with contextlib.suppress(OSError):
                 port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, self.udp_rcvbuf_bytes)
         self._mav = conn.mav
+        # Whole frames per datagram only on UDP; byte streams (serial, TCP) keep pymavlink's
+        # resynchronising parser.
+        is_udp = isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM
+        self._decode = FrameDecoder(conn.mav).decode if is_udp else conn.mav.parse_buffer
         return conn
 
     async def stop(self) -> None:
@@ -351,7 +357,7 @@ class MavlinkLink:
             if not data:
                 return
             self.bytes_received += len(data)
-            msgs = self._mav.parse_buffer(data)
+            msgs = self._decode(data)
             if msgs:
                 now_ns = time.monotonic_ns()
                 for msg in msgs:

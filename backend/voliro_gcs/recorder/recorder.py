@@ -353,7 +353,7 @@ class FlightRecorder:
 
     def on_message(self, msg: Any, log_time_ns: int) -> None:
         """Listener: record one received message (runs in the link's receive thread)."""
-        tracker = self.tracker
+        tracker = self._tracker or self.tracker
         link = self._link
         from_vehicle = link is None or msg.get_srcSystem() == link.target_system
         mtype = msg.get_type()

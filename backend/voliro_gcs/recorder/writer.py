@@ -29,6 +29,7 @@ LIBRARY = "voliro-gcs recorder"
 # opcode, record length, channel id, sequence, log time, publish time (MCAP Message record)
 _MESSAGE_HEADER = struct.Struct("<BQHIQQ")
 _MESSAGE_FIXED_BYTES = 2 + 4 + 8 + 8
+_OP_MESSAGE = int(Opcode.MESSAGE)
 
 
 class _MessageIndex:
@@ -109,7 +110,7 @@ class FastChunkBuilder:
         index.records.append(log_time)
         index.records.append(len(buf))
         buf += _MESSAGE_HEADER.pack(
-            Opcode.MESSAGE,
+            _OP_MESSAGE,
             _MESSAGE_FIXED_BYTES + len(data),
             channel_id,
             sequence,
@@ -159,13 +160,13 @@ class FlightWriter:
             self._writer._Writer__chunk_builder = self._fast
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._channels: dict[str, int] = {}
-        self._sequence: dict[int, int] = {}
         self._last_flush_s = time.monotonic()
         self._pending = False
         self.message_count = 0
         self._t_first = 0
         self._t_last = 0
-        self._channel_counts: dict[int, int] = {}
+        self._counts = [0] * 65536  # per channel id (u16)
+        self._seqs = [0] * 65536
         self.closed = False
         schema_ids: dict[str, int] = {}
         for topic, (name, schema) in schemas.TOPIC_SCHEMAS.items():
@@ -198,19 +199,40 @@ class FlightWriter:
         with self._lock:
             if self.closed:
                 return
-            seq = self._sequence.get(channel_id, 0)
-            self._sequence[channel_id] = seq + 1
+            seqs = self._seqs
+            seq = seqs[channel_id]
+            seqs[channel_id] = seq + 1
             fast = self._fast
             if fast is not None:
-                # What Writer.add_message does, minus building a Message object per call;
-                # the statistics are counted here and handed to the Writer at close.
+                # What Writer.add_message + ChunkBuilder.add_message do, inlined (this is the
+                # receive thread's hottest code); statistics go to the Writer at close.
                 if self.message_count == 0:
                     self._t_first = log_time_ns
                 if log_time_ns > self._t_last:
                     self._t_last = log_time_ns
-                self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + 1
-                fast.add(channel_id, seq, log_time_ns, publish_time_ns, data)
-                if fast.count > self.chunk_size_bytes:
+                self._counts[channel_id] += 1
+                if fast.num_messages == 0 or log_time_ns < fast.message_start_time:
+                    fast.message_start_time = log_time_ns
+                if log_time_ns > fast.message_end_time:
+                    fast.message_end_time = log_time_ns
+                index = fast.message_indices.get(channel_id)
+                if index is None:
+                    index = fast.message_indices[channel_id] = _MessageIndex(channel_id)
+                buf = fast._buf
+                records = index.records
+                records.append(log_time_ns)
+                records.append(len(buf))
+                buf += _MESSAGE_HEADER.pack(
+                    _OP_MESSAGE,
+                    _MESSAGE_FIXED_BYTES + len(data),
+                    channel_id,
+                    seq,
+                    log_time_ns,
+                    publish_time_ns,
+                )
+                buf += data
+                fast.num_messages += 1
+                if len(buf) > self.chunk_size_bytes:
                     self._writer.flush()
             else:
                 self._writer.add_message(
@@ -258,7 +280,8 @@ class FlightWriter:
                 stats.message_count = self.message_count
                 stats.message_start_time = self._t_first
                 stats.message_end_time = self._t_last
-                for channel_id, n in self._channel_counts.items():
-                    stats.channel_message_counts[channel_id] = n
+                for channel_id, n in enumerate(self._counts):
+                    if n:
+                        stats.channel_message_counts[channel_id] = n
             self._writer.finish()
             self._file.close()
