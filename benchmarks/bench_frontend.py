@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "e2e"))
-from stack import browser_context, missing_piece, start_stack, wait_for
+from browser_stack import browser_context, missing_piece, start_stack, wait_for
 
 REPEATS = 5
 FPS_WINDOW_S = 5.0

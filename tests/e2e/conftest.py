@@ -10,9 +10,7 @@ from typing import Any
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from stack import REPO, Stack, browser_context, missing_piece, start_stack
-
-SCREENSHOTS = REPO / "docs" / "screenshots"
+from browser_stack import Stack, browser_context, missing_piece, start_stack
 
 
 @pytest.fixture(scope="session")
@@ -45,10 +43,3 @@ def page(browser: Any, stack: Stack) -> Any:
     p.set_default_timeout(20_000)
     p.goto(f"{stack.api_url}/#/live")
     return p
-
-
-def shot(page: Any, name: str, full_page: bool = True, timeout_ms: float = 30_000) -> Path:
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    path = SCREENSHOTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=full_page, timeout=timeout_ms)
-    return path

@@ -17,8 +17,7 @@ from typing import Any
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shot
-from stack import Stack, wait_for
+from browser_stack import Stack, shot, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 

@@ -97,6 +97,8 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
   let barMaxW = 1; // grows with the largest power seen, so bars stay comparable
   const totalPower = h("p", { class: "big", "data-testid": "live-total-power-big" }, "total —");
 
+  const tiltNums = Array.from({ length: N_ARMS }, (_, i) => h("span", { class: "tilt-num", "data-testid": `tilt-${i + 1}` }, "—"));
+
   function draw(): void {
     const cols = ring.toColumns();
     const t = cols[0];
@@ -154,7 +156,6 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
       setText(cell, a ? `${fmtDeg(a.tilt_cmd_rad)} cmd / ${fmtDeg(a.tilt_meas_rad)} meas` : "n/a");
     });
   }
-  const tiltNums = Array.from({ length: N_ARMS }, (_, i) => h("span", { class: "tilt-num", "data-testid": `tilt-${i + 1}` }, "—"));
   disposers.push(ctx.telemetry.onFrame(onFrame));
   if (ctx.telemetry.latest) onFrame(ctx.telemetry.latest);
 

@@ -23,6 +23,7 @@ import httpx
 
 REPO = Path(__file__).resolve().parents[2]
 FRONTEND_DIST = REPO / "frontend" / "dist"
+SCREENSHOTS = REPO / "docs" / "screenshots"
 CHROMIUM = Path(os.environ.get("CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_ARGS = [
     "--headless",
@@ -257,3 +258,11 @@ def browser_context(playwright: Any, user_data_dir: Path, isolate: list[str] | N
         yield ctx
     finally:
         ctx.close()
+
+
+def shot(page: Any, name: str, full_page: bool = True, timeout_ms: float = 30_000) -> Path:
+    """Save a screenshot of `page` as docs/screenshots/<name>.png (referenced from the docs)."""
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    path = SCREENSHOTS / f"{name}.png"
+    page.screenshot(path=str(path), full_page=full_page, timeout=timeout_ms)
+    return path
