@@ -65,9 +65,10 @@ class Client:
 
     def wait(self, pred: Callable[[Any], bool], timeout_s: float = WAIT_S) -> Any:
         """The first matching message, including those that came before the last ACK."""
-        for m in self.seen:
+        pending, self.seen = self.seen, []
+        for i, m in enumerate(pending):
             if pred(m):
-                self.seen.remove(m)
+                self.seen = pending[i + 1 :]  # older messages are consumed with it
                 return m
         for m in self.messages(timeout_s):
             if pred(m):
