@@ -13,6 +13,7 @@ is what pymavlink returns, only faster. The tests compare the two on every messa
 
 from __future__ import annotations
 
+import operator
 import struct
 from typing import Any
 
@@ -28,7 +29,7 @@ _CRC = struct.Struct("<H")
 class _Plan:
     """How to turn one message id's payload into constructor arguments."""
 
-    __slots__ = ("cls", "crc_extra", "size", "slices", "unpack")
+    __slots__ = ("char_args", "cls", "crc_extra", "getter", "size", "slices", "unpack")
 
     def __init__(self, cls: Any) -> None:
         self.cls = cls
@@ -48,6 +49,13 @@ class _Plan:
             )
             slices.append((start, start + length) if is_array else (start, None))
         self.slices = tuple(slices)
+        # Without arrays one itemgetter reorders the whole tuple (the common case).
+        self.getter = (
+            operator.itemgetter(*[a for a, _ in slices])
+            if all(stop is None for _, stop in slices) and len(slices) > 1
+            else None
+        )
+        self.char_args = tuple(k for k, ftype in enumerate(cls.fieldtypes) if ftype == "char")
 
 
 class FrameDecoder:
@@ -88,17 +96,24 @@ class FrameDecoder:
             if plan is None:
                 return out + self._fallback(data[i:])
             body_end = end - CHECKSUM_BYTES
-            crc = crc16(bytes(data[i + 1 : body_end]) + plan.crc_extra, 0xFFFF)
+            view = memoryview(data)
+            crc = crc16(plan.crc_extra, crc16(view[i + 1 : body_end], 0xFFFF))
             if crc != _CRC.unpack_from(data, body_end)[0]:
                 return out + self._fallback(data[i:])
-            payload = bytes(data[i + HEADER_V2_BYTES : body_end])
+            payload = data[i + HEADER_V2_BYTES : body_end]
             if mlen < plan.size:
-                payload += bytes(plan.size - mlen)  # MAVLink 2 trims trailing zeros
-            t = plan.unpack(payload[: plan.size])
-            args = [(t[a] if stop is None else list(t[a:stop])) for a, stop in plan.slices]
-            for k, v in enumerate(args):
-                if isinstance(v, bytes):
-                    args[k] = v.rstrip(b"\x00")
+                payload = bytes(payload) + bytes(plan.size - mlen)  # MAVLink 2 trims zeros
+            elif mlen > plan.size:
+                payload = payload[: plan.size]
+            t = plan.unpack(payload)
+            if plan.getter is not None:
+                args: list[Any] | tuple[Any, ...] = plan.getter(t)
+            else:
+                args = [(t[a] if stop is None else list(t[a:stop])) for a, stop in plan.slices]
+            if plan.char_args:
+                args = list(args)
+                for k in plan.char_args:
+                    args[k] = args[k].rstrip(b"\x00")
             msg = plan.cls(*args)
             msg._signed = False
             msg._msgbuf = bytearray(data[i:end])

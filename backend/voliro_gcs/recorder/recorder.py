@@ -82,8 +82,15 @@ def _nums(values: Sequence[float | None]) -> str:
     return text
 
 
+_last_stamp: list[Any] = [-1, ""]  # one-entry cache: a tick's messages share the boot time
+
+
 def _stamp_json(boot_time_ns: int) -> str:
-    return f'{{"sec":{boot_time_ns // 1_000_000_000},"nsec":{boot_time_ns % 1_000_000_000}}}'
+    if _last_stamp[0] != boot_time_ns:
+        sec, nsec = divmod(boot_time_ns, 1_000_000_000)
+        _last_stamp[0], _last_stamp[1] = boot_time_ns, f'{{"sec":{sec},"nsec":{nsec}}}'
+    text: str = _last_stamp[1]
+    return text
 
 
 def _xyz_json(v: Sequence[float]) -> str:
@@ -383,10 +390,10 @@ class FlightRecorder:
         if p is None or q is None:
             return
         stamp = _stamp_json(pub_ns)
-        pose = _pose_json(p, q)
+        pj, qj = _xyz_json(p), _xyzw_json(q)
         w.write_bytes(
             schemas.TOPIC_POSE,
-            f'{{"timestamp":{stamp},"frame_id":"world","pose":{pose}}}',
+            f'{{"timestamp":{stamp},"frame_id":"world","pose":{{"position":{pj},"orientation":{qj}}}}}',
             t_ns,
             pub_ns,
         )
@@ -402,7 +409,7 @@ class FlightRecorder:
         w.write_bytes(
             schemas.TOPIC_TF,
             f'{{"transforms":[{{"timestamp":{stamp},"parent_frame_id":"world","child_frame_id":"body",'
-            f'"translation":{_xyz_json(p)},"rotation":{_xyzw_json(q)}}}]}}',
+            f'"translation":{pj},"rotation":{qj}}}]}}',
             t_ns,
             pub_ns,
         )
