@@ -29,6 +29,7 @@ const st = {
   armed: h("span", { class: "pill", "data-testid": "hdr-armed" }, "disarmed"),
   battery: h("span", { class: "pill", "data-testid": "hdr-battery" }, "battery: ..."),
   flight: h("span", { class: "pill", "data-testid": "hdr-flight-time" }, "flight time: ..."),
+  rec: h("span", { class: "pill rec", "data-testid": "hdr-recording", hidden: true }, "● REC"),
 };
 
 const tokenInput = h("input", { id: "token", type: "password", autocomplete: "off", placeholder: "control token", size: 14 });
@@ -62,7 +63,7 @@ const banner = h("div", { class: "banner", role: "alert", "data-testid": "link-b
 const header = h("header", { class: "top" },
   h("div", { class: "brand" }, "VoliroX GCS"),
   h("nav", { "aria-label": "Pages" }, navLinks.live, navLinks.trajectories, navLinks.flights),
-  h("div", { class: "status", "aria-live": "off" }, st.link, st.mode, st.armed, st.battery, st.flight),
+  h("div", { class: "status", "aria-live": "off" }, st.link, st.mode, st.armed, st.battery, st.flight, st.rec),
   h("form", { class: "token", onsubmit: (e: Event) => { e.preventDefault(); void saveToken(); } },
     h("input", { type: "text", name: "username", autocomplete: "username", value: "operator", hidden: true }),
     h("label", { for: "token" }, "Token"), tokenInput, tokenSave, tokenClear, tokenMsg),
@@ -93,6 +94,8 @@ function refreshStatus(): void {
   setText(st.battery, `battery: ${fmtNum(b?.voltage_v, 1, "V")} ${fmtPercent(b?.remaining)}`);
   st.battery.className = `pill ${b?.remaining != null && b.remaining < 0.2 ? "bad" : ""}`;
   setText(st.flight, `flight time: ${ctx.flightTimeS == null ? "—" : fmtDuration(ctx.flightTimeS)}`);
+  st.rec.hidden = !s.recording?.active;
+  st.rec.title = s.recording?.active ? `recording flight ${s.recording.flight_id ?? ""}` : "";
 }
 let statusPending = false;
 ctx.telemetry.onFrame(() => {

@@ -132,6 +132,7 @@ def test_live_takeoff_vehicle_moves(page: Any, stack: Stack) -> None:
     _confirm(page)
     expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("Take off: accepted"))
     expect(page.get_by_test_id("hdr-armed")).to_have_text("ARMED")
+    expect(page.get_by_test_id("hdr-recording")).to_be_visible()  # recorded from arming
 
     # the vehicle climbs: the position shown on the page passes 1 m altitude
     def airborne() -> bool:

@@ -80,8 +80,8 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     { label: "x", color: PALETTE[0] }, { label: "y", color: PALETTE[1] }, { label: "z", color: PALETTE[2] },
     { label: "x sp", color: PALETTE[0], dash: [5, 4] }, { label: "y sp", color: PALETTE[1], dash: [5, 4] },
     { label: "z sp", color: PALETTE[2], dash: [5, 4] }], 180);
-  const errPlot = timePlot("Tracking error", "position error (m)", [
-    { label: "position error (m)", color: PALETTE[0] }, { label: "attitude error (°)", color: PALETTE[1], scale: "r" }], 160, "attitude error (°)");
+  const errPlot = timePlot("Tracking error", "pos. (m)", [
+    { label: "position error (m)", color: PALETTE[0] }, { label: "attitude error (°)", color: PALETTE[1], scale: "r" }], 180, "att. (°)");
   const tiltPlots: TimePlot[] = Array.from({ length: N_ARMS }, (_, i) => timePlot(`Arm ${i + 1} tilt`, "°", [
     { label: "commanded", color: PALETTE[3], dash: [5, 4] }, { label: "measured", color: PALETTE[0] }], 130));
   disposers.push(() => [posPlot, errPlot, ...tiltPlots].forEach((p) => p.destroy()));

@@ -40,7 +40,7 @@ export function reportPlots(r: FlightReport): { el: HTMLElement; plots: TimePlot
     add(timePlot("Attitude: actual vs setpoint", "°", [...rpy.map((n, i) => ({ label: n, color: PALETTE[i] })),
       ...rpy.map((n, i) => ({ label: `${n} setpoint`, color: PALETTE[i], dash: dashed }))]),
     [0, 1, 2].map((c) => column(eul, c)).concat([0, 1, 2].map((c) => column(spEul, c)))),
-    add(timePlot("Tracking error", "position error (m)", [{ label: "position (m)" }, { label: "attitude (°)", scale: "r" }], 180, "attitude error (°)"),
+    add(timePlot("Tracking error", "pos. error (m)", [{ label: "position (m)" }, { label: "attitude (°)", scale: "r" }], 200, "att. error (°)"),
       [rows(s.pos_err_m), rows(s.att_err_deg)]),
     add(timePlot("Tilt angles: measured (solid) vs commanded (dashed)", "°", [
       ...Array.from({ length: 6 }, (_, i) => ({ label: `arm ${i + 1}`, color: PALETTE[i] })),
@@ -48,7 +48,7 @@ export function reportPlots(r: FlightReport): { el: HTMLElement; plots: TimePlot
     [...Array.from({ length: 6 }, (_, i) => column(tm, i, RAD2DEG)), ...Array.from({ length: 6 }, (_, i) => column(tc, i, RAD2DEG))]),
     add(timePlot("Rotor power", "W", Array.from({ length: 12 }, (_, j) => ({ label: `rotor ${j + 1}`, color: PALETTE[j], dash: j >= 6 ? dashed : undefined }))),
       Array.from({ length: 12 }, (_, j) => column(rp, j))),
-    add(timePlot("Battery", "voltage (V)", [{ label: "voltage (V)" }, { label: "remaining (%)", scale: "r" }], 180, "remaining (%)"),
+    add(timePlot("Battery", "voltage (V)", [{ label: "voltage (V)" }, { label: "remaining (%)", scale: "r" }], 200, "remaining (%)"),
       [rows(s.battery_voltage_v), rows(s.battery_remaining).map((v) => (v == null ? null : v * 100))]),
     add(timePlot("Efficiency", "η", [{ label: "η_P" }, { label: "η_f" }], 180), [rows(s.eta_p), rows(s.eta_f)]));
   return { el, plots };
