@@ -187,6 +187,20 @@ def test_invalid_trajectory_lists_issues_per_sample(page: Any) -> None:
     shot(page, "trajectories-invalid")
 
 
+def test_builtin_trajectory_aborted_vehicle_holds(page: Any, stack: Stack) -> None:
+    expect = _expect()
+    row = page.locator("tr[data-traj='hover']")
+    expect(row).to_contain_text("built-in")
+    row.get_by_role("button", name="Fly").click()
+    _confirm(page)
+    expect(page.get_by_test_id("exec-state")).to_have_text(
+        re.compile("running: hover"), timeout=30_000
+    )
+    page.get_by_test_id("exec-abort").click()
+    expect(page.get_by_test_id("exec-state")).to_have_text(re.compile("aborted"))
+    wait_for(lambda: stack.state()["mode"] == "HOLD", 30, "the vehicle to hold after abort", stack)
+
+
 def test_valid_trajectory_previewed_flown_with_progress(
     page: Any, stack: Stack, tmp_path: Path
 ) -> None:
@@ -213,20 +227,6 @@ def test_valid_trajectory_previewed_flown_with_progress(
     assert float(progress.evaluate("p => p.value")) == pytest.approx(1.0)
 
 
-def test_builtin_trajectory_aborted_vehicle_holds(page: Any, stack: Stack) -> None:
-    expect = _expect()
-    row = page.locator("tr[data-traj='hover']")
-    expect(row).to_contain_text("built-in")
-    row.get_by_role("button", name="Fly").click()
-    _confirm(page)
-    expect(page.get_by_test_id("exec-state")).to_have_text(
-        re.compile("running: hover"), timeout=30_000
-    )
-    page.get_by_test_id("exec-abort").click()
-    expect(page.get_by_test_id("exec-state")).to_have_text(re.compile("aborted"))
-    wait_for(lambda: stack.state()["mode"] == "HOLD", 30, "the vehicle to hold after abort", stack)
-
-
 def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
     expect = _expect()
     page.goto(page.url.split("#")[0] + "#/live")
@@ -248,8 +248,8 @@ def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
     )
     page.reload()
     row = page.locator("tr[data-flight]").first
-    # the catalog names the trajectory flown (the last one: hover, after e2e_square)
-    expect(row).to_contain_text(re.compile(f"hover|{VALID_NAME}"))
+    # the catalog names the trajectory flown last in the flight (after the aborted hover)
+    expect(row).to_contain_text(VALID_NAME)
     journey["flight_id"] = row.get_attribute("data-flight")
 
 
