@@ -848,3 +848,35 @@ def test_mavlink_non_finite_state_skips_samples_loop_survives(tmp_path: Path) ->
                 endpoint.on_tick(sim)
         assert endpoint.stream_errors > 0  # GLOBAL_POSITION_INT cannot carry NaN
         assert endpoint.gcs.stats.sent > 100  # the other streams still went out
+
+
+def test_mavlink_log_request_end_stops_transfer_and_erase_refused_armed(vehicle: Vehicle) -> None:
+    c = vehicle.gcs
+    vehicle.log_dir.mkdir(parents=True, exist_ok=True)
+    (vehicle.log_dir / "log_0000_big.ulg").write_bytes(bytes(2_000_000))  # ~1 s at 2 MB/s
+    [entry] = _log_entries(c)
+    c.send(c.mav.log_request_data_encode(1, 1, entry.id, 0, 0xFFFFFFFF))
+    c.wait_type("LOG_DATA", id=entry.id)
+    c.send(c.mav.log_request_end_encode(1, 1))
+    time.sleep(0.3)
+    c.drain()
+    assert not any(m.get_type() == "LOG_DATA" for m in c.messages(0.5))
+    ack, _ = c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    c.send(c.mav.log_erase_encode(1, 1))
+    assert "log erase refused: vehicle is armed" in c.statustexts(1.5)
+    assert (vehicle.log_dir / "log_0000_big.ulg").exists()
+
+
+def test_mavlink_long_statustext_is_chunked_with_shared_id(vehicle: Vehicle) -> None:
+    c = vehicle.gcs
+    c.drain()
+    # A refusal longer than 50 characters (the read-only parameter's reason).
+    c.send(c.mav.param_set_encode(1, 1, b"CA_SV_TL0_MAXA", 0.0, mavlink.MAV_PARAM_TYPE_REAL32))
+    chunks = [m for m in c.messages(1.5) if m.get_type() == "STATUSTEXT" and m.id != 0]
+    assert len(chunks) >= 2
+    assert len({m.id for m in chunks}) == 1
+    assert [m.chunk_seq for m in chunks] == list(range(len(chunks)))
+    assert "".join(m.text for m in chunks) == (
+        "param CA_SV_TL0_MAXA refused: CA_SV_TL0_MAXA is read-only"
+    )
