@@ -207,7 +207,11 @@ def test_valid_trajectory_previewed_flown_with_progress(
     expect = _expect()
     good = tmp_path / f"{VALID_NAME}.csv"
     good.write_text(_valid_csv())
-    page.set_input_files("#traj-file", str(good))
+    # keyboard only: the drop zone takes focus and opens the file picker with Enter
+    page.focus("[data-testid=dropzone]")
+    with page.expect_file_chooser() as chooser:
+        page.keyboard.press("Enter")
+    chooser.value.set_files(str(good))
     expect(page.get_by_test_id("upload-result")).to_have_text(re.compile("is valid"))
     expect(page.get_by_test_id("preview").locator("figure.plot").first).to_have_attribute(
         "data-points", re.compile(r"[1-9]\d*")
