@@ -402,3 +402,9 @@ def catalog(tmp_path: Any) -> Iterator[Any]:
     cat = FlightCatalog(f"sqlite:///{tmp_path / 'catalog.sqlite'}")
     yield cat
     cat.close()
+
+
+@pytest.fixture
+def synthetic_feed() -> type[SyntheticFeed]:
+    """The SyntheticFeed class (a fixture, so test modules need not import conftest)."""
+    return SyntheticFeed

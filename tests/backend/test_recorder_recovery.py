@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import SyntheticFeed  # type: ignore[import-not-found]
 from mcap.reader import make_reader
 from voliro_gcs.analysis import compute_report
 from voliro_gcs.catalog import FlightCatalog
@@ -116,11 +115,13 @@ def test_recorder_kill9_recovered_losing_at_most_about_1s(tmp_path: Path) -> Non
         catalog.close()
 
 
-def test_recorder_recover_catalogs_unknown_truncated_file(tmp_path: Path, catalog: Any) -> None:
+def test_recorder_recover_catalogs_unknown_truncated_file(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
     flights = tmp_path / "flights"
     rec = FlightRecorder(flights, catalog, MODEL, compute_summary=False, flush_interval_s=0.0)
     rec.tracker = tracker = VehicleStateTracker(MODEL)
-    feed = SyntheticFeed(tracker, rec)
+    feed = synthetic_feed(tracker, rec)
     flight_id = rec.start("manual")
     for i in range(300):
         pose = dict(pos_enu=(0, 0, 1.5), q_enu=IDENTITY, sp_pos_enu=(0, 0, 1.5), sp_q_enu=IDENTITY)
@@ -139,10 +140,12 @@ def test_recorder_recover_catalogs_unknown_truncated_file(tmp_path: Path, catalo
     assert catalog.get(other_id).status == "recovered"
 
 
-def test_recover_file_keeps_a_complete_file_whole(tmp_path: Path, catalog: Any) -> None:
+def test_recover_file_keeps_a_complete_file_whole(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
     rec = FlightRecorder(tmp_path, catalog, MODEL, compute_summary=False)
     rec.tracker = tracker = VehicleStateTracker(MODEL)
-    feed = SyntheticFeed(tracker, rec)
+    feed = synthetic_feed(tracker, rec)
     fid = rec.start()
     for _ in range(50):
         feed.step(0.02, pos_enu=(0, 0, 1), q_enu=IDENTITY, sp_pos_enu=(0, 0, 1), sp_q_enu=IDENTITY)

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import SyntheticFeed  # type: ignore[import-not-found]
 from mcap.writer import Writer
 from voliro_gcs.analysis import ReportError, compute_report
 from voliro_gcs.recorder import FlightRecorder
@@ -25,11 +24,11 @@ def _yaw(deg: float) -> tuple[float, float, float, float]:
     return (math.cos(h), 0.0, 0.0, math.sin(h))
 
 
-def _record(tmp_path: Path, catalog: Any, steps: list[dict[str, Any]]) -> Path:
+def _record(tmp_path: Path, catalog: Any, steps: list[dict[str, Any]], feed_cls: Any) -> Path:
     rec = FlightRecorder(tmp_path / "flights", catalog, MODEL, compute_summary=False)
     tracker = VehicleStateTracker(MODEL)
     rec.tracker = tracker
-    feed = SyntheticFeed(tracker, rec)
+    feed = feed_cls(tracker, rec)
     flight_id = rec.start("manual")
     for i, kw in enumerate(steps):
         feed.step(1.0 / RATE_HZ, heartbeat=i % 10 == 0, **kw)
@@ -37,7 +36,9 @@ def _record(tmp_path: Path, catalog: Any, steps: list[dict[str, Any]]) -> Path:
     return rec.path_of(flight_id)
 
 
-def test_report_known_position_and_attitude_errors(tmp_path: Path, catalog: Any) -> None:
+def test_report_known_position_and_attitude_errors(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
     sp = (0.0, 0.0, 1.5)
     steps = []
     for i in range(500):  # 10 s: x offset 0.1 m for the first half, 0.05 m after; yaw 2 deg
@@ -45,7 +46,7 @@ def test_report_known_position_and_attitude_errors(tmp_path: Path, catalog: Any)
         steps.append(
             dict(pos_enu=(dx, 0.0, 1.5), q_enu=_yaw(2.0), sp_pos_enu=sp, sp_q_enu=IDENTITY)
         )
-    report = compute_report(_record(tmp_path, catalog, steps), MODEL)
+    report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
     m = report.metrics
     assert m.pos_err_max_m == pytest.approx(0.1, abs=1e-5)
     assert m.pos_err_rms_m == pytest.approx(math.sqrt((0.1**2 + 0.05**2) / 2), rel=1e-3)
@@ -55,14 +56,16 @@ def test_report_known_position_and_attitude_errors(tmp_path: Path, catalog: Any)
     assert len(report.series.t_s) == len(report.series.pos_err_m) <= 2000
 
 
-def test_report_power_efficiency_and_energy_match_inputs(tmp_path: Path, catalog: Any) -> None:
+def test_report_power_efficiency_and_energy_match_inputs(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
     esc_v, esc_i, bat_v, bat_i = 24.0, 1.5, 24.0, 18.0
     steps = [
         dict(pos_enu=(0.0, 0.0, 1.5), q_enu=IDENTITY, sp_pos_enu=(0.0, 0.0, 1.5), sp_q_enu=IDENTITY,
              esc_v=esc_v, esc_i=esc_i, bat_v=bat_v, bat_i=bat_i, rpm=5000.0, tilt=0.0)
         for _ in range(250)
     ]  # fmt: skip
-    report = compute_report(_record(tmp_path, catalog, steps), MODEL)
+    report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
     m = report.metrics
     assert m.eta_p_mean == pytest.approx(MODEL.hover_power_w / (12 * esc_v * esc_i), rel=1e-4)
     assert m.eta_f_mean == pytest.approx(1.0, abs=1e-9)  # all thrust along z_b: nothing wasted
@@ -74,7 +77,7 @@ def test_report_power_efficiency_and_energy_match_inputs(tmp_path: Path, catalog
     )
 
 
-def test_report_tilted_arms_waste_force(tmp_path: Path, catalog: Any) -> None:
+def test_report_tilted_arms_waste_force(tmp_path: Path, catalog: Any, synthetic_feed: Any) -> None:
     tilt = 0.5
     steps = [
         dict(
@@ -86,13 +89,13 @@ def test_report_tilted_arms_waste_force(tmp_path: Path, catalog: Any) -> None:
         )
         for _ in range(100)
     ]
-    report = compute_report(_record(tmp_path, catalog, steps), MODEL)
+    report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
     # six arms tilted by the same angle around their own axes: horizontal parts cancel
     assert report.metrics.eta_f_mean == pytest.approx(math.cos(tilt), rel=1e-6)
 
 
 def test_report_time_near_singularity_counts_singular_desired_force(
-    tmp_path: Path, catalog: Any
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
 ) -> None:
     along_z = (0.0, 0.0, -39.24, 0.0, 0.0, 0.0)  # FRD: up along z_b -> rank loss (axis)
     oblique = (20.0, -10.0, -30.0, 0.0, 0.0, 0.0)  # well away from axis, plane and arms
@@ -102,23 +105,27 @@ def test_report_time_near_singularity_counts_singular_desired_force(
     steps = [dict(base, wrench_frd=along_z) for _ in range(100)] + [
         dict(base, wrench_frd=oblique) for _ in range(100)
     ]
-    report = compute_report(_record(tmp_path, catalog, steps), MODEL)
+    report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
     assert report.metrics.time_near_singularity_s == pytest.approx(2.0, abs=0.05)
 
 
-def test_report_not_airborne_samples_excluded(tmp_path: Path, catalog: Any) -> None:
+def test_report_not_airborne_samples_excluded(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
     base = dict(q_enu=IDENTITY, sp_pos_enu=(0.0, 0.0, 1.5), sp_q_enu=IDENTITY)
     steps = [dict(base, pos_enu=(0.0, 0.0, 0.0), landed=True) for _ in range(100)]
     steps += [dict(base, pos_enu=(0.0, 0.0, 1.4)) for _ in range(100)]
-    report = compute_report(_record(tmp_path, catalog, steps), MODEL)
+    report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
     assert report.metrics.pos_err_max_m == pytest.approx(0.1, abs=1e-5)  # not 1.5 on the ground
 
 
-def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any) -> None:
+def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any, synthetic_feed: Any) -> None:
     steps = [
         dict(pos_enu=(0.0, 0.0, 1.5), q_enu=IDENTITY, sp_pos_enu=(0.0, 0.0, 1.5), sp_q_enu=IDENTITY)
     ] * 20
-    data = json.loads(compute_report(_record(tmp_path, catalog, steps), MODEL).model_dump_json())
+    data = json.loads(
+        compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL).model_dump_json()
+    )
     assert set(data) == {"flight_id", "duration_s", "metrics", "series", "hover_points"}
     assert set(data["metrics"]) == {
         "pos_err_rms_m", "pos_err_max_m", "att_err_rms_deg", "att_err_max_deg", "energy_j",

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import SyntheticFeed  # type: ignore[import-not-found]
 from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.state import VehicleStateTracker
 from voliro_sim.model import VehicleModel
@@ -19,10 +18,10 @@ IDENTITY = (1.0, 0.0, 0.0, 0.0)
 
 
 @pytest.fixture
-def recording(tmp_path: Path, catalog: Any) -> Path:
+def recording(tmp_path: Path, catalog: Any, synthetic_feed: Any) -> Path:
     rec = FlightRecorder(tmp_path / "flights", catalog, MODEL, compute_summary=False)
     rec.tracker = tracker = VehicleStateTracker(MODEL)
-    feed = SyntheticFeed(tracker, rec)
+    feed = synthetic_feed(tracker, rec)
     fid = rec.start()
     for i in range(200):
         pose = dict(
