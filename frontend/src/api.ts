@@ -19,8 +19,12 @@ export function localTokenStore(storage: Storage | undefined = globalThis.localS
     get: () => (storage ? storage.getItem(TOKEN_KEY) : null),
     set: (token) => {
       if (!storage) return;
-      if (token) storage.setItem(TOKEN_KEY, token);
-      else storage.removeItem(TOKEN_KEY);
+      try {
+        if (token) storage.setItem(TOKEN_KEY, token);
+        else storage.removeItem(TOKEN_KEY);
+      } catch {
+        // storage disabled (private mode): the token then lasts for this page only
+      }
     },
   };
 }
