@@ -15,15 +15,22 @@ export interface TokenStore {
 }
 
 export function localTokenStore(storage: Storage | undefined = globalThis.localStorage): TokenStore {
+  let memory: string | null = null; // used when storage is missing or refuses (private mode)
   return {
-    get: () => (storage ? storage.getItem(TOKEN_KEY) : null),
-    set: (token) => {
-      if (!storage) return;
+    get: () => {
       try {
-        if (token) storage.setItem(TOKEN_KEY, token);
-        else storage.removeItem(TOKEN_KEY);
+        return storage?.getItem(TOKEN_KEY) ?? memory;
       } catch {
-        // storage disabled (private mode): the token then lasts for this page only
+        return memory;
+      }
+    },
+    set: (token) => {
+      memory = token;
+      try {
+        if (token) storage?.setItem(TOKEN_KEY, token);
+        else storage?.removeItem(TOKEN_KEY);
+      } catch {
+        // the token then lasts for this page only
       }
     },
   };

@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { ApiClient, ApiError, errorFromResponse, type TokenStore } from "../src/api";
+import { ApiClient, ApiError, errorFromResponse, localTokenStore, TOKEN_KEY, type TokenStore } from "../src/api";
 
 function memTokens(initial: string | null = null): TokenStore {
   let t = initial;
@@ -86,5 +86,26 @@ describe("ApiClient", () => {
     const seen: { url?: string } = {};
     await new ApiClient("", memTokens(), fakeFetch(200, {}, seen)).report("a b/c");
     expect(seen.url).toBe("/api/flights/a%20b%2Fc/report");
+  });
+});
+
+describe("localTokenStore", () => {
+  it("test_token_store_persists_in_storage", () => {
+    const data = new Map<string, string>();
+    const storage = { getItem: (k: string) => data.get(k) ?? null, setItem: (k: string, v: string) => { data.set(k, v); },
+      removeItem: (k: string) => { data.delete(k); } } as unknown as Storage;
+    const t = localTokenStore(storage);
+    t.set("abc");
+    expect(data.get(TOKEN_KEY)).toBe("abc");
+    expect(localTokenStore(storage).get()).toBe("abc"); // a new page reads it back
+    t.set(null);
+    expect(data.has(TOKEN_KEY)).toBe(false);
+  });
+  it("test_token_store_refusing_storage_keeps_token_in_memory", () => {
+    const storage = { getItem: () => { throw new Error("denied"); }, setItem: () => { throw new Error("denied"); },
+      removeItem: () => { throw new Error("denied"); } } as unknown as Storage;
+    const t = localTokenStore(storage);
+    t.set("abc");
+    expect(t.get()).toBe("abc");
   });
 });
