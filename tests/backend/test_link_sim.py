@@ -1,0 +1,93 @@
+"""The link, state and recorder against the real simulator (voliro-sim run) over loopback UDP."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from voliro_gcs.analysis import compute_report
+from voliro_gcs.link import MavlinkLink
+from voliro_gcs.recorder import FlightRecorder
+from voliro_sim.model import VehicleModel
+
+MODEL = VehicleModel.default()
+pytestmark = pytest.mark.slow
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+async def _until(predicate: Any, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        await asyncio.sleep(0.05)
+    return bool(predicate())
+
+
+@pytest.fixture
+async def sim_link(
+    catalog: Any, tmp_path: Path
+) -> AsyncIterator[tuple[MavlinkLink, FlightRecorder]]:
+    gcs, api = _free_port(), _free_port()
+    ports = ["--gcs-port", str(gcs), "--api-port", str(api), "--gcs-bind-port", "0"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "voliro_sim.cli",
+        "run",
+        *ports,
+        "--api-bind-port",
+        "0",
+        "--no-logs",
+    ]
+    sim = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    link = MavlinkLink(f"udpin://127.0.0.1:{gcs}", MODEL)
+    recorder = FlightRecorder(tmp_path / "flights", catalog, MODEL)
+    recorder.attach(link)
+    await link.start()
+    try:
+        await link.wait_connected(30.0)
+        yield link, recorder
+    finally:
+        await link.stop()
+        recorder.close()
+        sim.terminate()
+        sim.wait(10)
+
+
+async def test_link_sim_hover_reports_everything_and_records_a_flight(
+    sim_link: tuple[MavlinkLink, FlightRecorder], catalog: Any
+) -> None:
+    link, recorder = sim_link
+    assert (await link.arm()).accepted
+    assert (await link.takeoff(1.5)).accepted
+    assert await _until(lambda: (link.state.position_m or (0, 0, 0))[2] > 1.3, 20.0)
+    await asyncio.sleep(2.0)
+    s = link.state.snapshot(time.monotonic())
+    assert s.link.autopilot == "PX4" and s.mode == "HOLD" and s.armed and s.landed is False
+    assert s.not_reported == []  # the simulator reports every quantity, TILT and WRENCH included
+    assert s.tracking is not None and s.tracking.pos_err_m < 0.1
+    assert s.efficiency is not None and 0.5 < (s.efficiency.eta_f or 0.0) <= 1.0
+    assert len([r for r in s.rotors if r.rpm and r.rpm > 1000]) == 12
+    flight_id = recorder.flight_id
+    assert flight_id is not None
+    assert (await link.land()).accepted
+    assert await _until(lambda: not recorder.active, 30.0)  # the simulator disarms on landing
+    recorder.wait_idle()
+    report = compute_report(recorder.path_of(flight_id), MODEL)
+    assert report.metrics.pos_err_max_m is not None and report.metrics.energy_j is not None
+    assert report.metrics.time_near_singularity_s is not None  # WRENCH recorded
+    assert catalog.get(flight_id).status == "complete"
