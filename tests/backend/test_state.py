@@ -210,3 +210,12 @@ def test_state_int32_param_bytes_do_not_confuse_tilt_ranges() -> None:
     as_float = struct.unpack("<f", struct.pack("<i", 3))[0]
     feed(tr, mav.MAVLink_param_value_message(b"VX_TRAJ", as_float, 6, 10, 0))
     assert all(v is None for v in tr.servo_min_deg)
+
+
+def test_state_boot_time_follows_a_vehicle_reboot() -> None:
+    tr = VehicleStateTracker(MODEL)
+    feed(tr, mav.MAVLink_attitude_message(60_000, 0, 0, 0, 0, 0, 0))
+    feed(tr, mav.MAVLink_attitude_message(59_990, 0, 0, 0, 0, 0, 0))  # reordered: ignored
+    assert tr.snapshot().boot_time_ms == 60_000
+    feed(tr, mav.MAVLink_attitude_message(1_000, 0, 0, 0, 0, 0, 0))  # rebooted
+    assert tr.snapshot().boot_time_ms == 1_000

@@ -84,6 +84,7 @@ TILT_ARRAY = ("TILT", 1)
 WRENCH_ARRAY = ("WRENCH", 2)
 TILT_SERVO_FIRST_OUTPUT = N_ROTORS  # ACTUATOR_OUTPUT_STATUS actuator[12:18]
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+REBOOT_JUMP_MS = 5000
 
 
 def px4_mode_name(custom_mode: int) -> str:
@@ -199,7 +200,9 @@ class VehicleStateTracker:
                 self.messages_applied += 1
 
     def _time_ms(self, t_ms: int) -> None:
-        if t_ms > self.boot_time_ms:
+        # Monotonic across slightly reordered streams; a jump back by more than
+        # REBOOT_JUMP_MS means the vehicle rebooted, and its clock starts again.
+        if t_ms > self.boot_time_ms or t_ms + REBOOT_JUMP_MS < self.boot_time_ms:
             self.boot_time_ms = t_ms
 
     def _heartbeat(self, m: Any) -> None:
