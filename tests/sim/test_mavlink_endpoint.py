@@ -858,8 +858,9 @@ def test_mavlink_log_request_end_stops_transfer_and_erase_refused_armed(vehicle:
     c.send(c.mav.log_request_data_encode(1, 1, entry.id, 0, 0xFFFFFFFF))
     c.wait_type("LOG_DATA", id=entry.id)
     c.send(c.mav.log_request_end_encode(1, 1))
-    time.sleep(0.3)
-    c.drain()
+    # Once a later command is answered, the end request was handled: no LOG_DATA after that.
+    ack, _ = c.command(mavlink.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1.0)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     assert not any(m.get_type() == "LOG_DATA" for m in c.messages(0.5))
     ack, _ = c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
