@@ -29,6 +29,7 @@ from voliro_gcs.settings import Settings, ensure_token
 from voliro_gcs.trajectories import TrajectoryStore
 
 log = logging.getLogger(__name__)
+POSE_MESSAGE = "LOCAL_POSITION_NED"  # the scene redraws when the vehicle's pose arrives
 
 
 def _build_services(settings: Settings, token: str, model: VehicleModel) -> Services:
@@ -59,6 +60,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     if settings.viser_enabled:
         scene = VehicleScene(model, settings.host, settings.viser_port)
         scene.start(lambda: scene_input_from_state(services.vehicle_state()))
+        services.link.add_listener(
+            lambda msg, _t: scene.notify() if msg.get_type() == POSE_MESSAGE else None
+        )
         services.scene = scene
     app.state.frontend_dir = settings.resolved_frontend_dir
     app.state.services = services

@@ -175,12 +175,23 @@ class Services:
 
 
 class StateNotifier:
-    """Wakes WebSocket senders when vehicle data arrives (listener runs in the link's thread)."""
+    """Wakes WebSocket senders when a new vehicle pose arrives (listener in the link's thread).
+
+    Frames follow LOCAL_POSITION_NED, the pose stream, so each frame leaves right after the
+    pose it carries; other messages (ESCs, battery, targets) ride along in the next frame.
+    Waking on every message instead would spend the frame budget on them at random phase and
+    add up to a frame period of latency to the pose. A vehicle that sends no local position
+    (for a second) wakes the senders with whatever it sends.
+    """
+
+    TRIGGER = "LOCAL_POSITION_NED"
+    TRIGGER_SILENCE_NS = 1_000_000_000
 
     def __init__(self) -> None:
         self._events: set[asyncio.Event] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._pending = False
+        self._last_trigger_ns = 0
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
@@ -193,7 +204,11 @@ class StateNotifier:
     def unsubscribe(self, event: asyncio.Event) -> None:
         self._events.discard(event)
 
-    def on_message(self, _msg: Any, _log_time_ns: int) -> None:
+    def on_message(self, msg: Any, log_time_ns: int) -> None:
+        if msg.get_type() == self.TRIGGER:
+            self._last_trigger_ns = log_time_ns
+        elif log_time_ns - self._last_trigger_ns < self.TRIGGER_SILENCE_NS:
+            return
         # At thousands of messages per second, schedule at most one wake-up at a time.
         if not self._events or self._pending or self._loop is None:
             return

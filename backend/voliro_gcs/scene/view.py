@@ -3,8 +3,9 @@
 Every node is created once in ``start()``; ``update()`` only assigns transforms and props of the
 existing handles inside ``server.atomic()``, so browsers never see a half-updated frame and
 nothing flickers. viser keeps one shared scene and replays it to each new browser, so any
-number of browsers can watch at once. The update thread pulls the newest state at
-``update_hz`` (>= 30 Hz); the constructor does no I/O.
+number of browsers can watch at once. The update thread pulls the newest state when
+``notify()`` says a new pose arrived (at most 60 Hz) and at least at ``update_hz`` (30 Hz);
+the constructor does no I/O.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from voliro_gcs.scene.geometry import FloatArray, SceneInput, VehicleGeometry
 
 log = logging.getLogger(__name__)
 
-DEFAULT_UPDATE_HZ = 30.0
+DEFAULT_UPDATE_HZ = 30.0  # at least this often
+MAX_UPDATE_HZ = 60.0  # at most this often, when the vehicle's pose comes faster
 TRAIL_LENGTH = 600  # trail points kept (60 s at TRAIL_HZ)
 TRAIL_HZ = 10.0
 TRAIL_MIN_STEP_M = 0.01  # a new trail point only after moving this far
@@ -64,6 +66,7 @@ class VehicleScene:
         self.on_update: Callable[[SceneInput, int], None] | None = None
         self._source: Callable[[], SceneInput | None] | None = None
         self._stop = threading.Event()
+        self._fresh = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
         self._trail: deque[FloatArray] = deque(maxlen=TRAIL_LENGTH)
@@ -99,6 +102,7 @@ class VehicleScene:
 
     def stop(self) -> None:
         self._stop.set()
+        self._fresh.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
@@ -106,22 +110,29 @@ class VehicleScene:
             self.server.stop()
             self.server = None
 
+    def notify(self) -> None:
+        """New vehicle data (any thread): update now instead of at the next period."""
+        self._fresh.set()
+
     def _run(self) -> None:
+        # Update on fresh data (``notify``), at most MAX_UPDATE_HZ, and at least update_hz
+        # without it, so the view follows the pose stream with little lag.
         period_s = 1.0 / self.update_hz
-        next_t = time.monotonic()
+        min_interval_s = 1.0 / max(self.update_hz, MAX_UPDATE_HZ)
+        last = 0.0
         while not self._stop.is_set():
+            wait_s = last + min_interval_s - time.monotonic()
+            if wait_s > 0 and self._stop.wait(wait_s):
+                return
+            self._fresh.wait(max(0.0, last + period_s - time.monotonic()))
+            self._fresh.clear()
+            last = time.monotonic()
             try:
                 inp = self._source() if self._source is not None else None
                 if inp is not None:
                     self.update(inp)
             except Exception:  # the view must never take the service down
                 log.exception("scene update failed")
-            next_t += period_s
-            delay = next_t - time.monotonic()
-            if delay < 0:  # fell behind (slow machine): skip, don't burst
-                next_t = time.monotonic()
-                delay = 0.0
-            self._stop.wait(delay)
 
     # ------------------------------------------------------------------ build once
     def _build(self) -> None:

@@ -18,6 +18,7 @@ telemetry_router = APIRouter(tags=["state"])
 RATE_MIN_HZ = 1.0
 RATE_MAX_HZ = 100.0
 DEFAULT_RATE_HZ = 20.0
+PHASE_GAIN = 0.05  # fraction of the data's phase offset the frame schedule follows per frame
 
 
 @router.get("/state")
@@ -41,10 +42,9 @@ def parse_rate(raw: str | None) -> float:
 async def telemetry(websocket: WebSocket) -> None:
     """One VehicleState JSON text frame per period (1/rate_hz).
 
-    A frame goes out as soon as new vehicle data has arrived once the period since the last
-    frame is over, so the latency from the vehicle is the processing time, not up to one
-    period; without new data, frames still come at least every 1.5 periods (link state,
-    last-heartbeat age).
+    A frame goes out as soon as a new vehicle pose arrives (within the rate), so the latency
+    from the vehicle is the processing time, not up to one period; without new data frames
+    still come at the rate (link state, last-heartbeat age).
     """
     try:
         rate_hz = parse_rate(websocket.query_params.get("rate_hz"))
@@ -62,16 +62,32 @@ async def telemetry(websocket: WebSocket) -> None:
     updated = services.notifier.subscribe()
     receiver = asyncio.ensure_future(_drain(websocket))
     try:
-        last_sent = 0.0
+        # One frame per slot of 1/rate_hz, sent the moment fresh vehicle data arrives within
+        # the slot's window, else at the window's end (so frames come at the rate even when
+        # the vehicle is silent). The slot centres drift slowly (PHASE_GAIN) toward where data
+        # arrives, so the frames lock onto the pose stream's phase and its clock drift; a
+        # fixed schedule could sit just behind each pose and add up to a period of latency.
+        centre = time.monotonic() + 0.5 * period_s
         while not receiver.done():
-            wait_s = last_sent + period_s - time.monotonic()
-            if wait_s > 0:
-                await asyncio.sleep(wait_s)
+            window_start, window_end = centre - 0.5 * period_s, centre + 0.5 * period_s
+            now = time.monotonic()
+            if now < window_start:
+                await asyncio.sleep(window_start - now)
+            fresh = False
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(updated.wait(), timeout=0.5 * period_s)
+                await asyncio.wait_for(
+                    updated.wait(), timeout=max(0.0, window_end - time.monotonic())
+                )
+                fresh = True
             updated.clear()
-            last_sent = time.monotonic()
             await websocket.send_text(services.vehicle_state().model_dump_json())
+            now = time.monotonic()
+            if fresh:
+                centre += period_s + PHASE_GAIN * (now - centre)
+            else:
+                centre += period_s
+            if now - centre > period_s:  # fell far behind (stalled client): restart the grid
+                centre = now + 0.5 * period_s
     except (WebSocketDisconnect, RuntimeError):
         pass  # client went away mid-send
     finally:

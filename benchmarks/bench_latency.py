@@ -1,0 +1,285 @@
+"""Latency benchmark: vehicle timestamp -> WebSocket client, and -> viser scene update.
+
+A PX4-like sender in this process streams LOCAL_POSITION_NED + ATTITUDE_QUATERNION at 50 Hz
+over loopback UDP, each stamped (time_boot_ms) exactly on a millisecond of this process's
+monotonic clock, so "vehicle time" maps to wall time without offset.
+
+1. ``vehicle_to_ws``: the ground station runs as its own process (`voliro-gcs serve`, the real
+   CLI); a WebSocket client here asks for /api/ws/telemetry and takes, for every new
+   boot_time_ms, (receipt - vehicle time). CLOCK_MONOTONIC is shared by all processes on the
+   machine. Reported at rate_hz 50 and 100. Target: p99 < 20 ms.
+2. ``vehicle_to_scene``: a MavlinkLink feeding the VehicleScene (viser, its own 30 Hz update
+   thread woken by each pose, at most 60 Hz and at least 30 Hz, as the app wires it) in this
+   process; the scene's update hook takes (update applied and queued to the browsers -
+   vehicle time) per new vehicle time.
+Baseline (same run): raw UDP round trip on loopback between two sockets, one-way = RTT / 2.
+
+Prints one JSON object per line.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import websockets.sync.client as ws_client
+from voliro_gcs.link import MavlinkLink
+from voliro_gcs.link.dialect import DIALECT, make_mav
+from voliro_gcs.scene import SceneInput, VehicleScene, scene_input_from_state
+from voliro_sim.model import VehicleModel
+
+mav: Any = DIALECT
+VEHICLE_RATE_HZ = 50.0
+MEASURE_S = 8.0
+SETTLE_S = 10.0
+TARGET_P99_MS = 20.0
+POSE = "LOCAL_POSITION_NED"  # the app redraws the scene on this message (voliro_gcs.app)
+PX4_AUTOPILOT, MAV_TYPE_DODECAROTOR, CUSTOM_MODE_HOLD = 12, 29, (4 << 16) | (3 << 24)
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def pct(values: list[float], q: float) -> float:
+    data = sorted(values)
+    if not data:
+        return float("nan")
+    k = min(len(data) - 1, max(0, round(q / 100.0 * (len(data) - 1))))
+    return data[k]
+
+
+class Vehicle:
+    """Streams pose at 50 Hz to ``port``; time_boot_ms = ms of monotonic time since t0."""
+
+    def __init__(self, port: int) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.dest = ("127.0.0.1", port)
+        self.mav = make_mav(self, 1, 1)
+        self.t0_ns = time.monotonic_ns() // 1_000_000 * 1_000_000
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def write(self, buf: bytes) -> None:
+        self.sock.sendto(buf, self.dest)
+
+    def vehicle_time_to_monotonic_s(self, boot_ms: float) -> float:
+        return (self.t0_ns + boot_ms * 1_000_000) / 1e9
+
+    def start(self) -> Vehicle:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.sock.close()
+
+    def _run(self) -> None:
+        period_ns = int(1e9 / VEHICLE_RATE_HZ)
+        next_ns = time.monotonic_ns() + period_ns
+        next_hb_ns = 0
+        k = 0
+        while not self._stop.is_set():
+            now = time.monotonic_ns()
+            if now >= next_hb_ns:
+                self.mav.send(
+                    mav.MAVLink_heartbeat_message(
+                        MAV_TYPE_DODECAROTOR, PX4_AUTOPILOT, 1, CUSTOM_MODE_HOLD, 4, 3
+                    )
+                )
+                next_hb_ns = now + 1_000_000_000
+            # sleep to just before the tick, then spin onto the millisecond boundary
+            time.sleep(max(0.0, (next_ns - time.monotonic_ns()) / 1e9 - 0.001))
+            while time.monotonic_ns() < next_ns:
+                pass
+            boot_ms = (next_ns - self.t0_ns) // 1_000_000
+            k += 1
+            x = 0.001 * (k % 1000)
+            self.mav.send(mav.MAVLink_local_position_ned_message(boot_ms, x, 0.0, -1.5, 0, 0, 0))
+            self.mav.send(
+                mav.MAVLink_attitude_quaternion_message(boot_ms, 1, 0, 0, 0, 0, 0, 0, [0] * 4)
+            )
+            next_ns += period_ns
+
+
+def udp_rtt_ms(samples: int = 2000) -> list[float]:
+    """Raw loopback UDP round trips (the baseline)."""
+    a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    a.bind(("127.0.0.1", 0))
+    b.bind(("127.0.0.1", 0))
+    b.settimeout(1.0)
+    a.settimeout(1.0)
+    stop = threading.Event()
+
+    def echo() -> None:
+        while not stop.is_set():
+            try:
+                data, addr = b.recvfrom(2048)
+            except TimeoutError:
+                continue
+            b.sendto(data, addr)
+
+    t = threading.Thread(target=echo, daemon=True)
+    t.start()
+    out = []
+    payload = b"x" * 100
+    for _ in range(samples):
+        t0 = time.monotonic_ns()
+        a.sendto(payload, b.getsockname())
+        a.recvfrom(2048)
+        out.append((time.monotonic_ns() - t0) / 1e6)
+        time.sleep(0.001)
+    stop.set()
+    t.join(2.0)
+    a.close()
+    b.close()
+    return out
+
+
+def measure_ws(rate_hz: float) -> dict[str, Any]:
+    link_port = free_port(socket.SOCK_DGRAM)
+    api_port = free_port(socket.SOCK_STREAM)
+    data_dir = Path(tempfile.mkdtemp(prefix="bench-latency-"))
+    env = dict(os.environ, VOLIRO_GCS_VISER_ENABLED="false", VOLIRO_GCS_TOKEN="bench")
+    gcs = subprocess.Popen(
+        [
+            sys.executable, "-m", "voliro_gcs.cli", "serve",
+            "--link", f"udpin://127.0.0.1:{link_port}",
+            "--port", str(api_port), "--data-dir", str(data_dir),
+            "--log-level", "warning",
+        ],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    vehicle = Vehicle(link_port).start()
+    latencies: list[float] = []
+    try:
+        url = f"ws://127.0.0.1:{api_port}/api/ws/telemetry?rate_hz={rate_hz:g}"
+        deadline = time.monotonic() + 60.0
+        while True:
+            try:
+                ws = ws_client.connect(url, open_timeout=2)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        with ws:
+            # wait for the link and the service's start-up work (validator warm-up compiles
+            # kernels for a few seconds), then measure
+            while json.loads(ws.recv(timeout=10))["link"]["state"] != "connected":
+                pass
+            settle_end = time.monotonic() + SETTLE_S
+            while time.monotonic() < settle_end:
+                ws.recv(timeout=10)
+            seen: set[int] = set()
+            end = time.monotonic() + MEASURE_S
+            while time.monotonic() < end:
+                raw = ws.recv(timeout=5)
+                now_s = time.monotonic()
+                boot_ms = int(json.loads(raw)["boot_time_ms"])
+                if boot_ms in seen or boot_ms == 0:
+                    continue
+                seen.add(boot_ms)
+                latencies.append((now_s - vehicle.vehicle_time_to_monotonic_s(boot_ms)) * 1e3)
+    finally:
+        vehicle.stop()
+        gcs.terminate()
+        gcs.wait(10)
+    return {
+        "p50_ms": statistics.median(latencies),
+        "p99_ms": pct(latencies, 99),
+        "max_ms": max(latencies),
+        "samples": len(latencies),
+        "vehicle_updates_s": VEHICLE_RATE_HZ,
+    }
+
+
+async def measure_scene() -> dict[str, Any]:
+    model = VehicleModel.default()
+    link_port = free_port(socket.SOCK_DGRAM)
+    link = MavlinkLink(f"udpin://127.0.0.1:{link_port}", model)
+    scene = VehicleScene(model, "127.0.0.1", free_port(socket.SOCK_STREAM))
+    latencies: list[float] = []
+    seen: set[float] = set()
+    vehicle: Vehicle | None = None
+
+    def on_update(inp: SceneInput, applied_ns: int) -> None:
+        if vehicle is None or inp.time_s in seen or inp.time_s <= 0:
+            return
+        seen.add(inp.time_s)
+        vt = vehicle.vehicle_time_to_monotonic_s(inp.time_s * 1000.0)
+        latencies.append((applied_ns / 1e9 - vt) * 1e3)
+
+    await link.start()
+    link.add_listener(lambda msg, _t: scene.notify() if msg.get_type() == POSE else None)
+    scene.on_update = on_update
+    scene.start(lambda: scene_input_from_state(link.state.snapshot(time.monotonic())))
+    vehicle = Vehicle(link_port).start()
+    try:
+        await link.wait_connected(30.0)
+        latencies.clear()
+        seen.clear()
+        await asyncio.sleep(MEASURE_S)
+    finally:
+        vehicle.stop()
+        scene.stop()
+        await link.stop()
+    return {
+        "p50_ms": statistics.median(latencies),
+        "p99_ms": pct(latencies, 99),
+        "max_ms": max(latencies),
+        "samples": len(latencies),
+        "scene_update_hz": scene.update_hz,
+    }
+
+
+def main() -> int:
+    rtt = udp_rtt_ms()
+    baseline = {
+        "udp_loopback_rtt_p50_ms": statistics.median(rtt),
+        "udp_loopback_rtt_p99_ms": pct(rtt, 99),
+        "udp_one_way_p50_ms": statistics.median(rtt) / 2,
+    }
+    for rate in (50.0, 100.0):
+        r = measure_ws(rate)
+        print(
+            json.dumps(
+                {
+                    "benchmark": "latency",
+                    "metric": "vehicle_to_ws_ms",
+                    "ws_rate_hz": rate,
+                    **r,
+                    "target_p99_ms": TARGET_P99_MS,
+                    "meets_target": r["p99_ms"] < TARGET_P99_MS,
+                    "baseline": baseline,
+                }
+            ),
+            flush=True,
+        )
+    s = asyncio.run(measure_scene())
+    print(
+        json.dumps(
+            {"benchmark": "latency", "metric": "vehicle_to_scene_ms", **s, "baseline": baseline}
+        ),
+        flush=True,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
