@@ -43,3 +43,14 @@ def page(browser: Any, stack: Stack) -> Any:
     p.set_default_timeout(20_000)
     p.goto(f"{stack.api_url}/#/live")
     return p
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
+    """On a failure, attach the simulator's and the ground station's last log lines."""
+    outcome = yield
+    report = outcome.get_result()  # type: ignore[attr-defined]
+    if report.failed and call.when == "call":
+        s = item.funcargs.get("stack") if hasattr(item, "funcargs") else None
+        if isinstance(s, Stack):
+            report.sections.append(("service logs", s.log_tail(40)))

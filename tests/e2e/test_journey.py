@@ -207,8 +207,8 @@ def test_valid_trajectory_previewed_flown_with_progress(
     expect = _expect()
     good = tmp_path / f"{VALID_NAME}.csv"
     good.write_text(_valid_csv())
-    # keyboard only: the drop zone takes focus and opens the file picker with Enter
-    page.focus("[data-testid=dropzone]")
+    # keyboard only: the file button takes focus and opens the file picker with Enter
+    page.get_by_test_id("choose-file").focus()
     with page.expect_file_chooser() as chooser:
         page.keyboard.press("Enter")
     chooser.value.set_files(str(good))

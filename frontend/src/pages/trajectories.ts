@@ -15,13 +15,15 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
   let selected: string | null = null;
 
   // --- upload ---
-  const fileInput = h("input", { id: "traj-file", type: "file", accept: ".csv,.json,.yaml,.yml", class: "sr-only" });
+  const fileInput = h("input", { id: "traj-file", type: "file", accept: ".csv,.json,.yaml,.yml", class: "sr-only",
+    tabindex: "-1", "aria-label": "Trajectory file" });
   const uploadMsg = h("div", { "data-testid": "upload-result", "aria-live": "polite" });
-  const drop = h("div", { class: "drop", "data-testid": "dropzone", tabindex: "0", role: "button",
-    "aria-label": "Upload a trajectory: drop a CSV, JSON or YAML file here, or press Enter to choose one" },
-  h("p", {}, h("strong", {}, "Drop a trajectory file here"), " (CSV t,x,y,z,qw,qx,qy,qz, or JSON / YAML; max 5 MB)"),
-  h("label", { for: "traj-file", class: "btn" }, "Choose a file..."));
-  drop.addEventListener("keydown", (e) => { if (e.key === "Enter" || e.key === " ") { e.preventDefault(); fileInput.click(); } });
+  // the drop zone is a drop target only; the keyboard path is the real button inside it
+  const chooseBtn = h("button", { type: "button", class: "btn", "data-testid": "choose-file",
+    onclick: () => fileInput.click() }, "Choose a file...");
+  const drop = h("div", { class: "drop", "data-testid": "dropzone" },
+    h("p", {}, h("strong", {}, "Drop a trajectory file here"), " (CSV t,x,y,z,qw,qx,qy,qz, or JSON / YAML; max 5 MB)"),
+    chooseBtn);
   drop.addEventListener("dragover", (e) => { e.preventDefault(); drop.classList.add("over"); });
   drop.addEventListener("dragleave", () => drop.classList.remove("over"));
   drop.addEventListener("drop", (e) => {
