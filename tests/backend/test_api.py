@@ -346,3 +346,30 @@ def test_api_unknown_flight_404(client: httpx.Client) -> None:
         r = client.get(path)
         assert r.status_code == 404, path
         assert "nope" in r.json()["detail"]
+
+
+# ---------------------------------------------------------------------- analysis maps
+def test_api_analysis_maps_shapes_and_cache(client: httpx.Client, gcs: GcsServer) -> None:
+    r = client.get("/api/analysis/maps", params={"n": 60})
+    assert r.status_code == 200, r.text
+    maps = r.json()
+    assert len(maps["directions"]) == 60
+    for key in (
+        "force_envelope_n",
+        "force_envelope_physical_n",
+        "cond_plain",
+        "cond_handled",
+        "hover_power_w",
+        "eta_p",
+        "eta_f",
+    ):
+        assert len(maps[key]) == 60, key
+    norms = [sum(c * c for c in d) ** 0.5 for d in maps["directions"]]
+    assert all(abs(n - 1.0) < 1e-9 for n in norms)
+    # the physical envelope bounds the allocator's; hover power is at least the best case
+    pairs = zip(maps["force_envelope_physical_n"], maps["force_envelope_n"], strict=True)
+    assert all(p >= a - 1e-6 for p, a in pairs)
+    hover_w = gcs.services.model.hover_power_w
+    assert min(maps["hover_power_w"]) >= hover_w * (1 - 1e-6)
+    assert 60 in gcs.services.maps_cache
+    assert client.get("/api/analysis/maps", params={"n": 60}).json() == maps

@@ -144,10 +144,11 @@ def test_api_fuzz_takeoff_altitude_type_named(client: httpx.Client) -> None:
     assert "altitude_m" in r.json()["detail"]
 
 
-@pytest.mark.parametrize(("method", "path", "body"), MUTATING)
+@pytest.mark.parametrize(
+    ("method", "path", "body"),
+    [m for m in MUTATING if m[1] != "/api/trajectories"],  # uploads: test_api_fuzz_upload_*
+)
 def test_api_fuzz_huge_body_413(client: httpx.Client, method: str, path: str, body: Any) -> None:
-    if path == "/api/trajectories":
-        pytest.skip("multipart upload limit: test_api_fuzz_upload_* below")
     huge = b'{"value": "' + b"x" * (256 * 1024) + b'"}'
     r = send(client, method, path, content=huge, headers=JSON_AUTH)
     assert_clear_4xx(r, 413)
