@@ -350,8 +350,9 @@ def test_e2e_sim_flight_recorded_and_report_matches_fly(
         pytest.xfail(
             "known issue (voliro_gcs recorder/analysis, not the link or executor): the recorded "
             "/vehicle/pose and /vehicle/setpoint combine position and attitude from streams of "
-            "different phase, so the report's errors carry up to one 50 Hz period of "
-            f"misalignment; the raw MAVLink aligned per stream agrees: {compared}"
+            "different phase and the report holds the setpoint at the pose's receive time, so "
+            "its errors carry up to one 50 Hz period of misalignment (docs/ground-station.md); "
+            f"the raw MAVLink aligned per stream agrees: {compared}"
         )
     pytest.fail(f"tracking through the ground station differs from voliro-sim fly: {compared}")
 
