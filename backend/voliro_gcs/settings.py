@@ -57,12 +57,15 @@ class Settings(BaseSettings):
 
     @field_validator("link")
     @classmethod
-    def _link_has_scheme(cls, value: str) -> str:
+    def _link_is_mavlink_url(cls, value: str) -> str:
+        from voliro_gcs.link import mavutil_device  # the link's own parser: one definition
+
         if "://" not in value and not value.startswith("/dev/"):
             raise ValueError(
                 f"link {value!r} is not a MAVLink URL such as udpin://127.0.0.1:14550, "
                 "udpout://host:port, tcp://host:port or serial:///dev/ttyUSB0:57600"
             )
+        mavutil_device(value)  # ValueError naming the bad part (port, baud rate, scheme)
         return value
 
     @classmethod
