@@ -38,7 +38,7 @@ chromium:
 setup: sync frontend
 
 test: setup chromium
-	$(UV) run pytest tests
+	VOLIRO_REQUIRE_BROWSER=1 $(UV) run pytest tests
 	@if [ -f frontend/package.json ]; then cd frontend && npm test; fi
 
 test-fast: sync

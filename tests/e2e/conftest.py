@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,10 +14,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from browser_stack import Stack, browser_context, missing_piece, start_stack
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")  # module: sync Playwright holds a running loop until torn down
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     why = missing_piece()
     if why:
+        # `make test` installs everything, so there a missing piece is a failure, not a skip.
+        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
+            pytest.fail(f"browser journey needs the real services: {why}")
         pytest.skip(f"browser journey needs the real services: {why}")
     s = start_stack(tmp_path_factory.mktemp("stack"), speed=1.0)
     try:
@@ -25,7 +29,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
         s.stop_all()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")  # module: sync Playwright holds a running loop until torn down
 def browser(tmp_path_factory: pytest.TempPathFactory, stack: Stack) -> Iterator[Any]:
     from playwright.sync_api import sync_playwright
 
@@ -37,7 +41,7 @@ def browser(tmp_path_factory: pytest.TempPathFactory, stack: Stack) -> Iterator[
         yield ctx
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")  # module: sync Playwright holds a running loop until torn down
 def page(browser: Any, stack: Stack) -> Any:
     p = browser.pages[0] if browser.pages else browser.new_page()
     p.set_default_timeout(20_000)

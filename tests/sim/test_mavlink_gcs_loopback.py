@@ -100,7 +100,10 @@ async def test_mavlink_gcs_loopback_state_matches_sim_and_log_downloads(
     # Tilt angles (DEBUG_FLOAT_ARRAY "TILT") and wrench ("WRENCH", FRD on the wire).
     assert len(st.arms) == 6
     tilt_meas = np.array([a.tilt_meas_rad for a in st.arms], dtype=float)
-    np.testing.assert_allclose(tilt_meas, snap.alpha_meas_rad, atol=0.02)
+    # TILT streams at 50 Hz, so the ground station's copy may be one period old; in that time an
+    # arm can turn at most tilt_rate_limit x 20 ms (hover dithers under the k_t bias).
+    tilt_lag_rad = sim.model.tilt_rate_limit_rad_s / 50.0
+    np.testing.assert_allclose(tilt_meas, snap.alpha_meas_rad, atol=tilt_lag_rad + 0.005)
     assert st.wrench is not None
     np.testing.assert_allclose(st.wrench.desired_b[2], snap.desired_wrench_b[2], rtol=0.05)
     assert st.wrench.desired_b[2] == pytest.approx(sim.model.weight_n, rel=0.1)  # up in FLU

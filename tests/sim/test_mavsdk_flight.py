@@ -94,6 +94,10 @@ def test_mavsdk_connect_fly_offboard_params_and_download_log(
         pos = telemetry.position()
         assert pos.latitude_deg == pytest.approx(47.397742, abs=1e-5)
         assert pos.longitude_deg == pytest.approx(8.545594, abs=1e-5)
+        # MAVSDK reports NaN until its first ATTITUDE_QUATERNION: wait for it, do not race it.
+        _until(
+            lambda: math.isfinite(telemetry.attitude_quaternion().w), 10.0, "ATTITUDE_QUATERNION"
+        )
         q = telemetry.attitude_quaternion()
         assert math.hypot(q.w, q.x, q.y, q.z) == pytest.approx(1.0, abs=1e-4)
         assert telemetry.position_velocity_ned().position.down_m == pytest.approx(0.0, abs=0.05)
