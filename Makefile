@@ -52,6 +52,7 @@ bench: sync
 	@for b in benchmarks/bench_*.py; do echo "# $$b" >&2; $(UV) run python $$b || exit 1; done
 
 run: setup
+	@echo ">>> open http://$(HOST):$(PORT)/ in a browser (3D view: http://$(HOST):$(VISER_PORT)/)"
 	$(UV) run python -m voliro_sim.cli run & sim=$$!; \
 	trap "kill $$sim 2>/dev/null" EXIT INT TERM; \
 	$(UV) run voliro-gcs serve --link udpin://127.0.0.1:14550 --host $(HOST) --port $(PORT) \
