@@ -7,6 +7,7 @@ Auth and bad-input tests for every mutating endpoint are in test_api_fuzz.py.
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -191,11 +192,17 @@ def test_api_hold_switches_px4_mode(client: httpx.Client, vehicle: Any) -> None:
 
 
 def test_api_takeoff_altitude_sent(client: httpx.Client, vehicle: Any) -> None:
+    # H9 (issue 4 defect 4): this peer never reports HOME_POSITION, so a take-off altitude
+    # (AMSL for PX4) cannot be computed: 409 naming it, nothing sent (it used to send the
+    # relative 2.0 m as AMSL). The AMSL value itself: test_link.py takeoff tests.
     r = client.post("/api/commands/takeoff", headers=AUTH, json={"altitude_m": 2.0})
+    assert r.status_code == 409, r.text
+    assert "home position" in r.json()["detail"]
+    r = client.post("/api/commands/takeoff", headers=AUTH)  # the vehicle's own altitude
     assert r.status_code == 200, r.text
     takeoffs = [m for m in vehicle.received if m.get_type() == "COMMAND_LONG" and m.command == 22]
     assert takeoffs, "MAV_CMD_NAV_TAKEOFF never reached the vehicle"
-    assert takeoffs[-1].param7 == pytest.approx(2.0, abs=1e-3)  # no home altitude known
+    assert math.isnan(takeoffs[-1].param7)
 
 
 def test_api_command_without_vehicle_409(client: httpx.Client, gcs: GcsServer) -> None:

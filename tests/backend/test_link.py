@@ -193,3 +193,56 @@ async def test_link_listeners_see_every_message_with_raw_bytes(link: MavlinkLink
     times = [t for _, _, t in seen]
     assert times == sorted(times)
     assert all(n > 0 for _, n, _ in seen)
+
+
+HOME_ALT_AMSL_M = 488.0
+
+
+def _answer_home_requests(vehicle: Any) -> None:
+    """Make the peer answer REQUEST_MESSAGE HOME_POSITION as PX4 does (it never streams it)."""
+    answer = vehicle._answer
+
+    def with_home(m: Any) -> None:
+        if m.get_type() == "COMMAND_LONG" and m.command == 512 and int(m.param1) == 242:
+            vehicle._ack(m.command, DIALECT.MAV_RESULT_ACCEPTED)
+            vehicle.send(
+                DIALECT.MAVLink_home_position_message(
+                    473977420, 85455940, int(HOME_ALT_AMSL_M * 1000), 0, 0, 0,
+                    [1.0, 0.0, 0.0, 0.0], 0, 0, 0,
+                )
+            )  # fmt: skip
+            return
+        answer(m)
+
+    vehicle._answer = with_home
+
+
+def _takeoffs(vehicle: Any) -> list[Any]:
+    return [m for m in vehicle.received if m.get_type() == "COMMAND_LONG" and m.command == 22]
+
+
+async def test_link_takeoff_right_after_connect_sends_amsl_altitude(
+    gcs_port: int, fake_vehicle: Any
+) -> None:
+    _answer_home_requests(fake_vehicle)
+    async with MavlinkLink(f"udpin://127.0.0.1:{gcs_port}", MODEL) as lk:
+        await lk.wait_connected(5.0)
+        ack = await lk.takeoff(1.5)  # at once: before any HOME_POSITION stream could arrive
+    assert ack.accepted
+    assert _takeoffs(fake_vehicle)[-1].param7 == pytest.approx(HOME_ALT_AMSL_M + 1.5, abs=1e-3)
+    requests = [
+        m for m in fake_vehicle.received if m.get_type() == "COMMAND_LONG" and m.command == 512
+    ]
+    assert requests and int(requests[0].param1) == 242  # asked for on connect
+
+
+async def test_link_takeoff_without_home_position_refused_not_sent_relative(
+    link: MavlinkLink, fake_vehicle: Any
+) -> None:
+    from voliro_gcs.link import LinkError
+
+    with pytest.raises(LinkError, match="home position"):
+        await link.takeoff(1.5)
+    assert _takeoffs(fake_vehicle) == []  # never 1.5 m "AMSL"
+    assert (await link.takeoff(None)).accepted  # the vehicle's own take-off altitude
+    assert math.isnan(_takeoffs(fake_vehicle)[-1].param7)

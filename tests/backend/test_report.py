@@ -107,6 +107,138 @@ def test_report_time_near_singularity_counts_singular_desired_force(
     ]
     report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
     assert report.metrics.time_near_singularity_s == pytest.approx(2.0, abs=0.05)
+    assert report.metrics.time_near_rank_loss_s == pytest.approx(2.0, abs=0.05)
+    assert report.metrics.time_near_arm_axis_s == 0.0
+
+
+def test_report_singularity_kinds_split_and_total_counts_overlap_once(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
+    ax, ay, az = (float(c) for c in MODEL.arm_axes[1])  # arm 2, body FLU (horizontal)
+    along_arm = (30.0 * ax, -30.0 * ay, -30.0 * az, 0.0, 0.0, 0.0)  # FRD
+    along_z = (0.0, 0.0, -39.24, 0.0, 0.0, 0.0)
+    oblique = (20.0, -10.0, -30.0, 0.0, 0.0, 0.0)
+    base = dict(
+        pos_enu=(0.0, 0.0, 1.5), q_enu=IDENTITY, sp_pos_enu=(0.0, 0.0, 1.5), sp_q_enu=IDENTITY
+    )
+    steps = (
+        [dict(base, wrench_frd=along_z) for _ in range(100)]  # rank loss only (z_b axis)
+        + [dict(base, wrench_frd=along_arm) for _ in range(50)]  # arm axis, in the z_b plane
+        + [dict(base, wrench_frd=oblique) for _ in range(100)]
+    )
+    m = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL).metrics
+    assert m.time_near_arm_axis_s == pytest.approx(1.0, abs=0.05)
+    assert m.time_near_rank_loss_s == pytest.approx(3.0, abs=0.05)  # axis 2 s + plane 1 s
+    assert m.time_near_singularity_s == pytest.approx(3.0, abs=0.05)  # not 4: overlap once
+
+
+def test_report_efficiency_only_while_rotors_carry_the_weight(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
+    """Touchdown: armed and not yet flagged landed, rotors spinning down to idle power."""
+    base = dict(
+        pos_enu=(0.0, 0.0, 1.5), q_enu=IDENTITY, sp_pos_enu=(0.0, 0.0, 1.5), sp_q_enu=IDENTITY
+    )
+    flying = dict(base, rpm=6000.0, esc_v=24.0, esc_i=1.5)
+    spin_down = dict(base, pos_enu=(0.0, 0.0, 0.0), rpm=1000.0, esc_v=24.0, esc_i=0.1)
+    steps = [flying] * 200 + [spin_down] * 60
+    report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
+    eta_flying = MODEL.hover_power_w / (12 * 24.0 * 1.5)
+    assert report.metrics.eta_p_mean == pytest.approx(eta_flying, rel=1e-4)
+    eta_series = [v for v in report.series.eta_p if v is not None]
+    assert max(eta_series) == pytest.approx(eta_flying, rel=1e-4)  # no touchdown spike
+    assert report.series.eta_p[-1] is None
+    assert report.metrics.eta_f_mean == pytest.approx(1.0, abs=1e-9)
+
+
+def _stream_offsets_feed(feed: Any, duration_s: float, latency_ms: int) -> None:
+    """The vehicle exactly on a moving setpoint (x at 0.5 m/s, yaw at 45 deg/s), each of
+    the four streams at 50 Hz with its own phase (as the simulator schedules them), every
+    message carrying the value at its own time_boot_ms and arriving ``latency_ms`` later."""
+    from voliro_gcs.link import frames
+    from voliro_gcs.link.dialect import DIALECT
+
+    mav: Any = DIALECT
+    period_ms = 20
+    phases_ms = {"att": 0, "pos": 11, "sp_pos": 5, "sp_att": 16}
+    start_ns = feed.t_ns
+
+    def truth(t_ms: int) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+        t = t_ms / 1000.0
+        return (0.5 * t, 0.0, 1.5), _yaw(45.0 * t)
+
+    def at(t_ms: int) -> None:
+        feed.t_ns = start_ns + (t_ms + latency_ms) * 1_000_000
+
+    for k in range(int(duration_s * 1000 / period_ms)):
+        base = k * period_ms
+        if k % 10 == 0:
+            at(base)
+            feed.send(mav.MAVLink_heartbeat_message(29, 12, 1 | 128, (4 << 16) | (3 << 24), 4, 3))
+            feed.send(mav.MAVLink_extended_sys_state_message(0, 2))
+        events = sorted((base + ph, name) for name, ph in phases_ms.items())
+        for t_ms, name in events:
+            at(t_ms)
+            p, q = truth(t_ms)
+            q_ned = frames.quat_enu_flu_to_ned_frd(q)
+            if name == "att":
+                feed.send(mav.MAVLink_attitude_quaternion_message(t_ms, *q_ned, 0.0, 0.0, 0.0))
+            elif name == "pos":
+                ned = frames.enu_to_ned(p)
+                feed.send(mav.MAVLink_local_position_ned_message(t_ms, *ned, 0.0, 0.0, 0.0))
+            elif name == "sp_pos":
+                ned = frames.enu_to_ned(p)
+                feed.send(
+                    mav.MAVLink_position_target_local_ned_message(
+                        t_ms, 1, 3072, *ned, 0, 0, 0, 0, 0, 0, 0, 0
+                    )
+                )
+            else:
+                feed.send(mav.MAVLink_attitude_target_message(t_ms, 64, list(q_ned), 0, 0, 0, 0))
+
+
+def test_report_pairs_pose_and_setpoint_by_vehicle_time_across_stream_phases(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
+    """Zero true error: the report must not invent one from stream phase or arrival time
+    (holding the setpoint at receive time, or a stale attitude in the pose, read ~0.5 deg
+    and several mm here)."""
+    rec = FlightRecorder(tmp_path / "flights", catalog, MODEL, compute_summary=False)
+    tracker = VehicleStateTracker(MODEL)
+    rec.tracker = tracker
+    feed = synthetic_feed(tracker, rec)
+    flight_id = rec.start("manual")
+    _stream_offsets_feed(feed, duration_s=4.0, latency_ms=3)
+    rec.stop()
+    m = compute_report(rec.path_of(flight_id), MODEL).metrics
+    assert m.pos_err_max_m is not None and m.att_err_max_deg is not None
+    assert m.pos_err_max_m < 1e-4
+    assert m.att_err_max_deg < 0.01
+    assert m.att_err_rms_deg is not None and m.att_err_rms_deg < 0.01
+
+
+def test_report_reads_recordings_without_part_times(tmp_path: Path) -> None:
+    """Recordings made before the pose records carried part times still give a report."""
+    path = tmp_path / "old.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("foxglove.PoseInFrame", "jsonschema", b"{}")
+        chans = {
+            t: w.register_channel(t, "json", sid) for t in ("/vehicle/pose", "/vehicle/setpoint")
+        }
+        for k in range(50):
+            t_ns = 1_000_000_000 + k * 20_000_000
+            stamp = {"sec": t_ns // 10**9, "nsec": t_ns % 10**9}
+            for topic, x in (("/vehicle/pose", 0.1), ("/vehicle/setpoint", 0.0)):
+                rec = {"timestamp": stamp, "frame_id": "world", "pose": {
+                    "position": {"x": x, "y": 0.0, "z": 1.5},
+                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}  # fmt: skip
+                w.add_message(chans[topic], t_ns, json.dumps(rec).encode(), t_ns)
+        w.finish()
+    m = compute_report(path, MODEL).metrics
+    assert m.pos_err_max_m == pytest.approx(0.1, abs=1e-9)
+    assert m.att_err_max_deg == pytest.approx(0.0, abs=1e-6)
 
 
 def test_report_not_airborne_samples_excluded(
@@ -129,7 +261,8 @@ def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any, synthetic_
     assert set(data) == {"flight_id", "duration_s", "metrics", "series", "hover_points"}
     assert set(data["metrics"]) == {
         "pos_err_rms_m", "pos_err_max_m", "att_err_rms_deg", "att_err_max_deg", "energy_j",
-        "eta_p_mean", "eta_f_mean", "time_near_singularity_s",
+        "eta_p_mean", "eta_f_mean", "time_near_singularity_s", "time_near_rank_loss_s",
+        "time_near_arm_axis_s",
     }  # fmt: skip
     assert set(data["series"]) == {
         "t_s", "position_m", "setpoint_position_m", "euler_deg", "setpoint_euler_deg",

@@ -50,7 +50,17 @@ HOVER_SPEED_M_S = 0.1
 HOVER_RATE_RAD_S = 0.1
 # Gaps longer than this (link loss) do not count as time near a singularity.
 MAX_SAMPLE_GAP_S = 0.2
+# Pairing pose and setpoint by vehicle time: a setpoint further than this from the pose's
+# time (no target streamed, link gap) is missing rather than held.
+PAIR_MAX_GAP_S = 1.0
+# A vehicle clock jumping back by more than this is a reboot (as the state tracker has it).
+REBOOT_JUMP_S = 5.0
+EPOCH_OFFSET_S = 1e7
 PROGRESS_EVERY_MESSAGES = 5000
+# Efficiency counts only while the rotors carry at least this fraction of the weight: an
+# analysis threshold (not a vehicle parameter) that drops touchdown and spin-down, where the
+# landed flag lags and p -> idle power sends eta_P = p_h / p to several times 1.
+AIRBORNE_THRUST_FRACTION = 0.5
 
 
 class ReportError(ValueError):
@@ -65,7 +75,9 @@ class ReportMetrics(BaseModel):
     energy_j: float | None = None
     eta_p_mean: float | None = None
     eta_f_mean: float | None = None
-    time_near_singularity_s: float | None = None
+    time_near_singularity_s: float | None = None  # either kind (a sample of both once)
+    time_near_rank_loss_s: float | None = None  # within phi_t of the z_b axis or plane
+    time_near_arm_axis_s: float | None = None  # within phi_d of an arm axis
 
 
 class ReportSeries(BaseModel):
@@ -232,16 +244,112 @@ def _opt_list(a: FloatArray) -> list[Any]:
     return out
 
 
-def _pose_arrays(topic: _Topic, t0_ns: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _stamp_s(stamp: Any) -> float:
+    return math.nan if stamp is None else stamp["sec"] + stamp["nsec"] * 1e-9
+
+
+class _Samples:
+    """One component of a pose stream, each sample once: log time (s, first record that
+    carried it), vehicle time (s, reboot epochs kept apart) and values, in vehicle-time order."""
+
+    def __init__(self, t_log: FloatArray, t_veh: FloatArray, values: FloatArray) -> None:
+        self.t_log, self.t_veh, self.values = t_log, t_veh, values
+
+    def __len__(self) -> int:
+        return len(self.t_log)
+
+
+def _samples(t_log: FloatArray, t_veh: FloatArray, values: FloatArray) -> _Samples:
+    """Keep each vehicle-time sample once (records repeat the older part of a pose)."""
+    ok = np.isfinite(t_veh) & np.isfinite(values).all(axis=1)
+    t_log, t_veh, values = t_log[ok], t_veh[ok], values[ok]
+    if len(t_veh):
+        # A clock that jumps back by more than REBOOT_JUMP_S is a vehicle reboot: later
+        # samples go to their own epoch so interpolation never mixes the two clocks.
+        back = np.r_[False, np.diff(t_veh) < -REBOOT_JUMP_S]
+        t_veh = t_veh + np.cumsum(back) * EPOCH_OFFSET_S
+        new = np.r_[True, np.diff(t_veh) != 0.0]
+        t_log, t_veh, values = t_log[new], t_veh[new], values[new]
+        o = np.argsort(t_veh, kind="stable")
+        t_log, t_veh, values = t_log[o], t_veh[o], values[o]
+        # The same vehicle time seen again out of order (a reordered datagram): keep one.
+        first = np.r_[True, np.diff(t_veh) != 0.0]
+        t_log, t_veh, values = t_log[first], t_veh[first], values[first]
+    return _Samples(t_log, t_veh, values)
+
+
+def _pose_samples(topic: _Topic, t0_ns: int) -> tuple[_Samples, _Samples]:
+    """(position, attitude) samples of /vehicle/pose or /vehicle/setpoint.
+
+    Each part is timed by its own vehicle time (``position_timestamp`` /
+    ``orientation_timestamp``); recordings without them fall back to the record's
+    ``timestamp`` for both."""
     t = topic.times_s(t0_ns)
     if not topic.rows:
-        return t, np.zeros((0, 3)), np.zeros((0, 4))
-    p = np.array([[r["pose"]["position"][k] for k in "xyz"] for r in topic.rows], dtype=np.float64)
-    q = np.array(
-        [[r["pose"]["orientation"][k] for k in "wxyz"] for r in topic.rows], dtype=np.float64
+        empty = _Samples(np.zeros(0), np.zeros(0), np.zeros((0, 3)))
+        return empty, _Samples(np.zeros(0), np.zeros(0), np.zeros((0, 4)))
+    rows = topic.rows
+    p = np.array([[r["pose"]["position"][k] for k in "xyz"] for r in rows], dtype=np.float64)
+    q = np.array([[r["pose"]["orientation"][k] for k in "wxyz"] for r in rows], dtype=np.float64)
+    # Older recordings have no part times: both parts at the record's timestamp.
+    t_p = np.array(
+        [_stamp_s(r.get("position_timestamp", r.get("timestamp"))) for r in rows],
+        dtype=np.float64,
+    )
+    t_q = np.array(
+        [_stamp_s(r.get("orientation_timestamp", r.get("timestamp"))) for r in rows],
+        dtype=np.float64,
     )
     o = _order(t)
-    return t[o], p[o], q[o]
+    return _samples(t[o], t_p[o], p[o]), _samples(t[o], t_q[o], q[o])
+
+
+def _interp(src: _Samples, t_veh: FloatArray, quaternion: bool = False) -> FloatArray:
+    """``src`` linearly interpolated at vehicle times ``t_veh`` (quaternions: normalised lerp
+    along the shorter arc). NaN outside the samples' span (a value after the last sample is
+    not known yet: holding it is the misalignment this pairing avoids) and where the
+    neighbouring samples are further apart than PAIR_MAX_GAP_S."""
+    width = src.values.shape[1]
+    out = np.full((len(t_veh), width), np.nan)
+    n = len(src)
+    if n == 0 or len(t_veh) == 0:
+        return out
+    ts, vs = src.t_veh, src.values
+    hi = np.searchsorted(ts, t_veh, side="right")
+    lo = hi - 1
+    ok = lo >= 0
+    lo_c = np.clip(lo, 0, n - 1)
+    hi_c = np.clip(hi, 0, n - 1)
+    t_lo, t_hi = ts[lo_c], ts[hi_c]
+    exact = t_veh == t_lo
+    ok &= (hi < n) | exact
+    ok &= exact | (t_hi - t_lo <= PAIR_MAX_GAP_S)
+    span = t_hi - t_lo
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(span > 0.0, (t_veh - t_lo) / span, 0.0)
+    v0, v1 = vs[lo_c], vs[hi_c]
+    if quaternion:
+        v1 = v1 * np.where(np.sum(v0 * v1, axis=1) < 0.0, -1.0, 1.0)[:, None]  # q ~ -q
+    v = v0 + frac[:, None] * (v1 - v0)
+    if quaternion:
+        v = v / np.linalg.norm(v, axis=1)[:, None]
+    out[ok] = v[ok]
+    return out
+
+
+def _att_err_deg(q: FloatArray, q_sp: FloatArray) -> FloatArray:
+    """Geodesic angle between attitudes (rows wxyz), degrees; NaN where either is missing."""
+    if not len(q):
+        return np.zeros(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = q / np.linalg.norm(q, axis=1)[:, None]
+        b = q_sp / np.linalg.norm(q_sp, axis=1)[:, None]
+    # 4 asin(|a - b| / 2) (the nearer of b and -b): well conditioned at small angles, where
+    # 2 acos(a . b) turns float32 quaternion rounding into hundredths of a degree.
+    chord = np.minimum(np.linalg.norm(a - b, axis=1), np.linalg.norm(a + b, axis=1))
+    err = np.degrees(4.0 * np.arcsin(np.clip(0.5 * chord, 0.0, 1.0)))
+    err[~np.isfinite(chord)] = np.nan
+    return np.asarray(err, dtype=np.float64)
 
 
 def _field(topic: _Topic, t0_ns: int, name: str, width: int) -> tuple[FloatArray, FloatArray]:
@@ -300,7 +408,9 @@ def _rotor_thrust(model: VehicleModel, rpm: FloatArray, output: FloatArray) -> F
     return np.asarray(thrust, dtype=np.float64)
 
 
-def _near_singular(model: VehicleModel, force_b: FloatArray) -> BoolArray:
+def _near_singular(model: VehicleModel, force_b: FloatArray) -> tuple[BoolArray, BoolArray]:
+    """(rank-loss kind, arm-axis kind) per sample of the desired body force: within phi_t of
+    the z_b axis or the z_b plane, within phi_d of an arm axis (config ``[singularity]``)."""
     s = model.params.singularity
     norm = np.linalg.norm(force_b, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -310,7 +420,23 @@ def _near_singular(model: VehicleModel, force_b: FloatArray) -> BoolArray:
     arm_cos = np.abs(u @ model.arm_axes.T)  # (N, 6)
     arm_angle = np.degrees(np.arccos(np.clip(arm_cos, 0.0, 1.0)))
     arm = (arm_angle < s.phi_d_deg).any(axis=1)
-    return np.asarray((rank_loss | arm) & (norm > 1e-9))
+    some_force = norm > 1e-9
+    return np.asarray(rank_loss & some_force), np.asarray(arm & some_force)
+
+
+def _carrying_weight(
+    model: VehicleModel, t_rot: FloatArray, thrust: FloatArray, t_query: FloatArray
+) -> BoolArray:
+    """Whether the rotors carry at least AIRBORNE_THRUST_FRACTION of the weight at each
+    query time (True where no thrust is known: the mode's armed/landed flags decide then).
+
+    Between touchdown and the vehicle's landed flag the vehicle is armed and "in air" while
+    the rotors spin down to idle; eta_P = p_h / p would then read several times 1."""
+    if not len(t_rot) or not len(t_query):
+        return np.ones(len(t_query), dtype=bool)
+    total = thrust.sum(axis=1)
+    at = _hold(t_rot, total, t_query)
+    return np.asarray(~np.isfinite(at) | (at >= AIRBORNE_THRUST_FRACTION * model.weight_n))
 
 
 # ---------------------------------------------------------------------- the report
@@ -328,8 +454,12 @@ def compute_report(
     t0 = t_start
     duration_s = max(0.0, (t_end - t_start) * 1e-9)
 
-    tp, p, q = _pose_arrays(topics[schemas.TOPIC_POSE], t0)
-    ts, sp_p, sp_q = _pose_arrays(topics[schemas.TOPIC_SETPOINT], t0)
+    pos_s, att_s = _pose_samples(topics[schemas.TOPIC_POSE], t0)
+    sp_pos_s, sp_att_s = _pose_samples(topics[schemas.TOPIC_SETPOINT], t0)
+    # The pose timeline: the position samples (log time for windows and plots; vehicle time
+    # for pairing with the setpoint and the attitude, each interpolated at it).
+    tp, tp_veh, p = pos_s.t_log, pos_s.t_veh, pos_s.values
+    q = _interp(att_s, tp_veh, quaternion=True)
     t_tw, vel = _field(topics[schemas.TOPIC_TWIST], t0, "velocity_m_s", 3)
     _, omega = _field(topics[schemas.TOPIC_TWIST], t0, "angular_velocity_rad_s", 3)
     t_tilt, tilt_meas = _field(topics[schemas.TOPIC_TILT], t0, "meas_rad", 6)
@@ -344,19 +474,20 @@ def compute_report(
     _, bat_used = _field(topics[schemas.TOPIC_BATTERY], t0, "energy_used_j", 0)
     t_wr, wrench_des = _field(topics[schemas.TOPIC_WRENCH], t0, "desired_b", 6)
 
-    # --- tracking, on the pose timeline
-    sp_p_at = _hold(ts, sp_p, tp)
-    sp_q_at = _hold(ts, sp_q, tp)
+    # --- tracking: each measured part against the setpoint interpolated at its vehicle time
+    sp_p_at = _interp(sp_pos_s, tp_veh)
+    sp_q_at = _interp(sp_att_s, tp_veh, quaternion=True)
     pos_err = np.linalg.norm(p - sp_p_at, axis=1) if len(tp) else np.zeros(0)
-    dot = np.abs(np.sum(q * sp_q_at, axis=1)) if len(tp) else np.zeros(0)
-    att_err = np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
-    att_err[~np.isfinite(dot)] = np.nan
+    att_err = _att_err_deg(q, sp_q_at)  # on the pose timeline, for the plots
+    att_err_s = _att_err_deg(att_s.values, _interp(sp_att_s, att_s.t_veh, quaternion=True))
     airborne_p = _airborne(topics, t0, tp)
     window = _executing(topics, t0, tp)
-    if window is None:
+    window_att = _executing(topics, t0, att_s.t_log)
+    if window is None or window_att is None:
         window = airborne_p
+        window_att = _airborne(topics, t0, att_s.t_log)
     pos_rms, pos_max = _rms_max(pos_err[window])
-    att_rms, att_max = _rms_max(att_err[window])
+    att_rms, att_max = _rms_max(att_err_s[window_att])
 
     # --- power, efficiency, on the rotor timeline (battery timeline without ESC data)
     bat_power = bat_v * bat_i
@@ -368,7 +499,7 @@ def compute_report(
     else:
         t_eff = t_bat
         power = bat_power
-    airborne_e = _airborne(topics, t0, t_eff)
+    airborne_e = _airborne(topics, t0, t_eff) & _carrying_weight(model, t_rot, rotor_thrust, t_eff)
     with np.errstate(invalid="ignore", divide="ignore"):
         eta_p = np.where((power > 0) & airborne_e, model.hover_power_w / power, np.nan)
     eta_f = np.full(len(t_eff), np.nan)
@@ -381,7 +512,10 @@ def compute_report(
         ef = np.full(len(t_rot), np.nan)
         if ok.any():
             ef[ok] = _force_efficiency(model, alpha[ok], rotor_thrust[ok])
-        ef[~_airborne(topics, t0, t_rot)] = np.nan
+        flying_rot = _airborne(topics, t0, t_rot) & _carrying_weight(
+            model, t_rot, rotor_thrust, t_rot
+        )
+        ef[~flying_rot] = np.nan
         eta_f = _hold(t_rot, ef, t_eff) if t_eff is not t_rot else ef
 
     # --- energy
@@ -396,11 +530,16 @@ def compute_report(
 
     # --- singularities
     near_s: float | None = None
+    near_rank_s: float | None = None
+    near_arm_s: float | None = None
     if len(t_wr):
-        flagged = _near_singular(model, wrench_des[:, :3]) & _airborne(topics, t0, t_wr)
+        rank_loss, arm_axis = _near_singular(model, wrench_des[:, :3])
+        flying = _airborne(topics, t0, t_wr)
         dt = np.diff(t_wr, append=t_wr[-1])
         dt = np.where(dt > MAX_SAMPLE_GAP_S, 0.0, dt)
-        near_s = float(dt[flagged].sum())
+        near_rank_s = float(dt[rank_loss & flying].sum())
+        near_arm_s = float(dt[arm_axis & flying].sum())
+        near_s = float(dt[(rank_loss | arm_axis) & flying].sum())  # both at once count once
 
     # --- hover points
     hover = HoverPoints()
@@ -411,6 +550,7 @@ def compute_report(
             (np.linalg.norm(v_at, axis=1) < HOVER_SPEED_M_S)
             & (np.linalg.norm(w_at, axis=1) < HOVER_RATE_RAD_S)
             & airborne_p
+            & np.isfinite(q).all(axis=1)
         )
         idx = np.flatnonzero(rest)
         if idx.size:
@@ -460,6 +600,8 @@ def compute_report(
         eta_p_mean=_mean(eta_p, airborne_eff),
         eta_f_mean=_mean(eta_f, airborne_eff),
         time_near_singularity_s=near_s,
+        time_near_rank_loss_s=near_rank_s,
+        time_near_arm_axis_s=near_arm_s,
     )
     return FlightReport(
         flight_id=flight_id,

@@ -67,6 +67,10 @@ FORCE_DISARM_MAGIC = 21196.0  # PX4/ArduPilot: param2 of COMPONENT_ARM_DISARM fo
 POSITION_TARGET_TYPEMASK_YAW_IGNORES = 1024 | 2048
 ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE = 64
 LOG_DATA_CHUNK_BYTES = 90
+MAVLINK_MSG_ID_HOME_POSITION = 242
+# How long takeoff() waits for HOME_POSITION (asked for with REQUEST_MESSAGE) before refusing:
+# PX4 reads NAV_TAKEOFF param7 as AMSL, so without the home altitude there is no correct value.
+HOME_WAIT_S = 2.0
 
 # Streams the state, the recorder and the 3D view need, with their rates (Hz).
 DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
@@ -432,6 +436,10 @@ class MavlinkLink:
     async def _after_connect(self) -> None:
         """Request the streams we need, and the tilt-servo ranges the PX4 path uses."""
         try:
+            # The home altitude first: a take-off needs it (AMSL), and the HOME_POSITION
+            # stream may be slow (PX4 and the simulator send it at 0.5..1 Hz).
+            with contextlib.suppress(LinkError):
+                await self.request_message(MAVLINK_MSG_ID_HOME_POSITION)
             await self.request_streams()
             for name in TILT_SERVO_PARAMS:
                 with contextlib.suppress(LinkError):
@@ -550,13 +558,46 @@ class MavlinkLink:
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [0.0, FORCE_DISARM_MAGIC if force else 0.0]
         )
 
+    async def request_message(self, msg_id: int) -> CommandAck:
+        """MAV_CMD_REQUEST_MESSAGE: the vehicle sends message ``msg_id`` once."""
+        return await self.command_long(
+            mavlink.MAV_CMD_REQUEST_MESSAGE, [float(msg_id)], timeout_s=0.5, retries=2
+        )
+
+    async def home_altitude_amsl_m(self, timeout_s: float = HOME_WAIT_S) -> float | None:
+        """The home altitude AMSL from HOME_POSITION; if not seen yet, asks for it
+        (REQUEST_MESSAGE 242) and waits up to ``timeout_s``. None if it does not come."""
+        if self.home_amsl_m is not None:
+            return self.home_amsl_m
+        sub = self._subscribe(lambda m: m.get_type() == "HOME_POSITION")
+        try:
+            deadline = time.monotonic() + timeout_s
+            with contextlib.suppress(LinkError):
+                ack = await self.request_message(MAVLINK_MSG_ID_HOME_POSITION)
+                if not ack.accepted:  # not on request: the stream may still bring it
+                    log.info("vehicle refused REQUEST_MESSAGE HOME_POSITION (%s)", ack.result_name)
+            while self.home_amsl_m is None and await self._next(sub, deadline) is not None:
+                pass
+        finally:
+            self._unsubscribe(sub)
+        return self.home_amsl_m
+
     async def takeoff(self, altitude_m: float | None = None) -> CommandAck:
         """MAV_CMD_NAV_TAKEOFF; ``altitude_m`` above the take-off point (None: the vehicle's
-        default). PX4 reads param7 as AMSL, so the home altitude is added when known."""
+        default, MIS_TAKEOFF_ALT). PX4 reads param7 of COMMAND_LONG as AMSL (the simulator
+        too), so the home altitude is added; without HOME_POSITION (asked for and awaited
+        briefly) LinkError: a relative altitude sent as AMSL would be refused ("altitude
+        -487 m") or, worse, taken."""
         alt = math.nan
         if altitude_m is not None:
-            home_amsl_m = self.home_amsl_m
-            alt = altitude_m + (home_amsl_m if home_amsl_m is not None else 0.0)
+            home_amsl_m = await self.home_altitude_amsl_m()
+            if home_amsl_m is None:
+                raise LinkError(
+                    "take-off altitude not sent: the vehicle reported no home position "
+                    f"(HOME_POSITION) within {HOME_WAIT_S:g} s, and PX4 takes the altitude as "
+                    "AMSL; take off without altitude_m to use the vehicle's MIS_TAKEOFF_ALT"
+                )
+            alt = altitude_m + home_amsl_m
         nan = math.nan
         return await self.command_long(
             mavlink.MAV_CMD_NAV_TAKEOFF, [nan, 0.0, 0.0, nan, nan, nan, alt]

@@ -107,6 +107,35 @@ def _pose_json(p: Sequence[float], q: Sequence[float]) -> str:
     return f'{{"position":{_xyz_json(p)},"orientation":{_xyzw_json(q)}}}'
 
 
+def _ms_stamp_json(t_ms: int | None) -> str:
+    if t_ms is None:
+        return "null"
+    sec, ms = divmod(t_ms, 1000)
+    return f'{{"sec":{sec},"nsec":{ms * 1_000_000}}}'
+
+
+def _component_times_json(position_ms: int | None, orientation_ms: int | None) -> str:
+    """The vehicle times of a pose's two parts (docs/mcap-layout.md), null if not known."""
+    return (
+        f'"position_timestamp":{_ms_stamp_json(position_ms)},'
+        f'"orientation_timestamp":{_ms_stamp_json(orientation_ms)}'
+    )
+
+
+# Which message sets which component time of the pose and setpoint records.
+_POS, _ATT, _ATT_EULER, _SP_POS, _SP_ATT = range(5)
+_COMPONENT_SLOTS = {
+    "LOCAL_POSITION_NED": _POS,
+    "ATTITUDE_QUATERNION": _ATT,
+    "ATTITUDE": _ATT_EULER,  # the attitude source only without ATTITUDE_QUATERNION
+    "POSITION_TARGET_LOCAL_NED": _SP_POS,
+    "ATTITUDE_TARGET": _SP_ATT,
+}
+# A target whose part is marked ignored does not change that part (as in the tracker):
+# POSITION_TARGET_LOCAL_NED position bits, ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE.
+_IGNORED_BITS = (0, 0, 0, 0b111, 128)
+
+
 class FlightRecorder:
     """Records flights into ``flights_dir`` and catalogs them (see module docstring)."""
 
@@ -148,6 +177,11 @@ class FlightRecorder:
         self._arm_translations = [
             _xyz_json([float(c) for c in p]) for p in self.model.arm_positions_m
         ]
+        # Vehicle time (time_boot_ms) of the latest message of each pose/setpoint component
+        # (indices in _COMPONENT_SLOTS), kept while not recording too, so a record combining
+        # streams of different phase says when each part was measured (the report pairs pose
+        # and setpoint by these times, not by when they arrived).
+        self._component_ms: list[int | None] = [None] * len(_COMPONENT_SLOTS)
 
     # ------------------------------------------------------------------ wiring
     def attach(self, link: Any) -> None:
@@ -223,31 +257,36 @@ class FlightRecorder:
             return flight_id
 
     def stop(self, wait_summary: bool = False) -> str | None:
-        """Finish the file, mark it complete and compute its summary (in a thread unless
-        ``wait_summary``). Returns the flight id, None if nothing was recording."""
+        """Finish the file, compute its summary and catalog it as complete with the summary
+        (in a worker thread unless ``wait_summary``). Returns the flight id, None if nothing
+        was recording.
+
+        The catalog row turns "complete" together with its metrics (one update), so a listed
+        complete flight always carries them; until then it stays "recording" (the file is
+        finished, the summary is being computed: a crash then recovers it unchanged)."""
         with self._lock:
             writer, flight_id = self._writer, self._flight_id
             if writer is None or flight_id is None:
                 return None
-            # Finish the file and catalog it before anyone sees "not recording".
             writer.close()
-            size = writer.path.stat().st_size
-            try:
-                self.catalog.update(flight_id, status="complete", size_bytes=size)
-            finally:
-                self._writer = None
-                self._flight_id = None
-                self.tracker.recording = RecordingState(active=False, flight_id=None)
+            self._writer = None
+            self._flight_id = None
+            self.tracker.recording = RecordingState(active=False, flight_id=None)
+        size = writer.path.stat().st_size
         log.info("flight %s recorded: %d messages, %d bytes", flight_id, writer.message_count, size)
-        if self.compute_summary:
-            if wait_summary:
-                self._summarise(flight_id, writer.path)
-            else:
-                t = threading.Thread(
-                    target=self._summarise, args=(flight_id, writer.path), daemon=True
-                )
-                t.start()
-                self._summaries.append(t)
+        if not self.compute_summary:
+            self.catalog.update(flight_id, status="complete", size_bytes=size)
+        elif wait_summary:
+            self._summarise(flight_id, writer.path, status="complete")
+        else:  # the caller may be the link's receive thread (disarm): never block it
+            t = threading.Thread(
+                target=self._summarise,
+                args=(flight_id, writer.path, "complete"),
+                name=f"summary-{flight_id}",
+                daemon=True,
+            )
+            self._summaries.append(t)
+            t.start()
         return flight_id
 
     async def start_manual(self) -> str:
@@ -258,7 +297,9 @@ class FlightRecorder:
     async def stop_manual(self) -> str | None:
         import asyncio
 
-        return await asyncio.to_thread(self.stop)
+        # A worker thread already: the summary is computed here, so the flight is catalogued
+        # complete with its metrics when this returns.
+        return await asyncio.to_thread(self.stop, True)
 
     def wait_idle(self, timeout_s: float = 30.0) -> None:
         """Wait for summary computations still running (tests, shutdown)."""
@@ -268,9 +309,12 @@ class FlightRecorder:
         self._summaries = [t for t in self._summaries if t.is_alive()]
 
     def close(self) -> None:
-        self.stop(wait_summary=False)
+        """Finish a recording still running (arm-started or manual) and its summary, and
+        wait for summaries still being computed; no recording starts afterwards."""
+        with self._lock:
+            self._closed = True
+        self.stop(wait_summary=True)
         self.wait_idle()
-        self._closed = True
 
     def _tick(self, writer: FlightWriter) -> None:
         while not writer.closed:
@@ -287,25 +331,27 @@ class FlightRecorder:
             return {}
 
     def _summarise(self, flight_id: str, path: Path, status: str | None = None) -> None:
+        """Summary metrics (analysis.compute_report) into the catalog, with ``status`` in the
+        same update; a failed report still sets the status and size."""
         from voliro_gcs.analysis import compute_report
 
+        fields: dict[str, Any] = {"size_bytes": path.stat().st_size}
+        if status is not None:
+            fields["status"] = status
         try:
             report = compute_report(path, self.model)
         except Exception:
             log.exception("summary of flight %s failed", flight_id)
-            return
-        m = report.metrics
-        fields: dict[str, Any] = {
-            "duration_s": report.duration_s,
-            "energy_j": m.energy_j,
-            "pos_err_max_m": m.pos_err_max_m,
-            "att_err_max_deg": m.att_err_max_deg,
-            "eta_p_mean": m.eta_p_mean,
-            "eta_f_mean": m.eta_f_mean,
-            "size_bytes": path.stat().st_size,
-        }
-        if status is not None:
-            fields["status"] = status
+        else:
+            m = report.metrics
+            fields.update(
+                duration_s=report.duration_s,
+                energy_j=m.energy_j,
+                pos_err_max_m=m.pos_err_max_m,
+                att_err_max_deg=m.att_err_max_deg,
+                eta_p_mean=m.eta_p_mean,
+                eta_f_mean=m.eta_f_mean,
+            )
         try:
             self.catalog.update(flight_id, **fields)
         except Exception:
@@ -371,6 +417,10 @@ class FlightRecorder:
             elif not armed and self._armed and self.active and self._reason == "arm":
                 self.stop()
             self._armed = armed
+        if from_vehicle:
+            slot = _COMPONENT_SLOTS.get(mtype)
+            if slot is not None and (slot < _SP_POS or not msg.type_mask & _IGNORED_BITS[slot]):
+                self._component_ms[slot] = int(msg.time_boot_ms)
         writer = self._writer
         if writer is None:
             return
@@ -389,11 +439,14 @@ class FlightRecorder:
         p, q = tr.position_m, tr.quat_wxyz
         if p is None or q is None:
             return
+        times = self._component_ms
+        att_ms = times[_ATT] if tr._have_attitude_quaternion else times[_ATT_EULER]
         stamp = _stamp_json(pub_ns)
         pj, qj = _xyz_json(p), _xyzw_json(q)
         w.write_bytes(
             schemas.TOPIC_POSE,
-            f'{{"timestamp":{stamp},"frame_id":"world","pose":{{"position":{pj},"orientation":{qj}}}}}',
+            f'{{"timestamp":{stamp},"frame_id":"world","pose":{{"position":{pj},"orientation":{qj}}},'
+            f"{_component_times_json(times[_POS], att_ms)}}}",
             t_ns,
             pub_ns,
         )
@@ -458,9 +511,11 @@ class FlightRecorder:
         p, q = tr.sp_position_m, tr.sp_quat_wxyz
         if p is None or q is None:
             return
+        times = self._component_ms
         w.write_bytes(
             schemas.TOPIC_SETPOINT,
-            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{_pose_json(p, q)}}}',
+            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{_pose_json(p, q)},'
+            f"{_component_times_json(times[_SP_POS], times[_SP_ATT])}}}",
             t_ns,
             pub_ns,
         )

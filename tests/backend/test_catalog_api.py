@@ -1,0 +1,112 @@
+"""The flight catalog through the API: completed flights carry their summary metrics.
+
+A real ground station (uvicorn) and the PX4-like UDP test peer (conftest.FakeVehicle).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from test_api_support import AUTH, GcsServer, make_settings
+
+SUMMARY_METRICS = (
+    "duration_s", "energy_j", "pos_err_max_m", "att_err_max_deg", "eta_p_mean", "eta_f_mean",
+)  # fmt: skip
+
+
+def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{what} not within {timeout_s} s")
+
+
+@pytest.fixture
+def gcs(gcs_port: int, tmp_path: Path) -> Iterator[GcsServer]:
+    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port)).start()
+    yield server
+    server.stop()
+
+
+def _flight(c: httpx.Client, flight_id: str) -> dict[str, Any]:
+    flights = {f["id"]: f for f in c.get("/api/flights").json()}
+    return dict(flights[flight_id])
+
+
+def test_catalog_api_flight_list_has_summary_metrics_after_disarm(
+    gcs: GcsServer, fake_vehicle: Any
+) -> None:
+    gcs.wait_link("connected")
+    with gcs.client() as c:
+        assert c.post("/api/commands/arm", headers=AUTH).status_code == 200
+        _wait(lambda: c.get("/api/recording").json()["recording"], 5.0, "recording on arm")
+        flight_id = c.get("/api/recording").json()["flight_id"]
+        time.sleep(1.5)
+        assert c.post("/api/commands/disarm", headers=AUTH).status_code == 200
+        _wait(lambda: not c.get("/api/recording").json()["recording"], 5.0, "stop on disarm")
+        # The summary is computed off the receive thread; the flight turns "complete" with it.
+        _wait(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
+        flight = _flight(c, flight_id)
+        report = c.get(f"/api/flights/{flight_id}/report").json()
+    assert flight["status"] == "complete"
+    missing = [k for k in SUMMARY_METRICS if flight[k] is None]
+    assert not missing, f"completed flight listed without {missing}: {flight}"
+    m = report["metrics"]
+    assert flight["duration_s"] == pytest.approx(report["duration_s"])
+    for key in ("energy_j", "pos_err_max_m", "att_err_max_deg", "eta_p_mean", "eta_f_mean"):
+        assert flight[key] == pytest.approx(m[key]), key
+    assert flight["pos_err_max_m"] == pytest.approx(0.1, abs=1e-3)  # the peer's setpoint offset
+
+
+def test_catalog_api_manual_recording_listed_with_summary_after_stop(
+    gcs: GcsServer, fake_vehicle: Any
+) -> None:
+    gcs.wait_link("connected")
+    with gcs.client() as c:
+        r = c.post("/api/recording/start", headers=AUTH)
+        assert r.status_code == 200, r.text
+        flight_id = r.json()["flight_id"]
+        time.sleep(1.0)
+        r = c.post("/api/recording/stop", headers=AUTH)
+        assert r.status_code == 200 and r.json()["recording"] is False
+        flight = _flight(c, flight_id)
+    assert flight["status"] == "complete"
+    assert flight["duration_s"] is not None and 0.5 < flight["duration_s"] < 5.0
+    assert flight["energy_j"] is not None and flight["energy_j"] > 0.0
+
+
+def test_catalog_api_manual_recording_running_at_shutdown_is_finalised(
+    gcs_port: int, fake_vehicle: Any, tmp_path: Path
+) -> None:
+    """Services.stop() closes the recorder: the file is finished and catalogued complete."""
+    from mcap.reader import make_reader
+    from voliro_gcs.catalog import FlightCatalog
+
+    settings = make_settings(tmp_path / "gcs", gcs_port)
+    server = GcsServer(settings).start()
+    try:
+        server.wait_link("connected")
+        with server.client() as c:
+            flight_id = c.post("/api/recording/start", headers=AUTH).json()["flight_id"]
+            time.sleep(1.0)
+    finally:
+        server.stop()  # still recording
+    catalog = FlightCatalog(settings.resolved_database_url)
+    try:
+        flight = catalog.get(flight_id)
+        path = catalog.path_of(flight_id)
+    finally:
+        catalog.close()
+    assert flight is not None and flight.status == "complete"
+    assert flight.duration_s is not None and flight.energy_j is not None
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None  # closed, not torn
+    assert flight.size_bytes == path.stat().st_size
