@@ -298,3 +298,23 @@ def test_report_foreign_mcap_without_our_topics_is_empty_not_a_crash(tmp_path: P
         w.finish()
     report = compute_report(path, MODEL)
     assert report.metrics.pos_err_max_m is None and report.series.t_s == []
+
+
+def test_report_rule_shared_by_live_state_no_efficiency_at_spin_down(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any
+) -> None:
+    """The live VehicleState drops eta_P/eta_f at touchdown like the report (issue 4)."""
+    rec = FlightRecorder(tmp_path / "flights", catalog, MODEL, compute_summary=False)
+    tracker = VehicleStateTracker(MODEL)
+    rec.tracker = tracker
+    feed = synthetic_feed(tracker, rec)
+    base = dict(
+        pos_enu=(0.0, 0.0, 1.5), q_enu=IDENTITY, sp_pos_enu=(0.0, 0.0, 1.5), sp_q_enu=IDENTITY
+    )
+    feed.step(0.02, heartbeat=True, rpm=6000.0, **base)
+    flying = tracker.snapshot().efficiency
+    assert flying is not None and flying.eta_p is not None and flying.eta_p < 2.0
+    feed.step(0.02, heartbeat=True, rpm=1000.0, esc_i=0.1, **base)  # armed, "in air", idle
+    state = tracker.snapshot()
+    assert state.armed and state.landed is False
+    assert state.efficiency is None and "efficiency.eta_p" in state.not_reported

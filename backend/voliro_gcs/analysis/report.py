@@ -4,9 +4,14 @@
 (docs/mcap-layout.md) once with the mcap reader and computes, vectorised:
 
 - Tracking: position error ||p - p_sp|| and attitude error (geodesic angle) against the
-  recorded setpoint (the vehicle's reported target, sample-and-hold at each pose). Evaluated
-  while the executor reports "running" if the recording has ``/executor/status``, else
-  whenever a setpoint exists and the vehicle is armed and not landed.
+  recorded setpoint (the vehicle's reported target). Each part of a pose and of a setpoint
+  carries its own vehicle time (``position_timestamp``, ``orientation_timestamp``,
+  docs/mcap-layout.md): every position sample is compared with the setpoint position
+  linearly interpolated at its vehicle time, every attitude sample with the setpoint
+  attitude interpolated (normalised lerp) at its own, so neither the streams' phase nor the
+  arrival time moves the figures (the same pairing as the raw MAVLink). Evaluated while the
+  executor reports "running" if the recording has ``/executor/status``, else whenever the
+  vehicle is armed and not landed.
 - Energy: integral of battery V * I over the flight (trapezoid); without battery current, the
   battery's own energy counter; without both, the integral of the rotors' V * I.
 - eta_P = p_h / p (NOTES.md note 4) with p_h = ``VehicleModel.hover_power_w`` and p the sum of
@@ -14,10 +19,13 @@
   sum f_j (Ryll 2016) with the recorded rotor thrusts and the measured (else commanded) tilt
   angles through ``VehicleModel.thrust_directions``; thrust f_j = c_f omega_j^2 from the
   recorded rpm (the rotor output times the full thrust where rpm is not reported). Both
-  while airborne (armed, not landed).
+  only while airborne: armed, not landed, and the rotors carrying at least
+  ``AIRBORNE_THRUST_FRACTION`` of the weight (touchdown, spin-down: eta_P would read ~8).
 - Time near singularities: the desired body force within phi_t of the z_b axis or the
-  z_b plane (rank loss) or within phi_d of an arm axis (the config's ``[singularity]``), while
-  airborne. None when the vehicle does not report its desired wrench (PX4).
+  z_b plane (rank loss, ``time_near_rank_loss_s``) or within phi_d of an arm axis
+  (``time_near_arm_axis_s``; the config's ``[singularity]``), while airborne;
+  ``time_near_singularity_s`` is the time near either (a sample of both counts once). None
+  when the vehicle does not report its desired wrench (PX4).
 - Hover points for the efficiency map: samples at rest (|v| < HOVER_SPEED_M_S, |omega| <
   HOVER_RATE_RAD_S), force direction R^T e_z in the body frame, with eta_P, eta_f and power.
 - Series for plots, downsampled to at most ``MAX_SERIES_POINTS`` on the pose timeline.
@@ -40,6 +48,11 @@ from voliro_sim.model import ARM_OF_ROTOR, VehicleModel
 
 from voliro_gcs.recorder import schemas
 
+# Efficiency counts only while the rotors carry at least this fraction of the weight (the
+# live state's rule too): drops touchdown and spin-down, where the landed flag lags and
+# p -> idle power sends eta_P = p_h / p to several times 1.
+from voliro_gcs.state.tracker import AIRBORNE_THRUST_FRACTION
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -57,10 +70,7 @@ PAIR_MAX_GAP_S = 1.0
 REBOOT_JUMP_S = 5.0
 EPOCH_OFFSET_S = 1e7
 PROGRESS_EVERY_MESSAGES = 5000
-# Efficiency counts only while the rotors carry at least this fraction of the weight: an
-# analysis threshold (not a vehicle parameter) that drops touchdown and spin-down, where the
-# landed flag lags and p -> idle power sends eta_P = p_h / p to several times 1.
-AIRBORNE_THRUST_FRACTION = 0.5
+
 
 
 class ReportError(ValueError):

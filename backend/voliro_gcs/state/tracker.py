@@ -25,7 +25,9 @@ Efficiency (NOTES.md note 4, Ryll 2016):
             without rpm, from the rotor output (thrust fraction of full) times
             ``VehicleModel.rotor_full_thrust_n``; t_i from ``VehicleModel.thrust_directions`` at
             the measured tilt angles (commanded where measured ones are not reported).
-Both are computed only while armed and not landed (on the ground p is idle power).
+Both are computed only while armed, not landed and with the rotors carrying at least
+``AIRBORNE_THRUST_FRACTION`` of the weight (on the ground, and between touchdown and the
+landed flag, p is near idle power and eta_P would read several times 1).
 """
 
 from __future__ import annotations
@@ -85,6 +87,9 @@ WRENCH_ARRAY = ("WRENCH", 2)
 TILT_SERVO_FIRST_OUTPUT = N_ROTORS  # ACTUATOR_OUTPUT_STATUS actuator[12:18]
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 REBOOT_JUMP_MS = 5000
+# H9 (issue 4, defect 3): efficiency only while the rotors carry at least this fraction of
+# the weight; an analysis threshold shared with voliro_gcs.analysis.report (which imports it).
+AIRBORNE_THRUST_FRACTION = 0.5
 
 
 def px4_mode_name(custom_mode: int) -> str:
@@ -359,6 +364,8 @@ class VehicleStateTracker:
         eta_p = self.model.hover_power_w / p if p is not None and p > 0.0 else None
         eta_f = None
         thrust = self.rotor_thrust_n()
+        if thrust is not None and sum(thrust) < AIRBORNE_THRUST_FRACTION * self.model.weight_n:
+            return None  # touchdown / spin-down: not flying, whatever the landed flag says
         alpha = (
             self.tilt_meas_rad
             if all(a is not None for a in self.tilt_meas_rad)
