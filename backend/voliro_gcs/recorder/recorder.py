@@ -5,8 +5,14 @@ after the state tracker applied it: each message goes to ``/mavlink/raw`` as rec
 vehicle's messages that carry a quantity become the typed topics of ``recorder.schemas``
 (world ENU / body FLU, taken from the tracker, so the frames are converted once, in
 ``link.frames``). A recording started by arming stops on disarm and when the link is lost
-(so a recording always ends cleanly); a manual one only on ``stop``. On ``stop`` the summary
-metrics are computed from the file (``analysis.compute_report``) and put in the catalog.
+(so a recording always ends cleanly); a manual one only on ``stop`` (and ``close`` at
+shutdown). On ``stop`` the summary metrics are computed from the finished file
+(``analysis.compute_report``, in a worker thread, never the receive thread) and stored in the
+same catalog update that marks the flight "complete".
+
+Pose and setpoint records carry the vehicle time of each part (``position_timestamp``,
+``orientation_timestamp``): the two MAVLink streams of a pose arrive at different phases, and
+the report pairs pose and setpoint by these times.
 
 Crash safety: ``recorder.writer`` flushes a chunk about every second; ``recover()`` (call it at
 start-up) rewrites every file the catalog still lists as "recording", and every MCAP in the
@@ -651,10 +657,11 @@ class FlightRecorder:
             if self.catalog.get(flight_id) is None:
                 started = _started_from_id(flight_id)
                 self.catalog.add(flight_id, path, started)
-            self.catalog.update(flight_id, status="recovered", size_bytes=path.stat().st_size)
             log.warning("flight %s recovered: %d messages kept", flight_id, stats.messages)
-            if self.compute_summary:
+            if self.compute_summary:  # "recovered" together with its summary metrics
                 self._summarise(flight_id, path, status="recovered")
+            else:
+                self.catalog.update(flight_id, status="recovered", size_bytes=path.stat().st_size)
             recovered.append(flight_id)
         return recovered
 
