@@ -76,6 +76,7 @@ def test_catalog_api_manual_recording_listed_with_summary_after_stop(
         time.sleep(1.0)
         r = c.post("/api/recording/stop", headers=AUTH)
         assert r.status_code == 200 and r.json()["recording"] is False
+        _wait(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
         flight = _flight(c, flight_id)
     assert flight["status"] == "complete"
     assert flight["duration_s"] is not None and 0.5 < flight["duration_s"] < 5.0

@@ -303,9 +303,9 @@ class FlightRecorder:
     async def stop_manual(self) -> str | None:
         import asyncio
 
-        # A worker thread already: the summary is computed here, so the flight is catalogued
-        # complete with its metrics when this returns.
-        return await asyncio.to_thread(self.stop, True)
+        # The summary (seconds for a long flight) goes on in its own thread: the flight turns
+        # "complete" with its metrics when it is done.
+        return await asyncio.to_thread(self.stop)
 
     def wait_idle(self, timeout_s: float = 30.0) -> None:
         """Wait for summary computations still running (tests, shutdown)."""
