@@ -347,15 +347,22 @@ def test_e2e_sim_flight_recorded_and_report_matches_fly(
     att_rms_only = set(off) == {"att_err_rms_deg"}
     assert not off or att_rms_only, f"report differs from voliro-sim fly by more than 20 %: {off}"
     if off:
-        # Not the report (it equals the raw streams, asserted above) nor the link: `voliro-sim
-        # fly` scores the TRUE attitude, a ground station only sees the estimate. With the 5 ms
-        # mocap latency the true attitude leads the estimate the controller tracks; on this
-        # trajectory fly's own estimate-vs-setpoint attitude RMS is 0.18 deg against 0.47 deg
-        # true (measured with voliro_sim.flight.headless), and the offboard-held setpoint puts
-        # the ground station at ~0.36 deg. Position RMS/max and attitude max agree (asserted).
+        # Not the report (it equals the raw streams, asserted above) nor the link. Two effects
+        # (measured 2026-12-13, in process with voliro_sim.flight.Simulator and on this test's
+        # raw MAVLink with a ground-truth stream added): (1) `voliro-sim fly` scores the TRUE
+        # attitude, a ground station sees the estimate (5 ms mocap latency); (2) the flight
+        # itself differs: MAVLink offboard (SET_ATTITUDE_TARGET) has no angular-acceleration
+        # field, so the offboard vehicle flies without the trajectory's angular-acceleration
+        # feed-forward that fly's playback uses. Offboard at 250 Hz without it: true attitude
+        # vs setpoint 0.65 deg RMS / 1.05 max (fly 0.47 / 0.77), estimate 0.36 / 0.86 -- the
+        # e2e's 0.64 / 1.04 true and 0.35 / 0.72 estimate. So scoring the ground truth alone
+        # would be +36 % off fly; the estimate's 0.35 is near 0.47 only by the two cancelling.
+        # With the feed-forward restored (body rates differenced) offboard gives 0.47 / 0.77
+        # true, 0.18 / 0.46 estimate. Position RMS/max and attitude max agree (asserted).
         pytest.xfail(
-            "attitude RMS: voliro-sim fly scores the true attitude, the ground station the "
-            f"estimate (5 ms mocap latency); everything else agrees within 20 %: {compared}"
+            "attitude RMS: voliro-sim fly scores the true attitude with angular-acceleration "
+            "feed-forward, the ground station the estimate of an offboard flight without it "
+            f"(MAVLink has no such field); everything else agrees within 20 %: {compared}"
         )
 
 
