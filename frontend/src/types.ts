@@ -134,6 +134,8 @@ export interface FlightReport {
     eta_p_mean: number | null;
     eta_f_mean: number | null;
     time_near_singularity_s: number | null;
+    time_near_rank_loss_s: number | null;
+    time_near_arm_axis_s: number | null;
   };
   series: {
     t_s: number[];

@@ -54,6 +54,20 @@ def test_report_cli_text_names_metrics_with_units(recording: Path) -> None:
     assert "time near singularities" in out.stdout
 
 
+def test_report_cli_text_singularity_kinds_match_json(recording: Path) -> None:
+    metrics = json.loads(_cli(str(recording), "--json").stdout)["metrics"]
+    out = _cli(str(recording))
+    assert out.returncode == 0, out.stderr
+    lines = {line.split("  ")[0].strip(): line for line in out.stdout.splitlines()}
+    for label, key in (
+        ("time near rank loss (phi_t)", "time_near_rank_loss_s"),
+        ("time near an arm axis (phi_d)", "time_near_arm_axis_s"),
+    ):
+        value = metrics[key]
+        shown = "not reported" if value is None else f"{value:.2f} s"
+        assert lines[label].endswith(shown), (label, lines[label], value)
+
+
 def test_report_cli_progress_bar_on_large_files(recording: Path) -> None:
     out = _cli(str(recording), "--progress-above-mb", "0")
     assert out.returncode == 0 and "%" in out.stderr

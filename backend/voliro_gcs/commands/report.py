@@ -49,6 +49,8 @@ def format_report(report: Any) -> str:
         ("eta_P mean (p_h / p)", _fmt(m.eta_p_mean, "", 3)),
         ("eta_f mean (||F|| / sum f)", _fmt(m.eta_f_mean, "", 3)),
         ("time near singularities", _fmt(m.time_near_singularity_s, "s", 2)),
+        ("time near rank loss (phi_t)", _fmt(m.time_near_rank_loss_s, "s", 2)),
+        ("time near an arm axis (phi_d)", _fmt(m.time_near_arm_axis_s, "s", 2)),
         ("hover points", str(len(report.hover_points.force_dir_b))),
     ]
     width = max(len(k) for k, _ in rows)
