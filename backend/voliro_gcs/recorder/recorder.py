@@ -270,11 +270,24 @@ class FlightRecorder:
         The catalog row turns "complete" together with its metrics (one update), so a listed
         complete flight always carries them; until then it stays "recording" (the file is
         finished, the summary is being computed: a crash then recovers it unchanged)."""
+        summary_thread: threading.Thread | None = None
         with self._lock:
             writer, flight_id = self._writer, self._flight_id
             if writer is None or flight_id is None:
                 return None
             writer.close()
+            if self.compute_summary and not wait_summary:
+                # Registered before the recorder reads as inactive, so wait_idle() after
+                # "not active" always sees it. The caller may be the link's receive thread
+                # (disarm): never block it.
+                summary_thread = threading.Thread(
+                    target=self._summarise,
+                    args=(flight_id, writer.path, "complete"),
+                    name=f"summary-{flight_id}",
+                    daemon=True,
+                )
+                self._summaries.append(summary_thread)
+                summary_thread.start()
             self._writer = None
             self._flight_id = None
             self.tracker.recording = RecordingState(active=False, flight_id=None)
@@ -282,17 +295,8 @@ class FlightRecorder:
         log.info("flight %s recorded: %d messages, %d bytes", flight_id, writer.message_count, size)
         if not self.compute_summary:
             self.catalog.update(flight_id, status="complete", size_bytes=size)
-        elif wait_summary:
+        elif summary_thread is None:  # wait_summary
             self._summarise(flight_id, writer.path, status="complete")
-        else:  # the caller may be the link's receive thread (disarm): never block it
-            t = threading.Thread(
-                target=self._summarise,
-                args=(flight_id, writer.path, "complete"),
-                name=f"summary-{flight_id}",
-                daemon=True,
-            )
-            self._summaries.append(t)
-            t.start()
         return flight_id
 
     async def start_manual(self) -> str:
@@ -310,9 +314,12 @@ class FlightRecorder:
     def wait_idle(self, timeout_s: float = 30.0) -> None:
         """Wait for summary computations still running (tests, shutdown)."""
         deadline = time.monotonic() + timeout_s
-        for t in list(self._summaries):
+        with self._lock:
+            pending = list(self._summaries)
+        for t in pending:
             t.join(max(0.0, deadline - time.monotonic()))
-        self._summaries = [t for t in self._summaries if t.is_alive()]
+        with self._lock:
+            self._summaries = [t for t in self._summaries if t.is_alive()]
 
     def close(self) -> None:
         """Finish a recording still running (arm-started or manual) and its summary, and
