@@ -210,6 +210,9 @@ export class ApiClient {
   preview(id: string, n = 300) {
     return this.request<TrajectoryPreview>("GET", `/api/trajectories/${encodeURIComponent(id)}/preview?n=${n}`, "Loading the preview");
   }
+  showInView(id: string) {
+    return this.request<void>("POST", `/api/trajectories/${encodeURIComponent(id)}/show`, "Showing the path in the 3D view");
+  }
   deleteTrajectory(id: string) {
     return this.request<void>("DELETE", `/api/trajectories/${encodeURIComponent(id)}`, "Deleting the trajectory");
   }

@@ -265,6 +265,22 @@ def test_api_trajectory_upload_list_preview_delete(client: httpx.Client) -> None
     assert client.get(f"/api/trajectories/{summary['id']}").status_code == 404
 
 
+def test_api_trajectory_show_draws_planned_path_in_3d_view(
+    client: httpx.Client, gcs: GcsServer
+) -> None:
+    plan = gcs.services.scene._h["plan"]
+    plan.visible = False
+    assert client.post("/api/trajectories/paper-flip/show").status_code == 401
+    assert plan.visible is False
+    r = client.post("/api/trajectories/paper-flip/show", headers=AUTH)
+    assert r.status_code == 204, r.text
+    assert plan.visible is True
+    # one segment per pair of the planned samples, starting at the trajectory's first pose
+    assert plan.points.shape[1:] == (2, 3)
+    assert plan.points[0, 0] == pytest.approx([0.0, 0.0, 1.5], abs=1e-6)
+    assert client.post("/api/trajectories/nope/show", headers=AUTH).status_code == 404
+
+
 def test_api_trajectory_persists_across_restart(gcs_port: int, tmp_path: Path) -> None:
     first = GcsServer(make_settings(tmp_path, free_udp_port())).start()
     try:

@@ -26,6 +26,7 @@ MUTATING: list[tuple[str, str, Any]] = [
     ("POST", "/api/trajectories", None),
     ("DELETE", "/api/trajectories/0123456789ab", None),
     ("POST", "/api/trajectories/hover/execute", None),
+    ("POST", "/api/trajectories/hover/show", None),
     ("POST", "/api/executor/abort", None),
     ("POST", "/api/recording/start", None),
     ("POST", "/api/recording/stop", None),

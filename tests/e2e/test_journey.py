@@ -216,6 +216,8 @@ def test_valid_trajectory_previewed_flown_with_progress(
     expect(page.get_by_test_id("preview").locator("figure.plot").first).to_have_attribute(
         "data-points", re.compile(r"[1-9]\d*")
     )
+    # with a token the preview also draws the planned path in the 3D view
+    expect(page.get_by_test_id("preview-3d")).to_have_text(re.compile("drawn in the 3D view"))
     row = page.locator("tr[data-traj]", has_text=VALID_NAME)
     row.get_by_role("button", name="Fly").click()
     _confirm(page)

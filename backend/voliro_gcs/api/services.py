@@ -138,10 +138,15 @@ class Services:
             text,
             extra={"duration_s": float(traj.duration_s), "builtin": text is None},
         )
+        self.show_planned(traj)
+        if self.scene is not None:
+            self.scene.clear_trail()
+
+    def show_planned(self, traj: Trajectory) -> None:
+        """Draw a trajectory's planned path in the 3D view (flown or only previewed)."""
         if self.scene is not None:
             t = np.linspace(0.0, traj.duration_s, PLAN_SAMPLES)
             self.scene.set_planned_trajectory(np.asarray(traj.sample_many(t).position))
-            self.scene.clear_trail()
 
     def _on_executor_status(self, status: ExecutorStatus) -> None:
         self.link.state.executor = status

@@ -124,7 +124,20 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
       const spd = timePlot("Speed", "m/s", [{ label: "speed", color: PALETTE[4] }], 120);
       previewPlots = [pos, att, spd];
       const name = trajectories.find((x) => x.id === id)?.name ?? id;
-      previewBox.replaceChildren(h("h3", {}, `Preview: ${name}`), h("div", { class: "two" }, pos.el, att.el), h("div", { class: "two" }, spd.el, pathPlot(p.position_m)));
+      const inView = message("info", ctx.api.hasToken ? "Drawing the path in the 3D view..." : "Enter a token to draw the path in the 3D view (Live page).");
+      inView.dataset.testid = "preview-3d";
+      previewBox.replaceChildren(h("h3", {}, `Preview: ${name}`), h("div", { class: "two" }, pos.el, att.el), h("div", { class: "two" }, spd.el, pathPlot(p.position_m)), inView);
+      if (ctx.api.hasToken) {
+        const shown = (kind: "ok" | "error", text: string) => {
+          const m = message(kind, text);
+          m.dataset.testid = "preview-3d";
+          inView.replaceWith(m);
+        };
+        ctx.api.showInView(id).then(
+          () => shown("ok", "The planned path is drawn in the 3D view (Live page)."),
+          (e: unknown) => shown("error", errorText(e)),
+        );
+      }
       pos.setData([t, column(p.position_m, 0), column(p.position_m, 1), column(p.position_m, 2)]);
       att.setData([t, column(p.euler_deg, 0), column(p.euler_deg, 1), column(p.euler_deg, 2)]);
       spd.setData([t, p.speed_m_s]);

@@ -102,6 +102,18 @@ def preview_trajectory(
     return make_preview(services.store.load(traj_id), n)
 
 
+@router.post("/{traj_id}/show", status_code=204, dependencies=[Authorized])
+def show_trajectory(services: ServicesDep, traj_id: str) -> Response:
+    """Draw the trajectory's planned path in the 3D view, to preview it before flight."""
+    _summary_or_404(services, traj_id)
+    if services.executor.running:
+        raise HTTPException(
+            status_code=409, detail="a trajectory is being flown: the 3D view shows its path"
+        )
+    services.show_planned(services.store.load(traj_id))
+    return Response(status_code=204)
+
+
 @router.delete("/{traj_id}", status_code=204, dependencies=[Authorized])
 def delete_trajectory(services: ServicesDep, traj_id: str) -> Response:
     _summary_or_404(services, traj_id)
