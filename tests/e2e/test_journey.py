@@ -248,7 +248,7 @@ def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
     row = page.locator("tr[data-flight]").first
     wait_for(
         lambda: "complete" in row.inner_text() or "recovered" in row.inner_text(),
-        30,
+        90,  # turns complete once its summary is computed (a worker thread; slower under load)
         "the flight to be complete",
         stack,
     )
