@@ -25,7 +25,14 @@ from voliro_sim.flight import CommandResult, FlightMode, Simulator
 from voliro_sim.mavlink import modes, telemetry
 from voliro_sim.mavlink.dialect import voliro as mavlink
 from voliro_sim.mavlink.link import COMPONENT_ID, SYSTEM_ID, Address, UdpLink
-from voliro_sim.mavlink.offboard import OffboardAssembler, SetpointError
+from voliro_sim.mavlink.offboard import (
+    FEEDFORWARD_GAP_PERIODS,
+    SLOWEST_SETPOINT_PERIOD_S,
+    OffboardAssembler,
+    RateDifferentiator,
+    SetpointError,
+    max_angular_acceleration_rad_s2,
+)
 from voliro_sim.mavlink.onboard_log import FlightLogger, LogEntry, LogStore
 
 # MAVLink 2 param_id length and STATUSTEXT text length.
@@ -128,7 +135,15 @@ class MavlinkEndpoint:
             _LinkState(self.api, _default_periods(), {}),
         ]
         self._ctx = telemetry.TelemetryContext(model=sim.model, home=c.home)
-        self._offboard = OffboardAssembler()
+        # Angular-acceleration feed-forward from the streamed body rates, fitted over one
+        # period of the slowest allowed stream (so at least two samples at 50 Hz).
+        self._offboard = OffboardAssembler(
+            RateDifferentiator(
+                max_abs_rad_s2=max_angular_acceleration_rad_s2(sim.model),
+                max_gap_s=FEEDFORWARD_GAP_PERIODS * SLOWEST_SETPOINT_PERIOD_S,
+                window_s=SLOWEST_SETPOINT_PERIOD_S,
+            )
+        )
         self._next_poll_s = -math.inf
         self._next_stream_s = -math.inf  # earliest simulated time a stream is due
         self._was_armed = False
@@ -517,7 +532,9 @@ class MavlinkEndpoint:
             return
         snap = self.sim.snapshot()
         try:
-            sp = self._offboard.attitude_target(msg, snap.estimate, snap.setpoint)
+            sp = self._offboard.attitude_target(
+                msg, snap.estimate, snap.setpoint, time_s=snap.time_s
+            )
         except SetpointError as exc:
             self._status(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return

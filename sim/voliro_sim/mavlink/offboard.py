@@ -9,6 +9,8 @@ Rules, as in docs/mavlink.md:
   of the position target's yaw; without that, the attitude being held (the current setpoint's);
 - the angular velocity is the attitude target's body rates, else the position target's yaw
   rate about the vertical;
+- the angular acceleration (feed-forward; MAVLink has no field for it) is the attitude
+  target's body rates differenced over their arrival times (``RateDifferentiator``), else 0;
 - a message with a NaN/inf in a used field, an unknown frame, FORCE_SET, or a value outside the
   endpoint's sanity bounds is refused whole (the previous setpoint stays) with a reason.
 """
@@ -16,6 +18,7 @@ Rules, as in docs/mavlink.md:
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +26,7 @@ import numpy as np
 
 from voliro_sim.mavlink import frames
 from voliro_sim.mavlink.dialect import voliro as mavlink
+from voliro_sim.model import VehicleModel
 from voliro_sim.types import FloatArray, KinematicState, Setpoint
 
 # Sanity bounds of the protocol layer (not vehicle limits: the flight software applies those).
@@ -56,6 +60,79 @@ _RATE_IGNORE = (
 )
 
 
+# The slowest setpoint stream docs/mavlink.md allows (50 Hz): its period, and the number of
+# such periods without a body-rate setpoint after which differencing restarts from zero (a
+# stale setpoint's rate change is not an acceleration of the setpoint stream).
+SLOWEST_SETPOINT_PERIOD_S = 1.0 / 50.0
+FEEDFORWARD_GAP_PERIODS = 3.0
+
+
+def max_angular_acceleration_rad_s2(model: VehicleModel) -> FloatArray:
+    """Per body axis (FLU), an upper bound of what the vehicle can accelerate: every rotor at
+    full thrust with the largest lever arm it has (arm length) plus its drag torque
+    (c_d * thrust), over the principal inertia of that axis. No commanded feed-forward beyond
+    it can be flown, so a larger differenced value is arrival jitter, not the trajectory."""
+    n_rotors = len(model.spin)
+    tau_bound_nm = n_rotors * model.rotor_full_thrust_n * (model.arm_length_m + abs(model.c_d))
+    bound: FloatArray = tau_bound_nm / np.diag(model.inertia_kg_m2)
+    return bound
+
+
+class RateDifferentiator:
+    """Angular-acceleration feed-forward from consecutive body-rate setpoints.
+
+    The body-frame derivative of omega equals its world-frame one (omega x omega = 0), so
+    the slope of the setpoint's body rates over their arrival times is the setpoint's body
+    angular acceleration. Arrival times are jittered (here quantised to the endpoint's poll:
+    two messages in one poll, none in the next), so a plain two-sample difference would
+    alternate between half and twice the true value. The slope is therefore a least-squares
+    fit over the samples of the last ``window_s`` (a low-pass whose lag is about half the
+    window). Guards: a gap between arrivals over ``max_gap_s`` (a stale setpoint), a first
+    sample or a reset restart at 0; each axis is clamped to ``max_abs_rad_s2``; a non-finite
+    sample is ignored.
+    """
+
+    def __init__(self, max_abs_rad_s2: FloatArray, max_gap_s: float, window_s: float) -> None:
+        bound = np.asarray(max_abs_rad_s2, dtype=np.float64).reshape(3)
+        if not (np.all(np.isfinite(bound)) and np.all(bound > 0.0)):
+            raise ValueError(f"max_abs_rad_s2 must be finite and > 0, got {bound}")
+        if not 0.0 < window_s <= max_gap_s:
+            raise ValueError(f"need 0 < window_s <= max_gap_s, got {window_s}, {max_gap_s}")
+        self.max_abs_rad_s2 = bound
+        self.max_gap_s = float(max_gap_s)
+        self.window_s = float(window_s)
+        self._t_s: deque[float] = deque()
+        self._rates: deque[FloatArray] = deque()
+        self.value_rad_s2: FloatArray = np.zeros(3)
+
+    def reset(self) -> None:
+        self._t_s.clear()
+        self._rates.clear()
+        self.value_rad_s2 = np.zeros(3)
+
+    def update(self, time_s: float, rates_rad_s: FloatArray) -> FloatArray:
+        """Take a body-rate setpoint that arrived at ``time_s``; returns the feed-forward."""
+        rates = np.asarray(rates_rad_s, dtype=np.float64).reshape(3)
+        if not (math.isfinite(time_s) and np.all(np.isfinite(rates))):
+            return self.value_rad_s2.copy()
+        if self._t_s and not 0.0 <= time_s - self._t_s[-1] <= self.max_gap_s:
+            self.reset()  # stale (or a clock going back): no rate history to difference
+        self._t_s.append(time_s)
+        self._rates.append(rates)
+        while time_s - self._t_s[0] > self.window_s:
+            self._t_s.popleft()
+            self._rates.popleft()
+        t = np.fromiter(self._t_s, dtype=np.float64)
+        dt = t - t.mean()
+        var = float(dt @ dt)
+        if len(t) < 2 or var <= 0.0:  # one arrival time only: no slope yet
+            self.value_rad_s2 = np.zeros(3)
+        else:
+            slope = dt @ np.asarray(self._rates) / var
+            self.value_rad_s2 = np.clip(slope, -self.max_abs_rad_s2, self.max_abs_rad_s2)
+        return self.value_rad_s2.copy()
+
+
 class SetpointError(ValueError):
     """A setpoint message that is ignored; the message says why (sent as STATUSTEXT)."""
 
@@ -73,6 +150,7 @@ class _PositionTarget:
 class _AttitudeTarget:
     quat_enu_flu: FloatArray | None
     rates_flu: FloatArray | None
+    angular_acceleration_flu: FloatArray | None = None
 
 
 def _finite(name: str, value: float, bound: float) -> float:
@@ -87,13 +165,17 @@ def _finite(name: str, value: float, bound: float) -> float:
 class OffboardAssembler:
     """Keeps the latest position and attitude targets and builds the combined Setpoint."""
 
-    def __init__(self) -> None:
+    def __init__(self, feedforward: RateDifferentiator | None = None) -> None:
         self._pos: _PositionTarget | None = None
         self._att: _AttitudeTarget | None = None
+        # None: no angular-acceleration feed-forward (0), as the message carries none.
+        self.feedforward = feedforward
 
     def reset(self) -> None:
         self._pos = None
         self._att = None
+        if self.feedforward is not None:
+            self.feedforward.reset()
 
     def position_target(
         self, msg: Any, estimate: KinematicState, held: Setpoint | None
@@ -132,9 +214,16 @@ class OffboardAssembler:
         return self._build(estimate, held)
 
     def attitude_target(
-        self, msg: Any, estimate: KinematicState, held: Setpoint | None
+        self,
+        msg: Any,
+        estimate: KinematicState,
+        held: Setpoint | None,
+        time_s: float | None = None,
     ) -> Setpoint:
-        """Accept a SET_ATTITUDE_TARGET; raises SetpointError."""
+        """Accept a SET_ATTITUDE_TARGET arriving at simulated ``time_s``; raises SetpointError.
+
+        With a feed-forward differentiator and ``time_s``, the body rates also give the
+        setpoint's angular acceleration; otherwise it is 0."""
         mask = int(msg.type_mask)
         quat = None
         if not mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
@@ -155,7 +244,13 @@ class OffboardAssembler:
             rates = frames.frd_to_flu(frd)
         if quat is None and rates is None:
             raise SetpointError("offboard setpoint ignored: attitude target ignores everything")
-        self._att = _AttitudeTarget(quat, rates)
+        ang_acc = None
+        if self.feedforward is not None:
+            if rates is None or time_s is None:
+                self.feedforward.reset()
+            else:
+                ang_acc = self.feedforward.update(time_s, rates)
+        self._att = _AttitudeTarget(quat, rates, ang_acc)
         return self._build(estimate, held)
 
     def _build(self, estimate: KinematicState, held: Setpoint | None) -> Setpoint:
@@ -184,6 +279,8 @@ class OffboardAssembler:
             sp.quat_wxyz = np.array(held_quat, dtype=np.float64)
         if att is not None and att.rates_flu is not None:
             sp.angular_velocity_rad_s = att.rates_flu
+            if att.angular_acceleration_flu is not None:
+                sp.angular_acceleration_rad_s2 = att.angular_acceleration_flu
         elif self._pos is not None and self._pos.yaw_rate_rad_s is not None:
             # NED yaw rate is about down; body FLU z is up (level attitude).
             sp.angular_velocity_rad_s = np.array([0.0, 0.0, -self._pos.yaw_rate_rad_s])

@@ -176,6 +176,39 @@ def global_position_int(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]
     ]
 
 
+def hil_state_quaternion(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
+    """Simulation-only ground truth (PX4 SITL streams it from the *_groundtruth topics): the
+    TRUE attitude, body rates, position and velocity, not the estimate. Airspeeds and
+    accelerations are 0 (not provided: no airspeed sensor, no accelerometer model)."""
+    true = snap.true_state
+    q_ned = _fl(frames.quat_enu_flu_to_ned_frd(true.quat_wxyz))
+    p, q, r = _fl(frames.flu_to_frd(true.angular_velocity_rad_s))
+    ned = frames.enu_to_ned(true.position_m)
+    h = ctx.home
+    lat, lon, alt = frames.local_ned_to_global(ned, h.lat_deg, h.lon_deg, h.alt_amsl_m)
+    vx, vy, vz = _fl(frames.enu_to_ned(true.velocity_m_s))
+    return [
+        mav.hil_state_quaternion_encode(
+            int(snap.boot_time_us),
+            q_ned,
+            p,
+            q,
+            r,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000.0),
+            round(vx * 100),
+            round(vy * 100),
+            round(vz * 100),
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+    ]
+
+
 def home_position(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     h = ctx.home
     return [
@@ -412,4 +445,6 @@ STREAMS: dict[int, tuple[Builder, float]] = {
     mavlink.MAVLINK_MSG_ID_ESC_INFO: (esc_info, 1.0),
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: (actuator_output_status, 10.0),
     mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: (debug_float_array, 50.0),
+    # PX4 SITL's rate on the simulator link (px4-rc.mavlink: HIL_STATE_QUATERNION 25 Hz).
+    mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: (hil_state_quaternion, 25.0),
 }
