@@ -130,6 +130,8 @@ export interface FlightReport {
     pos_err_max_m: number | null;
     att_err_rms_deg: number | null;
     att_err_max_deg: number | null;
+    /** what the attitude errors were scored on: the simulator's ground truth or the estimate */
+    attitude_source: "ground_truth" | "estimate";
     energy_j: number | null;
     eta_p_mean: number | null;
     eta_f_mean: number | null;

@@ -196,7 +196,8 @@ def fly_reference(traj_path: Path) -> dict[str, Any]:
 def aligned_tracking_errors(mcap_path: Path) -> dict[str, float]:
     """Tracking errors recomputed from the raw MAVLink channel, each stream on its own clock.
 
-    Every pose message (LOCAL_POSITION_NED, ATTITUDE_QUATERNION) is compared with the vehicle's
+    Every pose message (LOCAL_POSITION_NED; HIL_STATE_QUATERNION, else ATTITUDE_QUATERNION)
+    is compared with the vehicle's
     setpoint (POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET) linearly interpolated to the pose's
     vehicle time, while the executor reported "running". Frames do not matter for a distance
     and a geodesic angle, so the NED/FRD values are used as they are.
@@ -211,6 +212,7 @@ def aligned_tracking_errors(mcap_path: Path) -> dict[str, float]:
         "ATTITUDE_QUATERNION": [],
         "POSITION_TARGET_LOCAL_NED": [],
         "ATTITUDE_TARGET": [],
+        "HIL_STATE_QUATERNION": [],
     }
     running: list[tuple[int, bool]] = []
     with open(mcap_path, "rb") as f:
@@ -229,6 +231,9 @@ def aligned_tracking_errors(mcap_path: Path) -> dict[str, float]:
                     series[kind].append((m.log_time, msg.time_boot_ms, *q))
                 elif kind == "ATTITUDE_TARGET":
                     series[kind].append((m.log_time, msg.time_boot_ms, *msg.q))
+                elif kind == "HIL_STATE_QUATERNION":  # the simulator's ground truth
+                    q = tuple(msg.attitude_quaternion)
+                    series[kind].append((m.log_time, msg.time_usec / 1000.0, *q))
     np = pytest.importorskip("numpy")
     arr = {k: np.asarray(v, dtype=np.float64) for k, v in series.items()}
     t_run = [t for t, r in running if r]
@@ -244,7 +249,9 @@ def aligned_tracking_errors(mcap_path: Path) -> dict[str, float]:
     pose_p = window(arr["LOCAL_POSITION_NED"])
     sp_p = interp(arr["POSITION_TARGET_LOCAL_NED"], pose_p[:, 1])
     pos_err = np.linalg.norm(pose_p[:, 2:] - sp_p, axis=1)
-    pose_q = window(arr["ATTITUDE_QUATERNION"])
+    # The attitude as the report scores it: the ground truth when streamed, else the estimate.
+    truth = arr["HIL_STATE_QUATERNION"]
+    pose_q = window(truth if len(truth) else arr["ATTITUDE_QUATERNION"])
     sp_q = arr["ATTITUDE_TARGET"].copy()
     sp_q[1:, 2:] *= np.sign(np.sum(sp_q[1:, 2:] * sp_q[:-1, 2:], axis=1))[:, None]  # q ~ -q
     q_sp = interp(sp_q, pose_q[:, 1])
@@ -343,27 +350,15 @@ def test_e2e_sim_flight_recorded_and_report_matches_fly(
     for k in TRACKING_KEYS:
         # the report is the raw streams paired by vehicle time: agreement to rounding
         assert m[k] == pytest.approx(aligned[k], rel=0.02, abs=1e-4), (k, compared)
+    # Like for like: the simulator streams its ground truth (HIL_STATE_QUATERNION) and the
+    # report scores the attitude on it, as fly does; and the endpoint rebuilds the
+    # angular-acceleration feed-forward MAVLink offboard cannot carry from the streamed body
+    # rates, so the offboard flight tracks like fly's playback. Measured 2026-12-13: report
+    # 0.466-0.484 / 0.73-0.91 deg vs fly 0.473 / 0.768 (before: estimate 0.355 RMS, -25 %).
+    # The maxima depend on setpoint arrival jitter (docs/ground-station.md, Known issues).
+    assert m["attitude_source"] == "ground_truth"
     off = {k: v for k, v in compared.items() if v["report"] != pytest.approx(v["fly"], rel=0.20)}
-    att_rms_only = set(off) == {"att_err_rms_deg"}
-    assert not off or att_rms_only, f"report differs from voliro-sim fly by more than 20 %: {off}"
-    if off:
-        # Not the report (it equals the raw streams, asserted above) nor the link. Two effects
-        # (measured 2026-12-13, in process with voliro_sim.flight.Simulator and on this test's
-        # raw MAVLink with a ground-truth stream added): (1) `voliro-sim fly` scores the TRUE
-        # attitude, a ground station sees the estimate (5 ms mocap latency); (2) the flight
-        # itself differs: MAVLink offboard (SET_ATTITUDE_TARGET) has no angular-acceleration
-        # field, so the offboard vehicle flies without the trajectory's angular-acceleration
-        # feed-forward that fly's playback uses. Offboard at 250 Hz without it: true attitude
-        # vs setpoint 0.65 deg RMS / 1.05 max (fly 0.47 / 0.77), estimate 0.36 / 0.86 -- the
-        # e2e's 0.64 / 1.04 true and 0.35 / 0.72 estimate. So scoring the ground truth alone
-        # would be +36 % off fly; the estimate's 0.35 is near 0.47 only by the two cancelling.
-        # With the feed-forward restored (body rates differenced) offboard gives 0.47 / 0.77
-        # true, 0.18 / 0.46 estimate. Position RMS/max and attitude max agree (asserted).
-        pytest.xfail(
-            "attitude RMS: voliro-sim fly scores the true attitude with angular-acceleration "
-            "feed-forward, the ground station the estimate of an offboard flight without it "
-            f"(MAVLink has no such field); everything else agrees within 20 %: {compared}"
-        )
+    assert not off, f"report differs from voliro-sim fly by more than 20 %: {off}"
 
 
 def test_e2e_sim_link_loss_stops_executor_and_recording_then_reconnects(

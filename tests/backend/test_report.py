@@ -262,7 +262,7 @@ def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any, synthetic_
     assert set(data["metrics"]) == {
         "pos_err_rms_m", "pos_err_max_m", "att_err_rms_deg", "att_err_max_deg", "energy_j",
         "eta_p_mean", "eta_f_mean", "time_near_singularity_s", "time_near_rank_loss_s",
-        "time_near_arm_axis_s",
+        "time_near_arm_axis_s", "attitude_source",
     }  # fmt: skip
     assert set(data["series"]) == {
         "t_s", "position_m", "setpoint_position_m", "euler_deg", "setpoint_euler_deg",

@@ -37,7 +37,7 @@ import json
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from mcap.exceptions import McapError
@@ -82,6 +82,9 @@ class ReportMetrics(BaseModel):
     pos_err_max_m: float | None = None
     att_err_rms_deg: float | None = None
     att_err_max_deg: float | None = None
+    # What the attitude error was scored on: the simulator's ground truth (/vehicle/pose_truth,
+    # HIL_STATE_QUATERNION) when recorded, else the vehicle's estimate (/vehicle/pose).
+    attitude_source: Literal["ground_truth", "estimate"] = "estimate"
     energy_j: float | None = None
     eta_p_mean: float | None = None
     eta_f_mean: float | None = None
@@ -125,6 +128,7 @@ class FlightReport(BaseModel):
 # ---------------------------------------------------------------------- reading
 _TOPICS = (
     schemas.TOPIC_POSE,
+    schemas.TOPIC_POSE_TRUTH,
     schemas.TOPIC_SETPOINT,
     schemas.TOPIC_TWIST,
     schemas.TOPIC_TILT,
@@ -489,6 +493,12 @@ def compute_report(
     sp_q_at = _interp(sp_att_s, tp_veh, quaternion=True)
     pos_err = np.linalg.norm(p - sp_p_at, axis=1) if len(tp) else np.zeros(0)
     att_err = _att_err_deg(q, sp_q_at)  # on the pose timeline, for the plots
+    # The metric: the true attitude when the recording has it (a simulation; what
+    # `voliro-sim fly` scores), else the estimate; the plots stay on the estimate's timeline.
+    _, truth_att_s = _pose_samples(topics[schemas.TOPIC_POSE_TRUTH], t0)
+    attitude_source: Literal["ground_truth", "estimate"] = "estimate"
+    if len(truth_att_s):
+        att_s, attitude_source = truth_att_s, "ground_truth"
     att_err_s = _att_err_deg(att_s.values, _interp(sp_att_s, att_s.t_veh, quaternion=True))
     airborne_p = _airborne(topics, t0, tp)
     window = _executing(topics, t0, tp)
@@ -606,6 +616,7 @@ def compute_report(
         pos_err_max_m=pos_max,
         att_err_rms_deg=att_rms,
         att_err_max_deg=att_max,
+        attitude_source=attitude_source,
         energy_j=energy,
         eta_p_mean=_mean(eta_p, airborne_eff),
         eta_f_mean=_mean(eta_f, airborne_eff),

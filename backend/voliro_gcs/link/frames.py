@@ -92,3 +92,28 @@ def quat_ned_frd_to_enu_flu(q_wxyz: VecLike) -> Quat:
     """
     q = tuple(float(c) for c in q_wxyz)
     return _positive_w(_quat_mul(_quat_mul(Q_ENU_TO_NED, q), Q_FLU_TO_FRD))
+
+
+# PX4's spherical Earth radius for its local <-> global projection (as voliro_sim's frames).
+EARTH_RADIUS_M = 6371000.0
+
+
+def global_to_local_ned(
+    lat_deg: float,
+    lon_deg: float,
+    alt_amsl_m: float,
+    home_lat_deg: float,
+    home_lon_deg: float,
+    home_alt_amsl_m: float,
+) -> Vec3:
+    """Local NED (m) of a global position around home: PX4's azimuthal equidistant projection
+    (map_projection_project), the inverse of the simulator's ``local_ned_to_global``."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    lat0, lon0 = math.radians(home_lat_deg), math.radians(home_lon_deg)
+    cos_dlon = math.cos(lon - lon0)
+    cos_c = math.sin(lat0) * math.sin(lat) + math.cos(lat0) * math.cos(lat) * cos_dlon
+    c = math.acos(max(-1.0, min(1.0, cos_c)))
+    k = 1.0 if c < 1e-12 else c / math.sin(c)
+    north = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * cos_dlon)
+    east = k * math.cos(lat) * math.sin(lon - lon0)
+    return (north * EARTH_RADIUS_M, east * EARTH_RADIUS_M, home_alt_amsl_m - alt_amsl_m)

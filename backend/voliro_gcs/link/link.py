@@ -88,6 +88,10 @@ DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
     "EXTENDED_SYS_STATE": 2.0,
     "ESC_INFO": 1.0,
     "HOME_POSITION": 1.0,
+    # Simulation-only ground truth (PX4 SITL / voliro-sim; a real vehicle has none): the
+    # report scores the attitude against it when recorded (docs/mavlink.md). At the
+    # estimate's rate so both give the statistic the same number of samples.
+    "HIL_STATE_QUATERNION": 50.0,
 }
 TILT_SERVO_PARAMS = tuple(f"CA_SV_TL{n}_{end}" for n in range(6) for end in ("MINA", "MAXA"))
 

@@ -38,6 +38,7 @@ from typing import Any
 from voliro_sim.model import N_ARMS, VehicleModel
 
 from voliro_gcs.catalog import FlightCatalog
+from voliro_gcs.link import frames
 from voliro_gcs.recorder import schemas
 from voliro_gcs.recorder.recovery import recover_file
 from voliro_gcs.recorder.writer import FlightWriter
@@ -188,6 +189,9 @@ class FlightRecorder:
         # streams of different phase says when each part was measured (the report pairs pose
         # and setpoint by these times, not by when they arrived).
         self._component_ms: list[int | None] = [None] * len(_COMPONENT_SLOTS)
+        # HOME_POSITION (lat_deg, lon_deg, alt_amsl_m, local NED x, y, z): the ground truth's
+        # global position is projected around it into the local frame of /vehicle/pose.
+        self._home: tuple[float, float, float, float, float, float] | None = None
 
     # ------------------------------------------------------------------ wiring
     def attach(self, link: Any) -> None:
@@ -430,6 +434,15 @@ class FlightRecorder:
             elif not armed and self._armed and self.active and self._reason == "arm":
                 self.stop()
             self._armed = armed
+        if from_vehicle and mtype == "HOME_POSITION":
+            self._home = (
+                msg.latitude * 1e-7,
+                msg.longitude * 1e-7,
+                msg.altitude * 1e-3,
+                float(msg.x),
+                float(msg.y),
+                float(msg.z),
+            )
         if from_vehicle:
             slot = _COMPONENT_SLOTS.get(mtype)
             if slot is not None and (slot < _SP_POS or not msg.type_mask & _IGNORED_BITS[slot]):
@@ -443,6 +456,29 @@ class FlightRecorder:
             topic_writer = _TOPIC_WRITERS.get(mtype)
             if topic_writer is not None:
                 topic_writer(self, writer, msg, log_time_ns, pub_ns)
+
+    def _pose_truth(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
+        """HIL_STATE_QUATERNION (simulation-only ground truth) as /vehicle/pose_truth, both
+        parts at its time_usec. Needs HOME_POSITION to place lat/lon/alt in the local frame
+        (the attitude is what the report uses; the position is 1e-7 deg ~ 1.1 cm coarse)."""
+        home = self._home
+        if home is None:
+            return
+        n, e, d = frames.global_to_local_ned(
+            msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, home[0], home[1], home[2]
+        )
+        p = frames.ned_to_enu((n + home[3], e + home[4], d + home[5]))
+        q = frames.quat_ned_frd_to_enu_flu(msg.attitude_quaternion)
+        t_us = int(msg.time_usec)
+        sec, usec = divmod(t_us, 1_000_000)
+        truth_stamp = f'{{"sec":{sec},"nsec":{usec * 1000}}}'
+        w.write_bytes(
+            schemas.TOPIC_POSE_TRUTH,
+            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{_pose_json(p, q)},'
+            f'"position_timestamp":{truth_stamp},"orientation_timestamp":{truth_stamp}}}',
+            t_ns,
+            pub_ns,
+        )
 
     # ------------------------------------------------------------------ typed topics
     # The high-rate topics are formatted from templates (json.dumps of nested dicts cost
@@ -679,6 +715,7 @@ def _started_from_id(flight_id: str) -> dt.datetime:
 
 _TOPIC_WRITERS: dict[str, Callable[[FlightRecorder, FlightWriter, Any, int, int], None]] = {
     "LOCAL_POSITION_NED": FlightRecorder._pose,
+    "HIL_STATE_QUATERNION": FlightRecorder._pose_truth,
     "POSITION_TARGET_LOCAL_NED": FlightRecorder._setpoint,
     "DEBUG_FLOAT_ARRAY": FlightRecorder._debug_array,
     "ESC_STATUS": FlightRecorder._esc_status,

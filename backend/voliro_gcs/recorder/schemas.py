@@ -19,6 +19,7 @@ RAW_MAVLINK_ENCODING = "mavlink"
 TOPIC_RAW = "/mavlink/raw"
 TOPIC_TF = "/tf"
 TOPIC_POSE = "/vehicle/pose"
+TOPIC_POSE_TRUTH = "/vehicle/pose_truth"  # simulation only (HIL_STATE_QUATERNION)
 TOPIC_SETPOINT = "/vehicle/setpoint"
 TOPIC_TWIST = "/vehicle/twist"
 TOPIC_ROTORS = "/vehicle/rotors"
@@ -231,6 +232,7 @@ EXECUTOR = _voliro(
 TOPIC_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
     TOPIC_TF: ("foxglove.FrameTransforms", FRAME_TRANSFORMS),
     TOPIC_POSE: ("foxglove.PoseInFrame", POSE_IN_FRAME),
+    TOPIC_POSE_TRUTH: ("foxglove.PoseInFrame", POSE_IN_FRAME),
     TOPIC_SETPOINT: ("foxglove.PoseInFrame", POSE_IN_FRAME),
     TOPIC_LOG: ("foxglove.Log", LOG),
     TOPIC_TWIST: ("voliro.Twist", TWIST),
