@@ -101,7 +101,7 @@ export const reportPage: Page = (ctx: AppContext, root: HTMLElement) => {
     summary.replaceChildren(h("div", { class: "metrics" },
       kv("flight", r.flight_id), kv("duration", fmtDuration(r.duration_s)), kv("energy", fmtEnergy(mt.energy_j)),
       kv("position error rms / max", `${fmtNum(mt.pos_err_rms_m, 3)} / ${fmtNum(mt.pos_err_max_m, 3)} m`),
-      kv("attitude error rms / max", `${fmtNum(mt.att_err_rms_deg, 2)} / ${fmtNum(mt.att_err_max_deg, 2)} °`),
+      kv(`attitude error rms / max (${mt.attitude_source === "ground_truth" ? "ground truth" : "estimate"})`, `${fmtNum(mt.att_err_rms_deg, 2)} / ${fmtNum(mt.att_err_max_deg, 2)} °`),
       kv("mean η_P / η_f", `${fmtNum(mt.eta_p_mean, 3)} / ${fmtNum(mt.eta_f_mean, 3)}`),
       kv("time near singularity", fmtNum(mt.time_near_singularity_s, 1, "s")),
       h("a", { class: "btn", href: ctx.api.mcapUrl(r.flight_id), download: `${r.flight_id}.mcap` }, "Download MCAP")));
