@@ -30,14 +30,8 @@ from voliro_sim.trajectory import (
     parse_trajectory,
     validate_trajectory,
 )
+from voliro_sim.trajectory.formats import FORMAT_OF_SUFFIX, TrajectoryFormat
 
-TrajectoryFormat = Literal["csv", "json", "yaml"]
-SUFFIX_FORMATS: dict[str, TrajectoryFormat] = {
-    ".csv": "csv",
-    ".json": "json",
-    ".yaml": "yaml",
-    ".yml": "yaml",
-}
 _ID_RE = re.compile(r"^[0-9a-f]{12}$")
 SUMMARY_SAMPLES = 500  # samples used for the summary's bounds and peak speed
 
@@ -88,11 +82,11 @@ class TrajectoryInvalidError(ValueError):
 def format_of(filename: str) -> TrajectoryFormat:
     suffix = Path(filename).suffix.lower()
     try:
-        return SUFFIX_FORMATS[suffix]
+        return FORMAT_OF_SUFFIX[suffix]
     except KeyError:
         raise UploadRejectedError(
             f"file {filename!r} has suffix {suffix or '(none)'!r}; "
-            f"expected one of {', '.join(sorted(SUFFIX_FORMATS))}"
+            f"expected one of {', '.join(sorted(FORMAT_OF_SUFFIX))}"
         ) from None
 
 

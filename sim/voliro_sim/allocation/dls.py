@@ -28,7 +28,12 @@ import numpy as np
 from voliro_sim.allocation import _kernels as kern
 from voliro_sim.allocation._kernels import dls_step
 from voliro_sim.allocation.pseudo_inverse import PseudoInverseAllocator
-from voliro_sim.allocation.result import AllocationResult, FloatArray
+from voliro_sim.allocation.result import (
+    AllocationResult,
+    FloatArray,
+    checked_omega_sq_max,
+    checked_tilt_rate_limit,
+)
 from voliro_sim.model import N_ARMS, N_ROTORS, VehicleModel
 
 
@@ -61,9 +66,7 @@ class DampedLeastSquaresAllocator:
 
     @tilt_rate_limit_rad_s.setter
     def tilt_rate_limit_rad_s(self, value: float) -> None:
-        if not (math.isfinite(value) and value >= 0.0):
-            raise ValueError(f"tilt_rate_limit_rad_s must be finite and >= 0, got {value!r}")
-        self._cfg[kern.DLS_RATE] = value
+        self._cfg[kern.DLS_RATE] = checked_tilt_rate_limit(value)
 
     @property
     def omega_sq_max(self) -> float:
@@ -71,9 +74,7 @@ class DampedLeastSquaresAllocator:
 
     @omega_sq_max.setter
     def omega_sq_max(self, value: float) -> None:
-        if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"omega_sq_max must be finite and > 0, got {value!r}")
-        self._cfg[kern.DLS_OMEGA_MAX] = value
+        self._cfg[kern.DLS_OMEGA_MAX] = checked_omega_sq_max(value)
 
     @property
     def damping_fraction(self) -> float:

@@ -26,7 +26,12 @@ import numpy as np
 
 from voliro_sim.allocation import _kernels as kern
 from voliro_sim.allocation._kernels import paper_step
-from voliro_sim.allocation.result import AllocationResult, FloatArray
+from voliro_sim.allocation.result import (
+    AllocationResult,
+    FloatArray,
+    checked_omega_sq_max,
+    checked_tilt_rate_limit,
+)
 from voliro_sim.allocation.singularity import TILT_BIAS_SIGNS
 from voliro_sim.model import N_ARMS, VehicleModel
 from voliro_sim.model.params import SingularityParams
@@ -59,9 +64,7 @@ class _ProjectionAllocator:
 
     @tilt_rate_limit_rad_s.setter
     def tilt_rate_limit_rad_s(self, value: float) -> None:
-        if not (math.isfinite(value) and value >= 0.0):
-            raise ValueError(f"tilt_rate_limit_rad_s must be finite and >= 0, got {value!r}")
-        self._cfg[kern.CFG_RATE] = value
+        self._cfg[kern.CFG_RATE] = checked_tilt_rate_limit(value)
 
     @property
     def omega_sq_max(self) -> float:
@@ -70,9 +73,7 @@ class _ProjectionAllocator:
 
     @omega_sq_max.setter
     def omega_sq_max(self, value: float) -> None:
-        if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"omega_sq_max must be finite and > 0, got {value!r}")
-        self._cfg[kern.CFG_OMEGA_MAX] = value
+        self._cfg[kern.CFG_OMEGA_MAX] = checked_omega_sq_max(value)
 
     @property
     def singularity(self) -> SingularityParams:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -38,3 +39,17 @@ class Allocator(Protocol):
     def allocate(
         self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
     ) -> AllocationResult: ...
+
+
+def checked_tilt_rate_limit(value: float) -> float:
+    """A tilt-rate limit (rad/s) any allocator accepts at run time: finite, >= 0."""
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"tilt_rate_limit_rad_s must be finite and >= 0, got {value!r}")
+    return float(value)
+
+
+def checked_omega_sq_max(value: float) -> float:
+    """A rotor clamp Omega_max ((rad/s)^2) any allocator accepts at run time: finite, > 0."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"omega_sq_max must be finite and > 0, got {value!r}")
+    return float(value)
