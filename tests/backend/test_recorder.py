@@ -180,3 +180,27 @@ def test_recorder_schemas_are_valid_json_schemas() -> None:
     for name, schema in schemas.TOPIC_SCHEMAS.values():
         jsonschema.Draft202012Validator.check_schema(schema)
         assert schema["title"] == name
+
+
+def test_recorder_numbers_roundtrip_float32_and_write_null_for_missing() -> None:
+    """Typed topics use 9 significant digits: every float32 MAVLink value reads back
+    bit-exact, and what is not a finite number becomes JSON null (never NaN/None text)."""
+    import math
+    import random
+
+    import numpy as np
+    from voliro_gcs.recorder.recorder import _nums, _xyz_json, _xyzw_json
+
+    rng = random.Random(7)
+    values = [float(np.float32(rng.uniform(-1e4, 1e4) * 10 ** rng.randint(-8, 2)))
+              for _ in range(2000)]  # fmt: skip
+    for k in range(0, len(values), 12):
+        chunk = values[k : k + 12]
+        back = json.loads(f"[{_nums(chunk)}]")
+        assert [float(np.float32(x)) for x in back] == chunk
+    assert json.loads(f"[{_nums([1.5, None, math.nan, -math.inf, 0.0])}]") == [
+        1.5, None, None, None, 0.0,
+    ]  # fmt: skip
+    assert json.loads(f"[{_nums([0.25] * 40)}]") == [0.25] * 40  # beyond the cached formats
+    assert json.loads(_xyz_json((1.0, math.nan, 3.0))) == {"x": 1.0, "y": None, "z": 3.0}
+    assert json.loads(_xyzw_json((1.0, 0.0, 0.0, 0.0))) == {"x": 0, "y": 0, "z": 0, "w": 1}

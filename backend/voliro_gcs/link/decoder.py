@@ -82,7 +82,7 @@ class FrameDecoder:
         if crc16 is None or n < HEADER_V2_BYTES + CHECKSUM_BYTES or data[0] != MAGIC_V2:
             return self._fallback(data)
         out: list[Any] = []
-        header_cls = _mod.MAVLink_header
+        view = memoryview(data)
         i = 0
         while i < n:
             if n - i < HEADER_V2_BYTES + CHECKSUM_BYTES or data[i] != MAGIC_V2 or data[i + 2] != 0:
@@ -96,7 +96,6 @@ class FrameDecoder:
             if plan is None:
                 return out + self._fallback(data[i:])
             body_end = end - CHECKSUM_BYTES
-            view = memoryview(data)
             crc = crc16(plan.crc_extra, crc16(view[i + 1 : body_end], 0xFFFF))
             if crc != _CRC.unpack_from(data, body_end)[0]:
                 return out + self._fallback(data[i:])
@@ -119,9 +118,12 @@ class FrameDecoder:
             msg._msgbuf = bytearray(data[i:end])
             msg._payload = msg._msgbuf[HEADER_V2_BYTES : HEADER_V2_BYTES + mlen]
             msg._crc = crc
-            msg._header = header_cls(
-                msg_id, 0, data[i + 3], mlen, data[i + 4], data[i + 5], data[i + 6]
-            )
+            header = msg._header  # made by the constructor with msgId set: fill in the rest
+            header.compat_flags = data[i + 3]
+            header.mlen = mlen
+            header.seq = data[i + 4]
+            header.srcSystem = data[i + 5]
+            header.srcComponent = data[i + 6]
             out.append(msg)
             i = end
         return out

@@ -74,16 +74,27 @@ def _stamp(boot_time_ns: int) -> dict[str, int]:
 
 _isfinite = math.isfinite
 
+# Numbers are written with 9 significant digits: MAVLink carries float32, which 9 digits
+# round-trip exactly (the raw channel keeps the bytes anyway), and "%.9g" through one format
+# string is 3x faster than repr's shortest-double digits, the receive path's largest cost.
+_NUM = "%.9g"
+_NUMS_FORMATS = {k: ",".join([_NUM] * k) for k in range(1, 33)}
+_XYZ_FORMAT = '{"x":%s,"y":%s,"z":%s}'
+_XYZW_FORMAT = '{"x":%s,"y":%s,"z":%s,"w":%s}'
+
 
 def _num(x: float | None) -> str:
-    """A JSON number (shortest round-trip repr), null for None/NaN/inf."""
-    return repr(float(x)) if x is not None and _isfinite(x) else "null"
+    """A JSON number, null for None/NaN/inf."""
+    return _NUM % x if x is not None and _isfinite(x) else "null"
 
 
 def _nums(values: Sequence[float | None]) -> str:
-    """Comma-separated JSON numbers. Fast path: float reprs never contain "n", while
-    "nan", "inf" and "None" do, so only then is each value checked."""
-    text = ",".join(map(repr, values))
+    """Comma-separated JSON numbers. Fast path: one format string; None raises TypeError and
+    "nan"/"inf" contain "n", which finite numbers never do, so only then is each checked."""
+    try:
+        text: str = _NUMS_FORMATS[len(values)] % tuple(values)
+    except (TypeError, KeyError):
+        return ",".join([_num(x) for x in values])
     if "n" in text:
         return ",".join([_num(x) for x in values])
     return text
@@ -102,12 +113,12 @@ def _stamp_json(boot_time_ns: int) -> str:
 
 def _xyz_json(v: Sequence[float]) -> str:
     x, y, z = _nums(v).split(",")
-    return f'{{"x":{x},"y":{y},"z":{z}}}'
+    return _XYZ_FORMAT % (x, y, z)
 
 
 def _xyzw_json(q: Sequence[float]) -> str:  # ours are wxyz
     w, x, y, z = _nums(q).split(",")
-    return f'{{"x":{x},"y":{y},"z":{z},"w":{w}}}'
+    return _XYZW_FORMAT % (x, y, z, w)
 
 
 def _pose_json(p: Sequence[float], q: Sequence[float]) -> str:
@@ -550,8 +561,7 @@ class FlightRecorder:
                 h = 0.5 * (tilt[i] or 0.0)
                 sh = math.sin(h)
                 ax, ay, az = self._arm_axes[i]
-                x, y, z, w = _nums((sh * ax, sh * ay, sh * az, math.cos(h))).split(",")
-                out.append(f'{{"x":{x},"y":{y},"z":{z},"w":{w}}}')
+                out.append(_xyzw_json((math.cos(h), sh * ax, sh * ay, sh * az)))
             self._arm_cache_key, self._arm_cache = key, out
         return self._arm_cache
 
