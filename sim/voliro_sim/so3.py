@@ -100,6 +100,16 @@ def quat_from_axis_angle(axis: ArrayLike, angle_rad: float) -> FloatArray:
     return np.concatenate([[np.cos(h)], np.sin(h) * ax])
 
 
+def quat_from_rotvec(rotvec: ArrayLike) -> FloatArray:
+    """exp of a rotation vector (axis * angle, rad); identity for the zero vector."""
+    r = np.asarray(rotvec, dtype=np.float64)
+    angle = float(np.sqrt(r @ r))
+    if angle < 1e-12:
+        return np.array([1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]])  # first order, unit to 1e-24
+    h = 0.5 * angle
+    return np.concatenate([[np.cos(h)], (np.sin(h) / angle) * r])
+
+
 def rotation_angle_rad(R_a: ArrayLike, R_b: ArrayLike) -> float:
     """Geodesic angle between two rotations, in [0, pi]."""
     M = np.asarray(R_a, dtype=np.float64).T @ np.asarray(R_b, dtype=np.float64)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from voliro_sim.so3 import quat_to_rot
+from voliro_sim.so3 import quat_from_rotvec, quat_mul, quat_to_rot
 
 FloatArray = NDArray[np.float64]
 
@@ -63,3 +63,36 @@ class Setpoint:
             position_m=np.array(position_m, dtype=np.float64),
             quat_wxyz=np.array(quat_wxyz, dtype=np.float64),
         )
+
+    def translation_advanced(self, dt_s: float) -> Setpoint:
+        """Position and velocity carried ``dt_s`` forward at constant acceleration; the
+        rotational part unchanged."""
+        v, a = self.velocity_m_s, self.acceleration_m_s2
+        return Setpoint(
+            position_m=self.position_m + (v + 0.5 * dt_s * a) * dt_s,
+            velocity_m_s=v + dt_s * a,
+            acceleration_m_s2=a.copy(),
+            quat_wxyz=self.quat_wxyz.copy(),
+            angular_velocity_rad_s=self.angular_velocity_rad_s.copy(),
+            angular_acceleration_rad_s2=self.angular_acceleration_rad_s2.copy(),
+        )
+
+    def rotation_advanced(self, dt_s: float) -> Setpoint:
+        """Attitude and body rates carried ``dt_s`` forward at constant body angular
+        acceleration (R_sp' = R_sp hat(omega_d): the rotation is about the setpoint's own body
+        axes); the translational part unchanged. Exact for a fixed rotation axis, second
+        order otherwise."""
+        w, alpha = self.angular_velocity_rad_s, self.angular_acceleration_rad_s2
+        q = quat_mul(self.quat_wxyz, quat_from_rotvec((w + 0.5 * dt_s * alpha) * dt_s))
+        return Setpoint(
+            position_m=self.position_m.copy(),
+            velocity_m_s=self.velocity_m_s.copy(),
+            acceleration_m_s2=self.acceleration_m_s2.copy(),
+            quat_wxyz=q / float(np.sqrt(q @ q)),
+            angular_velocity_rad_s=w + dt_s * alpha,
+            angular_acceleration_rad_s2=alpha.copy(),
+        )
+
+    def advanced(self, dt_s: float) -> Setpoint:
+        """The whole setpoint carried ``dt_s`` forward by its own derivatives."""
+        return self.translation_advanced(dt_s).rotation_advanced(dt_s)

@@ -2,8 +2,8 @@
 
 Flight: connect, arm, take off, execute an uploaded trajectory, land; the MCAP opens with the
 mcap reader with the documented topics and schemas and as many raw MAVLink messages as the link
-received while recording; the report's RMS tracking errors agree with `voliro-sim fly` on the
-same trajectory within 20 % (the maxima within 50 %: see the assertion).
+received while recording; the report's tracking errors (RMS and max) agree with
+`voliro-sim fly` on the same trajectory within 20 %.
 Link loss: the simulator killed mid-trajectory -> link lost within 2 s, executor stopped,
 recording closed cleanly; a restarted simulator is reconnected.
 
@@ -31,9 +31,8 @@ from test_api_support import AUTH, GcsServer, free_udp_port, make_settings
 pytestmark = pytest.mark.slow
 
 # 6 s: 0.8 m east with a 90 deg yaw, 0.8 m north and 0.3 m up rolling to 60 deg, back to the
-# hover point at rest. Brisk on purpose: the ground station sees the vehicle's estimate (mocap
-# noise ~1 mm, 0.1 deg) while `voliro-sim fly` scores the true state, so the tracking errors
-# compared must be well above that noise (here ~2 cm and ~0.5 deg RMS).
+# hover point at rest. Brisk on purpose: the errors compared must be well above the estimate's
+# noise (mocap ~1 mm, 0.1 deg); here ~1 cm and ~0.5 deg RMS.
 TRAJECTORY_CSV = """t,x,y,z,qw,qx,qy,qz
 0,0,0,1.5,1,0,0,0
 2,0.8,0,1.5,0.70710678,0,0,0.70710678
@@ -340,36 +339,39 @@ def test_e2e_sim_flight_recorded_and_report_matches_fly(
     traj_path.write_text(TRAJECTORY_CSV)
     reference = fly_reference(traj_path)
     m = report["metrics"]
+    # Like for like. Attitude: the simulator streams its ground truth (HIL_STATE_QUATERNION)
+    # and the report scores the attitude on it, as fly scores the true state. Position:
+    # HIL_STATE_QUATERNION's 1e-7 deg lat/lon (~1 cm) is too coarse, so the report scores the
+    # vehicle's estimate (LOCAL_POSITION_NED), and fly's errors of its estimate are the match
+    # (mocap noise and 5 ms latency: RMS -12 %, max +11 % against the true errors).
+    assert m["attitude_source"] == "ground_truth"
+    fly_key = {
+        "pos_err_rms_m": "estimate_pos_err_rms_m",
+        "pos_err_max_m": "estimate_pos_err_max_m",
+        "att_err_rms_deg": "att_err_rms_deg",
+        "att_err_max_deg": "att_err_max_deg",
+    }
     # Ours recomputed from the raw MAVLink with each stream on its own clock, in the message:
     # it tells a report problem (report != raw) from a link/executor one (raw != fly).
     aligned = aligned_tracking_errors(mcap_path)
     compared = {
-        k: {"report": m[k], "raw_aligned": aligned[k], "fly": reference[k]} for k in TRACKING_KEYS
+        k: {"report": m[k], "raw_aligned": aligned[k], "fly": reference[fly_key[k]]}
+        for k in TRACKING_KEYS
     }
     print(f"tracking report vs raw vs fly: {compared}")  # -s shows the figures
     for k in TRACKING_KEYS:
         # the report is the raw streams paired by vehicle time: agreement to rounding
         assert m[k] == pytest.approx(aligned[k], rel=0.02, abs=1e-4), (k, compared)
-    # Like for like: the simulator streams its ground truth (HIL_STATE_QUATERNION) and the
-    # report scores the attitude on it, as fly does; and the endpoint rebuilds the
-    # angular-acceleration feed-forward MAVLink offboard cannot carry from the streamed body
-    # rates, so the offboard flight tracks like fly's playback. Measured 2026-12-13: report
-    # 0.466-0.484 / 0.73-0.91 deg vs fly 0.473 / 0.768 (before: estimate 0.355 RMS, -25 %).
-    # The maxima depend on setpoint arrival jitter (docs/ground-station.md, Known issues).
-    assert m["attitude_source"] == "ground_truth"
-    # RMS: the issue's 20 %. Maxima: one real-time setpoint arrival hiccup (a late UDP setpoint
-    # from the executor thread) sets them, so over real UDP at 1x they spread 0.73-0.96 deg
-    # between runs on one machine; asserted at 50 % so CI is not a coin toss. Making the
-    # maxima agree within 20 % too is open work (docs/ground-station.md, Known issues).
-    tolerance = {
-        k: 0.20 if k.endswith("_rms_m") or k.endswith("_rms_deg") else 0.50 for k in compared
-    }
+    # The maxima follow setpoint timing: the endpoint dates each setpoint by its kernel
+    # arrival time and the flight software carries it forward to each control period, so a
+    # jittered 250 Hz stream is not a staircase (tests/sim/test_offboard_timing.py). Measured
+    # 2026-12-13 over 7 runs, 3 of them with both cores saturated by other processes: attitude
+    # max -4..+4 %, RMS -1..+1 %; position max and RMS within 5 % of fly's estimate errors
+    # (before the dating: attitude max 0.73-0.96 deg vs 0.77, up to 2.5 deg under load).
     off = {
-        k: v
-        for k, v in compared.items()
-        if v["report"] != pytest.approx(v["fly"], rel=tolerance[k])
+        k: v for k, v in compared.items() if v["report"] != pytest.approx(v["fly"], rel=0.20)
     }
-    assert not off, f"report differs from voliro-sim fly beyond {tolerance}: {off}"
+    assert not off, f"report differs from voliro-sim fly beyond 20 %: {off}"
 
 
 def test_e2e_sim_link_loss_stops_executor_and_recording_then_reconnects(

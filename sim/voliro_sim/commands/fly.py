@@ -179,6 +179,10 @@ def _print_text(out: dict[str, Any]) -> None:
           f"rms {fmt(out['pos_err_rms_m'], 100, ' cm', 2)}")
     print(f"attitude error  max {fmt(out['att_err_max_deg'], 1, ' deg', 2)}  "
           f"rms {fmt(out['att_err_rms_deg'], 1, ' deg', 2)}")
+    print(f"  of the estimate: position max {fmt(out['estimate_pos_err_max_m'], 100, ' cm', 2)} "
+          f"rms {fmt(out['estimate_pos_err_rms_m'], 100, ' cm', 2)}, attitude max "
+          f"{fmt(out['estimate_att_err_max_deg'], 1, ' deg', 2)} "
+          f"rms {fmt(out['estimate_att_err_rms_deg'], 1, ' deg', 2)}")
     print(f"energy          {fmt(out['energy_J'], 1, ' J', 0)}   "
           f"mean power {fmt(out['power_mean_W'], 1, ' W', 0)}")
     print(f"efficiency      eta_P {fmt(out['eta_P_mean'])}   eta_f {fmt(out['eta_f_mean'])}")

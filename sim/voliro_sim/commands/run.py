@@ -189,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"voliro-sim run: cannot bind the MAVLink links: {exc}", file=sys.stderr)
         return 1
     runner = Runner(sim, speed=args.speed if args.speed > 0 else None, on_tick=endpoint.on_tick)
+    endpoint.sim_time_at = runner.sim_time_at  # date setpoints by their arrival
 
     def _stop(signum: int, _frame: FrameType | None) -> None:
         runner.stop()

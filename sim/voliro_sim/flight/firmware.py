@@ -70,6 +70,12 @@ LEASH_ATT_RAD = 0.1
 # Landing: the descent setpoint stops this far below the floor (keeps the vehicle pressed
 # down until the land detector cuts the motors, without asking for a large downward force).
 LAND_FLOOR_M = -0.1
+# Offboard: a streamed setpoint is carried forward from the time it is valid at to each
+# control period by its own velocity, acceleration and body rates, so the 250 Hz stream and the
+# 250 Hz loop, which are not phase-locked, do not beat (0 or 2 setpoints per period would
+# make the reference a jittered staircase). Never further than three periods of the slowest
+# stream docs/mavlink.md allows (50 Hz): a stalled stream is held, not flown on.
+OFFBOARD_EXTRAPOLATION_MAX_S = 3.0 / 50.0
 
 
 @dataclass
@@ -119,7 +125,8 @@ class FlightSoftware:
         self._traj: Trajectory | None = None
         self._traj_t0_s = 0.0
         self._offboard_sp: Setpoint | None = None
-        self._offboard_stamp_s = -math.inf
+        self._offboard_stamp_s = -math.inf  # when it arrived (COM_OF_LOSS_T)
+        self._offboard_valid_s = -math.inf  # the time its values are for
         self._obl_hold_since_s: float | None = None
         self._bat_warned = False
         self._bat_crit = False
@@ -337,8 +344,11 @@ class FlightSoftware:
         self.say(SEVERITY_INFO, f"Playback of {trajectory.name} ({trajectory.duration_s:.1f} s)")
         return ACCEPTED
 
-    def set_offboard_setpoint(self, setpoint: Setpoint, time_s: float) -> bool:
-        """Store a streamed setpoint; False (and ignored) if it has non-finite values."""
+    def set_offboard_setpoint(self, setpoint: Setpoint, time_s: float,
+                              valid_at_s: float | None = None) -> bool:
+        """Store a streamed setpoint that arrived at ``time_s`` and holds the values for
+        ``valid_at_s`` (<= ``time_s``; default ``time_s``); False (and ignored) if it has
+        non-finite values."""
         values = (setpoint.position_m, setpoint.velocity_m_s, setpoint.acceleration_m_s2,
                   setpoint.quat_wxyz, setpoint.angular_velocity_rad_s,
                   setpoint.angular_acceleration_rad_s2)
@@ -358,6 +368,8 @@ class FlightSoftware:
                                                  dtype=np.float64),
         )
         self._offboard_stamp_s = time_s
+        valid = time_s if valid_at_s is None or not math.isfinite(valid_at_s) else valid_at_s
+        self._offboard_valid_s = min(valid, time_s)
         return True
 
     def _offboard_fresh(self) -> bool:
@@ -496,7 +508,9 @@ class FlightSoftware:
                     return self._hold_sp
                 self._disarm("Offboard lost on the ground: disarmed")
                 return None
-            return self._offboard_sp
+            assert self._offboard_sp is not None
+            ahead_s = min(t - self._offboard_valid_s, OFFBOARD_EXTRAPOLATION_MAX_S)
+            return self._offboard_sp.advanced(ahead_s) if ahead_s > 0.0 else self._offboard_sp
         if mode == FlightMode.PLAYBACK:
             traj = self._traj
             assert traj is not None

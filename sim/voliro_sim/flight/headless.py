@@ -31,7 +31,7 @@ from voliro_sim.physics.layout import (
     FloatArray,
 )
 from voliro_sim.trajectory import Trajectory
-from voliro_sim.types import Setpoint
+from voliro_sim.types import KinematicState, Setpoint
 
 # Take-off and settle before the trajectory: PX4-like take-off, then a short hold.
 SETTLE_S = 2.0
@@ -61,6 +61,10 @@ class TrackingMetrics:
     hover_power_w: float
     pos_err_m: list[float] = field(default_factory=list)
     att_err_deg: list[float] = field(default_factory=list)
+    # The same errors of the state estimate (what the vehicle reports to a ground station:
+    # mocap noise and latency on top of the true error).
+    est_pos_err_m: list[float] = field(default_factory=list)
+    est_att_err_deg: list[float] = field(default_factory=list)
     eta_p: list[float] = field(default_factory=list)
     eta_f: list[float] = field(default_factory=list)
     power_w: list[float] = field(default_factory=list)
@@ -74,7 +78,7 @@ class TrackingMetrics:
             return
         self._add(s.time_s, s.true_state.position_m, s.true_state.quat_wxyz, s.setpoint,
                   s.energy_used_j, float(np.sum(s.rotor_power_w)),
-                  float(np.sum(s.rotor_thrust_n)), s.achieved_wrench_b[:3])
+                  float(np.sum(s.rotor_thrust_n)), s.achieved_wrench_b[:3], s.estimate)
 
     def add_sim(self, sim: Simulator) -> None:
         """As ``add(sim.snapshot())`` without building the snapshot (the lockstep hot path)."""
@@ -86,10 +90,11 @@ class TrackingMetrics:
         out = e.out
         self._add(sim.time_s, row[H_POS : H_POS + 3], row[H_QUAT : H_QUAT + 4], sp,
                   float(e.x[X_ENERGY]), float(out[O_POWER : O_POWER + 12].sum()),
-                  float(out[O_THRUST : O_THRUST + 12].sum()), out[O_WRENCH : O_WRENCH + 3])
+                  float(out[O_THRUST : O_THRUST + 12].sum()), out[O_WRENCH : O_WRENCH + 3],
+                  sim.estimate)
 
     def _add(self, t_s: float, pos: FloatArray, quat: FloatArray, sp: Setpoint, energy_j: float,
-             p_total: float, f_total: float, force_b: FloatArray) -> None:
+             p_total: float, f_total: float, force_b: FloatArray, est: KinematicState) -> None:
         if self.energy_start_j is None:
             self.energy_start_j = energy_j
             self.t_start_s = t_s
@@ -100,6 +105,10 @@ class TrackingMetrics:
         # Geodesic angle between the attitudes: 2 acos |q . q_sp| (q and -q alike).
         dot = min(1.0, abs(float(quat @ sp.quat_wxyz)))
         self.att_err_deg.append(math.degrees(2.0 * math.acos(dot)))
+        d = est.position_m - sp.position_m
+        self.est_pos_err_m.append(math.sqrt(float(d @ d)))
+        dot = min(1.0, abs(float(est.quat_wxyz @ sp.quat_wxyz)))
+        self.est_att_err_deg.append(math.degrees(2.0 * math.acos(dot)))
         self.power_w.append(p_total)
         if p_total > 0.0:
             self.eta_p.append(self.hover_power_w / p_total)
@@ -107,17 +116,24 @@ class TrackingMetrics:
             self.eta_f.append(math.sqrt(float(force_b @ force_b)) / f_total)
 
     def result(self) -> dict[str, float]:
-        pe = np.asarray(self.pos_err_m)
-        ae = np.asarray(self.att_err_deg)
-
         def mean(v: list[float]) -> float:
             return float(np.mean(v)) if v else float("nan")
 
+        def peak(v: list[float]) -> float:
+            return float(np.max(v)) if v else float("nan")
+
+        def rms(v: list[float]) -> float:
+            return float(np.sqrt(np.mean(np.square(v)))) if v else float("nan")
+
         return {
-            "pos_err_max_m": float(pe.max()) if pe.size else float("nan"),
-            "pos_err_rms_m": float(np.sqrt(np.mean(pe**2))) if pe.size else float("nan"),
-            "att_err_max_deg": float(ae.max()) if ae.size else float("nan"),
-            "att_err_rms_deg": float(np.sqrt(np.mean(ae**2))) if ae.size else float("nan"),
+            "pos_err_max_m": peak(self.pos_err_m),
+            "pos_err_rms_m": rms(self.pos_err_m),
+            "att_err_max_deg": peak(self.att_err_deg),
+            "att_err_rms_deg": rms(self.att_err_deg),
+            "estimate_pos_err_max_m": peak(self.est_pos_err_m),
+            "estimate_pos_err_rms_m": rms(self.est_pos_err_m),
+            "estimate_att_err_max_deg": peak(self.est_att_err_deg),
+            "estimate_att_err_rms_deg": rms(self.est_att_err_deg),
             "energy_J": self.energy_end_j - (self.energy_start_j or 0.0),
             "power_mean_W": mean(self.power_w),
             "eta_P_mean": mean(self.eta_p),

@@ -7,6 +7,10 @@ period (4 ms at the defaults) the runner sleeps until that period's wall-clock d
 snapshots and feeds in commands. ``stop()`` is thread-safe. If the machine cannot keep up
 (more than ``MAX_CATCH_UP_S`` behind), the schedule is rebased instead of bursting to catch up,
 and the slip is counted in ``overruns``.
+
+``sim_time_at(wall_s)`` maps a ``time.perf_counter()`` instant to the simulated time the
+schedule gives it (real-time modes; None in lockstep, where wall time means nothing): the
+MAVLink endpoint dates received setpoints with it.
 """
 
 from __future__ import annotations
@@ -37,9 +41,18 @@ class Runner:
         self.lateness_s: list[float] = []
         self.record_lateness = False
         self.overruns = 0
+        # The schedule: simulated time sim0 is due at wall time wall0 (perf_counter).
+        self._wall0 = 0.0
+        self._sim0 = 0.0
 
     def stop(self) -> None:
         self._stop.set()
+
+    def sim_time_at(self, wall_s: float) -> float | None:
+        """The simulated time due at perf_counter time ``wall_s`` (None in lockstep)."""
+        if self.speed is None:
+            return None
+        return self._sim0 + (wall_s - self._wall0) * self.speed
 
     @property
     def stopped(self) -> bool:
@@ -50,8 +63,8 @@ class Runner:
         self._stop.clear()
         sim = self.sim
         t_end = None if duration_s is None else sim.time_s + duration_s
-        wall0 = time.perf_counter()
-        sim0 = sim.time_s
+        wall0 = self._wall0 = time.perf_counter()
+        sim0 = self._sim0 = sim.time_s
         while not self._stop.is_set():
             if t_end is not None and sim.time_s >= t_end - 0.5 * sim.dt_s:
                 break
@@ -69,3 +82,4 @@ class Runner:
                 if now - due > MAX_CATCH_UP_S:
                     self.overruns += 1
                     wall0 += now - due
+                    self._wall0 = wall0

@@ -173,6 +173,11 @@ class Simulator:
         return self.fsw.armed
 
     @property
+    def estimate(self) -> KinematicState:
+        """The state estimate the flight software used in the latest control period."""
+        return self._estimate
+
+    @property
     def mode(self) -> FlightMode:
         return self.fsw.mode
 
@@ -235,10 +240,11 @@ class Simulator:
     def start_playback(self, trajectory: Trajectory) -> CommandResult:
         return self.fsw.start_playback(trajectory)
 
-    def set_offboard_setpoint(self, setpoint: Setpoint) -> None:
-        """Latest streamed 6-DOF setpoint, stamped now (COM_OF_LOSS_T); non-finite ones are
-        ignored with a warning STATUSTEXT."""
-        if not self.fsw.set_offboard_setpoint(setpoint, self.time_s):
+    def set_offboard_setpoint(self, setpoint: Setpoint, valid_at_s: float | None = None) -> None:
+        """Latest streamed 6-DOF setpoint, stamped now (COM_OF_LOSS_T), with the values for
+        simulated time ``valid_at_s`` (default now; the flight software carries it forward to
+        each control period); non-finite ones are ignored with a warning STATUSTEXT."""
+        if not self.fsw.set_offboard_setpoint(setpoint, self.time_s, valid_at_s):
             self.fsw.say(4, "Offboard setpoint rejected: non-finite or invalid values")
 
     def pop_status_texts(self) -> list[tuple[int, str]]:

@@ -8,6 +8,11 @@ the endpoint does, and message rates are in simulated time (like PX4 SITL with a
 factor). It never computes physics: values come from ``Simulator.snapshot()`` and go to
 the Simulator's commands, through ``frames.py`` for NED/FRD.
 
+Offboard setpoints are dated with their arrival: the link's kernel receive time mapped to
+simulated time by ``sim_time_at`` (the Runner's schedule, set by whoever runs it; without it,
+the time of the poll). The flight software carries each setpoint forward from that time to its
+control periods.
+
 Protocol details, rates and field meanings: docs/mavlink.md.
 """
 
@@ -17,6 +22,7 @@ import math
 import struct
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -159,6 +165,9 @@ class MavlinkEndpoint:
         self.logger = FlightLogger(self.store, info, self._param_values)
         self._param_names: list[str] = list(sim.params.names())
         self._param_index = {n: i for i, n in enumerate(self._param_names)}
+        # perf_counter time -> simulated time (Runner.sim_time_at); None: date by the poll.
+        self.sim_time_at: Callable[[float], float | None] | None = None
+        self._arrived_perf_s = 0.0  # arrival of the message being handled
         self.started = False
         self.stream_errors = 0  # stream samples skipped because a value could not be encoded
 
@@ -206,7 +215,8 @@ class MavlinkEndpoint:
     def poll(self) -> None:
         """One round of I/O: receive and handle, then status texts, logs, telemetry."""
         for ls in self._links:
-            for msg, addr in ls.link.receive():
+            for msg, addr, arrived_perf_s in ls.link.receive():
+                self._arrived_perf_s = arrived_perf_s
                 try:
                     self._handle(ls, msg, addr)
                 except Exception as exc:  # a bug on one message must not stop the vehicle
@@ -520,25 +530,34 @@ class MavlinkEndpoint:
         if not self._for_us(msg):
             return
         snap = self.sim.snapshot()
+        arrived_s = self._arrival_sim_time(snap.time_s)
         try:
-            sp = self._offboard.position_target(msg, snap.estimate, snap.setpoint)
+            sp = self._offboard.position_target(msg, snap.estimate, snap.setpoint, arrived_s)
         except SetpointError as exc:
             self._status(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return
-        self.sim.set_offboard_setpoint(sp)
+        self.sim.set_offboard_setpoint(sp, arrived_s)
 
     def _on_attitude_target(self, ls: _LinkState, msg: Any, addr: Address) -> None:
         if not self._for_us(msg):
             return
         snap = self.sim.snapshot()
+        arrived_s = self._arrival_sim_time(snap.time_s)
         try:
-            sp = self._offboard.attitude_target(
-                msg, snap.estimate, snap.setpoint, time_s=snap.time_s
-            )
+            sp = self._offboard.attitude_target(msg, snap.estimate, snap.setpoint, arrived_s)
         except SetpointError as exc:
             self._status(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return
-        self.sim.set_offboard_setpoint(sp)
+        self.sim.set_offboard_setpoint(sp, arrived_s)
+
+    def _arrival_sim_time(self, now_s: float) -> float:
+        """Simulated time at which the message being handled arrived, never after now. In
+        real time it is a period or two before now: the loop computes a period ahead of the
+        wall clock, and the poll reads what came during the last sleep."""
+        mapped = None if self.sim_time_at is None else self.sim_time_at(self._arrived_perf_s)
+        if mapped is None or not math.isfinite(mapped):
+            return now_s
+        return min(now_s, mapped)
 
     # ------------------------------------------------------------------ parameters
     def _param_values(self) -> dict[str, int | float]:

@@ -8,6 +8,8 @@ packet becomes a peer too, so replies and telemetry reach whoever talks to the v
 from __future__ import annotations
 
 import socket
+import struct
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,6 +26,11 @@ MAX_PEERS = 8
 MAX_DATAGRAMS_PER_POLL = 256
 SYSTEM_ID = 1
 COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
+# Linux kernel receive timestamps (socket(7) SO_TIMESTAMPNS; Python's socket module has no
+# name for it): a datagram is dated when it arrived, not when the 250 Hz poll read it.
+_SO_TIMESTAMPNS = 35 if sys.platform == "linux" else None
+_TIMESPEC = struct.Struct("@qq")  # struct timespec on 64-bit Linux: tv_sec, tv_nsec
+_ANCILLARY_BYTES = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
 
 
 @dataclass
@@ -78,6 +85,13 @@ class UdpLink:
                 exc.errno, f"{self.name} link: {self.bind_host}:{self.bind_port}: {exc.strerror}"
             ) from exc
         sock.setblocking(False)
+        self._kernel_timestamps = False
+        if _SO_TIMESTAMPNS is not None and _ANCILLARY_BYTES:
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+                self._kernel_timestamps = True
+            except OSError:
+                pass  # then datagrams are dated when read
         self._sock = sock
 
     def close(self) -> None:
@@ -101,14 +115,18 @@ class UdpLink:
         out.extend(a for a in self._peers if a != self.remote)
         return out
 
-    def receive(self) -> list[tuple[Any, Address]]:
-        """Every valid message waiting on the socket, with its sender; never raises on input."""
+    def receive(self) -> list[tuple[Any, Address, float]]:
+        """Every valid message waiting on the socket, with its sender and its arrival time
+        on the ``time.perf_counter()`` clock (the kernel's receive time where the platform
+        gives it, else now); never raises on input."""
         if self._sock is None:
             return []
-        out: list[tuple[Any, Address]] = []
+        out: list[tuple[Any, Address, float]] = []
+        read_perf_s = time.perf_counter()
+        read_real_s = time.time()  # kernel timestamps are CLOCK_REALTIME
         for _ in range(MAX_DATAGRAMS_PER_POLL):
             try:
-                data, raw_addr = self._sock.recvfrom(65535)
+                data, raw_addr, arrived_perf_s = self._recv(read_perf_s, read_real_s)
             except BlockingIOError:
                 break
             except OSError:
@@ -129,8 +147,24 @@ class UdpLink:
             for msg in msgs:
                 peer.system_id = msg.get_srcSystem()
                 peer.component_id = msg.get_srcComponent()
-                out.append((msg, addr))
+                out.append((msg, addr, arrived_perf_s))
         return out
+
+    def _recv(self, read_perf_s: float, read_real_s: float) -> tuple[bytes, Any, float]:
+        assert self._sock is not None
+        if not self._kernel_timestamps:
+            data, raw_addr = self._sock.recvfrom(65535)
+            return data, raw_addr, read_perf_s
+        data, ancillary, _flags, raw_addr = self._sock.recvmsg(65535, _ANCILLARY_BYTES)
+        arrived_perf_s = read_perf_s
+        for level, kind, cdata in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS:
+                sec, nsec = _TIMESPEC.unpack_from(cdata)
+                # the age on the real-time clock, applied to the monotonic one; never later
+                # than the read
+                age_s = max(0.0, read_real_s - (sec + nsec * 1e-9))
+                arrived_perf_s = read_perf_s - age_s
+        return data, raw_addr, arrived_perf_s
 
     def _parse(self, parser: Any, data: bytes) -> list[Any]:
         good: list[Any] = []

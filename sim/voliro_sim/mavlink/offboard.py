@@ -12,7 +12,11 @@ Rules, as in docs/mavlink.md:
 - the angular acceleration (feed-forward; MAVLink has no field for it) is the attitude
   target's body rates differenced over their arrival times (``RateDifferentiator``), else 0;
 - a message with a NaN/inf in a used field, an unknown frame, FORCE_SET, or a value outside the
-  endpoint's sanity bounds is refused whole (the previous setpoint stays) with a reason.
+  endpoint's sanity bounds is refused whole (the previous setpoint stays) with a reason;
+- each target is dated with the time it arrived (``time_s``); the combined setpoint is for the
+  newer one's time, the older part carried forward to it by its own derivatives
+  (``Setpoint.translation_advanced`` / ``rotation_advanced``), so a 50 Hz position stream
+  combined with a 250 Hz attitude stream is not a staircase.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from voliro_sim.flight.firmware import OFFBOARD_EXTRAPOLATION_MAX_S
 from voliro_sim.mavlink import frames
 from voliro_sim.mavlink.dialect import voliro as mavlink
 from voliro_sim.model import VehicleModel
@@ -168,19 +173,29 @@ class OffboardAssembler:
     def __init__(self, feedforward: RateDifferentiator | None = None) -> None:
         self._pos: _PositionTarget | None = None
         self._att: _AttitudeTarget | None = None
+        # When each target arrived (None: not known, taken as current).
+        self._pos_s: float | None = None
+        self._att_s: float | None = None
         # None: no angular-acceleration feed-forward (0), as the message carries none.
         self.feedforward = feedforward
 
     def reset(self) -> None:
         self._pos = None
         self._att = None
+        self._pos_s = None
+        self._att_s = None
         if self.feedforward is not None:
             self.feedforward.reset()
 
     def position_target(
-        self, msg: Any, estimate: KinematicState, held: Setpoint | None
+        self,
+        msg: Any,
+        estimate: KinematicState,
+        held: Setpoint | None,
+        time_s: float | None = None,
     ) -> Setpoint:
-        """Accept a SET_POSITION_TARGET_LOCAL_NED; raises SetpointError."""
+        """Accept a SET_POSITION_TARGET_LOCAL_NED arriving at simulated ``time_s``; raises
+        SetpointError. The result is the setpoint for ``time_s``."""
         if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
             raise SetpointError(
                 f"offboard setpoint ignored: frame {msg.coordinate_frame}"
@@ -211,7 +226,8 @@ class OffboardAssembler:
         if not mask & mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE:
             yaw_rate = _finite("yaw_rate", msg.yaw_rate, MAX_RATE_RAD_S)
         self._pos = _PositionTarget(pos, vel, acc, yaw, yaw_rate)
-        return self._build(estimate, held)
+        self._pos_s = time_s
+        return self._build(estimate, held, time_s)
 
     def attitude_target(
         self,
@@ -223,7 +239,8 @@ class OffboardAssembler:
         """Accept a SET_ATTITUDE_TARGET arriving at simulated ``time_s``; raises SetpointError.
 
         With a feed-forward differentiator and ``time_s``, the body rates also give the
-        setpoint's angular acceleration; otherwise it is 0."""
+        setpoint's angular acceleration; otherwise it is 0. The result is the setpoint for
+        ``time_s``."""
         mask = int(msg.type_mask)
         quat = None
         if not mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
@@ -251,9 +268,23 @@ class OffboardAssembler:
             else:
                 ang_acc = self.feedforward.update(time_s, rates)
         self._att = _AttitudeTarget(quat, rates, ang_acc)
-        return self._build(estimate, held)
+        self._att_s = time_s
+        return self._build(estimate, held, time_s)
 
-    def _build(self, estimate: KinematicState, held: Setpoint | None) -> Setpoint:
+    def _build(
+        self, estimate: KinematicState, held: Setpoint | None, time_s: float | None
+    ) -> Setpoint:
+        sp = self._combine(estimate, held)
+        if time_s is None:
+            return sp
+        # The other target arrived earlier: carry its part forward to now (bounded).
+        if self._pos is not None and self._pos_s is not None and self._pos_s < time_s:
+            sp = sp.translation_advanced(min(time_s - self._pos_s, OFFBOARD_EXTRAPOLATION_MAX_S))
+        if self._att is not None and self._att_s is not None and self._att_s < time_s:
+            sp = sp.rotation_advanced(min(time_s - self._att_s, OFFBOARD_EXTRAPOLATION_MAX_S))
+        return sp
+
+    def _combine(self, estimate: KinematicState, held: Setpoint | None) -> Setpoint:
         sp = Setpoint()
         est_ned = frames.enu_to_ned(estimate.position_m)
         held_quat = held.quat_wxyz if held is not None else estimate.quat_wxyz
