@@ -365,9 +365,9 @@ def test_e2e_sim_flight_recorded_and_report_matches_fly(
     # The maxima follow setpoint timing: the endpoint dates each setpoint by its kernel
     # arrival time and the flight software carries it forward to each control period, so a
     # jittered 250 Hz stream is not a staircase (tests/sim/test_offboard_timing.py). Measured
-    # 2026-12-13 over 7 runs, 3 of them with both cores saturated by other processes: attitude
-    # max -4..+4 %, RMS -1..+1 %; position max and RMS within 5 % of fly's estimate errors
-    # (before the dating: attitude max 0.73-0.96 deg vs 0.77, up to 2.5 deg under load).
+    # 2026-12-13 over 5 runs, 2 of them with both cores saturated by other processes: attitude
+    # RMS and max within 4 %, position RMS within 1 %, position max -3..-9 % of fly (before
+    # the dating: attitude max 0.73-0.96 deg vs 0.77, up to 2.5 deg under load).
     off = {
         k: v for k, v in compared.items() if v["report"] != pytest.approx(v["fly"], rel=0.20)
     }
