@@ -9,13 +9,14 @@ PORT ?= 8000
 VISER_PORT ?= 8080
 DATA_DIR ?= data
 
-.PHONY: help run test test-fast lint bench setup uv sync frontend chromium clean
+.PHONY: help run test test-fast lint bench screenshots setup uv sync frontend chromium clean
 
 help:
 	@echo "make run    - start the bundled simulator and the ground station (prints the URL)"
 	@echo "make test   - install everything and run every test suite"
 	@echo "make lint   - ruff + mypy (strict on voliro_sim)"
 	@echo "make bench  - run benchmarks/ (JSON lines)"
+	@echo "make screenshots - refresh docs/screenshots from the browser journey"
 
 $(UV):
 	@command -v uv >/dev/null 2>&1 || python3 -m pip install --quiet --user uv || python3 -m pip install --quiet --break-system-packages --user uv
@@ -40,6 +41,9 @@ setup: sync frontend
 test: setup chromium
 	VOLIRO_REQUIRE_BROWSER=1 $(UV) run pytest tests
 	@if [ -f frontend/package.json ]; then cd frontend && npm test; fi
+
+screenshots: setup chromium
+	VOLIRO_REQUIRE_BROWSER=1 VOLIRO_UPDATE_SCREENSHOTS=1 $(UV) run pytest tests/e2e/test_journey.py
 
 test-fast: sync
 	$(UV) run pytest tests -m "not slow and not browser"

@@ -23,7 +23,10 @@ import httpx
 
 REPO = Path(__file__).resolve().parents[2]
 FRONTEND_DIST = REPO / "frontend" / "dist"
-SCREENSHOTS = REPO / "docs" / "screenshots"
+# Test runs write screenshots under artifacts/ (ignored by git); `make screenshots` runs the
+# journey with VOLIRO_UPDATE_SCREENSHOTS=1 to refresh the ones the docs show.
+UPDATE_DOC_SCREENSHOTS = os.environ.get("VOLIRO_UPDATE_SCREENSHOTS") == "1"
+SCREENSHOTS = REPO / ("docs/screenshots" if UPDATE_DOC_SCREENSHOTS else "artifacts/screenshots")
 CHROMIUM = Path(os.environ.get("CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_ARGS = [
     "--headless",
@@ -261,7 +264,7 @@ def browser_context(playwright: Any, user_data_dir: Path, isolate: list[str] | N
 
 
 def shot(page: Any, name: str, full_page: bool = True, timeout_ms: float = 30_000) -> Path:
-    """Save a screenshot of `page` as docs/screenshots/<name>.png (referenced from the docs)."""
+    """Save a screenshot of `page` as <SCREENSHOTS>/<name>.png (the docs show docs/screenshots)."""
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     path = SCREENSHOTS / f"{name}.png"
     page.screenshot(path=str(path), full_page=full_page, timeout=timeout_ms)
