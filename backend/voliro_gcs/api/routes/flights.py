@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, HTTPException, Response
-from fastapi.responses import StreamingResponse
+from fastapi.responses import JSONResponse, StreamingResponse
 
 from voliro_gcs.api.deps import Authorized, ServicesDep
 from voliro_gcs.api.services import Services
@@ -109,10 +109,9 @@ def download_mcap(
     try:
         start, end = parse_range(range_header, size)
     except ValueError as exc:
-        return Response(
+        return JSONResponse(
             status_code=416,
-            content=f'{{"detail": "{exc}"}}'.encode(),
-            media_type="application/json",
+            content={"detail": str(exc)},
             headers={"Content-Range": f"bytes */{size}"},
         )
     length = end - start + 1
@@ -134,9 +133,15 @@ async def flight_report(services: ServicesDep, flight_id: str) -> Any:
     path = _mcap_path(services, flight_id)
     cached = services.reports.get(flight_id)
     if cached is None:
-        from voliro_gcs.analysis import compute_report  # heavy (numpy/mcap): on first use
+        # heavy (numpy/mcap): imported on first use
+        from voliro_gcs.analysis import ReportError, compute_report
 
-        cached = await asyncio.to_thread(compute_report, path, services.model)
+        try:
+            cached = await asyncio.to_thread(compute_report, path, services.model)
+        except ReportError as exc:  # a truncated or foreign file: say what is wrong with it
+            raise HTTPException(
+                status_code=422, detail=f"flight {flight_id}: the report cannot be made: {exc}"
+            ) from None
         services.reports[flight_id] = cached
     return cached
 

@@ -1,0 +1,199 @@
+"""Recorded flights through the API: MCAP download with HTTP Range, delete, unreadable files,
+and crash recovery of a `kill -9`-ed `voliro-gcs serve`.
+
+A real ground station (uvicorn in a thread, or the CLI in a subprocess) and the PX4-like UDP
+test peer (conftest.FakeVehicle).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from mcap.reader import make_reader
+from test_api_support import AUTH, TOKEN, GcsServer, free_tcp_port, make_settings
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{what} not within {timeout_s} s")
+
+
+def _status(c: httpx.Client, flight_id: str) -> str | None:
+    r = c.get(f"/api/flights/{flight_id}")
+    return str(r.json()["status"]) if r.status_code == 200 else None
+
+
+@pytest.fixture
+def gcs(gcs_port: int, tmp_path: Path) -> Iterator[GcsServer]:
+    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port)).start()
+    yield server
+    server.stop()
+
+
+def _record(c: httpx.Client, seconds: float) -> str:
+    r = c.post("/api/recording/start", headers=AUTH)
+    assert r.status_code == 200, r.text
+    flight_id = str(r.json()["flight_id"])
+    time.sleep(seconds)
+    assert c.post("/api/recording/stop", headers=AUTH).status_code == 200
+    _wait(lambda: _status(c, flight_id) == "complete", 10.0, "flight complete")
+    return flight_id
+
+
+def test_flights_api_mcap_download_ranges(gcs: GcsServer, fake_vehicle: Any) -> None:
+    gcs.wait_link("connected")
+    with gcs.client() as c:
+        flight_id = _record(c, 1.0)
+        url = f"/api/flights/{flight_id}/mcap"
+        whole = c.get(url)
+        assert whole.status_code == 200
+        assert whole.headers["accept-ranges"] == "bytes"
+        assert int(whole.headers["content-length"]) == len(whole.content)
+        data = whole.content
+        size = len(data)
+        assert data[:8] == MCAP_MAGIC and data[-8:] == MCAP_MAGIC
+        reader = make_reader(io.BytesIO(data))
+        assert sum(1 for _ in reader.iter_messages(topics=["/mavlink/raw"])) > 10
+        cases = {
+            "bytes=0-7": (0, 7),
+            "bytes=-8": (size - 8, size - 1),  # suffix: the last 8 bytes
+            "bytes=100-": (100, size - 1),  # open-ended
+            f"bytes=10-{size + 1000}": (10, size - 1),  # an end past the file is clipped
+        }
+        for header, (start, end) in cases.items():
+            r = c.get(url, headers={"Range": header})
+            assert r.status_code == 206, (header, r.status_code)
+            assert r.headers["content-range"] == f"bytes {start}-{end}/{size}", header
+            assert r.content == data[start : end + 1], header
+        for header in (f"bytes={size}-", "bytes=9-3", "bytes=-0", "bytes=-", "bytes=0-1,4-5",
+                       'bytes="0-1', "items=0-1"):  # fmt: skip
+            r = c.get(url, headers={"Range": header})
+            assert r.status_code == 416, (header, r.status_code)
+            assert r.headers["content-range"] == f"bytes */{size}", header
+            assert "Range" in r.json()["detail"], header  # JSON that names the problem
+
+
+def test_flights_api_delete_removes_file_row_and_report(gcs: GcsServer, fake_vehicle: Any) -> None:
+    gcs.wait_link("connected")
+    with gcs.client() as c:
+        flight_id = _record(c, 0.8)
+        path = gcs.services.catalog.path_of(flight_id)
+        assert c.get(f"/api/flights/{flight_id}/report").status_code == 200  # now cached
+        assert flight_id in gcs.services.reports
+        # A flight still being recorded is neither deleted nor reported.
+        recording = c.post("/api/recording/start", headers=AUTH).json()["flight_id"]
+        r = c.delete(f"/api/flights/{recording}", headers=AUTH)
+        assert r.status_code == 409 and "still recording" in r.json()["detail"]
+        assert c.get(f"/api/flights/{recording}/report").status_code == 409
+        assert c.post("/api/recording/stop", headers=AUTH).status_code == 200
+        # Without the token nothing happens.
+        assert c.delete(f"/api/flights/{flight_id}").status_code == 401
+        assert path.is_file() and _status(c, flight_id) == "complete"
+        r = c.delete(f"/api/flights/{flight_id}", headers=AUTH)
+        assert r.status_code == 204
+        assert not path.exists()
+        assert flight_id not in gcs.services.reports
+        assert c.get(f"/api/flights/{flight_id}").status_code == 404
+        assert c.get(f"/api/flights/{flight_id}/mcap").status_code == 404
+        assert c.get(f"/api/flights/{flight_id}/report").status_code == 404
+        assert c.delete(f"/api/flights/{flight_id}", headers=AUTH).status_code == 404
+        assert flight_id not in {f["id"] for f in c.get("/api/flights").json()}
+
+
+def test_flights_api_report_of_unreadable_file_is_422_naming_it(
+    gcs: GcsServer, fake_vehicle: Any
+) -> None:
+    gcs.wait_link("connected")
+    with gcs.client() as c:
+        flight_id = _record(c, 0.5)
+        path = gcs.services.catalog.path_of(flight_id)
+        path.write_bytes(b"not an mcap file at all")  # e.g. replaced on disk by hand
+        r = c.get(f"/api/flights/{flight_id}/report")
+        assert r.status_code == 422, r.text
+        assert flight_id in r.json()["detail"] and str(path.name) in r.json()["detail"]
+        assert c.get("/api/flights").status_code == 200  # the catalog is untouched
+
+
+def _serve(data_dir: Path, link_port: int, port: int) -> subprocess.Popen[str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")}
+    return subprocess.Popen(
+        [
+            sys.executable, "-m", "voliro_gcs.cli", "serve",
+            "--link", f"udpin://127.0.0.1:{link_port}", "--host", "127.0.0.1",
+            "--port", str(port), "--viser-port", str(free_tcp_port()),
+            "--data-dir", str(data_dir), "--token", TOKEN, "--log-level", "warning",
+        ],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def _health(base: str, timeout_s: float = 60.0) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            health: dict[str, Any] = httpx.get(f"{base}/api/health", timeout=2.0).json()
+            return health
+        except httpx.TransportError:
+            time.sleep(0.2)
+    raise AssertionError("voliro-gcs serve did not come up")
+
+
+@pytest.mark.slow
+def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
+    gcs_port: int, fake_vehicle: Any, tmp_path: Path
+) -> None:
+    """`kill -9` of `voliro-gcs serve` while recording; the next start finds the file,
+    rewrites it into a valid MCAP losing at most about 1 s, and lists it "recovered" with its
+    summary metrics."""
+    port = free_tcp_port()
+    base = f"http://127.0.0.1:{port}"
+    proc = _serve(tmp_path, gcs_port, port)
+    try:
+        _health(base)
+        _wait(lambda: _health(base)["link"]["state"] == "connected", 15.0, "link connected")
+        r = httpx.post(f"{base}/api/recording/start", headers=AUTH, timeout=5.0)
+        assert r.status_code == 200, r.text
+        flight_id = r.json()["flight_id"]
+        recorded_s = 3.0
+        time.sleep(recorded_s)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    proc = _serve(tmp_path, gcs_port, port)
+    try:
+        _health(base)
+        with httpx.Client(base_url=base, timeout=30.0) as c:
+            _wait(lambda: _status(c, flight_id) == "recovered", 30.0, "flight recovered")
+            flight = c.get(f"/api/flights/{flight_id}").json()
+            report = c.get(f"/api/flights/{flight_id}/report")
+            data = c.get(f"/api/flights/{flight_id}/mcap").content
+    finally:
+        proc.terminate()
+        _out, err = proc.communicate(timeout=20)
+    assert "Traceback" not in err, err
+    assert flight["duration_s"] is not None
+    assert recorded_s - 1.5 <= flight["duration_s"] <= recorded_s + 0.5, flight
+    assert flight["energy_j"] is not None
+    assert report.status_code == 200, report.text
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count > 100
