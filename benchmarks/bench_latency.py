@@ -11,7 +11,9 @@ monotonic clock, so "vehicle time" maps to wall time without offset.
 2. ``vehicle_to_scene``: a MavlinkLink feeding the VehicleScene (viser, its own 30 Hz update
    thread woken by each pose, at most 60 Hz and at least 30 Hz, as the app wires it) in this
    process; the scene's update hook takes (update applied and queued to the browsers -
-   vehicle time) per new vehicle time.
+   vehicle time) per new vehicle time. Also the rate the 3D view reaches a browser: a client of
+   viser's websocket protocol (as the web client connects) counts the update messages per
+   second while the vehicle streams (target >= 30 per s, the issue's figure).
 Baseline (same run): raw UDP round trip on loopback between two sockets, one-way = RTT / 2.
 
 Prints one JSON object per line.
@@ -32,17 +34,20 @@ import time
 from pathlib import Path
 from typing import Any
 
+import viser
 import websockets.sync.client as ws_client
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.scene import SceneInput, VehicleScene, scene_input_from_state
 from voliro_sim.model import VehicleModel
+from websockets.typing import Subprotocol
 
 mav: Any = DIALECT
 VEHICLE_RATE_HZ = 50.0
 MEASURE_S = 8.0
 SETTLE_S = 10.0
 TARGET_P99_MS = 20.0
+TARGET_SCENE_UPDATES_PER_S = 30.0
 POSE = "LOCAL_POSITION_NED"  # the app redraws the scene on this message (voliro_gcs.app)
 PX4_AUTOPILOT, MAV_TYPE_DODECAROTOR, CUSTOM_MODE_HOLD = 12, 29, (4 << 16) | (3 << 24)
 
@@ -230,21 +235,52 @@ async def measure_scene() -> dict[str, Any]:
     scene.on_update = on_update
     scene.start(lambda: scene_input_from_state(link.state.snapshot(time.monotonic())))
     vehicle = Vehicle(link_port).start()
+    browser_stamps: list[float] = []
+    measuring = threading.Event()
+    done = threading.Event()
+
+    def browser() -> None:
+        protocol = Subprotocol(f"viser-v{viser.__version__}")  # what the web client sends
+        url = scene.url().replace("http://", "ws://")
+        with ws_client.connect(url, open_timeout=10, subprotocols=[protocol]) as ws:
+            while not done.is_set():
+                try:
+                    ws.recv(timeout=0.5)
+                except TimeoutError:
+                    continue
+                if measuring.is_set():
+                    browser_stamps.append(time.monotonic())
+
+    reader = threading.Thread(target=browser, daemon=True)
     try:
         await link.wait_connected(30.0)
+        reader.start()
+        await asyncio.sleep(1.0)  # the browser's initial scene
         latencies.clear()
         seen.clear()
+        updates0 = scene.update_count
+        measuring.set()
+        t0 = time.monotonic()
         await asyncio.sleep(MEASURE_S)
+        measuring.clear()
+        measured_s = time.monotonic() - t0
+        updates = scene.update_count - updates0
     finally:
+        done.set()
         vehicle.stop()
         scene.stop()
         await link.stop()
+        reader.join(5.0)
     return {
         "p50_ms": statistics.median(latencies),
         "p99_ms": pct(latencies, 99),
         "max_ms": max(latencies),
         "samples": len(latencies),
         "scene_update_hz": scene.update_hz,
+        "scene_updates_per_s": updates / measured_s,
+        "browser_updates_per_s": len(browser_stamps) / measured_s,
+        "target_browser_updates_per_s": TARGET_SCENE_UPDATES_PER_S,
+        "meets_update_target": len(browser_stamps) / measured_s >= TARGET_SCENE_UPDATES_PER_S,
     }
 
 

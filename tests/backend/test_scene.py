@@ -125,6 +125,32 @@ def test_scene_update_moves_existing_nodes_creates_none(scene: VehicleScene) -> 
     assert h["ghost"].visible
 
 
+def test_scene_force_arrows_and_flown_trail_follow_the_vehicle(scene: VehicleScene) -> None:
+    from voliro_gcs.scene import view
+
+    inp = busy_input()
+    inp.force_desired_b_n = np.array([0.0, 0.0, MODEL.weight_n])
+    inp.force_achieved_b_n = np.array([5.0, 0.0, MODEL.weight_n])
+    scene.update(inp)
+    arrows = np.asarray(scene._h["force"].points)
+    np.testing.assert_allclose(arrows, scene.geometry.force_arrows_b(inp), atol=1e-6)
+    assert arrows[1, 1, 0] > 0.0 == arrows[0, 1, 0]  # the achieved one leans with its x force
+    inp.force_achieved_b_n = None  # not reported: a zero-length arrow, not an invented one
+    scene.update(inp)
+    np.testing.assert_allclose(np.asarray(scene._h["force"].points)[1], 0.0)
+    # The trail: one point per 1/TRAIL_HZ once the vehicle moved TRAIL_MIN_STEP_M.
+    scene.clear_trail()
+    for k in range(4):
+        inp.position_m = np.array([0.1 * k, 0.0, 1.5])
+        scene.update(inp)
+        time.sleep(1.0 / view.TRAIL_HZ + 0.02)
+    trail = scene._h["trail"]
+    assert trail.visible
+    points = np.asarray(trail.points)
+    assert points.shape[1:] == (2, 3) and points.shape[0] >= 2
+    np.testing.assert_allclose(points[-1, 1], [0.3, 0.0, 1.5], atol=1e-6)
+
+
 def test_scene_no_setpoint_hides_ghost(scene: VehicleScene) -> None:
     inp = busy_input()
     inp.setpoint_position_m = None
@@ -163,7 +189,7 @@ def test_scene_serves_web_client_and_several_browsers(scene: VehicleScene) -> No
     page = httpx.get(scene.url(), timeout=5.0)
     assert page.status_code == 200
     url = scene.url().replace("http://", "ws://")
-    received = [0, 0, 0]
+    stamps: list[list[float]] = [[], [], []]
 
     def browser(k: int) -> None:
         protocol = Subprotocol(f"viser-v{viser.__version__}")  # what the web client sends
@@ -172,20 +198,27 @@ def test_scene_serves_web_client_and_several_browsers(scene: VehicleScene) -> No
             while time.monotonic() < deadline:
                 try:
                     ws.recv(timeout=0.5)
-                    received[k] += 1
+                    stamps[k].append(time.monotonic())
                 except TimeoutError:
                     pass
 
     threads = [threading.Thread(target=browser, args=(k,)) for k in range(3)]
     for t in threads:
         t.start()
-    time.sleep(0.5)
-    for k in range(30):
+    time.sleep(0.5)  # each browser has its initial scene
+    t_updates = time.monotonic()
+    n_updates = 30
+    for k in range(n_updates):
         scene.update(busy_input(power_w=20.0 + k))
         time.sleep(0.02)
     for t in threads:
         t.join()
-    assert all(n > 0 for n in received), received  # each browser got the scene and updates
+    # Every browser got the scene on connecting and then (nearly) every update: viser sends
+    # each update as its own message (measured: 30 of 30 for each of 3 browsers).
+    initial = [sum(1 for t in s if t < t_updates) for s in stamps]
+    updates = [sum(1 for t in s if t >= t_updates) for s in stamps]
+    assert all(n >= 1 for n in initial), initial
+    assert all(n >= 0.8 * n_updates for n in updates), updates
 
 
 def test_scene_update_thread_follows_source(scene: VehicleScene) -> None:
