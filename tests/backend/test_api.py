@@ -155,6 +155,24 @@ def test_api_ws_telemetry_streams_vehicle_state_frames(gcs: GcsServer, vehicle: 
     assert {"position_m", "rotors", "arms", "executor", "not_reported"} <= frames[0].keys()
 
 
+@pytest.mark.parametrize("rate_hz", [5.0, 20.0])
+def test_api_ws_telemetry_frames_come_at_the_requested_rate(
+    gcs: GcsServer, vehicle: Any, rate_hz: float
+) -> None:
+    """One frame per 1/rate_hz (the peer sends at 50 Hz, faster than either rate)."""
+    url = gcs.url.replace("http://", "ws://") + f"/api/ws/telemetry?rate_hz={rate_hz:g}"
+    window_s = 2.0
+    with ws_client.connect(url, open_timeout=5) as ws:
+        ws.recv(timeout=5)
+        t0 = time.monotonic()
+        n = 0
+        while time.monotonic() - t0 < window_s:
+            ws.recv(timeout=5)
+            n += 1
+    # A functional rate check (not a speed goal): half or twice the rate would be a bug.
+    assert 0.7 * rate_hz * window_s <= n <= 1.3 * rate_hz * window_s + 1, n
+
+
 @pytest.mark.parametrize("rate", ["0", "500", "fast"])
 def test_api_ws_telemetry_bad_rate_closes_with_reason(gcs: GcsServer, rate: str) -> None:
     url = gcs.url.replace("http://", "ws://") + f"/api/ws/telemetry?rate_hz={rate}"
