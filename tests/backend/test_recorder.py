@@ -204,3 +204,58 @@ def test_recorder_numbers_roundtrip_float32_and_write_null_for_missing() -> None
     assert json.loads(f"[{_nums([0.25] * 40)}]") == [0.25] * 40  # beyond the cached formats
     assert json.loads(_xyz_json((1.0, math.nan, 3.0))) == {"x": 1.0, "y": None, "z": 3.0}
     assert json.loads(_xyzw_json((1.0, 0.0, 0.0, 0.0))) == {"x": 0, "y": 0, "z": 0, "w": 1}
+
+
+def test_recorder_non_finite_values_never_break_a_schema(catalog: Any, tmp_path: Path) -> None:
+    """A vehicle may send NaN (PX4 does for unknown fields). Topics with plain-number schemas
+    (the Foxglove ones, twist, wrench) skip such a record, nullable ones write null, and the
+    raw channel keeps every message: every typed record validates against its schema."""
+    import math
+
+    from voliro_gcs.link.decoder import FrameDecoder
+    from voliro_gcs.state import VehicleStateTracker
+
+    nan = math.nan
+    enc = make_mav(None, 1, 1)
+    tilt = [0.1] * 12
+    good_pose = [
+        enc.attitude_quaternion_encode(10, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        enc.local_position_ned_encode(10, 1.0, 2.0, -1.5, 0.0, 0.0, 0.0),
+    ]
+    bad = [
+        enc.local_position_ned_encode(20, nan, 2.0, -1.5, 0.0, 0.0, 0.0),
+        enc.attitude_quaternion_encode(30, nan, 0.0, 0.0, 0.0, nan, 0.0, 0.0),
+        enc.local_position_ned_encode(30, 1.0, 2.0, -1.5, nan, 0.0, 0.0),
+        enc.position_target_local_ned_encode(
+            40, 1, 0b110111111000, nan, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+        ),
+        enc.debug_float_array_encode(50_000, b"TILT", 1, [nan] + tilt[1:] + [0.0] * 46),
+        enc.debug_float_array_encode(50_000, b"WRENCH", 2, [nan] + [0.0] * 57),
+        enc.battery_status_encode(0, 0, 0, 2500, [24000] + [65535] * 9, -1, -1, -1, -1),
+    ]
+    tracker = VehicleStateTracker(MODEL)
+    recorder = FlightRecorder(tmp_path / "flights", catalog, MODEL, compute_summary=False)
+    recorder.tracker = tracker
+    flight_id = recorder.start()
+    decode = FrameDecoder(make_mav(None, 255, 190)).decode
+    fed = 0
+    for msg in good_pose + bad:
+        for m in decode(bytes(msg.pack(enc))):
+            tracker.apply(m)
+            recorder.on_message(m, time.monotonic_ns())
+            fed += 1
+    recorder.stop()
+    _summary, messages, _meta = _read(catalog.path_of(flight_id))
+    topics: Counter[str] = Counter()
+    for schema, channel, message in messages:
+        topics[channel.topic] += 1
+        if channel.topic != "/mavlink/raw":
+            record = json.loads(message.data)
+            jsonschema.Draft202012Validator(json.loads(schema.data)).validate(record)
+    assert topics["/mavlink/raw"] == fed
+    assert topics["/vehicle/pose"] == 1  # only the finite one of three
+    assert topics["/vehicle/twist"] == 1
+    assert topics["/vehicle/wrench"] == 0
+    assert topics["/vehicle/tilt"] == 1  # nullable: written, with null for the NaN
+    tilt_record = next(json.loads(m.data) for _, c, m in messages if c.topic == "/vehicle/tilt")
+    assert tilt_record["meas_rad"][0] is None and tilt_record["meas_rad"][1] == pytest.approx(0.1)

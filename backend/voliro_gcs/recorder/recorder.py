@@ -79,6 +79,9 @@ _isfinite = math.isfinite
 # string is 3x faster than repr's shortest-double digits, the receive path's largest cost.
 _NUM = "%.9g"
 _NUMS_FORMATS = {k: ",".join([_NUM] * k) for k in range(1, 33)}
+# Topics whose schema has plain numbers (the Foxglove ones, twist, wrench) skip a record with
+# a non-finite value rather than write null (viewers would reject it); /mavlink/raw keeps it.
+_NULL = "null"
 _XYZ_FORMAT = '{"x":%s,"y":%s,"z":%s}'
 _XYZW_FORMAT = '{"x":%s,"y":%s,"z":%s,"w":%s}'
 
@@ -483,9 +486,12 @@ class FlightRecorder:
         t_us = int(msg.time_usec)
         sec, usec = divmod(t_us, 1_000_000)
         truth_stamp = f'{{"sec":{sec},"nsec":{usec * 1000}}}'
+        pose = _pose_json(p, q)
+        if _NULL in pose:
+            return
         w.write_bytes(
             schemas.TOPIC_POSE_TRUTH,
-            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{_pose_json(p, q)},'
+            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{pose},'
             f'"position_timestamp":{truth_stamp},"orientation_timestamp":{truth_stamp}}}',
             t_ns,
             pub_ns,
@@ -503,6 +509,8 @@ class FlightRecorder:
         att_ms = times[_ATT] if tr._have_attitude_quaternion else times[_ATT_EULER]
         stamp = _stamp_json(pub_ns)
         pj, qj = _xyz_json(p), _xyzw_json(q)
+        if _NULL in pj or _NULL in qj:
+            return
         w.write_bytes(
             schemas.TOPIC_POSE,
             f'{{"timestamp":{stamp},"frame_id":"world","pose":{{"position":{pj},"orientation":{qj}}},'
@@ -511,11 +519,12 @@ class FlightRecorder:
             pub_ns,
         )
         v, omega = tr.velocity_m_s, tr.angular_velocity_rad_s
-        if v is not None and omega is not None:
+        vj, wj = ("null", "") if v is None or omega is None else (_nums(v), _nums(omega))
+        if _NULL not in vj and _NULL not in wj:
             w.write_bytes(
                 schemas.TOPIC_TWIST,
-                f'{{"timestamp":{stamp},"velocity_m_s":[{_nums(v)}],'
-                f'"angular_velocity_rad_s":[{_nums(omega)}]}}',
+                f'{{"timestamp":{stamp},"velocity_m_s":[{vj}],'
+                f'"angular_velocity_rad_s":[{wj}]}}',
                 t_ns,
                 pub_ns,
             )
@@ -544,11 +553,14 @@ class FlightRecorder:
             return
         self._arm_tf_tilt = list(tilt)
         self._arm_tf_time_ns = t_ns
+        rotations = self._arm_rotations(tilt)
+        if any(_NULL in r for r in rotations):
+            return
         stamp = _stamp_json(pub_ns)
         arms = ",".join(
             f'{{"timestamp":{stamp},"parent_frame_id":"body","child_frame_id":"arm_{i + 1}",'
             f'"translation":{self._arm_translations[i]},"rotation":{rotation}}}'
-            for i, rotation in enumerate(self._arm_rotations(tilt))
+            for i, rotation in enumerate(rotations)
         )
         w.write_bytes(schemas.TOPIC_TF, f'{{"transforms":[{arms}]}}', t_ns, pub_ns)
 
@@ -571,9 +583,12 @@ class FlightRecorder:
         if p is None or q is None:
             return
         times = self._component_ms
+        pose = _pose_json(p, q)
+        if _NULL in pose:
+            return
         w.write_bytes(
             schemas.TOPIC_SETPOINT,
-            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{_pose_json(p, q)},'
+            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{pose},'
             f"{_component_times_json(times[_SP_POS], times[_SP_ATT])}}}",
             t_ns,
             pub_ns,
@@ -586,11 +601,14 @@ class FlightRecorder:
             self._arm_transforms(w, t_ns, pub_ns)
         elif msg.name == "WRENCH":
             des, ach = tr.wrench_desired_b, tr.wrench_achieved_b
-            if des is not None and ach is not None:
+            if des is None or ach is None:
+                return
+            dj, aj = _nums(des), _nums(ach)
+            if _NULL not in dj and _NULL not in aj:
                 w.write_bytes(
                     schemas.TOPIC_WRENCH,
-                    f'{{"timestamp":{_stamp_json(pub_ns)},"desired_b":[{_nums(des)}],'
-                    f'"achieved_b":[{_nums(ach)}]}}',
+                    f'{{"timestamp":{_stamp_json(pub_ns)},"desired_b":[{dj}],'
+                    f'"achieved_b":[{aj}]}}',
                     t_ns,
                     pub_ns,
                 )
