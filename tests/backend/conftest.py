@@ -71,6 +71,7 @@ class FakeVehicle:
         system_id: int = 1,
         log_sizes: tuple[int, ...] = (1000,),
         drop_log_chunks: frozenset[int] = frozenset(),
+        log_chunk_period_s: float = 0.0,
     ) -> None:
         self.gcs = ("127.0.0.1", gcs_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -92,6 +93,7 @@ class FakeVehicle:
             i: bytes((i * 7 + k) % 251 for k in range(size)) for i, size in enumerate(log_sizes)
         }
         self.drop_log_chunks = set(drop_log_chunks)  # chunk indices dropped once
+        self.log_chunk_period_s = log_chunk_period_s  # > 0: LOG_DATA paced like a slow radio
         self.t0 = time.monotonic()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -263,6 +265,8 @@ class FakeVehicle:
                         m.id, ofs, len(part), part + bytes(90 - len(part))
                     )
                 )
+                if self.log_chunk_period_s > 0.0:
+                    time.sleep(self.log_chunk_period_s)
 
     def _param_value(self, name: str, index: int) -> None:
         value, ptype = self.params.values[name]

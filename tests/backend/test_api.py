@@ -376,6 +376,27 @@ def test_api_vehicle_log_download_with_progress(client: httpx.Client, vehicle: A
     assert body == vehicle.log_data[0]
 
 
+def test_api_vehicle_log_download_reports_progress_while_it_runs(
+    client: httpx.Client, vehicle_factory: Callable[..., Any], gcs: GcsServer
+) -> None:
+    size = 90 * 120  # 120 LOG_DATA chunks, paced at 5 ms: about 0.6 s of transfer
+    peer = vehicle_factory(log_sizes=(size,), log_chunk_period_s=0.005)
+    gcs.wait_link("connected")
+    assert client.post("/api/vehicle/logs/0/download", headers=AUTH).status_code == 200
+    seen: list[int] = []
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:
+        status = client.get("/api/vehicle/logs/0/download").json()
+        seen.append(status["received_bytes"])
+        if status["state"] != "running":
+            break
+        time.sleep(0.02)
+    assert status["state"] == "done" and seen[-1] == size
+    assert any(0 < n < size for n in seen), seen  # progress, not only the end
+    assert seen == sorted(seen)
+    assert client.get("/api/vehicle/logs/0/file").content == peer.log_data[0]
+
+
 def test_api_vehicle_log_unknown_404(client: httpx.Client, vehicle: Any) -> None:
     assert client.post("/api/vehicle/logs/7/download", headers=AUTH).status_code == 404
     assert client.get("/api/vehicle/logs/7/file").status_code == 404
