@@ -8,6 +8,7 @@ test_e2e_sim.py.
 from __future__ import annotations
 
 import asyncio
+import time
 
 import numpy as np
 import pytest
@@ -29,6 +30,7 @@ class RecordingPort:
 
     def __init__(self, refuse_offboard: str | None = None) -> None:
         self.setpoints: list[Setpoint] = []
+        self.sent_at_s: list[float] = []  # monotonic time of each setpoint
         self.modes: list[str] = []
         self.connected = True
         self.offboard = False
@@ -39,6 +41,7 @@ class RecordingPort:
 
     def send_setpoint(self, setpoint: Setpoint) -> None:
         self.setpoints.append(setpoint)
+        self.sent_at_s.append(time.monotonic())
         if self.lose_link_after is not None and len(self.setpoints) >= self.lose_link_after:
             self.connected = False
 
@@ -93,6 +96,21 @@ async def test_executor_full_trajectory_streams_then_offboard_then_hold_done() -
     vz = [sp.velocity_m_s[2] for sp in port.setpoints]
     assert max(vz) > 0.2
     assert executor.setpoints_sent == len(port.setpoints)
+
+
+@pytest.mark.parametrize("rate_hz", [50.0, 250.0])
+async def test_executor_streams_at_its_rate(rate_hz: float) -> None:
+    """One setpoint per 1/rate_hz (the issue: 50 Hz or more), paced on absolute deadlines."""
+    port = RecordingPort()
+    executor = TrajectoryExecutor(port, rate_hz=rate_hz, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    await wait_done(executor)
+    gaps = np.diff(port.sent_at_s)
+    # A functional check, not a speed goal: the median gap is the period, and the count over
+    # the whole stream matches the rate (no drift from sleeping a period after each send).
+    assert float(np.median(gaps)) == pytest.approx(1.0 / rate_hz, rel=0.25)
+    span_s = port.sent_at_s[-1] - port.sent_at_s[0]
+    assert len(port.sent_at_s) == pytest.approx(span_s * rate_hz, rel=0.1)
 
 
 async def test_executor_setpoints_equal_trajectory_samples_at_their_time() -> None:
