@@ -8,6 +8,7 @@ test peer (conftest.FakeVehicle).
 from __future__ import annotations
 
 import io
+import json
 import os
 import signal
 import subprocess
@@ -128,6 +129,25 @@ def test_flights_api_report_of_unreadable_file_is_422_naming_it(
         assert r.status_code == 422, r.text
         assert flight_id in r.json()["detail"] and str(path.name) in r.json()["detail"]
         assert c.get("/api/flights").status_code == 200  # the catalog is untouched
+
+
+def test_flights_api_report_equals_the_cli_report(gcs: GcsServer, fake_vehicle: Any) -> None:
+    """`voliro-gcs report FLIGHT.mcap --json` prints the report the API serves."""
+    gcs.wait_link("connected")
+    with gcs.client() as c:
+        flight_id = _record(c, 1.0)
+        api = c.get(f"/api/flights/{flight_id}/report")
+    assert api.status_code == 200
+    path = gcs.services.catalog.path_of(flight_id)
+    code = "import sys; from voliro_gcs.cli import main; sys.exit(main(sys.argv[1:]))"
+    out = subprocess.run(
+        [sys.executable, "-c", code, "report", str(path), "--json"],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    cli = json.loads(out.stdout)
+    assert cli == api.json()
+    assert cli["metrics"]["energy_j"] is not None  # a report with content, not two empty ones
 
 
 def _serve(data_dir: Path, link_port: int, port: int) -> subprocess.Popen[str]:

@@ -70,7 +70,11 @@ def test_report_cli_text_singularity_kinds_match_json(recording: Path) -> None:
 
 def test_report_cli_progress_bar_on_large_files(recording: Path) -> None:
     out = _cli(str(recording), "--progress-above-mb", "0")
-    assert out.returncode == 0 and "%" in out.stderr
+    assert out.returncode == 0, out.stderr
+    # tqdm's bar, named by the file, run to the end
+    assert recording.name in out.stderr and "100%" in out.stderr, out.stderr
+    quiet = _cli(str(recording))  # small file under the default threshold: no bar
+    assert quiet.returncode == 0 and "%" not in quiet.stderr, quiet.stderr
 
 
 def test_report_cli_missing_file_is_a_clear_error(tmp_path: Path) -> None:
