@@ -33,7 +33,8 @@ POSE_MESSAGE = "LOCAL_POSITION_NED"  # the scene redraws when the vehicle's pose
 
 
 def _build_services(settings: Settings, token: str, model: VehicleModel) -> Services:
-    catalog = FlightCatalog(settings.resolved_database_url)  # opens the database
+    # opens the database; paths inside the data directory are stored relative to it
+    catalog = FlightCatalog(settings.resolved_database_url, root=settings.data_dir)
     link = MavlinkLink(settings.link, model)
     recorder = FlightRecorder(settings.flights_dir, catalog, model)
     store = TrajectoryStore(settings.trajectories_dir, model)

@@ -91,3 +91,43 @@ def test_catalog_in_memory_url_works(tmp_path: Path) -> None:
     cat.add("f1", tmp_path / "x.mcap", T0)
     assert cat.get("f1") is not None
     cat.close()
+
+
+def test_catalog_paths_inside_its_root_survive_moving_the_data_directory(tmp_path: Path) -> None:
+    old = tmp_path / "old" / "data"
+    (old / "flights").mkdir(parents=True)
+    outside = tmp_path / "elsewhere.mcap"
+    outside.write_bytes(b"x")
+    cat = FlightCatalog(f"sqlite:///{old / 'catalog.sqlite'}", root=old)
+    (old / "flights" / "f1.mcap").write_bytes(b"one")
+    (old / "flights" / "f2.mcap").write_bytes(b"two")
+    cat.add("f1", old / "flights" / "f1.mcap", T0)
+    cat.add("f2", old / "flights" / "f2.mcap", T0)
+    cat.add("out", outside, T0)  # outside the root: kept absolute
+    for fid in ("f1", "f2", "out"):
+        cat.update(fid, status="complete")
+    cat.close()
+    new = tmp_path / "new" / "data"
+    new.parent.mkdir()
+    old.rename(new)  # a restore or a new mount point
+    moved = FlightCatalog(f"sqlite:///{new / 'catalog.sqlite'}", root=new)
+    try:
+        assert moved.path_of("f1") == new.resolve() / "flights" / "f1.mcap"
+        assert moved.path_of("f1").read_bytes() == b"one"
+        assert moved.path_of("out") == outside.resolve()
+        assert moved.known_paths() == {
+            new.resolve() / "flights" / "f1.mcap",
+            new.resolve() / "flights" / "f2.mcap",
+            outside.resolve(),
+        }
+        moved.delete("f2")  # the file at its new place goes with the row
+        assert not (new / "flights" / "f2.mcap").exists() and moved.get("f2") is None
+    finally:
+        moved.close()
+    # Without a root a relative row cannot be placed: a clear error, not a wrong path.
+    rootless = FlightCatalog(f"sqlite:///{new / 'catalog.sqlite'}")
+    try:
+        with pytest.raises(ValueError, match="relative"):
+            rootless.path_of("f1")
+    finally:
+        rootless.close()

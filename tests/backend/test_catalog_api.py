@@ -99,7 +99,7 @@ def test_catalog_api_manual_recording_running_at_shutdown_is_finalised(
             time.sleep(1.0)
     finally:
         server.stop()  # still recording
-    catalog = FlightCatalog(settings.resolved_database_url)
+    catalog = FlightCatalog(settings.resolved_database_url, root=settings.data_dir)
     try:
         flight = catalog.get(flight_id)
         path = catalog.path_of(flight_id)

@@ -4,6 +4,10 @@ SQLite in the data directory by default; any SQLAlchemy URL (PostgreSQL for a sh
 deployment) works. One row per MCAP file; the API's FlightSummary (docs/api.md) is the public
 view of a row. Every change is one transaction; ``delete`` removes the file and the row
 together or neither.
+
+Paths: with a ``root`` (the ground station's data directory) a file inside it is stored
+relative to it, so a data directory moved or restored elsewhere keeps working; other files,
+and rows written before, hold absolute paths.
 """
 
 from __future__ import annotations
@@ -97,10 +101,25 @@ def _to_summary(row: FlightRow) -> FlightSummary:
 class FlightCatalog:
     """Add, update, list, get and delete flights. Thread-safe: one session per call."""
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, root: str | Path | None = None) -> None:
         self.url = url
+        self.root = Path(root).resolve() if root is not None else None
         self._engine: Engine = _make_engine(url)
         Base.metadata.create_all(self._engine)
+
+    def _stored(self, path: str | Path) -> str:
+        full = Path(path).resolve()
+        if self.root is not None and full.is_relative_to(self.root):
+            return full.relative_to(self.root).as_posix()
+        return str(full)
+
+    def _full(self, stored: str) -> Path:
+        path = Path(stored)
+        if path.is_absolute():
+            return path
+        if self.root is None:
+            raise ValueError(f"catalog path {stored!r} is relative, but the catalog has no root")
+        return self.root / path
 
     def close(self) -> None:
         self._engine.dispose()
@@ -114,7 +133,7 @@ class FlightCatalog:
         self, flight_id: str, path: str | Path, started_at: dt.datetime, **fields: Any
     ) -> FlightSummary:
         _check_fields(fields)
-        row = FlightRow(id=flight_id, path=str(Path(path).resolve()), started_at=started_at)
+        row = FlightRow(id=flight_id, path=self._stored(path), started_at=started_at)
         row.status = "recording"
         row.size_bytes = 0
         for key, value in fields.items():
@@ -146,7 +165,7 @@ class FlightCatalog:
             row = s.get(FlightRow, flight_id)
             if row is None:
                 raise FlightNotFoundError(flight_id)
-            return Path(row.path)
+            return self._full(row.path)
 
     def list(self, status: str | None = None) -> list[FlightSummary]:
         """All flights, newest first (optionally only those with ``status``)."""
@@ -158,7 +177,7 @@ class FlightCatalog:
 
     def known_paths(self) -> set[Path]:
         with self._session() as s:
-            return {Path(p) for p in s.scalars(select(FlightRow.path))}
+            return {self._full(p).resolve() for p in s.scalars(select(FlightRow.path))}
 
     def delete(self, flight_id: str) -> None:
         """Remove the flight's row and its file, both or neither.
@@ -174,7 +193,7 @@ class FlightCatalog:
                     raise FlightNotFoundError(flight_id)
                 if row.status == "recording":
                     raise ValueError(f"flight {flight_id!r} is still being recorded; stop it first")
-                path = Path(row.path)
+                path = self._full(row.path)
                 if path.exists():
                     aside = path.with_name(path.name + ".deleting")
                     os.replace(path, aside)
