@@ -6,26 +6,17 @@ A real ground station (uvicorn) and the PX4-like UDP test peer (conftest.FakeVeh
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-from test_api_support import AUTH, GcsServer, make_settings
+from test_api_support import AUTH, GcsServer, make_settings, wait_until
 
 SUMMARY_METRICS = (
     "duration_s", "energy_j", "pos_err_max_m", "att_err_max_deg", "eta_p_mean", "eta_f_mean",
 )  # fmt: skip
-
-
-def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"{what} not within {timeout_s} s")
 
 
 @pytest.fixture
@@ -46,13 +37,13 @@ def test_catalog_api_flight_list_has_summary_metrics_after_disarm(
     gcs.wait_link("connected")
     with gcs.client() as c:
         assert c.post("/api/commands/arm", headers=AUTH).status_code == 200
-        _wait(lambda: c.get("/api/recording").json()["recording"], 5.0, "recording on arm")
+        wait_until(lambda: c.get("/api/recording").json()["recording"], 5.0, "recording on arm")
         flight_id = c.get("/api/recording").json()["flight_id"]
         time.sleep(1.5)
         assert c.post("/api/commands/disarm", headers=AUTH).status_code == 200
-        _wait(lambda: not c.get("/api/recording").json()["recording"], 5.0, "stop on disarm")
+        wait_until(lambda: not c.get("/api/recording").json()["recording"], 5.0, "stop on disarm")
         # The summary is computed off the receive thread; the flight turns "complete" with it.
-        _wait(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
+        wait_until(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
         flight = _flight(c, flight_id)
         report = c.get(f"/api/flights/{flight_id}/report").json()
     assert flight["status"] == "complete"
@@ -76,7 +67,7 @@ def test_catalog_api_manual_recording_listed_with_summary_after_stop(
         time.sleep(1.0)
         r = c.post("/api/recording/stop", headers=AUTH)
         assert r.status_code == 200 and r.json()["recording"] is False
-        _wait(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
+        wait_until(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
         flight = _flight(c, flight_id)
     assert flight["status"] == "complete"
     assert flight["duration_s"] is not None and 0.5 < flight["duration_s"] < 5.0

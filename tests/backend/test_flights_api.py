@@ -14,25 +14,23 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 from mcap.reader import make_reader
-from test_api_support import AUTH, TOKEN, GcsServer, free_tcp_port, make_settings
+from test_api_support import (
+    AUTH,
+    TOKEN,
+    GcsServer,
+    free_tcp_port,
+    make_settings,
+    wait_until,
+)
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
-
-
-def _wait(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"{what} not within {timeout_s} s")
 
 
 def _status(c: httpx.Client, flight_id: str) -> str | None:
@@ -53,7 +51,7 @@ def _record(c: httpx.Client, seconds: float) -> str:
     flight_id = str(r.json()["flight_id"])
     time.sleep(seconds)
     assert c.post("/api/recording/stop", headers=AUTH).status_code == 200
-    _wait(lambda: _status(c, flight_id) == "complete", 10.0, "flight complete")
+    wait_until(lambda: _status(c, flight_id) == "complete", 10.0, "flight complete")
     return flight_id
 
 
@@ -186,7 +184,7 @@ def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
     proc = _serve(tmp_path, gcs_port, port)
     try:
         _health(base)
-        _wait(lambda: _health(base)["link"]["state"] == "connected", 15.0, "link connected")
+        wait_until(lambda: _health(base)["link"]["state"] == "connected", 15.0, "link connected")
         r = httpx.post(f"{base}/api/recording/start", headers=AUTH, timeout=5.0)
         assert r.status_code == 200, r.text
         flight_id = r.json()["flight_id"]
@@ -202,7 +200,7 @@ def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
     try:
         _health(base)
         with httpx.Client(base_url=base, timeout=30.0) as c:
-            _wait(lambda: _status(c, flight_id) == "recovered", 30.0, "flight recovered")
+            wait_until(lambda: _status(c, flight_id) == "recovered", 30.0, "flight recovered")
             flight = c.get(f"/api/flights/{flight_id}").json()
             report = c.get(f"/api/flights/{flight_id}/report")
             data = c.get(f"/api/flights/{flight_id}/mcap").content

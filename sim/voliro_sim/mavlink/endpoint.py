@@ -40,6 +40,7 @@ from voliro_sim.mavlink.offboard import (
     max_angular_acceleration_rad_s2,
 )
 from voliro_sim.mavlink.onboard_log import FlightLogger, LogEntry, LogStore
+from voliro_sim.types import Setpoint
 
 # MAVLink 2 param_id length and STATUSTEXT text length.
 PARAM_ID_LEN = 16
@@ -527,24 +528,19 @@ class MavlinkEndpoint:
 
     # ------------------------------------------------------------------ offboard
     def _on_position_target(self, ls: _LinkState, msg: Any, addr: Address) -> None:
-        if not self._for_us(msg):
-            return
-        snap = self.sim.snapshot()
-        arrived_s = self._arrival_sim_time(snap.time_s)
-        try:
-            sp = self._offboard.position_target(msg, snap.estimate, snap.setpoint, arrived_s)
-        except SetpointError as exc:
-            self._status(mavlink.MAV_SEVERITY_WARNING, str(exc))
-            return
-        self.sim.set_offboard_setpoint(sp, arrived_s)
+        self._on_target(msg, self._offboard.position_target)
 
     def _on_attitude_target(self, ls: _LinkState, msg: Any, addr: Address) -> None:
+        self._on_target(msg, self._offboard.attitude_target)
+
+    def _on_target(self, msg: Any, assemble: Callable[..., Setpoint]) -> None:
+        """A SET_*_TARGET: combined into the 6-DOF setpoint for its arrival time."""
         if not self._for_us(msg):
             return
         snap = self.sim.snapshot()
         arrived_s = self._arrival_sim_time(snap.time_s)
         try:
-            sp = self._offboard.attitude_target(msg, snap.estimate, snap.setpoint, arrived_s)
+            sp = assemble(msg, snap.estimate, snap.setpoint, arrived_s)
         except SetpointError as exc:
             self._status(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return
