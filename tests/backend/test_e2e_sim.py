@@ -13,6 +13,7 @@ clock, so any other speed would fly the trajectory slower or faster than `voliro
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -265,9 +266,40 @@ def aligned_tracking_errors(mcap_path: Path) -> dict[str, float]:
     }
 
 
+@contextlib.contextmanager
+def gil_contention(threads: int) -> Iterator[None]:
+    """``threads`` pure-Python busy loops in this process, where the ground station (and so
+    its executor thread) runs: each wants the GIL all the time, as a report computed or a
+    busy WebSocket would. A `make test` run once had the executor starved like this."""
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            sum(range(20_000))
+
+    workers = [threading.Thread(target=spin, daemon=True) for _ in range(threads)]
+    for w in workers:
+        w.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        for w in workers:
+            w.join(5.0)
+
+
+# The second flight repeats the first with two GIL-hungry threads next to the executor:
+# without the setpoints' sample-time stamps (and the vehicle dating them by the stamp) it
+# tracked at 1.4-3.3 deg max (fly 0.77); measured with them: within 4-7 % of fly.
+@pytest.mark.parametrize("busy_threads", [0, 2], ids=["idle", "gil-contention"])
 def test_e2e_sim_flight_recorded_and_report_matches_fly(
-    stack: tuple[GcsServer, Sim], tmp_path: Path
+    stack: tuple[GcsServer, Sim], tmp_path: Path, busy_threads: int
 ) -> None:
+    with gil_contention(busy_threads):
+        _fly_record_and_compare(stack, tmp_path)
+
+
+def _fly_record_and_compare(stack: tuple[GcsServer, Sim], tmp_path: Path) -> None:
     from mcap.reader import make_reader
     from voliro_gcs.recorder import schemas
 

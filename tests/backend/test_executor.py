@@ -8,7 +8,6 @@ test_e2e_sim.py.
 from __future__ import annotations
 
 import asyncio
-import time
 
 import numpy as np
 import pytest
@@ -39,9 +38,9 @@ class RecordingPort:
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.lose_link_after: int | None = None
 
-    def send_setpoint(self, setpoint: Setpoint) -> None:
+    def send_setpoint(self, setpoint: Setpoint, sampled_at_s: float) -> None:
         self.setpoints.append(setpoint)
-        self.sent_at_s.append(time.monotonic())
+        self.sent_at_s.append(sampled_at_s)
         if self.lose_link_after is not None and len(self.setpoints) >= self.lose_link_after:
             self.connected = False
 

@@ -211,3 +211,30 @@ def test_runner_maps_wall_time_to_its_schedule() -> None:
     assert mapped == pytest.approx(runner._sim0 + 0.1)
     assert Runner(sim, speed=None).sim_time_at(time.perf_counter()) is None
     assert math.isfinite(mapped)
+
+
+def test_sender_clock_dates_a_delayed_setpoint_by_its_stamp() -> None:
+    """The least delayed message sets the offset; a setpoint that waited in the sender is
+    dated when it was sampled, not when it came."""
+    from voliro_sim.mavlink.offboard import SenderClock
+
+    clock = SenderClock(window_s=1.0, max_lag_s=0.1)
+    latency_s = 0.0004  # loopback
+    offset_s = 100.0  # our clock minus the sender's
+    for k in range(50):  # a regular stream, stamped at 4 ms
+        stamp_ms = 1000 + 4 * k
+        arrival = stamp_ms * 1e-3 + offset_s + latency_s + (0.002 if k % 7 == 3 else 0.0)
+        valid = clock.valid_at(stamp_ms, arrival)
+        assert valid <= arrival
+    # One that waited 30 ms in its sender (a thread waiting for the GIL)
+    stamp_ms = 1000 + 4 * 50
+    valid = clock.valid_at(stamp_ms, stamp_ms * 1e-3 + offset_s + latency_s + 0.030)
+    assert valid == pytest.approx(stamp_ms * 1e-3 + offset_s + latency_s, abs=1e-9)
+    # Never more than max_lag_s before the arrival
+    stamp_ms += 4
+    arrival = stamp_ms * 1e-3 + offset_s + 0.5
+    assert clock.valid_at(stamp_ms, arrival) == pytest.approx(arrival - 0.1)
+    # No stamp (0) or a stamp going back (the sender restarted): dated by the arrival
+    assert clock.valid_at(0, 123.0) == 123.0
+    assert clock.valid_at(5000, 200.0) == 200.0  # silent longer than the window: starts anew
+    assert clock.valid_at(10, 200.004) == 200.004  # back in time: history dropped

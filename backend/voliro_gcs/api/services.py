@@ -235,8 +235,8 @@ class LinkPort:
     def __init__(self, services: Services) -> None:
         self.services = services
 
-    def send_setpoint(self, setpoint: Setpoint) -> None:
-        self.services.link.send_setpoint_6dof(setpoint)
+    def send_setpoint(self, setpoint: Setpoint, sampled_at_s: float) -> None:
+        self.services.link.send_setpoint_6dof(setpoint, sampled_at_s)
 
     def link_connected(self) -> bool:
         return bool(self.services.link.link_state == "connected")

@@ -472,6 +472,21 @@ class MavlinkLink:
         with self._send_lock:
             self._mav.send(msg)
 
+    def send_together(self, msgs: list[Any]) -> None:
+        """Send messages in one write (one UDP datagram), so they leave and arrive together:
+        a thread preempted between two sends would otherwise split them by its wait."""
+        if self._mav is None:
+            raise LinkError("link not started")
+        with self._send_lock:
+            mav = self._mav
+            buf = bytearray()
+            for msg in msgs:
+                buf += msg.pack(mav)
+                mav.seq = (mav.seq + 1) % 256
+            mav.file.write(bytes(buf))
+            mav.total_packets_sent += len(msgs)
+            mav.total_bytes_sent += len(buf)
+
     def _send_heartbeat(self) -> None:
         with contextlib.suppress(OSError, AttributeError, TypeError):
             self.send(
@@ -650,27 +665,28 @@ class MavlinkLink:
         return results
 
     # ------------------------------------------------------------------ setpoints
-    def send_setpoint_6dof(self, setpoint: Setpoint) -> None:
+    def send_setpoint_6dof(self, setpoint: Setpoint, sampled_at_s: float | None = None) -> None:
         """One 6-DOF offboard setpoint: SET_POSITION_TARGET_LOCAL_NED (position, velocity,
         acceleration, NED) + SET_ATTITUDE_TARGET (attitude FRD->NED, body rates FRD)."""
         sysid, compid = self._target()
-        t_ms = int((time.monotonic() - self._start_monotonic_s) * 1000.0) & 0xFFFFFFFF
+        # time_boot_ms: our monotonic clock (ms since the link started) when it was sampled
+        at_s = time.monotonic() if sampled_at_s is None else sampled_at_s
+        t_ms = int((at_s - self._start_monotonic_s) * 1000.0) & 0xFFFFFFFF
         p = frames.enu_to_ned(setpoint.position_m)
         v = frames.enu_to_ned(setpoint.velocity_m_s)
         a = frames.enu_to_ned(setpoint.acceleration_m_s2)
         q = frames.quat_enu_flu_to_ned_frd(setpoint.quat_wxyz)
         w = frames.flu_to_frd(setpoint.angular_velocity_rad_s)
-        self.send(
+        # Both parts in one datagram, stamped with one time (the vehicle may date them by it).
+        self.send_together([
             mavlink.MAVLink_set_position_target_local_ned_message(
                 t_ms, sysid, compid, MAV_FRAME_LOCAL_NED, POSITION_TARGET_TYPEMASK_YAW_IGNORES,
                 *p, *v, *a, 0.0, 0.0,
-            )
-        )  # fmt: skip
-        self.send(
+            ),
             mavlink.MAVLink_set_attitude_target_message(
                 t_ms, sysid, compid, ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, list(q), *w, 0.0
-            )
-        )
+            ),
+        ])  # fmt: skip
 
     # ------------------------------------------------------------------ parameters
     def _decode_param(self, m: Any) -> ParamValue:

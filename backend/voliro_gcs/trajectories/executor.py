@@ -57,7 +57,7 @@ class ModeResult:
 class VehiclePort(Protocol):
     """What the executor needs from the vehicle link (adapted from MavlinkLink in app.py)."""
 
-    def send_setpoint(self, setpoint: Setpoint) -> None: ...
+    def send_setpoint(self, setpoint: Setpoint, sampled_at_s: float) -> None: ...
     def link_connected(self) -> bool: ...
     def in_offboard(self) -> bool: ...
     def pose(self) -> tuple[np.ndarray, np.ndarray] | None: ...  # position_m, quat_wxyz
@@ -179,12 +179,15 @@ class TrajectoryExecutor:
         start = time.monotonic()
         tick = 0
         while True:
-            t = time.monotonic() - start
+            sampled_at_s = time.monotonic()
+            t = sampled_at_s - start
             if self._abort.is_set():
                 return "aborted"
             if not self.port.link_connected():
                 return "link lost: stopped streaming setpoints"
-            self.port.send_setpoint(setpoint_at(t))
+            # Stamped with the time it was sampled at, not sent at: this thread may wait for
+            # the GIL in between, and the vehicle may date the setpoint by its stamp.
+            self.port.send_setpoint(setpoint_at(t), sampled_at_s)
             self.setpoints_sent += 1
             if until(t):
                 return None

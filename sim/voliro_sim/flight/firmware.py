@@ -73,9 +73,10 @@ LAND_FLOOR_M = -0.1
 # Offboard: a streamed setpoint is carried forward from the time it is valid at to each
 # control period by its own velocity, acceleration and body rates, so the 250 Hz stream and the
 # 250 Hz loop, which are not phase-locked, do not beat (0 or 2 setpoints per period would
-# make the reference a jittered staircase). Never further than three periods of the slowest
-# stream docs/mavlink.md allows (50 Hz): a stalled stream is held, not flown on.
-OFFBOARD_EXTRAPOLATION_MAX_S = 3.0 / 50.0
+# make the reference a jittered staircase). Never further than five periods of the slowest
+# stream docs/mavlink.md allows (50 Hz): that bridges a sender starved for up to 100 ms (a
+# ground-station thread waiting for the GIL), while a stalled stream is held, not flown on.
+OFFBOARD_EXTRAPOLATION_MAX_S = 5.0 / 50.0
 
 
 @dataclass

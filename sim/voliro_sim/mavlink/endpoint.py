@@ -36,6 +36,7 @@ from voliro_sim.mavlink.offboard import (
     SLOWEST_SETPOINT_PERIOD_S,
     OffboardAssembler,
     RateDifferentiator,
+    SenderClock,
     SetpointError,
     max_angular_acceleration_rad_s2,
 )
@@ -169,6 +170,7 @@ class MavlinkEndpoint:
         # perf_counter time -> simulated time (Runner.sim_time_at); None: date by the poll.
         self.sim_time_at: Callable[[float], float | None] | None = None
         self._arrived_perf_s = 0.0  # arrival of the message being handled
+        self._sender_clocks: dict[tuple[str, int, int], SenderClock] = {}
         self.started = False
         self.stream_errors = 0  # stream samples skipped because a value could not be encoded
 
@@ -528,32 +530,40 @@ class MavlinkEndpoint:
 
     # ------------------------------------------------------------------ offboard
     def _on_position_target(self, ls: _LinkState, msg: Any, addr: Address) -> None:
-        self._on_target(msg, self._offboard.position_target)
+        self._on_target(msg, addr, self._offboard.position_target)
 
     def _on_attitude_target(self, ls: _LinkState, msg: Any, addr: Address) -> None:
-        self._on_target(msg, self._offboard.attitude_target)
+        self._on_target(msg, addr, self._offboard.attitude_target)
 
-    def _on_target(self, msg: Any, assemble: Callable[..., Setpoint]) -> None:
-        """A SET_*_TARGET: combined into the 6-DOF setpoint for its arrival time."""
+    def _on_target(self, msg: Any, addr: Address, assemble: Callable[..., Setpoint]) -> None:
+        """A SET_*_TARGET: combined into the 6-DOF setpoint for the time it was sampled."""
         if not self._for_us(msg):
             return
         snap = self.sim.snapshot()
-        arrived_s = self._arrival_sim_time(snap.time_s)
+        valid_s = self._setpoint_time(msg, addr, snap.time_s)
         try:
-            sp = assemble(msg, snap.estimate, snap.setpoint, arrived_s)
+            sp = assemble(msg, snap.estimate, snap.setpoint, valid_s)
         except SetpointError as exc:
             self._status(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return
-        self.sim.set_offboard_setpoint(sp, arrived_s)
+        self.sim.set_offboard_setpoint(sp, valid_s)
 
-    def _arrival_sim_time(self, now_s: float) -> float:
-        """Simulated time at which the message being handled arrived, never after now. In
-        real time it is a period or two before now: the loop computes a period ahead of the
-        wall clock, and the poll reads what came during the last sleep."""
+    def _setpoint_time(self, msg: Any, addr: Address, now_s: float) -> float:
+        """Simulated time a setpoint holds its values for, never after now: its sender's stamp
+        on our clock (SenderClock) from its arrival. In real time the arrival is a period or
+        two before now (the loop computes a period ahead of the wall clock, and the poll reads
+        what came during the last sleep); in lockstep, without a wall clock, it is now."""
         mapped = None if self.sim_time_at is None else self.sim_time_at(self._arrived_perf_s)
         if mapped is None or not math.isfinite(mapped):
             return now_s
-        return min(now_s, mapped)
+        arrived_s = min(now_s, mapped)
+        key = (addr[0], addr[1], int(msg.get_srcSystem()))
+        clock = self._sender_clocks.get(key)
+        if clock is None:
+            if len(self._sender_clocks) >= 16:  # senders come and go: keep the recent ones
+                self._sender_clocks.pop(next(iter(self._sender_clocks)))
+            clock = self._sender_clocks[key] = SenderClock()
+        return clock.valid_at(int(msg.time_boot_ms), arrived_s)
 
     # ------------------------------------------------------------------ parameters
     def _param_values(self) -> dict[str, int | float]:

@@ -69,7 +69,7 @@ _RATE_IGNORE = (
 # such periods without a body-rate setpoint after which differencing restarts from zero (a
 # stale setpoint's rate change is not an acceleration of the setpoint stream).
 SLOWEST_SETPOINT_PERIOD_S = 1.0 / 50.0
-FEEDFORWARD_GAP_PERIODS = 3.0
+FEEDFORWARD_GAP_PERIODS = 5.0  # as far as the flight software carries a setpoint forward
 
 
 def max_angular_acceleration_rad_s2(model: VehicleModel) -> FloatArray:
@@ -122,9 +122,14 @@ class RateDifferentiator:
             return self.value_rad_s2.copy()
         if self._t_s and not 0.0 <= time_s - self._t_s[-1] <= self.max_gap_s:
             self.reset()  # stale (or a clock going back): no rate history to difference
-        self._t_s.append(time_s)
-        self._rates.append(rates)
-        while time_s - self._t_s[0] > self.window_s:
+        if self._t_s and time_s == self._t_s[-1]:
+            self._rates[-1] = rates  # same stamp (ms resolution): the newer sample replaces it
+        else:
+            self._t_s.append(time_s)
+            self._rates.append(rates)
+        # The window, but never fewer than two samples: a sparse stream (a starved sender)
+        # still gives its slope, from samples dated by their sender's clock.
+        while len(self._t_s) > 2 and time_s - self._t_s[0] > self.window_s:
             self._t_s.popleft()
             self._rates.popleft()
         t = np.fromiter(self._t_s, dtype=np.float64)
@@ -136,6 +141,50 @@ class RateDifferentiator:
             slope = dt @ np.asarray(self._rates) / var
             self.value_rad_s2 = np.clip(slope, -self.max_abs_rad_s2, self.max_abs_rad_s2)
         return self.value_rad_s2.copy()
+
+
+class SenderClock:
+    """Dates one sender's setpoints by its own clock (their ``time_boot_ms``) on ours.
+
+    Arrival dating alone misdates a setpoint that waited in the sender between being sampled
+    and being sent (a ground station thread preempted between its two SET_*_TARGET sends);
+    its content is then older than its arrival by the wait, and at 1.5 rad/s a 30 ms wait is
+    a 2.6 deg step of the reference. The sender stamps each setpoint when it samples it, so
+    the offset between its clock and ours is the smallest (arrival - stamp) seen: the least
+    delayed message (the link's latency). Over the last ``window_s`` that minimum follows a
+    changing latency. A stamp of 0 (not given) or one going back (a restarted sender) falls
+    back to the arrival. The result is never after the arrival nor more than ``max_lag_s``
+    before it. Like PX4's timesync of remote timestamps, but from the stream itself."""
+
+    def __init__(self, window_s: float = 1.0, max_lag_s: float = OFFBOARD_EXTRAPOLATION_MAX_S):
+        self.window_s = float(window_s)
+        self.max_lag_s = float(max_lag_s)
+        self._delays: deque[tuple[float, float]] = deque()  # (arrival_s, delay_s), rising
+        self._last_stamp_s: float | None = None
+
+    def reset(self) -> None:
+        self._delays.clear()
+        self._last_stamp_s = None
+
+    def valid_at(self, stamp_ms: int, arrival_s: float) -> float:
+        """The time (our clock) at which a setpoint stamped ``stamp_ms`` by its sender and
+        arriving at ``arrival_s`` holds its values."""
+        if stamp_ms <= 0:
+            self.reset()
+            return arrival_s
+        stamp_s = stamp_ms * 1e-3
+        if self._last_stamp_s is not None and stamp_s < self._last_stamp_s:
+            self.reset()
+        self._last_stamp_s = stamp_s
+        delay_s = arrival_s - stamp_s
+        delays = self._delays  # a sliding-window minimum: delays rise from the left
+        while delays and delays[-1][1] >= delay_s:
+            delays.pop()
+        delays.append((arrival_s, delay_s))
+        while delays[0][0] < arrival_s - self.window_s:
+            delays.popleft()
+        valid_s = stamp_s + delays[0][1]
+        return min(arrival_s, max(valid_s, arrival_s - self.max_lag_s))
 
 
 class SetpointError(ValueError):
