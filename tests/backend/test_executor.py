@@ -8,6 +8,7 @@ test_e2e_sim.py.
 from __future__ import annotations
 
 import asyncio
+import time
 
 import numpy as np
 import pytest
@@ -110,6 +111,28 @@ async def test_executor_streams_at_its_rate(rate_hz: float) -> None:
     assert float(np.median(gaps)) == pytest.approx(1.0 / rate_hz, rel=0.25)
     span_s = port.sent_at_s[-1] - port.sent_at_s[0]
     assert len(port.sent_at_s) == pytest.approx(span_s * rate_hz, rel=0.1)
+
+
+async def test_executor_slow_status_hook_never_stalls_the_stream() -> None:
+    """on_status runs on the event loop, not in the stream thread: a hook that blocks (the
+    recorder waiting for its writer lock during a chunk flush) must not hold setpoints back."""
+    import threading
+
+    port = RecordingPort()
+    executor = TrajectoryExecutor(port, rate_hz=250.0, prestream_s=PRESTREAM_S)
+    hook_threads: set[str] = set()
+
+    def slow_hook(_status: object) -> None:
+        hook_threads.add(threading.current_thread().name)
+        time.sleep(0.15)
+
+    executor.on_status = slow_hook
+    executor.execute("climb", climb())
+    await asyncio.to_thread(lambda: time.sleep(1.6))  # the loop stays free for the hook
+    await wait_done(executor)
+    gaps = np.diff(port.sent_at_s)
+    assert hook_threads == {threading.main_thread().name}
+    assert float(gaps.max()) < 0.1, float(gaps.max())  # one hook call alone is 0.15 s
 
 
 async def test_executor_setpoints_equal_trajectory_samples_at_their_time() -> None:

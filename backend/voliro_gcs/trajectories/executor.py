@@ -90,6 +90,7 @@ class TrajectoryExecutor:
         self._task: asyncio.Task[None] | None = None
         self._abort = threading.Event()
         self._t0 = 0.0
+        self._loop: asyncio.AbstractEventLoop | None = None  # where on_status is delivered
         # Hooks (the app wires the recorder and the scene): on_start when a trajectory is
         # accepted; on_status when the trajectory clock starts, every STATUS_REPORT_S while
         # flying, and at the end.
@@ -122,7 +123,8 @@ class TrajectoryExecutor:
         )
         if self.on_start is not None:
             self.on_start(trajectory_id, traj)
-        self._task = asyncio.get_running_loop().create_task(self._fly(traj))
+        self._loop = asyncio.get_running_loop()
+        self._task = self._loop.create_task(self._fly(traj))
         return self.snapshot()
 
     async def abort(self, reason: str = "aborted by the operator") -> ExecutorStatus:
@@ -156,11 +158,24 @@ class TrajectoryExecutor:
         self._report()
 
     def _report(self) -> None:
-        if self.on_status is not None:
-            try:
-                self.on_status(self.snapshot())
-            except Exception:  # a hook must never stop the stream
-                log.exception("executor status hook failed")
+        if self.on_status is None:
+            return
+        snapshot = self.snapshot()
+        if self._loop is None:
+            self._deliver(snapshot)
+            return
+        # Delivered by the event loop, in order, never inline: a hook that waits (the
+        # recorder's writer lock is held while a chunk is compressed) must not hold back the
+        # stream thread, nor delay the start of the next stream phase (a stream blocked like
+        # this left the vehicle without setpoints for over 100 ms).
+        self._loop.call_soon_threadsafe(self._deliver, snapshot)
+
+    def _deliver(self, snapshot: ExecutorStatus) -> None:
+        assert self.on_status is not None
+        try:
+            self.on_status(snapshot)
+        except Exception:  # a hook must never stop the executor
+            log.exception("executor status hook failed")
 
     async def _stream(
         self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
