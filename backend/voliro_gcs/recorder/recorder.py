@@ -124,8 +124,10 @@ def _xyzw_json(q: Sequence[float]) -> str:  # ours are wxyz
     return _XYZW_FORMAT % (x, y, z, w)
 
 
-def _pose_json(p: Sequence[float], q: Sequence[float]) -> str:
-    return f'{{"position":{_xyz_json(p)},"orientation":{_xyzw_json(q)}}}'
+def _pose_json(p: Sequence[float], q: Sequence[float]) -> str | None:
+    """A foxglove.Pose, None when a value is not finite (its schema has plain numbers)."""
+    text = f'{{"position":{_xyz_json(p)},"orientation":{_xyzw_json(q)}}}'
+    return None if _NULL in text else text
 
 
 def _ms_stamp_json(t_ms: int | None) -> str:
@@ -487,7 +489,7 @@ class FlightRecorder:
         sec, usec = divmod(t_us, 1_000_000)
         truth_stamp = f'{{"sec":{sec},"nsec":{usec * 1000}}}'
         pose = _pose_json(p, q)
-        if _NULL in pose:
+        if pose is None:
             return
         w.write_bytes(
             schemas.TOPIC_POSE_TRUTH,
@@ -584,7 +586,7 @@ class FlightRecorder:
             return
         times = self._component_ms
         pose = _pose_json(p, q)
-        if _NULL in pose:
+        if pose is None:
             return
         w.write_bytes(
             schemas.TOPIC_SETPOINT,

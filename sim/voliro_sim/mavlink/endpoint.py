@@ -30,7 +30,7 @@ from typing import Any
 from voliro_sim.flight import CommandResult, FlightMode, Simulator
 from voliro_sim.mavlink import modes, telemetry
 from voliro_sim.mavlink.dialect import voliro as mavlink
-from voliro_sim.mavlink.link import COMPONENT_ID, SYSTEM_ID, Address, UdpLink
+from voliro_sim.mavlink.link import COMPONENT_ID, MAX_PEERS, SYSTEM_ID, Address, UdpLink
 from voliro_sim.mavlink.offboard import (
     FEEDFORWARD_GAP_PERIODS,
     SLOWEST_SETPOINT_PERIOD_S,
@@ -560,7 +560,7 @@ class MavlinkEndpoint:
         key = (addr[0], addr[1], int(msg.get_srcSystem()))
         clock = self._sender_clocks.get(key)
         if clock is None:
-            if len(self._sender_clocks) >= 16:  # senders come and go: keep the recent ones
+            if len(self._sender_clocks) >= 2 * MAX_PEERS:  # the peers of both links
                 self._sender_clocks.pop(next(iter(self._sender_clocks)))
             clock = self._sender_clocks[key] = SenderClock()
         return clock.valid_at(int(msg.time_boot_ms), arrived_s)
