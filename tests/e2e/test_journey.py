@@ -208,10 +208,21 @@ def test_valid_trajectory_previewed_flown_with_progress(
     good = tmp_path / f"{VALID_NAME}.csv"
     good.write_text(_valid_csv())
     # keyboard only: the file button takes focus and opens the file picker with Enter
-    page.get_by_test_id("choose-file").focus()
-    with page.expect_file_chooser() as chooser:
-        page.keyboard.press("Enter")
-    chooser.value.set_files(str(good))
+    choose = page.get_by_test_id("choose-file")
+    choose.focus()
+    expect(choose).to_be_focused()
+    page.evaluate(
+        """() => {
+            window.__pickerOpened = false;
+            document.getElementById("traj-file").addEventListener(
+                "click", () => { window.__pickerOpened = true; }, {once: true});
+        }"""
+    )
+    page.keyboard.press("Enter")
+    page.wait_for_function("() => window.__pickerOpened === true", timeout=10_000)
+    # the file goes into the input the picker fills: Playwright's filechooser event is
+    # racy in headless Chromium (it timed out in CI; microsoft/playwright#28023)
+    page.set_input_files("#traj-file", str(good))
     expect(page.get_by_test_id("upload-result")).to_have_text(re.compile("is valid"))
     expect(page.get_by_test_id("preview").locator("figure.plot").first).to_have_attribute(
         "data-points", re.compile(r"[1-9]\d*")
