@@ -72,6 +72,7 @@ class FakeVehicle:
         log_sizes: tuple[int, ...] = (1000,),
         drop_log_chunks: frozenset[int] = frozenset(),
         log_chunk_period_s: float = 0.0,
+        pwm_outputs: bool = False,
     ) -> None:
         self.gcs = ("127.0.0.1", gcs_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -82,6 +83,17 @@ class FakeVehicle:
         self.with_esc = with_esc
         self.rate_hz = rate_hz
         self.params = FakeParams.default()
+        # pwm_outputs: ACTUATOR_OUTPUT_STATUS in microseconds as a Pixhawk's PWM_MAIN group
+        # writes them, servos 1..6 on outputs 1..6 (output 2 reversed), motors 1..10 on 7..16
+        self.pwm_outputs = pwm_outputs
+        if pwm_outputs:
+            for k in range(1, 17):
+                function = 200 + k if k <= 6 else 100 + k - 6
+                self.params.values[f"PWM_MAIN_FUNC{k}"] = (encode_int32(function), 6)
+                self.params.values[f"PWM_MAIN_MIN{k}"] = (encode_int32(1000 if k <= 6 else 1100), 6)
+                self.params.values[f"PWM_MAIN_MAX{k}"] = (encode_int32(2000 if k <= 6 else 1900), 6)
+            self.params.values["PWM_MAIN_REV"] = (encode_int32(0b10), 6)
+            self.params.values["THR_MDL_FAC"] = (0.3, 9)
         self.armed = False
         self.custom_mode = HOLD_CUSTOM_MODE
         self.refuse_arm_reason: str | None = None
@@ -183,8 +195,14 @@ class FakeVehicle:
         self.send(mavlink.MAVLink_extended_sys_state_message(0, 2))  # in air
         volt = [24000, 65535, 65535, 65535, 65535, 65535, 65535, 65535, 65535, 65535]
         self.send(mavlink.MAVLink_battery_status_message(0, 0, 0, 2500, volt, 2000, 5000, 123, 87))
-        outputs = [0.3] * 12 + [a / math.pi for a in self.tilt_cmd] + [0.0] * 14
-        self.send(mavlink.MAVLink_actuator_output_status_message(t * 1000, 18, outputs))
+        if self.pwm_outputs:
+            servo_us = [1500.0 + 500.0 * a / math.pi for a in self.tilt_cmd]  # MINA/MAXA -/+180
+            servo_us[1] = 3000.0 - servo_us[1]
+            outputs = servo_us + [1500.0] * 10 + [0.0] * 16
+            self.send(mavlink.MAVLink_actuator_output_status_message(t * 1000, 16, outputs))
+        else:
+            outputs = [0.3] * 12 + [a / math.pi for a in self.tilt_cmd] + [0.0] * 14
+            self.send(mavlink.MAVLink_actuator_output_status_message(t * 1000, 18, outputs))
         if self.with_esc:
             for base in (0, 4, 8):
                 self.send(

@@ -246,3 +246,25 @@ async def test_link_takeoff_without_home_position_refused_not_sent_relative(
     assert _takeoffs(fake_vehicle) == []  # never 1.5 m "AMSL"
     assert (await link.takeoff(None)).accepted  # the vehicle's own take-off altitude
     assert math.isnan(_takeoffs(fake_vehicle)[-1].param7)
+
+
+async def test_link_px4_pwm_outputs_give_commanded_tilt_after_the_parameter_list(
+    gcs_port: int, vehicle_factory: Any
+) -> None:
+    """PX4 without the tilt debug array, outputs in microseconds: the commanded tilt comes from
+    the servo outputs once the parameter list has brought PWM_MAIN_FUNC/MIN/MAX/REV."""
+    peer = vehicle_factory(with_debug_arrays=False, with_esc=False, pwm_outputs=True)
+    lk = MavlinkLink(f"udpin://127.0.0.1:{gcs_port}", MODEL)
+    await lk.start()
+    try:
+        await lk.wait_connected(5.0)
+        await lk.param_list()
+        assert await _until(
+            lambda: all(a.tilt_cmd_rad is not None for a in lk.state.snapshot().arms)
+        )
+        s = lk.state.snapshot()
+        assert [a.tilt_cmd_rad for a in s.arms] == pytest.approx(peer.tilt_cmd, abs=2e-3)
+        assert all(a.tilt_meas_rad is None for a in s.arms)
+        assert "arms.tilt_meas_rad" in s.not_reported
+    finally:
+        await lk.stop()

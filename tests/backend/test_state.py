@@ -133,6 +133,42 @@ def test_state_pwm_outputs_are_not_interpreted() -> None:
     assert all(a.tilt_cmd_rad is None for a in s.arms) and "efficiency.eta_f" in s.not_reported
 
 
+def _int32_param(name: str, value: int, index: int) -> Any:
+    bits = struct.unpack("<f", struct.pack("<i", value))[0]  # PX4's bytewise encoding
+    return mav.MAVLink_param_value_message(name.encode(), bits, 6, 100, index)
+
+
+def test_state_px4_pwm_outputs_read_through_output_functions() -> None:
+    """A Pixhawk's PWM_MAIN group: servos 1..6 on outputs 1..6 (output 2 reversed), motors
+    1..10 on outputs 7..16 with another range and PX4's thrust model."""
+    params = [*px4_stream()[len(common_stream()) : -1]]  # CA_SV_TL -90..90 deg
+    for k in range(1, 17):
+        servo = k <= 6
+        params += [
+            _int32_param(f"PWM_MAIN_FUNC{k}", 200 + k if servo else 100 + k - 6, k),
+            _int32_param(f"PWM_MAIN_MIN{k}", 1000 if servo else 1100, 20 + k),
+            _int32_param(f"PWM_MAIN_MAX{k}", 2000 if servo else 1900, 40 + k),
+        ]
+    params += [
+        _int32_param("PWM_MAIN_REV", 0b10, 60),
+        mav.MAVLink_param_value_message(b"THR_MDL_FAC", 0.3, 9, 100, 61),
+    ]
+    servo_us = [1500.0, 1250.0, 1000.0, 2000.0, 1750.0, 900.0]  # the last below its range
+    motor_us = [1500.0] * 9 + [1000.0]  # the last stopped (disarmed value under MIN)
+    outputs = servo_us + motor_us + [0.0] * 16
+    tr = VehicleStateTracker(MODEL)
+    feed(tr, *common_stream(), *params, mav.MAVLink_actuator_output_status_message(0, 16, outputs))
+    s = tr.snapshot()
+    # 1250 us reversed = 1750 us = +0.5 -> 45 deg; 900 us is outside 1000..2000: not read
+    assert [a.tilt_cmd_rad for a in s.arms[:5]] == pytest.approx(
+        [math.radians(d) for d in (0.0, 45.0, -90.0, 90.0, 45.0)]
+    )
+    assert s.arms[5].tilt_cmd_rad is None
+    # 1500 us of 1100..1900 = 0.5 of the output, thrust 0.3 * 0.25 + 0.7 * 0.5 = 0.425
+    assert tr.rotor_output[:9] == pytest.approx([0.425] * 9)
+    assert tr.rotor_output[9] == 0.0 and tr.rotor_output[10:] == [None, None]
+
+
 def test_state_nothing_received_is_all_not_reported() -> None:
     s = VehicleStateTracker(MODEL).snapshot()
     assert s.link.state == "waiting" and s.position_m is None and s.efficiency is None

@@ -11,8 +11,10 @@ Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
     setpoint        POSITION_TARGET_LOCAL_NED + ATTITUDE_TARGET (what the vehicle tracks)
     rotors          ESC_STATUS (index 0, 4, 8): rpm, voltage, current; power = V * I
     tilt            DEBUG_FLOAT_ARRAY "TILT" (measured + commanded); without it (PX4) the
-                    commanded tilt from ACTUATOR_OUTPUT_STATUS servo outputs 12..17 through
-                    the CA_SV_TL{n}_MINA/MAXA parameters (deg), measured tilt not reported
+                    commanded tilt from ACTUATOR_OUTPUT_STATUS servo outputs through the
+                    CA_SV_TL{n}_MINA/MAXA parameters (deg), measured tilt not reported;
+                    which output is which, and its PWM range, from PWM_MAIN_FUNC/MIN/MAX
+                    (``px4_outputs``), else the simulator's normalised layout
     wrench          DEBUG_FLOAT_ARRAY "WRENCH" (FRD); not reported by PX4
     battery         BATTERY_STATUS (SYS_STATUS as fallback)
     mode, armed     HEARTBEAT (PX4 custom mode), landed from EXTENDED_SYS_STATE
@@ -33,6 +35,7 @@ landed flag, p is near idle power and eta_P would read several times 1).
 from __future__ import annotations
 
 import math
+import struct
 import threading
 from typing import Any
 
@@ -54,11 +57,13 @@ from voliro_gcs.state.models import (
     VehicleState,
     WrenchState,
 )
+from voliro_gcs.state.px4_outputs import Px4OutputMap
 
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "Generic"}
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
+MAV_PARAM_TYPE_INT32 = 6
 
 # PX4 custom mode: main mode in bits 16..23, sub mode (AUTO) in bits 24..31 (px4_custom_mode.h).
 PX4_MAIN_MODES = {
@@ -191,6 +196,7 @@ class VehicleStateTracker:
             self._have_tilt_array = False
             self.servo_min_deg: list[float | None] = [None] * N_ARMS
             self.servo_max_deg: list[float | None] = [None] * N_ARMS
+            self.px4_outputs = Px4OutputMap()
             self.wrench_desired_b: tuple[float, ...] | None = None
             self.wrench_achieved_b: tuple[float, ...] | None = None
             self.messages_applied = 0
@@ -288,18 +294,27 @@ class VehicleStateTracker:
     def _actuator_output_status(self, m: Any) -> None:
         out = m.actuator
         active = min(m.active, len(out))
-        # Only normalised outputs are interpretable (docs/architecture.md); PWM-valued
-        # outputs (PX4 without normalisation, 1000..2000 us) stay "not reported".
-        for j in range(min(active, N_ROTORS)):
-            v = out[j]
-            self.rotor_output[j] = float(v) if 0.0 <= v <= 1.0 else None
+        if self.px4_outputs.configured:
+            # PX4: driver values (PWM us) through the output functions and ranges
+            rotors, servos = self.px4_outputs.interpret(list(out), active)
+        else:
+            # no output functions (the simulator): normalised values, rotors 0..11 then
+            # tilt servos 12..17 (docs/architecture.md); anything else is not interpreted
+            rotors = [
+                float(out[j]) if j < active and 0.0 <= out[j] <= 1.0 else None
+                for j in range(N_ROTORS)
+            ]
+            servos = [
+                float(out[k]) if k < active and -1.0 <= out[k] <= 1.0 else None
+                for k in range(TILT_SERVO_FIRST_OUTPUT, TILT_SERVO_FIRST_OUTPUT + N_ARMS)
+            ]
+        self.rotor_output = rotors
         if self._have_tilt_array:
             return
-        for i in range(N_ARMS):
-            k = TILT_SERVO_FIRST_OUTPUT + i
+        for i, position in enumerate(servos):
             lo, hi = self.servo_min_deg[i], self.servo_max_deg[i]
-            if k < active and lo is not None and hi is not None and -1.0 <= out[k] <= 1.0:
-                self.tilt_cmd_rad[i] = math.radians(lo + 0.5 * (out[k] + 1.0) * (hi - lo))
+            if position is not None and lo is not None and hi is not None:
+                self.tilt_cmd_rad[i] = math.radians(lo + 0.5 * (position + 1.0) * (hi - lo))
 
     def _debug_float_array(self, m: Any) -> None:
         self._time_us(m.time_usec)
@@ -320,6 +335,11 @@ class VehicleStateTracker:
 
     def _param_value(self, m: Any) -> None:
         pid = m.param_id
+        value = float(m.param_value)
+        if m.param_type == MAV_PARAM_TYPE_INT32 and self.autopilot != "ArduPilot":
+            # PX4 sends the int32's bits in the float (ArduPilot casts)
+            value = struct.unpack("<i", struct.pack("<f", m.param_value))[0]
+        self.px4_outputs.apply_param(pid, value)
         if not pid.startswith("CA_SV_TL"):
             return
         try:
