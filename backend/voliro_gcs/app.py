@@ -17,6 +17,7 @@ from fastapi import FastAPI, HTTPException
 from fastapi.responses import FileResponse
 from voliro_sim.model import VehicleModel
 
+from voliro_gcs.analysis.worker import AnalysisWorker
 from voliro_gcs.api.errors import BodySizeLimit, install_error_handlers
 from voliro_gcs.api.routes import ROUTERS
 from voliro_gcs.api.routes.state import telemetry_router
@@ -36,7 +37,8 @@ def _build_services(settings: Settings, token: str, model: VehicleModel) -> Serv
     # opens the database; paths inside the data directory are stored relative to it
     catalog = FlightCatalog(settings.resolved_database_url, root=settings.data_dir)
     link = MavlinkLink(settings.link, model)
-    recorder = FlightRecorder(settings.flights_dir, catalog, model)
+    analysis = AnalysisWorker()
+    recorder = FlightRecorder(settings.flights_dir, catalog, model, report=analysis.compute_report)
     store = TrajectoryStore(settings.trajectories_dir, model)
     return Services(
         settings=settings,
@@ -46,6 +48,7 @@ def _build_services(settings: Settings, token: str, model: VehicleModel) -> Serv
         catalog=catalog,
         recorder=recorder,
         store=store,
+        analysis=analysis,
     )
 
 

@@ -129,6 +129,32 @@ def test_flights_api_report_of_unreadable_file_is_422_naming_it(
         assert c.get("/api/flights").status_code == 200  # the catalog is untouched
 
 
+def test_flights_api_report_made_in_the_analysis_process_which_is_replaced_when_killed(
+    gcs: GcsServer, fake_vehicle: Any
+) -> None:
+    """Reports are computed in a child process (not a thread next to the setpoint stream);
+    a child killed mid-life (the OOM killer) is replaced and the report still served."""
+    gcs.wait_link("connected")
+    with gcs.client() as c:
+        flight_id = _record(c, 1.0)
+        first = c.get(f"/api/flights/{flight_id}/report")
+        assert first.status_code == 200, first.text
+        children = gcs.services.analysis.child_pids()
+        assert children and os.getpid() not in children
+        for pid in children:
+            os.kill(pid, signal.SIGKILL)
+        wait_until(
+            lambda: all(not Path(f"/proc/{pid}").exists() for pid in children), 5.0, "child gone"
+        )
+        gcs.services.reports.clear()  # not the cached copy: a new computation
+        again = c.get(f"/api/flights/{flight_id}/report")
+        assert again.status_code == 200, again.text
+        assert again.json() == first.json()
+        assert set(gcs.services.analysis.child_pids()).isdisjoint(children)
+        maps = c.get("/api/analysis/maps", params={"n": 50})  # the maps use the same child
+        assert maps.status_code == 200 and len(maps.json()["eta_p"]) == 50
+
+
 def test_flights_api_report_equals_the_cli_report(gcs: GcsServer, fake_vehicle: Any) -> None:
     """`voliro-gcs report FLIGHT.mcap --json` prints the report the API serves."""
     gcs.wait_link("connected")

@@ -18,6 +18,7 @@ from voliro_sim.model import VehicleModel
 from voliro_sim.trajectory import Trajectory
 from voliro_sim.types import Setpoint
 
+from voliro_gcs.analysis.worker import AnalysisWorker
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link import LinkError, MavlinkLink
 from voliro_gcs.recorder import FlightRecorder
@@ -60,6 +61,7 @@ class Services:
     catalog: FlightCatalog
     recorder: FlightRecorder
     store: TrajectoryStore
+    analysis: AnalysisWorker  # reports and maps, in a process of their own
     executor: TrajectoryExecutor = field(init=False)
     notifier: StateNotifier = field(init=False)
     scene: VehicleScene | None = None
@@ -102,7 +104,8 @@ class Services:
         for task in list(self.background):
             task.cancel()
         await asyncio.gather(*self.background, return_exceptions=True)
-        await asyncio.to_thread(self.recorder.close)
+        await asyncio.to_thread(self.recorder.close)  # waits for running summaries
+        self.analysis.close()
         await self.link.stop()
         await asyncio.to_thread(self.catalog.close)
 

@@ -7,7 +7,8 @@ vehicle's messages that carry a quantity become the typed topics of ``recorder.s
 ``link.frames``). A recording started by arming stops on disarm and when the link is lost
 (so a recording always ends cleanly); a manual one only on ``stop`` (and ``close`` at
 shutdown). On ``stop`` the summary metrics are computed from the finished file
-(``analysis.compute_report``, in a worker thread, never the receive thread) and stored in the
+(``analysis.compute_report``, in a worker thread, never the receive thread; the app runs it
+in its analysis process, ``analysis.worker``) and stored in the
 same catalog update that marks the flight "complete".
 
 Pose and setpoint records carry the vehicle time of each part (``position_timestamp``,
@@ -33,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from voliro_sim.model import N_ARMS, VehicleModel
 
@@ -44,6 +45,9 @@ from voliro_gcs.recorder.recovery import recover_file
 from voliro_gcs.recorder.writer import FlightWriter
 from voliro_gcs.state.models import ExecutorStatus, RecordingState
 from voliro_gcs.state.tracker import VehicleStateTracker
+
+if TYPE_CHECKING:
+    from voliro_gcs.analysis.report import FlightReport
 
 log = logging.getLogger(__name__)
 
@@ -172,6 +176,7 @@ class FlightRecorder:
         flush_interval_s: float = 1.0,
         compute_summary: bool = True,
         params_provider: Callable[[], dict[str, float | int]] | None = None,
+        report: Callable[[Path, VehicleModel], FlightReport] | None = None,
     ) -> None:
         self.flights_dir = Path(flights_dir)
         self.catalog = catalog
@@ -180,6 +185,8 @@ class FlightRecorder:
         self.flush_interval_s = flush_interval_s
         self.compute_summary = compute_summary
         self.params_provider = params_provider
+        # the summary's report: in this process unless given (the app: its analysis worker)
+        self._report = report
         self._tracker: VehicleStateTracker | None = None
         self._link: Any = None
         self._writer: FlightWriter | None = None
@@ -366,13 +373,16 @@ class FlightRecorder:
     def _summarise(self, flight_id: str, path: Path, status: str | None = None) -> None:
         """Summary metrics (analysis.compute_report) into the catalog, with ``status`` in the
         same update; a failed report still sets the status and size."""
-        from voliro_gcs.analysis import compute_report
-
         fields: dict[str, Any] = {"size_bytes": path.stat().st_size}
         if status is not None:
             fields["status"] = status
         try:
-            report = compute_report(path, self.model)
+            if self._report is None:
+                from voliro_gcs.analysis import compute_report
+
+                report = compute_report(path, self.model)
+            else:
+                report = self._report(path, self.model)
         except Exception:
             log.exception("summary of flight %s failed", flight_id)
         else:

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import asyncio
 from typing import Annotated
 
 from fastapi import APIRouter, Query
 from pydantic import BaseModel
+from voliro_sim.model import VehicleModel
 
 from voliro_gcs.api.deps import ServicesDep
 
@@ -29,11 +29,11 @@ class AnalysisMaps(BaseModel):
     eta_f: list[float]
 
 
-def compute_maps(services: ServicesDep, n: int) -> AnalysisMaps:
+def compute_maps(model: VehicleModel, n: int) -> AnalysisMaps:
+    """The maps over ``n`` directions (run in the analysis process: seconds of numpy)."""
     import numpy as np
     from voliro_sim import analysis
 
-    model = services.model
     dirs = np.asarray(analysis.fibonacci_sphere(n), dtype=np.float64)
     hover = analysis.hover_efficiency(model, dirs)
 
@@ -62,6 +62,6 @@ async def maps(
     async with services.maps_lock:
         cached: AnalysisMaps | None = services.maps_cache.get(n)
         if cached is None:
-            cached = await asyncio.to_thread(compute_maps, services, n)
+            cached = await services.analysis.run_async(compute_maps, services.model, n)
             services.maps_cache[n] = cached
     return cached

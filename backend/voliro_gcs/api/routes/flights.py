@@ -134,13 +134,18 @@ async def flight_report(services: ServicesDep, flight_id: str) -> Any:
     cached = services.reports.get(flight_id)
     if cached is None:
         # heavy (numpy/mcap): imported on first use
-        from voliro_gcs.analysis import ReportError, compute_report
+        from voliro_gcs.analysis import ReportError
+        from voliro_gcs.analysis.worker import AnalysisWorkerError
 
         try:
-            cached = await asyncio.to_thread(compute_report, path, services.model)
+            cached = await asyncio.to_thread(services.analysis.compute_report, path, services.model)
         except ReportError as exc:  # a truncated or foreign file: say what is wrong with it
             raise HTTPException(
                 status_code=422, detail=f"flight {flight_id}: the report cannot be made: {exc}"
+            ) from None
+        except AnalysisWorkerError as exc:
+            raise HTTPException(
+                status_code=503, detail=f"flight {flight_id}: the report was not made: {exc}"
             ) from None
         services.reports[flight_id] = cached
     return cached

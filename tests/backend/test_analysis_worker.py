@@ -1,0 +1,61 @@
+"""AnalysisWorker: functions run in a child process, errors come back, a dead child is
+replaced, a closed worker refuses work."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from voliro_gcs.analysis import ReportError
+from voliro_gcs.analysis.worker import AnalysisWorker, AnalysisWorkerError
+from voliro_sim.model import VehicleModel
+
+
+def test_worker_runs_in_a_child_and_returns_results_and_errors(tmp_path: Path) -> None:
+    worker = AnalysisWorker()
+    try:
+        assert worker.child_pids() == []  # started on first use, not before
+        child = worker.run(os.getpid)
+        assert child != os.getpid() and worker.child_pids() == [child]
+        assert worker.run(os.getpid) == child  # one long-lived child
+        foreign = tmp_path / "notes.mcap"
+        foreign.write_text("not an mcap")
+        with pytest.raises(ReportError, match=r"notes\.mcap"):
+            worker.compute_report(foreign, VehicleModel.default())
+    finally:
+        worker.close()
+
+
+def test_worker_replaces_a_killed_child(tmp_path: Path) -> None:
+    worker = AnalysisWorker()
+    try:
+        first = worker.run(os.getpid)
+        os.kill(first, signal.SIGKILL)  # the next call finds the pool broken and starts anew
+        second = worker.run(os.getpid)
+        assert second not in (first, os.getpid())
+    finally:
+        worker.close()
+
+
+def test_closed_worker_refuses_and_its_child_is_gone() -> None:
+    worker = AnalysisWorker()
+    child = worker.run(os.getpid)
+    worker.close()
+    with pytest.raises(AnalysisWorkerError, match="closed"):
+        worker.run(os.getpid)
+    deadline = time.monotonic() + 5.0
+    while _alive(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _alive(child)
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie waiting to be reaped by the fork server counts as gone)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
