@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -59,3 +61,27 @@ def _alive(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"
+
+
+def test_child_exits_when_the_ground_station_is_killed() -> None:
+    """kill -9 of the process that owns the worker leaves no analysis process behind."""
+    code = (
+        "import os, sys, time\n"
+        "from voliro_gcs.analysis.worker import AnalysisWorker\n"
+        "w = AnalysisWorker()\n"
+        "print(w.run(os.getpid), flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    owner = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert owner.stdout is not None
+        child = int(owner.stdout.readline())
+        assert _alive(child)
+        owner.kill()
+        owner.wait(5)
+        deadline = time.monotonic() + 10.0
+        while _alive(child) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(child)
+    finally:
+        owner.kill()

@@ -9,7 +9,8 @@ In a child process the stream keeps its period.
 
 One child, started on first use from a fork server (a fork of a single-threaded process, safe
 from this threaded one, with the analysis modules preloaded so a new child starts at once). A
-child that died (killed, out of memory) is replaced and the call tried once more.
+child that died (killed, out of memory) is replaced and the call tried once more; the child
+exits by itself when the ground station dies.
 """
 
 from __future__ import annotations
@@ -17,7 +18,10 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import multiprocessing
+import os
+import select
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -30,6 +34,7 @@ if TYPE_CHECKING:
 
 T = TypeVar("T")
 
+PARENT_POLL_S = 1.0
 PRELOADED_MODULES = ["voliro_gcs.analysis.report", "voliro_sim.analysis"]
 
 
@@ -57,7 +62,10 @@ class AnalysisWorker:
                 raise AnalysisWorkerError("the analysis worker is closed")
             if self._pool is None:
                 self._pool = concurrent.futures.ProcessPoolExecutor(
-                    max_workers=1, mp_context=_context()
+                    max_workers=1,
+                    mp_context=_context(),
+                    initializer=_exit_with_parent,
+                    initargs=(os.getpid(),),
                 )
             return self._pool
 
@@ -105,6 +113,31 @@ class AnalysisWorker:
             pool.shutdown(wait=False, cancel_futures=True)
             for child in children:
                 child.terminate()
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Child initializer: exit once the ground station is gone. After a ``kill -9`` no one
+    stops the child, and its own ends of the task queue keep it waiting for ever (and its
+    fork server with it)."""
+
+    def watch() -> None:
+        try:
+            pidfd = os.pidfd_open(parent_pid)  # Linux >= 5.3: readable when the parent exits
+        except (AttributeError, OSError):
+            pidfd = None
+        if pidfd is not None:
+            select.select([pidfd], [], [])
+            os._exit(0)
+        while True:  # elsewhere: poll
+            time.sleep(PARENT_POLL_S)
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                os._exit(0)
+            except PermissionError:  # the id now belongs to another user's process
+                os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def _processes(pool: concurrent.futures.ProcessPoolExecutor | None) -> dict[int, Any]:
