@@ -7,9 +7,12 @@ computed three ways, each for the report's duration:
 - nothing (the baseline: the stream alone, same machine, same run),
 - ``compute_report`` in another thread of the process (how the API computed reports before),
 - ``AnalysisWorker.compute_report`` (the app's way: a child process).
+And for 5 s with two pure-Python busy threads in the process (any GIL-hungry work), at
+Python's default GIL switch interval (5 ms) and at the app's (``app.GIL_SWITCH_INTERVAL_S``).
 Figure: the gaps between consecutive setpoints, p50 / p99 / max (ms). Target: with the
-worker, p99 within 2 periods (8 ms) of the schedule; a gap of 100 ms is what the simulator
-bridges and a tenth of PX4's offboard-loss timeout.
+worker, and with busy threads at the app's interval, p99 within 2 periods (8 ms) of the
+schedule; a gap of 100 ms is what the simulator bridges and a tenth of PX4's offboard-loss
+timeout.
 """
 
 from __future__ import annotations
@@ -26,11 +29,13 @@ import numpy as np
 from bench_report import record_flight
 from voliro_gcs.analysis import compute_report
 from voliro_gcs.analysis.worker import AnalysisWorker
+from voliro_gcs.app import GIL_SWITCH_INTERVAL_S
 from voliro_gcs.trajectories import TrajectoryExecutor
 from voliro_sim.model import VehicleModel
 from voliro_sim.types import Setpoint
 
 RATE_HZ = 250.0
+BUSY_S = 5.0
 TARGET_P99_MS = 2 * 1000.0 / RATE_HZ
 
 
@@ -80,6 +85,26 @@ def stream_gaps_ms(work: Any) -> tuple[np.ndarray, float]:
     return np.diff(sent) * 1000.0, work_s
 
 
+def busy_threads(seconds: float, switch_interval_s: float, threads: int = 2) -> None:
+    """``threads`` pure-Python busy loops for ``seconds`` at the given GIL switch interval."""
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(switch_interval_s)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            sum(range(20_000))
+
+    workers = [threading.Thread(target=spin) for _ in range(threads)]
+    for w in workers:
+        w.start()
+    time.sleep(seconds)
+    stop.set()
+    for w in workers:
+        w.join()
+    sys.setswitchinterval(before)
+
+
 def summary(gaps_ms: np.ndarray) -> dict[str, float]:
     return {
         "p50_ms": round(float(np.percentile(gaps_ms, 50)), 2),
@@ -104,7 +129,11 @@ def main() -> int:
         worker_gaps, worker_s = stream_gaps_ms(lambda: worker.compute_report(path, model))
         idle_gaps, _ = stream_gaps_ms(lambda: time.sleep(report_s))
     worker.close()
+    default_switch_s = sys.getswitchinterval()
+    busy_default, _ = stream_gaps_ms(lambda: busy_threads(BUSY_S, default_switch_s))
+    busy_app, _ = stream_gaps_ms(lambda: busy_threads(BUSY_S, GIL_SWITCH_INTERVAL_S))
     with_worker = summary(worker_gaps)
+    with_busy = summary(busy_app)
     print(
         json.dumps(
             {
@@ -115,8 +144,10 @@ def main() -> int:
                 "worker": with_worker,
                 "thread": summary(thread_gaps),
                 "baseline_idle": summary(idle_gaps),
+                f"busy_threads_switch_{default_switch_s * 1e3:g}ms": summary(busy_default),
+                f"busy_threads_switch_{GIL_SWITCH_INTERVAL_S * 1e3:g}ms": with_busy,
                 "target_p99_ms_max": TARGET_P99_MS,
-                "pass": with_worker["p99_ms"] <= TARGET_P99_MS,
+                "pass": max(with_worker["p99_ms"], with_busy["p99_ms"]) <= TARGET_P99_MS,
             }
         ),
         flush=True,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -31,6 +32,11 @@ from voliro_gcs.trajectories import TrajectoryStore
 
 log = logging.getLogger(__name__)
 POSE_MESSAGE = "LOCAL_POSITION_NED"  # the scene redraws when the vehicle's pose arrives
+# The setpoint stream's thread waits about this long for the GIL when it wakes (Python's
+# default is 5 ms): with two GIL-hungry threads in the process its gaps fall from p99 17.6 /
+# max 20 ms to p99 6.7 / max 8.9 ms (benchmarks/bench_executor_under_report.py), and the e2e
+# flight with both cores busy kept its attitude maximum within 3 % of fly (was 2.3-7x).
+GIL_SWITCH_INTERVAL_S = 0.001
 
 
 def _build_services(settings: Settings, token: str, model: VehicleModel) -> Services:
@@ -58,6 +64,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     token = ensure_token(settings)
     model = VehicleModel.from_file(settings.vehicle_config)
+    switch_interval_s = sys.getswitchinterval()
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     services = await asyncio.to_thread(_build_services, settings, token, model)
     await asyncio.to_thread(services.store.open)
     await services.start()
@@ -78,6 +86,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if services.scene is not None:
             services.scene.stop()
         await services.stop()
+        sys.setswitchinterval(switch_interval_s)
 
 
 def create_app(settings: Settings) -> FastAPI:

@@ -241,3 +241,21 @@ def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
     summary = make_reader(io.BytesIO(data)).get_summary()
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count > 100
+
+
+
+def test_app_shortens_the_gil_switch_interval_while_it_runs(
+    gcs_port: int, tmp_path: Path
+) -> None:
+    """The setpoint stream's thread gets the GIL within about 1 ms (app.GIL_SWITCH_INTERVAL_S)
+    while the app runs; the interpreter's previous value is back after it stops."""
+    from voliro_gcs.app import GIL_SWITCH_INTERVAL_S
+
+    before = sys.getswitchinterval()
+    assert before > GIL_SWITCH_INTERVAL_S
+    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port)).start()
+    try:
+        assert sys.getswitchinterval() == pytest.approx(GIL_SWITCH_INTERVAL_S)
+    finally:
+        server.stop()
+    assert sys.getswitchinterval() == pytest.approx(before)
