@@ -245,7 +245,7 @@ def test_state_int32_param_bytes_do_not_confuse_tilt_ranges() -> None:
     tr = VehicleStateTracker(MODEL)
     as_float = struct.unpack("<f", struct.pack("<i", 3))[0]
     feed(tr, mav.MAVLink_param_value_message(b"VX_TRAJ", as_float, 6, 10, 0))
-    assert all(v is None for v in tr.servo_min_deg)
+    assert all(v is None for v in tr.px4_outputs.tilt_min_deg)
 
 
 def test_state_boot_time_follows_a_vehicle_reboot() -> None:

@@ -41,6 +41,11 @@ from voliro_sim.types import Setpoint
 from voliro_gcs.link import frames
 from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import DIALECT, make_mav
+from voliro_gcs.link.param_encoding import (
+    MAV_PARAM_TYPE_INT32,
+    decode_param_value,
+    encode_param_value,
+)
 from voliro_gcs.state.models import LinkStateName
 from voliro_gcs.state.tracker import VehicleStateTracker, px4_custom_mode
 
@@ -57,7 +62,6 @@ MAV_TYPE_GCS = 6
 MAV_COMP_ID_MISSIONPLANNER = 190
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_IN_PROGRESS = 5
-MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
 MAV_FRAME_LOCAL_NED = 1
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
@@ -692,23 +696,16 @@ class MavlinkLink:
     def _decode_param(self, m: Any) -> ParamValue:
         ptype = int(m.param_type)
         self._param_types[m.param_id] = ptype
-        if ptype == MAV_PARAM_TYPE_INT32:
-            if self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
-                value: float | int = int(m.param_value)  # ArduPilot casts
-            else:  # PX4: the int32 bits in the float (PARAM_ENCODE_BYTEWISE)
-                value = struct.unpack("<i", struct.pack("<f", m.param_value))[0]
-            return ParamValue(m.param_id, value, "int32")
-        return ParamValue(m.param_id, float(m.param_value), "float")
+        casts = self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
+        value = decode_param_value(m.param_value, ptype, casts=casts)
+        return ParamValue(m.param_id, value, "int32" if ptype == MAV_PARAM_TYPE_INT32 else "float")
 
     def _encode_param(self, value: float | int, ptype: int) -> float:
-        if ptype == MAV_PARAM_TYPE_INT32:
-            if isinstance(value, float) and not value.is_integer():
-                raise ParamError(f"value {value!r} is not an integer")
-            if self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
-                return float(int(value))
-            encoded: float = struct.unpack("<f", struct.pack("<i", int(value)))[0]
-            return encoded
-        return float(value)
+        try:
+            casts = self.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
+            return encode_param_value(value, ptype, casts=casts)
+        except ValueError as exc:
+            raise ParamError(str(exc)) from None
 
     async def param_get(self, name: str, *, timeout_s: float = 1.0, retries: int = 3) -> ParamValue:
         """PARAM_REQUEST_READ by name; ParamError if the vehicle does not know it."""

@@ -13,13 +13,15 @@ output drives and over which range is in the output group's parameters
                        motor's relative output x = (out - min) / (max - min)
 
 Servo n drives tilt n (PX4's tilt effectiveness takes the servos in CA_SV_TL order); its
-position -1..1 maps to CA_SV_TL{n}_MINA..MAXA in the tracker. The simulator has no output
-functions and reports normalised values in a fixed layout (docs/architecture.md); the
-tracker uses this map only once the vehicle has reported output functions.
+position -1..1 maps to the angles CA_SV_TL{n}_MINA..MAXA (deg). The simulator has no output
+functions and reports normalised values in a fixed layout (docs/architecture.md), but it
+reports the CA_SV_TL ranges; the tracker reads the outputs through the functions only once
+the vehicle has reported them.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from voliro_sim.model import N_ARMS, N_ROTORS
@@ -29,6 +31,7 @@ N_GROUP_OUTPUTS = 16  # PWM_MAIN_FUNC1..16
 MOTOR_FUNCTION_FIRST = 101  # output function "Motor 1"
 SERVO_FUNCTION_FIRST = 201  # output function "Servo 1"
 THRUST_MODEL_PARAM = "THR_MDL_FAC"
+TILT_SERVO_PREFIX = "CA_SV_TL"  # CA_SV_TL{n}_MINA / _MAXA: tilt at servo position -1 / +1
 
 
 @dataclass
@@ -40,6 +43,8 @@ class Px4OutputMap:
     maximum: list[float | None] = field(default_factory=lambda: [None] * N_GROUP_OUTPUTS)
     reversed_mask: int = 0
     thrust_model_factor: float = 0.0  # PX4's default: thrust linear in the output
+    tilt_min_deg: list[float | None] = field(default_factory=lambda: [None] * N_ARMS)
+    tilt_max_deg: list[float | None] = field(default_factory=lambda: [None] * N_ARMS)
 
     @property
     def configured(self) -> bool:
@@ -50,6 +55,11 @@ class Px4OutputMap:
         """Take one parameter if it belongs to the map (int32 values already decoded)."""
         if name == THRUST_MODEL_PARAM:
             self.thrust_model_factor = min(max(float(value), 0.0), 1.0)
+            return
+        if name.startswith(TILT_SERVO_PREFIX) and name[len(TILT_SERVO_PREFIX) :][:1].isdigit():
+            n, end = int(name[len(TILT_SERVO_PREFIX)]), name[len(TILT_SERVO_PREFIX) + 1 :]
+            if n < N_ARMS and end in ("_MINA", "_MAXA"):
+                (self.tilt_min_deg if end == "_MINA" else self.tilt_max_deg)[n] = float(value)
             return
         if not name.startswith(OUTPUT_GROUP + "_"):
             return
@@ -95,6 +105,13 @@ class Px4OutputMap:
             elif servo is not None and 0.0 <= fraction <= 1.0:
                 servos[servo] = 2.0 * fraction - 1.0
         return rotors, servos
+
+    def tilt_rad(self, servo: int, position: float) -> float | None:
+        """Tilt angle of servo ``servo`` at ``position`` (-1..1); None without its range."""
+        lo, hi = self.tilt_min_deg[servo], self.tilt_max_deg[servo]
+        if lo is None or hi is None:
+            return None
+        return math.radians(lo + 0.5 * (position + 1.0) * (hi - lo))
 
     @staticmethod
     def _rotor(function: int) -> int | None:

@@ -35,7 +35,6 @@ landed flag, p is near idle power and eta_P would read several times 1).
 from __future__ import annotations
 
 import math
-import struct
 import threading
 from typing import Any
 
@@ -43,6 +42,7 @@ import numpy as np
 from voliro_sim.model import N_ARMS, N_ROTORS, VehicleModel
 
 from voliro_gcs.link import frames
+from voliro_gcs.link.param_encoding import decode_param_value
 from voliro_gcs.state.models import (
     ArmState,
     BatteryState,
@@ -63,7 +63,6 @@ MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "Generic"}
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
-MAV_PARAM_TYPE_INT32 = 6
 
 # PX4 custom mode: main mode in bits 16..23, sub mode (AUTO) in bits 24..31 (px4_custom_mode.h).
 PX4_MAIN_MODES = {
@@ -194,8 +193,6 @@ class VehicleStateTracker:
             self.tilt_cmd_rad: list[float | None] = [None] * N_ARMS
             self.tilt_meas_rad: list[float | None] = [None] * N_ARMS
             self._have_tilt_array = False
-            self.servo_min_deg: list[float | None] = [None] * N_ARMS
-            self.servo_max_deg: list[float | None] = [None] * N_ARMS
             self.px4_outputs = Px4OutputMap()
             self.wrench_desired_b: tuple[float, ...] | None = None
             self.wrench_achieved_b: tuple[float, ...] | None = None
@@ -312,9 +309,9 @@ class VehicleStateTracker:
         if self._have_tilt_array:
             return
         for i, position in enumerate(servos):
-            lo, hi = self.servo_min_deg[i], self.servo_max_deg[i]
-            if position is not None and lo is not None and hi is not None:
-                self.tilt_cmd_rad[i] = math.radians(lo + 0.5 * (position + 1.0) * (hi - lo))
+            tilt = None if position is None else self.px4_outputs.tilt_rad(i, position)
+            if tilt is not None:
+                self.tilt_cmd_rad[i] = tilt
 
     def _debug_float_array(self, m: Any) -> None:
         self._time_us(m.time_usec)
@@ -334,23 +331,9 @@ class VehicleStateTracker:
             self._time_ms(t_us // 1000)
 
     def _param_value(self, m: Any) -> None:
-        pid = m.param_id
-        value = float(m.param_value)
-        if m.param_type == MAV_PARAM_TYPE_INT32 and self.autopilot != "ArduPilot":
-            # PX4 sends the int32's bits in the float (ArduPilot casts)
-            value = struct.unpack("<i", struct.pack("<f", m.param_value))[0]
-        self.px4_outputs.apply_param(pid, value)
-        if not pid.startswith("CA_SV_TL"):
-            return
-        try:
-            n = int(pid[8])
-        except (ValueError, IndexError):
-            return
-        if 0 <= n < N_ARMS:
-            if pid.endswith("_MINA"):
-                self.servo_min_deg[n] = float(m.param_value)
-            elif pid.endswith("_MAXA"):
-                self.servo_max_deg[n] = float(m.param_value)
+        casts = self.autopilot == "ArduPilot"
+        value = decode_param_value(m.param_value, int(m.param_type), casts=casts)
+        self.px4_outputs.apply_param(m.param_id, value)
 
     # ------------------------------------------------------------------ derived values
     def rotor_power_w(self) -> list[float | None]:
