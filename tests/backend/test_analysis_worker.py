@@ -85,3 +85,13 @@ def test_child_exits_when_the_ground_station_is_killed() -> None:
         assert not _alive(child)
     finally:
         owner.kill()
+
+
+def test_a_call_that_kills_the_child_twice_is_an_error_naming_it() -> None:
+    worker = AnalysisWorker()
+    try:
+        with pytest.raises(AnalysisWorkerError, match="died twice"):
+            worker.run(os._exit, 3)
+        assert worker.run(os.getpid) != os.getpid()  # a new child serves the next call
+    finally:
+        worker.close()

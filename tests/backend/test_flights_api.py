@@ -153,6 +153,12 @@ def test_flights_api_report_made_in_the_analysis_process_which_is_replaced_when_
         assert set(gcs.services.analysis.child_pids()).isdisjoint(children)
         maps = c.get("/api/analysis/maps", params={"n": 50})  # the maps use the same child
         assert maps.status_code == 200 and len(maps.json()["eta_p"]) == 50
+        # without an analysis process: 503 naming it, not a 500
+        gcs.services.analysis.close()
+        gcs.services.reports.clear()
+        for url in (f"/api/flights/{flight_id}/report", "/api/analysis/maps?n=60"):
+            r = c.get(url)
+            assert r.status_code == 503 and "analysis worker is closed" in r.text, (url, r.text)
 
 
 def test_flights_api_report_equals_the_cli_report(gcs: GcsServer, fake_vehicle: Any) -> None:

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, HTTPException, Query
 from pydantic import BaseModel
 from voliro_sim.model import VehicleModel
 
+from voliro_gcs.analysis.worker import AnalysisWorkerError
 from voliro_gcs.api.deps import ServicesDep
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
@@ -62,6 +63,9 @@ async def maps(
     async with services.maps_lock:
         cached: AnalysisMaps | None = services.maps_cache.get(n)
         if cached is None:
-            cached = await services.analysis.run_async(compute_maps, services.model, n)
+            try:
+                cached = await services.analysis.run_async(compute_maps, services.model, n)
+            except AnalysisWorkerError as exc:
+                raise HTTPException(status_code=503, detail=f"maps not made: {exc}") from None
             services.maps_cache[n] = cached
     return cached
