@@ -35,8 +35,8 @@ POSE_MESSAGE = "LOCAL_POSITION_NED"  # the scene redraws when the vehicle's pose
 # The setpoint stream's thread waits about this long for the GIL when it wakes (Python's
 # default is 5 ms): with two GIL-hungry threads in the process its gaps fall from p99 17.6 /
 # max 20 ms to p99 6.7 / max 8.9 ms (benchmarks/bench_executor_under_report.py). The e2e
-# flight with two busy threads and both cores saturated by other processes: attitude max
-# within 5 % of fly in 8 of 10 flights (was 2.3-7x fly's in 3 of 3).
+# flights with both cores saturated by other processes: attitude max within 7 % of fly in 10
+# of 12 (was 2.3-7x fly's in 3 of 3 with two busy threads).
 GIL_SWITCH_INTERVAL_S = 0.001
 
 
