@@ -148,6 +148,10 @@ def test_api_ws_telemetry_streams_vehicle_state_frames(gcs: GcsServer, vehicle: 
     url = gcs.url.replace("http://", "ws://") + "/api/ws/telemetry?rate_hz=50"
     with ws_client.connect(url, open_timeout=5) as ws:
         frames = [json.loads(ws.recv(timeout=5)) for _ in range(10)]
+        # until the vehicle's time moves on (a starved peer may skip a few of its periods)
+        deadline = time.monotonic() + 5.0
+        while frames[-1]["time_s"] <= frames[0]["time_s"] and time.monotonic() < deadline:
+            frames.append(json.loads(ws.recv(timeout=5)))
     times = [f["time_s"] for f in frames]
     assert all(f["link"]["state"] == "connected" for f in frames)
     assert times == sorted(times)
