@@ -2,8 +2,8 @@
 
 The trajectory executor streams setpoints from a thread of the ground-station process. A
 report computed in another thread of that process held the GIL in long C calls (decoding and
-decompressing the MCAP): the stream's period of 4 ms stretched to a p99 of 127 ms and a
-maximum of 430 ms (benchmarks/bench_executor_under_report.py), which a vehicle that holds
+decompressing the MCAP): the stream's period of 4 ms stretched to a p99 of 140-150 ms and a
+maximum of 345-395 ms (benchmarks/bench_executor_under_report.py), which a vehicle that holds
 setpoints as received (PX4) flies as jumps, and which is close to PX4's offboard-loss timeout.
 In a child process the stream keeps its period.
 
@@ -132,9 +132,7 @@ def _exit_with_parent(parent_pid: int) -> None:
             time.sleep(PARENT_POLL_S)
             try:
                 os.kill(parent_pid, 0)
-            except ProcessLookupError:
-                os._exit(0)
-            except PermissionError:  # the id now belongs to another user's process
+            except (ProcessLookupError, PermissionError):  # gone, or the id reused by another user
                 os._exit(0)
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
