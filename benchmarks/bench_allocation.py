@@ -25,13 +25,13 @@ from collections.abc import Callable
 
 import numba
 import numpy as np
-from voliro_sim.allocation import (
+from voliro_core.allocation import (
     DampedLeastSquaresAllocator,
     PseudoInverseAllocator,
     SingularityHandlingAllocator,
 )
-from voliro_sim.allocation import _kernels as kern
-from voliro_sim.model import ARM_OF_ROTOR, VehicleModel
+from voliro_core.allocation import _kernels as kern
+from voliro_core.model import ARM_OF_ROTOR, VehicleModel
 
 DT_S = 1.0 / 250.0
 N_STEPS = 1000

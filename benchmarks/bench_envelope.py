@@ -14,8 +14,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from voliro_sim.allocation import allocate_steady
-from voliro_sim.analysis import (
+from voliro_core.allocation import allocate_steady
+from voliro_core.analysis import (
     condition_map,
     fibonacci_sphere,
     force_envelope_allocator,
@@ -24,7 +24,7 @@ from voliro_sim.analysis import (
     torque_envelope_allocator,
     torque_envelope_certificate,
 )
-from voliro_sim.model import VehicleModel
+from voliro_core.model import VehicleModel
 
 N_DIRECTIONS = 10_000
 

@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 from bench_report import record_flight
+from voliro_core.model import VehicleModel
+from voliro_core.types import Setpoint
 from voliro_gcs.analysis import compute_report
 from voliro_gcs.analysis.worker import AnalysisWorker
 from voliro_gcs.app import GIL_SWITCH_INTERVAL_S
 from voliro_gcs.trajectories import TrajectoryExecutor
-from voliro_sim.model import VehicleModel
-from voliro_sim.types import Setpoint
 
 RATE_HZ = 250.0
 BUSY_S = 5.0

@@ -36,10 +36,10 @@ from typing import Any
 
 import viser
 import websockets.sync.client as ws_client
+from voliro_core.model import VehicleModel
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.scene import SceneInput, VehicleScene, scene_input_from_state
-from voliro_sim.model import VehicleModel
 from websockets.typing import Subprotocol
 
 mav: Any = DIALECT

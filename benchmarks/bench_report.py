@@ -22,12 +22,12 @@ from typing import Any
 
 from bench_ingest import sim_like_stream
 from mcap.reader import make_reader
+from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import compute_report
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link.dialect import make_mav
 from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.state import VehicleStateTracker
-from voliro_sim.model import VehicleModel
 
 FLIGHT_S = 600.0
 RATE_HZ = 50.0

@@ -19,8 +19,8 @@ import json
 import time
 
 import numpy as np
+from voliro_core.model import VehicleModel
 from voliro_sim.flight import Runner, SimConfig, Simulator
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics import PhysicsEngine, warm_up_jit
 
 

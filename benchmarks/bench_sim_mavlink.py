@@ -16,9 +16,9 @@ import socket
 import time
 
 import numpy as np
+from voliro_core.model import VehicleModel
 from voliro_sim.flight import Runner, SimConfig, Simulator
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics import warm_up_jit
 
 

@@ -1,4 +1,4 @@
-"""Trajectory sampling and validation speed (voliro_sim.trajectory).
+"""Trajectory sampling and validation speed (voliro_core.trajectory).
 
 Prints one JSON object per line, each with its figure and a baseline measured in the same run:
 - sample_us: one ``Trajectory.sample(t)`` (the simulator's 250 Hz playback call) on the
@@ -24,8 +24,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, Slerp
-from voliro_sim.model import VehicleModel
-from voliro_sim.trajectory import builtin_trajectory, validate_trajectory
+from voliro_core.model import VehicleModel
+from voliro_core.trajectory import builtin_trajectory, validate_trajectory
 
 REPEATS = 5
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from fastapi import FastAPI, HTTPException
 from fastapi.responses import FileResponse
-from voliro_sim.model import VehicleModel
+from voliro_core.model import VehicleModel
 
 from voliro_gcs.analysis.worker import AnalysisWorker
 from voliro_gcs.api.errors import BodySizeLimit, install_error_handlers

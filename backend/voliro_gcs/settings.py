@@ -21,7 +21,7 @@ from pydantic_settings import (
     SettingsConfigDict,
     TomlConfigSettingsSource,
 )
-from voliro_sim.model.params import DEFAULT_CONFIG_PATH
+from voliro_core.model.params import DEFAULT_CONFIG_PATH
 
 ENV_PREFIX = "VOLIRO_GCS_"
 CONFIG_ENV = ENV_PREFIX + "CONFIG"

@@ -11,9 +11,9 @@ import time
 from pathlib import Path
 
 import pytest
+from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import ReportError
 from voliro_gcs.analysis.worker import AnalysisWorker, AnalysisWorkerError
-from voliro_sim.model import VehicleModel
 
 
 def test_worker_runs_in_a_child_and_returns_results_and_errors(tmp_path: Path) -> None:

@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 import pytest
+from voliro_core.trajectory import Trajectory, parse_trajectory
+from voliro_core.types import Setpoint
 from voliro_gcs.trajectories import ExecutorBusyError, ModeResult, TrajectoryExecutor
-from voliro_sim.trajectory import Trajectory, parse_trajectory
-from voliro_sim.types import Setpoint
 
 # A 1 s, 0.3 m climb at constant attitude from the hover point.
 CLIMB_CSV = "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1.0,0,0,1.8,1,0,0,0\n"

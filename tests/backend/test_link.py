@@ -10,10 +10,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from voliro_core.model import VehicleModel
+from voliro_core.types import Setpoint
 from voliro_gcs.link import LinkTimeoutError, MavlinkLink, ParamError, mavutil_device
 from voliro_gcs.link.dialect import DIALECT
-from voliro_sim.model import VehicleModel
-from voliro_sim.types import Setpoint
 
 MODEL = VehicleModel.default()
 

@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import compute_report
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.recorder import FlightRecorder
-from voliro_sim.model import VehicleModel
 
 MODEL = VehicleModel.default()
 pytestmark = pytest.mark.slow

@@ -18,9 +18,9 @@ from typing import Any
 
 import pytest
 from test_api_support import free_udp_port
+from voliro_core.model import VehicleModel
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.link.dialect import make_mav
-from voliro_sim.model import VehicleModel
 
 MODEL = VehicleModel.default()
 PX4, DODECAROTOR = 12, 29

@@ -12,10 +12,10 @@ from typing import Any
 import jsonschema
 import pytest
 from mcap.reader import make_reader
+from voliro_core.model import VehicleModel
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.link.dialect import make_mav
 from voliro_gcs.recorder import FlightRecorder, schemas
-from voliro_sim.model import VehicleModel
 
 MODEL = VehicleModel.default()
 TYPED_TOPICS = {

@@ -14,11 +14,11 @@ from typing import Any
 
 import pytest
 from mcap.reader import make_reader
+from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import compute_report
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.recorder import FlightRecorder, recover_file
 from voliro_gcs.state import VehicleStateTracker
-from voliro_sim.model import VehicleModel
 
 MODEL = VehicleModel.default()
 HERE = Path(__file__).resolve().parent
@@ -32,7 +32,7 @@ CHILD = textwrap.dedent(
     from voliro_gcs.catalog import FlightCatalog
     from voliro_gcs.recorder import FlightRecorder
     from voliro_gcs.state import VehicleStateTracker
-    from voliro_sim.model import VehicleModel
+    from voliro_core.model import VehicleModel
 
     model = VehicleModel.default()
     rec = FlightRecorder({flights!r}, FlightCatalog({url!r}), model, compute_summary=False)

@@ -9,10 +9,10 @@ from typing import Any
 
 import pytest
 from mcap.writer import Writer
+from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import ReportError, compute_report
 from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.state import VehicleStateTracker
-from voliro_sim.model import VehicleModel
 
 MODEL = VehicleModel.default()
 IDENTITY = (1.0, 0.0, 0.0, 0.0)

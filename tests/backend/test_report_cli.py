@@ -9,9 +9,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from voliro_core.model import VehicleModel
 from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.state import VehicleStateTracker
-from voliro_sim.model import VehicleModel
 
 MODEL = VehicleModel.default()
 IDENTITY = (1.0, 0.0, 0.0, 0.0)

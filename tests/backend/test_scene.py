@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import viser
 import websockets.sync.client as ws_client
+from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_to_rot
 from voliro_gcs.scene import SceneInput, VehicleGeometry, VehicleScene, scene_input_from_state
 from voliro_gcs.state.models import ArmState, RotorState, VehicleState, WrenchState
-from voliro_sim.model import VehicleModel
-from voliro_sim.so3 import quat_to_rot
 from websockets.typing import Subprotocol
 
 MODEL = VehicleModel.default()

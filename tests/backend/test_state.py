@@ -8,10 +8,10 @@ import struct
 from typing import Any
 
 import pytest
+from voliro_core.model import VehicleModel
 from voliro_gcs.link import frames
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.state import VehicleState, VehicleStateTracker, px4_custom_mode, px4_mode_name
-from voliro_sim.model import VehicleModel
 
 mav: Any = DIALECT
 MODEL = VehicleModel.default()

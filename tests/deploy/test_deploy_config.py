@@ -187,8 +187,8 @@ def test_configuration_doc_vehicle_recipe_error_message_as_documented(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Making your own vehicle file: the documented refusal is what the loader says."""
-    from voliro_sim.model import VehicleModel
-    from voliro_sim.model.params import DEFAULT_CONFIG_PATH
+    from voliro_core.model import VehicleModel
+    from voliro_core.model.params import DEFAULT_CONFIG_PATH
 
     monkeypatch.chdir(tmp_path)
     default = DEFAULT_CONFIG_PATH.read_text(encoding="utf-8")
@@ -224,7 +224,7 @@ def test_configuration_doc_sim_commands_take_vehicle_config(command: str) -> Non
 
 
 def test_configuration_doc_lists_every_vehicle_table() -> None:
-    from voliro_sim.model.params import VehicleParams
+    from voliro_core.model.params import VehicleParams
 
     text = CONFIG_DOC.read_text(encoding="utf-8")
     for field in dataclasses.fields(VehicleParams):

@@ -130,7 +130,7 @@ def test_dockerignore_drops_local_state_keeps_sources() -> None:
     ):
         assert is_ignored(path, patterns), path
     for path in (
-        "sim/voliro_sim/config/voliro_x.toml",
+        "core/voliro_core/config/voliro_x.toml",
         "backend/voliro_gcs/cli.py",
         "frontend/package-lock.json",
         "frontend/src/api.ts",

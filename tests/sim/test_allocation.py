@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from voliro_sim.allocation import (
+from voliro_core.allocation import (
     TILT_BIAS_SIGNS,
     DampedLeastSquaresAllocator,
     PseudoInverseAllocator,
@@ -18,8 +18,8 @@ from voliro_sim.allocation import (
     k_t_multiplier,
     rank_loss_angle_rad,
 )
-from voliro_sim.allocation.result import Allocator
-from voliro_sim.model import VehicleModel
+from voliro_core.allocation.result import Allocator
+from voliro_core.model import VehicleModel
 
 DT_S = 1.0 / 250.0  # the control rate of the flight loop
 RNG_SEED = 7
@@ -326,7 +326,7 @@ def test_dls_damping_from_config_and_reassignable(model: VehicleModel) -> None:
 
 def test_kernel_arrays_drive_the_same_step_and_stay_live(model: VehicleModel) -> None:
     """Fused callers (the flight loop) call the compiled step with kernel_arrays()."""
-    from voliro_sim.allocation import _kernels as kern
+    from voliro_core.allocation import _kernels as kern
 
     allocator = SingularityHandlingAllocator(model)
     pinv, axes, bias, cfg = allocator.kernel_arrays()

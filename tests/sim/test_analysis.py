@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import linprog
-from voliro_sim.analysis import (
+from voliro_core.analysis import (
     condition_map,
     envelope_summary,
     fibonacci_sphere,
@@ -20,7 +20,7 @@ from voliro_sim.analysis import (
     torque_envelope_certificate,
     torque_envelope_physical,
 )
-from voliro_sim.model import VehicleModel
+from voliro_core.model import VehicleModel
 
 N_DIRECTIONS = 600
 RNG_SEED = 11

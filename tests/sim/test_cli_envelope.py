@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from voliro_core.model import DEFAULT_CONFIG_PATH
 from voliro_sim.cli import main
-from voliro_sim.model import DEFAULT_CONFIG_PATH
 
 REQUIRED_KEYS = (
     "force_min_N",

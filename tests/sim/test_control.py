@@ -7,9 +7,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from voliro_sim.control import GeometricController, attitude_error
-from voliro_sim.model import VehicleModel
-from voliro_sim.so3 import (
+from voliro_core.model import VehicleModel
+from voliro_core.so3 import (
     hat,
     quat_from_axis_angle,
     quat_mul,
@@ -18,7 +17,8 @@ from voliro_sim.so3 import (
     rotation_angle_rad,
     vee,
 )
-from voliro_sim.types import KinematicState, Setpoint
+from voliro_core.types import KinematicState, Setpoint
+from voliro_sim.control import GeometricController, attitude_error
 
 RNG_SEED = 2010
 ERROR_FLOOR = 1e-10  # round-off level of the closed-loop errors

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from voliro_core.model import VehicleModel
+from voliro_core.types import Setpoint
 from voliro_sim.flight import FlightMode, ParameterStore, Runner, SimConfig, Simulator
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics.layout import P_BAT_CAP, X_CHARGE, X_LANDED, X_POS
-from voliro_sim.types import Setpoint
 
 MODEL = VehicleModel.default()
 HOVER_Z_M = 1.5
@@ -63,7 +63,7 @@ def test_simulator_mode_transitions_takeoff_hold_land_disarm() -> None:
 
 
 def test_simulator_playback_flies_a_trajectory_then_holds() -> None:
-    from voliro_sim.trajectory import builtin_trajectory
+    from voliro_core.trajectory import builtin_trajectory
 
     sim = airborne_sim()
     traj = builtin_trajectory("hover")
@@ -237,7 +237,7 @@ def test_external_wrench_pushes_the_vehicle() -> None:
 
 
 def test_compiled_control_period_matches_the_plain_controller_and_allocator() -> None:
-    from voliro_sim.trajectory import builtin_trajectory
+    from voliro_core.trajectory import builtin_trajectory
 
     sims = []
     for compiled in (True, False):
@@ -256,7 +256,7 @@ def test_compiled_control_period_matches_the_plain_controller_and_allocator() ->
 
 
 def test_offboard_large_pose_step_is_flown_without_losing_control() -> None:
-    from voliro_sim.so3 import quat_from_axis_angle
+    from voliro_core.so3 import quat_from_axis_angle
 
     sim = airborne_sim()
     # 3 m away and upside down in one step: the leash paces what the controller is asked.

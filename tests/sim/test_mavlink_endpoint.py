@@ -21,11 +21,11 @@ from typing import Any
 import numpy as np
 import pytest
 from pyulog import ULog
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.model import VehicleModel
 from voliro_sim.flight import FlightMode, Runner, Simulator
 from voliro_sim.mavlink import modes
-from voliro_sim.mavlink.dialect import voliro as mavlink
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
-from voliro_sim.model import VehicleModel
 
 SPEED = 4.0  # simulated seconds per wall second
 WAIT_S = 3.0  # wall-time budget for one expected answer
@@ -818,7 +818,7 @@ def test_mavlink_log_request_unknown_id_statustext(vehicle: Vehicle) -> None:
 def test_mavlink_non_finite_state_skips_samples_loop_survives(tmp_path: Path) -> None:
     import dataclasses
 
-    from voliro_sim.types import KinematicState
+    from voliro_core.types import KinematicState
 
     sim = Simulator(VehicleModel.default(), seed=2)
     with _udp_socket() as sink:

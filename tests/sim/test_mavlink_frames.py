@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from voliro_sim.mavlink import frames
-from voliro_sim.so3 import quat_from_axis_angle, quat_to_rot
+from voliro_core.mavlink import frames
+from voliro_core.so3 import quat_from_axis_angle, quat_to_rot
 
 RNG = np.random.default_rng(7)
 

@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 import pytest
 from pyulog import ULog
+from voliro_core.model import VehicleModel
 from voliro_sim.flight import Runner, Simulator
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
-from voliro_sim.model import VehicleModel
 
 link_mod = pytest.importorskip("voliro_gcs.link.link")
 MavlinkLink = link_mod.MavlinkLink

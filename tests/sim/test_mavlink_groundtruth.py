@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from voliro_core.mavlink import frames
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.model import VehicleModel
 from voliro_sim.flight import Simulator
-from voliro_sim.mavlink import frames
-from voliro_sim.mavlink.dialect import voliro as mavlink
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
-from voliro_sim.model import VehicleModel
 
 GCS_SYSID, GCS_COMPID = 255, 190
 HIL_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from voliro_sim.mavlink import frames
-from voliro_sim.mavlink.dialect import voliro as mavlink
+from voliro_core.mavlink import frames
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.types import KinematicState, Setpoint
 from voliro_sim.mavlink.offboard import OffboardAssembler, SetpointError
-from voliro_sim.types import KinematicState, Setpoint
 
 M = mavlink
 VEL_IGNORE = (

@@ -18,9 +18,9 @@ from typing import Any
 
 import pytest
 from pyulog import ULog
+from voliro_core.model import VehicleModel
 from voliro_sim.flight import FlightMode, Runner, Simulator
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
-from voliro_sim.model import VehicleModel
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402

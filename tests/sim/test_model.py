@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from voliro_sim.model import (
+from voliro_core.model import (
     ARM_OF_ROTOR,
     DEFAULT_CONFIG_PATH,
     ConfigError,

@@ -10,8 +10,10 @@ import math
 
 import numpy as np
 import pytest
-from voliro_sim.mavlink import frames
-from voliro_sim.mavlink.dialect import voliro as mavlink
+from voliro_core.mavlink import frames
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.model import VehicleModel
+from voliro_core.types import KinematicState
 from voliro_sim.mavlink.offboard import (
     FEEDFORWARD_GAP_PERIODS,
     SLOWEST_SETPOINT_PERIOD_S,
@@ -20,8 +22,6 @@ from voliro_sim.mavlink.offboard import (
     SetpointError,
     max_angular_acceleration_rad_s2,
 )
-from voliro_sim.model import VehicleModel
-from voliro_sim.types import KinematicState
 
 MODEL = VehicleModel.default()
 BOUND = max_angular_acceleration_rad_s2(MODEL)

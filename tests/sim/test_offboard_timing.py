@@ -17,11 +17,15 @@ import time
 
 import numpy as np
 import pytest
+from voliro_core.mavlink import frames
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_from_axis_angle
+from voliro_core.trajectory import Trajectory, parse_trajectory
+from voliro_core.types import Setpoint
 from voliro_sim.flight import FlightMode, Runner, Simulator
 from voliro_sim.flight.firmware import OFFBOARD_EXTRAPOLATION_MAX_S
 from voliro_sim.flight.headless import TrackingMetrics, fly_trajectory
-from voliro_sim.mavlink import frames
-from voliro_sim.mavlink.dialect import voliro as mavlink
 from voliro_sim.mavlink.link import UdpLink
 from voliro_sim.mavlink.offboard import (
     FEEDFORWARD_GAP_PERIODS,
@@ -30,10 +34,6 @@ from voliro_sim.mavlink.offboard import (
     RateDifferentiator,
     max_angular_acceleration_rad_s2,
 )
-from voliro_sim.model import VehicleModel
-from voliro_sim.so3 import quat_from_axis_angle
-from voliro_sim.trajectory import Trajectory, parse_trajectory
-from voliro_sim.types import Setpoint
 
 MODEL = VehicleModel.default()
 HOVER_Z_M = 1.5
@@ -68,7 +68,7 @@ def test_setpoint_advanced_is_exact_for_constant_acceleration_and_fixed_axis() -
     np.testing.assert_allclose(out.velocity_m_s, sp.velocity_m_s + sp.acceleration_m_s2 * dt)
     np.testing.assert_allclose(out.angular_velocity_rad_s, (1.2 - 3.0 * dt) * axis)
     # About a fixed body axis the angle is 1.2 dt - 1.5 dt^2, applied on the right (body).
-    from voliro_sim.so3 import quat_mul
+    from voliro_core.so3 import quat_mul
 
     expected = quat_mul(q0, quat_from_axis_angle(axis, 1.2 * dt - 1.5 * dt**2))
     np.testing.assert_allclose(out.quat_wxyz, expected, atol=1e-12)

@@ -9,6 +9,7 @@ docs/paper-reproduction.md by `python -m voliro_sim.commands.paper_table`.
 from __future__ import annotations
 
 import pytest
+from voliro_core.model import VehicleModel
 from voliro_sim.commands.paper_table import (
     ATT_MAX_DEG,
     ATT_RMS_DEG,
@@ -18,7 +19,6 @@ from voliro_sim.commands.paper_table import (
     POS_RMS_M,
     run_experiment,
 )
-from voliro_sim.model import VehicleModel
 
 MODEL = VehicleModel.default()
 

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from voliro_sim.model import VehicleModel
+from voliro_core.model import VehicleModel
 from voliro_sim.physics import (
     MocapEstimator,
     PhysicsEngine,

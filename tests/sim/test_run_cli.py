@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from voliro_sim.mavlink.dialect import voliro as mavlink
+from voliro_core.mavlink.dialect import voliro as mavlink
 
 STARTUP_S = 60.0  # numba-compiled physics: the first start may compile
 

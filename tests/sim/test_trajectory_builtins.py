@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from voliro_sim.so3 import quat_to_rot
-from voliro_sim.trajectory import BUILTIN_TRAJECTORIES, HOVER_POSITION_M, builtin_trajectory
+from voliro_core.so3 import quat_to_rot
+from voliro_core.trajectory import BUILTIN_TRAJECTORIES, HOVER_POSITION_M, builtin_trajectory
 
 PEAK_SPEED_M_S = 1.0
 PEAK_RATE_RAD_S = 1.0

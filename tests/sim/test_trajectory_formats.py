@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from voliro_sim.so3 import quat_from_axis_angle, quat_to_rot
-from voliro_sim.trajectory import (
+from voliro_core.so3 import quat_from_axis_angle, quat_to_rot
+from voliro_core.trajectory import (
     MAX_ISSUES_PER_KIND,
     TrajectoryError,
     builtin_trajectory,

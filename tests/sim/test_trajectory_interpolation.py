@@ -1,4 +1,4 @@
-"""Interpolation of voliro_sim.trajectory: keyframes hit, C2 continuity, derivatives consistent
+"""Interpolation of voliro_core.trajectory: keyframes hit, C2 continuity, derivatives consistent
 with finite differences, shorter arc for q / -q, hold outside, compiled path == numpy path."""
 
 from __future__ import annotations
@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
-from voliro_sim.so3 import quat_from_axis_angle, quat_mul
-from voliro_sim.trajectory import Trajectory, TrajectoryError
-from voliro_sim.trajectory import so3_chart as ch
+from voliro_core.so3 import quat_from_axis_angle, quat_mul
+from voliro_core.trajectory import Trajectory, TrajectoryError
+from voliro_core.trajectory import so3_chart as ch
 
 RNG_SEED = 7
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from voliro_sim.analysis import force_envelope_physical, torque_envelope_physical
-from voliro_sim.model import VehicleModel
-from voliro_sim.so3 import quat_from_axis_angle
-from voliro_sim.trajectory import (
+from voliro_core.analysis import force_envelope_physical, torque_envelope_physical
+from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_from_axis_angle
+from voliro_core.trajectory import (
     BUILTIN_TRAJECTORIES,
     HOVER_POSITION_M,
     Trajectory,
@@ -19,7 +19,7 @@ from voliro_sim.trajectory import (
     load_trajectory,
     validate_trajectory,
 )
-from voliro_sim.trajectory.validation import combined_wrench_usage, feed_forward_wrench
+from voliro_core.trajectory.validation import combined_wrench_usage, feed_forward_wrench
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples"
 IDENTITY = [1.0, 0.0, 0.0, 0.0]

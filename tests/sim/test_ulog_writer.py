@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pyulog import ULog
+from voliro_core.model import VehicleModel
 from voliro_sim.flight import Simulator
 from voliro_sim.mavlink.onboard_log import FlightLogger, LogStore
 from voliro_sim.mavlink.ulog import ULogError, ULogWriter
-from voliro_sim.model import VehicleModel
 
 
 def test_ulog_writer_topics_info_params_logged_strings_parse(tmp_path: Path) -> None:

@@ -44,7 +44,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from numpy.typing import NDArray
 from pydantic import BaseModel
-from voliro_sim.model import ARM_OF_ROTOR, VehicleModel
+from voliro_core.model import ARM_OF_ROTOR, VehicleModel
 
 from voliro_gcs.recorder import schemas
 

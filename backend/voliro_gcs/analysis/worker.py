@@ -28,14 +28,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 if TYPE_CHECKING:
-    from voliro_sim.model import VehicleModel
+    from voliro_core.model import VehicleModel
 
     from voliro_gcs.analysis.report import FlightReport
 
 T = TypeVar("T")
 
 PARENT_POLL_S = 1.0
-PRELOADED_MODULES = ["voliro_gcs.analysis.report", "voliro_sim.analysis"]
+PRELOADED_MODULES = ["voliro_gcs.analysis.report", "voliro_core.analysis"]
 
 
 class AnalysisWorkerError(RuntimeError):

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from voliro_sim.model import VehicleModel
-from voliro_sim.trajectory import Trajectory
-from voliro_sim.types import Setpoint
+from voliro_core.model import VehicleModel
+from voliro_core.trajectory import Trajectory
+from voliro_core.types import Setpoint
 
 from voliro_gcs.analysis.worker import AnalysisWorker
 from voliro_gcs.catalog import FlightCatalog

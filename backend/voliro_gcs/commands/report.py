@@ -58,7 +58,7 @@ def format_report(report: Any) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from voliro_sim.model import ConfigError, VehicleModel
+    from voliro_core.model import ConfigError, VehicleModel
 
     from voliro_gcs.analysis import ReportError, compute_report
 

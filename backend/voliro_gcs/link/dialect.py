@@ -3,7 +3,7 @@
 That is pymavlink's ``common`` plus ESC_INFO (290), ESC_STATUS (291) and PROTOCOL_VERSION,
 which the MAVLink common set defines and PX4 streams but pymavlink 2.4.50's ``common`` lacks.
 The definitions are the common set's unchanged (same CRC extras), so a real PX4 decodes the
-same way. One generated module serves both ends (``voliro_sim.mavlink.dialect.voliro``); the
+same way. One generated module serves both ends (``voliro_core.mavlink.dialect.voliro``); the
 backend never generates its own.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 from types import ModuleType
 from typing import Any
 
-from voliro_sim.mavlink.dialect import voliro
+from voliro_core.mavlink.dialect import voliro
 
 DIALECT: ModuleType = voliro
 

@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from voliro_sim.model import VehicleModel
-from voliro_sim.types import Setpoint
+from voliro_core.model import VehicleModel
+from voliro_core.types import Setpoint
 
 from voliro_gcs.link import frames
 from voliro_gcs.link.decoder import FrameDecoder

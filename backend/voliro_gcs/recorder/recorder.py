@@ -36,7 +36,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from voliro_sim.model import N_ARMS, VehicleModel
+from voliro_core.model import N_ARMS, VehicleModel
 
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link import frames

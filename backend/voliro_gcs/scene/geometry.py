@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from voliro_sim.model import VehicleModel
-from voliro_sim.model.vehicle import ARM_OF_ROTOR, N_ARMS, N_ROTORS
-from voliro_sim.so3 import quat_from_axis_angle, quat_to_rot
+from voliro_core.model import VehicleModel
+from voliro_core.model.vehicle import ARM_OF_ROTOR, N_ARMS, N_ROTORS
+from voliro_core.so3 import quat_from_axis_angle, quat_to_rot
 
 FloatArray = NDArray[np.float64]
 

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 import viser
-from voliro_sim.model import VehicleModel
-from voliro_sim.model.vehicle import ARM_OF_ROTOR, N_ARMS, N_ROTORS
+from voliro_core.model import VehicleModel
+from voliro_core.model.vehicle import ARM_OF_ROTOR, N_ARMS, N_ROTORS
 
 from voliro_gcs.scene.geometry import FloatArray, SceneInput, VehicleGeometry
 

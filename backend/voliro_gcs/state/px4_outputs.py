@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from voliro_sim.model import N_ARMS, N_ROTORS
+from voliro_core.model import N_ARMS, N_ROTORS
 
 OUTPUT_GROUP = "PWM_MAIN"  # the FMU's main outputs: actuator_outputs instance 0 on a Pixhawk
 N_GROUP_OUTPUTS = 16  # PWM_MAIN_FUNC1..16

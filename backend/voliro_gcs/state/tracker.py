@@ -39,7 +39,7 @@ import threading
 from typing import Any
 
 import numpy as np
-from voliro_sim.model import N_ARMS, N_ROTORS, VehicleModel
+from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
 
 from voliro_gcs.link import frames
 from voliro_gcs.link.param_encoding import decode_param_value

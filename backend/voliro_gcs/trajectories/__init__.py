@@ -1,6 +1,6 @@
 """Trajectory storage (uploads + built-ins) and the offboard executor.
 
-Parsing, validation and interpolation are voliro_sim.trajectory's.
+Parsing, validation and interpolation are voliro_core.trajectory's.
 """
 
 from voliro_gcs.state.models import ExecutorStatus

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from voliro_sim.so3 import quat_to_rot, rotation_angle_rad
-from voliro_sim.trajectory import Trajectory
-from voliro_sim.types import Setpoint
+from voliro_core.so3 import quat_to_rot, rotation_angle_rad
+from voliro_core.trajectory import Trajectory
+from voliro_core.types import Setpoint
 
 from voliro_gcs.state.models import ExecutorStateName as ExecutorState
 from voliro_gcs.state.models import ExecutorStatus

@@ -1,6 +1,6 @@
 """Uploaded trajectories on disk, plus the simulator's built-ins, behind one id space.
 
-Parsing, interpolation and validation are voliro_sim.trajectory's; this module only stores.
+Parsing, interpolation and validation are voliro_core.trajectory's; this module only stores.
 Layout in ``<data_dir>/trajectories/``: ``<id>.<ext>`` (the uploaded bytes, unchanged) and
 ``<id>.json`` (its summary). Both are written to a temporary name and renamed, so a crash never
 leaves half a trajectory; a trajectory that fails validation is never written. Built-ins use
@@ -19,9 +19,9 @@ from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, Field
-from voliro_sim.model import VehicleModel
-from voliro_sim.so3 import quat_to_rot
-from voliro_sim.trajectory import (
+from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_to_rot
+from voliro_core.trajectory import (
     BUILTIN_TRAJECTORIES,
     Trajectory,
     TrajectoryError,
@@ -30,7 +30,7 @@ from voliro_sim.trajectory import (
     parse_trajectory,
     validate_trajectory,
 )
-from voliro_sim.trajectory.formats import FORMAT_OF_SUFFIX, TrajectoryFormat
+from voliro_core.trajectory.formats import FORMAT_OF_SUFFIX, TrajectoryFormat
 
 _ID_RE = re.compile(r"^[0-9a-f]{12}$")
 SUMMARY_SAMPLES = 500  # samples used for the summary's bounds and peak speed

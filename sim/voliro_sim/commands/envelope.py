@@ -68,8 +68,8 @@ def _write_maps(path: Path, arrays: dict[str, Any], summary: dict[str, Any]) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    from voliro_sim.analysis import envelope_maps, summarize_maps
-    from voliro_sim.model import ConfigError, VehicleModel
+    from voliro_core.analysis import envelope_maps, summarize_maps
+    from voliro_core.model import ConfigError, VehicleModel
 
     n: int = args.directions
     if n < 10:

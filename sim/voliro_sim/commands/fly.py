@@ -59,16 +59,17 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from voliro_sim.flight.headless import Geofence, fly_trajectory
-    from voliro_sim.model import ConfigError, VehicleModel
-    from voliro_sim.physics import SimConfig, SimConfigError
-    from voliro_sim.trajectory import (
+    from voliro_core.model import ConfigError, VehicleModel
+    from voliro_core.trajectory import (
         BUILTIN_TRAJECTORIES,
         TrajectoryError,
         builtin_trajectory,
         load_trajectory,
         validate_trajectory,
     )
+
+    from voliro_sim.flight.headless import Geofence, fly_trajectory
+    from voliro_sim.physics import SimConfig, SimConfigError
 
     as_json: bool = args.json
     try:

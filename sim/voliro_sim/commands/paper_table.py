@@ -15,10 +15,11 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from voliro_core.model import VehicleModel
+from voliro_core.trajectory import builtin_trajectory
+
 from voliro_sim.flight.headless import FlightResult, fly_trajectory
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics import SimConfig
-from voliro_sim.trajectory import builtin_trajectory
 
 EXPERIMENTS = ("paper-translation", "paper-rotation", "paper-flip",
                "paper-singular-translation", "paper-cartwheel")

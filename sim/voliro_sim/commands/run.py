@@ -144,10 +144,11 @@ def run(args: argparse.Namespace) -> int:
 
     from dataclasses import replace
 
+    from voliro_core.model import ConfigError, VehicleModel
+
     from voliro_sim.flight import Runner, Simulator
     from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
     from voliro_sim.mavlink.telemetry import Home
-    from voliro_sim.model import ConfigError, VehicleModel
     from voliro_sim.physics import SimConfig
     from voliro_sim.physics.config import SimConfigError
 

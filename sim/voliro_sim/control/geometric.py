@@ -26,10 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-
-from voliro_sim.model import VehicleModel
-from voliro_sim.model.params import ControllerParams
-from voliro_sim.types import KinematicState, Setpoint
+from voliro_core.model import VehicleModel
+from voliro_core.model.params import ControllerParams
+from voliro_core.types import KinematicState, Setpoint
 
 FloatArray = NDArray[np.float64]
 

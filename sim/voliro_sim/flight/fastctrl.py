@@ -3,7 +3,7 @@
 A compiled copy of ``voliro_sim.control.GeometricController.update`` (with its
 ``include_coriolis`` and ``angular_feedforward`` options), the flight software's integrators,
 and the allocation step through the allocator's own compiled kernel
-(``voliro_sim.allocation._kernels.paper_step``), fused into one call so that the 250 Hz loop
+(``voliro_core.allocation._kernels.paper_step``), fused into one call so that the 250 Hz loop
 pays the Python dispatch once. ``FlightSoftware`` keeps the plain path (controller object +
 allocator object) selectable with ``use_compiled = False``; tests assert both agree.
 
@@ -17,11 +17,11 @@ import math
 
 import numba as nb
 import numpy as np
+from voliro_core.allocation import _kernels as alloc_kern
+from voliro_core.model import VehicleModel
+from voliro_core.types import KinematicState, Setpoint
 
-from voliro_sim.allocation import _kernels as alloc_kern
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics.layout import FloatArray
-from voliro_sim.types import KinematicState, Setpoint
 
 # cp: controller constants and gains
 CP_MASS, CP_J, CP_COM, CP_G = 0, 1, 4, 7

@@ -23,9 +23,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from voliro_core.allocation import SingularityHandlingAllocator
+from voliro_core.allocation import _kernels as alloc_kern
+from voliro_core.model import VehicleModel
+from voliro_core.model.params import ControllerParams, SingularityParams
+from voliro_core.so3 import quat_to_rot, rotation_angle_rad
+from voliro_core.trajectory import Trajectory
+from voliro_core.types import KinematicState, Setpoint
 
-from voliro_sim.allocation import SingularityHandlingAllocator
-from voliro_sim.allocation import _kernels as alloc_kern
 from voliro_sim.control import GeometricController
 from voliro_sim.flight import fastctrl as fc
 from voliro_sim.flight.modes import (
@@ -38,12 +43,7 @@ from voliro_sim.flight.modes import (
 )
 from voliro_sim.flight.params import ParameterStore
 from voliro_sim.flight.profiles import Descent, PoseLeg, leash, yaw_only
-from voliro_sim.model import VehicleModel
-from voliro_sim.model.params import ControllerParams, SingularityParams
 from voliro_sim.physics.layout import FloatArray
-from voliro_sim.so3 import quat_to_rot, rotation_angle_rad
-from voliro_sim.trajectory import Trajectory
-from voliro_sim.types import KinematicState, Setpoint
 
 # Rotor thrust when armed on the ground, fraction of full (PX4 spins armed motors at idle).
 IDLE_THRUST_FRACTION = 0.05

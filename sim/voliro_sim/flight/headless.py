@@ -16,10 +16,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from voliro_core.model import VehicleModel
+from voliro_core.trajectory import Trajectory
+from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.flight.modes import FlightMode
 from voliro_sim.flight.simulator import SimSnapshot, Simulator
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics import SimConfig
 from voliro_sim.physics.layout import (
     H_POS,
@@ -30,8 +32,6 @@ from voliro_sim.physics.layout import (
     X_ENERGY,
     FloatArray,
 )
-from voliro_sim.trajectory import Trajectory
-from voliro_sim.types import KinematicState, Setpoint
 
 # Take-off and settle before the trajectory: PX4-like take-off, then a short hold.
 SETTLE_S = 2.0

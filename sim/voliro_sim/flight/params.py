@@ -14,10 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from voliro_sim.model import VehicleModel
+from voliro_core.model import VehicleModel
 
 ParamType = Literal["float", "int32"]
-N_BUILTIN_TRAJECTORIES = 6  # len(voliro_sim.trajectory.BUILTIN_TRAJECTORIES)
+N_BUILTIN_TRAJECTORIES = 6  # len(voliro_core.trajectory.BUILTIN_TRAJECTORIES)
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from voliro_core.so3 import quat_from_axis_angle, quat_mul, quat_to_rot, rotation_angle_rad
+from voliro_core.types import Setpoint
 
 from voliro_sim.physics.layout import FloatArray
-from voliro_sim.so3 import quat_from_axis_angle, quat_mul, quat_to_rot, rotation_angle_rad
-from voliro_sim.types import Setpoint
 
 MIN_JERK_PEAK = 1.875  # peak of ds/du
 

@@ -14,11 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
+from voliro_core.model import VehicleModel
+from voliro_core.trajectory import BUILTIN_TRAJECTORIES, Trajectory, builtin_trajectory
+from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.flight.firmware import FlightSoftware
 from voliro_sim.flight.modes import CommandResult, FlightMode
 from voliro_sim.flight.params import ParameterStore
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics import MocapEstimator, PhysicsEngine, SimConfig, WindModel, true_state
 from voliro_sim.physics.layout import (
     C_WIND,
@@ -34,8 +36,6 @@ from voliro_sim.physics.layout import (
     X_ROTOR,
     FloatArray,
 )
-from voliro_sim.trajectory import BUILTIN_TRAJECTORIES, Trajectory, builtin_trajectory
-from voliro_sim.types import KinematicState, Setpoint
 
 
 @dataclass(frozen=True)

@@ -27,9 +27,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.types import Setpoint
+
 from voliro_sim.flight import CommandResult, FlightMode, Simulator
 from voliro_sim.mavlink import modes, telemetry
-from voliro_sim.mavlink.dialect import voliro as mavlink
 from voliro_sim.mavlink.link import COMPONENT_ID, MAX_PEERS, SYSTEM_ID, Address, UdpLink
 from voliro_sim.mavlink.offboard import (
     FEEDFORWARD_GAP_PERIODS,
@@ -41,7 +43,6 @@ from voliro_sim.mavlink.offboard import (
     max_angular_acceleration_rad_s2,
 )
 from voliro_sim.mavlink.onboard_log import FlightLogger, LogEntry, LogStore
-from voliro_sim.types import Setpoint
 
 # MAVLink 2 param_id length and STATUSTEXT text length.
 PARAM_ID_LEN = 16

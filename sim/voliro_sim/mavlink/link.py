@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from voliro_sim.mavlink.dialect import voliro as mavlink
+from voliro_core.mavlink.dialect import voliro as mavlink
 
 Address = tuple[str, int]
 

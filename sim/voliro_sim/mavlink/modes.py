@@ -6,8 +6,9 @@ PX4's ``custom_mode`` is a union ``{uint16 reserved; uint8 main_mode; uint8 sub_
 
 from __future__ import annotations
 
+from voliro_core.mavlink.dialect import voliro as mavlink
+
 from voliro_sim.flight import FlightMode
-from voliro_sim.mavlink.dialect import voliro as mavlink
 
 # PX4_CUSTOM_MAIN_MODE_*
 MAIN_MANUAL = 1

@@ -27,12 +27,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from voliro_core.mavlink import frames
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.model import VehicleModel
+from voliro_core.types import FloatArray, KinematicState, Setpoint
 
 from voliro_sim.flight.firmware import OFFBOARD_EXTRAPOLATION_MAX_S
-from voliro_sim.mavlink import frames
-from voliro_sim.mavlink.dialect import voliro as mavlink
-from voliro_sim.model import VehicleModel
-from voliro_sim.types import FloatArray, KinematicState, Setpoint
 
 # Sanity bounds of the protocol layer (not vehicle limits: the flight software applies those).
 MAX_POSITION_M = 1000.0

@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from voliro_core.mavlink import frames
 
-from voliro_sim.mavlink import frames
 from voliro_sim.mavlink.ulog import LOG_LEVEL_INFO, ULogWriter
 
 LOG_SUFFIX = ".ulg"

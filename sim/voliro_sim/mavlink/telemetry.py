@@ -14,10 +14,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from voliro_core.mavlink import frames
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.model import VehicleModel
 
-from voliro_sim.mavlink import frames, modes
-from voliro_sim.mavlink.dialect import voliro as mavlink
-from voliro_sim.model import VehicleModel
+from voliro_sim.mavlink import modes
 
 INT16_MAX = 32767
 UINT16_MAX = 65535

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
+from voliro_core.model import VehicleModel
 
-from voliro_sim.model import VehicleModel
 from voliro_sim.physics.config import SimConfig
 from voliro_sim.physics.layout import (
     C_ALPHA,

@@ -13,10 +13,10 @@ import math
 
 import numba as nb
 import numpy as np
+from voliro_core.types import KinematicState
 
 from voliro_sim.physics.config import SimConfig
 from voliro_sim.physics.layout import H_OMEGA, H_POS, H_QUAT, H_VEL, FloatArray
-from voliro_sim.types import KinematicState
 
 
 class MocapEstimator:

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
+from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
 
-from voliro_sim.model import N_ARMS, N_ROTORS, VehicleModel
 from voliro_sim.physics.config import SimConfig
 
 FloatArray = NDArray[np.float64]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from voliro_core.so3 import quat_to_rot
 
 from voliro_sim.physics.layout import (
     C_ALPHA,
@@ -72,7 +73,6 @@ from voliro_sim.physics.layout import (
     X_VEL,
     FloatArray,
 )
-from voliro_sim.so3 import quat_to_rot
 
 N_ARMS = 6
 ARM = np.arange(12) % N_ARMS

@@ -1,4 +1,4 @@
-"""Vehicle analysis maps over hover orientations (voliro_sim.analysis), computed once per n."""
+"""Vehicle analysis maps over hover orientations (voliro_core.analysis), computed once per n."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query
 from pydantic import BaseModel
-from voliro_sim.model import VehicleModel
+from voliro_core.model import VehicleModel
 
 from voliro_gcs.analysis.worker import AnalysisWorkerError
 from voliro_gcs.api.deps import ServicesDep
@@ -33,7 +33,7 @@ class AnalysisMaps(BaseModel):
 def compute_maps(model: VehicleModel, n: int) -> AnalysisMaps:
     """The maps over ``n`` directions (run in the analysis process: seconds of numpy)."""
     import numpy as np
-    from voliro_sim import analysis
+    from voliro_core import analysis
 
     dirs = np.asarray(analysis.fibonacci_sphere(n), dtype=np.float64)
     hover = analysis.hover_efficiency(model, dirs)

@@ -1,4 +1,4 @@
-"""Trajectories: upload (validated by voliro_sim.trajectory), list, preview, delete, execute."""
+"""Trajectories: upload (validated by voliro_core.trajectory), list, preview, delete, execute."""
 
 from __future__ import annotations
 

@@ -1,0 +1,1 @@
+"""VoliroX shared core: what the simulator and the ground station both need, once."""

@@ -1,0 +1,55 @@
+"""The allocation contract shared by every allocator (docs/architecture.md)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class AllocationResult:
+    """One allocation step's actuator commands.
+
+    alpha_rad: (6,) commanded tilt angles after all limits, continuous (not wrapped).
+    omega_sq:  (12,) Omega_j = omega_j^2 >= 0 in (rad/s)^2, clamped to the rotor limit.
+    u:         (24,) the paper's u = A^+ w in the layout of ``voliro_core.model``.
+    k_t:       rank-loss multiplier used this step (0 for allocators without it).
+    k_alpha:   (6,) arm-axis multipliers (0 without handling).
+    """
+
+    alpha_rad: FloatArray
+    omega_sq: FloatArray
+    u: FloatArray
+    k_t: float
+    k_alpha: FloatArray
+
+
+class Allocator(Protocol):
+    """Maps a desired body wrench [F_d, tau_d] (6,) to tilt angles and rotor speeds."""
+
+    tilt_rate_limit_rad_s: float  # reassignable at run time (PARAM changes in flight)
+    omega_sq_max: float
+
+    def allocate(
+        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
+    ) -> AllocationResult: ...
+
+
+def checked_tilt_rate_limit(value: float) -> float:
+    """A tilt-rate limit (rad/s) any allocator accepts at run time: finite, >= 0."""
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"tilt_rate_limit_rad_s must be finite and >= 0, got {value!r}")
+    return float(value)
+
+
+def checked_omega_sq_max(value: float) -> float:
+    """A rotor clamp Omega_max ((rad/s)^2) any allocator accepts at run time: finite, > 0."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"omega_sq_max must be finite and > 0, got {value!r}")
+    return float(value)

@@ -1,0 +1,63 @@
+"""Hover in every orientation: rotor thrusts, electrical power, eta_P and eta_f (paper Fig. 5).
+
+For each body direction d_b, the vehicle hovers with gravity compensation F_b = m g d_b and
+zero torque (i.e. the body is oriented so that "up" is d_b in the body frame). The allocation is
+the steady-state pseudo-inverse projection (the paper's allocation without the k_t bias, whose
+alternating tilt would cost efficiency in the horizontal hover the figure takes as reference).
+
+    power_w = sum_j P(f_j)          (the vehicle config's rotor power curve)
+    eta_p   = p_h / power_w         (NOTES.md typo 4: the efficiency in [0, 1])
+    eta_f   = ||F_b|| / sum_j f_j   (Ryll 2016 wasted-force index)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from voliro_core.allocation import allocate_steady, effectiveness_batch
+from voliro_core.analysis.sphere import FloatArray, unit_directions
+from voliro_core.model import VehicleModel
+
+
+@dataclass(frozen=True)
+class HoverEfficiency:
+    """Per-direction hover figures, N directions."""
+
+    directions_b: FloatArray  # (N, 3) unit "up" direction in the body frame
+    rotor_thrust_n: FloatArray  # (N, 12)
+    alpha_rad: FloatArray  # (N, 6)
+    power_w: FloatArray  # (N,)
+    eta_p: FloatArray  # (N,) p_h / p
+    eta_f: FloatArray  # (N,) ||F|| / sum f_i
+    feasible: FloatArray  # (N,) bool as float: every rotor within the rotor limit
+    hover_power_w: float  # p_h
+
+
+def hover_efficiency(model: VehicleModel, directions_b: ArrayLike) -> HoverEfficiency:
+    """Hover figures for gravity compensation along each body direction (N, 3)."""
+    d = unit_directions(directions_b, "directions_b")
+    wrenches = np.concatenate([model.weight_n * d, np.zeros_like(d)], axis=1)
+    steady = allocate_steady(model, wrenches)
+    thrust_n = model.c_f * steady.omega_sq
+    achieved = np.einsum(
+        "nij,nj->ni", effectiveness_batch(model, steady.alpha_rad), steady.omega_sq
+    )
+    power_w = model.rotor_power_w(thrust_n).sum(axis=1)
+    total_thrust_n = thrust_n.sum(axis=1)
+    eta_f = np.linalg.norm(achieved[:, :3], axis=1) / total_thrust_n
+    feasible: FloatArray = np.all(
+        thrust_n <= model.rotor_limit_thrust_n * (1.0 + 1e-9), axis=1
+    ).astype(np.float64)
+    return HoverEfficiency(
+        directions_b=d,
+        rotor_thrust_n=thrust_n,
+        alpha_rad=steady.alpha_rad,
+        power_w=power_w,
+        eta_p=model.hover_power_w / power_w,
+        eta_f=eta_f,
+        feasible=feasible,
+        hover_power_w=model.hover_power_w,
+    )

@@ -1,0 +1,441 @@
+"""Trajectory files: CSV, JSON and YAML keyframes (schema and examples: docs/trajectories.md).
+
+All formats carry the same keyframes: time in seconds from the start, position in the world
+frame (ENU, z up, metres, origin at the take-off point), attitude as a unit quaternion wxyz
+rotating body (FLU) -> world, optionally velocity (world, m/s) and angular velocity (body,
+rad/s). JSON/YAML may give ``euler_deg: [roll, pitch, yaw]`` instead of ``quat_wxyz``: degrees,
+R = Rz(yaw) Ry(pitch) Rx(roll) (intrinsic z-y'-x'', the aerospace convention).
+
+Every problem found is reported at once as a `TrajectoryError`; issue indices are 0-based
+keyframe indices (the CSV's data rows, header and comment lines excluded; the JSON/YAML
+``keyframes`` list entries).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+from voliro_core.trajectory.core import Trajectory
+from voliro_core.trajectory.issues import IssueCollector, TrajectoryError, TrajectoryIssue
+
+TrajectoryFormat = Literal["csv", "json", "yaml"]
+FORMAT_OF_SUFFIX: dict[str, TrajectoryFormat] = {
+    ".csv": "csv",
+    ".json": "json",
+    ".yaml": "yaml",
+    ".yml": "yaml",
+}
+CSV_REQUIRED = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
+CSV_OPTIONAL_GROUPS = (("vx", "vy", "vz"), ("wx", "wy", "wz"))
+FRAMES = ("world_enu",)
+DOC_KEYS = {"name", "frame", "description", "keyframes"}
+KEYFRAME_KEYS = {"t", "position", "quat_wxyz", "euler_deg", "velocity", "angular_velocity"}
+
+
+class _YamlLoader(yaml.SafeLoader):
+    """SafeLoader that also reads exponent floats without a dot (1e-3, 2E5) as numbers, as
+    YAML 1.2 and JSON do; PyYAML's YAML 1.1 rules would make them strings."""
+
+
+_YamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def euler_deg_to_quat(
+    roll_deg: float, pitch_deg: float, yaw_deg: float
+) -> np.ndarray[Any, np.dtype[np.float64]]:
+    """wxyz of R = Rz(yaw) Ry(pitch) Rx(roll) (intrinsic z-y'-x'')."""
+    r, p, y = (math.radians(a) * 0.5 for a in (roll_deg, pitch_deg, yaw_deg))
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def _decode(text: str | bytes) -> str:
+    if isinstance(text, bytes):
+        try:
+            return text.decode("utf-8-sig")
+        except UnicodeDecodeError as e:
+            raise TrajectoryError(
+                [TrajectoryIssue(None, "file", f"not UTF-8 text (byte {e.start})")]
+            ) from None
+    return text.removeprefix("\ufeff")
+
+
+def parse_trajectory(
+    text: str | bytes, fmt: TrajectoryFormat, name: str | None = None
+) -> Trajectory:
+    """Parse a trajectory file's content; raises TrajectoryError listing every problem.
+
+    ``name`` overrides the document's own ``name`` (JSON/YAML); default "trajectory".
+    """
+    s = _decode(text)
+    if fmt == "csv":
+        return _parse_csv(s, name or "trajectory")
+    if fmt == "json":
+        try:
+            doc = json.loads(s)
+        except json.JSONDecodeError as e:
+            raise TrajectoryError(
+                [
+                    TrajectoryIssue(
+                        None, "file", f"invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"
+                    )
+                ]
+            ) from None
+        return _from_document(doc, name)
+    if fmt == "yaml":
+        try:
+            doc = yaml.load(s, Loader=_YamlLoader)  # a SafeLoader subclass: no objects
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
+            problem = getattr(e, "problem", None) or str(e)
+            raise TrajectoryError(
+                [TrajectoryIssue(None, "file", f"invalid YAML{where}: {problem}")]
+            ) from None
+        return _from_document(doc, name)
+    raise TrajectoryError(
+        [TrajectoryIssue(None, "format", f"unknown format {fmt!r}; expected csv, json or yaml")]
+    )
+
+
+def load_trajectory(path: str | Path) -> Trajectory:
+    """Load a trajectory file; the format comes from the suffix (.csv, .json, .yaml/.yml) and
+    the name from the file name's stem."""
+    p = Path(path)
+    fmt = FORMAT_OF_SUFFIX.get(p.suffix.lower())
+    if fmt is None:
+        raise TrajectoryError(
+            [
+                TrajectoryIssue(
+                    None,
+                    "format",
+                    f"cannot tell the format of {p.name!r} from its suffix; "
+                    "use .csv, .json, .yaml or .yml",
+                )
+            ]
+        )
+    return parse_trajectory(p.read_bytes(), fmt, name=p.stem)
+
+
+# ---------------------------------------------------------------------------- CSV
+def _parse_csv(s: str, name: str) -> Trajectory:
+    col = IssueCollector()
+    rows: list[tuple[int, str]] = []  # (line number, data line)
+    header: list[str] | None = None
+    for lineno, raw in enumerate(s.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        if header is None:
+            header = [f.strip().lower() for f in line.split(",")]
+        else:
+            rows.append((lineno, line))
+    if header is None:
+        raise TrajectoryError(
+            [
+                TrajectoryIssue(
+                    None, "file", "empty file: expected a header line " + ",".join(CSV_REQUIRED)
+                )
+            ]
+        )
+    if all(_is_number(h) for h in header if h):
+        raise TrajectoryError(
+            [
+                TrajectoryIssue(
+                    None,
+                    "header",
+                    "the first line is numbers; a header line is required: "
+                    + ",".join(CSV_REQUIRED)
+                    + "[,vx,vy,vz][,wx,wy,wz]",
+                )
+            ]
+        )
+    known = set(CSV_REQUIRED) | {c for g in CSV_OPTIONAL_GROUPS for c in g}
+    for c in header:
+        if c not in known:
+            col.add(
+                None,
+                "header",
+                f"unknown column {c!r}; columns are {', '.join(CSV_REQUIRED)} "
+                "and optional vx,vy,vz / wx,wy,wz",
+            )
+        elif header.count(c) > 1:
+            col.add(None, "header", f"column {c!r} appears {header.count(c)} times")
+    for c in CSV_REQUIRED:
+        if c not in header:
+            col.add(None, "header", f"missing column {c!r}")
+    groups_present = []
+    for g in CSV_OPTIONAL_GROUPS:
+        present = [c for c in g if c in header]
+        if present and len(present) != 3:
+            col.add(
+                None, "header", f"columns {','.join(g)} go together; only {','.join(present)} given"
+            )
+        groups_present.append(len(present) == 3)
+    if col:
+        col.raise_if_any()
+    idx = {c: header.index(c) for c in header}
+    if not rows:
+        raise TrajectoryError([TrajectoryIssue(None, "keyframes", "no data rows after the header")])
+    K = len(rows)
+    bad_rows: set[int] = set()
+    try:  # fast path (numpy's C parser) for well-formed files; errors are located below
+        data = np.loadtxt(
+            io.StringIO("\n".join(r[1] for r in rows)),
+            delimiter=",",
+            ndmin=2,
+            dtype=np.float64,
+            comments=None,
+        )
+        if data.shape != (K, len(header)):
+            raise ValueError("shape")
+    except ValueError:
+        data = _parse_csv_rows(rows, header, col, bad_rows)
+
+    def cols(names: Sequence[str]) -> np.ndarray[Any, np.dtype[np.float64]]:
+        return data[:, [idx[c] for c in names]]
+
+    vel = cols(CSV_OPTIONAL_GROUPS[0]) if groups_present[0] else None
+    angvel = cols(CSV_OPTIONAL_GROUPS[1]) if groups_present[1] else None
+    return _build(
+        col,
+        bad_rows,
+        name,
+        data[:, idx["t"]],
+        cols(("x", "y", "z")),
+        cols(("qw", "qx", "qy", "qz")),
+        vel,
+        angvel,
+    )
+
+
+def _parse_csv_rows(
+    rows: list[tuple[int, str]], header: list[str], col: IssueCollector, bad_rows: set[int]
+) -> np.ndarray[Any, np.dtype[np.float64]]:
+    """Row-by-row parse that names every unreadable field (row index, column, line)."""
+    data = np.full((len(rows), len(header)), np.nan)
+    for i, (lineno, line) in enumerate(rows):
+        fields = [f.strip() for f in line.split(",")]
+        if len(fields) != len(header):
+            col.add(
+                i, "row", f"line {lineno} has {len(fields)} fields, the header has {len(header)}"
+            )
+            bad_rows.add(i)
+            continue
+        for j, f in enumerate(fields):
+            try:
+                data[i, j] = float(f)
+            except ValueError:
+                what = "is empty" if f == "" else f"{f!r} is not a number"
+                col.add(i, header[j], f"line {lineno}: {what}")
+                bad_rows.add(i)
+    return data
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def _build(
+    col: IssueCollector,
+    bad_rows: set[int],
+    name: str,
+    t: Any,
+    p: Any,
+    q: Any,
+    v: Any,
+    w: Any,
+) -> Trajectory:
+    """Construct, merging the constructor's structural issues with the parse issues (without
+    repeating a row already reported as unreadable)."""
+    if bad_rows:
+        # placeholders so the remaining rows are still checked (time order around them aside)
+        keep = np.array([i not in bad_rows for i in range(len(t))])
+        t = np.where(keep, t, np.nan)
+    try:
+        traj = Trajectory(t, p, q, v, w, name=name)
+    except TrajectoryError as e:
+        for iss in e.issues:
+            if iss.index is not None and iss.index in bad_rows:
+                continue
+            if iss.index is not None and iss.index - 1 in bad_rows and iss.field == "t":
+                continue
+            col.add(iss.index, iss.field, iss.message, iss.limit)
+        col.raise_if_any()
+        raise  # only issues about unreadable rows: they are already collected
+    col.raise_if_any()
+    return traj
+
+
+# ---------------------------------------------------------------------------- JSON / YAML
+def _vector(val: Any, n: int, i: int, key: str, col: IssueCollector) -> list[float] | None:
+    if not isinstance(val, list | tuple) or len(val) != n:
+        col.add(i, key, f"expected a list of {n} numbers, got {_short(val)}")
+        return None
+    out = []
+    for x in val:
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            col.add(i, key, f"expected numbers, got {_short(x)}")
+            return None
+        out.append(float(x))
+    return out
+
+
+def _short(val: Any) -> str:
+    r = repr(val)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _from_document(doc: Any, name: str | None) -> Trajectory:
+    col = IssueCollector()
+    if not isinstance(doc, Mapping):
+        raise TrajectoryError(
+            [
+                TrajectoryIssue(
+                    None,
+                    "file",
+                    f"expected an object with a 'keyframes' list, got {type(doc).__name__}",
+                )
+            ]
+        )
+    for k in doc:
+        if k not in DOC_KEYS:
+            col.add(None, str(k), f"unknown key; keys are {', '.join(sorted(DOC_KEYS))}")
+    frame = doc.get("frame", "world_enu")
+    if frame not in FRAMES:
+        col.add(
+            None,
+            "frame",
+            f"unsupported frame {frame!r}; only 'world_enu' (z up, origin at take-off)",
+        )
+    doc_name = doc.get("name")
+    if doc_name is not None and not isinstance(doc_name, str):
+        col.add(None, "name", "must be a string")
+        doc_name = None
+    kfs = doc.get("keyframes")
+    if not isinstance(kfs, list):
+        col.add(None, "keyframes", "missing or not a list")
+        col.raise_if_any()
+        raise AssertionError("unreachable")
+    K = len(kfs)
+    t = np.full(K, np.nan)
+    p = np.full((K, 3), np.nan)
+    q = np.full((K, 4), np.nan)
+    v = np.full((K, 3), np.nan)
+    w = np.full((K, 3), np.nan)
+    bad_rows: set[int] = set()
+    for i, kf in enumerate(kfs):
+        n_before = len(col)
+        if not isinstance(kf, Mapping):
+            col.add(i, "keyframe", f"expected an object, got {_short(kf)}")
+            bad_rows.add(i)
+            continue
+        for k in kf:
+            if k not in KEYFRAME_KEYS:
+                col.add(
+                    i, str(k), f"unknown key; keyframe keys are {', '.join(sorted(KEYFRAME_KEYS))}"
+                )
+        tv = kf.get("t")
+        if isinstance(tv, bool) or not isinstance(tv, int | float):
+            col.add(i, "t", f"missing or not a number: {_short(tv)}")
+        else:
+            t[i] = float(tv)
+        if "position" not in kf:
+            col.add(i, "position", "missing")
+        elif (pv := _vector(kf["position"], 3, i, "position", col)) is not None:
+            p[i] = pv
+        has_q, has_e = "quat_wxyz" in kf, "euler_deg" in kf
+        if has_q == has_e:
+            col.add(i, "quat_wxyz", "give exactly one of quat_wxyz or euler_deg")
+        elif has_q:
+            if (qv := _vector(kf["quat_wxyz"], 4, i, "quat_wxyz", col)) is not None:
+                q[i] = qv
+        elif (ev := _vector(kf["euler_deg"], 3, i, "euler_deg", col)) is not None:
+            if all(math.isfinite(x) for x in ev):
+                q[i] = euler_deg_to_quat(*ev)
+            else:
+                col.add(i, "euler_deg", f"not finite: {ev}", "finite")
+        for key, arr in (("velocity", v), ("angular_velocity", w)):
+            if (
+                key in kf
+                and kf[key] is not None
+                and (vv := _vector(kf[key], 3, i, key, col)) is not None
+            ):
+                if any(math.isnan(x) for x in vv):
+                    col.add(i, key, f"not finite: {vv}", "finite")
+                else:
+                    arr[i] = vv
+        if len(col) != n_before:
+            bad_rows.add(i)
+    return _build(col, bad_rows, name or doc_name or "trajectory", t, p, q, v, w)
+
+
+# ---------------------------------------------------------------------------- writing
+def trajectory_to_document(traj: Trajectory) -> dict[str, Any]:
+    """The JSON/YAML document of a trajectory's keyframes (what `parse_trajectory` reads)."""
+    kfs: list[dict[str, Any]] = []
+    for k in traj.keyframes:
+        d: dict[str, Any] = {
+            "t": round(k.t_s, 9),
+            "position": [round(float(x), 9) for x in k.position_m],
+            "quat_wxyz": [round(float(x), 12) for x in k.quat_wxyz],
+        }
+        if k.velocity_m_s is not None:
+            d["velocity"] = [round(float(x), 9) for x in k.velocity_m_s]
+        if k.angular_velocity_rad_s is not None:
+            d["angular_velocity"] = [round(float(x), 9) for x in k.angular_velocity_rad_s]
+        kfs.append(d)
+    return {"name": traj.name, "frame": "world_enu", "keyframes": kfs}
+
+
+def trajectory_to_text(traj: Trajectory, fmt: TrajectoryFormat) -> str:
+    """Serialise in any of the three formats (CSV writes velocity columns only if every
+    keyframe gives them)."""
+    if fmt == "json":
+        return json.dumps(trajectory_to_document(traj), indent=1) + "\n"
+    if fmt == "yaml":
+        return yaml.safe_dump(
+            trajectory_to_document(traj), sort_keys=False, default_flow_style=None
+        )
+    cols = list(CSV_REQUIRED)
+    parts = [traj.t_s[:, None], traj.position_m, traj.quat_wxyz]
+    for g, arr in zip(
+        CSV_OPTIONAL_GROUPS, (traj.velocity_m_s, traj.angular_velocity_rad_s), strict=True
+    ):
+        if not np.isnan(arr).any():
+            cols += g
+            parts.append(arr)
+    data = np.hstack(parts)
+    lines = [",".join(cols)] + [",".join(f"{x:.9g}" for x in row) for row in data]
+    return "\n".join(lines) + "\n"

@@ -1,2 +1,0 @@
-"""The simulator's MAVLink dialect: pymavlink's common set plus ESC_INFO, ESC_STATUS and
-PROTOCOL_VERSION (see voliro.xml); the generated module is ``voliro_sim.mavlink.dialect.voliro``."""
