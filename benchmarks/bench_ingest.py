@@ -31,12 +31,12 @@ from pathlib import Path
 from typing import Any
 
 from mcap.reader import make_reader
+from voliro_core.mavlink.frames import enu_to_ned, quat_enu_flu_to_ned_frd
 from voliro_core.model import VehicleModel
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import DIALECT, make_mav
-from voliro_gcs.link.frames import enu_to_ned, quat_enu_flu_to_ned_frd
 from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.state import VehicleStateTracker
 

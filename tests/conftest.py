@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-SUITES = ("sim", "backend", "e2e", "deploy")
+SUITES = ("core", "sim", "backend", "e2e", "deploy")
 TESTS_DIR = Path(__file__).resolve().parent
 
 

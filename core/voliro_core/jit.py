@@ -8,8 +8,10 @@ The simulator requires numba for its real-time loop; the ground station does not
 from __future__ import annotations
 
 from collections.abc import Callable
+from types import ModuleType
 from typing import Any, TypeVar, cast
 
+numba: ModuleType | None
 try:
     import numba
 except ImportError:  # the ground station's install: no compiler, plain Python kernels

@@ -7,6 +7,8 @@ plain numpy; the hot simulator loop has its own compiled copies (physics/).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -115,3 +117,15 @@ def rotation_angle_rad(R_a: ArrayLike, R_b: ArrayLike) -> float:
     M = np.asarray(R_a, dtype=np.float64).T @ np.asarray(R_b, dtype=np.float64)
     c = 0.5 * (np.trace(M) - 1.0)
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def quat_to_euler_zyx(q_wxyz: ArrayLike) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) in rad of a wxyz quaternion, Tait-Bryan z-y'-x'' (as MAVLink ATTITUDE).
+
+    The one Euler-angle formula of the project: telemetry, the live state and reports use it.
+    """
+    w, x, y, z = (float(c) for c in np.asarray(q_wxyz, dtype=np.float64))
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw

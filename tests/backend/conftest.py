@@ -365,7 +365,7 @@ class SyntheticFeed:
         heartbeat: bool = False,
         vel_enu: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> None:
-        from voliro_gcs.link import frames
+        from voliro_core.mavlink import frames
 
         self.t_ns += int(dt_s * 1e9)
         self.boot_ms += round(dt_s * 1000)

@@ -19,10 +19,10 @@ from typing import Any
 import jsonschema
 import pytest
 from mcap.reader import make_reader
+from voliro_core.mavlink.frames import enu_to_ned, quat_enu_flu_to_ned_frd
 from voliro_core.model import VehicleModel
 from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import make_mav
-from voliro_gcs.link.frames import enu_to_ned, quat_enu_flu_to_ned_frd
 from voliro_gcs.recorder import FlightRecorder, schemas
 from voliro_gcs.state import VehicleStateTracker
 

@@ -155,7 +155,7 @@ def _stream_offsets_feed(feed: Any, duration_s: float, latency_ms: int) -> None:
     """The vehicle exactly on a moving setpoint (x at 0.5 m/s, yaw at 45 deg/s), each of
     the four streams at 50 Hz with its own phase (as the simulator schedules them), every
     message carrying the value at its own time_boot_ms and arriving ``latency_ms`` later."""
-    from voliro_gcs.link import frames
+    from voliro_core.mavlink import frames
     from voliro_gcs.link.dialect import DIALECT
 
     mav: Any = DIALECT

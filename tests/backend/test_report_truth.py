@@ -14,11 +14,11 @@ from typing import Any
 
 import pytest
 from mcap.reader import make_reader
+from voliro_core.mavlink import frames
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.mavlink.frames import local_ned_to_global
 from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import compute_report
-from voliro_gcs.link import frames
 from voliro_gcs.recorder import FlightRecorder, schemas
 from voliro_gcs.state import VehicleStateTracker
 

@@ -8,10 +8,10 @@ import struct
 from typing import Any
 
 import pytest
+from voliro_core.mavlink import frames
 from voliro_core.model import VehicleModel
-from voliro_gcs.link import frames
 from voliro_gcs.link.dialect import DIALECT, make_mav
-from voliro_gcs.state import VehicleState, VehicleStateTracker, px4_custom_mode, px4_mode_name
+from voliro_gcs.state import VehicleState, VehicleStateTracker
 
 mav: Any = DIALECT
 MODEL = VehicleModel.default()
@@ -192,12 +192,6 @@ def test_state_attitude_fallback_without_quaternion() -> None:
     tr = VehicleStateTracker(MODEL)
     feed(tr, mav.MAVLink_attitude_message(10, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0))  # heading east
     assert tr.snapshot().quat_wxyz == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-6)  # float32
-
-
-def test_state_px4_mode_names_round_trip() -> None:
-    for name in ("HOLD", "TAKEOFF", "LAND", "MISSION", "OFFBOARD", "POSCTL", "RTL"):
-        main, sub = px4_custom_mode(name)
-        assert px4_mode_name((main << 16) | (sub << 24)) == name
 
 
 def test_state_json_matches_api_shape() -> None:

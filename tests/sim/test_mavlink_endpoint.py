@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 import pytest
 from pyulog import ULog
+from voliro_core.mavlink import px4
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
 from voliro_sim.flight import FlightMode, Runner, Simulator
-from voliro_sim.mavlink import modes
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 
 SPEED = 4.0  # simulated seconds per wall second
@@ -186,7 +186,7 @@ def test_mavlink_heartbeat_identifies_as_px4_dodecarotor(vehicle: Vehicle) -> No
         assert hb.autopilot == mavlink.MAV_AUTOPILOT_PX4
         assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        assert modes.decode_custom_mode(hb.custom_mode) == (4, 3)  # AUTO.LOITER while idle
+        assert px4.decode_custom_mode(hb.custom_mode) == (4, 3)  # AUTO.LOITER while idle
         assert hb.system_status == mavlink.MAV_STATE_STANDBY
         assert hb.get_header().mlen > 0 and hb.get_msgbuf()[0] == 0xFD  # MAVLink 2
 
@@ -377,12 +377,12 @@ def test_mavlink_takeoff_land_hold_modes_in_heartbeat(vehicle: Vehicle) -> None:
     ack, _ = c.command(mavlink.MAV_CMD_NAV_LOITER_UNLIM)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     c.wait(
-        lambda m: m.get_type() == "HEARTBEAT" and modes.decode_custom_mode(m.custom_mode) == (4, 3)
+        lambda m: m.get_type() == "HEARTBEAT" and px4.decode_custom_mode(m.custom_mode) == (4, 3)
     )
     ack, _ = c.command(mavlink.MAV_CMD_NAV_LAND)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     c.wait(
-        lambda m: m.get_type() == "HEARTBEAT" and modes.decode_custom_mode(m.custom_mode) == (4, 6)
+        lambda m: m.get_type() == "HEARTBEAT" and px4.decode_custom_mode(m.custom_mode) == (4, 6)
     )
     c.wait(
         lambda m: (
@@ -464,17 +464,17 @@ def test_mavlink_wrong_target_system_is_ignored(vehicle: Vehicle) -> None:
 def test_mavlink_set_mode_unavailable_and_playback(vehicle: Vehicle) -> None:
     c = vehicle.gcs
     custom = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-    ack, texts = c.command(mavlink.MAV_CMD_DO_SET_MODE, custom, modes.MAIN_POSCTL, 0)
+    ack, texts = c.command(mavlink.MAV_CMD_DO_SET_MODE, custom, px4.MainMode.POSCTL, 0)
     assert ack.result == mavlink.MAV_RESULT_DENIED and "POSCTL" in "".join(texts)
     ack, texts = c.command(mavlink.MAV_CMD_DO_SET_MODE, 0.0, 4, 3)
     assert ack.result == mavlink.MAV_RESULT_DENIED
     _take_off(vehicle, 1.5)
     ack, texts = c.command(
-        mavlink.MAV_CMD_DO_SET_MODE, custom, modes.MAIN_AUTO, modes.SUB_AUTO_MISSION
+        mavlink.MAV_CMD_DO_SET_MODE, custom, px4.MainMode.AUTO, px4.AutoSubMode.MISSION
     )
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED, texts
     c.wait(
-        lambda m: m.get_type() == "HEARTBEAT" and modes.decode_custom_mode(m.custom_mode) == (4, 4)
+        lambda m: m.get_type() == "HEARTBEAT" and px4.decode_custom_mode(m.custom_mode) == (4, 4)
     )
     assert vehicle.sim.snapshot().mode == FlightMode.PLAYBACK
     # Back to hold, then MISSION_START plays the built-in again.
@@ -492,11 +492,11 @@ def test_mavlink_legacy_set_mode_message_switches(vehicle: Vehicle) -> None:
         c.mav.set_mode_encode(
             1,
             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-            modes.encode_custom_mode(modes.MAIN_AUTO, modes.SUB_AUTO_LAND),
+            px4.encode_custom_mode(px4.MainMode.AUTO, px4.AutoSubMode.LAND),
         )
     )
     c.wait(
-        lambda m: m.get_type() == "HEARTBEAT" and modes.decode_custom_mode(m.custom_mode) == (4, 6)
+        lambda m: m.get_type() == "HEARTBEAT" and px4.decode_custom_mode(m.custom_mode) == (4, 6)
     )
 
 
@@ -662,7 +662,7 @@ def test_mavlink_offboard_6dof_setpoint_combined_and_flown(vehicle: Vehicle) -> 
                 turned = True
     assert turned
     hb = c.wait_type("HEARTBEAT")
-    assert modes.decode_custom_mode(hb.custom_mode) == (6, 0)
+    assert px4.decode_custom_mode(hb.custom_mode) == (6, 0)
 
 
 def test_mavlink_offboard_bad_setpoints_ignored_with_statustext(vehicle: Vehicle) -> None:

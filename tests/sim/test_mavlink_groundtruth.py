@@ -17,6 +17,7 @@ import pytest
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_to_euler_zyx
 from voliro_sim.flight import Simulator
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 
@@ -93,25 +94,25 @@ def test_mavlink_groundtruth_hil_state_quaternion_is_the_true_state(rig: Rig) ->
     differs_from_estimate = False
     for m in msgs:
         true, est = rig.truth[m.time_usec]
-        q_true = frames.quat_enu_flu_to_ned_frd(true.quat_wxyz)
+        q_true = frames.quat_enu_flu_to_ned_frd_array(true.quat_wxyz)
         q_msg = np.asarray(m.attitude_quaternion, dtype=np.float64)
         q_msg *= math.copysign(1.0, float(q_msg @ q_true))
         np.testing.assert_allclose(q_msg, q_true, atol=1e-6)  # float32 on the wire
         np.testing.assert_allclose(
             [m.rollspeed, m.pitchspeed, m.yawspeed],
-            frames.flu_to_frd(true.angular_velocity_rad_s),
+            frames.flu_to_frd_array(true.angular_velocity_rad_s),
             atol=1e-5,
         )
         lat, lon, alt = frames.local_ned_to_global(
-            frames.enu_to_ned(true.position_m), home.lat_deg, home.lon_deg, home.alt_amsl_m
+            frames.enu_to_ned_array(true.position_m), home.lat_deg, home.lon_deg, home.alt_amsl_m
         )
         assert (m.lat, m.lon, m.alt) == (round(lat * 1e7), round(lon * 1e7), round(alt * 1e3))
-        v_ned = frames.enu_to_ned(true.velocity_m_s)
+        v_ned = frames.enu_to_ned_array(true.velocity_m_s)
         assert [m.vx, m.vy, m.vz] == [round(float(v) * 100) for v in v_ned]
-        q_est = frames.quat_enu_flu_to_ned_frd(est.quat_wxyz)
+        q_est = frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz)
         differs_from_estimate |= abs(abs(float(q_est @ q_true)) - 1.0) > 1e-9
     assert differs_from_estimate, "HIL_STATE_QUATERNION should be the truth, not the estimate"
-    pitch = [frames.quat_to_euler_zyx(np.asarray(m.attitude_quaternion))[1] for m in msgs]
+    pitch = [quat_to_euler_zyx(np.asarray(m.attitude_quaternion))[1] for m in msgs]
     assert max(abs(p) for p in pitch) > math.radians(0.5)
     assert min(m.alt for m in msgs) > round((home.alt_amsl_m + 0.5) * 1e3)  # flying
 

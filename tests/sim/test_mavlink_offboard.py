@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.so3 import quat_to_euler_zyx
 from voliro_core.types import KinematicState, Setpoint
 from voliro_sim.mavlink.offboard import OffboardAssembler, SetpointError
 
@@ -81,7 +82,7 @@ def test_offboard_yaw_and_yaw_rate_from_position_target() -> None:
     sp = OffboardAssembler().position_target(
         _pstl(mask, yaw=math.radians(30), yaw_rate=0.2), _state(), None
     )
-    _, _, yaw = frames.quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd(sp.quat_wxyz))
+    _, _, yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz))
     assert math.degrees(yaw) == pytest.approx(30.0)
     np.testing.assert_allclose(sp.angular_velocity_rad_s, [0.0, 0.0, -0.2])  # NED down -> up
 
@@ -95,7 +96,7 @@ def test_offboard_attitude_target_overrides_yaw_and_combines_with_position() -> 
         _sat(M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, q_ned, (0.1, 0.2, 0.3)), _state(), None
     )
     np.testing.assert_allclose(sp.position_m, [2.0, 1.0, 3.0])  # kept from the position target
-    r, p, _ = frames.quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd(sp.quat_wxyz))
+    r, p, _ = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz))
     assert (r, p) == pytest.approx((roll, 0.0))
     np.testing.assert_allclose(sp.angular_velocity_rad_s, [0.1, -0.2, -0.3])  # FRD -> FLU
     # A later position target keeps the attitude target's attitude.

@@ -117,14 +117,14 @@ def test_offboard_feedforward_assembler_sets_setpoint_angular_acceleration() -> 
         t = k * POLL_S
         rates = tuple(float(v) for v in accel_frd * t)
         sp = a.attitude_target(_sat(rates), state, None, time_s=t)  # type: ignore[arg-type]
-    np.testing.assert_allclose(sp.angular_acceleration_rad_s2, frames.frd_to_flu(accel_frd))
+    np.testing.assert_allclose(sp.angular_acceleration_rad_s2, frames.frd_to_flu_array(accel_frd))
     # A NaN rate refuses the message whole and leaves the feed-forward as it was.
     with pytest.raises(SetpointError, match="not finite"):
         a.attitude_target(_sat((math.nan, 0.0, 0.0)), state, None, time_s=8 * POLL_S)
     sp = a.attitude_target(
         _sat(tuple(float(v) for v in accel_frd * 8 * POLL_S)), state, None, time_s=8 * POLL_S
     )
-    np.testing.assert_allclose(sp.angular_acceleration_rad_s2, frames.frd_to_flu(accel_frd))
+    np.testing.assert_allclose(sp.angular_acceleration_rad_s2, frames.frd_to_flu_array(accel_frd))
 
 
 def test_offboard_feedforward_without_differentiator_is_zero() -> None:

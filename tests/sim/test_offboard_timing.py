@@ -114,10 +114,10 @@ def test_firmware_carries_offboard_setpoint_forward_and_bounds_it() -> None:
 
 
 def _target_messages(sp: Setpoint) -> tuple[object, object]:
-    p, v, a = (frames.enu_to_ned(x) for x in (sp.position_m, sp.velocity_m_s,
+    p, v, a = (frames.enu_to_ned_array(x) for x in (sp.position_m, sp.velocity_m_s,
                                                sp.acceleration_m_s2))  # fmt: skip
-    q = frames.quat_enu_flu_to_ned_frd(sp.quat_wxyz)
-    w = frames.flu_to_frd(sp.angular_velocity_rad_s)
+    q = frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz)
+    w = frames.flu_to_frd_array(sp.angular_velocity_rad_s)
     pos = mavlink.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110000000000, *p, *v, *a, 0.0, 0.0
     )

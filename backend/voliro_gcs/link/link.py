@@ -35,19 +35,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from voliro_core.model import VehicleModel
-from voliro_core.types import Setpoint
-
-from voliro_gcs.link import frames
-from voliro_gcs.link.decoder import FrameDecoder
-from voliro_gcs.link.dialect import DIALECT, make_mav
-from voliro_gcs.link.param_encoding import (
+from voliro_core.mavlink import frames, px4
+from voliro_core.mavlink.params import (
     MAV_PARAM_TYPE_INT32,
     decode_param_value,
     encode_param_value,
 )
+from voliro_core.mavlink.px4 import LOG_DATA_CHUNK_BYTES
+from voliro_core.model import VehicleModel
+from voliro_core.types import Setpoint
+
+from voliro_gcs.link.decoder import FrameDecoder
+from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.state.models import LinkStateName
-from voliro_gcs.state.tracker import VehicleStateTracker, px4_custom_mode
+from voliro_gcs.state.tracker import VehicleStateTracker
 
 log = logging.getLogger(__name__)
 
@@ -65,12 +66,10 @@ MAV_RESULT_IN_PROGRESS = 5
 MAV_PARAM_TYPE_REAL32 = 9
 MAV_FRAME_LOCAL_NED = 1
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-FORCE_DISARM_MAGIC = 21196.0  # PX4/ArduPilot: param2 of COMPONENT_ARM_DISARM forces a disarm
 # SET_POSITION_TARGET_LOCAL_NED: use position, velocity, acceleration; the attitude comes from
 # SET_ATTITUDE_TARGET, so yaw and yaw rate are ignored here.
 POSITION_TARGET_TYPEMASK_YAW_IGNORES = 1024 | 2048
 ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE = 64
-LOG_DATA_CHUNK_BYTES = 90
 MAVLINK_MSG_ID_HOME_POSITION = 242
 # How long takeoff() waits for HOME_POSITION (asked for with REQUEST_MESSAGE) before refusing:
 # PX4 reads NAV_TAKEOFF param7 as AMSL, so without the home altitude there is no correct value.
@@ -578,7 +577,8 @@ class MavlinkLink:
 
     async def disarm(self, force: bool = False) -> CommandAck:
         return await self.command_long(
-            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [0.0, FORCE_DISARM_MAGIC if force else 0.0]
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+            [0.0, float(px4.FORCE_ARM_DISARM_MAGIC) if force else 0.0],
         )
 
     async def request_message(self, msg_id: int) -> CommandAck:
@@ -634,7 +634,7 @@ class MavlinkLink:
 
     async def set_mode(self, mode: str) -> CommandAck:
         """PX4 mode by name (HOLD, OFFBOARD, LAND, TAKEOFF, MISSION, POSCTL, ...)."""
-        main, sub = px4_custom_mode(mode)
+        main, sub = px4.mode_of_name(mode)
         return await self.command_long(
             mavlink.MAV_CMD_DO_SET_MODE,
             [float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub)],

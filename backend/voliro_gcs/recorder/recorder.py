@@ -36,10 +36,10 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from voliro_core.mavlink import frames
 from voliro_core.model import N_ARMS, VehicleModel
 
 from voliro_gcs.catalog import FlightCatalog
-from voliro_gcs.link import frames
 from voliro_gcs.recorder import schemas
 from voliro_gcs.recorder.recovery import recover_file
 from voliro_gcs.recorder.writer import FlightWriter

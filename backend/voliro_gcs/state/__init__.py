@@ -13,7 +13,7 @@ from voliro_gcs.state.models import (
     VehicleState,
     WrenchState,
 )
-from voliro_gcs.state.tracker import VehicleStateTracker, px4_custom_mode, px4_mode_name
+from voliro_gcs.state.tracker import VehicleStateTracker
 
 __all__ = [
     "ArmState",
@@ -28,6 +28,4 @@ __all__ = [
     "VehicleState",
     "VehicleStateTracker",
     "WrenchState",
-    "px4_custom_mode",
-    "px4_mode_name",
 ]

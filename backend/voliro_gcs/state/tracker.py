@@ -39,10 +39,11 @@ import threading
 from typing import Any
 
 import numpy as np
+from voliro_core.mavlink import frames
+from voliro_core.mavlink.params import decode_param_value
+from voliro_core.mavlink.px4 import mode_name_of_custom_mode
 from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
 
-from voliro_gcs.link import frames
-from voliro_gcs.link.param_encoding import decode_param_value
 from voliro_gcs.state.models import (
     ArmState,
     BatteryState,
@@ -64,27 +65,6 @@ MAV_AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "Generic"}
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
 
-# PX4 custom mode: main mode in bits 16..23, sub mode (AUTO) in bits 24..31 (px4_custom_mode.h).
-PX4_MAIN_MODES = {
-    1: "MANUAL",
-    2: "ALTCTL",
-    3: "POSCTL",
-    5: "ACRO",
-    6: "OFFBOARD",
-    7: "STABILIZED",
-    8: "RATTITUDE",
-}
-PX4_AUTO_SUB_MODES = {
-    1: "READY",
-    2: "TAKEOFF",
-    3: "HOLD",
-    4: "MISSION",
-    5: "RTL",
-    6: "LAND",
-    8: "FOLLOW_TARGET",
-    9: "PRECLAND",
-}
-PX4_MAIN_AUTO = 4
 
 TILT_ARRAY = ("TILT", 1)
 WRENCH_ARRAY = ("WRENCH", 2)
@@ -96,26 +76,6 @@ REBOOT_JUMP_MS = 5000
 AIRBORNE_THRUST_FRACTION = 0.5
 
 
-def px4_mode_name(custom_mode: int) -> str:
-    """PX4 flight mode name from HEARTBEAT.custom_mode (e.g. AUTO.LOITER -> "HOLD")."""
-    main = (custom_mode >> 16) & 0xFF
-    sub = (custom_mode >> 24) & 0xFF
-    if main == PX4_MAIN_AUTO:
-        return PX4_AUTO_SUB_MODES.get(sub, f"AUTO.{sub}")
-    return PX4_MAIN_MODES.get(main, f"MODE.{main}")
-
-
-def px4_custom_mode(name: str) -> tuple[int, int]:
-    """(main mode, sub mode) of a PX4 mode name, the inverse of ``px4_mode_name``."""
-    key = name.upper()
-    for main, n in PX4_MAIN_MODES.items():
-        if n == key:
-            return main, 0
-    for sub, n in PX4_AUTO_SUB_MODES.items():
-        if n == key:
-            return PX4_MAIN_AUTO, sub
-    known = sorted([*PX4_MAIN_MODES.values(), *PX4_AUTO_SUB_MODES.values()])
-    raise ValueError(f"unknown PX4 mode {name!r}; known: {', '.join(known)}")
 
 
 def quat_to_euler_deg(q: tuple[float, float, float, float] | list[float]) -> list[float]:
@@ -218,7 +178,7 @@ class VehicleStateTracker:
         self.armed = bool(m.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
         self.custom_mode = int(m.custom_mode)
         if m.autopilot == 12:
-            self.mode = px4_mode_name(self.custom_mode)
+            self.mode = mode_name_of_custom_mode(self.custom_mode)
         else:
             self.mode = f"CUSTOM {self.custom_mode}"
 

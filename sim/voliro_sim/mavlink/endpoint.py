@@ -19,7 +19,6 @@ Protocol details, rates and field meanings: docs/mavlink.md.
 from __future__ import annotations
 
 import math
-import struct
 import time
 from collections import deque
 from collections.abc import Callable
@@ -27,7 +26,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from voliro_core.mavlink import px4
 from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.mavlink.params import (
+    MAV_PARAM_TYPE_INT32,
+    decode_param_id,
+    encode_param_value,
+    int32_of_bytes,
+)
+from voliro_core.mavlink.px4 import (
+    FORCE_ARM_DISARM_MAGIC,
+    LOG_DATA_CHUNK_BYTES,
+    AutoSubMode,
+    MainMode,
+)
 from voliro_core.types import Setpoint
 
 from voliro_sim.flight import CommandResult, FlightMode, Simulator
@@ -45,15 +57,12 @@ from voliro_sim.mavlink.offboard import (
 from voliro_sim.mavlink.onboard_log import FlightLogger, LogEntry, LogStore
 
 # MAVLink 2 param_id length and STATUSTEXT text length.
-PARAM_ID_LEN = 16
 STATUSTEXT_LEN = 50
-FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 for force arm/disarm (PX4)
 # PARAM_VALUE messages sent per link and poll while answering PARAM_REQUEST_LIST.
 PARAM_BURST = 20
 # LOG_DATA throughput per link in wall time and the burst allowed in one poll.
 LOG_DATA_BYTES_PER_S = 2_000_000.0
 LOG_DATA_MAX_BURST = 64
-LOG_DATA_CHUNK = 90
 # The same refusal text is sent at most once per this wall time (setpoint floods).
 STATUSTEXT_REPEAT_S = 1.0
 # PX4 version whose behaviour this endpoint follows, reported in AUTOPILOT_VERSION so that
@@ -118,11 +127,6 @@ class _LinkState:
 def _default_periods() -> dict[int, float]:
     return {mid: (1.0 / hz if hz > 0 else 0.0) for mid, (_, hz) in telemetry.STREAMS.items()}
 
-
-def _param_float_of_int(value: int) -> float:
-    """PX4's bytewise encoding: the int32's bytes carried in the float field."""
-    result: float = struct.unpack("<f", struct.pack("<i", int(value)))[0]
-    return result
 
 
 class MavlinkEndpoint:
@@ -378,7 +382,7 @@ class MavlinkEndpoint:
     def _cmd_arm_disarm(
         self, ls: _LinkState, addr: Address, p: list[float], frame: int | None
     ) -> int:
-        force = p[1] == FORCE_MAGIC
+        force = p[1] == FORCE_ARM_DISARM_MAGIC
         if p[0] == 1.0:
             # Force-arming is accepted as a normal arm: the simulator keeps its checks.
             return self._result(self.sim.arm(), mavlink.MAV_SEVERITY_CRITICAL)
@@ -425,19 +429,19 @@ class MavlinkEndpoint:
         return self._switch_mode(int(p[1]), int(p[2]))
 
     def _switch_mode(self, main: int, sub: int) -> int:
-        if main == modes.MAIN_OFFBOARD:
+        if main == MainMode.OFFBOARD:
             # The flight software refuses unless setpoints are streaming (PX4's offboard signal).
             return self._result(self.sim.set_mode(FlightMode.OFFBOARD))
-        if main == modes.MAIN_AUTO:
-            if sub == modes.SUB_AUTO_LOITER:
+        if main == MainMode.AUTO:
+            if sub == AutoSubMode.LOITER:
                 return self._result(self.sim.hold())
-            if sub == modes.SUB_AUTO_TAKEOFF:
+            if sub == AutoSubMode.TAKEOFF:
                 return self._result(self.sim.takeoff(None))
-            if sub == modes.SUB_AUTO_LAND:
+            if sub == AutoSubMode.LAND:
                 return self._result(self.sim.land())
-            if sub == modes.SUB_AUTO_MISSION:
+            if sub == AutoSubMode.MISSION:
                 return self._start_playback()
-        return self._deny(f"mode {modes.mode_name(main, sub)} is not available on VoliroX")
+        return self._deny(f"mode {px4.mode_name(main, sub)} is not available on VoliroX")
 
     def _cmd_set_message_interval(
         self, ls: _LinkState, addr: Address, p: list[float], frame: int | None
@@ -527,7 +531,7 @@ class MavlinkEndpoint:
         if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             self._deny("set mode: only PX4 custom modes (base mode CUSTOM_MODE_ENABLED)")
             return
-        self._switch_mode(*modes.decode_custom_mode(int(msg.custom_mode)))
+        self._switch_mode(*px4.decode_custom_mode(int(msg.custom_mode)))
 
     # ------------------------------------------------------------------ offboard
     def _on_position_target(self, ls: _LinkState, msg: Any, addr: Address) -> None:
@@ -573,7 +577,8 @@ class MavlinkEndpoint:
     def _param_value_msg(self, mav: Any, name: str) -> Any:
         value = self.sim.params.get(name)
         if self.sim.params.type_of(name) == "int32":
-            wire, ptype = _param_float_of_int(int(value)), mavlink.MAV_PARAM_TYPE_INT32
+            wire = encode_param_value(int(value), MAV_PARAM_TYPE_INT32)
+            ptype = MAV_PARAM_TYPE_INT32
         else:
             wire, ptype = float(value), mavlink.MAV_PARAM_TYPE_REAL32
         return mav.param_value_encode(
@@ -598,7 +603,7 @@ class MavlinkEndpoint:
                 return  # PX4 stays silent on unknown parameters
             name = self._param_names[msg.param_index]
         else:
-            name = _param_id(msg)
+            name = decode_param_id(msg.param_id)
             if name not in self._param_index:
                 return
         ls.link.send(self._param_value_msg(ls.link.mav, name), to=addr)
@@ -606,7 +611,7 @@ class MavlinkEndpoint:
     def _on_param_set(self, ls: _LinkState, msg: Any, addr: Address) -> None:
         if not self._for_us(msg):
             return
-        name = _param_id(msg)
+        name = decode_param_id(msg.param_id)
         if name not in self._param_index:
             self._status(mavlink.MAV_SEVERITY_WARNING, f"param set: unknown parameter {name!r}")
             return
@@ -614,13 +619,13 @@ class MavlinkEndpoint:
         raw = _raw_payload(msg)[0:4]  # param_value's bytes exactly as sent
         if self.sim.params.type_of(name) == "int32":
             if msg.param_type in _INT_PARAM_TYPES:
-                value = struct.unpack("<i", raw)[0]
+                value = int32_of_bytes(raw)
             else:
                 value = float(msg.param_value)
         else:
             value = float(msg.param_value)
             if msg.param_type in _INT_PARAM_TYPES:
-                value = float(struct.unpack("<i", raw)[0])
+                value = float(int32_of_bytes(raw))
         reason = self.sim.params.set(name, value)
         if reason is not None:
             self._status(mavlink.MAV_SEVERITY_WARNING, f"param {name} refused: {reason}")
@@ -695,9 +700,8 @@ class MavlinkEndpoint:
         ls.transfer = _Transfer(entry, data, int(msg.ofs), end, addr)
         if msg.ofs >= len(data):
             # Past the end: one empty chunk tells the client so.
-            ls.link.send(
-                ls.link.mav.log_data_encode(entry.id, msg.ofs, 0, [0] * LOG_DATA_CHUNK), to=addr
-            )
+            empty = [0] * LOG_DATA_CHUNK_BYTES
+            ls.link.send(ls.link.mav.log_data_encode(entry.id, msg.ofs, 0, empty), to=addr)
             ls.transfer = None
 
     def _send_log_data(self, ls: _LinkState) -> None:
@@ -709,15 +713,15 @@ class MavlinkEndpoint:
             ls.log_tokens = 0.0
             return
         ls.log_tokens = min(
-            ls.log_tokens + dt * LOG_DATA_BYTES_PER_S, LOG_DATA_MAX_BURST * LOG_DATA_CHUNK
+            ls.log_tokens + dt * LOG_DATA_BYTES_PER_S, LOG_DATA_MAX_BURST * LOG_DATA_CHUNK_BYTES
         )
         mav = ls.link.mav
-        while tr.offset < tr.end and ls.log_tokens >= LOG_DATA_CHUNK:
-            chunk = tr.data[tr.offset : min(tr.offset + LOG_DATA_CHUNK, tr.end)]
-            payload = list(chunk) + [0] * (LOG_DATA_CHUNK - len(chunk))
+        while tr.offset < tr.end and ls.log_tokens >= LOG_DATA_CHUNK_BYTES:
+            chunk = tr.data[tr.offset : min(tr.offset + LOG_DATA_CHUNK_BYTES, tr.end)]
+            payload = list(chunk) + [0] * (LOG_DATA_CHUNK_BYTES - len(chunk))
             ls.link.send(mav.log_data_encode(tr.entry.id, tr.offset, len(chunk), payload), to=tr.to)
             tr.offset += len(chunk)
-            ls.log_tokens -= LOG_DATA_CHUNK
+            ls.log_tokens -= LOG_DATA_CHUNK_BYTES
         if tr.offset >= tr.end:
             ls.transfer = None
 
@@ -747,12 +751,6 @@ def _raw_payload(msg: Any) -> bytes:
     full_len: int = msg.unpacker.size
     return payload.ljust(full_len, b"\0")
 
-
-def _param_id(msg: Any) -> str:
-    pid = msg.param_id
-    if isinstance(pid, bytes):
-        pid = pid.decode("ascii", "replace")
-    return str(pid).split("\0", 1)[0][:PARAM_ID_LEN]
 
 
 def _encode_version(text: str) -> int:

@@ -297,7 +297,7 @@ class OffboardAssembler:
             norm = float(np.linalg.norm(q))
             if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
                 raise SetpointError(f"offboard setpoint ignored: |q| = {norm:.3g} is not 1")
-            quat = frames.quat_ned_frd_to_enu_flu(q / norm)
+            quat = frames.quat_ned_frd_to_enu_flu_array(q / norm)
         rates = None
         if any(not mask & bit for bit in _RATE_IGNORE):
             frd = np.zeros(3)
@@ -307,7 +307,7 @@ class OffboardAssembler:
             ):
                 if not mask & bit:
                     frd[i] = _finite(name, value, MAX_RATE_RAD_S)
-            rates = frames.frd_to_flu(frd)
+            rates = frames.frd_to_flu_array(frd)
         if quat is None and rates is None:
             raise SetpointError("offboard setpoint ignored: attitude target ignores everything")
         ang_acc = None
@@ -335,15 +335,15 @@ class OffboardAssembler:
 
     def _combine(self, estimate: KinematicState, held: Setpoint | None) -> Setpoint:
         sp = Setpoint()
-        est_ned = frames.enu_to_ned(estimate.position_m)
+        est_ned = frames.enu_to_ned_array(estimate.position_m)
         held_quat = held.quat_wxyz if held is not None else estimate.quat_wxyz
         if self._pos is not None:
             ned = np.array(
                 [est_ned[i] if v is None else v for i, v in enumerate(self._pos.position_ned)]
             )
-            sp.position_m = frames.ned_to_enu(ned)
-            sp.velocity_m_s = frames.ned_to_enu(self._pos.velocity_ned)
-            sp.acceleration_m_s2 = frames.ned_to_enu(self._pos.acceleration_ned)
+            sp.position_m = frames.ned_to_enu_array(ned)
+            sp.velocity_m_s = frames.ned_to_enu_array(self._pos.velocity_ned)
+            sp.acceleration_m_s2 = frames.ned_to_enu_array(self._pos.acceleration_ned)
         else:
             sp.position_m = (
                 np.array(held.position_m, dtype=np.float64)
@@ -354,7 +354,7 @@ class OffboardAssembler:
         if att is not None and att.quat_enu_flu is not None:
             sp.quat_wxyz = att.quat_enu_flu
         elif self._pos is not None and self._pos.yaw_rad is not None:
-            sp.quat_wxyz = frames.quat_from_yaw_ned(self._pos.yaw_rad)
+            sp.quat_wxyz = np.array(frames.quat_from_yaw_ned(self._pos.yaw_rad))
         else:
             sp.quat_wxyz = np.array(held_quat, dtype=np.float64)
         if att is not None and att.rates_flu is not None:

@@ -176,16 +176,18 @@ class FlightLogger:
         t = int(snap.boot_time_us)
         est = snap.estimate
         w.write("vehicle_status", t, [2 if snap.armed else 1, nav_state, bool(snap.landed)])
-        p = frames.enu_to_ned(est.position_m)
-        v = frames.enu_to_ned(est.velocity_m_s)
+        p = frames.enu_to_ned_array(est.position_m)
+        v = frames.enu_to_ned_array(est.velocity_m_s)
         w.write("vehicle_local_position", t, [*_nan_to_zero(p), *_nan_to_zero(v)])
         w.write(
-            "vehicle_attitude", t, [_nan_to_zero(frames.quat_enu_flu_to_ned_frd(est.quat_wxyz))]
+            "vehicle_attitude",
+            t,
+            [_nan_to_zero(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))],
         )
         w.write(
             "vehicle_angular_velocity",
             t,
-            [_nan_to_zero(frames.flu_to_frd(est.angular_velocity_rad_s))],
+            [_nan_to_zero(frames.flu_to_frd_array(est.angular_velocity_rad_s))],
         )
         sp = snap.setpoint
         if sp is not None:
@@ -193,17 +195,17 @@ class FlightLogger:
                 "vehicle_local_position_setpoint",
                 t,
                 [
-                    *_nan_to_zero(frames.enu_to_ned(sp.position_m)),
-                    *_nan_to_zero(frames.enu_to_ned(sp.velocity_m_s)),
-                    _nan_to_zero(frames.enu_to_ned(sp.acceleration_m_s2)),
+                    *_nan_to_zero(frames.enu_to_ned_array(sp.position_m)),
+                    *_nan_to_zero(frames.enu_to_ned_array(sp.velocity_m_s)),
+                    _nan_to_zero(frames.enu_to_ned_array(sp.acceleration_m_s2)),
                 ],
             )
             w.write(
                 "vehicle_attitude_setpoint",
                 t,
                 [
-                    _nan_to_zero(frames.quat_enu_flu_to_ned_frd(sp.quat_wxyz)),
-                    _nan_to_zero(frames.flu_to_frd(sp.angular_velocity_rad_s)),
+                    _nan_to_zero(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz)),
+                    _nan_to_zero(frames.flu_to_frd_array(sp.angular_velocity_rad_s)),
                 ],
             )
         w.write(
@@ -223,8 +225,8 @@ class FlightLogger:
             "vehicle_wrench",
             t,
             [
-                _nan_to_zero(frames.wrench_flu_to_frd(snap.desired_wrench_b)),
-                _nan_to_zero(frames.wrench_flu_to_frd(snap.achieved_wrench_b)),
+                _nan_to_zero(frames.wrench_flu_to_frd_array(snap.desired_wrench_b)),
+                _nan_to_zero(frames.wrench_flu_to_frd_array(snap.achieved_wrench_b)),
             ],
         )
         w.write(

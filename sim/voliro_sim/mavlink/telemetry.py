@@ -17,6 +17,7 @@ import numpy as np
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_to_euler_zyx
 
 from voliro_sim.mavlink import modes
 
@@ -102,33 +103,33 @@ def heartbeat(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
 
 def attitude(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     est = snap.estimate
-    roll, pitch, yaw = frames.quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd(est.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd(est.angular_velocity_rad_s))
+    roll, pitch, yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))
+    p, q, r = _fl(frames.flu_to_frd_array(est.angular_velocity_rad_s))
     return [mav.attitude_encode(time_boot_ms(snap), roll, pitch, yaw, p, q, r)]
 
 
 def attitude_quaternion(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     est = snap.estimate
-    qw, qx, qy, qz = _fl(frames.quat_enu_flu_to_ned_frd(est.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd(est.angular_velocity_rad_s))
+    qw, qx, qy, qz = _fl(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))
+    p, q, r = _fl(frames.flu_to_frd_array(est.angular_velocity_rad_s))
     return [mav.attitude_quaternion_encode(time_boot_ms(snap), qw, qx, qy, qz, p, q, r, [0.0] * 4)]
 
 
 def local_position_ned(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     est = snap.estimate
-    x, y, z = _fl(frames.enu_to_ned(est.position_m))
-    vx, vy, vz = _fl(frames.enu_to_ned(est.velocity_m_s))
+    x, y, z = _fl(frames.enu_to_ned_array(est.position_m))
+    vx, vy, vz = _fl(frames.enu_to_ned_array(est.velocity_m_s))
     return [mav.local_position_ned_encode(time_boot_ms(snap), x, y, z, vx, vy, vz)]
 
 
 def odometry(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     est = snap.estimate
-    q_ned = frames.quat_enu_flu_to_ned_frd(est.quat_wxyz)
-    x, y, z = _fl(frames.enu_to_ned(est.position_m))
+    q_ned = frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz)
+    x, y, z = _fl(frames.enu_to_ned_array(est.position_m))
     # Velocity in the child frame (body FRD), as PX4 sends it.
     v_flu = est.R.T @ np.asarray(est.velocity_m_s, dtype=np.float64)
-    vx, vy, vz = _fl(frames.flu_to_frd(v_flu))
-    p, q, r = _fl(frames.flu_to_frd(est.angular_velocity_rad_s))
+    vx, vy, vz = _fl(frames.flu_to_frd_array(v_flu))
+    p, q, r = _fl(frames.flu_to_frd_array(est.angular_velocity_rad_s))
     nan21 = [math.nan] + [0.0] * 20  # first element NaN: covariance unknown
     return [
         mav.odometry_encode(
@@ -156,11 +157,11 @@ def odometry(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
 
 def global_position_int(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     est = snap.estimate
-    ned = frames.enu_to_ned(est.position_m)
+    ned = frames.enu_to_ned_array(est.position_m)
     h = ctx.home
     lat, lon, alt = frames.local_ned_to_global(ned, h.lat_deg, h.lon_deg, h.alt_amsl_m)
-    vx, vy, vz = _fl(frames.enu_to_ned(est.velocity_m_s))
-    _, _, yaw = frames.quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd(est.quat_wxyz))
+    vx, vy, vz = _fl(frames.enu_to_ned_array(est.velocity_m_s))
+    _, _, yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))
     hdg = round(math.degrees(yaw) * 100.0) % 36000
     return [
         mav.global_position_int_encode(
@@ -182,12 +183,12 @@ def hil_state_quaternion(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any
     TRUE attitude, body rates, position and velocity, not the estimate. Airspeeds and
     accelerations are 0 (not provided: no airspeed sensor, no accelerometer model)."""
     true = snap.true_state
-    q_ned = _fl(frames.quat_enu_flu_to_ned_frd(true.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd(true.angular_velocity_rad_s))
-    ned = frames.enu_to_ned(true.position_m)
+    q_ned = _fl(frames.quat_enu_flu_to_ned_frd_array(true.quat_wxyz))
+    p, q, r = _fl(frames.flu_to_frd_array(true.angular_velocity_rad_s))
+    ned = frames.enu_to_ned_array(true.position_m)
     h = ctx.home
     lat, lon, alt = frames.local_ned_to_global(ned, h.lat_deg, h.lon_deg, h.alt_amsl_m)
-    vx, vy, vz = _fl(frames.enu_to_ned(true.velocity_m_s))
+    vx, vy, vz = _fl(frames.enu_to_ned_array(true.velocity_m_s))
     return [
         mav.hil_state_quaternion_encode(
             int(snap.boot_time_us),
@@ -233,8 +234,8 @@ def attitude_target(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     sp = snap.setpoint
     if sp is None:
         return []
-    qw, qx, qy, qz = _fl(frames.quat_enu_flu_to_ned_frd(sp.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd(sp.angular_velocity_rad_s))
+    qw, qx, qy, qz = _fl(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz))
+    p, q, r = _fl(frames.flu_to_frd_array(sp.angular_velocity_rad_s))
     # Collective thrust: the desired body force over the 12 rotors' full thrust (0..1).
     full_n = len(snap.rotor_thrust_n) * ctx.model.rotor_full_thrust_n
     thrust = _f(np.linalg.norm(np.asarray(snap.desired_wrench_b[0:3])) / full_n)
@@ -245,11 +246,11 @@ def position_target_local_ned(mav: Any, snap: Any, ctx: TelemetryContext) -> lis
     sp = snap.setpoint
     if sp is None:
         return []
-    x, y, z = _fl(frames.enu_to_ned(sp.position_m))
-    vx, vy, vz = _fl(frames.enu_to_ned(sp.velocity_m_s))
-    ax, ay, az = _fl(frames.enu_to_ned(sp.acceleration_m_s2))
-    _, _, yaw = frames.quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd(sp.quat_wxyz))
-    yaw_rate = _f(frames.flu_to_frd(sp.angular_velocity_rad_s)[2])
+    x, y, z = _fl(frames.enu_to_ned_array(sp.position_m))
+    vx, vy, vz = _fl(frames.enu_to_ned_array(sp.velocity_m_s))
+    ax, ay, az = _fl(frames.enu_to_ned_array(sp.acceleration_m_s2))
+    _, _, yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz))
+    yaw_rate = _f(frames.flu_to_frd_array(sp.angular_velocity_rad_s)[2])
     return [
         mav.position_target_local_ned_encode(
             time_boot_ms(snap),
@@ -413,8 +414,8 @@ def _debug_array(mav: Any, snap: Any, name: bytes, array_id: int, data: list[flo
 
 def debug_float_array(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     tilt = _fl(snap.alpha_meas_rad) + _fl(snap.alpha_cmd_rad)
-    wrench = _fl(frames.wrench_flu_to_frd(snap.desired_wrench_b)) + _fl(
-        frames.wrench_flu_to_frd(snap.achieved_wrench_b)
+    wrench = _fl(frames.wrench_flu_to_frd_array(snap.desired_wrench_b)) + _fl(
+        frames.wrench_flu_to_frd_array(snap.achieved_wrench_b)
     )
     return [
         _debug_array(mav, snap, b"TILT", TILT_ARRAY_ID, tilt),
