@@ -14,6 +14,7 @@ import sys
 COMMANDS: dict[str, str] = {
     "serve": "run the ground station: MAVLink link, REST/WebSocket API, 3D view, recorder",
     "report": "print the tracking and efficiency report of a recorded flight (MCAP)",
+    "openapi": "print the API's OpenAPI document (JSON) without starting the server",
 }
 
 

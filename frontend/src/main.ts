@@ -85,7 +85,7 @@ function refreshStatus(): void {
     return;
   }
   const linkOk = verdict.ok;
-  setText(st.link, `link: ${ctx.streamState === "open" ? s.link.state : "no ground station"}`);
+  setText(st.link, `link: ${ctx.streamState === "open" ? (s.link?.state ?? "waiting") : "no ground station"}`);
   st.link.className = `pill ${linkOk ? "good" : "bad"}`;
   setText(st.mode, `mode: ${s.mode ?? "n/a"}`);
   setText(st.armed, s.armed ? "ARMED" : "disarmed");

@@ -151,10 +151,12 @@ export function linkVerdict(stream: StreamState, latest: VehicleState | null, si
   }
   if (stream === "stale") return { ok: false, reason: "Telemetry stopped: no data from the ground station for over 2 s." };
   if (!latest) return { ok: false, reason: "Waiting for the first telemetry frame." };
-  if (latest.link.state === "lost") {
-    const ago = latest.link.last_heartbeat_s;
-    return { ok: false, reason: `Vehicle link lost${ago != null ? `: last heartbeat ${ago.toFixed(1)} s ago` : ""} (${latest.link.url}).` };
+  const link = latest.link;
+  if (!link) return { ok: false, reason: "Waiting for the vehicle." }; // the server always sends it
+  if (link.state === "lost") {
+    const ago = link.last_heartbeat_s;
+    return { ok: false, reason: `Vehicle link lost${ago != null ? `: last heartbeat ${ago.toFixed(1)} s ago` : ""} (${link.url}).` };
   }
-  if (latest.link.state === "waiting") return { ok: false, reason: `Waiting for the vehicle on ${latest.link.url}.` };
+  if (link.state === "waiting") return { ok: false, reason: `Waiting for the vehicle on ${link.url}.` };
   return { ok: true };
 }

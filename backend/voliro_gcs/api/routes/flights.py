@@ -12,6 +12,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Header, HTTPException, Response
 from fastapi.responses import JSONResponse, StreamingResponse
 
+from voliro_gcs.analysis import FlightReport
 from voliro_gcs.api.deps import Authorized, ServicesDep
 from voliro_gcs.api.services import Services
 from voliro_gcs.catalog import FlightNotFoundError, FlightSummary
@@ -125,7 +126,8 @@ def download_mcap(
     )
 
 
-@router.get("/{flight_id}/report")
+# Documented, not a response_model: the cached report is sent as it is, not validated again.
+@router.get("/{flight_id}/report", responses={200: {"model": FlightReport}})
 async def flight_report(services: ServicesDep, flight_id: str) -> Any:
     _flight_or_404(services, flight_id)
     if _recording_now(services, flight_id):

@@ -60,7 +60,11 @@ def list_trajectories(services: ServicesDep) -> list[TrajectorySummary]:
     "",
     status_code=201,
     dependencies=[Authorized],
-    responses={413: {"description": "file too large"}, 422: {"description": "invalid"}},
+    responses={
+        201: {"model": TrajectorySummary},
+        413: {"description": "file too large"},
+        422: {"description": "invalid"},
+    },
 )
 async def upload_trajectory(services: ServicesDep, file: UploadFile) -> Any:
     limit = services.settings.max_upload_bytes
