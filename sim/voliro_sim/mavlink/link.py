@@ -33,6 +33,14 @@ _TIMESPEC = struct.Struct("@qq")  # struct timespec on 64-bit Linux: tv_sec, tv_
 _ANCILLARY_BYTES = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
 
 
+def addressed_to_us(msg: Any) -> bool:
+    """Whether a message is for this vehicle: its target system and component (when it has
+    them) are ours or 0 (broadcast)."""
+    ts = getattr(msg, "target_system", 0)
+    tc = getattr(msg, "target_component", 0)
+    return ts in (0, SYSTEM_ID) and tc in (0, COMPONENT_ID)
+
+
 @dataclass
 class LinkStats:
     received: int = 0
