@@ -179,13 +179,13 @@ def test_params_validation_refuses_with_reasons() -> None:
 def test_params_apply_in_flight() -> None:
     sim = airborne_sim()
     assert sim.params.set("VX_KP", 30.0) is None
-    assert sim.fsw.controller.gains.k_p == 30.0
+    assert sim.fsw.control.controller.gains.k_p == 30.0
     assert sim.params.set("VX_TILT_RATE", 2.0) is None
-    assert sim.fsw.allocator.tilt_rate_limit_rad_s == 2.0
+    assert sim.fsw.control.allocator.tilt_rate_limit_rad_s == 2.0
     assert sim.params.set("VX_ROTOR_LIM", 0.7) is None
-    assert sim.fsw.allocator.omega_sq_max == pytest.approx(0.7 * MODEL.omega_sq_full)
+    assert sim.fsw.control.allocator.omega_sq_max == pytest.approx(0.7 * MODEL.omega_sq_full)
     assert sim.params.set("VX_PHIT", 12.0) is None
-    assert sim.fsw.allocator.singularity.phi_t_deg == 12.0
+    assert sim.fsw.control.allocator.singularity.phi_t_deg == 12.0
     sim.run_for(1.0)
     assert not sim.snapshot().crashed
 
@@ -242,7 +242,7 @@ def test_compiled_control_period_matches_the_plain_controller_and_allocator() ->
     sims = []
     for compiled in (True, False):
         sim = Simulator(MODEL, SimConfig(wind_gust_std_m_s=0.5), seed=3)
-        sim.fsw.use_compiled = compiled
+        sim.fsw.control.use_compiled = compiled
         sim.run_for(0.05)
         sim.arm()
         sim.takeoff(HOVER_Z_M)

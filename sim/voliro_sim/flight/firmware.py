@@ -3,13 +3,11 @@
 Every control period (``SimConfig.control_rate_hz``, 250 Hz by default) ``update`` takes the
 state estimate and the measured tilt angles and returns the actuator commands:
 
-    failsafes -> mode logic -> setpoint -> controller (eq. f_d) + integral action
-    -> allocation (alpha_prev = measured tilt angles) -> rotor speeds and tilt commands
+    failsafes -> mode logic -> setpoint -> leash -> control law (``flight.control_law``:
+    controller (eq. f_d) + integral action -> allocation) -> rotor speeds and tilt commands
 
-Integral action is the one addition to the paper's law: PX4-like integrators on the position
-and attitude errors (VX_KI_P, VX_KI_R; 0 turns them off), which remove the steady errors that
-unmodelled losses (coaxial wake), mass and CoM errors leave under a pure PD law. They run only
-while airborne and are clamped (anti-windup).
+The allocator is the control law's, injected through the constructor (the paper's
+``SingularityHandlingAllocator`` by default).
 
 Failsafes, as PX4: offboard setpoints older than COM_OF_LOSS_T -> hold, and after
 VX_OBL_HOLD_T -> land; battery below BAT_LOW_THR -> warning, below BAT_CRIT_THR -> land; a
@@ -23,16 +21,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from voliro_core.allocation import SingularityHandlingAllocator
-from voliro_core.allocation import _kernels as alloc_kern
 from voliro_core.model import VehicleModel
-from voliro_core.model.params import ControllerParams, SingularityParams
 from voliro_core.so3 import quat_to_rot, rotation_angle_rad
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
-from voliro_sim.control import GeometricController
-from voliro_sim.flight import fastctrl as fc
+from voliro_sim.flight.control_law import ActuatorCommand, ControlLaw, ProjectionAllocator
 from voliro_sim.flight.modes import (
     ACCEPTED,
     SEVERITY_CRITICAL,
@@ -58,9 +52,6 @@ TRANSFER_RATE_RAD_S = 0.5
 # A trajectory farther than this from the current pose gets a transfer leg first.
 TRANSFER_POS_TOL_M = 0.05
 TRANSFER_ATT_TOL_RAD = math.radians(3.0)
-# Anti-windup: limits of the integrated position (m s) and attitude (rad s) errors.
-INT_POS_LIMIT = 0.5
-INT_ATT_LIMIT = 0.2
 # Setpoint leash: the setpoint used for control stays within these of the estimate (the
 # reported setpoint is the requested one). 0.15 m at k_p = 49 is 7 m/s^2 of demand; 0.1 rad of
 # attitude error turns the body at about k_R / k_omega x 0.1 = 0.75 rad/s, which the
@@ -80,13 +71,6 @@ OFFBOARD_EXTRAPOLATION_MAX_S = 5.0 / 50.0
 
 
 @dataclass
-class ActuatorCommand:
-    alpha_rad: FloatArray
-    omega_rad_s: FloatArray
-    armed: bool
-
-
-@dataclass
 class FirmwareStatus:
     """What the flight software reports besides the actuator commands."""
 
@@ -103,12 +87,12 @@ class FlightSoftware:
     """Modes, checks, failsafes and the control loop of the simulated vehicle."""
 
     def __init__(self, model: VehicleModel, params: ParameterStore, control_dt_s: float,
-                 builtin_trajectory: Callable[[int], Trajectory] | None = None) -> None:
+                 builtin_trajectory: Callable[[int], Trajectory] | None = None, *,
+                 allocator: ProjectionAllocator | None = None) -> None:
         self.model = model
         self.params = params
         self.dt_s = control_dt_s
-        self.controller = GeometricController(model, angular_feedforward=True)
-        self.allocator = SingularityHandlingAllocator(model)
+        self.control = ControlLaw(model, params, control_dt_s, allocator)
         self._builtin = builtin_trajectory
         self.armed = False
         self.mode = FlightMode.IDLE
@@ -116,6 +100,7 @@ class FlightSoftware:
         self._texts: list[tuple[int, str]] = []
         self._time_s = 0.0
         self._est: KinematicState | None = None
+        self._est_finite = False
         self._on_ground = True
         self._crashed = False
         # mode state
@@ -131,53 +116,7 @@ class FlightSoftware:
         self._obl_hold_since_s: float | None = None
         self._bat_warned = False
         self._bat_crit = False
-        # Integrated e_p (m s) and e_R (rad s), shared by the compiled and the plain path.
-        self._integ = np.zeros(6)
-        self._int_p = self._integ[0:3]
-        self._int_R = self._integ[3:6]
-        # The compiled control period (flight.fastctrl) unless switched to the plain path.
-        self.use_compiled = True
-        self._cp = fc.pack_controller(model, self.controller.include_coriolis,
-                                      self.controller.angular_feedforward)
-        self._est_buf = np.zeros(13)
-        self._sp_buf = np.zeros(19)
-        self._aout = np.zeros(alloc_kern.OUT_SIZE)
-        self._res = np.zeros(fc.R_SIZE)
         self._omega_idle = math.sqrt(IDLE_THRUST_FRACTION * model.omega_sq_full)
-        params.add_listener(self._on_param)
-        for name in ("VX_KP", "VX_PHI0", "VX_TILT_RATE", "VX_ROTOR_LIM"):
-            self._on_param(name, params.get(name))
-
-    # ------------------------------------------------------------------ parameters
-    def _on_param(self, name: str, _value: float | int) -> None:
-        p = self.params
-        self._refresh_compiled_gains()
-        if name in ("VX_KP", "VX_KV", "VX_KR", "VX_KW"):
-            self.controller.gains = ControllerParams(
-                k_p=float(p.get("VX_KP")), k_v=float(p.get("VX_KV")),
-                k_R=float(p.get("VX_KR")), k_omega=float(p.get("VX_KW")),
-            )
-        elif name in ("VX_PHI0", "VX_PHID", "VX_PHIT", "VX_CT", "VX_OMEGA_U"):
-            self.allocator.singularity = SingularityParams(
-                phi_0_deg=float(p.get("VX_PHI0")), phi_d_deg=float(p.get("VX_PHID")),
-                phi_t_deg=float(p.get("VX_PHIT")), c_t_deg=float(p.get("VX_CT")),
-                omega_u_rad_s=float(p.get("VX_OMEGA_U")),
-            )
-        elif name == "VX_TILT_RATE":
-            self.allocator.tilt_rate_limit_rad_s = float(p.get(name))
-        elif name == "VX_ROTOR_LIM":
-            self.allocator.omega_sq_max = float(p.get(name)) * self.model.omega_sq_full
-
-    def _refresh_compiled_gains(self) -> None:
-        p, cp, c = self.params, self._cp, self.controller
-        cp[fc.CP_KP], cp[fc.CP_KV] = float(p.get("VX_KP")), float(p.get("VX_KV"))
-        cp[fc.CP_KR], cp[fc.CP_KW] = float(p.get("VX_KR")), float(p.get("VX_KW"))
-        cp[fc.CP_KIP], cp[fc.CP_KIR] = float(p.get("VX_KI_P")), float(p.get("VX_KI_R"))
-        cp[fc.CP_INT_P_LIM], cp[fc.CP_INT_R_LIM] = INT_POS_LIMIT, INT_ATT_LIMIT
-        cp[fc.CP_MASS] = c.mass_kg
-        cp[fc.CP_COM : fc.CP_COM + 3] = c.com_offset_m
-        cp[fc.CP_CORIOLIS] = 1.0 if c.include_coriolis else 0.0
-        cp[fc.CP_FF] = 1.0 if c.angular_feedforward else 0.0
 
     # ------------------------------------------------------------------ status texts
     def say(self, severity: int, text: str) -> None:
@@ -208,7 +147,7 @@ class FlightSoftware:
                 f"Arming denied: battery critically low ({100 * battery_remaining:.0f}%)"
             )
         est = self._est
-        if est is None or not math.isfinite(float(fc.pack_state(est, np.zeros(13)).sum())):
+        if est is None or not self._est_finite:
             return self._refuse("Arming denied: no valid state estimate")
         if rotation_angle_rad(est.R, quat_to_rot(yaw_only(est.quat_wxyz))) > math.radians(
             ARMING_MAX_TILT_DEG
@@ -217,7 +156,7 @@ class FlightSoftware:
         if self.mode == FlightMode.OFFBOARD and not self._offboard_fresh():
             return self._refuse("Arming denied: offboard mode without a setpoint stream")
         self.armed = True
-        self._reset_integrators()
+        self.control.reset_integrators()
         self.say(SEVERITY_INFO, "Armed")
         return ACCEPTED
 
@@ -388,8 +327,7 @@ class FlightSoftware:
         """One control period: failsafes, mode logic, setpoint, control and allocation."""
         self._time_s = time_s
         self._est = est
-        # One reduction over the packed estimate: a NaN or inf anywhere makes the sum non-finite.
-        ok = math.isfinite(float(fc.pack_state(est, self._est_buf).sum()))
+        ok = self._est_finite = self.control.load_estimate(est)
         v = est.velocity_m_s
         speed = math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
         self._on_ground = ok and est.position_m[2] < LANDED_HEIGHT_M and speed < LANDED_SPEED_M_S
@@ -407,42 +345,15 @@ class FlightSoftware:
         st = self.status
         st.setpoint = sp
         sp = leash(sp, est.position_m, est.quat_wxyz, LEASH_POS_M, LEASH_ATT_RAD)
-        if self.use_compiled:
-            a = self.allocator
-            k_t = fc.control_step(
-                self._est_buf, fc.pack_setpoint(sp, self._sp_buf), self._cp,
-                self._integ, self.airborne, self.dt_s, a._pinv, a._arm_axes, a._bias, a._cfg,
-                alpha_meas_rad, self._aout, self._res,
-            )
-            if k_t < 0.0:
-                raise ValueError("desired wrench is not finite")
-            # Views of the result buffer, valid until the next period (snapshot() copies them).
-            r = self._res
-            st.desired_wrench_b = r[fc.R_WRENCH : fc.R_WRENCH + 6]
-            st.alpha_cmd_rad = r[fc.R_ALPHA : fc.R_ALPHA + 6]
-            st.k_t = k_t
-            st.k_alpha = r[fc.R_KALPHA : fc.R_KALPHA + 6]
-            return ActuatorCommand(st.alpha_cmd_rad, r[fc.R_OMEGA : fc.R_OMEGA + 12], armed=True)
-        out = self.controller.update(est, sp)
-        wrench = out.wrench_b.copy()
-        if self.airborne:
-            self._int_p[:] = np.clip(self._int_p + out.e_p * self.dt_s, -INT_POS_LIMIT,
-                                     INT_POS_LIMIT)
-            self._int_R[:] = np.clip(self._int_R + out.e_R * self.dt_s, -INT_ATT_LIMIT,
-                                     INT_ATT_LIMIT)
-        ki_p = float(self.params.get("VX_KI_P"))
-        ki_R = float(self.params.get("VX_KI_R"))
-        wrench[:3] -= self.model.mass_kg * (est.R.T @ (ki_p * self._int_p))
-        wrench[3:] -= self.model.inertia_kg_m2 @ (ki_R * self._int_R)
-        res = self.allocator.allocate(wrench, alpha_meas_rad, self.dt_s)
-        st.desired_wrench_b = wrench
-        st.alpha_cmd_rad = res.alpha_rad
-        st.k_t = res.k_t
-        st.k_alpha = res.k_alpha
-        return ActuatorCommand(res.alpha_rad, np.sqrt(res.omega_sq), armed=True)
+        out = self.control.step(sp, alpha_meas_rad, integrate=self.airborne)
+        st.desired_wrench_b = out.desired_wrench_b
+        st.alpha_cmd_rad = out.command.alpha_rad
+        st.k_t = out.k_t
+        st.k_alpha = out.k_alpha
+        return out.command
 
     def _idle(self, alpha_meas_rad: FloatArray, armed: bool) -> ActuatorCommand:
-        self._reset_integrators()
+        self.control.reset_integrators()
         st = self.status
         st.setpoint = None
         st.desired_wrench_b = np.zeros(6)
@@ -452,9 +363,6 @@ class FlightSoftware:
             st.alpha_cmd_rad = np.array(alpha_meas_rad, dtype=np.float64)
         omega = np.full(12, self._omega_idle if armed else 0.0)
         return ActuatorCommand(st.alpha_cmd_rad.copy(), omega, armed=armed)
-
-    def _reset_integrators(self) -> None:
-        self._integ[:] = 0.0
 
     def _battery_failsafe(self, remaining: float) -> None:
         if self._bat_warned and self._bat_crit:

@@ -1,0 +1,185 @@
+"""The control law of one control period: controller (eq. f_d) + integral action + allocation.
+
+    setpoint, estimate -> GeometricController -> wrench - integral action
+    -> allocator (alpha_prev = measured tilt angles) -> rotor speeds and tilt commands
+
+Integral action is the one addition to the paper's law: PX4-like integrators on the position
+and attitude errors (VX_KI_P, VX_KI_R; 0 turns them off), which remove the steady errors that
+unmodelled losses (coaxial wake), mass and CoM errors leave under a pure PD law. They run only
+while airborne and are clamped (anti-windup).
+
+Two paths with the same arithmetic: the compiled one (``flight.fastctrl``: controller,
+integrators and the allocator's own kernel fused into one call, the default) and the plain one
+(controller object + ``allocator.allocate``), selected by ``use_compiled``; tests assert both
+agree. Gains and allocator limits follow the parameters (``ParameterStore`` listener).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from voliro_core.allocation import AllocationResult, SingularityHandlingAllocator
+from voliro_core.allocation import _kernels as alloc_kern
+from voliro_core.model import VehicleModel
+from voliro_core.model.params import ControllerParams, SingularityParams
+from voliro_core.types import KinematicState, Setpoint
+
+from voliro_sim.control import GeometricController
+from voliro_sim.flight import fastctrl as fc
+from voliro_sim.flight.params import ParameterStore
+from voliro_sim.physics.layout import FloatArray
+
+# Anti-windup: limits of the integrated position (m s) and attitude (rad s) errors.
+INT_POS_LIMIT = 0.5
+INT_ATT_LIMIT = 0.2
+
+
+class ProjectionAllocator(Protocol):
+    """What the flight software needs of its allocator: the paper's projection step (plain and
+    as kernel arrays for the compiled path) with run-time limits and singularity parameters.
+    ``SingularityHandlingAllocator`` (the default) and ``PseudoInverseAllocator`` are ones."""
+
+    tilt_rate_limit_rad_s: float
+    omega_sq_max: float
+    singularity: SingularityParams
+
+    def allocate(
+        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
+    ) -> AllocationResult: ...
+
+    def kernel_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]: ...
+
+
+@dataclass
+class ActuatorCommand:
+    alpha_rad: FloatArray
+    omega_rad_s: FloatArray
+    armed: bool
+
+
+@dataclass(slots=True)
+class ControlOutput:
+    """One period's result. The compiled path's arrays are views of one buffer, valid until
+    the next period (``Simulator.snapshot()`` copies them)."""
+
+    command: ActuatorCommand
+    desired_wrench_b: FloatArray  # (6,) with the integral action, N / N m
+    k_t: float
+    k_alpha: FloatArray  # (6,)
+
+
+class ControlLaw:
+    """Controller, integrators and allocator of the flight software, run once per period."""
+
+    def __init__(
+        self,
+        model: VehicleModel,
+        params: ParameterStore,
+        dt_s: float,
+        allocator: ProjectionAllocator | None = None,
+    ) -> None:
+        self.model = model
+        self.params = params
+        self.dt_s = dt_s
+        self.controller = GeometricController(model, angular_feedforward=True)
+        self.allocator = allocator if allocator is not None else SingularityHandlingAllocator(model)
+        # The kernel's arrays are live: parameter changes below update them in place.
+        self._kernel = self.allocator.kernel_arrays()
+        # Integrated e_p (m s) and e_R (rad s), shared by the compiled and the plain path.
+        self._integ = np.zeros(6)
+        self._int_p = self._integ[0:3]
+        self._int_R = self._integ[3:6]
+        # The compiled control period (flight.fastctrl) unless switched to the plain path.
+        self.use_compiled = True
+        self._cp = fc.pack_controller(model, self.controller.include_coriolis,
+                                      self.controller.angular_feedforward)
+        self._est: KinematicState | None = None
+        self._est_buf = np.zeros(13)
+        self._sp_buf = np.zeros(19)
+        self._aout = np.zeros(alloc_kern.OUT_SIZE)
+        self._res = np.zeros(fc.R_SIZE)
+        params.add_listener(self._on_param)
+        for name in ("VX_KP", "VX_PHI0", "VX_TILT_RATE", "VX_ROTOR_LIM"):
+            self._on_param(name, params.get(name))
+
+    # ------------------------------------------------------------------ parameters
+    def _on_param(self, name: str, _value: float | int) -> None:
+        p = self.params
+        self._refresh_compiled_gains()
+        if name in ("VX_KP", "VX_KV", "VX_KR", "VX_KW"):
+            self.controller.gains = ControllerParams(
+                k_p=float(p.get("VX_KP")), k_v=float(p.get("VX_KV")),
+                k_R=float(p.get("VX_KR")), k_omega=float(p.get("VX_KW")),
+            )
+        elif name in ("VX_PHI0", "VX_PHID", "VX_PHIT", "VX_CT", "VX_OMEGA_U"):
+            self.allocator.singularity = SingularityParams(
+                phi_0_deg=float(p.get("VX_PHI0")), phi_d_deg=float(p.get("VX_PHID")),
+                phi_t_deg=float(p.get("VX_PHIT")), c_t_deg=float(p.get("VX_CT")),
+                omega_u_rad_s=float(p.get("VX_OMEGA_U")),
+            )
+        elif name == "VX_TILT_RATE":
+            self.allocator.tilt_rate_limit_rad_s = float(p.get(name))
+        elif name == "VX_ROTOR_LIM":
+            self.allocator.omega_sq_max = float(p.get(name)) * self.model.omega_sq_full
+
+    def _refresh_compiled_gains(self) -> None:
+        p, cp, c = self.params, self._cp, self.controller
+        cp[fc.CP_KP], cp[fc.CP_KV] = float(p.get("VX_KP")), float(p.get("VX_KV"))
+        cp[fc.CP_KR], cp[fc.CP_KW] = float(p.get("VX_KR")), float(p.get("VX_KW"))
+        cp[fc.CP_KIP], cp[fc.CP_KIR] = float(p.get("VX_KI_P")), float(p.get("VX_KI_R"))
+        cp[fc.CP_INT_P_LIM], cp[fc.CP_INT_R_LIM] = INT_POS_LIMIT, INT_ATT_LIMIT
+        cp[fc.CP_MASS] = c.mass_kg
+        cp[fc.CP_COM : fc.CP_COM + 3] = c.com_offset_m
+        cp[fc.CP_CORIOLIS] = 1.0 if c.include_coriolis else 0.0
+        cp[fc.CP_FF] = 1.0 if c.angular_feedforward else 0.0
+
+    # ------------------------------------------------------------------ the period
+    def load_estimate(self, est: KinematicState) -> bool:
+        """Take this period's estimate; False if any of its values is not finite."""
+        self._est = est
+        # One reduction over the packed estimate: a NaN or inf anywhere makes the sum non-finite.
+        return math.isfinite(float(fc.pack_state(est, self._est_buf).sum()))
+
+    def reset_integrators(self) -> None:
+        self._integ[:] = 0.0
+
+    def step(self, sp: Setpoint, alpha_meas_rad: FloatArray, integrate: bool) -> ControlOutput:
+        """Control and allocation toward ``sp`` from the loaded estimate; the integrators run
+        when ``integrate`` (airborne). ValueError for a non-finite desired wrench."""
+        est = self._est
+        if est is None:
+            raise RuntimeError("control law has no state estimate (call load_estimate first)")
+        if self.use_compiled:
+            pinv, arm_axes, bias, acfg = self._kernel
+            k_t = fc.control_step(
+                self._est_buf, fc.pack_setpoint(sp, self._sp_buf), self._cp,
+                self._integ, integrate, self.dt_s, pinv, arm_axes, bias, acfg,
+                alpha_meas_rad, self._aout, self._res,
+            )
+            if k_t < 0.0:
+                raise ValueError("desired wrench is not finite")
+            r = self._res
+            alpha = r[fc.R_ALPHA : fc.R_ALPHA + 6]
+            return ControlOutput(
+                ActuatorCommand(alpha, r[fc.R_OMEGA : fc.R_OMEGA + 12], armed=True),
+                r[fc.R_WRENCH : fc.R_WRENCH + 6], k_t, r[fc.R_KALPHA : fc.R_KALPHA + 6],
+            )
+        out = self.controller.update(est, sp)
+        wrench = out.wrench_b.copy()
+        if integrate:
+            self._int_p[:] = np.clip(self._int_p + out.e_p * self.dt_s, -INT_POS_LIMIT,
+                                     INT_POS_LIMIT)
+            self._int_R[:] = np.clip(self._int_R + out.e_R * self.dt_s, -INT_ATT_LIMIT,
+                                     INT_ATT_LIMIT)
+        ki_p = float(self.params.get("VX_KI_P"))
+        ki_R = float(self.params.get("VX_KI_R"))
+        wrench[:3] -= self.model.mass_kg * (est.R.T @ (ki_p * self._int_p))
+        wrench[3:] -= self.model.inertia_kg_m2 @ (ki_R * self._int_R)
+        res = self.allocator.allocate(wrench, alpha_meas_rad, self.dt_s)
+        return ControlOutput(
+            ActuatorCommand(res.alpha_rad, np.sqrt(res.omega_sq), armed=True),
+            wrench, res.k_t, res.k_alpha,
+        )
