@@ -287,3 +287,55 @@ def test_hold_during_a_long_offboard_move_stops_where_the_vehicle_is() -> None:
     sim.run_for(4.0)
     x_held = sim.snapshot().true_state.position_m[0]
     assert abs(x_held - x_now) < 0.5  # PX4-like: holds near where it was, not at the target
+
+
+def test_simulator_with_explicit_default_parts_is_bit_identical_to_its_defaults() -> None:
+    from voliro_sim.flight import FlightSoftware
+    from voliro_sim.physics import MocapEstimator, PhysicsEngine, WindModel
+
+    config = SimConfig(wind_gust_std_m_s=0.5).validated()
+    rng_est, rng_wind = (np.random.default_rng(s) for s in np.random.SeedSequence(7).spawn(2))
+    fsw = FlightSoftware(MODEL, ParameterStore(MODEL), 1.0 / config.control_rate_hz)
+    injected = Simulator(MODEL, config, engine=PhysicsEngine(MODEL, config),
+                         estimator=MocapEstimator(config, rng_est),
+                         wind=WindModel(config, rng_wind), fsw=fsw)
+    assert injected.fsw is fsw and injected.params is fsw.params
+    default = Simulator(MODEL, config, seed=7)
+    for sim in (injected, default):
+        sim.run_for(0.05)
+        assert sim.arm().accepted and sim.takeoff(1.0).accepted
+        sim.run_for(2.0)
+    assert np.array_equal(injected.engine.x, default.engine.x)
+
+
+def test_flight_software_flies_an_injected_allocator() -> None:
+    from voliro_core.allocation import PseudoInverseAllocator
+    from voliro_sim.flight import FlightSoftware
+
+    config = SimConfig().validated()
+    allocator = PseudoInverseAllocator(MODEL)
+    params = ParameterStore(MODEL)
+    fsw = FlightSoftware(MODEL, params, 1.0 / config.control_rate_hz, allocator=allocator)
+    sim = Simulator(MODEL, config, fsw=fsw)
+    assert sim.fsw.control.allocator is allocator
+    assert params.set("VX_TILT_RATE", 2.0) is None
+    assert allocator.tilt_rate_limit_rad_s == 2.0  # parameters reach the injected allocator
+    sim.run_for(0.05)
+    assert sim.arm().accepted and sim.takeoff(HOVER_Z_M).accepted
+    sim.run_for(5.0)
+    s = sim.snapshot()
+    assert s.k_t == 0.0  # no singularity handling in the plain pseudo-inverse
+    np.testing.assert_allclose(s.true_state.position_m, [0.0, 0.0, HOVER_Z_M], atol=0.01)
+
+
+def test_simulator_refuses_parts_built_for_another_rate() -> None:
+    from voliro_sim.flight import FlightSoftware
+    from voliro_sim.physics import PhysicsEngine
+
+    config = SimConfig().validated()
+    fsw = FlightSoftware(MODEL, ParameterStore(MODEL), 2.0 / config.control_rate_hz)
+    with pytest.raises(ValueError, match="control_rate_hz"):
+        Simulator(MODEL, config, fsw=fsw)
+    other = SimConfig(physics_rate_hz=2 * config.physics_rate_hz)
+    with pytest.raises(ValueError, match="same SimConfig"):
+        Simulator(MODEL, config, engine=PhysicsEngine(MODEL, other))

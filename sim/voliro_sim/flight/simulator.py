@@ -5,12 +5,18 @@ One ``step`` is one physics step (1 kHz by default); every ``SimConfig.control_d
 step first runs a control period: wind update, state estimate, flight software, new actuator
 commands. All randomness (estimator noise, gusts) comes from one seeded generator, so the same
 seed and the same calls give a bit-identical state trace.
+
+The parts are injectable, as RotorPy's simulator takes its vehicle, controller and wind:
+``engine``, ``estimator``, ``wind`` and ``fsw`` keyword arguments replace the default physics
+engine, motion-capture estimator, wind model and flight software (each built from the model,
+the config and the seed when not given).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -73,21 +79,56 @@ def _builtin_by_index(index: int) -> Trajectory:
     return builtin_trajectory(BUILTIN_TRAJECTORIES[index])
 
 
+class Estimator(Protocol):
+    """The state estimate of a control period from the physics' history ring
+    (``MocapEstimator`` by default)."""
+
+    def estimate(self, hist: FloatArray, newest: int) -> KinematicState: ...
+
+
+class Wind(Protocol):
+    """The wind of a control period, world ENU m/s (``WindModel`` by default); ``set_wind``
+    sets its mean and gust standard deviation."""
+
+    mean_m_s: FloatArray
+    gust_std_m_s: float
+
+    def update(self, dt_s: float) -> FloatArray: ...
+
+
 class Simulator:
     """The simulated VoliroX: physics, motion-capture estimate and flight software."""
 
-    def __init__(self, model: VehicleModel, config: SimConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, model: VehicleModel, config: SimConfig | None = None, seed: int = 0, *,
+                 engine: PhysicsEngine | None = None, estimator: Estimator | None = None,
+                 wind: Wind | None = None, fsw: FlightSoftware | None = None) -> None:
+        """``seed`` drives the default estimator's noise and the default wind's gusts. An
+        injected ``engine`` must step at the config's ``dt_s``; an injected ``fsw`` brings its
+        own parameters (``params``) and must run at the config's control rate."""
         self.model = model
         self.config = (config if config is not None else SimConfig()).validated()
         self.seed = seed
-        self.params = ParameterStore(model)
+        control_dt_s = 1.0 / self.config.control_rate_hz
         rng_est, rng_wind = (np.random.default_rng(s)
                              for s in np.random.SeedSequence(seed).spawn(2))
-        self.engine = PhysicsEngine(model, self.config)
-        self.estimator = MocapEstimator(self.config, rng_est)
-        self.wind = WindModel(self.config, rng_wind)
-        self.fsw = FlightSoftware(model, self.params, 1.0 / self.config.control_rate_hz,
-                                  _builtin_by_index)
+        self.engine = engine if engine is not None else PhysicsEngine(model, self.config)
+        if self.engine.config.dt_s != self.config.dt_s:
+            raise ValueError(
+                f"physics engine steps {self.engine.config.dt_s} s but the config's step is "
+                f"{self.config.dt_s} s: build it with the same SimConfig"
+            )
+        self.estimator = estimator if estimator is not None else MocapEstimator(self.config,
+                                                                                rng_est)
+        self.wind = wind if wind is not None else WindModel(self.config, rng_wind)
+        if fsw is None:
+            fsw = FlightSoftware(model, ParameterStore(model), control_dt_s, _builtin_by_index)
+        elif fsw.dt_s != control_dt_s:
+            raise ValueError(
+                f"flight software runs every {fsw.dt_s} s but the config's control period is "
+                f"{control_dt_s} s: build it with 1 / config.control_rate_hz"
+            )
+        self.fsw = fsw
+        self.params = fsw.params
         self._divider = self.config.control_divider
         self._dt_s = self.config.dt_s
         self._steps = 0
