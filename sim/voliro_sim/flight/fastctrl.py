@@ -3,9 +3,10 @@
 A compiled copy of ``voliro_sim.control.GeometricController.update`` (with its
 ``include_coriolis`` and ``angular_feedforward`` options), the flight software's integrators,
 and the allocation step through the allocator's own compiled kernel
-(``voliro_core.allocation._kernels.paper_step``), fused into one call so that the 250 Hz loop
-pays the Python dispatch once. ``FlightSoftware`` keeps the plain path (controller object +
-allocator object) selectable with ``use_compiled = False``; tests assert both agree.
+(``voliro_core.allocation._kernels.paper_step`` on the allocator's ``kernel_arrays()``), fused
+into one call so that the 250 Hz loop pays the Python dispatch once. ``flight.control_law``
+keeps the plain path (controller object + allocator object) selectable with
+``use_compiled = False``; tests assert both agree.
 
 Buffers: est (13) = p, v, q (wxyz), omega (body); sp (19) = p, v, a, q, omega, omega_dot as
 ``Trajectory.sample`` lays them out; integ (6) = integrated e_p, e_R; res (OUT_SIZE).
@@ -133,7 +134,7 @@ def control_step(
     wrench[3] = jx * a0 + (w1 * Jw2 - w2 * Jw1) + (c1 * fb[2] - c2 * fb[1])
     wrench[4] = jy * a1 + (w2 * Jw0 - w0 * Jw2) + (c2 * fb[0] - c0 * fb[2])
     wrench[5] = jz * a2 + (w0 * Jw1 - w1 * Jw0) + (c0 * fb[1] - c1 * fb[0])
-    # Integral action of the flight software (module doc of flight.firmware).
+    # Integral action of the flight software (module doc of flight.control_law).
     if integrate:
         lim_p, lim_r = cp[CP_INT_P_LIM], cp[CP_INT_R_LIM]
         for i in range(3):
