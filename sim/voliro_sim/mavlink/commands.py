@@ -19,7 +19,7 @@ from voliro_core.mavlink.px4 import FORCE_ARM_DISARM_MAGIC, AutoSubMode, MainMod
 
 from voliro_sim.flight import CommandResult, FlightMode
 from voliro_sim.mavlink import telemetry
-from voliro_sim.mavlink.link import SYSTEM_ID, Address, UdpLink, addressed_to_us
+from voliro_sim.mavlink.link import SYSTEM_ID, Address, Handler, UdpLink, addressed_to_us
 
 if TYPE_CHECKING:
     from voliro_sim.mavlink.endpoint import MavlinkEndpoint
@@ -56,7 +56,7 @@ class CommandService:
     def __init__(self, endpoint: MavlinkEndpoint) -> None:
         self._ep = endpoint
 
-    def handlers(self) -> dict[str, Callable[[UdpLink, Any, Address], None]]:
+    def handlers(self) -> dict[str, Handler]:
         return {
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,

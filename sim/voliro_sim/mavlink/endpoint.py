@@ -45,6 +45,7 @@ from voliro_sim.mavlink.link import (
     MAX_PEERS,
     SYSTEM_ID,
     Address,
+    Handler,
     UdpLink,
     addressed_to_us,
 )
@@ -67,10 +68,6 @@ STATUSTEXT_LEN = 50
 STATUSTEXT_REPEAT_S = 1.0
 # Tolerance on simulated time comparisons (sums of the physics step drift by ulps).
 _TIME_EPS_S = 1e-6
-
-# A message handler: (the link it came on, the message, its sender).
-Handler = Callable[[UdpLink, Any, Address], None]
-
 
 @dataclass
 class EndpointConfig:

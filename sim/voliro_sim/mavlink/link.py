@@ -11,12 +11,17 @@ import socket
 import struct
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 from voliro_core.mavlink.dialect import voliro as mavlink
 
 Address = tuple[str, int]
+# What the endpoint's services plug in: a message handler (the link a message came on, the
+# message, its sender) and the endpoint's STATUSTEXT sink (severity, text).
+Handler = Callable[["UdpLink", Any, Address], None]
+StatusSink = Callable[[int, str], None]
 
 # A peer that has not sent anything for this long (wall time) stops getting telemetry; the
 # configured remote is never dropped.

@@ -17,14 +17,12 @@ from typing import Any
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.mavlink.px4 import LOG_DATA_CHUNK_BYTES
 
-from voliro_sim.mavlink.link import Address, UdpLink, addressed_to_us
+from voliro_sim.mavlink.link import Address, Handler, StatusSink, UdpLink, addressed_to_us
 from voliro_sim.mavlink.onboard_log import LogEntry, LogStore
 
 # LOG_DATA throughput per link in wall time and the burst allowed in one poll.
 LOG_DATA_BYTES_PER_S = 2_000_000.0
 LOG_DATA_MAX_BURST = 64
-
-Status = Callable[[int, str], None]
 
 
 @dataclass
@@ -50,7 +48,7 @@ class LogTransferService:
         self,
         store: LogStore,
         links: Sequence[UdpLink],
-        status: Status,
+        status: StatusSink,
         armed: Callable[[], bool],
     ) -> None:
         self._store = store
@@ -58,7 +56,7 @@ class LogTransferService:
         self._armed = armed  # no erase while armed: the open log is in the store
         self._links = {ln.name: _LinkTransfer() for ln in links}
 
-    def handlers(self) -> dict[str, Callable[[UdpLink, Any, Address], None]]:
+    def handlers(self) -> dict[str, Handler]:
         return {
             "LOG_REQUEST_LIST": self._on_request_list,
             "LOG_REQUEST_DATA": self._on_request_data,

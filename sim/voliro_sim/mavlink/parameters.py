@@ -10,7 +10,7 @@ socket in one tick. Details: docs/mavlink.md.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 from voliro_core.mavlink.dialect import voliro as mavlink
@@ -23,7 +23,7 @@ from voliro_core.mavlink.params import (
 )
 
 from voliro_sim.flight import ParameterStore
-from voliro_sim.mavlink.link import Address, UdpLink, addressed_to_us
+from voliro_sim.mavlink.link import Address, Handler, StatusSink, UdpLink, addressed_to_us
 
 # PARAM_VALUE messages sent per link and poll while answering PARAM_REQUEST_LIST.
 PARAM_BURST = 20
@@ -37,13 +37,13 @@ _INT_PARAM_TYPES = {
     mavlink.MAV_PARAM_TYPE_INT32,
 }
 
-Status = Callable[[int, str], None]
-
 
 class ParameterService:
     """PARAM_* messages of both links; ``poll(link)`` sends the due part of a list answer."""
 
-    def __init__(self, params: ParameterStore, links: Sequence[UdpLink], status: Status) -> None:
+    def __init__(
+        self, params: ParameterStore, links: Sequence[UdpLink], status: StatusSink
+    ) -> None:
         self._params = params
         self._links = tuple(links)
         self._status = status  # endpoint refusals (to every link and the onboard log)
@@ -52,7 +52,7 @@ class ParameterService:
         # Per link: (parameter index, requester) still to send for a PARAM_REQUEST_LIST.
         self._pending: dict[str, deque[tuple[int, Address]]] = {ln.name: deque() for ln in links}
 
-    def handlers(self) -> dict[str, Callable[[UdpLink, Any, Address], None]]:
+    def handlers(self) -> dict[str, Handler]:
         return {
             "PARAM_REQUEST_LIST": self._on_request_list,
             "PARAM_REQUEST_READ": self._on_request_read,
