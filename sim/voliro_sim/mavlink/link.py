@@ -11,12 +11,17 @@ import socket
 import struct
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 from voliro_core.mavlink.dialect import voliro as mavlink
 
 Address = tuple[str, int]
+# What the endpoint's services plug in: a message handler (the link a message came on, the
+# message, its sender) and the endpoint's STATUSTEXT sink (severity, text).
+Handler = Callable[["UdpLink", Any, Address], None]
+StatusSink = Callable[[int, str], None]
 
 # A peer that has not sent anything for this long (wall time) stops getting telemetry; the
 # configured remote is never dropped.
@@ -31,6 +36,14 @@ COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
 _SO_TIMESTAMPNS = 35 if sys.platform == "linux" else None
 _TIMESPEC = struct.Struct("@qq")  # struct timespec on 64-bit Linux: tv_sec, tv_nsec
 _ANCILLARY_BYTES = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
+
+
+def addressed_to_us(msg: Any) -> bool:
+    """Whether a message is for this vehicle: its target system and component (when it has
+    them) are ours or 0 (broadcast)."""
+    ts = getattr(msg, "target_system", 0)
+    tc = getattr(msg, "target_component", 0)
+    return ts in (0, SYSTEM_ID) and tc in (0, COMPONENT_ID)
 
 
 @dataclass
