@@ -171,10 +171,11 @@ def main() -> None:
     jac, gram, err = np.zeros((6, 18)), np.zeros((6, 6)), np.zeros(6)
     u = np.empty(24)
     args_h = (*handled.kernel_arrays(), W, DT_S, out)
-    args_d = (dls._A, dls._cfg, W, omega0, DT_S, jac, gram, err, dout)
+    dls_A, dls_cfg = dls.kernel_arrays()
+    args_d = (dls_A, dls_cfg, W, omega0, DT_S, jac, gram, err, dout)
     W_smooth = smooth_sequence(model, N_STEPS)
     args_hs = (*handled.kernel_arrays(), W_smooth, DT_S, out)
-    args_ds = (dls._A, dls._cfg, W_smooth, omega0, DT_S, jac, gram, err, dout)
+    args_ds = (dls_A, dls_cfg, W_smooth, omega0, DT_S, jac, gram, err, dout)
     fns: dict[str, Callable[[], object]] = {
         "handled_call": lambda: run(handled),
         "plain_call": lambda: run(plain),

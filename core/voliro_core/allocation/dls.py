@@ -95,6 +95,11 @@ class DampedLeastSquaresAllocator:
         """lambda on the Omega/Omega_lim-scaled Jacobian, in newtons."""
         return self._damping_fraction * self._sigma_min * float(self._cfg[kern.DLS_OMEGA_SCALE])
 
+    def kernel_arrays(self) -> tuple[FloatArray, FloatArray]:
+        """(A, packed parameters): the arrays ``_kernels.dls_step`` takes, for callers that
+        fuse the step into their own compiled loop (the parameter array is live)."""
+        return self._A, self._cfg
+
     def reset(self) -> None:
         """Forget the previous rotor speeds (next step starts from the A^+ projection)."""
         self._omega_prev = None
