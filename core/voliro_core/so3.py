@@ -122,10 +122,72 @@ def rotation_angle_rad(R_a: ArrayLike, R_b: ArrayLike) -> float:
 def quat_to_euler_zyx(q_wxyz: ArrayLike) -> tuple[float, float, float]:
     """(roll, pitch, yaw) in rad of a wxyz quaternion, Tait-Bryan z-y'-x'' (as MAVLink ATTITUDE).
 
-    The one Euler-angle formula of the project: telemetry, the live state and reports use it.
+    With its row-wise twin quat_to_euler_zyx_array, the one Euler-angle formula of the project:
+    telemetry, the live state, trajectory previews and reports use it (degrees at their edge).
     """
     w, x, y, z = (float(c) for c in np.asarray(q_wxyz, dtype=np.float64))
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return roll, pitch, yaw
+
+
+def quat_to_euler_zyx_array(q_wxyz: ArrayLike) -> FloatArray:
+    """(N, 3) (roll, pitch, yaw) in rad of (N, 4) wxyz quaternions: quat_to_euler_zyx per row."""
+    q = np.asarray(q_wxyz, dtype=np.float64)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=1)
+
+
+def quat_from_euler_zyx(roll_rad: float, pitch_rad: float, yaw_rad: float) -> FloatArray:
+    """wxyz of R = Rz(yaw) Ry(pitch) Rx(roll) (Tait-Bryan z-y'-x''): quat_to_euler_zyx's inverse."""
+    cr, sr = math.cos(0.5 * roll_rad), math.sin(0.5 * roll_rad)
+    cp, sp = math.cos(0.5 * pitch_rad), math.sin(0.5 * pitch_rad)
+    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+# Attitude error: the geodesic angle between two attitudes, q and -q alike. The chord form
+# 4 asin(|a - b| / 2), with b the nearer of +-b, rather than 2 acos |a . b|: acos is flat at 1,
+# so float32 quaternion rounding (MAVLink) in the dot product becomes hundredths of a degree
+# at small angles, where the chord keeps full relative precision.
+
+
+def quat_angle_rad(q_a: ArrayLike, q_b: ArrayLike) -> float:
+    """Geodesic angle (rad, [0, pi]) between the attitudes of two wxyz quaternions (normalised
+    here; q and -q are the same attitude). Plain floats: cheap enough for per-step use."""
+    a0, a1, a2, a3 = np.asarray(q_a, dtype=np.float64).tolist()  # Python floats: fast math
+    b0, b1, b2, b3 = np.asarray(q_b, dtype=np.float64).tolist()
+    na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+    nb = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3)
+    if not (na > 0.0 and nb > 0.0):
+        raise ValueError("quaternion has zero norm")
+    a0, a1, a2, a3 = a0 / na, a1 / na, a2 / na, a3 / na
+    b0, b1, b2, b3 = b0 / nb, b1 / nb, b2 / nb, b3 / nb
+    minus = (a0 - b0) ** 2 + (a1 - b1) ** 2 + (a2 - b2) ** 2 + (a3 - b3) ** 2
+    plus = (a0 + b0) ** 2 + (a1 + b1) ** 2 + (a2 + b2) ** 2 + (a3 + b3) ** 2
+    return 4.0 * math.asin(min(1.0, 0.5 * math.sqrt(min(minus, plus))))
+
+
+def quat_angle_rad_array(q_a: ArrayLike, q_b: ArrayLike) -> FloatArray:
+    """quat_angle_rad per row of (N, 4) wxyz quaternions, (N,); NaN where a row is missing
+    (not finite) or has zero norm."""
+    qa = np.asarray(q_a, dtype=np.float64)
+    qb = np.asarray(q_b, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = qa / np.linalg.norm(qa, axis=-1, keepdims=True)
+        b = qb / np.linalg.norm(qb, axis=-1, keepdims=True)
+    chord = np.minimum(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    # A missing or zero row is NaN through the division already (clip keeps NaN).
+    angle: FloatArray = 4.0 * np.arcsin(np.clip(0.5 * chord, 0.0, 1.0))
+    return angle

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 if TYPE_CHECKING:
     from voliro_core.model import VehicleModel
 
-    from voliro_gcs.analysis.report import FlightReport
+    from voliro_gcs.analysis.models import FlightReport
 
 T = TypeVar("T")
 

@@ -19,7 +19,7 @@ Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
     battery         BATTERY_STATUS (SYS_STATUS as fallback)
     mode, armed     HEARTBEAT (PX4 custom mode), landed from EXTENDED_SYS_STATE
 
-Efficiency (NOTES.md note 4, Ryll 2016):
+Efficiency (NOTES.md note 4, Ryll 2016; the formulas of ``voliro_core.analysis.efficiency``):
     eta_P = p_h / p with p_h = ``VehicleModel.hover_power_w`` and p the measured electrical
             power: sum of V_i I_i over the 12 ESCs, or battery V * I where ESCs do not report.
     eta_f = ||sum_j f_j t_arm(j)(alpha)|| / sum_j f_j with the rotor thrust from its measured
@@ -39,10 +39,12 @@ import threading
 from typing import Any
 
 import numpy as np
+from voliro_core.analysis.efficiency import force_efficiency, power_efficiency, rotor_force_b
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.params import decode_param_value
 from voliro_core.mavlink.px4 import mode_name_of_custom_mode
 from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
+from voliro_core.so3 import quat_angle_rad, quat_from_euler_zyx, quat_to_euler_zyx
 
 from voliro_gcs.state.models import (
     ArmState,
@@ -76,35 +78,6 @@ REBOOT_JUMP_MS = 5000
 AIRBORNE_THRUST_FRACTION = 0.5
 
 
-
-
-def quat_to_euler_deg(q: tuple[float, float, float, float] | list[float]) -> list[float]:
-    """[roll, pitch, yaw] in degrees, Tait-Bryan z-y'-x'' of a wxyz quaternion."""
-    w, x, y, z = q
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return [math.degrees(roll), math.degrees(pitch), math.degrees(yaw)]
-
-
-def _euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
-def attitude_error_deg(
-    q_a: list[float] | tuple[float, ...], q_b: list[float] | tuple[float, ...]
-) -> float:
-    """Geodesic angle between two attitudes (q and -q are the same attitude), degrees."""
-    dot = abs(sum(a * b for a, b in zip(q_a, q_b, strict=True)))
-    return math.degrees(2.0 * math.acos(min(1.0, dot)))
 
 
 class VehicleStateTracker:
@@ -197,7 +170,8 @@ class VehicleStateTracker:
         self._time_ms(m.time_boot_ms)
         if self._have_attitude_quaternion:
             return
-        self.quat_wxyz = frames.quat_ned_frd_to_enu_flu(_euler_to_quat(m.roll, m.pitch, m.yaw))
+        q_ned_frd = quat_from_euler_zyx(m.roll, m.pitch, m.yaw)
+        self.quat_wxyz = frames.quat_ned_frd_to_enu_flu(q_ned_frd)
         self.angular_velocity_rad_s = frames.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed))
 
     def _position_target(self, m: Any) -> None:
@@ -324,7 +298,7 @@ class VehicleStateTracker:
         if not self.armed or self.landed is True:
             return None
         p = self.total_power_w()
-        eta_p = self.model.hover_power_w / p if p is not None and p > 0.0 else None
+        eta_p = None if p is None else _finite(power_efficiency(self.model.hover_power_w, p))
         eta_f = None
         thrust = self.rotor_thrust_n()
         if thrust is not None and sum(thrust) < AIRBORNE_THRUST_FRACTION * self.model.weight_n:
@@ -335,7 +309,8 @@ class VehicleStateTracker:
             else self.tilt_cmd_rad
         )
         if thrust is not None and all(a is not None for a in alpha):
-            eta_f = force_efficiency(self.model, [float(a or 0.0) for a in alpha], thrust)
+            force_b = rotor_force_b(self.model, [float(a or 0.0) for a in alpha], thrust)
+            eta_f = _finite(force_efficiency(force_b, sum(thrust)))
         if eta_p is None and eta_f is None:
             return None
         return EfficiencyState(eta_p=eta_p, eta_f=eta_f)
@@ -421,7 +396,7 @@ class VehicleStateTracker:
         if setpoint is not None and self.position_m is not None and self.quat_wxyz is not None:
             tracking = TrackingState(
                 pos_err_m=math.dist(self.position_m, setpoint.position_m),
-                att_err_deg=attitude_error_deg(self.quat_wxyz, setpoint.quat_wxyz),
+                att_err_deg=math.degrees(quat_angle_rad(self.quat_wxyz, setpoint.quat_wxyz)),
             )
         check("tracking", tracking)
         return VehicleState(
@@ -439,7 +414,9 @@ class VehicleStateTracker:
             position_m=list(self.position_m) if self.position_m else None,
             velocity_m_s=list(self.velocity_m_s) if self.velocity_m_s else None,
             quat_wxyz=list(self.quat_wxyz) if self.quat_wxyz else None,
-            euler_deg=quat_to_euler_deg(self.quat_wxyz) if self.quat_wxyz else None,
+            euler_deg=[math.degrees(a) for a in quat_to_euler_zyx(self.quat_wxyz)]
+            if self.quat_wxyz
+            else None,
             angular_velocity_rad_s=list(self.angular_velocity_rad_s)
             if self.angular_velocity_rad_s
             else None,
@@ -462,17 +439,10 @@ class VehicleStateTracker:
         )
 
 
-def force_efficiency(
-    model: VehicleModel, alpha_rad: list[float], thrust_n: list[float]
-) -> float | None:
-    """eta_f = ||sum_j f_j t_arm(j)|| / sum_j f_j (Ryll 2016; NOTES.md), None without thrust."""
-    total = float(sum(thrust_n))
-    if total <= 0.0:
-        return None
-    t = model.thrust_directions(np.asarray(alpha_rad))  # (6, 3), body frame
-    f = np.asarray(thrust_n)
-    force = (f[:N_ARMS, None] * t).sum(axis=0) + (f[N_ARMS:, None] * t).sum(axis=0)
-    return float(np.linalg.norm(force)) / total
+def _finite(value: np.ndarray[Any, Any]) -> float | None:
+    """A core efficiency figure (NaN where undefined) as the state's optional float."""
+    v = float(value)
+    return v if math.isfinite(v) else None
 
 
 _HANDLERS: dict[str, Any] = {

@@ -20,7 +20,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, Field
 from voliro_core.model import VehicleModel
-from voliro_core.so3 import quat_to_rot
+from voliro_core.so3 import quat_to_euler_zyx_array
 from voliro_core.trajectory import (
     BUILTIN_TRAJECTORIES,
     Trajectory,
@@ -136,17 +136,6 @@ class TrajectoryPreview(BaseModel):
     speed_m_s: list[float]
 
 
-def euler_deg_from_quat(quat_wxyz: np.ndarray) -> np.ndarray:
-    """(N,4) wxyz -> (N,3) roll, pitch, yaw in degrees (ZYX, body -> world), for display."""
-    out = np.empty((len(quat_wxyz), 3))
-    for k, q in enumerate(quat_wxyz):
-        R = quat_to_rot(q)
-        out[k, 0] = np.arctan2(R[2, 1], R[2, 2])
-        out[k, 1] = np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))
-        out[k, 2] = np.arctan2(R[1, 0], R[0, 0])
-    return np.rad2deg(out)
-
-
 def preview(traj: Trajectory, n: int) -> TrajectoryPreview:
     t = np.linspace(0.0, traj.duration_s, n)
     s = traj.sample_many(t)
@@ -155,7 +144,7 @@ def preview(traj: Trajectory, n: int) -> TrajectoryPreview:
         t_s=t.tolist(),
         position_m=np.asarray(s.position, dtype=np.float64).tolist(),
         quat_wxyz=quat.tolist(),
-        euler_deg=euler_deg_from_quat(quat).tolist(),
+        euler_deg=np.degrees(quat_to_euler_zyx_array(quat)).tolist(),
         speed_m_s=np.linalg.norm(np.asarray(s.velocity, dtype=np.float64), axis=1).tolist(),
     )
 

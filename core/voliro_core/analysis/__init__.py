@@ -1,8 +1,15 @@
 """Analysis primitives: force/torque envelopes (the paper's and the physical maximum),
 condition-number maps with and without singularity handling, hover efficiency in every
-orientation. Vectorised over directions. Method notes: docs/allocation.md."""
+orientation, and the efficiency formulas (eta_P, eta_f) every other part uses. Vectorised over
+directions or samples. Method notes: docs/allocation.md."""
 
-from voliro_core.analysis.efficiency import HoverEfficiency, hover_efficiency
+from voliro_core.analysis.efficiency import (
+    HoverEfficiency,
+    force_efficiency,
+    hover_efficiency,
+    power_efficiency,
+    rotor_force_b,
+)
 from voliro_core.analysis.envelope import (
     Limit,
     RayMaximum,
@@ -33,11 +40,14 @@ __all__ = [
     "envelope_maps",
     "envelope_summary",
     "fibonacci_sphere",
+    "force_efficiency",
     "force_envelope_allocator",
     "force_envelope_certificate",
     "force_envelope_physical",
     "hover_efficiency",
+    "power_efficiency",
     "ray_maximum",
+    "rotor_force_b",
     "rotor_thrust_limit_n",
     "summarize_maps",
     "torque_envelope_allocator",

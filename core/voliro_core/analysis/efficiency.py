@@ -8,6 +8,10 @@ alternating tilt would cost efficiency in the horizontal hover the figure takes 
     power_w = sum_j P(f_j)          (the vehicle config's rotor power curve)
     eta_p   = p_h / power_w         (NOTES.md typo 4: the efficiency in [0, 1])
     eta_f   = ||F_b|| / sum_j f_j   (Ryll 2016 wasted-force index)
+
+``power_efficiency``, ``force_efficiency`` and ``rotor_force_b`` are those formulas on their
+own, vectorised: the ground station's live state and flight reports and the simulator's
+flight metrics use them on measured power, thrusts and tilt angles.
 """
 
 from __future__ import annotations
@@ -19,7 +23,34 @@ from numpy.typing import ArrayLike
 
 from voliro_core.allocation import allocate_steady, effectiveness_batch
 from voliro_core.analysis.sphere import FloatArray, unit_directions
-from voliro_core.model import VehicleModel
+from voliro_core.model import ARM_OF_ROTOR, VehicleModel
+
+
+def power_efficiency(hover_power_w: float, power_w: ArrayLike) -> FloatArray:
+    """eta_P = p_h / p per sample (NOTES.md note 4), NaN where p <= 0 or missing."""
+    p = np.asarray(power_w, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eta: FloatArray = np.where(p > 0.0, hover_power_w / p, np.nan)
+    return eta
+
+
+def force_efficiency(force_b_n: ArrayLike, total_thrust_n: ArrayLike) -> FloatArray:
+    """eta_f = ||F_b|| / sum_j f_j (Ryll 2016) per sample: body force (..., 3) N and the sum
+    of the rotor thrusts (...) N; NaN where there is no thrust or it is missing."""
+    f = np.asarray(force_b_n, dtype=np.float64)
+    total = np.asarray(total_thrust_n, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eta: FloatArray = np.where(total > 0.0, np.linalg.norm(f, axis=-1) / total, np.nan)
+    return eta
+
+
+def rotor_force_b(model: VehicleModel, alpha_rad: ArrayLike, thrust_n: ArrayLike) -> FloatArray:
+    """Body force sum_j f_j t_arm(j)(alpha) (..., 3) N of rotor thrusts (..., 12) N at tilt
+    angles (..., 6) rad, t_i the arm's thrust direction (``VehicleModel.thrust_directions``)."""
+    dirs = model.thrust_directions(alpha_rad)[..., ARM_OF_ROTOR, :]  # (..., 12, 3)
+    f = np.asarray(thrust_n, dtype=np.float64)
+    force: FloatArray = np.einsum("...j,...jk->...k", f, dirs)
+    return force
 
 
 @dataclass(frozen=True)
@@ -46,8 +77,6 @@ def hover_efficiency(model: VehicleModel, directions_b: ArrayLike) -> HoverEffic
         "nij,nj->ni", effectiveness_batch(model, steady.alpha_rad), steady.omega_sq
     )
     power_w = model.rotor_power_w(thrust_n).sum(axis=1)
-    total_thrust_n = thrust_n.sum(axis=1)
-    eta_f = np.linalg.norm(achieved[:, :3], axis=1) / total_thrust_n
     feasible: FloatArray = np.all(
         thrust_n <= model.rotor_limit_thrust_n * (1.0 + 1e-9), axis=1
     ).astype(np.float64)
@@ -56,8 +85,8 @@ def hover_efficiency(model: VehicleModel, directions_b: ArrayLike) -> HoverEffic
         rotor_thrust_n=thrust_n,
         alpha_rad=steady.alpha_rad,
         power_w=power_w,
-        eta_p=model.hover_power_w / power_w,
-        eta_f=eta_f,
+        eta_p=power_efficiency(model.hover_power_w, power_w),
+        eta_f=force_efficiency(achieved[:, :3], thrust_n.sum(axis=1)),
         feasible=feasible,
         hover_power_w=model.hover_power_w,
     )

@@ -105,9 +105,10 @@ class VehicleModel:
         return self._allocation_pinv.copy()
 
     def thrust_directions(self, alpha: ArrayLike) -> FloatArray:
-        """Unit thrust direction t_i(alpha_i) of each arm in the body frame, (6, 3)."""
+        """Unit thrust direction t_i(alpha_i) of each arm in the body frame, (6, 3); tilt
+        angles (..., 6) give (..., 6, 3)."""
         a = np.asarray(alpha, dtype=np.float64)
-        return np.sin(a)[:, None] * self.tilt_axes + np.cos(a)[:, None] * Z_B
+        return np.sin(a)[..., None] * self.tilt_axes + np.cos(a)[..., None] * Z_B
 
     def effectiveness(self, alpha: ArrayLike) -> FloatArray:
         """A_alpha(alpha) (6x12): [F_b, tau_b] = A_alpha(alpha) Omega, Omega = omega^2."""

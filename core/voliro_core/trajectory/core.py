@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_banded
 
+from voliro_core.so3 import quat_angle_rad_array
 from voliro_core.trajectory import so3_chart as ch
 from voliro_core.trajectory.fast import sample_into, sample_many_into
 from voliro_core.trajectory.issues import IssueCollector
@@ -479,8 +480,7 @@ def _check_arrays(
         )
     col.raise_if_any()
     q = q / norm[:, None]
-    dots = np.abs(np.einsum("ij,ij->i", q[:-1], q[1:]))
-    ang_deg = np.degrees(2.0 * np.arccos(np.clip(dots, 0.0, 1.0)))
+    ang_deg = np.degrees(quat_angle_rad_array(q[:-1], q[1:]))
     for i in np.flatnonzero(ang_deg > MAX_KEYFRAME_ROTATION_DEG):
         col.add(
             int(i) + 1,

@@ -24,6 +24,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
+from voliro_core.so3 import quat_from_euler_zyx
 from voliro_core.trajectory.core import Trajectory
 from voliro_core.trajectory.issues import IssueCollector, TrajectoryError, TrajectoryIssue
 
@@ -56,23 +57,10 @@ _YamlLoader.add_implicit_resolver(
 def euler_deg_to_quat(
     roll_deg: float, pitch_deg: float, yaw_deg: float
 ) -> np.ndarray[Any, np.dtype[np.float64]]:
-    """wxyz of R = Rz(yaw) Ry(pitch) Rx(roll) (intrinsic z-y'-x'')."""
-    r, p, y = (math.radians(a) * 0.5 for a in (roll_deg, pitch_deg, yaw_deg))
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(r),
-        math.sin(r),
-        math.cos(p),
-        math.sin(p),
-        math.cos(y),
-        math.sin(y),
-    )
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
+    """wxyz of R = Rz(yaw) Ry(pitch) Rx(roll) (intrinsic z-y'-x''), angles in degrees (the
+    file formats' unit)."""
+    return quat_from_euler_zyx(
+        math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_deg)
     )
 
 

@@ -5,7 +5,8 @@ Tracking errors compare the *true* pose of the body origin (the simulator's grou
 the paper's VICON) with the setpoint, over the trajectory itself (not the take-off or the
 transfer to its start). Efficiency follows the paper and NOTES.md note 4:
 eta_P = p_h / sum_j P_j (p_h: the model's horizontal-hover power) and the wasted-force index
-eta_f = ||F_b|| / sum_j f_j (Ryll 2016).
+eta_f = ||F_b|| / sum_j f_j (Ryll 2016), through the formulas of voliro_core (so3's attitude
+error, analysis.efficiency) that the ground station's live view and reports use too.
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from voliro_core.analysis.efficiency import force_efficiency, power_efficiency
 from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_angle_rad
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
@@ -65,9 +68,10 @@ class TrackingMetrics:
     # mocap noise and latency on top of the true error).
     est_pos_err_m: list[float] = field(default_factory=list)
     est_att_err_deg: list[float] = field(default_factory=list)
-    eta_p: list[float] = field(default_factory=list)
-    eta_f: list[float] = field(default_factory=list)
     power_w: list[float] = field(default_factory=list)
+    # Per sample for eta_f, computed in result(): achieved body force (N) and total thrust (N).
+    force_b_n: list[tuple[float, float, float]] = field(default_factory=list)
+    thrust_n: list[float] = field(default_factory=list)
     energy_start_j: float | None = None
     energy_end_j: float = 0.0
     t_start_s: float = 0.0
@@ -102,22 +106,23 @@ class TrackingMetrics:
         self.t_end_s = t_s
         d = pos - sp.position_m
         self.pos_err_m.append(math.sqrt(float(d @ d)))
-        # Geodesic angle between the attitudes: 2 acos |q . q_sp| (q and -q alike).
-        dot = min(1.0, abs(float(quat @ sp.quat_wxyz)))
-        self.att_err_deg.append(math.degrees(2.0 * math.acos(dot)))
+        self.att_err_deg.append(math.degrees(quat_angle_rad(quat, sp.quat_wxyz)))
         d = est.position_m - sp.position_m
         self.est_pos_err_m.append(math.sqrt(float(d @ d)))
-        dot = min(1.0, abs(float(est.quat_wxyz @ sp.quat_wxyz)))
-        self.est_att_err_deg.append(math.degrees(2.0 * math.acos(dot)))
+        self.est_att_err_deg.append(math.degrees(quat_angle_rad(est.quat_wxyz, sp.quat_wxyz)))
         self.power_w.append(p_total)
-        if p_total > 0.0:
-            self.eta_p.append(self.hover_power_w / p_total)
-        if f_total > 0.0:
-            self.eta_f.append(math.sqrt(float(force_b @ force_b)) / f_total)
+        fx, fy, fz = force_b.tolist()  # a copy: force_b is a view of the engine's outputs
+        self.force_b_n.append((fx, fy, fz))
+        self.thrust_n.append(f_total)
 
     def result(self) -> dict[str, float]:
         def mean(v: list[float]) -> float:
             return float(np.mean(v)) if v else float("nan")
+
+        def defined_mean(v: FloatArray) -> float:
+            """Mean over the samples where an efficiency is defined (NaN without power or
+            thrust)."""
+            return mean(v[np.isfinite(v)].tolist())
 
         def peak(v: list[float]) -> float:
             return float(np.max(v)) if v else float("nan")
@@ -125,6 +130,8 @@ class TrackingMetrics:
         def rms(v: list[float]) -> float:
             return float(np.sqrt(np.mean(np.square(v)))) if v else float("nan")
 
+        eta_p = power_efficiency(self.hover_power_w, self.power_w)
+        eta_f = force_efficiency(np.reshape(self.force_b_n, (-1, 3)), self.thrust_n)
         return {
             "pos_err_max_m": peak(self.pos_err_m),
             "pos_err_rms_m": rms(self.pos_err_m),
@@ -136,8 +143,8 @@ class TrackingMetrics:
             "estimate_att_err_rms_deg": rms(self.est_att_err_deg),
             "energy_J": self.energy_end_j - (self.energy_start_j or 0.0),
             "power_mean_W": mean(self.power_w),
-            "eta_P_mean": mean(self.eta_p),
-            "eta_f_mean": mean(self.eta_f),
+            "eta_P_mean": defined_mean(eta_p),
+            "eta_f_mean": defined_mean(eta_f),
             "flown_s": self.t_end_s - self.t_start_s,
         }
 

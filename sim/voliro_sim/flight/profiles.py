@@ -9,7 +9,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from voliro_core.so3 import quat_from_axis_angle, quat_mul, quat_to_rot, rotation_angle_rad
+from voliro_core.so3 import (
+    quat_angle_rad,
+    quat_from_axis_angle,
+    quat_mul,
+    quat_to_rot,
+    rotation_angle_rad,
+)
 from voliro_core.types import Setpoint
 
 from voliro_sim.physics.layout import FloatArray
@@ -124,8 +130,7 @@ def leash(sp: Setpoint, est_pos_m: FloatArray, est_quat_wxyz: FloatArray, max_po
     d = sp.position_m - est_pos_m
     dist = math.sqrt(float(d[0]) ** 2 + float(d[1]) ** 2 + float(d[2]) ** 2)
     q_sp = sp.quat_wxyz
-    dot = abs(float(np.dot(q_sp, est_quat_wxyz)))
-    angle = 2.0 * math.acos(min(1.0, dot))
+    angle = quat_angle_rad(q_sp, est_quat_wxyz)
     if dist <= max_pos_m and angle <= max_att_rad:
         return sp
     pos = sp.position_m

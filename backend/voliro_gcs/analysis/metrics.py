@@ -1,0 +1,245 @@
+"""The report's figures from a recording's streams, vectorised (definitions: report.py).
+
+Tracking against the setpoint paired by vehicle time, power and efficiency on the rotor
+timeline, energy, and time near the allocation's singularities. The formulas themselves
+(attitude error, eta_P, eta_f) are voliro_core's, shared with the live state and the
+simulator's flight metrics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from voliro_core.analysis.efficiency import force_efficiency, power_efficiency, rotor_force_b
+from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_angle_rad_array
+
+from voliro_gcs.analysis.streams import Streams
+from voliro_gcs.analysis.timeline import BoolArray, FloatArray, hold, interp
+
+# Efficiency counts only while the rotors carry at least this fraction of the weight (the
+# live state's rule too): drops touchdown and spin-down, where the landed flag lags and
+# p -> idle power sends eta_P = p_h / p to several times 1.
+from voliro_gcs.state.tracker import AIRBORNE_THRUST_FRACTION
+
+# Gaps longer than this (link loss) do not count as time near a singularity.
+MAX_SAMPLE_GAP_S = 0.2
+
+
+def mean(values: FloatArray, mask: BoolArray | None = None) -> float | None:
+    """Mean of the finite values (where ``mask``), None without any."""
+    v = values if mask is None else values[mask]
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else None
+
+
+def rms_max(values: FloatArray) -> tuple[float | None, float | None]:
+    v = values[np.isfinite(values)]
+    if not v.size:
+        return None, None
+    return float(np.sqrt(np.mean(v * v))), float(v.max())
+
+
+def trapz(t: FloatArray, y: FloatArray) -> float | None:
+    """Trapezoid integral over the finite samples, None with fewer than two."""
+    ok = np.isfinite(y)
+    if ok.sum() < 2:
+        return None
+    tt, yy = t[ok], y[ok]
+    return float(np.sum(0.5 * (yy[1:] + yy[:-1]) * np.diff(tt)))
+
+
+def att_err_deg(q: FloatArray, q_sp: FloatArray) -> FloatArray:
+    """Geodesic angle between attitudes (rows wxyz), degrees; NaN where either is missing."""
+    return np.asarray(np.degrees(quat_angle_rad_array(q, q_sp)), dtype=np.float64)
+
+
+# ---------------------------------------------------------------------- tracking
+@dataclass(frozen=True)
+class Tracking:
+    """Tracking on the pose timeline (the position samples: log time for windows and plots,
+    vehicle time for pairing) and its metrics over the evaluation window."""
+
+    t_s: FloatArray  # log time of the position samples
+    position_m: FloatArray  # (N, 3)
+    quat_wxyz: FloatArray  # (N, 4) the estimate's attitude at each position's vehicle time
+    sp_position_m: FloatArray  # (N, 3) the setpoint at each position's vehicle time
+    sp_quat_wxyz: FloatArray  # (N, 4)
+    pos_err_m: FloatArray  # (N,)
+    att_err_deg: FloatArray  # (N,) of the estimate, for the plots
+    airborne: BoolArray  # (N,)
+    pos_err_rms_m: float | None
+    pos_err_max_m: float | None
+    att_err_rms_deg: float | None
+    att_err_max_deg: float | None
+    attitude_source: Literal["ground_truth", "estimate"]
+
+
+def tracking(s: Streams) -> Tracking:
+    """Each measured part against the setpoint interpolated at its own vehicle time, scored
+    while the executor runs (else while airborne)."""
+    pos = s.position
+    tp, tp_veh, p = pos.t_log, pos.t_veh, pos.values
+    q = interp(s.attitude, tp_veh, quaternion=True)
+    sp_p_at = interp(s.sp_position, tp_veh)
+    sp_q_at = interp(s.sp_attitude, tp_veh, quaternion=True)
+    pos_err = np.linalg.norm(p - sp_p_at, axis=1) if len(tp) else np.zeros(0)
+    # The metric: the true attitude when the recording has it (a simulation; what
+    # `voliro-sim fly` scores), else the estimate; the plots stay on the estimate's timeline.
+    att_s = s.attitude
+    attitude_source: Literal["ground_truth", "estimate"] = "estimate"
+    if len(s.attitude_truth):
+        att_s, attitude_source = s.attitude_truth, "ground_truth"
+    att_err_s = att_err_deg(att_s.values, interp(s.sp_attitude, att_s.t_veh, quaternion=True))
+    airborne_p = s.airborne(tp)
+    window = s.executing(tp)
+    window_att = s.executing(att_s.t_log)
+    if window is None or window_att is None:
+        window = airborne_p
+        window_att = s.airborne(att_s.t_log)
+    pos_rms, pos_max = rms_max(pos_err[window])
+    att_rms, att_max = rms_max(att_err_s[window_att])
+    return Tracking(
+        t_s=tp,
+        position_m=p,
+        quat_wxyz=q,
+        sp_position_m=sp_p_at,
+        sp_quat_wxyz=sp_q_at,
+        pos_err_m=pos_err,
+        att_err_deg=att_err_deg(q, sp_q_at),
+        airborne=airborne_p,
+        pos_err_rms_m=pos_rms,
+        pos_err_max_m=pos_max,
+        att_err_rms_deg=att_rms,
+        att_err_max_deg=att_max,
+        attitude_source=attitude_source,
+    )
+
+
+# ---------------------------------------------------------------------- efficiency
+@dataclass(frozen=True)
+class Efficiency:
+    """Power and efficiency on the rotor timeline (the battery's without ESC data)."""
+
+    t_s: FloatArray
+    power_w: FloatArray
+    eta_p: FloatArray  # NaN where not airborne or undefined
+    eta_f: FloatArray
+    airborne: BoolArray  # armed, not landed and the rotors carrying the weight
+
+
+def rotor_thrust(model: VehicleModel, rpm: FloatArray, output: FloatArray) -> FloatArray:
+    """Rotor thrust per sample: c_f omega^2 from the measured speed, or, where a sample has
+    no speeds, the rotor output (thrust fraction of full) times the full rotor thrust."""
+    omega = rpm * (2.0 * math.pi / 60.0)
+    thrust = model.c_f * omega * omega
+    no_rpm = ~np.isfinite(thrust).all(axis=1) if thrust.ndim == 2 else np.zeros(0, dtype=bool)
+    if no_rpm.any():
+        thrust[no_rpm] = output[no_rpm] * model.rotor_full_thrust_n
+    return np.asarray(thrust, dtype=np.float64)
+
+
+def _carrying_weight(
+    model: VehicleModel, t_rot: FloatArray, thrust: FloatArray, t_query: FloatArray
+) -> BoolArray:
+    """Whether the rotors carry at least AIRBORNE_THRUST_FRACTION of the weight at each
+    query time (True where no thrust is known: the mode's armed/landed flags decide then).
+
+    Between touchdown and the vehicle's landed flag the vehicle is armed and "in air" while
+    the rotors spin down to idle; eta_P = p_h / p would then read several times 1."""
+    if not len(t_rot) or not len(t_query):
+        return np.ones(len(t_query), dtype=bool)
+    total = thrust.sum(axis=1)
+    at = hold(t_rot, total, t_query)
+    return np.asarray(~np.isfinite(at) | (at >= AIRBORNE_THRUST_FRACTION * model.weight_n))
+
+
+def efficiency(s: Streams, model: VehicleModel) -> Efficiency:
+    """eta_P from the rotors' V * I (battery V * I where the ESCs do not report), eta_f from
+    the rotor thrusts and the measured (else commanded) tilt angles; both only airborne."""
+    t_rot, rotor_power = s.t_rotors, s.rotor_power_w
+    thrust = rotor_thrust(model, s.rotor_rpm, s.rotor_output)
+    bat_power = s.battery_voltage_v * s.battery_current_a
+    if len(t_rot) and np.isfinite(rotor_power).all(axis=1).any():
+        t_eff = t_rot
+        power = np.where(np.isfinite(rotor_power).all(axis=1), rotor_power.sum(axis=1), np.nan)
+        missing = ~np.isfinite(power)
+        power[missing] = hold(s.t_battery, bat_power, t_eff)[missing]
+    else:
+        t_eff = s.t_battery
+        power = bat_power
+    airborne = s.airborne(t_eff) & _carrying_weight(model, t_rot, thrust, t_eff)
+    eta_p = np.where(airborne, power_efficiency(model.hover_power_w, power), np.nan)
+    eta_f = np.full(len(t_eff), np.nan)
+    if len(t_rot) and len(s.t_tilt):
+        alpha = hold(s.t_tilt, s.tilt_meas_rad, t_rot)
+        alpha_cmd = hold(s.t_tilt, s.tilt_cmd_rad, t_rot)
+        use_cmd = ~np.isfinite(alpha).all(axis=1)
+        alpha[use_cmd] = alpha_cmd[use_cmd]
+        ok = np.isfinite(alpha).all(axis=1) & np.isfinite(thrust).all(axis=1)
+        ef = np.full(len(t_rot), np.nan)
+        if ok.any():
+            f = thrust[ok]
+            ef[ok] = force_efficiency(rotor_force_b(model, alpha[ok], f), f.sum(axis=1))
+        flying_rot = s.airborne(t_rot) & _carrying_weight(model, t_rot, thrust, t_rot)
+        ef[~flying_rot] = np.nan
+        eta_f = hold(t_rot, ef, t_eff) if t_eff is not t_rot else ef
+    return Efficiency(t_s=t_eff, power_w=power, eta_p=eta_p, eta_f=eta_f, airborne=airborne)
+
+
+def energy_j(s: Streams) -> float | None:
+    """Integral of battery V * I; else the battery's energy counter; else the rotors' V * I."""
+    energy = trapz(s.t_battery, s.battery_voltage_v * s.battery_current_a)
+    if energy is None:
+        used = s.battery_energy_used_j[np.isfinite(s.battery_energy_used_j)]
+        energy = float(used[-1] - used[0]) if used.size >= 2 else None
+    if energy is None and len(s.t_rotors):
+        p = s.rotor_power_w
+        energy = trapz(s.t_rotors, np.where(np.isfinite(p).all(axis=1), p.sum(axis=1), np.nan))
+    return energy
+
+
+# ---------------------------------------------------------------------- singularities
+@dataclass(frozen=True)
+class SingularityTimes:
+    """Seconds airborne near each kind of singularity; None without desired-wrench data."""
+
+    either_s: float | None = None  # a sample of both kinds counts once
+    rank_loss_s: float | None = None
+    arm_axis_s: float | None = None
+
+
+def _near_singular(model: VehicleModel, force_b: FloatArray) -> tuple[BoolArray, BoolArray]:
+    """(rank-loss kind, arm-axis kind) per sample of the desired body force: within phi_t of
+    the z_b axis or the z_b plane, within phi_d of an arm axis (config ``[singularity]``)."""
+    sing = model.params.singularity
+    norm = np.linalg.norm(force_b, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = force_b / norm[:, None]
+    axis_angle = np.degrees(np.arccos(np.clip(np.abs(u[:, 2]), 0.0, 1.0)))  # to the z_b line
+    rank_loss = np.minimum(axis_angle, 90.0 - axis_angle) < sing.phi_t_deg
+    arm_cos = np.abs(u @ model.arm_axes.T)  # (N, 6)
+    arm_angle = np.degrees(np.arccos(np.clip(arm_cos, 0.0, 1.0)))
+    arm = (arm_angle < sing.phi_d_deg).any(axis=1)
+    some_force = norm > 1e-9
+    return np.asarray(rank_loss & some_force), np.asarray(arm & some_force)
+
+
+def singularity_times(s: Streams, model: VehicleModel) -> SingularityTimes:
+    """Time airborne with the desired body force near a singularity (gaps > MAX_SAMPLE_GAP_S
+    do not count)."""
+    t_wr = s.t_wrench
+    if not len(t_wr):
+        return SingularityTimes()
+    rank_loss, arm_axis = _near_singular(model, s.wrench_desired_b[:, :3])
+    flying = s.airborne(t_wr)
+    dt = np.diff(t_wr, append=t_wr[-1])
+    dt = np.where(dt > MAX_SAMPLE_GAP_S, 0.0, dt)
+    return SingularityTimes(
+        either_s=float(dt[(rank_loss | arm_axis) & flying].sum()),
+        rank_loss_s=float(dt[rank_loss & flying].sum()),
+        arm_axis_s=float(dt[arm_axis & flying].sum()),
+    )
