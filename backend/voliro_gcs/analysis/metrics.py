@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from voliro_core.allocation.singularity import arm_axis_angles_rad, rank_loss_angle_rad
 from voliro_core.analysis.efficiency import force_efficiency, power_efficiency, rotor_force_b
 from voliro_core.model import VehicleModel
 from voliro_core.so3 import quat_angle_rad_array
@@ -216,15 +217,10 @@ def _near_singular(model: VehicleModel, force_b: FloatArray) -> tuple[BoolArray,
     """(rank-loss kind, arm-axis kind) per sample of the desired body force: within phi_t of
     the z_b axis or the z_b plane, within phi_d of an arm axis (config ``[singularity]``)."""
     sing = model.params.singularity
-    norm = np.linalg.norm(force_b, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = force_b / norm[:, None]
-    axis_angle = np.degrees(np.arccos(np.clip(np.abs(u[:, 2]), 0.0, 1.0)))  # to the z_b line
-    rank_loss = np.minimum(axis_angle, 90.0 - axis_angle) < sing.phi_t_deg
-    arm_cos = np.abs(u @ model.arm_axes.T)  # (N, 6)
-    arm_angle = np.degrees(np.arccos(np.clip(arm_cos, 0.0, 1.0)))
-    arm = (arm_angle < sing.phi_d_deg).any(axis=1)
-    some_force = norm > 1e-9
+    # The allocator's own angles (phi to the z_b axis or plane, eta to each arm line).
+    rank_loss = np.degrees(rank_loss_angle_rad(force_b)) < sing.phi_t_deg
+    arm = (np.degrees(arm_axis_angles_rad(force_b, model.arm_axes)) < sing.phi_d_deg).any(axis=1)
+    some_force = np.linalg.norm(force_b, axis=1) > 1e-9  # also False for a missing sample
     return np.asarray(rank_loss & some_force), np.asarray(arm & some_force)
 
 
