@@ -165,13 +165,14 @@ def quat_from_euler_zyx(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Fl
 
 def quat_angle_rad(q_a: ArrayLike, q_b: ArrayLike) -> float:
     """Geodesic angle (rad, [0, pi]) between the attitudes of two wxyz quaternions (normalised
-    here; q and -q are the same attitude). Plain floats: cheap enough for per-step use."""
+    here; q and -q are the same attitude); NaN if either is not finite or has zero norm, as
+    quat_angle_rad_array. Plain floats: cheap enough for per-step use."""
     a0, a1, a2, a3 = np.asarray(q_a, dtype=np.float64).tolist()  # Python floats: fast math
     b0, b1, b2, b3 = np.asarray(q_b, dtype=np.float64).tolist()
     na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
     nb = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3)
-    if not (na > 0.0 and nb > 0.0):
-        raise ValueError("quaternion has zero norm")
+    if not (0.0 < na < math.inf and 0.0 < nb < math.inf):  # also False for NaN
+        return math.nan
     a0, a1, a2, a3 = a0 / na, a1 / na, a2 / na, a3 / na
     b0, b1, b2, b3 = b0 / nb, b1 / nb, b2 / nb, b3 / nb
     minus = (a0 - b0) ** 2 + (a1 - b1) ** 2 + (a2 - b2) ** 2 + (a3 - b3) ** 2

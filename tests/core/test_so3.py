@@ -68,14 +68,14 @@ def test_quat_angle_normalises_and_array_marks_missing_rows() -> None:
     q = quat_from_axis_angle([0.0, 1.0, 0.0], 0.4)
     assert quat_angle_rad(2.0 * q, [0.5, 0.0, 0.0, 0.0]) == pytest.approx(0.4, abs=1e-12)
     got = quat_angle_rad_array(
-        np.array([q, [np.nan, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]),
-        np.array([[1.0, 0.0, 0.0, 0.0]] * 3),
+        np.array([q, [np.nan, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [np.inf, 0.0, 0.0, 0.0]]),
+        np.array([[1.0, 0.0, 0.0, 0.0]] * 4),
     )
     assert got[0] == pytest.approx(0.4, abs=1e-12)
-    assert np.isnan(got[1]) and np.isnan(got[2])
+    assert np.isnan(got[1:]).all()
     assert quat_angle_rad_array(np.zeros((0, 4)), np.zeros((0, 4))).shape == (0,)
-    with pytest.raises(ValueError, match="zero norm"):
-        quat_angle_rad([0.0, 0.0, 0.0, 0.0], q)
+    for bad in ([0.0, 0.0, 0.0, 0.0], [np.nan, 0.0, 0.0, 1.0], [np.inf, 0.0, 0.0, 0.0]):
+        assert math.isnan(quat_angle_rad(bad, q)) and math.isnan(quat_angle_rad(q, bad))
 
 
 def test_quat_to_euler_array_matches_scalar() -> None:
