@@ -189,7 +189,7 @@ def test_recorder_numbers_roundtrip_float32_and_write_null_for_missing() -> None
     import random
 
     import numpy as np
-    from voliro_gcs.recorder.recorder import _nums, _xyz_json, _xyzw_json
+    from voliro_gcs.recorder.topics import _nums, _xyz_json, _xyzw_json
 
     rng = random.Random(7)
     values = [float(np.float32(rng.uniform(-1e4, 1e4) * 10 ** rng.randint(-8, 2)))

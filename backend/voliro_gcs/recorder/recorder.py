@@ -1,22 +1,18 @@
-"""FlightRecorder: one MCAP file per flight, from arm to disarm (or started by hand).
+"""FlightRecorder: the recording policy, one MCAP file per flight, from arm to disarm (or by hand).
 
 Attached to the link (``attach(link)``) it sees every message in the link's receive thread,
 after the state tracker applied it: each message goes to ``/mavlink/raw`` as received, and the
-vehicle's messages that carry a quantity become the typed topics of ``recorder.schemas``
-(world ENU / body FLU, taken from the tracker, so the frames are converted once, in
-``link.frames``). A recording started by arming stops on disarm and when the link is lost
-(so a recording always ends cleanly); a manual one only on ``stop`` (and ``close`` at
-shutdown). On ``stop`` the summary metrics are computed from the finished file
-(``analysis.compute_report``, in a worker thread, never the receive thread; the app runs it
-in its analysis process, ``analysis.worker``) and stored in the
-same catalog update that marks the flight "complete".
+vehicle's messages that carry a quantity become the typed topics that ``recorder.topics``
+encodes from the tracker's public state. This module decides when a recording starts and
+stops, names and catalogs its file, writes its metadata, and computes its summary. A
+recording started by arming stops on disarm and when the link is lost (so a recording always
+ends cleanly); a manual one only on ``stop`` (and ``close`` at shutdown). On ``stop`` the
+summary metrics are computed from the finished file (``analysis.compute_report``, in a worker
+thread, never the receive thread; the app runs it in its analysis process,
+``analysis.worker``) and stored in the same catalog update that marks the flight "complete".
 
-Pose and setpoint records carry the vehicle time of each part (``position_timestamp``,
-``orientation_timestamp``): the two MAVLink streams of a pose arrive at different phases, and
-the report pairs pose and setpoint by these times.
-
-Crash safety: ``recorder.writer`` flushes a chunk about every second; ``recover()`` (call it at
-start-up) rewrites every file the catalog still lists as "recording", and every MCAP in the
+Crash safety: ``recorder.writer`` finishes a chunk about every second; ``recover()`` (call it
+at start-up) rewrites every file the catalog still lists as "recording", and every MCAP in the
 directory the catalog does not know, into a valid MCAP and catalogs it as "recovered".
 """
 
@@ -26,21 +22,19 @@ import contextlib
 import datetime as dt
 import json
 import logging
-import math
 import re
 import secrets
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from voliro_core.mavlink import frames
-from voliro_core.model import N_ARMS, VehicleModel
+from voliro_core.model import VehicleModel
 
 from voliro_gcs.catalog import FlightCatalog
-from voliro_gcs.recorder import schemas
+from voliro_gcs.recorder import topics
 from voliro_gcs.recorder.recovery import recover_file
 from voliro_gcs.recorder.writer import FlightWriter
 from voliro_gcs.state.models import ExecutorStatus, RecordingState
@@ -52,9 +46,6 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 FLIGHT_ID_RE = re.compile(r"^[0-9]{8}T[0-9]{6}Z-[0-9a-f]{6}$")
-# MAV_SEVERITY -> foxglove.LogLevel
-ARM_TF_STEP_RAD = 1e-3  # re-send body -> arm_i transforms after this much tilt motion
-_LOG_LEVEL = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
 
 
 def software_version() -> str:
@@ -70,97 +61,6 @@ def software_version() -> str:
 def new_flight_id(now: dt.datetime | None = None) -> str:
     now = now or dt.datetime.now(dt.UTC)
     return f"{now.strftime('%Y%m%dT%H%M%SZ')}-{secrets.token_hex(3)}"
-
-
-def _stamp(boot_time_ns: int) -> dict[str, int]:
-    return {"sec": boot_time_ns // 1_000_000_000, "nsec": boot_time_ns % 1_000_000_000}
-
-
-_isfinite = math.isfinite
-
-# Numbers are written with 9 significant digits: MAVLink carries float32, which 9 digits
-# round-trip exactly (the raw channel keeps the bytes anyway), and "%.9g" through one format
-# string is 3x faster than repr's shortest-double digits, the receive path's largest cost.
-_NUM = "%.9g"
-_NUMS_FORMATS = {k: ",".join([_NUM] * k) for k in range(1, 33)}
-# Topics whose schema has plain numbers (the Foxglove ones, twist, wrench) skip a record with
-# a non-finite value rather than write null (viewers would reject it); /mavlink/raw keeps it.
-_NULL = "null"
-_XYZ_FORMAT = '{"x":%s,"y":%s,"z":%s}'
-_XYZW_FORMAT = '{"x":%s,"y":%s,"z":%s,"w":%s}'
-
-
-def _num(x: float | None) -> str:
-    """A JSON number, null for None/NaN/inf."""
-    return _NUM % x if x is not None and _isfinite(x) else "null"
-
-
-def _nums(values: Sequence[float | None]) -> str:
-    """Comma-separated JSON numbers. Fast path: one format string; None raises TypeError and
-    "nan"/"inf" contain "n", which finite numbers never do, so only then is each checked."""
-    try:
-        text: str = _NUMS_FORMATS[len(values)] % tuple(values)
-    except (TypeError, KeyError):
-        return ",".join([_num(x) for x in values])
-    if "n" in text:
-        return ",".join([_num(x) for x in values])
-    return text
-
-
-_last_stamp: list[Any] = [-1, ""]  # one-entry cache: a tick's messages share the boot time
-
-
-def _stamp_json(boot_time_ns: int) -> str:
-    if _last_stamp[0] != boot_time_ns:
-        sec, nsec = divmod(boot_time_ns, 1_000_000_000)
-        _last_stamp[0], _last_stamp[1] = boot_time_ns, f'{{"sec":{sec},"nsec":{nsec}}}'
-    text: str = _last_stamp[1]
-    return text
-
-
-def _xyz_json(v: Sequence[float]) -> str:
-    x, y, z = _nums(v).split(",")
-    return _XYZ_FORMAT % (x, y, z)
-
-
-def _xyzw_json(q: Sequence[float]) -> str:  # ours are wxyz
-    w, x, y, z = _nums(q).split(",")
-    return _XYZW_FORMAT % (x, y, z, w)
-
-
-def _pose_json(p: Sequence[float], q: Sequence[float]) -> str | None:
-    """A foxglove.Pose, None when a value is not finite (its schema has plain numbers)."""
-    text = f'{{"position":{_xyz_json(p)},"orientation":{_xyzw_json(q)}}}'
-    return None if _NULL in text else text
-
-
-def _ms_stamp_json(t_ms: int | None) -> str:
-    if t_ms is None:
-        return "null"
-    sec, ms = divmod(t_ms, 1000)
-    return f'{{"sec":{sec},"nsec":{ms * 1_000_000}}}'
-
-
-def _component_times_json(position_ms: int | None, orientation_ms: int | None) -> str:
-    """The vehicle times of a pose's two parts (docs/mcap-layout.md), null if not known."""
-    return (
-        f'"position_timestamp":{_ms_stamp_json(position_ms)},'
-        f'"orientation_timestamp":{_ms_stamp_json(orientation_ms)}'
-    )
-
-
-# Which message sets which component time of the pose and setpoint records.
-_POS, _ATT, _ATT_EULER, _SP_POS, _SP_ATT = range(5)
-_COMPONENT_SLOTS = {
-    "LOCAL_POSITION_NED": _POS,
-    "ATTITUDE_QUATERNION": _ATT,
-    "ATTITUDE": _ATT_EULER,  # the attitude source only without ATTITUDE_QUATERNION
-    "POSITION_TARGET_LOCAL_NED": _SP_POS,
-    "ATTITUDE_TARGET": _SP_ATT,
-}
-# A target whose part is marked ignored does not change that part (as in the tracker):
-# POSITION_TARGET_LOCAL_NED position bits, ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE.
-_IGNORED_BITS = (0, 0, 0, 0b111, 128)
 
 
 class FlightRecorder:
@@ -199,22 +99,7 @@ class FlightRecorder:
         self._timer: threading.Thread | None = None
         self._summaries: list[threading.Thread] = []
         self._closed = False
-        self._arm_axes = [tuple(float(c) for c in a) for a in self.model.arm_axes]
-        self._arm_tf_tilt: list[float | None] | None = None
-        self._arm_tf_time_ns = 0
-        self._arm_cache_key: tuple[float | None, ...] = ()
-        self._arm_cache: list[str] = []
-        self._arm_translations = [
-            _xyz_json([float(c) for c in p]) for p in self.model.arm_positions_m
-        ]
-        # Vehicle time (time_boot_ms) of the latest message of each pose/setpoint component
-        # (indices in _COMPONENT_SLOTS), kept while not recording too, so a record combining
-        # streams of different phase says when each part was measured (the report pairs pose
-        # and setpoint by these times, not by when they arrived).
-        self._component_ms: list[int | None] = [None] * len(_COMPONENT_SLOTS)
-        # HOME_POSITION (lat_deg, lon_deg, alt_amsl_m, local NED x, y, z): the ground truth's
-        # global position is projected around it into the local frame of /vehicle/pose.
-        self._home: tuple[float, float, float, float, float, float] | None = None
+        self._topics = topics.TopicEncoder(self.model)
 
     # ------------------------------------------------------------------ wiring
     def attach(self, link: Any) -> None:
@@ -427,18 +312,9 @@ class FlightRecorder:
         writer = self._writer
         if writer is None:
             return
-        now = time.monotonic_ns()
-        writer.write_json(
-            schemas.TOPIC_EXECUTOR,
-            {
-                "timestamp": _stamp(self.tracker.boot_time_ms * 1_000_000),
-                "state": status.state,
-                "trajectory_id": status.trajectory_id,
-                "progress": min(1.0, max(0.0, float(status.progress))),
-            },
-            now,
-            self.tracker.boot_time_ms * 1_000_000,
-        )
+        pub_ns = self.tracker.boot_time_ms * 1_000_000
+        topic, text = topics.executor_status(status, pub_ns)
+        writer.write_text(topic, text, time.monotonic_ns(), pub_ns)
 
     # ------------------------------------------------------------------ link callbacks
     def _on_link_state(self, old: str, new: str) -> None:
@@ -460,250 +336,14 @@ class FlightRecorder:
             elif not armed and self._armed and self.active and self._reason == "arm":
                 self.stop()
             self._armed = armed
-        if from_vehicle and mtype == "HOME_POSITION":
-            self._home = (
-                msg.latitude * 1e-7,
-                msg.longitude * 1e-7,
-                msg.altitude * 1e-3,
-                float(msg.x),
-                float(msg.y),
-                float(msg.z),
-            )
-        if from_vehicle:
-            slot = _COMPONENT_SLOTS.get(mtype)
-            if slot is not None and (slot < _SP_POS or not msg.type_mask & _IGNORED_BITS[slot]):
-                self._component_ms[slot] = int(msg.time_boot_ms)
         writer = self._writer
         if writer is None:
             return
         pub_ns = tracker.boot_time_ms * 1_000_000
         writer.write_raw(msg.get_msgbuf(), log_time_ns, pub_ns)  # bytes as received
-        if from_vehicle:
-            topic_writer = _TOPIC_WRITERS.get(mtype)
-            if topic_writer is not None:
-                topic_writer(self, writer, msg, log_time_ns, pub_ns)
-
-    def _pose_truth(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        """HIL_STATE_QUATERNION (simulation-only ground truth) as /vehicle/pose_truth, both
-        parts at its time_usec. Needs HOME_POSITION to place lat/lon/alt in the local frame
-        (the attitude is what the report uses; the position is 1e-7 deg ~ 1.1 cm coarse)."""
-        home = self._home
-        if home is None:
-            return
-        n, e, d = frames.global_to_local_ned(
-            msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3, home[0], home[1], home[2]
-        )
-        p = frames.ned_to_enu((n + home[3], e + home[4], d + home[5]))
-        q = frames.quat_ned_frd_to_enu_flu(msg.attitude_quaternion)
-        t_us = int(msg.time_usec)
-        sec, usec = divmod(t_us, 1_000_000)
-        truth_stamp = f'{{"sec":{sec},"nsec":{usec * 1000}}}'
-        pose = _pose_json(p, q)
-        if pose is None:
-            return
-        w.write_bytes(
-            schemas.TOPIC_POSE_TRUTH,
-            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{pose},'
-            f'"position_timestamp":{truth_stamp},"orientation_timestamp":{truth_stamp}}}',
-            t_ns,
-            pub_ns,
-        )
-
-    # ------------------------------------------------------------------ typed topics
-    # The high-rate topics are formatted from templates (json.dumps of nested dicts cost
-    # more than the rest of the receive path); non-finite numbers become null.
-    def _pose(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        tr = self.tracker
-        p, q = tr.position_m, tr.quat_wxyz
-        if p is None or q is None:
-            return
-        times = self._component_ms
-        att_ms = times[_ATT] if tr._have_attitude_quaternion else times[_ATT_EULER]
-        stamp = _stamp_json(pub_ns)
-        pj, qj = _xyz_json(p), _xyzw_json(q)
-        if _NULL in pj or _NULL in qj:
-            return
-        w.write_bytes(
-            schemas.TOPIC_POSE,
-            f'{{"timestamp":{stamp},"frame_id":"world","pose":{{"position":{pj},"orientation":{qj}}},'
-            f"{_component_times_json(times[_POS], att_ms)}}}",
-            t_ns,
-            pub_ns,
-        )
-        v, omega = tr.velocity_m_s, tr.angular_velocity_rad_s
-        vj, wj = ("null", "") if v is None or omega is None else (_nums(v), _nums(omega))
-        if _NULL not in vj and _NULL not in wj:
-            w.write_bytes(
-                schemas.TOPIC_TWIST,
-                f'{{"timestamp":{stamp},"velocity_m_s":[{vj}],'
-                f'"angular_velocity_rad_s":[{wj}]}}',
-                t_ns,
-                pub_ns,
-            )
-        w.write_bytes(
-            schemas.TOPIC_TF,
-            f'{{"transforms":[{{"timestamp":{stamp},"parent_frame_id":"world","child_frame_id":"body",'
-            f'"translation":{pj},"rotation":{qj}}}]}}',
-            t_ns,
-            pub_ns,
-        )
-
-    def _arm_transforms(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
-        """body -> arm_i on /tf when a tilt angle moved (> ARM_TF_STEP_RAD) or a second passed:
-        at hover the arms barely move, and Foxglove keeps the latest transform."""
-        tr = self.tracker
-        tilt = tr.tilt_meas_rad if all(a is not None for a in tr.tilt_meas_rad) else tr.tilt_cmd_rad
-        last = self._arm_tf_tilt
-        if (
-            last is not None
-            and t_ns - self._arm_tf_time_ns < 1_000_000_000
-            and all(
-                abs((a or 0.0) - (b or 0.0)) <= ARM_TF_STEP_RAD
-                for a, b in zip(tilt, last, strict=True)
-            )
-        ):
-            return
-        self._arm_tf_tilt = list(tilt)
-        self._arm_tf_time_ns = t_ns
-        rotations = self._arm_rotations(tilt)
-        if any(_NULL in r for r in rotations):
-            return
-        stamp = _stamp_json(pub_ns)
-        arms = ",".join(
-            f'{{"timestamp":{stamp},"parent_frame_id":"body","child_frame_id":"arm_{i + 1}",'
-            f'"translation":{self._arm_translations[i]},"rotation":{rotation}}}'
-            for i, rotation in enumerate(rotations)
-        )
-        w.write_bytes(schemas.TOPIC_TF, f'{{"transforms":[{arms}]}}', t_ns, pub_ns)
-
-    def _arm_rotations(self, tilt: list[float | None]) -> list[str]:
-        """body -> arm_i rotations (about arm i's axis by its tilt), cached per tilt vector."""
-        key = tuple(tilt)
-        if key != self._arm_cache_key:
-            out = []
-            for i in range(N_ARMS):
-                h = 0.5 * (tilt[i] or 0.0)
-                sh = math.sin(h)
-                ax, ay, az = self._arm_axes[i]
-                out.append(_xyzw_json((math.cos(h), sh * ax, sh * ay, sh * az)))
-            self._arm_cache_key, self._arm_cache = key, out
-        return self._arm_cache
-
-    def _setpoint(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        tr = self.tracker
-        p, q = tr.sp_position_m, tr.sp_quat_wxyz
-        if p is None or q is None:
-            return
-        times = self._component_ms
-        pose = _pose_json(p, q)
-        if pose is None:
-            return
-        w.write_bytes(
-            schemas.TOPIC_SETPOINT,
-            f'{{"timestamp":{_stamp_json(pub_ns)},"frame_id":"world","pose":{pose},'
-            f"{_component_times_json(times[_SP_POS], times[_SP_ATT])}}}",
-            t_ns,
-            pub_ns,
-        )
-
-    def _debug_array(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        tr = self.tracker
-        if msg.name == "TILT":
-            self._tilt(w, t_ns, pub_ns)
-            self._arm_transforms(w, t_ns, pub_ns)
-        elif msg.name == "WRENCH":
-            des, ach = tr.wrench_desired_b, tr.wrench_achieved_b
-            if des is None or ach is None:
-                return
-            dj, aj = _nums(des), _nums(ach)
-            if _NULL not in dj and _NULL not in aj:
-                w.write_bytes(
-                    schemas.TOPIC_WRENCH,
-                    f'{{"timestamp":{_stamp_json(pub_ns)},"desired_b":[{dj}],'
-                    f'"achieved_b":[{aj}]}}',
-                    t_ns,
-                    pub_ns,
-                )
-
-    def _tilt(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
-        tr = self.tracker
-        w.write_bytes(
-            schemas.TOPIC_TILT,
-            f'{{"timestamp":{_stamp_json(pub_ns)},"cmd_rad":[{_nums(tr.tilt_cmd_rad)}],'
-            f'"meas_rad":[{_nums(tr.tilt_meas_rad)}]}}',
-            t_ns,
-            pub_ns,
-        )
-
-    def _rotors(self, w: FlightWriter, t_ns: int, pub_ns: int) -> None:
-        tr = self.tracker
-        w.write_bytes(
-            schemas.TOPIC_ROTORS,
-            f'{{"timestamp":{_stamp_json(pub_ns)},"rpm":[{_nums(tr.rotor_rpm)}],'
-            f'"voltage_v":[{_nums(tr.rotor_voltage_v)}],"current_a":[{_nums(tr.rotor_current_a)}],'
-            f'"power_w":[{_nums(tr.rotor_power_w())}],'
-            f'"output":[{_nums(tr.rotor_output)}]}}',
-            t_ns,
-            pub_ns,
-        )
-
-    def _esc_status(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        if msg.index + 4 >= len(self.tracker.rotor_rpm):  # the last batch completes a sample
-            self._rotors(w, t_ns, pub_ns)
-
-    def _actuator_outputs(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        if any(r is None for r in self.tracker.rotor_rpm):  # no ESC telemetry (PX4 without it)
-            self._rotors(w, t_ns, pub_ns)
-        if not self.tracker._have_tilt_array:
-            self._tilt(w, t_ns, pub_ns)
-            self._arm_transforms(w, t_ns, pub_ns)
-
-    def _battery(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        tr = self.tracker
-        if msg.get_type() == "SYS_STATUS" and tr._have_battery_status:
-            return
-        w.write_json(
-            schemas.TOPIC_BATTERY,
-            {
-                "timestamp": _stamp(pub_ns),
-                "voltage_v": tr.battery_voltage_v,
-                "current_a": tr.battery_current_a,
-                "remaining": tr.battery_remaining,
-                "energy_used_j": tr.battery_energy_used_j,
-            },
-            t_ns,
-            pub_ns,
-        )
-
-    def _mode(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        tr = self.tracker
-        w.write_json(
-            schemas.TOPIC_MODE,
-            {
-                "timestamp": _stamp(pub_ns),
-                "mode": tr.mode,
-                "custom_mode": tr.custom_mode,
-                "armed": tr.armed,
-                "landed": tr.landed,
-            },
-            t_ns,
-            pub_ns,
-        )
-
-    def _statustext(self, w: FlightWriter, msg: Any, t_ns: int, pub_ns: int) -> None:
-        w.write_json(
-            schemas.TOPIC_LOG,
-            {
-                "timestamp": _stamp(pub_ns),
-                "level": _LOG_LEVEL.get(int(msg.severity), 0),
-                "message": str(msg.text),
-                "name": "vehicle",
-                "file": "",
-                "line": 0,
-            },
-            t_ns,
-            pub_ns,
-        )
+        if from_vehicle:  # the tracker applied only the vehicle's messages
+            for topic, text in self._topics.encode(tracker, msg, log_time_ns, pub_ns):
+                writer.write_text(topic, text, log_time_ns, pub_ns)
 
     # ------------------------------------------------------------------ crash recovery
     def recover(self) -> list[str]:
@@ -751,18 +391,3 @@ class FlightRecorder:
 
 def _started_from_id(flight_id: str) -> dt.datetime:
     return dt.datetime.strptime(flight_id.split("-")[0], "%Y%m%dT%H%M%SZ").replace(tzinfo=dt.UTC)
-
-
-_TOPIC_WRITERS: dict[str, Callable[[FlightRecorder, FlightWriter, Any, int, int], None]] = {
-    "LOCAL_POSITION_NED": FlightRecorder._pose,
-    "HIL_STATE_QUATERNION": FlightRecorder._pose_truth,
-    "POSITION_TARGET_LOCAL_NED": FlightRecorder._setpoint,
-    "DEBUG_FLOAT_ARRAY": FlightRecorder._debug_array,
-    "ESC_STATUS": FlightRecorder._esc_status,
-    "ACTUATOR_OUTPUT_STATUS": FlightRecorder._actuator_outputs,
-    "BATTERY_STATUS": FlightRecorder._battery,
-    "SYS_STATUS": FlightRecorder._battery,
-    "HEARTBEAT": FlightRecorder._mode,
-    "EXTENDED_SYS_STATE": FlightRecorder._mode,
-    "STATUSTEXT": FlightRecorder._statustext,
-}

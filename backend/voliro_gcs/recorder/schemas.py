@@ -1,15 +1,19 @@
 """Topics and JSON Schemas of a flight recording (docs/mcap-layout.md).
 
 Foxglove well-known schemas (``foxglove.FrameTransforms``, ``foxglove.PoseInFrame``,
-``foxglove.Log``) in their JSON-Schema form, schema encoding ``jsonschema`` and message
-encoding ``json``, as Foxglove and Lichtblick read them; our own ``voliro.*`` messages with
-real JSON Schemas (the tests validate recorded messages against them). The raw MAVLink
+``foxglove.Log``) in their JSON-Schema form, taken verbatim from the official
+``@foxglove/schemas`` package into the generated ``foxglove_schemas.json``
+(``generate_foxglove_schemas``); schema encoding ``jsonschema`` and message encoding
+``json``, as Foxglove and Lichtblick read them. Our own ``voliro.*`` messages have real JSON
+Schemas written here (the tests validate recorded messages against them). The raw MAVLink
 channel has no schema (schema id 0) and message encoding ``mavlink``: its data are the bytes of
 each MAVLink frame exactly as received.
 """
 
 from __future__ import annotations
 
+import json
+from importlib import resources
 from typing import Any
 
 SCHEMA_ENCODING = "jsonschema"
@@ -40,99 +44,17 @@ _TIME: dict[str, Any] = {
 }
 
 
-def _vector3(description: str) -> dict[str, Any]:
-    return {
-        "title": "foxglove.Vector3",
-        "description": description,
-        "type": "object",
-        "properties": {
-            k: {"type": "number", "description": f"{k} coordinate length"} for k in "xyz"
-        },
-    }
+def _foxglove_schemas() -> dict[str, dict[str, Any]]:
+    """The official Foxglove JSON Schemas by name (generated, see generate_foxglove_schemas)."""
+    text = resources.files("voliro_gcs.recorder").joinpath("foxglove_schemas.json").read_text()
+    found: dict[str, dict[str, Any]] = json.loads(text)["schemas"]
+    return found
 
 
-def _quaternion(description: str) -> dict[str, Any]:
-    return {
-        "title": "foxglove.Quaternion",
-        "description": description,
-        "type": "object",
-        "properties": {k: {"type": "number", "description": f"{k} value"} for k in "xyzw"},
-    }
-
-
-FRAME_TRANSFORMS: dict[str, Any] = {
-    "title": "foxglove.FrameTransforms",
-    "description": "An array of FrameTransform messages",
-    "type": "object",
-    "properties": {
-        "transforms": {
-            "type": "array",
-            "description": "Array of transforms",
-            "items": {
-                "title": "foxglove.FrameTransform",
-                "description": "A transform between two reference frames in 3D space",
-                "type": "object",
-                "properties": {
-                    "timestamp": {**_TIME, "description": "Timestamp of transform"},
-                    "parent_frame_id": {
-                        "type": "string",
-                        "description": "Name of the parent frame",
-                    },
-                    "child_frame_id": {"type": "string", "description": "Name of the child frame"},
-                    "translation": _vector3("Translation component of the transform"),
-                    "rotation": _quaternion("Rotation component of the transform"),
-                },
-            },
-        }
-    },
-}
-
-POSE_IN_FRAME: dict[str, Any] = {
-    "title": "foxglove.PoseInFrame",
-    "description": "A timestamped pose for an object or reference frame in 3D space",
-    "type": "object",
-    "properties": {
-        "timestamp": {**_TIME, "description": "Timestamp of pose"},
-        "frame_id": {
-            "type": "string",
-            "description": "Frame of reference for pose position and orientation",
-        },
-        "pose": {
-            "title": "foxglove.Pose",
-            "description": "Pose in 3D space",
-            "type": "object",
-            "properties": {
-                "position": _vector3("Point denoting position in 3D space"),
-                "orientation": _quaternion("Quaternion denoting orientation in 3D space"),
-            },
-        },
-    },
-}
-
-LOG: dict[str, Any] = {
-    "title": "foxglove.Log",
-    "description": "A log message",
-    "type": "object",
-    "properties": {
-        "timestamp": {**_TIME, "description": "Timestamp of log message"},
-        "level": {
-            "title": "foxglove.LogLevel",
-            "description": "Log level",
-            "oneOf": [
-                {"title": "UNKNOWN", "const": 0},
-                {"title": "DEBUG", "const": 1},
-                {"title": "INFO", "const": 2},
-                {"title": "WARNING", "const": 3},
-                {"title": "ERROR", "const": 4},
-                {"title": "FATAL", "const": 5},
-            ],
-        },
-        "message": {"type": "string", "description": "Log message"},
-        "name": {"type": "string", "description": "Process or node name"},
-        "file": {"type": "string", "description": "Filename"},
-        "line": {"type": "integer", "minimum": 0, "description": "Line number in the file"},
-    },
-}
+FOXGLOVE = _foxglove_schemas()
+FRAME_TRANSFORMS = FOXGLOVE["foxglove.FrameTransforms"]
+POSE_IN_FRAME = FOXGLOVE["foxglove.PoseInFrame"]
+LOG = FOXGLOVE["foxglove.Log"]
 
 
 def _array(n: int, description: str, nullable: bool = False) -> dict[str, Any]:

@@ -1,135 +1,77 @@
-"""FlightWriter: one MCAP file, written crash-safe (small zstd chunks flushed about every 1 s).
+"""FlightWriter: one MCAP file, written crash-safe (zstd chunks finished about every 1 s).
 
-Thin layer over ``mcap.writer.Writer``: registers the schemas and channels of
-``recorder.schemas`` once, turns our JSON-able dicts into messages, and finalises the open
-chunk when ``flush_interval_s`` has passed (so a ``kill -9`` loses at most that much; the
-chunk is written and handed to the OS, which keeps it when the process dies).
+The records are the mcap library's public record types (``mcap.records``: Header, Schema,
+Channel, Chunk, ChunkIndex, Metadata, Statistics, Footer, ...), each written with its own
+``write(RecordBuilder)``; only the Message records inside a chunk are packed here with one
+``struct.pack`` each, in the layout of the MCAP specification. ``mcap.writer.Writer`` is not
+used for flight files: its ``add_message`` builds a dataclass and a dozen BytesIO writes per
+message (about 14 us against 3 us here), which would make the recorder the slowest part of the
+link's receive path (benchmarks/bench_ingest.py). Recovery (``recorder.recovery``) does use it.
+
+Layout: magic, Header, the Schemas and Channels of ``recorder.schemas``, then one zstd Chunk
+(with its MessageIndexes) each time ``flush_interval_s`` has passed or the chunk outgrew
+``chunk_size_bytes``, Metadata records as they come; ``close`` adds DataEnd, the summary
+section (schemas, channels, statistics, chunk and metadata indexes, summary offsets) and the
+Footer. Every finished chunk is handed to the OS at once, so a ``kill -9`` loses at most the
+chunk in progress, and the file up to there is readable record by record (recovery).
 """
 
 from __future__ import annotations
 
 import json
 import struct
+import sys
 import threading
 import time
+import zlib
 from array import array
 from pathlib import Path
-from typing import IO, Any, cast
+from typing import IO, Any
 
+import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.writer import CompressionType, Writer
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    McapRecord,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 
 from voliro_gcs.recorder import schemas
 
 PROFILE = ""  # no ROS profile: JSON + raw MAVLink
 LIBRARY = "voliro-gcs recorder"
-
+MAGIC = b"\x89MCAP0\r\n"  # MCAP specification, version 0
 
 # opcode, record length, channel id, sequence, log time, publish time (MCAP Message record)
 _MESSAGE_HEADER = struct.Struct("<BQHIQQ")
 _MESSAGE_FIXED_BYTES = 2 + 4 + 8 + 8
 _OP_MESSAGE = int(Opcode.MESSAGE)
-
-
-class _MessageIndex:
-    """A chunk's MessageIndex for one channel: (log_time, offset) pairs, packed in one go."""
-
-    __slots__ = ("channel_id", "records")
-
-    def __init__(self, channel_id: int) -> None:
-        self.channel_id = channel_id
-        self.records = array("Q")  # log_time, offset, log_time, offset, ...
-
-    def write(self, stream: Any) -> None:  # a mcap RecordBuilder (untyped)
-        stream.start_record(Opcode.MESSAGE_INDEX)
-        stream.write2(self.channel_id)
-        stream.write4(len(self.records) * 8)
-        stream.write(self.records.tobytes())
-        stream.finish_record()
-
-
-class FastChunkBuilder:
-    """Drop-in for mcap's ChunkBuilder that packs Message records with one ``struct.pack``.
-
-    mcap's builder writes each field through a BytesIO (a dozen calls per message), which
-    made the recorder the slowest part of the receive path. Same records, same indexes; the
-    Writer still does compression, chunk/summary indexes and statistics. Installed by
-    ``FlightWriter`` when the Writer has the expected private slot (mcap 1.x), else the
-    library's own builder is kept.
-    """
-
-    def __init__(self) -> None:
-        self._buf = bytearray()
-        self.message_indices: dict[int, _MessageIndex] = {}
-        self.message_start_time = 0
-        self.message_end_time = 0
-        self.num_messages = 0
-
-    @property
-    def count(self) -> int:
-        return len(self._buf)
-
-    def end(self) -> bytes:
-        data = bytes(self._buf)
-        self._buf = bytearray()
-        return data
-
-    def _record(self, record: Any) -> None:
-        rb: Any = RecordBuilder()
-        record.write(rb)
-        self._buf += rb.end()
-
-    def add_channel(self, channel: Any) -> None:
-        self._record(channel)
-
-    def add_schema(self, schema: Any) -> None:
-        self._record(schema)
-
-    def add_message(self, message: Any) -> None:
-        """The ChunkBuilder interface (a mcap ``Message``)."""
-        self.add(
-            message.channel_id,
-            message.sequence,
-            message.log_time,
-            message.publish_time,
-            message.data,
-        )
-
-    def add(
-        self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes
-    ) -> None:
-        if self.num_messages == 0 or log_time < self.message_start_time:
-            self.message_start_time = log_time
-        if log_time > self.message_end_time:
-            self.message_end_time = log_time
-        index = self.message_indices.get(channel_id)
-        if index is None:
-            index = self.message_indices[channel_id] = _MessageIndex(channel_id)
-        buf = self._buf
-        index.records.append(log_time)
-        index.records.append(len(buf))
-        buf += _MESSAGE_HEADER.pack(
-            _OP_MESSAGE,
-            _MESSAGE_FIXED_BYTES + len(data),
-            channel_id,
-            sequence,
-            log_time,
-            publish_time,
-        )
-        buf += data
-        self.num_messages += 1
-
-    def reset(self) -> None:
-        self._buf = bytearray()
-        self.message_indices = {}
-        self.message_start_time = 0
-        self.message_end_time = 0
-        self.num_messages = 0
+# opcode, record length, channel id, records length (MCAP MessageIndex record, then records)
+_MESSAGE_INDEX_HEADER = struct.Struct("<BQHI")
+_FOOTER_CRC_PREFIX = struct.Struct("<BQQQ")  # the Footer's bytes covered by its summary CRC
+_BIG_ENDIAN = sys.byteorder == "big"  # MCAP is little-endian
 
 
 def _dumps(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+
+
+def _record_bytes(*records: McapRecord) -> bytes:
+    builder: Any = RecordBuilder()  # mcap's builder is untyped
+    for record in records:
+        record.write(builder)
+    data: bytes = builder.end()
+    return data
 
 
 class FlightWriter:
@@ -144,144 +86,248 @@ class FlightWriter:
     ) -> None:
         self.path = path
         self.flush_interval_s = flush_interval_s
+        self.chunk_size_bytes = chunk_size_bytes
         self._lock = threading.Lock()
         self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
-        # mcap's Writer is untyped: hold it as Any (no narrowing to the untyped class).
-        self._writer: Any = cast(
-            Any, Writer(self._file, chunk_size=chunk_size_bytes, compression=CompressionType.ZSTD)
-        )
-        self.chunk_size_bytes = chunk_size_bytes
-        # The fast path (see FastChunkBuilder) needs mcap 1.x's private slots; without them
-        # every message goes through the public Writer.add_message.
-        self._fast: FastChunkBuilder | None = None
-        self._stats: Any = getattr(self._writer, "_Writer__statistics", None)
-        if hasattr(self._writer, "_Writer__chunk_builder") and self._stats is not None:
-            self._fast = FastChunkBuilder()
-            self._writer._Writer__chunk_builder = self._fast
-        self._writer.start(profile=PROFILE, library=LIBRARY)
-        self._channels: dict[str, int] = {}
-        self._last_flush_s = time.monotonic()
-        self._pending = False
+        self._offset = 0  # bytes written to the file
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._channel_ids: dict[str, int] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        # the chunk in progress: Message records, and per channel (log_time, offset) pairs
+        self._chunk = bytearray()
+        self._chunk_index: dict[int, array[int]] = {}
+        self._chunk_start = self._chunk_end = 0
+        self._t_first = self._t_last = 0
+        self._counts = [0] * 65536  # messages per channel id (u16), also the next sequence
         self.message_count = 0
-        self._t_first = 0
-        self._t_last = 0
-        self._counts = [0] * 65536  # per channel id (u16)
-        self._seqs = [0] * 65536
+        self._last_flush_s = time.monotonic()
         self.closed = False
+        self._write(MAGIC + _record_bytes(Header(profile=PROFILE, library=LIBRARY)))
         schema_ids: dict[str, int] = {}
         for topic, (name, schema) in schemas.TOPIC_SCHEMAS.items():
             if name not in schema_ids:
-                schema_ids[name] = self._writer.register_schema(
-                    name=name, encoding=schemas.SCHEMA_ENCODING, data=_dumps(schema)
-                )
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding=schemas.MESSAGE_ENCODING, schema_id=schema_ids[name]
-            )
-        self._channels[schemas.TOPIC_RAW] = self._writer.register_channel(
-            topic=schemas.TOPIC_RAW,
-            message_encoding=schemas.RAW_MAVLINK_ENCODING,
-            schema_id=0,
-            metadata={"description": "every MAVLink frame received, bytes as received"},
+                schema_ids[name] = self._add_schema(name, _dumps(schema))
+            self._add_channel(topic, schemas.MESSAGE_ENCODING, schema_ids[name], {})
+        self._add_channel(
+            schemas.TOPIC_RAW,
+            schemas.RAW_MAVLINK_ENCODING,
+            0,
+            {"description": "every MAVLink frame received, bytes as received"},
         )
-        self._writer.flush()  # header, schemas and channels on disk at once
+        self._file.flush()  # header, schemas and channels on disk at once
 
+    # ------------------------------------------------------------------ records
+    def _write(self, data: bytes) -> None:
+        self._file.write(data)
+        self._offset += len(data)
+
+    def _add_schema(self, name: str, data: bytes) -> int:
+        schema = Schema(
+            id=len(self._schemas) + 1, data=data, encoding=schemas.SCHEMA_ENCODING, name=name
+        )
+        self._schemas.append(schema)
+        self._write(_record_bytes(schema))
+        return schema.id
+
+    def _add_channel(
+        self, topic: str, encoding: str, schema_id: int, metadata: dict[str, str]
+    ) -> None:
+        channel = Channel(
+            id=len(self._channels) + 1,
+            topic=topic,
+            message_encoding=encoding,
+            schema_id=schema_id,
+            metadata=metadata,
+        )
+        self._channels.append(channel)
+        self._channel_ids[topic] = channel.id
+        self._write(_record_bytes(channel))
+
+    # ------------------------------------------------------------------ messages
     def write_raw(self, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
-        self._add(self._channels[schemas.TOPIC_RAW], data, log_time_ns, publish_time_ns)
+        self._add(self._channel_ids[schemas.TOPIC_RAW], data, log_time_ns, publish_time_ns)
 
-    def write_bytes(self, topic: str, text: str, log_time_ns: int, publish_time_ns: int) -> None:
-        """A message already encoded as JSON text."""
-        self._add(self._channels[topic], text.encode(), log_time_ns, publish_time_ns)
+    def write_text(self, topic: str, text: str, log_time_ns: int, publish_time_ns: int) -> None:
+        """A message already encoded as JSON text (``recorder.topics``)."""
+        self._add(self._channel_ids[topic], text.encode(), log_time_ns, publish_time_ns)
 
     def write_json(self, topic: str, obj: Any, log_time_ns: int, publish_time_ns: int) -> None:
-        self._add(self._channels[topic], _dumps(obj), log_time_ns, publish_time_ns)
+        self._add(self._channel_ids[topic], _dumps(obj), log_time_ns, publish_time_ns)
 
     def _add(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        # The receive thread's hottest code: one pack per message, the rest at chunk end.
         with self._lock:
             if self.closed:
                 return
-            seqs = self._seqs
-            seq = seqs[channel_id]
-            seqs[channel_id] = seq + 1
-            fast = self._fast
-            if fast is not None:
-                # What Writer.add_message + ChunkBuilder.add_message do, inlined (this is the
-                # receive thread's hottest code); statistics go to the Writer at close.
-                if self.message_count == 0:
-                    self._t_first = log_time_ns
-                if log_time_ns > self._t_last:
-                    self._t_last = log_time_ns
-                self._counts[channel_id] += 1
-                if fast.num_messages == 0 or log_time_ns < fast.message_start_time:
-                    fast.message_start_time = log_time_ns
-                if log_time_ns > fast.message_end_time:
-                    fast.message_end_time = log_time_ns
-                index = fast.message_indices.get(channel_id)
-                if index is None:
-                    index = fast.message_indices[channel_id] = _MessageIndex(channel_id)
-                buf = fast._buf
-                records = index.records
-                records.append(log_time_ns)
-                records.append(len(buf))
-                buf += _MESSAGE_HEADER.pack(
-                    _OP_MESSAGE,
-                    _MESSAGE_FIXED_BYTES + len(data),
-                    channel_id,
-                    seq,
-                    log_time_ns,
-                    publish_time_ns,
-                )
-                buf += data
-                fast.num_messages += 1
-                if len(buf) > self.chunk_size_bytes:
-                    self._writer.flush()
-            else:
-                self._writer.add_message(
-                    channel_id=channel_id,
-                    log_time=log_time_ns,
-                    data=data,
-                    publish_time=publish_time_ns,
-                    sequence=seq,
-                )
+            counts = self._counts
+            seq = counts[channel_id]
+            counts[channel_id] = seq + 1
+            chunk = self._chunk
+            if not chunk:
+                self._chunk_start = self._chunk_end = log_time_ns
+            elif log_time_ns < self._chunk_start:
+                self._chunk_start = log_time_ns
+            elif log_time_ns > self._chunk_end:
+                self._chunk_end = log_time_ns
+            index = self._chunk_index.get(channel_id)
+            if index is None:
+                index = self._chunk_index[channel_id] = array("Q")
+            index.append(log_time_ns)
+            index.append(len(chunk))
+            chunk += _MESSAGE_HEADER.pack(
+                _OP_MESSAGE,
+                _MESSAGE_FIXED_BYTES + len(data),
+                channel_id,
+                seq,
+                log_time_ns,
+                publish_time_ns,
+            )
+            chunk += data
+            if self.message_count == 0:
+                self._t_first = self._t_last = log_time_ns
+            elif log_time_ns < self._t_first:
+                self._t_first = log_time_ns
+            elif log_time_ns > self._t_last:
+                self._t_last = log_time_ns
             self.message_count += 1
-            self._pending = True
+            if len(chunk) > self.chunk_size_bytes:
+                self._finish_chunk_locked()
             # Checking the clock on every message costs more than it is worth: every 32nd
             # (at >= 100 msg/s that is well under the flush interval; tick() covers silence).
-            if self.message_count & 31 == 0 or self.flush_interval_s <= 0.0:
+            elif self.message_count & 31 == 0 or self.flush_interval_s <= 0.0:
                 self._maybe_flush_locked()
 
+    def _finish_chunk_locked(self) -> None:
+        """The chunk in progress as a zstd Chunk record and its MessageIndexes, to the OS."""
+        if not self._chunk:
+            return
+        data = bytes(self._chunk)
+        compressed = zstandard.compress(data)
+        chunk_start = self._offset
+        chunk_bytes = _record_bytes(
+            Chunk(
+                compression="zstd",
+                data=compressed,
+                message_start_time=self._chunk_start,
+                message_end_time=self._chunk_end,
+                uncompressed_crc=zlib.crc32(data),
+                uncompressed_size=len(data),
+            )
+        )
+        index_start = chunk_start + len(chunk_bytes)
+        index_parts: list[bytes] = []
+        index_offsets: dict[int, int] = {}
+        length = 0
+        for channel_id, pairs in self._chunk_index.items():
+            index_offsets[channel_id] = index_start + length
+            if _BIG_ENDIAN:
+                pairs.byteswap()
+            records = pairs.tobytes()  # (log_time, offset) u64 pairs
+            head = _MESSAGE_INDEX_HEADER.pack(
+                int(Opcode.MESSAGE_INDEX), 2 + 4 + len(records), channel_id, len(records)
+            )
+            index_parts += (head, records)
+            length += len(head) + len(records)
+        self._write(chunk_bytes + b"".join(index_parts))
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=self._chunk_start,
+                message_end_time=self._chunk_end,
+                chunk_start_offset=chunk_start,
+                chunk_length=len(chunk_bytes),
+                message_index_offsets=index_offsets,
+                message_index_length=length,
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(data),
+            )
+        )
+        self._chunk = bytearray()
+        self._chunk_index = {}
+        self._file.flush()
+        self._last_flush_s = time.monotonic()
+
     def _maybe_flush_locked(self) -> None:
-        now_s = time.monotonic()
-        if now_s - self._last_flush_s >= self.flush_interval_s:
-            self._writer.flush()  # finalises the chunk and flushes the file buffer to the OS
-            self._last_flush_s = now_s
-            self._pending = False
+        if time.monotonic() - self._last_flush_s >= self.flush_interval_s:
+            self._finish_chunk_locked()
 
     def tick(self) -> None:
-        """Flush a chunk that waits since ``flush_interval_s`` (called by a timer when the
+        """Finish a chunk that waits since ``flush_interval_s`` (called by a timer when the
         vehicle is silent, so the last second is on disk even without new messages)."""
         with self._lock:
-            if not self.closed and self._pending:
+            if not self.closed and self._chunk:
                 self._maybe_flush_locked()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A Metadata record, on disk at once (after the messages before it)."""
         with self._lock:
             if self.closed:
                 return
-            self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
-            self._writer.flush()
+            self._finish_chunk_locked()
+            metadata = {k: str(v) for k, v in data.items()}
+            record = _record_bytes(Metadata(name=name, metadata=metadata))
+            self._metadata_indexes.append(
+                MetadataIndex(offset=self._offset, length=len(record), name=name)
+            )
+            self._write(record)
+            self._file.flush()
 
+    # ------------------------------------------------------------------ summary
     def close(self) -> None:
+        """Finish the last chunk and write the summary section and footer."""
         with self._lock:
             if self.closed:
                 return
             self.closed = True
-            if self._fast is not None and self.message_count:
-                stats = self._stats
-                stats.message_count = self.message_count
-                stats.message_start_time = self._t_first
-                stats.message_end_time = self._t_last
-                for channel_id, n in enumerate(self._counts):
-                    if n:
-                        stats.channel_message_counts[channel_id] = n
-            self._writer.finish()
+            self._finish_chunk_locked()
+            self._write(_record_bytes(DataEnd(data_section_crc=0)))  # 0: no data CRC
+            summary_start = self._offset
+            statistics = Statistics(
+                message_count=self.message_count,
+                schema_count=len(self._schemas),
+                channel_count=len(self._channels),
+                attachment_count=0,
+                metadata_count=len(self._metadata_indexes),
+                chunk_count=len(self._chunk_indexes),
+                message_start_time=self._t_first,
+                message_end_time=self._t_last,
+                channel_message_counts={
+                    c.id: self._counts[c.id] for c in self._channels if self._counts[c.id]
+                },
+            )
+            groups: list[tuple[Opcode, list[Any]]] = [
+                (Opcode.SCHEMA, self._schemas),
+                (Opcode.CHANNEL, self._channels),
+                (Opcode.STATISTICS, [statistics]),
+                (Opcode.CHUNK_INDEX, self._chunk_indexes),
+                (Opcode.METADATA_INDEX, self._metadata_indexes),
+            ]
+            summary = b""
+            offsets: list[SummaryOffset] = []
+            for opcode, records in groups:
+                group = _record_bytes(*records)
+                offsets.append(
+                    SummaryOffset(
+                        group_opcode=opcode,
+                        group_start=summary_start + len(summary),
+                        group_length=len(group),
+                    )
+                )
+                summary += group
+            summary_offset_start = summary_start + len(summary)
+            summary += _record_bytes(*offsets)
+            crc = zlib.crc32(
+                _FOOTER_CRC_PREFIX.pack(
+                    int(Opcode.FOOTER), 8 + 8 + 4, summary_start, summary_offset_start
+                ),
+                zlib.crc32(summary),
+            )
+            footer = Footer(
+                summary_start=summary_start,
+                summary_offset_start=summary_offset_start,
+                summary_crc=crc,
+            )
+            self._write(summary + _record_bytes(footer) + MAGIC)
             self._file.close()

@@ -18,6 +18,9 @@ Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
     wrench          DEBUG_FLOAT_ARRAY "WRENCH" (FRD); not reported by PX4
     battery         BATTERY_STATUS (SYS_STATUS as fallback)
     mode, armed     HEARTBEAT (PX4 custom mode), landed from EXTENDED_SYS_STATE
+    home            HOME_POSITION (global origin of the local frame)
+Field decoding (units, "not provided" sentinels) is in ``state.decode``. The vehicle's
+quantities are public attributes that only ``apply`` writes: readers treat them as read-only.
 
 Efficiency (NOTES.md note 4, Ryll 2016):
     eta_P = p_h / p with p_h = ``VehicleModel.hover_power_w`` and p the measured electrical
@@ -41,9 +44,9 @@ from typing import Any
 import numpy as np
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.params import decode_param_value
-from voliro_core.mavlink.px4 import mode_name_of_custom_mode
 from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
 
+from voliro_gcs.state import decode
 from voliro_gcs.state.models import (
     ArmState,
     BatteryState,
@@ -60,15 +63,9 @@ from voliro_gcs.state.models import (
 )
 from voliro_gcs.state.px4_outputs import Px4OutputMap
 
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_AUTOPILOT_NAMES = {3: "ArduPilot", 12: "PX4", 0: "Generic"}
 MAV_LANDED_STATE_ON_GROUND = 1
-UINT16_MAX = 65535
-
-
 TILT_ARRAY = ("TILT", 1)
 WRENCH_ARRAY = ("WRENCH", 2)
-TILT_SERVO_FIRST_OUTPUT = N_ROTORS  # ACTUATOR_OUTPUT_STATUS actuator[12:18]
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 REBOOT_JUMP_MS = 5000
 # H9 (issue 4, defect 3): efficiency only while the rotors carry at least this fraction of
@@ -141,6 +138,13 @@ class VehicleStateTracker:
             self.sp_position_m: tuple[float, float, float] | None = None
             self.sp_velocity_m_s: tuple[float, float, float] | None = None
             self.sp_quat_wxyz: tuple[float, float, float, float] | None = None
+            # time_boot_ms of the message that set each part of pose and setpoint: the streams
+            # have different phases, and the report pairs pose and setpoint by these times.
+            self.position_time_ms: int | None = None
+            self.attitude_time_ms: int | None = None
+            self.sp_position_time_ms: int | None = None
+            self.sp_attitude_time_ms: int | None = None
+            self.home: decode.HomePosition | None = None
             self.battery_voltage_v: float | None = None
             self.battery_current_a: float | None = None
             self.battery_remaining: float | None = None
@@ -158,6 +162,21 @@ class VehicleStateTracker:
             self.wrench_achieved_b: tuple[float, ...] | None = None
             self.messages_applied = 0
 
+    @property
+    def has_attitude_quaternion(self) -> bool:
+        """ATTITUDE_QUATERNION seen: the attitude comes from it, ATTITUDE is ignored."""
+        return self._have_attitude_quaternion
+
+    @property
+    def has_battery_status(self) -> bool:
+        """BATTERY_STATUS seen: the battery comes from it, SYS_STATUS is ignored."""
+        return self._have_battery_status
+
+    @property
+    def has_tilt_array(self) -> bool:
+        """DEBUG_FLOAT_ARRAY "TILT" seen: tilt angles from it, not from servo outputs."""
+        return self._have_tilt_array
+
     # ------------------------------------------------------------------ ingest
     def apply(self, msg: Any) -> None:
         """Apply one message of the vehicle (any type; unknown types are ignored)."""
@@ -174,22 +193,21 @@ class VehicleStateTracker:
             self.boot_time_ms = t_ms
 
     def _heartbeat(self, m: Any) -> None:
-        self.autopilot = MAV_AUTOPILOT_NAMES.get(m.autopilot, f"MAV_AUTOPILOT {m.autopilot}")
-        self.armed = bool(m.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
-        self.custom_mode = int(m.custom_mode)
-        if m.autopilot == 12:
-            self.mode = mode_name_of_custom_mode(self.custom_mode)
-        else:
-            self.mode = f"CUSTOM {self.custom_mode}"
+        self.autopilot, self.armed, self.custom_mode, self.mode = decode.heartbeat(m)
+
+    def _home_position(self, m: Any) -> None:
+        self.home = decode.home_position(m)
 
     def _local_position(self, m: Any) -> None:
         self._time_ms(m.time_boot_ms)
+        self.position_time_ms = int(m.time_boot_ms)
         self.position_m = frames.ned_to_enu((m.x, m.y, m.z))
         self.velocity_m_s = frames.ned_to_enu((m.vx, m.vy, m.vz))
 
     def _attitude_quaternion(self, m: Any) -> None:
         self._time_ms(m.time_boot_ms)
         self._have_attitude_quaternion = True
+        self.attitude_time_ms = int(m.time_boot_ms)
         self.quat_wxyz = frames.quat_ned_frd_to_enu_flu((m.q1, m.q2, m.q3, m.q4))
         self.angular_velocity_rad_s = frames.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed))
 
@@ -197,6 +215,7 @@ class VehicleStateTracker:
         self._time_ms(m.time_boot_ms)
         if self._have_attitude_quaternion:
             return
+        self.attitude_time_ms = int(m.time_boot_ms)
         self.quat_wxyz = frames.quat_ned_frd_to_enu_flu(_euler_to_quat(m.roll, m.pitch, m.yaw))
         self.angular_velocity_rad_s = frames.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed))
 
@@ -205,6 +224,7 @@ class VehicleStateTracker:
         mask = m.type_mask
         if not mask & 0b111:  # position used
             self.sp_position_m = frames.ned_to_enu((m.x, m.y, m.z))
+            self.sp_position_time_ms = int(m.time_boot_ms)
         self.sp_velocity_m_s = (
             frames.ned_to_enu((m.vx, m.vy, m.vz)) if not mask & 0b111000 else (0.0, 0.0, 0.0)
         )
@@ -213,27 +233,21 @@ class VehicleStateTracker:
         self._time_ms(m.time_boot_ms)
         if not m.type_mask & 128:  # ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
             self.sp_quat_wxyz = frames.quat_ned_frd_to_enu_flu(m.q)
+            self.sp_attitude_time_ms = int(m.time_boot_ms)
 
     def _sys_status(self, m: Any) -> None:
         if self._have_battery_status:
             return
-        self.battery_voltage_v = (
-            m.voltage_battery / 1000.0 if m.voltage_battery != UINT16_MAX else None
-        )
-        self.battery_current_a = m.current_battery / 100.0 if m.current_battery >= 0 else None
-        self.battery_remaining = m.battery_remaining / 100.0 if m.battery_remaining >= 0 else None
+        reading = decode.battery_of_sys_status(m)
+        self.battery_voltage_v, self.battery_current_a, self.battery_remaining, _ = reading
 
     def _battery_status(self, m: Any) -> None:
         if m.id != 0:
             return
         self._have_battery_status = True
-        cells = [v for v in m.voltages if v != UINT16_MAX]
-        cells += [v for v in getattr(m, "voltages_ext", ()) if v not in (0, UINT16_MAX)]
-        self.battery_voltage_v = sum(cells) / 1000.0 if cells else None
-        self.battery_current_a = m.current_battery / 100.0 if m.current_battery >= 0 else None
-        self.battery_remaining = m.battery_remaining / 100.0 if m.battery_remaining >= 0 else None
-        # energy_consumed is in hJ (100 J), -1 = not provided
-        self.battery_energy_used_j = m.energy_consumed * 100.0 if m.energy_consumed >= 0 else None
+        b = decode.battery_of_battery_status(m)
+        self.battery_voltage_v, self.battery_current_a = b.voltage_v, b.current_a
+        self.battery_remaining, self.battery_energy_used_j = b.remaining, b.energy_used_j
 
     def _extended_sys_state(self, m: Any) -> None:
         if m.landed_state:  # 0 = MAV_LANDED_STATE_UNDEFINED
@@ -254,17 +268,8 @@ class VehicleStateTracker:
         if self.px4_outputs.configured:
             # PX4: driver values (PWM us) through the output functions and ranges
             rotors, servos = self.px4_outputs.interpret(list(out), active)
-        else:
-            # no output functions (the simulator): normalised values, rotors 0..11 then
-            # tilt servos 12..17 (docs/architecture.md); anything else is not interpreted
-            rotors = [
-                float(out[j]) if j < active and 0.0 <= out[j] <= 1.0 else None
-                for j in range(N_ROTORS)
-            ]
-            servos = [
-                float(out[k]) if k < active and -1.0 <= out[k] <= 1.0 else None
-                for k in range(TILT_SERVO_FIRST_OUTPUT, TILT_SERVO_FIRST_OUTPUT + N_ARMS)
-            ]
+        else:  # no output functions (the simulator): its normalised layout
+            rotors, servos = decode.normalised_outputs(out, active)
         self.rotor_output = rotors
         if self._have_tilt_array:
             return
@@ -477,6 +482,7 @@ def force_efficiency(
 
 _HANDLERS: dict[str, Any] = {
     "HEARTBEAT": VehicleStateTracker._heartbeat,
+    "HOME_POSITION": VehicleStateTracker._home_position,
     "LOCAL_POSITION_NED": VehicleStateTracker._local_position,
     "ATTITUDE_QUATERNION": VehicleStateTracker._attitude_quaternion,
     "ATTITUDE": VehicleStateTracker._attitude,
