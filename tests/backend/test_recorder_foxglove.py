@@ -3,47 +3,34 @@
 Foxglove and Lichtblick recognise well-known schemas by name and render messages by their
 own definitions, so what matters is that every message on a ``foxglove.*`` channel validates
 against the official JSON Schema of that name, not only against the copy we register. The
-official schemas come from the frontend's devDependency @foxglove/schemas, read with node.
+official schemas come from the frontend's devDependency @foxglove/schemas, read with node; the
+copy the recorder registers (``recorder/foxglove_schemas.json``) is generated from it, and the
+freshness test regenerates it and compares.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import shutil
-import subprocess
 import time
 from pathlib import Path
 from typing import Any
 
 import jsonschema
-import pytest
 from mcap.reader import make_reader
 from voliro_core.mavlink.frames import enu_to_ned, quat_enu_flu_to_ned_frd
 from voliro_core.model import VehicleModel
 from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import make_mav
-from voliro_gcs.recorder import FlightRecorder, schemas
+from voliro_gcs.recorder import FlightRecorder, generate_foxglove_schemas, schemas
 from voliro_gcs.state import VehicleStateTracker
 
-REPO = Path(__file__).resolve().parents[2]
-FOXGLOVE_SCHEMAS = REPO / "frontend" / "node_modules" / "@foxglove" / "schemas"
 MODEL = VehicleModel.default()
 
 
 def official_schemas() -> dict[str, Any]:
-    """title -> JSON Schema of every Foxglove schema in the installed package."""
-    node = shutil.which("node")
-    if node is None or not FOXGLOVE_SCHEMAS.is_dir():
-        pytest.fail("node and frontend/node_modules/@foxglove/schemas are needed (make setup)")
-    script = (
-        f"const s = require({json.dumps(str(FOXGLOVE_SCHEMAS / 'jsonschema'))});"
-        "const out = {}; for (const v of Object.values(s)) out[v.title] = v;"
-        "process.stdout.write(JSON.stringify(out));"
-    )
-    out = subprocess.run([node, "-e", script], capture_output=True, text=True, check=True)
-    result: dict[str, Any] = json.loads(out.stdout)
-    return result
+    """title -> JSON Schema of every Foxglove schema in the installed package (needs node)."""
+    return generate_foxglove_schemas.official_schemas()[1]
 
 
 def _flight_messages(enc: Any) -> list[Any]:
@@ -107,3 +94,17 @@ def test_recorder_foxglove_channels_validate_against_the_official_schemas(
     # Every Foxglove-typed topic of a flight was there to check.
     expected = {"/tf", "/vehicle/pose", "/vehicle/setpoint", "/vehicle/pose_truth", "/vehicle/log"}
     assert expected <= set(checked), checked
+
+
+def test_foxglove_schemas_json_is_what_the_generator_makes_from_the_package(
+    tmp_path: Path,
+) -> None:
+    fresh = generate_foxglove_schemas.generate(tmp_path)
+    committed = generate_foxglove_schemas.HERE / generate_foxglove_schemas.OUTPUT_NAME
+    assert fresh.read_text() == committed.read_text(), (
+        "recorder/foxglove_schemas.json is stale: "
+        "run `uv run python -m voliro_gcs.recorder.generate_foxglove_schemas`"
+    )
+    official = official_schemas()
+    for name, registered in schemas.FOXGLOVE.items():
+        assert registered == official[name], name
