@@ -249,3 +249,33 @@ def test_state_boot_time_follows_a_vehicle_reboot() -> None:
     assert tr.snapshot().boot_time_ms == 60_000
     feed(tr, mav.MAVLink_attitude_message(1_000, 0, 0, 0, 0, 0, 0))  # rebooted
     assert tr.snapshot().boot_time_ms == 1_000
+
+
+def test_state_part_times_and_home_follow_the_messages_that_set_them() -> None:
+    """The recorder's topic encoders read these public fields: each part's vehicle time is
+    that of the message that set it (a setpoint part marked ignored keeps its time)."""
+    tracker = VehicleStateTracker(MODEL)
+    assert tracker.home is None and tracker.position_time_ms is None
+    assert not (tracker.has_attitude_quaternion or tracker.has_battery_status)
+    feed(
+        tracker,
+        *common_stream(),
+        mav.MAVLink_attitude_message(1010, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),  # ignored: quaternion
+        mav.MAVLink_position_target_local_ned_message(
+            1020, 1, 3072 | 0b111, 9.0, 9.0, 9.0, 0, 0, 0, 0, 0, 0, 0, 0
+        ),  # position ignored
+        mav.MAVLink_home_position_message(
+            473977418, 85455939, 488000, 1.0, 2.0, -0.5, [1, 0, 0, 0], 0, 0, 0
+        ),
+    )
+    assert tracker.has_attitude_quaternion and tracker.has_battery_status
+    assert not tracker.has_tilt_array
+    assert (tracker.position_time_ms, tracker.attitude_time_ms) == (1000, 1000)
+    assert (tracker.sp_position_time_ms, tracker.sp_attitude_time_ms) == (1000, 1000)
+    assert tracker.sp_position_m == pytest.approx((2.0, 1.0, 1.2))
+    home = tracker.home
+    assert home is not None
+    assert (home.lat_deg, home.lon_deg, home.alt_amsl_m) == pytest.approx(
+        (47.3977418, 8.5455939, 488.0)
+    )
+    assert (home.x_ned_m, home.y_ned_m, home.z_ned_m) == pytest.approx((1.0, 2.0, -0.5))

@@ -126,30 +126,25 @@ def pose(tr: VehicleStateTracker, msg: Any, t_ns: int, pub_ns: int) -> Encoded:
     if _NULL in pj or _NULL in qj:
         return NOTHING
     times = _component_times_json(tr.position_time_ms, tr.attitude_time_ms)
-    out = [
-        (
-            schemas.TOPIC_POSE,
-            f'{{"timestamp":{stamp},"frame_id":"world",'
-            f'"pose":{{"position":{pj},"orientation":{qj}}},{times}}}',
-        )
-    ]
+    pose_record = (
+        schemas.TOPIC_POSE,
+        f'{{"timestamp":{stamp},"frame_id":"world",'
+        f'"pose":{{"position":{pj},"orientation":{qj}}},{times}}}',
+    )
+    tf_record = (
+        schemas.TOPIC_TF,
+        f'{{"transforms":[{{"timestamp":{stamp},"parent_frame_id":"world",'
+        f'"child_frame_id":"body","translation":{pj},"rotation":{qj}}}]}}',
+    )
     v, omega = tr.velocity_m_s, tr.angular_velocity_rad_s
     vj, wj = ("null", "") if v is None or omega is None else (_nums(v), _nums(omega))
-    if _NULL not in vj and _NULL not in wj:
-        out.append(
-            (
-                schemas.TOPIC_TWIST,
-                f'{{"timestamp":{stamp},"velocity_m_s":[{vj}],"angular_velocity_rad_s":[{wj}]}}',
-            )
-        )
-    out.append(
-        (
-            schemas.TOPIC_TF,
-            f'{{"transforms":[{{"timestamp":{stamp},"parent_frame_id":"world",'
-            f'"child_frame_id":"body","translation":{pj},"rotation":{qj}}}]}}',
-        )
+    if _NULL in vj or _NULL in wj:
+        return (pose_record, tf_record)
+    twist_record = (
+        schemas.TOPIC_TWIST,
+        f'{{"timestamp":{stamp},"velocity_m_s":[{vj}],"angular_velocity_rad_s":[{wj}]}}',
     )
-    return tuple(out)
+    return (pose_record, twist_record, tf_record)
 
 
 def pose_truth(tr: VehicleStateTracker, msg: Any, t_ns: int, pub_ns: int) -> Encoded:
