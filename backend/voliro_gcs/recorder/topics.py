@@ -329,7 +329,7 @@ class ArmTransforms:
 
 
 class TopicEncoder:
-    """The typed topics of one recording: ``encode`` maps a vehicle message to its topics."""
+    """The typed topics of a recorder: ``encode`` maps a vehicle message to its topics."""
 
     def __init__(self, model: VehicleModel) -> None:
         self._arms = ArmTransforms(model)
