@@ -207,7 +207,7 @@ def test_compose_gcs_link_matches_sim_target(compose: dict[str, Any]) -> None:
             link = environment_of(svc)["VOLIRO_GCS_LINK"]
             assert link == f"udpout://sim:{gcs_bind_port}", name
     try:
-        from voliro_gcs.link.link import mavutil_device
+        from voliro_gcs.link import mavutil_device
     except ImportError:
         return
     for svc in services_running(compose, "voliro-gcs").values():

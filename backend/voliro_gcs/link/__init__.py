@@ -1,43 +1,38 @@
-"""MAVLink I/O (pymavlink): connection, link state, streams, commands, parameters, setpoints,
-onboard logs; ``frames`` is the backend's only NED/FRD <-> ENU/FLU conversion.
+"""MAVLink I/O (pymavlink): a transport (connection, framing, link state, heartbeat) and one
+module per capability on it (commands, parameters, setpoints, onboard logs), composed by
+``MavlinkLink``. Frames (NED/FRD <-> ENU/FLU) come from ``voliro_core.mavlink.frames``."""
 
-The names below load lazily: ``voliro_gcs.state`` imports ``voliro_gcs.link.frames`` and the
-link imports the state, so this package must not import ``link.link`` eagerly.
-"""
-
-from __future__ import annotations
-
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from voliro_gcs.link.link import (
-        CommandAck,
-        LinkError,
-        LinkTimeoutError,
-        LogDownload,
-        LogEntry,
-        MavlinkLink,
-        ParamError,
-        ParamValue,
-        mavutil_device,
-    )
+from voliro_gcs.link.commands import CommandAck, Commands
+from voliro_gcs.link.errors import (
+    CommandTimeoutError,
+    LinkError,
+    LinkTimeoutError,
+    LogNotFoundError,
+    ParamError,
+    ParamUnknownError,
+)
+from voliro_gcs.link.link import MavlinkLink
+from voliro_gcs.link.logs import LogDownload, LogEntry, Logs
+from voliro_gcs.link.parameters import Parameters, ParamValue
+from voliro_gcs.link.setpoints import Setpoints
+from voliro_gcs.link.transport import MavlinkTransport, mavutil_device
 
 __all__ = [
     "CommandAck",
+    "CommandTimeoutError",
+    "Commands",
     "LinkError",
     "LinkTimeoutError",
     "LogDownload",
     "LogEntry",
+    "LogNotFoundError",
+    "Logs",
     "MavlinkLink",
+    "MavlinkTransport",
     "ParamError",
+    "ParamUnknownError",
     "ParamValue",
+    "Parameters",
+    "Setpoints",
     "mavutil_device",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    if name in __all__:
-        from voliro_gcs.link import link
-
-        return getattr(link, name)
-    raise AttributeError(f"module 'voliro_gcs.link' has no attribute {name!r}")
