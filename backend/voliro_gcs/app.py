@@ -19,7 +19,11 @@ from fastapi.responses import FileResponse
 from voliro_core.model import VehicleModel
 
 from voliro_gcs.analysis.worker import AnalysisWorker
-from voliro_gcs.api.errors import BodySizeLimit, install_error_handlers
+from voliro_gcs.api.errors import (
+    BodySizeLimit,
+    install_error_handlers,
+    install_link_error_handlers,
+)
 from voliro_gcs.api.routes import ROUTERS
 from voliro_gcs.api.routes.state import telemetry_router
 from voliro_gcs.api.services import Services
@@ -104,6 +108,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.services = None
     app.state.frontend_dir = None
     install_error_handlers(app)
+    install_link_error_handlers(app)
     app.add_middleware(BodySizeLimit, upload_limit=settings.max_upload_bytes)
     for router in ROUTERS:
         app.include_router(router, prefix="/api")

@@ -1,4 +1,5 @@
-"""FastAPI dependencies (``Annotated``): settings, the running services, bearer-token auth."""
+"""FastAPI dependencies (``Annotated``): settings, the running services, a connected link,
+bearer-token auth."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Annotated
 from fastapi import Depends, Header, HTTPException, Request
 
 from voliro_gcs.api.services import Services
+from voliro_gcs.link import MavlinkLink
 from voliro_gcs.settings import Settings
 
 
@@ -25,6 +27,22 @@ def get_services(request: Request) -> Services:
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 ServicesDep = Annotated[Services, Depends(get_services)]
+
+
+def connected_link(services: ServicesDep) -> MavlinkLink:
+    """The link while a vehicle is connected; 409 naming the link's state otherwise.
+
+    FastAPI solves dependencies before it validates the path and the body, so a route whose
+    bad input must get its 422 whatever the link's state calls this after its own checks
+    instead of depending on it.
+    """
+    link = services.link
+    if link.link_state != "connected":
+        raise HTTPException(status_code=409, detail=f"no vehicle: the link is {link.link_state}")
+    return link
+
+
+ConnectedLinkDep = Annotated[MavlinkLink, Depends(connected_link)]
 
 
 def bearer_token(authorization: str | None) -> str | None:

@@ -1,15 +1,16 @@
 """Error responses: every failure is a 4xx ``{"detail": "<sentence naming the problem>"}``.
 
 FastAPI's own request-validation errors (a list of dicts) become one readable sentence, the
-body-size guard answers 413 before the body is read, and anything unexpected is logged and
-answered 500 with a sentence (tests make sure no bad input reaches that path).
+link's errors get one handler per family (``LINK_ERROR_STATUS``), the body-size guard answers
+413 before the body is read, and anything unexpected is logged and answered 500 with a
+sentence (tests make sure no bad input reaches that path).
 """
 
 from __future__ import annotations
 
 import json
 import logging
-from collections.abc import MutableMapping
+from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -18,10 +19,30 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from voliro_gcs.link.errors import (
+    CommandTimeoutError,
+    LinkError,
+    LinkTimeoutError,
+    LogNotFoundError,
+    ParamError,
+    ParamUnknownError,
+)
+
 log = logging.getLogger(__name__)
 
 JSON_BODY_LIMIT_BYTES = 64 * 1024  # commands, params: tiny JSON; anything bigger is a mistake
 MULTIPART_OVERHEAD_BYTES = 64 * 1024  # boundaries and part headers around an upload
+
+# The status of each link error family (docs/api.md), and what the detail puts before the
+# error's sentence. A route's error finds the handler of its most specific class.
+LINK_ERROR_STATUS: dict[type[LinkError], tuple[int, str]] = {
+    LinkError: (409, ""),  # no vehicle seen, link not started, a refusal the link detected
+    LinkTimeoutError: (504, ""),  # no answer in time (parameter list or echo, log list)
+    CommandTimeoutError: (504, "the vehicle did not answer: "),
+    ParamError: (422, ""),  # the vehicle refused the value, or it cannot be encoded
+    ParamUnknownError: (404, ""),
+    LogNotFoundError: (404, ""),
+}
 
 
 def _location(loc: tuple[Any, ...] | list[Any]) -> str:
@@ -71,6 +92,21 @@ def install_error_handlers(app: FastAPI) -> None:
             status_code=500,
             content={"detail": f"internal error ({type(exc).__name__}); see the server log"},
         )
+
+
+def install_link_error_handlers(app: FastAPI) -> None:
+    """One handler per link error family: the routes let the link's errors through."""
+    for family, (status, prefix) in LINK_ERROR_STATUS.items():
+        app.add_exception_handler(family, _link_error_handler(status, prefix))
+
+
+def _link_error_handler(
+    status: int, prefix: str
+) -> Callable[[Request, Exception], Awaitable[JSONResponse]]:
+    async def handle(_: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse(status_code=status, content={"detail": f"{prefix}{exc}"})
+
+    return handle
 
 
 class BodySizeLimit:
@@ -156,4 +192,3 @@ async def _reply(send: Send, status: int, detail: str) -> None:
         }
     )
     await send({"type": "http.response.body", "body": body})
-

@@ -124,7 +124,7 @@ class Services:
 
     async def refresh_params(self) -> None:
         try:
-            values = await self.link.param_list()
+            values = await self.link.params.get_all()
         except LinkError as exc:
             log.info("parameter list not read: %s", exc)
             return
@@ -164,19 +164,19 @@ class Services:
 
     # ------------------------------------------------------------------ commands
     async def command(self, name: str, altitude_m: float | None = None) -> CommandOutcome:
-        link = self.link
+        commands = self.link.commands
         if name == "arm":
-            ack = await link.arm()
+            ack = await commands.arm()
         elif name == "disarm":
-            ack = await link.disarm()
+            ack = await commands.disarm()
         elif name == "takeoff":
-            ack = await link.takeoff(altitude_m)
+            ack = await commands.takeoff(altitude_m)
         elif name == "land":
-            ack = await link.land()
+            ack = await commands.land()
         elif name == "hold":
-            ack = await link.hold()
+            ack = await commands.hold()
         elif name == "offboard":
-            ack = await link.set_mode(MODE_OFFBOARD)
+            ack = await commands.set_mode(MODE_OFFBOARD)
         else:
             raise ValueError(f"unknown command {name!r}")
         return CommandOutcome.of(ack)
@@ -239,7 +239,7 @@ class LinkPort:
         self.services = services
 
     def send_setpoint(self, setpoint: Setpoint, sampled_at_s: float) -> None:
-        self.services.link.send_setpoint_6dof(setpoint, sampled_at_s)
+        self.services.link.setpoints.send_6dof(setpoint, sampled_at_s)
 
     def link_connected(self) -> bool:
         return bool(self.services.link.link_state == "connected")

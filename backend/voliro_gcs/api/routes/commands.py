@@ -8,8 +8,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Body, HTTPException
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from voliro_gcs.api.deps import Authorized, ServicesDep
-from voliro_gcs.link import LinkError, LinkTimeoutError
+from voliro_gcs.api.deps import Authorized, ServicesDep, connected_link
 
 router = APIRouter(prefix="/commands", tags=["commands"])
 TAKEOFF_MAX_ALTITUDE_M = 100.0  # a sanity bound on the request, the vehicle checks its own
@@ -54,16 +53,8 @@ async def command(
     altitude_m = body.altitude_m if body is not None else None
     if altitude_m is not None and name != "takeoff":
         raise HTTPException(status_code=422, detail=f"altitude_m applies to takeoff, not {name}")
-    if services.link.link_state != "connected":
-        raise HTTPException(
-            status_code=409, detail=f"no vehicle: the link is {services.link.link_state}"
-        )
-    try:
-        outcome = await services.command(name, altitude_m)
-    except LinkTimeoutError as exc:
-        raise HTTPException(status_code=504, detail=f"the vehicle did not answer: {exc}") from None
-    except LinkError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from None
+    connected_link(services)  # after the body's checks: a bad request gets 422 without a vehicle
+    outcome = await services.command(name, altitude_m)  # link errors: api.errors handlers
     if not outcome.accepted:
         raise HTTPException(status_code=409, detail=outcome.message)
     return CommandResponse(accepted=True, result=outcome.result, message=outcome.message)

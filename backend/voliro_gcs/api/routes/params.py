@@ -1,4 +1,8 @@
-"""Vehicle parameters over the MAVLink parameter protocol."""
+"""Vehicle parameters over the MAVLink parameter protocol.
+
+The link's errors answer through the handlers of ``api.errors``: an unknown parameter 404, a
+refused value 422, no answer 504, no vehicle 409.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +13,8 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Path
 from pydantic import BaseModel, ConfigDict, StrictFloat, StrictInt
 
-from voliro_gcs.api.deps import Authorized, ServicesDep
-from voliro_gcs.link import LinkError, LinkTimeoutError, ParamError, ParamValue
+from voliro_gcs.api.deps import Authorized, ConnectedLinkDep, ServicesDep, connected_link
+from voliro_gcs.link import ParamValue
 
 router = APIRouter(prefix="/params", tags=["params"])
 PARAM_NAME_RE = re.compile(r"^[A-Za-z0-9_]{1,16}$")
@@ -41,36 +45,16 @@ def _check_name(name: str) -> None:
         )
 
 
-def _require_vehicle(services: ServicesDep) -> None:
-    if services.link.link_state != "connected":
-        raise HTTPException(
-            status_code=409, detail=f"no vehicle: the link is {services.link.link_state}"
-        )
-
-
 @router.get("")
-async def list_params(services: ServicesDep) -> list[Param]:
-    _require_vehicle(services)
-    try:
-        values = await services.link.param_list()
-    except LinkTimeoutError as exc:
-        raise HTTPException(status_code=504, detail=str(exc)) from None
-    except LinkError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from None
-    return [_param(p) for p in values]
+async def list_params(link: ConnectedLinkDep) -> list[Param]:
+    return [_param(p) for p in await link.params.get_all()]
 
 
 @router.get("/{name}", responses={404: {"description": "unknown parameter"}})
 async def get_param(services: ServicesDep, name: ParamName) -> Param:
     _check_name(name)
-    _require_vehicle(services)
-    try:
-        p = await services.link.param_get(name)
-    except ParamError as exc:
-        raise HTTPException(status_code=404, detail=str(exc)) from None
-    except LinkError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from None
-    return _param(p)
+    link = connected_link(services)  # after the name's check: 422 whatever the link's state
+    return _param(await link.params.get(name))
 
 
 @router.put(
@@ -82,24 +66,11 @@ async def set_param(services: ServicesDep, name: ParamName, body: ParamUpdate) -
     _check_name(name)
     if isinstance(body.value, float) and not math.isfinite(body.value):
         raise HTTPException(status_code=422, detail="value must be a finite number")
-    _require_vehicle(services)
-    try:
-        current = await services.link.param_get(name)
-    except ParamError as exc:
-        raise HTTPException(status_code=404, detail=str(exc)) from None
-    except LinkError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from None
+    link = connected_link(services)  # after the body's checks: 422 whatever the link's state
+    current = await link.params.get(name)
     if current.type == "int32" and isinstance(body.value, float) and not body.value.is_integer():
         raise HTTPException(
             status_code=422,
             detail=f"{name} is an int32 parameter; {body.value!r} is not an integer",
         )
-    try:
-        p = await services.link.param_set(name, body.value)
-    except LinkTimeoutError as exc:
-        raise HTTPException(status_code=504, detail=str(exc)) from None
-    except ParamError as exc:
-        raise HTTPException(status_code=422, detail=str(exc)) from None
-    except LinkError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from None
-    return _param(p)
+    return _param(await link.params.set(name, body.value))

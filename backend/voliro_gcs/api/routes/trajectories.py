@@ -8,7 +8,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Query, Response, UploadFile
 from fastapi.responses import JSONResponse
 
-from voliro_gcs.api.deps import Authorized, ServicesDep
+from voliro_gcs.api.deps import Authorized, ServicesDep, connected_link
 from voliro_gcs.state.models import ExecutorStatus
 from voliro_gcs.trajectories import (
     BuiltinReadOnlyError,
@@ -129,15 +129,12 @@ def delete_trajectory(services: ServicesDep, traj_id: str) -> Response:
 @router.post("/{traj_id}/execute", dependencies=[Authorized])
 async def execute_trajectory(services: ServicesDep, traj_id: str) -> ExecutorStatus:
     _summary_or_404(services, traj_id)
+    connected_link(services)
     state = services.vehicle_state()
-    if state.link.state != "connected":
-        raise HTTPException(status_code=409, detail=f"no vehicle: the link is {state.link.state}")
     if not state.armed:
         raise HTTPException(status_code=409, detail="the vehicle is not armed")
     if state.landed is not False:
-        raise HTTPException(
-            status_code=409, detail="the vehicle is not airborne; take off first"
-        )
+        raise HTTPException(status_code=409, detail="the vehicle is not airborne; take off first")
     traj = services.store.load(traj_id)
     try:
         return services.executor.execute(traj_id, traj)

@@ -1,4 +1,8 @@
-"""Onboard logs of the vehicle (MAVLink log protocol): list, download jobs with progress, file."""
+"""Onboard logs of the vehicle (MAVLink log protocol): list, download jobs with progress, file.
+
+The link's errors answer through the handlers of ``api.errors``: no such log 404, no answer
+504, no vehicle 409.
+"""
 
 from __future__ import annotations
 
@@ -13,9 +17,9 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse
 from pydantic import BaseModel
 
-from voliro_gcs.api.deps import Authorized, ServicesDep
+from voliro_gcs.api.deps import Authorized, ConnectedLinkDep, ServicesDep, connected_link
 from voliro_gcs.api.services import Services
-from voliro_gcs.link import LinkError, LinkTimeoutError
+from voliro_gcs.link import LogEntry
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/vehicle/logs", tags=["vehicle logs"])
@@ -40,39 +44,22 @@ def log_path(services: Services, log_id: int) -> Path:
     return services.settings.vehicle_logs_dir / f"log_{log_id}.ulg"
 
 
-def _require_vehicle(services: Services) -> None:
-    if services.link.link_state != "connected":
-        raise HTTPException(
-            status_code=409, detail=f"no vehicle: the link is {services.link.link_state}"
-        )
-
-
-async def _entries(services: Services) -> dict[int, OnboardLog]:
-    _require_vehicle(services)
-    try:
-        entries = await services.link.log_list()
-    except LinkTimeoutError as exc:
-        raise HTTPException(status_code=504, detail=str(exc)) from None
-    except LinkError as exc:
-        raise HTTPException(status_code=409, detail=str(exc)) from None
-    out = {}
-    for e in entries:
-        when = (
-            datetime.fromtimestamp(e.time_utc, UTC).isoformat(timespec="seconds")
-            if e.time_utc > 0
-            else None
-        )
-        out[e.id] = OnboardLog(id=e.id, time_utc=when, size_bytes=e.size_bytes)
-    return out
+def _onboard_log(e: LogEntry) -> OnboardLog:
+    when = (
+        datetime.fromtimestamp(e.time_utc, UTC).isoformat(timespec="seconds")
+        if e.time_utc > 0
+        else None
+    )
+    return OnboardLog(id=e.id, time_utc=when, size_bytes=e.size_bytes)
 
 
 @router.get("")
-async def list_logs(services: ServicesDep) -> list[OnboardLog]:
-    return list((await _entries(services)).values())
+async def list_logs(link: ConnectedLinkDep) -> list[OnboardLog]:
+    return [_onboard_log(e) for e in await link.logs.get_entries()]
 
 
 def _status(services: Services, log_id: int) -> LogDownloadStatus | None:
-    dl = services.link.log_download_status(log_id)
+    dl = services.link.logs.status(log_id)
     if dl is None:
         if log_path(services, log_id).is_file():  # downloaded by an earlier run
             size = log_path(services, log_id).stat().st_size
@@ -92,17 +79,15 @@ def _status(services: Services, log_id: int) -> LogDownloadStatus | None:
 
 @router.post("/{log_id}/download", dependencies=[Authorized])
 async def start_download(services: ServicesDep, log_id: LogId) -> LogDownloadStatus:
-    current = services.link.log_download_status(log_id)
+    current = services.link.logs.status(log_id)
     if current is not None and current.state == "running":
         return _status(services, log_id)  # type: ignore[return-value]
-    entries = await _entries(services)
-    if log_id not in entries:
-        raise HTTPException(status_code=404, detail=f"the vehicle has no onboard log {log_id}")
-    size = entries[log_id].size_bytes
+    link = connected_link(services)  # after the running check: its status needs no vehicle
+    size = (await link.logs.entry(log_id)).size_bytes
 
     async def job() -> None:
         try:
-            await services.link.log_download(log_id, log_path(services, log_id), size_bytes=size)
+            await link.logs.download(log_id, log_path(services, log_id), size_bytes=size)
         except asyncio.CancelledError:
             raise
         except Exception as exc:  # the status carries the failure
