@@ -3,7 +3,7 @@
 The link calls ``apply(msg)`` from its receive thread for every message of the vehicle;
 ``snapshot()`` builds the typed ``VehicleState`` (pydantic) on demand for the API, the
 WebSocket and the 3D view. ``apply`` only stores numbers (converted NED/FRD -> ENU/FLU by
-``voliro_gcs.link.frames``); the derived quantities (efficiency, tracking error, Euler angles)
+``voliro_core.mavlink.frames``); the derived quantities (efficiency, tracking error, Euler angles)
 are computed in ``snapshot``, at the rate someone reads them, not at the message rate.
 
 Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
