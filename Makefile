@@ -14,7 +14,7 @@ DATA_DIR ?= data
 help:
 	@echo "make run    - start the bundled simulator and the ground station (prints the URL)"
 	@echo "make test   - install everything and run every test suite"
-	@echo "make lint   - ruff + mypy (strict on voliro_sim)"
+	@echo "make lint   - ruff + mypy (strict on voliro_core, voliro_sim) + import contracts"
 	@echo "make bench  - run benchmarks/ (JSON lines)"
 	@echo "make screenshots - refresh docs/screenshots from the browser journey"
 
@@ -49,8 +49,9 @@ test-fast: sync
 	$(UV) run pytest tests -m "not slow and not browser"
 
 lint: sync
-	$(UV) run ruff check sim backend tests benchmarks
-	$(UV) run mypy sim/voliro_sim backend/voliro_gcs
+	$(UV) run ruff check core sim backend tests benchmarks
+	$(UV) run mypy core/voliro_core sim/voliro_sim backend/voliro_gcs
+	$(UV) run lint-imports
 
 bench: sync
 	@for b in benchmarks/bench_*.py; do echo "# $$b" >&2; $(UV) run python $$b || exit 1; done
