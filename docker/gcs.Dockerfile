@@ -2,8 +2,9 @@
 # The VoliroX ground station (voliro-gcs) with its browser app. Build from the repository root:
 #   docker build -f docker/gcs.Dockerfile -t voliro-gcs .
 # Stage 1 builds frontend/ with Node (npm ci && npm run build -> frontend/dist); stage 2
-# installs the voliro-gcs workspace member with uv from uv.lock, with the `postgres` extra
-# (psycopg) so the flight catalog can be PostgreSQL; stage 3 is the slim runtime.
+# installs the voliro-gcs workspace member and the voliro-core it depends on with uv from
+# uv.lock, with the `postgres` extra (psycopg) so the flight catalog can be PostgreSQL; stage 3
+# is the slim runtime. No simulator and no numba: the core's kernels run as plain numpy.
 
 ARG NODE_IMAGE=node:20-bookworm-slim
 ARG PYTHON_IMAGE=python:3.11-slim-bookworm
@@ -28,12 +29,14 @@ ENV UV_COMPILE_BYTECODE=1 \
 WORKDIR /src
 # uv needs every workspace member's pyproject.toml to read the workspace.
 COPY pyproject.toml uv.lock ./
+COPY core/pyproject.toml core/pyproject.toml
 COPY sim/pyproject.toml sim/pyproject.toml
 COPY backend/pyproject.toml backend/pyproject.toml
 RUN --mount=type=cache,target=/root/.cache/uv \
     uv sync --locked --no-dev --package voliro-gcs --extra postgres --no-install-workspace
-# The ground station imports voliro_sim for the vehicle model, so both members are installed.
-COPY sim/ sim/
+# The ground station needs the core only (the vehicle model and its config, the MAVLink
+# dialect, analysis, trajectories); sim/ contributes its pyproject.toml above and nothing else.
+COPY core/ core/
 COPY backend/ backend/
 RUN --mount=type=cache,target=/root/.cache/uv \
     uv sync --locked --no-dev --package voliro-gcs --extra postgres --no-editable
@@ -48,11 +51,9 @@ COPY --from=frontend /src/frontend/dist /opt/voliro/frontend
 COPY docker/gcs_healthcheck.py /usr/local/bin/voliro-gcs-healthcheck
 # Inside a container the API and the MAVLink link must listen on all of the container's
 # interfaces to be reachable through a published port; docker-compose.yml publishes them on
-# the host's 127.0.0.1 only. numba caches its compiled kernels next to the sources by default; /opt/venv is read-only
-# to the runtime user, so the cache lives in its home (kept as long as the container).
+# the host's 127.0.0.1 only.
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
-    NUMBA_CACHE_DIR=/home/voliro/.cache/numba \
     VOLIRO_GCS_HOST=0.0.0.0 \
     VOLIRO_GCS_LINK=udpin://0.0.0.0:14550 \
     VOLIRO_GCS_PORT=8000 \

@@ -2,7 +2,8 @@
 # The VoliroX simulator (voliro-sim): the paper's controller on simulated physics behind a
 # PX4-like MAVLink endpoint. Build from the repository root:
 #   docker build -f docker/sim.Dockerfile -t voliro-sim .
-# Only the voliro-sim workspace member is installed (no ground-station dependencies).
+# Only the voliro-sim workspace member and the voliro-core it depends on (with numba, its
+# `fast` extra) are installed: no ground-station dependencies.
 
 ARG PYTHON_IMAGE=python:3.11-slim-bookworm
 ARG UV_VERSION=0.13.14
@@ -22,12 +23,14 @@ WORKDIR /src
 # Dependencies first (cached while only source changes). uv needs every workspace member's
 # pyproject.toml to read the workspace, even for a member it does not install.
 COPY pyproject.toml uv.lock ./
+COPY core/pyproject.toml core/pyproject.toml
 COPY sim/pyproject.toml sim/pyproject.toml
 COPY backend/pyproject.toml backend/pyproject.toml
 RUN --mount=type=cache,target=/root/.cache/uv \
     uv sync --locked --no-dev --package voliro-sim --no-install-workspace
+COPY core/ core/
 COPY sim/ sim/
-# --no-editable: the package (with its vehicle config, voliro_sim/config/voliro_x.toml) is
+# --no-editable: the packages (with the vehicle config, voliro_core/config/voliro_x.toml) are
 # installed into /opt/venv, so the runtime stage needs no source tree.
 RUN --mount=type=cache,target=/root/.cache/uv \
     uv sync --locked --no-dev --package voliro-sim --no-editable

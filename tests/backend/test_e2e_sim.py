@@ -30,6 +30,8 @@ import pytest
 from test_api_support import AUTH, GcsServer, free_udp_port, make_settings
 
 pytestmark = pytest.mark.slow
+# These fly the simulator: a ground-station-only install (core + backend) has none.
+pytest.importorskip("voliro_sim", reason="voliro_sim is not installed (ground station only)")
 
 # 6 s: 0.8 m east with a 90 deg yaw, 0.8 m north and 0.3 m up rolling to 60 deg, back to the
 # hover point at rest. Brisk on purpose: the errors compared must be well above the estimate's

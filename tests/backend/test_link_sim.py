@@ -19,6 +19,8 @@ from voliro_gcs.recorder import FlightRecorder
 
 MODEL = VehicleModel.default()
 pytestmark = pytest.mark.slow
+# These fly the simulator: a ground-station-only install (core + backend) has none.
+pytest.importorskip("voliro_sim", reason="voliro_sim is not installed (ground station only)")
 
 
 def _free_port() -> int:

@@ -174,12 +174,12 @@ def test_dockerfile_runs_as_non_root(dockerfile: Path) -> None:
     assert users and users[-1] not in ("root", "0")
 
 
-def uv_sync_failures(dockerfile_text: str, root: Path) -> list[str]:
+def replay_uv_syncs(dockerfile_text: str, root: Path) -> list[subprocess.CompletedProcess[str]]:
     """Replay the build stage in order into `root`: its COPYs, and each `uv sync` RUN with
-    --dry-run at its place (so it sees only what was copied before it); the failures."""
+    --dry-run at its place (so it sees only what was copied before it); their results."""
     env = {k: v for k, v in os.environ.items() if not k.startswith(("UV_", "VIRTUAL_ENV"))}
     env |= {"UV_PYTHON_DOWNLOADS": "never", "UV_PROJECT_ENVIRONMENT": str(root / "venv")}
-    failures = []
+    results = []
     workdir = Path("/")
     for ins in stages(parse_dockerfile(dockerfile_text))["build"]:
         if ins.keyword == "WORKDIR":
@@ -195,10 +195,28 @@ def uv_sync_failures(dockerfile_text: str, root: Path) -> list[str]:
                 text=True,
                 timeout=120,
             )
-            if result.returncode != 0:
-                failures.append(f"{' '.join(command)}: {result.stderr.strip()}")
+            result.args = command
+            results.append(result)
     assert not (root / "venv").exists(), "--dry-run must not install"
-    return failures
+    return results
+
+
+def uv_sync_failures(dockerfile_text: str, root: Path) -> list[str]:
+    """The `uv sync` steps of the build stage that fail on what was copied before them."""
+    return [
+        f"{' '.join(r.args)}: {r.stderr.strip()}"
+        for r in replay_uv_syncs(dockerfile_text, root)
+        if r.returncode != 0
+    ]
+
+
+def installed_distributions(dry_run_output: str) -> set[str]:
+    """Names of the distributions a `uv sync --dry-run` would install (` + name==1.0` lines)."""
+    names = set()
+    for line in dry_run_output.splitlines():
+        if line.startswith(" + "):
+            names.add(line[3:].split("==")[0].split(" @ ")[0].strip())
+    return names
 
 
 @pytest.mark.skipif(UV is None, reason="uv is not on PATH")
@@ -225,13 +243,37 @@ def test_dockerfile_uv_sync_without_member_pyproject_fails(tmp_path: Path) -> No
 
 
 @pytest.mark.skipif(UV is None, reason="uv is not on PATH")
-def test_sim_wheel_from_build_context_ships_vehicle_config(tmp_path: Path) -> None:
-    """--no-editable installs a wheel: the default vehicle TOML must be inside it."""
-    build = stages(parse_dockerfile((REPO / "docker" / "sim.Dockerfile").read_text()))["build"]
+@pytest.mark.parametrize(
+    ("dockerfile", "wanted", "unwanted"),
+    [
+        ("gcs.Dockerfile", {"voliro-gcs", "voliro-core", "psycopg"}, {"voliro-sim", "numba"}),
+        ("sim.Dockerfile", {"voliro-sim", "voliro-core", "numba"}, {"voliro-gcs", "fastapi"}),
+    ],
+)
+def test_dockerfile_installs_its_service_and_the_core_only(
+    dockerfile: str, wanted: set[str], unwanted: set[str], tmp_path: Path
+) -> None:
+    """The ground-station image has no simulator and no numba (docs/architecture.md), the
+    simulator image no ground-station dependencies."""
+    *_, workspace_sync = replay_uv_syncs((REPO / "docker" / dockerfile).read_text(), tmp_path)
+    assert workspace_sync.returncode == 0, workspace_sync.stderr
+    names = installed_distributions(workspace_sync.stderr + workspace_sync.stdout)
+    assert wanted <= names, sorted(names)
+    assert not unwanted & names, sorted(unwanted & names)
+
+
+@pytest.mark.skipif(UV is None, reason="uv is not on PATH")
+@pytest.mark.parametrize("dockerfile", DOCKERFILES, ids=lambda p: p.name)
+def test_core_wheel_from_build_context_ships_vehicle_config(
+    dockerfile: Path, tmp_path: Path
+) -> None:
+    """--no-editable installs wheels: the default vehicle TOML and the MAVLink dialect's XML
+    must be inside the core's wheel built from what the image copies."""
+    build = stages(parse_dockerfile(dockerfile.read_text()))["build"]
     replay_copies(build, tmp_path)
     out = tmp_path / "dist"
     result = subprocess.run(
-        [str(UV), "build", "--wheel", "--out-dir", str(out), "sim"],
+        [str(UV), "build", "--wheel", "--out-dir", str(out), "core"],
         cwd=tmp_path / "src",
         capture_output=True,
         text=True,
@@ -239,9 +281,10 @@ def test_sim_wheel_from_build_context_ships_vehicle_config(tmp_path: Path) -> No
         env={**os.environ, "UV_PYTHON_DOWNLOADS": "never"},
     )
     assert result.returncode == 0, result.stderr
-    (wheel,) = out.glob("voliro_sim-*.whl")
+    (wheel,) = out.glob("voliro_core-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
-    assert "voliro_sim/config/voliro_x.toml" in names
+    assert "voliro_core/config/voliro_x.toml" in names
+    assert "voliro_core/mavlink/dialect/voliro.xml" in names
 
 
 def test_gcs_image_serves_the_frontend_build_output() -> None:
