@@ -15,7 +15,8 @@ Two envelopes per quantity (docs/allocation.md has the derivations):
       max s   s.t.   A u = s e,  ||u_j|| <= Omega_lim  (j = 0..11)
 
   with the dual  s* = min_{y : e.y = 1} Omega_lim sum_j ||A_j^T y||. It is solved here by
-  Newton's method on the 5-dimensional dual (compiled, ray by ray); any dual point y gives
+  Newton's method on the 5-dimensional dual (compiled ray by ray, or vectorised over rays
+  without numba); any dual point y gives
   a valid upper bound, the recovered primal (active-set refined, moved exactly onto the ray,
   scaled into the disks) a feasible lower value, and their gap certifies the optimum.
   The SOCP lets the upper and lower rotor of an arm tilt independently;
@@ -35,7 +36,9 @@ from numpy.typing import ArrayLike
 
 from voliro_core.allocation import allocate_steady, effectiveness_batch
 from voliro_core.analysis._socp import EPS_LEVELS, FINAL_EPS_REL, solve_rays
+from voliro_core.analysis._socp_numpy import solve_rays_numpy
 from voliro_core.analysis.sphere import FloatArray, unit_directions
+from voliro_core.jit import HAVE_NUMBA
 from voliro_core.model import VehicleModel
 
 Limit = Literal["limit", "full"]
@@ -121,14 +124,16 @@ def ray_maximum(
 
     B: (6, 2m) with block j = columns 2j, 2j+1; rays: (N, 6) unit vectors. Newton's method on
     the 5-dimensional dual with smoothing continuation (at most ``newton_steps`` per smoothing
-    level), compiled, one ray after another (``_socp.solve_rays``); the result carries the dual
-    bound and a feasible primal point exactly on the ray."""
+    level), compiled, one ray after another (``_socp.solve_rays``), or without numba the same
+    steps for all rays at once in numpy (``_socp_numpy``); the result carries the dual bound
+    and a feasible primal point exactly on the ray."""
     B = np.ascontiguousarray(B, dtype=np.float64)
     e = np.ascontiguousarray(rays, dtype=np.float64)
     n = e.shape[0]
     upper, lower, residual = np.empty(n), np.empty(n), np.empty(n)
     primal = np.empty((n, B.shape[1]))
-    solve_rays(
+    solve = solve_rays if HAVE_NUMBA else solve_rays_numpy
+    solve(
         B, np.ascontiguousarray(np.linalg.pinv(B)), float(radius), e,
         np.asarray(EPS_LEVELS), FINAL_EPS_REL, int(newton_steps), upper, lower, residual, primal,
     )  # fmt: skip
