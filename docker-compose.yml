@@ -57,7 +57,7 @@ x-gcs: &gcs
     interval: 10s
     timeout: 5s
     retries: 3
-    # The first start compiles the numba kernels (tens of seconds on a small machine).
+    # Generous for a first start on a small machine (the image has no numba: nothing compiles).
     start_period: 60s
 
 services:
