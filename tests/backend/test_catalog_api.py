@@ -1,6 +1,6 @@
 """The flight catalog through the API: completed flights carry their summary metrics.
 
-A real ground station (uvicorn) and the PX4-like UDP test peer (conftest.FakeVehicle).
+A real ground station (uvicorn) and the PX4-like UDP test peer (_support.px4_peers.FakeVehicle).
 """
 
 from __future__ import annotations
@@ -12,8 +12,12 @@ from typing import Any
 
 import httpx
 import pytest
-from test_api_support import AUTH, GcsServer, make_settings, wait_until
+from _support.gcs_server import AUTH, GcsServer, make_settings
+from _support.waiting import wait_for
 
+# The summary is real work in the analysis process (started on first use): generous on a
+# loaded machine, as every wait for real work is.
+SUMMARY_TIMEOUT_S = 60.0
 SUMMARY_METRICS = (
     "duration_s", "energy_j", "pos_err_max_m", "att_err_max_deg", "eta_p_mean", "eta_f_mean",
 )  # fmt: skip
@@ -37,13 +41,17 @@ def test_catalog_api_flight_list_has_summary_metrics_after_disarm(
     gcs.wait_link("connected")
     with gcs.client() as c:
         assert c.post("/api/commands/arm", headers=AUTH).status_code == 200
-        wait_until(lambda: c.get("/api/recording").json()["recording"], 5.0, "recording on arm")
+        wait_for(lambda: c.get("/api/recording").json()["recording"], 5.0, "recording on arm")
         flight_id = c.get("/api/recording").json()["flight_id"]
         time.sleep(1.5)
         assert c.post("/api/commands/disarm", headers=AUTH).status_code == 200
-        wait_until(lambda: not c.get("/api/recording").json()["recording"], 5.0, "stop on disarm")
+        wait_for(lambda: not c.get("/api/recording").json()["recording"], 5.0, "stop on disarm")
         # The summary is computed off the receive thread; the flight turns "complete" with it.
-        wait_until(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
+        wait_for(
+            lambda: _flight(c, flight_id)["status"] != "recording",
+            SUMMARY_TIMEOUT_S,
+            "flight complete",
+        )
         flight = _flight(c, flight_id)
         report = c.get(f"/api/flights/{flight_id}/report").json()
     assert flight["status"] == "complete"
@@ -61,16 +69,24 @@ def test_catalog_api_manual_recording_listed_with_summary_after_stop(
 ) -> None:
     gcs.wait_link("connected")
     with gcs.client() as c:
+        started = time.monotonic()
         r = c.post("/api/recording/start", headers=AUTH)
         assert r.status_code == 200, r.text
         flight_id = r.json()["flight_id"]
         time.sleep(1.0)
         r = c.post("/api/recording/stop", headers=AUTH)
         assert r.status_code == 200 and r.json()["recording"] is False
-        wait_until(lambda: _flight(c, flight_id)["status"] != "recording", 10.0, "flight complete")
+        recorded_within_s = time.monotonic() - started
+        wait_for(
+            lambda: _flight(c, flight_id)["status"] != "recording",
+            SUMMARY_TIMEOUT_S,
+            "flight complete",
+        )
         flight = _flight(c, flight_id)
     assert flight["status"] == "complete"
-    assert flight["duration_s"] is not None and 0.5 < flight["duration_s"] < 5.0
+    # the recording's own span: at most the time between the requests (+ clock slack)
+    assert flight["duration_s"] is not None
+    assert 0.5 < flight["duration_s"] < recorded_within_s + 0.5
     assert flight["energy_j"] is not None and flight["energy_j"] > 0.0
 
 
