@@ -27,8 +27,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "e2e"))
-from browser_stack import browser_context, missing_piece, start_stack, wait_for
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _support.browser_stack import browser_context, missing_piece, start_stack, wait_for
 
 REPEATS = 5
 FPS_WINDOW_S = 5.0

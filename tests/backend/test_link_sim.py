@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import socket
 import subprocess
 import sys
 import time
@@ -12,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from _support.ports import free_udp_port
+from _support.waiting import wait_for_async
 from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import compute_report
 from voliro_gcs.link import MavlinkLink
@@ -21,27 +22,11 @@ MODEL = VehicleModel.default()
 pytestmark = pytest.mark.slow
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-async def _until(predicate: Any, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        await asyncio.sleep(0.05)
-    return bool(predicate())
-
-
 @pytest.fixture
 async def sim_link(
     catalog: Any, tmp_path: Path
 ) -> AsyncIterator[tuple[MavlinkLink, FlightRecorder]]:
-    gcs, api = _free_port(), _free_port()
+    gcs, api = free_udp_port(), free_udp_port()
     ports = ["--gcs-port", str(gcs), "--api-port", str(api), "--gcs-bind-port", "0"]
     cmd = [
         sys.executable,
@@ -74,7 +59,9 @@ async def test_link_sim_hover_reports_everything_and_records_a_flight(
     link, recorder = sim_link
     assert (await link.arm()).accepted
     assert (await link.takeoff(1.5)).accepted
-    assert await _until(lambda: (link.state.position_m or (0, 0, 0))[2] > 1.3, 20.0)
+    await wait_for_async(
+        lambda: (link.state.position_m or (0, 0, 0))[2] > 1.3, 20.0, "take-off above 1.3 m"
+    )
     await asyncio.sleep(2.0)
     s = link.state.snapshot(time.monotonic())
     assert s.link.autopilot == "PX4" and s.mode == "HOLD" and s.armed and s.landed is False
@@ -85,7 +72,8 @@ async def test_link_sim_hover_reports_everything_and_records_a_flight(
     flight_id = recorder.flight_id
     assert flight_id is not None
     assert (await link.land()).accepted
-    assert await _until(lambda: not recorder.active, 30.0)  # the simulator disarms on landing
+    # the simulator disarms on landing
+    await wait_for_async(lambda: not recorder.active, 30.0, "the recording to end")
     recorder.wait_idle()
     report = compute_report(recorder.path_of(flight_id), MODEL)
     assert report.metrics.pos_err_max_m is not None and report.metrics.energy_j is not None

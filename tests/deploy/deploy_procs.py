@@ -1,18 +1,17 @@
-"""Process helpers of the deploy tests: free loopback ports, servers started and always ended,
-and polling a container healthcheck script until it passes."""
+"""Process helpers of the deploy tests: servers started and always ended, and polling a
+container healthcheck script until it passes (free ports: ``_support.ports``)."""
 
 from __future__ import annotations
 
 import contextlib
 import os
-import socket
 import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from _support.waiting import wait_for
 from deploy_checks import REPO
 
 GCS_CHECK = REPO / "docker" / "gcs_healthcheck.py"
@@ -20,12 +19,6 @@ SIM_CHECK = REPO / "docker" / "sim_healthcheck.py"
 START_TIMEOUT_S = 90.0  # first start imports numba-compiled modules on a shared 2-core box
 GCS_MAIN = [sys.executable, "-c", "import sys, voliro_gcs.cli as m; sys.exit(m.main())"]
 SIM_MAIN = [sys.executable, "-c", "import sys, voliro_sim.cli as m; sys.exit(m.main())"]
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def run_check(script: Path, *args: str, env: dict[str, str] | None = None) -> int:
@@ -67,13 +60,17 @@ def process(argv: list[str], env: dict[str, str]) -> Iterator[Server]:
 
 
 def wait_healthy(server: Server, check: list[str], env: dict[str, str]) -> None:
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while time.monotonic() < deadline:
+    def running() -> None:
         if server.proc.poll() is not None:
             raise AssertionError(
                 f"server exited with {server.proc.returncode}: {server.log_tail()}"
             )
-        if run_check(Path(check[0]), *check[1:], env=env) == 0:
-            return
-        time.sleep(0.5)
-    raise AssertionError(f"{check[0]} never passed within {START_TIMEOUT_S} s: {server.log_tail()}")
+
+    wait_for(
+        lambda: run_check(Path(check[0]), *check[1:], env=env) == 0,
+        START_TIMEOUT_S,
+        f"{check[0]} to pass",
+        poll_s=0.5,
+        check=running,
+        detail=server.log_tail,
+    )

@@ -11,7 +11,6 @@ import json
 import os
 import re
 import shlex
-import socket
 import subprocess
 import sys
 import textwrap
@@ -19,8 +18,9 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from _support.ports import free_tcp_port, free_udp_port
 from deploy_checks import REPO, environment_of, interpolation_variables, load_compose
-from deploy_procs import GCS_CHECK, GCS_MAIN, free_port, process, wait_healthy
+from deploy_procs import GCS_CHECK, GCS_MAIN, process, wait_healthy
 
 OPERATIONS = REPO / "docs" / "operations.md"
 CONFIGURATION = REPO / "docs" / "configuration.md"
@@ -107,13 +107,13 @@ def test_operations_ground_station_start_recovers_killed_recording(tmp_path: Pat
     data = tmp_path / "data"
     (data / "flights").mkdir(parents=True)
     write_killed_recording(data / "flights" / f"{FLIGHT_ID}.mcap")
-    api_port = free_port()
+    api_port = free_tcp_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")}
     env |= {
         "VOLIRO_GCS_PORT": str(api_port),
-        "VOLIRO_GCS_VISER_PORT": str(free_port()),
+        "VOLIRO_GCS_VISER_PORT": str(free_tcp_port()),
         "VOLIRO_GCS_DATA_DIR": str(data),
-        "VOLIRO_GCS_LINK": f"udpin://127.0.0.1:{free_port(socket.SOCK_DGRAM)}",
+        "VOLIRO_GCS_LINK": f"udpin://127.0.0.1:{free_udp_port()}",
     }
     with process([*GCS_MAIN, "serve"], env) as server:
         wait_healthy(server, [str(GCS_CHECK)], env)

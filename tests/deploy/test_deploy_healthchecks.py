@@ -11,18 +11,17 @@ import contextlib
 import http.server
 import importlib.util
 import os
-import socket
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from _support.ports import free_tcp_port, free_udp_port
 from deploy_procs import (
     GCS_CHECK,
     GCS_MAIN,
     SIM_CHECK,
     SIM_MAIN,
-    free_port,
     process,
     run_check,
     wait_healthy,
@@ -54,7 +53,7 @@ def http_server(body: bytes, path: str = "/api/health") -> Iterator[int]:
 
 # ----------------------------------------------------------------------------- ground station
 def test_gcs_healthcheck_closed_port_unhealthy() -> None:
-    port = free_port()
+    port = free_tcp_port()
     assert run_check(GCS_CHECK, f"http://127.0.0.1:{port}/api/health") == 1
 
 
@@ -67,7 +66,7 @@ def test_gcs_healthcheck_port_from_environment_used() -> None:
     with http_server(b'{"status": "ok"}') as port:
         env = {**os.environ, "VOLIRO_GCS_PORT": str(port)}
         assert run_check(GCS_CHECK, env=env) == 0
-        env["VOLIRO_GCS_PORT"] = str(free_port())
+        env["VOLIRO_GCS_PORT"] = str(free_tcp_port())
         assert run_check(GCS_CHECK, env=env) == 1
 
 
@@ -75,8 +74,8 @@ def test_gcs_healthcheck_port_from_environment_used() -> None:
 def test_gcs_healthcheck_real_ground_station_healthy(tmp_path: Path) -> None:
     if importlib.util.find_spec("voliro_gcs.app") is None:
         pytest.skip("voliro_gcs.app is not there yet")
-    api_port, viser_port = free_port(), free_port()
-    mavlink_port = free_port(socket.SOCK_DGRAM)
+    api_port, viser_port = free_tcp_port(), free_tcp_port()
+    mavlink_port = free_udp_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")}
     # The same configuration path as the container: settings from VOLIRO_GCS_* variables.
     env |= {
@@ -94,7 +93,7 @@ def test_gcs_healthcheck_real_ground_station_healthy(tmp_path: Path) -> None:
 
 # ----------------------------------------------------------------------------- simulator
 def test_sim_healthcheck_no_vehicle_unhealthy() -> None:
-    port = free_port(socket.SOCK_DGRAM)
+    port = free_udp_port()
     assert run_check(SIM_CHECK, f"127.0.0.1:{port}") == 1
 
 
@@ -102,7 +101,7 @@ def test_sim_healthcheck_no_vehicle_unhealthy() -> None:
 def test_sim_healthcheck_real_simulator_healthy(tmp_path: Path) -> None:
     if importlib.util.find_spec("voliro_sim.commands.run") is None:
         pytest.skip("`voliro-sim run` is not there yet")
-    ports = [free_port(socket.SOCK_DGRAM) for _ in range(4)]
+    ports = [free_udp_port() for _ in range(4)]
     api_bind_port = ports[0]
     argv = [
         *SIM_MAIN,

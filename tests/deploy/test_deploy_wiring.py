@@ -13,14 +13,14 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
-import socket
 import time
 import urllib.request
 from pathlib import Path
 
 import pytest
+from _support.ports import free_tcp_port, free_udp_port
 from deploy_checks import environment_of, interpolate, interpolate_tree, load_compose
-from deploy_procs import GCS_CHECK, GCS_MAIN, SIM_CHECK, SIM_MAIN, free_port, process, wait_healthy
+from deploy_procs import GCS_CHECK, GCS_MAIN, SIM_CHECK, SIM_MAIN, process, wait_healthy
 
 CONNECT_TIMEOUT_S = 60.0
 
@@ -46,7 +46,7 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
         for k, v in environment_of(compose["services"]["gcs"]).items()
         if v is not None
     }
-    udp = [free_port(socket.SOCK_DGRAM) for _ in range(4)]
+    udp = [free_udp_port() for _ in range(4)]
     gcs_bind_port, api_bind_port = udp[0], udp[1]
     sim_argv = replace_flag_values(
         sim_argv,
@@ -64,7 +64,7 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
 
     link = gcs_env["VOLIRO_GCS_LINK"]
     assert link == f"udpout://sim:{sim_flag(compose, '--gcs-bind-port')}", link
-    api_port, viser_port = free_port(), free_port()
+    api_port, viser_port = free_tcp_port(), free_tcp_port()
     gcs_env |= {
         "VOLIRO_GCS_HOST": "127.0.0.1",
         "VOLIRO_GCS_PORT": str(api_port),

@@ -2,29 +2,33 @@
 station: watch Live, be refused without a token, upload an invalid and a valid trajectory,
 fly it, find the flight, read its report, download and check its MCAP, see the link-lost banner.
 
-The tests run in file order and share one browser page and one vehicle (module state), like a
-person working through the app; each asserts on what the page shows.
+The tests run in file order, like a person working through the app, and share one vehicle; but
+each opens its own page and asks for the vehicle state it starts from (conftest's fixtures
+set it up through the API when an earlier test did not leave it so), and asserts on what the
+page shows. Waits for real work (a flight, a report's plots and maps) are generous.
 """
 
 from __future__ import annotations
 
-import math
 import re
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from browser_stack import Stack, shot, wait_for
+from _support.browser_stack import Stack, shot, wait_for
+from conftest import (
+    FLY_TIMEOUT_S,
+    LAND_TIMEOUT_S,
+    SUMMARY_TIMEOUT_S,
+    VALID_NAME,
+    open_app,
+    valid_csv,
+)
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-FLY_TIMEOUT_S = 120.0
 LOG_TIMEOUT_S = 180.0
-VALID_NAME = "e2e_square"
-journey: dict[str, Any] = {}
+REPORT_TIMEOUT_MS = 120_000  # a report's plots and maps: ~10 s for a 10-minute flight, idle
 
 
 def _expect() -> Any:
@@ -35,22 +39,6 @@ def _expect() -> Any:
 
 def _confirm(page: Any) -> None:
     page.get_by_test_id("confirm-ok").click()
-
-
-def _valid_csv() -> str:
-    """A 10 s box in x/y with a 30 deg yaw swing, starting and ending at rest at hover."""
-    rows = ["t,x,y,z,qw,qx,qy,qz"]
-    keys = [
-        (0.0, 0.0, 0.0, 0.0),
-        (2.5, 0.4, 0.0, 15.0),
-        (5.0, 0.4, 0.4, 30.0),
-        (7.5, 0.0, 0.4, 15.0),
-        (10.0, 0.0, 0.0, 0.0),
-    ]
-    for t, x, y, yaw_deg in keys:
-        half = math.radians(yaw_deg) / 2
-        rows.append(f"{t},{x},{y},1.5,{math.cos(half):.9f},0,0,{math.sin(half):.9f}")
-    return "\n".join(rows) + "\n"
 
 
 INVALID_CSV = (
@@ -69,6 +57,7 @@ INVALID_CSV = (
 
 def test_live_page_telemetry_updates_and_vehicle_shown(page: Any, stack: Stack) -> None:
     expect = _expect()
+    open_app(page, stack, "live", token=False, view3d=True)
     expect(page.get_by_test_id("hdr-link")).to_have_text(re.compile("connected"))
     t1 = page.get_by_test_id("live-time").inner_text()
     expect(page.get_by_test_id("live-time")).not_to_have_text(t1)  # vehicle time advances
@@ -81,14 +70,15 @@ def test_live_page_telemetry_updates_and_vehicle_shown(page: Any, stack: Stack) 
     expect(page.locator("[data-testid=link-banner]")).to_be_hidden()
     expect(page.get_by_test_id("token-status")).to_have_text(re.compile("Read-only"))
     # viser renders WebGL in software here (no GPU) and starves the page and the real-time
-    # simulator; hide it for the journey (shown again for the Live screenshot)
+    # simulator; the other tests open the app without it (the Live screenshot shows it)
     page.get_by_test_id("view3d-toggle").click()
     expect(page.get_by_test_id("view3d-toggle")).to_have_attribute("aria-pressed", "false")
     expect(page.get_by_test_id("viser")).to_have_count(0)
 
 
-def test_control_without_token_refused_in_words(page: Any) -> None:
+def test_control_without_token_refused_in_words(page: Any, stack: Stack) -> None:
     expect = _expect()
+    open_app(page, stack, "live", token=False)
     page.get_by_test_id("cmd-arm").click()
     _confirm(page)
     expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("needs the control token"))
@@ -97,6 +87,8 @@ def test_control_without_token_refused_in_words(page: Any) -> None:
 
 def test_wrong_token_rejected_then_right_token_enables_control(page: Any, stack: Stack) -> None:
     expect = _expect()
+    open_app(page, stack, "live", token=False)
+    expect(page.get_by_test_id("token-status")).to_have_text(re.compile("Read-only"))
     page.fill("#token", "not-the-token")
     page.keyboard.press("Enter")
     expect(page.get_by_test_id("token-status")).to_have_text(re.compile("rejected"))
@@ -105,8 +97,9 @@ def test_wrong_token_rejected_then_right_token_enables_control(page: Any, stack:
     expect(page.get_by_test_id("token-status")).to_have_text("Control enabled")
 
 
-def test_parameter_editor_validates_and_reports_refusal(page: Any) -> None:
+def test_parameter_editor_validates_and_reports_refusal(page: Any, stack: Stack) -> None:
     expect = _expect()
+    open_app(page, stack, "live", token=True)
     page.fill("#param-filter", "VX_KP")
     row = page.locator("tr[data-param='VX_KP']")
     box = row.locator("input")
@@ -123,8 +116,10 @@ def test_parameter_editor_validates_and_reports_refusal(page: Any) -> None:
     expect(result).to_have_text(re.compile("set to"))
 
 
-def test_live_takeoff_vehicle_moves(page: Any, stack: Stack) -> None:
+def test_live_takeoff_vehicle_moves(page: Any, stack: Stack, on_ground: None) -> None:
     expect = _expect()
+    open_app(page, stack, "live", token=True)
+    expect(page.get_by_test_id("token-status")).to_have_text("Control enabled")
     page.get_by_test_id("cmd-arm").click()
     _confirm(page)
     expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("Arm: accepted"))
@@ -164,9 +159,9 @@ def shot_with_3d_view(page: Any, name: str) -> None:
         view.close()
 
 
-def test_invalid_trajectory_lists_issues_per_sample(page: Any) -> None:
+def test_invalid_trajectory_lists_issues_per_sample(page: Any, stack: Stack) -> None:
     expect = _expect()
-    page.goto(page.url.split("#")[0] + "#/trajectories")
+    open_app(page, stack, "trajectories", token=True)
     # dropped on the drop zone, as a person drags a file from the desktop
     dt = page.evaluate_handle(
         """([name, text]) => {
@@ -187,8 +182,9 @@ def test_invalid_trajectory_lists_issues_per_sample(page: Any) -> None:
     shot(page, "trajectories-invalid")
 
 
-def test_builtin_trajectory_aborted_vehicle_holds(page: Any, stack: Stack) -> None:
+def test_builtin_trajectory_aborted_vehicle_holds(page: Any, stack: Stack, hovering: None) -> None:
     expect = _expect()
+    open_app(page, stack, "trajectories", token=True)
     row = page.locator("tr[data-traj='hover']")
     expect(row).to_contain_text("built-in")
     row.get_by_role("button", name="Fly").click()
@@ -202,11 +198,12 @@ def test_builtin_trajectory_aborted_vehicle_holds(page: Any, stack: Stack) -> No
 
 
 def test_valid_trajectory_previewed_flown_with_progress(
-    page: Any, stack: Stack, tmp_path: Path
+    page: Any, stack: Stack, tmp_path: Path, hovering: None, no_uploaded_valid: None
 ) -> None:
     expect = _expect()
+    open_app(page, stack, "trajectories", token=True)
     good = tmp_path / f"{VALID_NAME}.csv"
-    good.write_text(_valid_csv())
+    good.write_text(valid_csv())
     # keyboard only: the file button takes focus and opens the file picker with Enter
     choose = page.get_by_test_id("choose-file")
     choose.focus()
@@ -244,36 +241,38 @@ def test_valid_trajectory_previewed_flown_with_progress(
     assert float(progress.evaluate("p => p.value")) == pytest.approx(1.0)
 
 
-def test_flight_listed_after_landing(page: Any, stack: Stack) -> None:
+def test_flight_listed_after_landing(page: Any, stack: Stack, flown_in_air: str) -> None:
     expect = _expect()
-    page.goto(page.url.split("#")[0] + "#/live")
+    flight_id = flown_in_air
+    open_app(page, stack, "live", token=True)
     page.get_by_test_id("cmd-land").click()
     _confirm(page)
     expect(page.get_by_test_id("cmd-msg")).to_have_text(re.compile("Land: accepted"))
-    wait_for(lambda: stack.state()["landed"] is True, 90, "the vehicle to land", stack)
+    wait_for(lambda: stack.state()["landed"] is True, LAND_TIMEOUT_S, "the vehicle to land", stack)
     if stack.state()["armed"]:
         page.get_by_test_id("cmd-disarm").click()
         _confirm(page)
     wait_for(lambda: not stack.state()["armed"], 30, "the vehicle to disarm", stack)
     page.goto(page.url.split("#")[0] + "#/flights")
-    row = page.locator("tr[data-flight]").first
+    row = page.locator(f"tr[data-flight='{flight_id}']")
     wait_for(
         lambda: "complete" in row.inner_text() or "recovered" in row.inner_text(),
-        90,  # turns complete once its summary is computed (a worker thread; slower under load)
+        SUMMARY_TIMEOUT_S,  # turns complete once its summary is computed (a worker process)
         "the flight to be complete",
         stack,
     )
     page.reload()
-    row = page.locator("tr[data-flight]").first
-    # the catalog names the trajectory flown last in the flight (after the aborted hover)
-    expect(row).to_contain_text(VALID_NAME)
-    journey["flight_id"] = row.get_attribute("data-flight")
+    # the catalog names the trajectory flown last in the flight (a hover may precede it)
+    expect(page.locator(f"tr[data-flight='{flight_id}']")).to_contain_text(VALID_NAME)
 
 
-def test_onboard_log_downloaded_with_progress(page: Any, tmp_path: Path) -> None:
+def test_onboard_log_downloaded_with_progress(
+    page: Any, stack: Stack, tmp_path: Path, complete_flight: str, on_ground: None
+) -> None:
     from pyulog import ULog
 
     expect = _expect()
+    open_app(page, stack, "flights", token=True)  # the vehicle has logged the flight
     page.get_by_role("button", name="List onboard logs").click()
     rows = page.get_by_test_id("onboard-logs").locator("tr")
     expect(rows.first).to_be_visible(timeout=60_000)
@@ -292,18 +291,21 @@ def test_onboard_log_downloaded_with_progress(page: Any, tmp_path: Path) -> None
     assert ulog.data_list, "the downloaded ULog has no logged topics"
 
 
-def test_report_plots_and_maps_drawn(page: Any) -> None:
+def test_report_plots_and_maps_drawn(page: Any, stack: Stack, complete_flight: str) -> None:
     expect = _expect()
-    flight_id = journey.get("flight_id")
-    assert flight_id, "no flight found by the previous test"
-    page.locator(f"tr[data-flight='{flight_id}']").get_by_role("link", name="Report").click()
+    open_app(page, stack, "flights", token=False)
+    row = page.locator(f"tr[data-flight='{complete_flight}']")
+    row.get_by_role("link", name="Report").click()
+    # the report is real work (the analysis process reads the whole recording): generous
     plots = page.get_by_test_id("report-plots").locator("figure.plot")
-    expect(plots).to_have_count(7)
+    expect(plots).to_have_count(7, timeout=REPORT_TIMEOUT_MS)
     for i in range(7):
-        expect(plots.nth(i)).to_have_attribute("data-points", re.compile(r"[1-9]\d*"))
+        expect(plots.nth(i)).to_have_attribute(
+            "data-points", re.compile(r"[1-9]\d*"), timeout=REPORT_TIMEOUT_MS
+        )
         expect(plots.nth(i).locator("canvas")).to_have_count(1)
     maps = page.get_by_test_id("report-maps").locator("figure.map canvas")
-    expect(maps).to_have_count(7, timeout=60_000)
+    expect(maps).to_have_count(7, timeout=REPORT_TIMEOUT_MS)
     # the canvases are painted (not blank): sample a pixel in the map area
     painted = maps.first.evaluate(
         "c => { const d = c.getContext('2d').getImageData(200, 110, 1, 1).data; return d[3] > 0; }"
@@ -313,11 +315,12 @@ def test_report_plots_and_maps_drawn(page: Any) -> None:
     shot(page, "report")
 
 
-def test_mcap_download_is_valid_mcap(page: Any, tmp_path: Path) -> None:
+def test_mcap_download_is_valid_mcap(
+    page: Any, stack: Stack, tmp_path: Path, complete_flight: str
+) -> None:
     from mcap.reader import make_reader
 
-    flight_id = journey.get("flight_id")
-    assert flight_id, "no flight found by the previous test"
+    open_app(page, stack, f"flights/{complete_flight}", token=False)
     with page.expect_download() as dl:
         page.get_by_role("link", name="Download MCAP").click()
     path = tmp_path / "flight.mcap"
@@ -333,12 +336,10 @@ def test_mcap_download_is_valid_mcap(page: Any, tmp_path: Path) -> None:
     assert all(t.startswith("/") for t in topics), topics
 
 
-def test_flight_delete_needs_confirmation(page: Any) -> None:
+def test_flight_delete_needs_confirmation(page: Any, stack: Stack, complete_flight: str) -> None:
     expect = _expect()
-    flight_id = journey.get("flight_id")
-    assert flight_id, "no flight found by an earlier test"
-    page.goto(page.url.split("#")[0] + "#/flights")
-    row = page.locator(f"tr[data-flight='{flight_id}']")
+    open_app(page, stack, "flights", token=True)
+    row = page.locator(f"tr[data-flight='{complete_flight}']")
     row.get_by_role("button", name="Delete").click()
     page.keyboard.press("Escape")  # the confirmation is a dialog: Esc cancels
     expect(page.locator("dialog")).to_have_count(0)
@@ -353,7 +354,9 @@ def test_flight_delete_needs_confirmation(page: Any) -> None:
 
 
 def test_link_lost_banner_on_every_page(page: Any, stack: Stack) -> None:
+    """Last: it ends the simulator."""
     expect = _expect()
+    open_app(page, stack, "live", token=False)
     stack.stop("sim")
     base = page.url.split("#")[0]
     for route, name in (

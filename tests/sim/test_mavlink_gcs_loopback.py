@@ -9,14 +9,15 @@ state. Tilt angles, wrench, rotor power, parameters and the onboard log are chec
 from __future__ import annotations
 
 import asyncio
-import socket
 import threading
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from _support.ports import free_udp_port
+from _support.waiting import wait_for_async
 from pyulog import ULog
 from voliro_core.model import VehicleModel
 from voliro_sim.flight import Runner, Simulator
@@ -26,32 +27,15 @@ link_mod = pytest.importorskip("voliro_gcs.link.link")
 MavlinkLink = link_mod.MavlinkLink
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-async def _until(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
-    loop = asyncio.get_running_loop()
-    deadline = loop.time() + timeout_s
-    while loop.time() < deadline:
-        if pred():
-            return
-        await asyncio.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
 @pytest.fixture
 async def loopback(tmp_path: Path) -> AsyncIterator[tuple[Simulator, Any]]:
-    gcs_port = _free_udp_port()
+    gcs_port = free_udp_port()
     sim = Simulator(VehicleModel.default(), seed=5)
     endpoint = MavlinkEndpoint(
         sim,
         EndpointConfig(
             gcs_port=gcs_port,
-            api_port=_free_udp_port(),
+            api_port=free_udp_port(),
             gcs_bind_port=0,
             api_bind_port=0,
             log_dir=tmp_path / "onboard",
@@ -80,11 +64,11 @@ async def test_mavlink_gcs_loopback_state_matches_sim_and_log_downloads(
 ) -> None:
     sim, link = loopback
     # NAV_TAKEOFF's altitude is AMSL (PX4): the ground station needs HOME_POSITION first.
-    await _until(lambda: link.home_amsl_m is not None, 10.0, "HOME_POSITION")
+    await wait_for_async(lambda: link.home_amsl_m is not None, 10.0, "HOME_POSITION")
     assert link.home_amsl_m == pytest.approx(488.0)
     assert (await link.arm()).accepted
     assert (await link.takeoff(1.0)).accepted
-    await _until(
+    await wait_for_async(
         lambda: (link.state.snapshot().position_m or [0, 0, 0])[2] > 0.97,
         20.0,
         "take-off seen by the ground station",
@@ -117,7 +101,7 @@ async def test_mavlink_gcs_loopback_state_matches_sim_and_log_downloads(
     assert (await link.param_set("VX_KV", 11.0)).value == pytest.approx(11.0)
     # Land, disarm, and download the onboard log with the ground station.
     assert (await link.disarm(force=True)).accepted
-    await _until(lambda: not link.state.snapshot().armed, 10.0, "disarmed")
+    await wait_for_async(lambda: not link.state.snapshot().armed, 10.0, "disarmed")
     await asyncio.sleep(0.3)
     [entry] = await link.log_list()
     dest = tmp_path / "dl" / "flight.ulg"

@@ -9,14 +9,15 @@ port, which is the endpoint's API link remote (as MAVSDK does with PX4 SITL on 1
 from __future__ import annotations
 
 import math
-import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from _support.ports import free_udp_port
+from _support.waiting import wait_for
 from pyulog import ULog
 from voliro_core.model import VehicleModel
 from voliro_sim.flight import FlightMode, Runner, Simulator
@@ -33,30 +34,14 @@ from mavsdk.plugins.telemetry.telemetry import Telemetry  # noqa: E402
 SPEED = 2.0
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-def _until(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
 @pytest.fixture
 def sim_endpoint(tmp_path: Path) -> Iterator[tuple[Simulator, MavlinkEndpoint, int]]:
-    api_port = _free_udp_port()
+    api_port = free_udp_port()
     sim = Simulator(VehicleModel.default(), seed=21)
     endpoint = MavlinkEndpoint(
         sim,
         EndpointConfig(
-            gcs_port=_free_udp_port(),
+            gcs_port=free_udp_port(),
             api_port=api_port,
             gcs_bind_port=0,
             api_bind_port=0,
@@ -90,12 +75,12 @@ def test_mavsdk_connect_fly_offboard_params_and_download_log(
         offboard, param, logs = Offboard(system), Param(system), LogFiles(system)
 
         # Telemetry: position at the documented home, attitude as a unit quaternion.
-        _until(lambda: telemetry.position().latitude_deg > 1.0, 10.0, "GLOBAL_POSITION_INT")
+        wait_for(lambda: telemetry.position().latitude_deg > 1.0, 10.0, "GLOBAL_POSITION_INT")
         pos = telemetry.position()
         assert pos.latitude_deg == pytest.approx(47.397742, abs=1e-5)
         assert pos.longitude_deg == pytest.approx(8.545594, abs=1e-5)
         # MAVSDK reports NaN until its first ATTITUDE_QUATERNION: wait for it, do not race it.
-        _until(
+        wait_for(
             lambda: math.isfinite(telemetry.attitude_quaternion().w), 10.0, "ATTITUDE_QUATERNION"
         )
         q = telemetry.attitude_quaternion()
@@ -113,10 +98,10 @@ def test_mavsdk_connect_fly_offboard_params_and_download_log(
 
         # Arm, take off (to MIS_TAKEOFF_ALT), wait until in the air at that height.
         action.arm()
-        _until(telemetry.armed, 5.0, "armed")
+        wait_for(telemetry.armed, 5.0, "armed")
         action.takeoff()
         takeoff_alt_m = float(sim.params.get("MIS_TAKEOFF_ALT"))
-        _until(
+        wait_for(
             lambda: telemetry.position_velocity_ned().position.down_m < -0.97 * takeoff_alt_m,
             20.0,
             "take-off altitude",
@@ -143,12 +128,12 @@ def test_mavsdk_connect_fly_offboard_params_and_download_log(
                 and abs(yaw_deg - 60.0) < 2.0
             )
 
-        _until(_at_target, 20.0, "offboard target position and heading")
+        wait_for(_at_target, 20.0, "offboard target position and heading")
         offboard.stop()
 
         # Land; the flight software disarms on the ground, which closes the onboard log.
         action.land()
-        _until(lambda: not telemetry.armed(), 30.0, "disarm after landing")
+        wait_for(lambda: not telemetry.armed(), 30.0, "disarm after landing")
 
         entries: list[Any] = []
 
@@ -156,7 +141,7 @@ def test_mavsdk_connect_fly_offboard_params_and_download_log(
             entries[:] = logs.get_entries()
             return len(entries) == 1 and entries[0].size_bytes > 0
 
-        _until(_has_log, 5.0, "the onboard log in LOG_ENTRY")
+        wait_for(_has_log, 5.0, "the onboard log in LOG_ENTRY")
         done = threading.Event()
         outcome: dict[str, Any] = {}
 

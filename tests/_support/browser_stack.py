@@ -1,4 +1,4 @@
-"""The real services for the browser tests and benchmarks/bench_frontend.py.
+"""The real services for the browser tests (tests/e2e) and benchmarks/bench_frontend.py.
 
 Starts `voliro-sim run` and `voliro-gcs serve` as subprocesses on free loopback ports, waits for
 the ground station to see the vehicle, and launches Debian's Chromium through Playwright.
@@ -11,15 +11,16 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import socket
 import subprocess
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import httpx
+
+from _support.ports import free_tcp_port, free_udp_port
+from _support.waiting import wait_for as _wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 FRONTEND_DIST = REPO / "frontend" / "dist"
@@ -42,12 +43,6 @@ CHROMIUM_ARGS = [
 TOKEN = "TESTTOKEN"
 VIEWPORT = {"width": 1366, "height": 860}  # a laptop screen
 STARTUP_TIMEOUT_S = 180.0  # first start compiles the simulator's numba kernels
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _command(name: str) -> list[str]:
@@ -119,6 +114,13 @@ class Stack:
             out.append(f"--- {name} ({path}) ---\n" + "\n".join(text))
         return "\n".join(out)
 
+    def check_running(self, during: str = "") -> None:
+        """RuntimeError naming the service that exited (and what was awaited), with the logs."""
+        for name, p in self.procs.items():
+            if p.poll() is not None:
+                waiting = f" while waiting for {during}" if during else ""
+                raise RuntimeError(f"{name} exited with {p.returncode}{waiting}\n{self.log_tail()}")
+
     def stop(self, name: str) -> None:
         p = self.procs.pop(name, None)
         if p is None or p.poll() is not None:
@@ -138,36 +140,26 @@ class Stack:
 def wait_for(
     predicate: Any, timeout_s: float, what: str, stack: Stack | None = None, poll_s: float = 0.25
 ) -> Any:
-    """Poll `predicate()` until truthy; raise with `what` and the service logs on timeout."""
-    deadline = time.monotonic() + timeout_s
-    last_exc: Exception | None = None
-    while time.monotonic() < deadline:
-        try:
-            v = predicate()
-            if v:
-                return v
-        except Exception as exc:  # the service may not be up yet
-            last_exc = exc
-        if stack:
-            for name, p in stack.procs.items():
-                if p.poll() is not None:
-                    raise RuntimeError(
-                        f"{name} exited with {p.returncode} while waiting for {what}\n"
-                        + stack.log_tail()
-                    )
-        time.sleep(poll_s)
-    raise TimeoutError(
-        f"timed out after {timeout_s:.0f} s waiting for {what} (last error: {last_exc})\n"
-        + (stack.log_tail() if stack else "")
+    """``_support.waiting.wait_for`` for the services: errors of ``predicate()`` mean "not yet"
+    (a service starting, a page element not drawn); with ``stack``, a service that exits ends
+    the wait at once and the timeout's message carries the services' logs."""
+    return _wait_for(
+        predicate,
+        timeout_s,
+        what,
+        poll_s=poll_s,
+        retry_on=(Exception,),
+        check=(lambda: stack.check_running(what)) if stack else None,
+        detail=stack.log_tail if stack else None,
     )
 
 
 def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
     """Simulator + ground station on free ports; returns once the link is connected."""
-    gcs_udp = free_port(socket.SOCK_DGRAM)
-    sim_api_udp = free_port(socket.SOCK_DGRAM)
-    api_port = free_port()
-    viser_port = free_port()
+    gcs_udp = free_udp_port()
+    sim_api_udp = free_udp_port()
+    api_port = free_tcp_port()
+    viser_port = free_tcp_port()
     data_dir = workdir / "data"
     data_dir.mkdir(parents=True, exist_ok=True)
     stack = Stack(
