@@ -13,12 +13,12 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
-import time
 import urllib.request
 from pathlib import Path
 
 import pytest
 from _support.ports import free_tcp_port, free_udp_port
+from _support.waiting import wait_for
 from deploy_checks import environment_of, interpolate, interpolate_tree, load_compose
 from deploy_procs import GCS_CHECK, GCS_MAIN, SIM_CHECK, SIM_MAIN, process, wait_healthy
 
@@ -79,16 +79,18 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
     with process(gcs_cmd, env) as gcs, process(sim_cmd, dict(os.environ)) as sim:
         wait_healthy(gcs, [str(GCS_CHECK)], env)
         wait_healthy(sim, [str(SIM_CHECK), f"127.0.0.1:{api_bind_port}"], dict(os.environ))
-        deadline = time.monotonic() + CONNECT_TIMEOUT_S
-        state = None
-        while time.monotonic() < deadline:
+
+        def link_state() -> str:
             url = f"http://127.0.0.1:{api_port}/api/health"
             with urllib.request.urlopen(url, timeout=5) as response:
-                state = json.loads(response.read())["link"]["state"]
-            if state == "connected":
-                break
-            time.sleep(0.5)
-        assert state == "connected", f"the ground station never saw the vehicle ({state})"
+                return str(json.loads(response.read())["link"]["state"])
+
+        wait_for(
+            lambda: link_state() == "connected",
+            CONNECT_TIMEOUT_S,
+            "the ground station to see the vehicle (link connected)",
+            poll_s=0.5,
+        )
 
 
 def sim_flag(compose: dict[str, object], flag: str) -> str:

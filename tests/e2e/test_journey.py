@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 from _support.browser_stack import Stack, shot, wait_for
-from conftest import (
+from journey_setup import (
     FLY_TIMEOUT_S,
     LAND_TIMEOUT_S,
     SUMMARY_TIMEOUT_S,

@@ -191,6 +191,7 @@ def test_link_dates_datagrams_with_their_kernel_arrival_time() -> None:
         sent = time.perf_counter()
         sender.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav),
                       link.local_address)  # fmt: skip
+        send_returned = time.perf_counter()  # loopback: queued for the link inside sendto
         time.sleep(0.05)
         received = link.receive()
         read = time.perf_counter()
@@ -199,7 +200,8 @@ def test_link_dates_datagrams_with_their_kernel_arrival_time() -> None:
         link.close()
     assert len(received) == 1
     _msg, _addr, arrived = received[0]
-    assert sent - 0.002 <= arrived <= sent + 0.02  # when it came, not when it was read
+    # when it came (bracketed by the send call, whatever the load), not when it was read
+    assert sent - 0.002 <= arrived <= send_returned + 0.002
     assert read - arrived >= 0.045
 
 
