@@ -10,7 +10,9 @@ thread would be). Figure: the report's tracking errors (position on the estimate
 the simulator's ground truth) against fly's like for like, as ratios. Target: each within 20 %
 of fly (the issue's acceptance). Measured 2026-12-13 over 5 runs, 2 with both cores saturated
 by other processes: attitude RMS and max within 4 %, position RMS within 1 %, position max
--3..-9 % of fly; with the busy threads within 4-7 %.
+-3..-9 % of fly; with the busy threads within 4-7 %. 2026-12-17, with other test runs on
+both cores (load 5-7): 5.4-7.0 cm / 2.5-3.4 deg max idle, 25-40 cm / 17-40 deg with the busy
+threads (fly 1.7 cm / 0.77 deg): the real-time flight needs the cores it runs on.
 Run: uv run python benchmarks/bench_e2e_vs_fly.py   (about 3 minutes)
 """
 
@@ -34,6 +36,9 @@ from _support.sim_flight import (
 )
 
 TARGET_REL = 0.20
+# The paper's bounds (docs/paper-reproduction.md), reported for the real-time flight too: the
+# headless flights meet them in tests/sim/test_paper_experiments.py.
+PAPER_BOUNDS = {"pos_err_max_m": 0.05, "att_err_max_deg": 4.0}
 CASES = {"idle": 0, "gil-contention": 2}  # case -> busy threads
 
 
@@ -60,6 +65,10 @@ def main() -> int:
                         "ratio": ratio,
                         "target_rel_max": TARGET_REL,
                         "met": all(abs(r - 1.0) <= TARGET_REL for r in ratio.values()),
+                        "paper_bounds": PAPER_BOUNDS,
+                        "within_paper_bounds": all(
+                            figure[k] < bound for k, bound in PAPER_BOUNDS.items()
+                        ),
                     }
                 ),
                 flush=True,
