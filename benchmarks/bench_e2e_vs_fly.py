@@ -11,8 +11,8 @@ the simulator's ground truth) against fly's like for like, as ratios. Target: ea
 of fly (the issue's acceptance). Measured 2026-12-13 over 5 runs, 2 with both cores saturated
 by other processes: attitude RMS and max within 4 %, position RMS within 1 %, position max
 -3..-9 % of fly; with the busy threads within 4-7 %. 2026-12-17, with other test runs on
-both cores (load 5-7): 5.4-7.0 cm / 2.5-3.4 deg max idle, 25-40 cm / 17-40 deg with the busy
-threads (fly 1.7 cm / 0.77 deg): the real-time flight needs the cores it runs on.
+both cores (load 3-7): 3.8-7.0 cm / 1.8-3.4 deg max idle, 25-64 cm / 17-40 deg with the busy
+threads (fly 1.7 cm / 0.77 deg), on the code before and after the core split alike.
 Run: uv run python benchmarks/bench_e2e_vs_fly.py   (about 3 minutes)
 """
 
