@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from _support.ports import free_port
 from deploy_checks import REPO
-from deploy_procs import SIM_MAIN, free_port, process
+from deploy_procs import SIM_MAIN, process
 
 pytestmark = pytest.mark.slow
 

@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--vehicle-config",
         type=Path,
         default=None,
-        help="vehicle TOML (default: the VoliroX config shipped with voliro-sim)",
+        help="vehicle TOML (default: the VoliroX config shipped with voliro-core)",
     )
     parser.add_argument(
         "--progress-above-mb",

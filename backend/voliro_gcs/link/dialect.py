@@ -1,4 +1,4 @@
-"""The MAVLink dialect the ground station speaks: the simulator's generated ``voliro`` dialect.
+"""The MAVLink dialect the ground station speaks: core's generated ``voliro`` dialect.
 
 That is pymavlink's ``common`` plus ESC_INFO (290), ESC_STATUS (291) and PROTOCOL_VERSION,
 which the MAVLink common set defines and PX4 streams but pymavlink 2.4.50's ``common`` lacks.
