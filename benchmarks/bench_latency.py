@@ -1,8 +1,9 @@
 """Latency benchmark: vehicle timestamp -> WebSocket client, and -> viser scene update.
 
-A PX4-like sender in this process streams LOCAL_POSITION_NED + ATTITUDE_QUATERNION at 50 Hz
-over loopback UDP, each stamped (time_boot_ms) exactly on a millisecond of this process's
-monotonic clock, so "vehicle time" maps to wall time without offset.
+A PX4-like sender in this process (tests/_support's PacedPoseVehicle) streams
+LOCAL_POSITION_NED + ATTITUDE_QUATERNION at 50 Hz over loopback UDP, each stamped
+(time_boot_ms) exactly on a millisecond of this process's monotonic clock, so "vehicle time"
+maps to wall time without offset.
 
 1. ``vehicle_to_ws``: the ground station runs as its own process (`voliro-gcs serve`, the real
    CLI); a WebSocket client here asks for /api/ws/telemetry and takes, for every new
@@ -38,25 +39,19 @@ import viser
 import websockets.sync.client as ws_client
 from voliro_core.model import VehicleModel
 from voliro_gcs.link import MavlinkLink
-from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.scene import SceneInput, VehicleScene, scene_input_from_state
 from websockets.typing import Subprotocol
 
-mav: Any = DIALECT
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _support.ports import free_tcp_port, free_udp_port
+from _support.px4_peers import PacedPoseVehicle
+
 VEHICLE_RATE_HZ = 50.0
 MEASURE_S = 8.0
 SETTLE_S = 10.0
 TARGET_P99_MS = 20.0
 TARGET_SCENE_UPDATES_PER_S = 30.0
 POSE = "LOCAL_POSITION_NED"  # the app redraws the scene on this message (voliro_gcs.app)
-PX4_AUTOPILOT, MAV_TYPE_DODECAROTOR, CUSTOM_MODE_HOLD = 12, 29, (4 << 16) | (3 << 24)
-
-
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 def pct(values: list[float], q: float) -> float:
@@ -65,60 +60,6 @@ def pct(values: list[float], q: float) -> float:
         return float("nan")
     k = min(len(data) - 1, max(0, round(q / 100.0 * (len(data) - 1))))
     return data[k]
-
-
-class Vehicle:
-    """Streams pose at 50 Hz to ``port``; time_boot_ms = ms of monotonic time since t0."""
-
-    def __init__(self, port: int) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.dest = ("127.0.0.1", port)
-        self.mav = make_mav(self, 1, 1)
-        self.t0_ns = time.monotonic_ns() // 1_000_000 * 1_000_000
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def write(self, buf: bytes) -> None:
-        self.sock.sendto(buf, self.dest)
-
-    def vehicle_time_to_monotonic_s(self, boot_ms: float) -> float:
-        return (self.t0_ns + boot_ms * 1_000_000) / 1e9
-
-    def start(self) -> Vehicle:
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
-        self.sock.close()
-
-    def _run(self) -> None:
-        period_ns = int(1e9 / VEHICLE_RATE_HZ)
-        next_ns = time.monotonic_ns() + period_ns
-        next_hb_ns = 0
-        k = 0
-        while not self._stop.is_set():
-            now = time.monotonic_ns()
-            if now >= next_hb_ns:
-                self.mav.send(
-                    mav.MAVLink_heartbeat_message(
-                        MAV_TYPE_DODECAROTOR, PX4_AUTOPILOT, 1, CUSTOM_MODE_HOLD, 4, 3
-                    )
-                )
-                next_hb_ns = now + 1_000_000_000
-            # sleep to just before the tick, then spin onto the millisecond boundary
-            time.sleep(max(0.0, (next_ns - time.monotonic_ns()) / 1e9 - 0.001))
-            while time.monotonic_ns() < next_ns:
-                pass
-            boot_ms = (next_ns - self.t0_ns) // 1_000_000
-            k += 1
-            x = 0.001 * (k % 1000)
-            self.mav.send(mav.MAVLink_local_position_ned_message(boot_ms, x, 0.0, -1.5, 0, 0, 0))
-            self.mav.send(
-                mav.MAVLink_attitude_quaternion_message(boot_ms, 1, 0, 0, 0, 0, 0, 0, [0] * 4)
-            )
-            next_ns += period_ns
 
 
 def udp_rtt_ms(samples: int = 2000) -> list[float]:
@@ -157,8 +98,8 @@ def udp_rtt_ms(samples: int = 2000) -> list[float]:
 
 
 def measure_ws(rate_hz: float) -> dict[str, Any]:
-    link_port = free_port(socket.SOCK_DGRAM)
-    api_port = free_port(socket.SOCK_STREAM)
+    link_port = free_udp_port()
+    api_port = free_tcp_port()
     data_dir = Path(tempfile.mkdtemp(prefix="bench-latency-"))
     env = dict(os.environ, VOLIRO_GCS_VISER_ENABLED="false", VOLIRO_GCS_TOKEN="bench")
     gcs = subprocess.Popen(
@@ -170,7 +111,7 @@ def measure_ws(rate_hz: float) -> dict[str, Any]:
         ],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
-    vehicle = Vehicle(link_port).start()
+    vehicle = PacedPoseVehicle(link_port, VEHICLE_RATE_HZ).start()
     latencies: list[float] = []
     try:
         url = f"ws://127.0.0.1:{api_port}/api/ws/telemetry?rate_hz={rate_hz:g}"
@@ -216,12 +157,12 @@ def measure_ws(rate_hz: float) -> dict[str, Any]:
 
 async def measure_scene() -> dict[str, Any]:
     model = VehicleModel.default()
-    link_port = free_port(socket.SOCK_DGRAM)
+    link_port = free_udp_port()
     link = MavlinkLink(f"udpin://127.0.0.1:{link_port}", model)
-    scene = VehicleScene(model, "127.0.0.1", free_port(socket.SOCK_STREAM))
+    scene = VehicleScene(model, "127.0.0.1", free_tcp_port())
     latencies: list[float] = []
     seen: set[float] = set()
-    vehicle: Vehicle | None = None
+    vehicle: PacedPoseVehicle | None = None
 
     def on_update(inp: SceneInput, applied_ns: int) -> None:
         if vehicle is None or inp.time_s in seen or inp.time_s <= 0:
@@ -234,7 +175,7 @@ async def measure_scene() -> dict[str, Any]:
     link.add_listener(lambda msg, _t: scene.notify() if msg.get_type() == POSE else None)
     scene.on_update = on_update
     scene.start(lambda: scene_input_from_state(link.state.snapshot(time.monotonic())))
-    vehicle = Vehicle(link_port).start()
+    vehicle = PacedPoseVehicle(link_port, VEHICLE_RATE_HZ).start()
     browser_stamps: list[float] = []
     measuring = threading.Event()
     done = threading.Event()

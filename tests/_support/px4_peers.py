@@ -6,6 +6,9 @@ speaks real MAVLink 2 (the dialect both ends use) to a ground-station link liste
 TILT/WRENCH arrays, like a real PX4), answers COMMAND_LONG, the PARAM protocol and the log
 protocol, and can go silent (``pause()``) to simulate link loss.
 
+``PacedPoseVehicle`` is the latency benchmark's clock: pose only, each message sent exactly on
+the millisecond its time_boot_ms names, so receipt minus vehicle time is the latency.
+
 ``SyntheticFeed`` packs real MAVLink messages and feeds them, parsed, through a state tracker
 and a recorder with a controlled clock (the recording path without sockets).
 """
@@ -301,6 +304,70 @@ class FakeVehicle:
                 name.encode(), value, ptype, len(self.params.values), index
             )
         )
+
+
+class PacedPoseVehicle:
+    """Streams LOCAL_POSITION_NED + ATTITUDE_QUATERNION at ``rate_hz`` to ``gcs_port`` on
+    127.0.0.1 (and a HOLD heartbeat at 1 Hz), time_boot_ms = ms of monotonic time since t0.
+
+    Unlike ``FakeVehicle`` (a protocol peer, its sends late by up to its 5 ms receive timeout),
+    each tick sleeps to just before its time and spins onto the millisecond boundary, so a
+    message leaves at the instant its stamp names; x moves 1 mm per tick so every pose differs.
+    """
+
+    def __init__(self, gcs_port: int, rate_hz: float = 50.0) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.dest = ("127.0.0.1", gcs_port)
+        self.mav = make_mav(self, 1, 1)
+        self.rate_hz = rate_hz
+        self.t0_ns = time.monotonic_ns() // 1_000_000 * 1_000_000
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    # the pymavlink encoder writes through this
+    def write(self, buf: bytes) -> None:
+        self.sock.sendto(buf, self.dest)
+
+    def vehicle_time_to_monotonic_s(self, boot_ms: float) -> float:
+        return (self.t0_ns + boot_ms * 1_000_000) / 1e9
+
+    def start(self) -> PacedPoseVehicle:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.sock.close()
+
+    def _run(self) -> None:
+        period_ns = int(1e9 / self.rate_hz)
+        next_ns = time.monotonic_ns() + period_ns
+        next_hb_ns = 0
+        k = 0
+        while not self._stop.is_set():
+            now = time.monotonic_ns()
+            if now >= next_hb_ns:
+                self.mav.send(
+                    mavlink.MAVLink_heartbeat_message(
+                        MAV_TYPE_DODECAROTOR, MAV_AUTOPILOT_PX4, CUSTOM_MODE_FLAG,
+                        HOLD_CUSTOM_MODE, 4, 3,
+                    )
+                )  # fmt: skip
+                next_hb_ns = now + 1_000_000_000
+            time.sleep(max(0.0, (next_ns - time.monotonic_ns()) / 1e9 - 0.001))
+            while time.monotonic_ns() < next_ns:
+                pass
+            boot_ms = (next_ns - self.t0_ns) // 1_000_000
+            k += 1
+            x = 0.001 * (k % 1000)
+            self.mav.send(
+                mavlink.MAVLink_local_position_ned_message(boot_ms, x, 0.0, -1.5, 0, 0, 0)
+            )
+            self.mav.send(
+                mavlink.MAVLink_attitude_quaternion_message(boot_ms, 1, 0, 0, 0, 0, 0, 0, [0] * 4)
+            )
+            next_ns += period_ns
 
 
 class SyntheticFeed:

@@ -7,10 +7,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from _support.waiting import wait_for
 from voliro_core.model import VehicleModel
 from voliro_gcs.analysis import ReportError
 from voliro_gcs.analysis.worker import AnalysisWorker, AnalysisWorkerError
@@ -48,10 +48,7 @@ def test_closed_worker_refuses_and_its_child_is_gone() -> None:
     worker.close()
     with pytest.raises(AnalysisWorkerError, match="closed"):
         worker.run(os.getpid)
-    deadline = time.monotonic() + 5.0
-    while _alive(child) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not _alive(child)
+    wait_for(lambda: not _alive(child), 5.0, "the closed worker's child to exit")
 
 
 def _alive(pid: int) -> bool:
@@ -79,10 +76,7 @@ def test_child_exits_when_the_ground_station_is_killed() -> None:
         assert _alive(child)
         owner.kill()
         owner.wait(5)
-        deadline = time.monotonic() + 10.0
-        while _alive(child) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _alive(child)
+        wait_for(lambda: not _alive(child), 10.0, "the killed owner's child to exit")
     finally:
         owner.kill()
 

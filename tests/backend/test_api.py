@@ -16,6 +16,7 @@ from typing import Any
 import httpx
 import pytest
 import websockets.sync.client as ws_client
+from _support.waiting import wait_for
 from test_api_support import AUTH, GcsServer, free_udp_port, make_settings
 from websockets.exceptions import ConnectionClosed
 
@@ -53,15 +54,6 @@ def vehicle(vehicle_factory: Callable[..., Any], gcs: GcsServer) -> Any:
     peer = vehicle_factory()
     gcs.wait_link("connected")
     return peer
-
-
-def wait_for(predicate: Callable[[], bool], timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.02)
-    raise TimeoutError("condition not met")
 
 
 # ---------------------------------------------------------------------- health, docs, frontend
@@ -133,7 +125,7 @@ def test_api_auth_check_tells_valid_from_invalid(client: httpx.Client) -> None:
 
 # ---------------------------------------------------------------------- state and telemetry
 def test_api_state_shows_vehicle_pose_in_enu(client: httpx.Client, vehicle: Any) -> None:
-    wait_for(lambda: client.get("/api/state").json()["position_m"] is not None)
+    wait_for(lambda: client.get("/api/state").json()["position_m"] is not None, 5.0, "a position")
     state = client.get("/api/state").json()
     assert state["link"]["state"] == "connected"
     assert state["link"]["autopilot"] == "PX4"
@@ -193,7 +185,7 @@ def test_api_arm_accepted_by_vehicle(client: httpx.Client, vehicle: Any) -> None
     assert r.status_code == 200, r.text
     assert r.json()["accepted"] is True
     assert r.json()["result"] == "ACCEPTED"
-    wait_for(lambda: client.get("/api/state").json()["armed"])
+    wait_for(lambda: client.get("/api/state").json()["armed"], 5.0, "armed state")
     r = client.post("/api/commands/disarm", headers=AUTH)
     assert r.status_code == 200
 
@@ -207,10 +199,10 @@ def test_api_arm_refused_409_with_vehicle_reason(client: httpx.Client, vehicle: 
 
 def test_api_hold_switches_px4_mode(client: httpx.Client, vehicle: Any) -> None:
     vehicle.custom_mode = 6 << 16  # OFFBOARD
-    wait_for(lambda: client.get("/api/state").json()["mode"] == "OFFBOARD")
+    wait_for(lambda: client.get("/api/state").json()["mode"] == "OFFBOARD", 5.0, "OFFBOARD")
     r = client.post("/api/commands/hold", headers=AUTH)
     assert r.status_code == 200
-    wait_for(lambda: client.get("/api/state").json()["mode"] == "HOLD")
+    wait_for(lambda: client.get("/api/state").json()["mode"] == "HOLD", 5.0, "HOLD")
 
 
 def test_api_takeoff_altitude_sent(client: httpx.Client, vehicle: Any) -> None:
@@ -373,7 +365,11 @@ def test_api_vehicle_log_download_with_progress(client: httpx.Client, vehicle: A
     r = client.post("/api/vehicle/logs/0/download", headers=AUTH)
     assert r.status_code == 200
     assert r.json()["size_bytes"] == 1000
-    wait_for(lambda: client.get("/api/vehicle/logs/0/download").json()["state"] == "done")
+    wait_for(
+        lambda: client.get("/api/vehicle/logs/0/download").json()["state"] == "done",
+        5.0,
+        "the log download done",
+    )
     status = client.get("/api/vehicle/logs/0/download").json()
     assert status["received_bytes"] == 1000
     body = client.get("/api/vehicle/logs/0/file").content

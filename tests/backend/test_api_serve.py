@@ -5,12 +5,11 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
 import pytest
-from test_api_support import free_tcp_port, free_udp_port
+from test_api_support import free_tcp_port, free_udp_port, wait_until
 from voliro_gcs.settings import ConfigFileError, Settings, ensure_token, load_settings
 
 
@@ -82,15 +81,13 @@ def test_api_serve_cli_starts_serves_health_and_stops(tmp_path: Path) -> None:
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 60.0
-        health = None
-        while time.monotonic() < deadline:
-            try:
-                health = httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2.0).json()
-                break
-            except httpx.TransportError:
-                time.sleep(0.2)
-        assert health is not None, "serve did not come up"
+        health = wait_until(
+            lambda: httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2.0).json(),
+            60.0,
+            "serve to come up",
+            poll_s=0.2,
+            retry_on=(httpx.TransportError,),
+        )
         assert health["link"] == {"state": "waiting", "url": f"udpin://127.0.0.1:{link}"}
         assert health["viser_url"].startswith("http://127.0.0.1:")
         token = (tmp_path / "token").read_text().strip()

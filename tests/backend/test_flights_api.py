@@ -194,14 +194,15 @@ def _serve(data_dir: Path, link_port: int, port: int) -> subprocess.Popen[str]:
 
 
 def _health(base: str, timeout_s: float = 60.0) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            health: dict[str, Any] = httpx.get(f"{base}/api/health", timeout=2.0).json()
-            return health
-        except httpx.TransportError:
-            time.sleep(0.2)
-    raise AssertionError("voliro-gcs serve did not come up")
+    """/api/health of `voliro-gcs serve` once it answers (a refused connection is "not yet")."""
+    health: dict[str, Any] = wait_until(
+        lambda: httpx.get(f"{base}/api/health", timeout=2.0).json(),
+        timeout_s,
+        "voliro-gcs serve to come up",
+        poll_s=0.2,
+        retry_on=(httpx.TransportError,),
+    )
+    return health
 
 
 @pytest.mark.slow
@@ -249,10 +250,7 @@ def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
     assert summary.statistics.message_count > 100
 
 
-
-def test_app_shortens_the_gil_switch_interval_while_it_runs(
-    gcs_port: int, tmp_path: Path
-) -> None:
+def test_app_shortens_the_gil_switch_interval_while_it_runs(gcs_port: int, tmp_path: Path) -> None:
     """The setpoint stream's thread gets the GIL within about 1 ms (app.GIL_SWITCH_INTERVAL_S)
     while the app runs; the interpreter's previous value is back after it stops."""
     from voliro_gcs.app import GIL_SWITCH_INTERVAL_S

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from _support.waiting import wait_for_async
 from voliro_core.model import VehicleModel
 from voliro_core.types import Setpoint
 from voliro_gcs.link import LinkTimeoutError, MavlinkLink, ParamError, mavutil_device
@@ -25,15 +26,6 @@ async def link(gcs_port: int, fake_vehicle: Any) -> AsyncIterator[MavlinkLink]:
     await lk.wait_connected(5.0)
     yield lk
     await lk.stop()
-
-
-async def _until(predicate, timeout_s: float = 3.0) -> bool:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        await asyncio.sleep(0.02)
-    return bool(predicate())
 
 
 def test_link_url_forms_translate_to_pymavlink_devices() -> None:
@@ -52,11 +44,13 @@ async def test_link_heartbeat_connects_and_fills_state_in_enu(
 ) -> None:
     assert link.link_state == "connected"
     assert link.target_system == 1
-    assert await _until(
+    await wait_for_async(
         lambda: (
             link.state.snapshot().position_m is not None
             and link.state.snapshot().wrench is not None
-        )
+        ),
+        3.0,
+        "position and wrench in the state",
     )
     s = link.state.snapshot(time.monotonic())
     assert s.link.autopilot == "PX4"
@@ -76,7 +70,9 @@ async def test_link_requests_streams_with_set_message_interval(
             if m.get_type() == "COMMAND_LONG" and m.command == DIALECT.MAV_CMD_SET_MESSAGE_INTERVAL
         }
 
-    assert await _until(lambda: len(intervals()) >= len(link.stream_rates_hz))
+    await wait_for_async(
+        lambda: len(intervals()) >= len(link.stream_rates_hz), 3.0, "a message interval per stream"
+    )
     got = intervals()
     assert got[DIALECT.MAVLINK_MSG_ID_ATTITUDE_QUATERNION] == pytest.approx(1e6 / 50.0)
     assert DIALECT.MAVLINK_MSG_ID_ESC_STATUS in got
@@ -85,7 +81,7 @@ async def test_link_requests_streams_with_set_message_interval(
 async def test_link_arm_accepted_changes_armed_state(link: MavlinkLink) -> None:
     ack = await link.arm()
     assert ack.accepted and ack.result_name == "MAV_RESULT_ACCEPTED"
-    assert await _until(lambda: link.state.snapshot().armed)
+    await wait_for_async(lambda: link.state.snapshot().armed, 3.0, "armed state")
 
 
 async def test_link_arm_refused_returns_statustext_reason(
@@ -114,7 +110,7 @@ async def test_link_command_without_ack_times_out_after_retries(
 
 async def test_link_set_mode_offboard_reaches_vehicle(link: MavlinkLink) -> None:
     assert (await link.set_mode("OFFBOARD")).accepted
-    assert await _until(lambda: link.state.snapshot().mode == "OFFBOARD")
+    await wait_for_async(lambda: link.state.snapshot().mode == "OFFBOARD", 3.0, "OFFBOARD mode")
     with pytest.raises(ValueError, match="unknown PX4 mode"):
         await link.set_mode("BOGUS")
 
@@ -158,7 +154,11 @@ async def test_link_setpoint_sent_in_ned_frd(link: MavlinkLink, fake_vehicle: An
     def got(kind: str):  # type: ignore[no-untyped-def]
         return [m for m in list(fake_vehicle.received) if m.get_type() == kind]
 
-    assert await _until(lambda: got("SET_POSITION_TARGET_LOCAL_NED") and got("SET_ATTITUDE_TARGET"))
+    await wait_for_async(
+        lambda: got("SET_POSITION_TARGET_LOCAL_NED") and got("SET_ATTITUDE_TARGET"),
+        3.0,
+        "both setpoint messages at the vehicle",
+    )
     pos = got("SET_POSITION_TARGET_LOCAL_NED")[-1]
     assert (pos.x, pos.y, pos.z) == pytest.approx((2.0, 1.0, -3.0))
     assert (pos.vx, pos.vy) == pytest.approx((0.0, 0.5))
@@ -175,12 +175,12 @@ async def test_link_silence_shows_lost_within_2s_then_back(
     link.add_link_listener(lambda old, new: changes.append((old, new, time.monotonic())))
     fake_vehicle.pause()
     paused_at = time.monotonic()
-    assert await _until(lambda: link.link_state == "lost", 4.0)
+    await wait_for_async(lambda: link.link_state == "lost", 4.0, "link lost")
     lost_at = next(t for old, new, t in changes if new == "lost")
     assert lost_at - paused_at < 2.0
     assert link.state.snapshot().link.state == "lost"
     fake_vehicle.resume()
-    assert await _until(lambda: link.link_state == "connected", 4.0)
+    await wait_for_async(lambda: link.link_state == "connected", 4.0, "link back")
     assert [(o, n) for o, n, _ in changes] == [("connected", "lost"), ("lost", "connected")]
 
 
@@ -259,8 +259,10 @@ async def test_link_px4_pwm_outputs_give_commanded_tilt_after_the_parameter_list
     try:
         await lk.wait_connected(5.0)
         await lk.param_list()
-        assert await _until(
-            lambda: all(a.tilt_cmd_rad is not None for a in lk.state.snapshot().arms)
+        await wait_for_async(
+            lambda: all(a.tilt_cmd_rad is not None for a in lk.state.snapshot().arms),
+            3.0,
+            "a tilt command on every arm",
         )
         s = lk.state.snapshot()
         assert [a.tilt_cmd_rad for a in s.arms] == pytest.approx(peer.tilt_cmd, abs=2e-3)

@@ -11,6 +11,7 @@ from typing import Any
 
 import jsonschema
 import pytest
+from _support.waiting import wait_for_async
 from mcap.reader import make_reader
 from voliro_core.model import VehicleModel
 from voliro_gcs.link import MavlinkLink
@@ -22,15 +23,6 @@ TYPED_TOPICS = {
     "/tf", "/vehicle/pose", "/vehicle/setpoint", "/vehicle/twist", "/vehicle/rotors",
     "/vehicle/tilt", "/vehicle/wrench", "/vehicle/battery", "/vehicle/mode",
 }  # fmt: skip
-
-
-async def _until(predicate: Any, timeout_s: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        await asyncio.sleep(0.02)
-    return bool(predicate())
 
 
 def _read(path: Path) -> tuple[Any, list[tuple[Any, Any, Any]], dict[str, dict[str, str]]]:
@@ -68,12 +60,12 @@ async def test_recorder_arm_to_disarm_file_has_documented_topics_and_counts(
 ) -> None:
     link, recorder, counted = rig
     assert (await link.arm()).accepted
-    assert await _until(lambda: recorder.active)
+    await wait_for_async(lambda: recorder.active, 5.0, "a recording started")
     flight_id = recorder.flight_id
     recorder.set_trajectory("builtin:hover", "hover")
     await asyncio.sleep(1.5)
     assert (await link.disarm()).accepted
-    assert await _until(lambda: not recorder.active)
+    await wait_for_async(lambda: not recorder.active, 5.0, "the recording closed")
     recorder.wait_idle()
     path = recorder.path_of(flight_id)
     summary, messages, metadata = _read(path)
@@ -157,17 +149,19 @@ async def test_recorder_link_loss_ends_arm_recording_cleanly(
 ) -> None:
     link, recorder, _ = rig
     assert (await link.arm()).accepted
-    assert await _until(lambda: recorder.active)
+    await wait_for_async(lambda: recorder.active, 5.0, "a recording started")
     flight_id = recorder.flight_id
     await asyncio.sleep(0.5)
     fake_vehicle.pause()
-    assert await _until(lambda: not recorder.active, 4.0)
+    await wait_for_async(lambda: not recorder.active, 4.0, "the recording closed on link loss")
     recorder.wait_idle()
     summary, _, _ = _read(recorder.path_of(flight_id))  # a finished, indexed file
     assert summary.statistics.message_count > 0
     assert catalog.get(flight_id).status == "complete"
     fake_vehicle.resume()  # still armed: the returning link starts a new recording
-    assert await _until(lambda: recorder.active and recorder.flight_id != flight_id, 5.0)
+    await wait_for_async(
+        lambda: recorder.active and recorder.flight_id != flight_id, 5.0, "a new recording"
+    )
 
 
 def test_recorder_path_of_rejects_malformed_ids(tmp_path: Path, catalog: Any) -> None:

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import viser
 import websockets.sync.client as ws_client
+from _support.waiting import wait_for
 from voliro_core.model import VehicleModel
 from voliro_core.so3 import quat_to_rot
 from voliro_gcs.scene import SceneInput, VehicleGeometry, VehicleScene, scene_input_from_state
@@ -231,10 +232,7 @@ def test_scene_update_thread_follows_source(scene: VehicleScene) -> None:
     s = VehicleScene(MODEL, "127.0.0.1", 0, update_hz=30.0)
     s.start(source)
     try:
-        deadline = time.monotonic() + 5.0
-        while s.update_count < 5 and time.monotonic() < deadline:
-            time.sleep(0.02)
+        wait_for(lambda: s.update_count >= 5, 5.0, "five scene updates")
     finally:
         s.stop()
-    assert s.update_count >= 5
     assert len(calls) >= s.update_count

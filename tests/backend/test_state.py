@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import math
-import struct
 from typing import Any
 
 import pytest
 from voliro_core.mavlink import frames
+from voliro_core.mavlink.params import MAV_PARAM_TYPE_INT32, encode_param_value
 from voliro_core.model import VehicleModel
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.state import VehicleState, VehicleStateTracker
@@ -134,8 +134,8 @@ def test_state_pwm_outputs_are_not_interpreted() -> None:
 
 
 def _int32_param(name: str, value: int, index: int) -> Any:
-    bits = struct.unpack("<f", struct.pack("<i", value))[0]  # PX4's bytewise encoding
-    return mav.MAVLink_param_value_message(name.encode(), bits, 6, 100, index)
+    bits = encode_param_value(value, MAV_PARAM_TYPE_INT32)  # PX4's bytewise encoding
+    return mav.MAVLink_param_value_message(name.encode(), bits, MAV_PARAM_TYPE_INT32, 100, index)
 
 
 def test_state_px4_pwm_outputs_read_through_output_functions() -> None:
@@ -237,8 +237,8 @@ def test_state_json_matches_api_shape() -> None:
 
 def test_state_int32_param_bytes_do_not_confuse_tilt_ranges() -> None:
     tr = VehicleStateTracker(MODEL)
-    as_float = struct.unpack("<f", struct.pack("<i", 3))[0]
-    feed(tr, mav.MAVLink_param_value_message(b"VX_TRAJ", as_float, 6, 10, 0))
+    as_float = encode_param_value(3, MAV_PARAM_TYPE_INT32)
+    feed(tr, mav.MAVLink_param_value_message(b"VX_TRAJ", as_float, MAV_PARAM_TYPE_INT32, 10, 0))
     assert all(v is None for v in tr.px4_outputs.tilt_min_deg)
 
 
