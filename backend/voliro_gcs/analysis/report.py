@@ -47,21 +47,13 @@ from voliro_gcs.analysis.metrics import Efficiency, Tracking
 from voliro_gcs.analysis.models import (
     FlightReport,
     HoverPoints,
-    ReportError,
     ReportMetrics,
     ReportSeries,
 )
 from voliro_gcs.analysis.streams import Streams, read_streams
 from voliro_gcs.analysis.timeline import FloatArray, hold
 
-__all__ = [
-    "FlightReport",
-    "HoverPoints",
-    "ReportError",
-    "ReportMetrics",
-    "ReportSeries",
-    "compute_report",
-]
+__all__ = ["compute_report"]
 
 MAX_SERIES_POINTS = 2000
 MAX_HOVER_POINTS = 500

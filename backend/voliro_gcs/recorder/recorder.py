@@ -41,7 +41,7 @@ from voliro_gcs.state.models import ExecutorStatus, RecordingState
 from voliro_gcs.state.tracker import VehicleStateTracker
 
 if TYPE_CHECKING:
-    from voliro_gcs.analysis.report import FlightReport
+    from voliro_gcs.analysis.models import FlightReport
 
 log = logging.getLogger(__name__)
 
