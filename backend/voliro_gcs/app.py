@@ -26,11 +26,12 @@ from voliro_gcs.api.errors import (
 )
 from voliro_gcs.api.routes import ROUTERS
 from voliro_gcs.api.routes.state import telemetry_router
+from voliro_gcs.api.security import install_web_security
 from voliro_gcs.api.services import Services
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.recorder import FlightRecorder
-from voliro_gcs.scene import VehicleScene, scene_input_from_state
+from voliro_gcs.scene import VehicleScene, ViewAccess, scene_input_from_state
 from voliro_gcs.settings import Settings, ensure_token
 from voliro_gcs.trajectories import TrajectoryStore
 
@@ -75,7 +76,12 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     await asyncio.to_thread(services.store.open)
     await services.start()
     if settings.viser_enabled:
-        scene = VehicleScene(model, settings.host, settings.viser_port)
+        access = ViewAccess(
+            hosts=tuple(settings.resolved_allowed_hosts),
+            app_port=settings.port or None,
+            extra_origins=tuple(settings.allowed_origins),
+        )
+        scene = VehicleScene(model, settings.host, settings.viser_port, access=access)
         scene.start(lambda: scene_input_from_state(services.vehicle_state()))
         services.link.add_listener(
             lambda msg, _t: scene.notify() if msg.get_type() == POSE_MESSAGE else None
@@ -110,6 +116,7 @@ def create_app(settings: Settings) -> FastAPI:
     install_error_handlers(app)
     install_link_error_handlers(app)
     app.add_middleware(BodySizeLimit, upload_limit=settings.max_upload_bytes)
+    install_web_security(app, settings)  # outermost: a foreign Host gets nothing else
     for router in ROUTERS:
         app.include_router(router, prefix="/api")
     app.include_router(telemetry_router, prefix="/api")

@@ -1,6 +1,7 @@
 """`voliro-gcs serve`: the ground station as one process (uvicorn + viser + MAVLink link).
 
-Flag names equal the settings' names (docs/ground-station.md), so ``--viser-port`` and
+uvicorn logs through ``api.security.uvicorn_log_config`` (request paths without their query
+strings). Flag names equal the settings' names (docs/ground-station.md), so ``--viser-port`` and
 ``VOLIRO_GCS_VISER_PORT`` and ``viser_port = ...`` in the TOML file are one setting.
 """
 
@@ -22,6 +23,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--database-url", help="SQLAlchemy URL of the flight catalog")
     parser.add_argument("--vehicle-config", type=Path, help="vehicle TOML (default VoliroX)")
     parser.add_argument("--frontend-dir", type=Path, help="built browser app to serve at /")
+    parser.add_argument(
+        "--allowed-hosts", nargs="+", metavar="HOST",
+        help="Host names to answer to besides loopback and --host (LAN name or address)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--allowed-origins", nargs="+", metavar="ORIGIN",
+        help="extra browser origins (scheme://host:port) allowed to open the 3D view",
+    )  # fmt: skip
     parser.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
 
 
@@ -29,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
 
+    from voliro_gcs.api.security import uvicorn_log_config
     from voliro_gcs.app import create_app
     from voliro_gcs.settings import ConfigFileError, load_settings
 
@@ -44,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
             database_url=args.database_url,
             vehicle_config=args.vehicle_config,
             frontend_dir=args.frontend_dir,
+            allowed_hosts=args.allowed_hosts,
+            allowed_origins=args.allowed_origins,
         )
     except (ConfigFileError, ValidationError) as exc:
         print(f"voliro-gcs serve: bad settings: {exc}", file=sys.stderr)
@@ -54,5 +66,12 @@ def run(args: argparse.Namespace) -> int:
         f"(3D view on port {settings.viser_port}), link {settings.link}",
         file=sys.stderr,
     )
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level)
+    # the access log without query strings: the telemetry WebSocket's ?token= never logged
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level,
+        log_config=uvicorn_log_config(),
+    )
     return 0

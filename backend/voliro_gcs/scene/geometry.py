@@ -56,6 +56,7 @@ class SceneInput:
     battery_remaining: float | None = None
     total_power_w: float | None = None
     time_s: float = 0.0
+    stale: tuple[str, ...] = ()  # state fields showing their last good value
 
 
 _IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
@@ -68,39 +69,53 @@ def _vec(value: Any) -> FloatArray | None:
     return arr if bool(np.all(np.isfinite(arr))) else None
 
 
+def _num(value: float | None) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def _quat(value: Any) -> FloatArray | None:
+    q = _vec(value)
+    return q if q is not None and q.shape == (4,) and float(np.linalg.norm(q)) > 0 else None
+
+
 def scene_input_from_state(state: Any) -> SceneInput:
-    """Translate a VehicleState (voliro_gcs.state) into the scene's input."""
+    """Translate a VehicleState (voliro_gcs.state) into the scene's input.
+
+    The tracker rejects non-finite telemetry, but the view never trusts that: a NaN or inf
+    (or a zero quaternion) is drawn as "not reported", so no frame can throw on it.
+    """
     pos = _vec(state.position_m)
-    quat = _vec(state.quat_wxyz)
+    quat = _quat(state.quat_wxyz)
     inp = SceneInput(
-        position_m=pos if pos is not None else np.zeros(3),
-        quat_wxyz=quat if quat is not None and np.linalg.norm(quat) > 0 else _IDENTITY.copy(),
+        position_m=pos if pos is not None and pos.shape == (3,) else np.zeros(3),
+        quat_wxyz=quat if quat is not None else _IDENTITY.copy(),
         mode=str(state.mode),
         armed=bool(state.armed),
         link_state=str(getattr(state.link, "state", "waiting")),
-        total_power_w=state.total_power_w,
-        time_s=float(state.time_s or 0.0),
+        total_power_w=_num(state.total_power_w),
+        time_s=_num(state.time_s) or 0.0,
+        stale=tuple(getattr(state, "stale", ())),
     )
     for arm in state.arms or []:
         i = int(arm.index) - 1
         if 0 <= i < N_ARMS:
-            inp.tilt_meas_rad[i] = arm.tilt_meas_rad
+            inp.tilt_meas_rad[i] = _num(arm.tilt_meas_rad)
     for rotor in state.rotors or []:
         j = int(rotor.index) - 1
         if 0 <= j < N_ROTORS:
-            inp.rotor_rpm[j] = rotor.rpm
-            inp.rotor_power_w[j] = rotor.power_w
+            inp.rotor_rpm[j] = _num(rotor.rpm)
+            inp.rotor_power_w[j] = _num(rotor.power_w)
     if state.setpoint is not None:
         inp.setpoint_position_m = _vec(state.setpoint.position_m)
-        inp.setpoint_quat_wxyz = _vec(state.setpoint.quat_wxyz)
+        inp.setpoint_quat_wxyz = _quat(state.setpoint.quat_wxyz)
     if state.wrench is not None:
         desired = _vec(state.wrench.desired_b)
         achieved = _vec(state.wrench.achieved_b)
         inp.force_desired_b_n = None if desired is None else desired[:3]
         inp.force_achieved_b_n = None if achieved is None else achieved[:3]
     if state.battery is not None:
-        inp.battery_voltage_v = state.battery.voltage_v
-        inp.battery_remaining = state.battery.remaining
+        inp.battery_voltage_v = _num(state.battery.voltage_v)
+        inp.battery_remaining = _num(state.battery.remaining)
     return inp
 
 

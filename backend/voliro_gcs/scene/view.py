@@ -6,6 +6,11 @@ nothing flickers. viser keeps one shared scene and replays it to each new browse
 number of browsers can watch at once. The update thread pulls the newest state when
 ``notify()`` says a new pose arrived (at most 60 Hz) and at least at ``update_hz`` (30 Hz);
 the constructor does no I/O.
+
+Viewers only watch: the state is shown as markdown, which no client can edit (viser applies
+any client's update of an input field, disabled or not, and broadcasts it), share-URL tunnels
+are refused, and browsers reach viser only through the gate (``scene.gate``), which checks
+Host and Origin. viser itself listens on a free loopback port behind it.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import viser
 from voliro_core.model import VehicleModel
 from voliro_core.model.vehicle import ARM_OF_ROTOR, N_ARMS, N_ROTORS
 
+from voliro_gcs.scene.gate import ViewAccess, ViewGate
 from voliro_gcs.scene.geometry import FloatArray, SceneInput, VehicleGeometry
 
 log = logging.getLogger(__name__)
@@ -40,6 +46,24 @@ TRAIL_COLOUR = (255, 120, 40)
 DESIRED_FORCE_COLOUR = (30, 220, 80)
 ACHIEVED_FORCE_COLOUR = (230, 40, 200)
 THRUST_COLOUR = (250, 200, 40)
+STATUS_LABELS = (
+    ("mode", "Mode"), ("link", "Link"), ("battery", "Battery"), ("power", "Total power"),
+)  # fmt: skip
+_MARKDOWN_INLINE = "\\`*_[]<>|~"  # markup inside a line (values never start one)
+
+
+def _md(text: str) -> str:
+    """``text`` as literal markdown (a vehicle-reported mode name must not become markup)."""
+    return "".join(f"\\{c}" if c in _MARKDOWN_INLINE else c for c in text)
+
+
+class _ReadOnlyViserServer(viser.ViserServer):
+    """A viser server whose viewers cannot open a public share tunnel (any viewer's
+    ShareUrlRequest would otherwise expose the view on share.viser.studio)."""
+
+    def request_share_url(self, verbose: bool = True) -> str | None:
+        log.warning("3D view: a viewer asked for a share URL; refused (the view is not shared)")
+        return None
 
 
 class VehicleScene:
@@ -47,18 +71,26 @@ class VehicleScene:
 
     Args:
         model: vehicle model (geometry and rotor limits come from its config).
-        host, port: where the viser web server binds (port 0 = a free port).
+        host, port: where the view's gate binds (port 0 = a free port).
         update_hz: rate of the update thread.
+        access: allowed Host names and origins (default: loopback only).
     """
 
     def __init__(
-        self, model: VehicleModel, host: str, port: int, update_hz: float = DEFAULT_UPDATE_HZ
+        self,
+        model: VehicleModel,
+        host: str,
+        port: int,
+        update_hz: float = DEFAULT_UPDATE_HZ,
+        access: ViewAccess | None = None,
     ) -> None:
         self.geometry = VehicleGeometry(model)
         self.host = host
         self.requested_port = port
         self.update_hz = update_hz
+        self.access = access or ViewAccess()
         self.server: viser.ViserServer | None = None
+        self.gate: ViewGate | None = None
         self.update_count = 0
         # monotonic ns of the last update and vehicle time it showed (for the latency benchmark)
         self.last_update_ns = 0
@@ -72,27 +104,37 @@ class VehicleScene:
         self._trail: deque[FloatArray] = deque(maxlen=TRAIL_LENGTH)
         self._last_trail_ns = 0
         self._h: dict[str, Any] = {}
-        self._gui: dict[str, Any] = {}
-        self._gui_values: dict[str, str] = {}
+        self._status: viser.GuiMarkdownHandle | None = None
+        self.status_text: dict[str, str] = {key: "-" for key, _ in STATUS_LABELS}
 
     # ------------------------------------------------------------------ lifecycle
     @property
     def port(self) -> int:
-        if self.server is None:
+        """The public port of the view (its gate's)."""
+        if self.gate is None:
             raise RuntimeError("scene not started")
-        return self.server.get_port()
+        return self.gate.port
 
     def url(self, public_host: str | None = None) -> str:
         host = public_host or self.host
         if host in ("0.0.0.0", "::", ""):
             host = "127.0.0.1"
+        if ":" in host:  # an IPv6 literal
+            host = f"[{host}]"
         return f"http://{host}:{self.port}/"
 
     def start(self, source: Callable[[], SceneInput | None] | None = None) -> None:
-        """Bind the viser server, build the scene and (with a source) start the update thread."""
-        self.server = viser.ViserServer(
-            host=self.host, port=self.requested_port, label="VoliroX", verbose=False
-        )
+        """Bind the gate and the viser server behind it, build the scene and (with a source)
+        start the update thread. The gate's port in use is an OSError here."""
+        self.server = _ReadOnlyViserServer(host="127.0.0.1", port=0, label="VoliroX", verbose=False)
+        self.gate = ViewGate(self.host, self.requested_port, self.server.get_port(), self.access)
+        try:
+            self.gate.start()
+        except OSError:
+            self.server.stop()
+            self.server = None
+            self.gate = None
+            raise
         self._build()
         self._source = source
         if source is not None:
@@ -106,6 +148,9 @@ class VehicleScene:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        if self.gate is not None:
+            self.gate.stop()
+            self.gate = None
         if self.server is not None:
             self.server.stop()
             self.server = None
@@ -139,6 +184,7 @@ class VehicleScene:
         assert self.server is not None
         g = self.geometry
         scene, gui = self.server.scene, self.server.gui
+        gui.configure_theme(show_share_button=False)
         scene.set_up_direction("+z")
         scene.add_grid("/ground", width=10.0, height=10.0, cell_size=0.5, plane="xy")
         scene.world_axes.visible = True
@@ -207,14 +253,7 @@ class VehicleScene:
         h["trail"] = scene.add_line_segments(
             "/trail", points=empty_segments, colors=TRAIL_COLOUR, thickness=2.0, visible=False
         )
-        with gui.add_folder("Vehicle"):
-            for key, label in (
-                ("mode", "Mode"),
-                ("link", "Link"),
-                ("battery", "Battery"),
-                ("power", "Total power"),
-            ):
-                self._gui[key] = gui.add_text(label, "-", disabled=True)
+        self._status = gui.add_markdown(self._status_markdown())
         gui.add_markdown(
             "Rotors: colour and size = power (blue idle -> red max); yellow arrows = thrust. "
             "Green = desired force, magenta = achieved. Ghost = setpoint."
@@ -276,23 +315,29 @@ class VehicleScene:
             if not trail.visible:
                 trail.visible = True
 
-    def _set_gui(self, key: str, value: str) -> None:
-        if self._gui_values.get(key) != value:  # only send what changed
-            self._gui_values[key] = value
-            self._gui[key].value = value
+    def _status_markdown(self, stale: tuple[str, ...] = ()) -> str:
+        lines = [f"**{label}**: {_md(self.status_text[key])}" for key, label in STATUS_LABELS]
+        if stale:
+            lines.append(f"**Stale** (last good value shown): {_md(', '.join(stale))}")
+        return "  \n".join(lines)
 
     def _update_gui(self, inp: SceneInput) -> None:
-        self._set_gui("mode", f"{inp.mode} ({'armed' if inp.armed else 'disarmed'})")
-        self._set_gui("link", inp.link_state)
+        text = self.status_text
+        text["mode"] = f"{inp.mode} ({'armed' if inp.armed else 'disarmed'})"
+        text["link"] = inp.link_state
         if inp.battery_voltage_v is None:
-            battery = "not reported"
+            text["battery"] = "not reported"
         else:
-            battery = f"{inp.battery_voltage_v:.1f} V"
+            text["battery"] = f"{inp.battery_voltage_v:.1f} V"
             if inp.battery_remaining is not None:
-                battery += f", {100.0 * inp.battery_remaining:.0f} %"
-        self._set_gui("battery", battery)
+                text["battery"] += f", {100.0 * inp.battery_remaining:.0f} %"
         power = "not reported" if inp.total_power_w is None else f"{inp.total_power_w:.0f} W"
-        self._set_gui("power", power)
+        text["power"] = power
+        content = self._status_markdown(inp.stale)
+        # Compared with what the handle holds, not a cache of ours: whatever the browsers were
+        # last sent is re-asserted from the state, and only a change is sent.
+        if self._status is not None and self._status.content != content:
+            self._status.content = content
 
     # ------------------------------------------------------------------ plan
     def set_planned_trajectory(self, positions_m: FloatArray | None) -> None:

@@ -111,3 +111,13 @@ class VehicleState(BaseModel):
     recording: RecordingState = Field(default_factory=lambda: RecordingState())
     executor: ExecutorStatus = Field(default_factory=lambda: ExecutorStatus())
     not_reported: list[str] = Field(default_factory=list)
+    stale: list[str] = Field(
+        default_factory=list,
+        description="fields showing their last good value: the vehicle's latest message for "
+        "them was rejected (see rejected_messages)",
+    )
+    rejected_messages: dict[str, int] = Field(
+        default_factory=dict,
+        description="messages of the vehicle rejected as implausible (NaN, inf, out of range), "
+        "per message type",
+    )

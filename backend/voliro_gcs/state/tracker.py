@@ -37,6 +37,7 @@ landed flag, p is near idle power and eta_P would read several times 1).
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 from typing import Any
@@ -73,7 +74,7 @@ REBOOT_JUMP_MS = 5000
 # H9 (issue 4, defect 3): efficiency only while the rotors carry at least this fraction of
 # the weight; an analysis threshold shared with voliro_gcs.analysis.report (which imports it).
 AIRBORNE_THRUST_FRACTION = 0.5
-
+log = logging.getLogger(__name__)
 
 
 
@@ -92,6 +93,7 @@ class VehicleStateTracker:
         self.last_heartbeat_monotonic_s: float | None = None
         self.recording = RecordingState()
         self.executor = ExecutorStatus()
+        self.rejected_messages: dict[str, int] = {}  # per message type, over the link's life
         self.reset()
 
     def reset(self) -> None:
@@ -134,6 +136,7 @@ class VehicleStateTracker:
             self.wrench_desired_b: tuple[float, ...] | None = None
             self.wrench_achieved_b: tuple[float, ...] | None = None
             self.messages_applied = 0
+            self._stale_streams: set[str] = set()
 
     @property
     def has_attitude_quaternion(self) -> bool:
@@ -152,12 +155,32 @@ class VehicleStateTracker:
 
     # ------------------------------------------------------------------ ingest
     def apply(self, msg: Any) -> None:
-        """Apply one message of the vehicle (any type; unknown types are ignored)."""
-        handler = _HANDLERS.get(msg.get_type())
+        """Apply one message of the vehicle (any type; unknown types are ignored).
+
+        A message whose numbers cannot be measurements (``decode.implausible``: NaN, inf,
+        out of range) is rejected whole and counted; what it would have set keeps its last
+        good value and is listed in ``VehicleState.stale`` until a good one arrives.
+        """
+        msg_type = msg.get_type()
+        handler = _HANDLERS.get(msg_type)
         if handler is not None:
+            why = decode.implausible(msg_type, msg)
             with self._lock:
+                stream = decode.stream_of(msg_type, msg)
+                if why is not None:
+                    self._reject(msg_type, stream, why)
+                    return
+                self._stale_streams.discard(stream)
                 handler(self, msg)
                 self.messages_applied += 1
+
+    def _reject(self, msg_type: str, stream: str, why: str) -> None:
+        n = self.rejected_messages.get(msg_type, 0) + 1
+        self.rejected_messages[msg_type] = n
+        if not (msg_type == "ATTITUDE" and self._have_attitude_quaternion):  # ATTITUDE unused
+            self._stale_streams.add(stream)
+        if n & (n - 1) == 0:  # the 1st, 2nd, 4th, 8th, ...: visible, never a flood
+            log.warning("rejected %s #%d from the vehicle: %s", msg_type, n, why)
 
     def _time_ms(self, t_ms: int) -> None:
         # Monotonic across slightly reordered streams; a jump back by more than
@@ -441,6 +464,8 @@ class VehicleStateTracker:
             recording=self.recording.model_copy(),
             executor=self.executor.model_copy(),
             not_reported=missing,
+            stale=sorted({f for k in self._stale_streams for f in decode.STALE_FIELDS[k]}),
+            rejected_messages=dict(self.rejected_messages),
         )
 
 
