@@ -161,17 +161,22 @@ def test_scene_no_setpoint_hides_ghost(scene: VehicleScene) -> None:
 
 def test_scene_gui_shows_mode_battery_link_power(scene: VehicleScene) -> None:
     scene.update(busy_input(power_w=40.0))
-    gui = scene._gui
-    assert gui["mode"].value == "OFFBOARD (armed)"
-    assert gui["link"].value == "connected"
-    assert gui["battery"].value == "24.1 V, 93 %"
-    assert gui["power"].value == "480 W"
+    assert scene.status_text == {
+        "mode": "OFFBOARD (armed)",
+        "link": "connected",
+        "battery": "24.1 V, 93 %",
+        "power": "480 W",
+    }
+    assert scene._status is not None
+    assert "**Mode**: OFFBOARD (armed)" in scene._status.content
     inp = busy_input()
     inp.battery_voltage_v = None
     inp.total_power_w = None
+    inp.stale = ("quat_wxyz",)
     scene.update(inp)
-    assert gui["battery"].value == "not reported"
-    assert gui["power"].value == "not reported"
+    assert scene.status_text["battery"] == "not reported"
+    assert scene.status_text["power"] == "not reported"
+    assert "**Stale** (last good value shown): quat\\_wxyz" in scene._status.content
 
 
 def test_scene_planned_trajectory_shown_and_hidden(scene: VehicleScene) -> None:

@@ -61,7 +61,10 @@ class _ReadOnlyViserServer(viser.ViserServer):
     """A viser server whose viewers cannot open a public share tunnel (any viewer's
     ShareUrlRequest would otherwise expose the view on share.viser.studio)."""
 
+    share_requests_refused = 0
+
     def request_share_url(self, verbose: bool = True) -> str | None:
+        self.share_requests_refused += 1
         log.warning("3D view: a viewer asked for a share URL; refused (the view is not shared)")
         return None
 
