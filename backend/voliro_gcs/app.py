@@ -79,7 +79,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         access = ViewAccess(
             hosts=tuple(settings.resolved_allowed_hosts),
             app_port=settings.port or None,
-            extra_origins=tuple(settings.allowed_origins),
+            extra_origins=tuple(settings.allowed_origins or ()),
         )
         scene = VehicleScene(model, settings.host, settings.viser_port, access=access)
         scene.start(lambda: scene_input_from_state(services.vehicle_state()))

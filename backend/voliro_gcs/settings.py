@@ -47,40 +47,40 @@ class Settings(BaseSettings):
     max_upload_bytes: int = Field(5 * MB, gt=0, description="largest accepted upload")
     frontend_dir: Path | None = Field(None, description="built browser app; default frontend/dist")
     viser_enabled: bool = Field(True, description="start the viser 3D view")
-    allowed_hosts: list[str] = Field(
-        default_factory=list,
+    allowed_hosts: list[str] | None = Field(
+        None,
         description="Host names the API and 3D view answer to besides the loopback names and "
         "`host` (others get 400: DNS rebinding); `*.example.com` for subdomains, `*` for any",
     )
-    allowed_origins: list[str] = Field(
-        default_factory=list,
+    allowed_origins: list[str] | None = Field(
+        None,
         description="browser origins (scheme://host:port) allowed to open the 3D view besides "
         "the app's and the view's own on the allowed hosts",
     )
 
     @field_validator("allowed_hosts")
     @classmethod
-    def _host_patterns(cls, value: list[str]) -> list[str]:
-        for pattern in value:
+    def _host_patterns(cls, value: list[str] | None) -> list[str] | None:
+        for pattern in value or ():
             bad = not pattern.strip() or "/" in pattern or "*" in pattern[1:]
             if bad or (pattern.startswith("*") and pattern != "*" and not pattern.startswith("*.")):
                 raise ValueError(
                     f"allowed_hosts entry {pattern!r} is not a host name, an IP address, "
                     "'*.example.com' or '*'"
                 )
-        return [p.strip() for p in value]
+        return None if value is None else [p.strip() for p in value]
 
     @field_validator("allowed_origins")
     @classmethod
-    def _origins(cls, value: list[str]) -> list[str]:
-        for origin in value:
+    def _origins(cls, value: list[str] | None) -> list[str] | None:
+        for origin in value or ():
             scheme, sep, rest = origin.partition("://")
             if scheme not in ("http", "https") or not sep or not rest or "/" in rest.rstrip("/"):
                 raise ValueError(
                     f"allowed_origins entry {origin!r} is not an origin such as "
                     "http://192.168.1.20:8000 (scheme, host and port, no path)"
                 )
-        return [o.rstrip("/") for o in value]
+        return None if value is None else [o.rstrip("/") for o in value]
 
     @field_validator("token")
     @classmethod
@@ -137,7 +137,7 @@ class Settings(BaseSettings):
         names = list(LOOPBACK_HOSTS)
         if self.host not in ("0.0.0.0", "::", "") and self.host not in names:
             names.append(self.host)
-        return names + [h for h in self.allowed_hosts if h not in names]
+        return names + [h for h in self.allowed_hosts or () if h not in names]
 
     @property
     def flights_dir(self) -> Path:

@@ -37,7 +37,7 @@ def _dump_openapi(path: Path) -> Any:
 async def _served_openapi(settings: Settings) -> httpx.Response:
     # ASGITransport sends no lifespan events: the token, catalog, link and scene never start.
     transport = httpx.ASGITransport(app=create_app(settings))
-    async with httpx.AsyncClient(transport=transport, base_url="http://gcs") as client:
+    async with httpx.AsyncClient(transport=transport, base_url="http://127.0.0.1") as client:
         return await client.get("/api/openapi.json")
 
 

@@ -986,6 +986,18 @@ export interface components {
             executor?: components["schemas"]["ExecutorStatus"];
             /** Not Reported */
             not_reported?: string[];
+            /**
+             * Stale
+             * @description fields showing their last good value: the vehicle's latest message for them was rejected (see rejected_messages)
+             */
+            stale?: string[];
+            /**
+             * Rejected Messages
+             * @description messages of the vehicle rejected as implausible (NaN, inf, out of range), per message type
+             */
+            rejected_messages?: {
+                [key: string]: number;
+            };
         };
         /** WrenchState */
         WrenchState: {
