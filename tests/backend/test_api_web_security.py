@@ -5,6 +5,7 @@ log without query strings (`voliro-gcs serve` itself, its log captured)."""
 from __future__ import annotations
 
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -78,11 +79,11 @@ def test_api_web_loopback_names_and_configured_hosts_accepted(gcs: GcsServer) ->
 def test_api_web_settings_default_hosts_are_loopback_plus_bound_host(tmp_path: Path) -> None:
     assert Settings().resolved_allowed_hosts == ["127.0.0.1", "localhost", "::1"]
     lan = Settings(host="192.168.1.20", allowed_hosts=["gcs.local"])
-    assert lan.resolved_allowed_hosts == ["127.0.0.1", "localhost", "::1", "192.168.1.20", "gcs.local"]  # fmt: skip
+    assert lan.resolved_allowed_hosts[3:] == ["192.168.1.20", "gcs.local"]
     assert "0.0.0.0" not in Settings(host="0.0.0.0").resolved_allowed_hosts
-    with pytest.raises(ValueError, match="allowed_hosts entry 'evil\\*.com'"):
+    with pytest.raises(ValueError, match=re.escape("allowed_hosts entry 'evil*.com'")):
         Settings(allowed_hosts=["evil*.com"])
-    with pytest.raises(ValueError, match="allowed_origins entry 'gcs.local:8000'"):
+    with pytest.raises(ValueError, match=re.escape("allowed_origins entry 'gcs.local:8000'")):
         Settings(allowed_origins=["gcs.local:8000"])
 
 

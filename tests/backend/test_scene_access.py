@@ -48,7 +48,10 @@ def received_bytes(scene: VehicleScene, origin: str | None, seconds: float = 1.0
     """Everything a viewer connecting with ``origin`` receives in ``seconds``."""
     got = b""
     with ws_client.connect(
-        ws_url(scene), subprotocols=PROTOCOL, origin=origin, open_timeout=10  # type: ignore[arg-type]
+        ws_url(scene),
+        subprotocols=PROTOCOL,
+        origin=origin,
+        open_timeout=10,  # type: ignore[arg-type]
     ) as ws:
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:

@@ -29,7 +29,8 @@ ENC = make_mav(None, 1, 1)
 DEC = make_mav(None, 255, 190)
 NAN, INF = math.nan, math.inf
 YAW_RAD = 0.3
-GOOD_Q_NED = frames.quat_enu_flu_to_ned_frd((math.cos(YAW_RAD / 2), 0.0, 0.0, math.sin(YAW_RAD / 2)))
+GOOD_Q_ENU = (math.cos(YAW_RAD / 2), 0.0, 0.0, math.sin(YAW_RAD / 2))
+GOOD_Q_NED = frames.quat_enu_flu_to_ned_frd(GOOD_Q_ENU)
 
 
 def feed(tracker: VehicleStateTracker, *msgs: Any) -> None:
@@ -85,7 +86,9 @@ def test_state_never_good_position_stays_none_not_zero() -> None:
         (mav.MAVLink_attitude_message(1, NAN, 0.0, 0.0, 0, 0, 0), "ATTITUDE"),
         (mav.MAVLink_attitude_message(1, 0.0, 7.0, 0.0, 0, 0, 0), "ATTITUDE"),
         (
-            mav.MAVLink_position_target_local_ned_message(1, 1, 3072, NAN, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0),  # fmt: skip
+            mav.MAVLink_position_target_local_ned_message(
+                1, 1, 3072, NAN, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+            ),
             "POSITION_TARGET_LOCAL_NED",
         ),
         (mav.MAVLink_attitude_target_message(1, 64, [NAN, 0, 0, 0], 0, 0, 0, 0), "ATTITUDE_TARGET"),
@@ -98,8 +101,14 @@ def test_state_never_good_position_stays_none_not_zero() -> None:
             "DEBUG_FLOAT_ARRAY",
         ),
         (mav.MAVLink_esc_status_message(0, 0, [5000] * 4, [NAN] * 4, [1.0] * 4), "ESC_STATUS"),
-        (mav.MAVLink_home_position_message(0, 0, 0, NAN, 0, 0, [1, 0, 0, 0], 0, 0, 0), "HOME_POSITION"),  # fmt: skip
-        (mav.MAVLink_param_value_message(b"CA_SV_TL0_MINA", NAN, MAV_PARAM_TYPE_REAL32, 1, 0), "PARAM_VALUE"),  # fmt: skip
+        (
+            mav.MAVLink_home_position_message(0, 0, 0, NAN, 0, 0, [1, 0, 0, 0], 0, 0, 0),
+            "HOME_POSITION",
+        ),
+        (
+            mav.MAVLink_param_value_message(b"CA_SV_TL0_MINA", NAN, MAV_PARAM_TYPE_REAL32, 1, 0),
+            "PARAM_VALUE",
+        ),
     ],
 )
 def test_state_implausible_message_rejected_and_counted(msg: Any, kind: str) -> None:
@@ -155,9 +164,11 @@ def test_state_nan_from_vehicle_over_udp_never_reaches_api_as_numbers(
         fake_vehicle.q_ned_frd = (NAN, NAN, NAN, NAN)
         fake_vehicle.pos_ned = (NAN, NAN, NAN)
         bad = wait_for(
-            lambda: (s := state())["rejected_messages"].get("ATTITUDE_QUATERNION", 0) >= 3
-            and s["rejected_messages"].get("LOCAL_POSITION_NED", 0) >= 3
-            and s,
+            lambda: (
+                (s := state())["rejected_messages"].get("ATTITUDE_QUATERNION", 0) >= 3
+                and s["rejected_messages"].get("LOCAL_POSITION_NED", 0) >= 3
+                and s
+            ),
             20.0,
             "three rejected attitude and position messages",
         )
@@ -173,7 +184,7 @@ def test_state_nan_from_vehicle_over_udp_never_reaches_api_as_numbers(
         fake_vehicle.q_ned_frd = GOOD_Q_NED
         fake_vehicle.pos_ned = (3.0, 2.0, -1.5)
         fresh = wait_for(
-            lambda: (s := state())["stale"] == [] and s["position_m"][0] == pytest.approx(2.0) and s,
+            lambda: (s := state())["stale"] == [] and s["position_m"][0] == 2.0 and s,
             20.0,
             "the good stream to clear the stale marks",
         )
