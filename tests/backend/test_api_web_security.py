@@ -101,6 +101,8 @@ def test_api_web_security_headers_on_app_and_api(gcs: GcsServer) -> None:
     # the frame source follows the host the browser used, as /api/health's viser_url does
     csp = get(gcs, "/", "localhost").headers["content-security-policy"]
     assert f"frame-src http://localhost:{view_port}" in csp
+    csp = get(gcs, "/", "[::1]").headers["content-security-policy"]  # no IPv6 source in CSP
+    assert f"frame-src http://*:{view_port}" in csp
     docs = get(gcs, "/api/docs")
     assert docs.status_code == 200
     assert "https://cdn.jsdelivr.net" in docs.headers["content-security-policy"]

@@ -103,6 +103,7 @@ def test_scene_access_foreign_host_gets_400_on_page_and_websocket(scene: Vehicle
     assert page.status_code == 200
     assert "frame-ancestors" in page.headers["content-security-policy"]
     assert f"127.0.0.1:{APP_PORT}" in page.headers["content-security-policy"]
+    assert "[" not in page.headers["content-security-policy"]  # CSP has no IPv6 sources
     assert page.headers["x-content-type-options"] == "nosniff"
     rebound = httpx.get(url, headers={"Host": f"evil.example:{scene.port}"}, timeout=10.0)
     assert rebound.status_code == 400
@@ -194,3 +195,11 @@ def busy_input() -> SceneInput:
         battery_remaining=0.93,
         total_power_w=480.0,
     )
+
+
+def test_scene_access_view_port_in_use_is_an_error_naming_the_port(scene: VehicleScene) -> None:
+    """viser alone would quietly take the next port, and the app would embed the wrong one."""
+    taken = VehicleScene(MODEL, "127.0.0.1", scene.port)
+    with pytest.raises(OSError, match=f"127.0.0.1:{scene.port}.*viser_port"):
+        taken.start()
+    assert taken.server is None and taken.gate is None

@@ -73,6 +73,8 @@ class SecurityHeaders:
         # /api/health's viser_url does: the frame comes from there.
         host = Headers(scope=scope).get("host", "127.0.0.1")
         name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+        if name.startswith("["):  # CSP sources cannot name IPv6 literals: any host, that port
+            name = "*"
         return f"http://{name}:{port}"
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:

@@ -307,5 +307,7 @@ class ViewAccess:
         if "*" in self.hosts:
             return "*"
         port = str(self.app_port) if self.app_port else "*"
-        sources = [f"{_bracketed(h.lower())}:{port}" for h in self.hosts]
+        # CSP sources cannot name IPv6 literals: an app opened at http://[::1]:... cannot
+        # embed the view (docs/operations.md); every other allowed host can
+        sources = [f"{h.lower()}:{port}" for h in self.hosts if ":" not in h]
         return " ".join([*sources, *self.extra_origins])

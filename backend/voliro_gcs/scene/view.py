@@ -133,11 +133,15 @@ class VehicleScene:
         self.gate = ViewGate(self.host, self.requested_port, self.server.get_port(), self.access)
         try:
             self.gate.start()
-        except OSError:
+        except OSError as exc:
             self.server.stop()
             self.server = None
             self.gate = None
-            raise
+            raise OSError(
+                exc.errno,
+                f"3D view: cannot listen on {self.host}:{self.requested_port} ({exc.strerror}); "
+                "set viser_port to a free port",
+            ) from exc
         self._build()
         self._source = source
         if source is not None:
