@@ -55,12 +55,12 @@ def test_app_and_3d_view_load_under_csp_without_violations(page: Any, stack: Sta
 def test_app_refuses_to_be_framed(page: Any, stack: Stack) -> None:
     # a page of another origin (the 3D view's port serves as one) framing the app
     page.goto(f"http://127.0.0.1:{stack.viser_port}/")
-    with page.expect_console_message(lambda m: "Refused to frame" in m.text) as refusal:
+    with page.expect_console_message(lambda m: "frame-ancestors 'none'" in m.text) as refusal:
         page.evaluate(
             """(url) => { const f = document.createElement('iframe'); f.src = url;
                            document.body.appendChild(f); }""",
             f"{stack.api_url}/",
         )
-    assert "frame-ancestors 'none'" in refusal.value.text
-    framed = [f for f in page.frames if f.url.startswith(stack.api_url)]
-    assert all(f.locator("[data-testid=hdr-link]").count() == 0 for f in framed)
+    assert "blocked" in refusal.value.text
+    # the frame holds Chromium's error page, not the app
+    assert not [f for f in page.frames if f.url.startswith(stack.api_url)]
