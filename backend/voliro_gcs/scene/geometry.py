@@ -158,7 +158,7 @@ class VehicleGeometry:
         return self.model.c_f * omega_rad_s**2
 
     def power_fraction(self, power_w: float | None) -> float | None:
-        if power_w is None:
+        if power_w is None or not math.isfinite(power_w):  # round(nan) would throw downstream
             return None
         span = self.power_max_w - self.power_idle_w
         return float(np.clip((power_w - self.power_idle_w) / span, 0.0, 1.0)) if span > 0 else 0.0
