@@ -64,7 +64,7 @@ def test_parse_csv_errors_name_every_bad_row() -> None:
     )
     issues = _issues(text, "csv")
     by_row = {(i.index, i.field) for i in issues}
-    assert (1, "position") in by_row
+    assert (1, "x") in by_row  # the cell: row 1, column x
     assert (2, "t") in by_row
     assert (3, "quat_wxyz") in by_row
     assert (4, "y") in by_row
@@ -139,7 +139,9 @@ def test_parse_json_errors_name_keyframe_and_field() -> None:
     }
     issues = _issues(json.dumps(doc), "json")
     got = {(i.index, i.field) for i in issues}
-    assert {(1, "position"), (2, "t"), (3, "quat_wxyz"), (4, "colour"), (None, "units")} <= got
+    assert {(1, "position"), (2, "t"), (3, "quat_wxyz"), (4, "keys"), (None, "keys")} <= got
+    unknown = {i.index: i.message for i in issues if i.field == "keys"}
+    assert "'colour'" in unknown[4] and "'units'" in unknown[None]
 
 
 def test_parse_json_syntax_error_is_file_level() -> None:

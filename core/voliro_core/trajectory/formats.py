@@ -16,8 +16,8 @@ from __future__ import annotations
 import io
 import json
 import math
-import re
-from collections.abc import Mapping, Sequence
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -27,6 +27,13 @@ import yaml
 from voliro_core.so3 import quat_from_euler_zyx
 from voliro_core.trajectory.core import Trajectory
 from voliro_core.trajectory.issues import IssueCollector, TrajectoryError, TrajectoryIssue
+from voliro_core.trajectory.safe_load import (
+    NumberProblem,
+    load_json,
+    load_yaml,
+    read_number,
+    short_repr,
+)
 
 TrajectoryFormat = Literal["csv", "json", "yaml"]
 FORMAT_OF_SUFFIX: dict[str, TrajectoryFormat] = {
@@ -40,18 +47,13 @@ CSV_OPTIONAL_GROUPS = (("vx", "vy", "vz"), ("wx", "wy", "wz"))
 FRAMES = ("world_enu",)
 DOC_KEYS = {"name", "frame", "description", "keyframes"}
 KEYFRAME_KEYS = {"t", "position", "quat_wxyz", "euler_deg", "velocity", "angular_velocity"}
-
-
-class _YamlLoader(yaml.SafeLoader):
-    """SafeLoader that also reads exponent floats without a dot (1e-3, 2E5) as numbers, as
-    YAML 1.2 and JSON do; PyYAML's YAML 1.1 rules would make them strings."""
-
-
-_YamlLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+# 1,200 s (the validator's longest trajectory) of keyframes at 100 Hz. At the default 5 MB
+# upload limit a CSV of typical 50-80 byte rows holds fewer; the cap bounds the work when the
+# limit is raised or the rows are minimal (16 bytes: 327,000 rows in 5 MB).
+MAX_KEYFRAMES = 120_000
+# The known CSV columns are 14; a header far wider is not a trajectory file.
+MAX_CSV_COLUMNS = 32
+UNKNOWN_KEYS_LISTED = 10  # names listed in the one "unknown keys" issue
 
 
 def euler_deg_to_quat(
@@ -87,7 +89,7 @@ def parse_trajectory(
         return _parse_csv(s, name or "trajectory")
     if fmt == "json":
         try:
-            doc = json.loads(s)
+            doc = load_json(s)
         except json.JSONDecodeError as e:
             raise TrajectoryError(
                 [
@@ -99,7 +101,7 @@ def parse_trajectory(
         return _from_document(doc, name)
     if fmt == "yaml":
         try:
-            doc = yaml.load(s, Loader=_YamlLoader)  # a SafeLoader subclass: no objects
+            doc = load_yaml(s)  # a SafeLoader subclass: no objects, an alias node budget
         except yaml.YAMLError as e:
             mark = getattr(e, "problem_mark", None)
             where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
@@ -142,7 +144,7 @@ def _parse_csv(s: str, name: str) -> Trajectory:
         if not line or line.startswith("#"):
             continue
         if header is None:
-            header = [f.strip().lower() for f in line.split(",")]
+            header = _csv_header(line)
         else:
             rows.append((lineno, line))
     if header is None:
@@ -165,17 +167,7 @@ def _parse_csv(s: str, name: str) -> Trajectory:
                 )
             ]
         )
-    known = set(CSV_REQUIRED) | {c for g in CSV_OPTIONAL_GROUPS for c in g}
-    for c in header:
-        if c not in known:
-            col.add(
-                None,
-                "header",
-                f"unknown column {c!r}; columns are {', '.join(CSV_REQUIRED)} "
-                "and optional vx,vy,vz / wx,wy,wz",
-            )
-        elif header.count(c) > 1:
-            col.add(None, "header", f"column {c!r} appears {header.count(c)} times")
+    _check_csv_columns(header, col)
     for c in CSV_REQUIRED:
         if c not in header:
             col.add(None, "header", f"missing column {c!r}")
@@ -189,10 +181,11 @@ def _parse_csv(s: str, name: str) -> Trajectory:
         groups_present.append(len(present) == 3)
     if col:
         col.raise_if_any()
-    idx = {c: header.index(c) for c in header}
+    idx = {c: j for j, c in enumerate(header)}  # names are unique here
     if not rows:
         raise TrajectoryError([TrajectoryIssue(None, "keyframes", "no data rows after the header")])
     K = len(rows)
+    _check_keyframe_count(K, "data rows")
     bad_rows: set[int] = set()
     try:  # fast path (numpy's C parser) for well-formed files; errors are located below
         data = np.loadtxt(
@@ -206,6 +199,7 @@ def _parse_csv(s: str, name: str) -> Trajectory:
             raise ValueError("shape")
     except ValueError:
         data = _parse_csv_rows(rows, header, col, bad_rows)
+    _check_csv_finite(data, rows, header, col, bad_rows)
 
     def cols(names: Sequence[str]) -> np.ndarray[Any, np.dtype[np.float64]]:
         return data[:, [idx[c] for c in names]]
@@ -222,6 +216,88 @@ def _parse_csv(s: str, name: str) -> Trajectory:
         vel,
         angvel,
     )
+
+
+def _csv_header(line: str) -> list[str]:
+    n = line.count(",") + 1
+    if n > MAX_CSV_COLUMNS:
+        raise TrajectoryError(
+            [
+                TrajectoryIssue(
+                    None,
+                    "header",
+                    f"the header has {n} columns, more than the {MAX_CSV_COLUMNS} accepted; "
+                    f"columns are {','.join(CSV_REQUIRED)} and optional vx,vy,vz / wx,wy,wz",
+                    f"<= {MAX_CSV_COLUMNS} columns",
+                )
+            ]
+        )
+    return [f.strip().lower() for f in line.split(",")]
+
+
+def _check_csv_columns(header: list[str], col: IssueCollector) -> None:
+    """Unknown and repeated columns, each kind as one issue (every name counted once)."""
+    known = set(CSV_REQUIRED) | {c for g in CSV_OPTIONAL_GROUPS for c in g}
+    counts = Counter(header)
+    unknown = [c for c in counts if c not in known]
+    if unknown:
+        col.add(
+            None,
+            "header",
+            f"{_listing('unknown columns', unknown)}; columns are {', '.join(CSV_REQUIRED)} "
+            "and optional vx,vy,vz / wx,wy,wz",
+        )
+    repeated = [f"{c!r} x{n}" for c, n in counts.items() if n > 1 and c in known]
+    if repeated:
+        col.add(None, "header", _listing("repeated columns", repeated, str))
+
+
+def _check_csv_finite(
+    data: np.ndarray[Any, np.dtype[np.float64]],
+    rows: list[tuple[int, str]],
+    header: list[str],
+    col: IssueCollector,
+    bad_rows: set[int],
+) -> None:
+    """Name every cell that parsed to inf/nan (a 4,000-digit number parses to inf)."""
+    bad = ~np.isfinite(data)
+    for i, j in zip(*np.nonzero(bad), strict=True):
+        if i in bad_rows:
+            continue  # already reported as unreadable (its cells are nan placeholders)
+        lineno, line = rows[i]
+        cell = line.split(",")[j].strip()
+        what = (
+            f"a {len(cell)}-character number is beyond the float64 range (~1.8e308)"
+            if math.isinf(float(data[i, j])) and "inf" not in cell.lower()
+            else f"{short_repr(cell)} is not finite"
+        )
+        col.add(int(i), header[j], f"line {lineno}, column {j + 1}: {what}", "finite")
+    bad_rows.update(int(i) for i in np.flatnonzero(bad.any(axis=1)))
+
+
+def _listing(what: str, names: Sequence[Any], render: Callable[[Any], str] = short_repr) -> str:
+    """``"unknown keys: 'a', 'b' ... and 12 more"``: at most a few names, each shortened."""
+    shown = ", ".join(render(n) for n in names[:UNKNOWN_KEYS_LISTED])
+    more = (
+        f" ... and {len(names) - UNKNOWN_KEYS_LISTED} more"
+        if len(names) > UNKNOWN_KEYS_LISTED
+        else ""
+    )
+    return f"{what}: {shown}{more}"
+
+
+def _check_keyframe_count(k: int, what: str) -> None:
+    if k > MAX_KEYFRAMES:
+        raise TrajectoryError(
+            [
+                TrajectoryIssue(
+                    None,
+                    "keyframes",
+                    f"{k} {what}, more than the {MAX_KEYFRAMES} keyframes accepted",
+                    f"<= {MAX_KEYFRAMES} keyframes",
+                )
+            ]
+        )
 
 
 def _parse_csv_rows(
@@ -266,18 +342,15 @@ def _build(
     w: Any,
 ) -> Trajectory:
     """Construct, merging the constructor's structural issues with the parse issues (without
-    repeating a row already reported as unreadable)."""
-    if bad_rows:
-        # placeholders so the remaining rows are still checked (time order around them aside)
-        keep = np.array([i not in bad_rows for i in range(len(t))])
-        t = np.where(keep, t, np.nan)
+    repeating a row already reported, or the time order next to a time that is no number)."""
+    t = np.asarray(t, dtype=np.float64)
     try:
         traj = Trajectory(t, p, q, v, w, name=name)
     except TrajectoryError as e:
         for iss in e.issues:
             if iss.index is not None and iss.index in bad_rows:
                 continue
-            if iss.index is not None and iss.index - 1 in bad_rows and iss.field == "t":
+            if iss.index and iss.field == "t" and not math.isfinite(t[iss.index - 1]):
                 continue
             col.add(iss.index, iss.field, iss.message, iss.limit)
         col.raise_if_any()
@@ -289,20 +362,30 @@ def _build(
 # ---------------------------------------------------------------------------- JSON / YAML
 def _vector(val: Any, n: int, i: int, key: str, col: IssueCollector) -> list[float] | None:
     if not isinstance(val, list | tuple) or len(val) != n:
-        col.add(i, key, f"expected a list of {n} numbers, got {_short(val)}")
+        col.add(i, key, f"expected a list of {n} numbers, got {short_repr(val)}")
         return None
     out = []
-    for x in val:
-        if isinstance(x, bool) or not isinstance(x, int | float):
-            col.add(i, key, f"expected numbers, got {_short(x)}")
+    for j, x in enumerate(val):
+        num = read_number(x)
+        if isinstance(num, NumberProblem):
+            col.add(i, key, f"keyframes[{i}].{key}[{j}]: {num.why}", num.limit)
             return None
-        out.append(float(x))
+        out.append(num)
     return out
 
 
-def _short(val: Any) -> str:
-    r = repr(val)
-    return r if len(r) <= 60 else r[:57] + "..."
+def _unknown_keys(
+    mapping: Mapping[Any, Any], known: set[str], i: int | None, col: IssueCollector
+) -> None:
+    """All unknown keys of one object as one issue, however many there are."""
+    unknown = [k for k in mapping if k not in known]
+    if unknown:
+        where = "the document" if i is None else f"keyframes[{i}]"
+        col.add(
+            i,
+            "keys",
+            f"{where}: {_listing('unknown keys', unknown)}; keys are {', '.join(sorted(known))}",
+        )
 
 
 def _from_document(doc: Any, name: str | None) -> Trajectory:
@@ -317,15 +400,13 @@ def _from_document(doc: Any, name: str | None) -> Trajectory:
                 )
             ]
         )
-    for k in doc:
-        if k not in DOC_KEYS:
-            col.add(None, str(k), f"unknown key; keys are {', '.join(sorted(DOC_KEYS))}")
+    _unknown_keys(doc, DOC_KEYS, None, col)
     frame = doc.get("frame", "world_enu")
     if frame not in FRAMES:
         col.add(
             None,
             "frame",
-            f"unsupported frame {frame!r}; only 'world_enu' (z up, origin at take-off)",
+            f"unsupported frame {short_repr(frame)}; only 'world_enu' (z up, origin at take-off)",
         )
     doc_name = doc.get("name")
     if doc_name is not None and not isinstance(doc_name, str):
@@ -337,6 +418,7 @@ def _from_document(doc: Any, name: str | None) -> Trajectory:
         col.raise_if_any()
         raise AssertionError("unreachable")
     K = len(kfs)
+    _check_keyframe_count(K, "keyframes")
     t = np.full(K, np.nan)
     p = np.full((K, 3), np.nan)
     q = np.full((K, 4), np.nan)
@@ -346,19 +428,16 @@ def _from_document(doc: Any, name: str | None) -> Trajectory:
     for i, kf in enumerate(kfs):
         n_before = len(col)
         if not isinstance(kf, Mapping):
-            col.add(i, "keyframe", f"expected an object, got {_short(kf)}")
+            col.add(i, "keyframe", f"expected an object, got {short_repr(kf)}")
             bad_rows.add(i)
             continue
-        for k in kf:
-            if k not in KEYFRAME_KEYS:
-                col.add(
-                    i, str(k), f"unknown key; keyframe keys are {', '.join(sorted(KEYFRAME_KEYS))}"
-                )
-        tv = kf.get("t")
-        if isinstance(tv, bool) or not isinstance(tv, int | float):
-            col.add(i, "t", f"missing or not a number: {_short(tv)}")
+        _unknown_keys(kf, KEYFRAME_KEYS, i, col)
+        if "t" not in kf:
+            col.add(i, "t", "missing")
+        elif isinstance(tv := read_number(kf["t"]), NumberProblem):
+            col.add(i, "t", f"keyframes[{i}].t: {tv.why}", tv.limit)
         else:
-            t[i] = float(tv)
+            t[i] = tv
         if "position" not in kf:
             col.add(i, "position", "missing")
         elif (pv := _vector(kf["position"], 3, i, "position", col)) is not None:
@@ -370,20 +449,14 @@ def _from_document(doc: Any, name: str | None) -> Trajectory:
             if (qv := _vector(kf["quat_wxyz"], 4, i, "quat_wxyz", col)) is not None:
                 q[i] = qv
         elif (ev := _vector(kf["euler_deg"], 3, i, "euler_deg", col)) is not None:
-            if all(math.isfinite(x) for x in ev):
-                q[i] = euler_deg_to_quat(*ev)
-            else:
-                col.add(i, "euler_deg", f"not finite: {ev}", "finite")
+            q[i] = euler_deg_to_quat(*ev)
         for key, arr in (("velocity", v), ("angular_velocity", w)):
             if (
                 key in kf
                 and kf[key] is not None
                 and (vv := _vector(kf[key], 3, i, key, col)) is not None
             ):
-                if any(math.isnan(x) for x in vv):
-                    col.add(i, key, f"not finite: {vv}", "finite")
-                else:
-                    arr[i] = vv
+                arr[i] = vv
         if len(col) != n_before:
             bad_rows.add(i)
     return _build(col, bad_rows, name or doc_name or "trajectory", t, p, q, v, w)

@@ -1,0 +1,166 @@
+"""Bounded JSON and YAML loading for trajectory documents (hostile uploads included).
+
+Two hazards of the stock loaders are closed here, before any trajectory code sees the data:
+
+- **YAML alias expansion.** An alias (``*a``) re-uses the anchored node, so a 1.4 KB "billion
+  laughs" document composes cheaply but stands for ~10^9 nodes; anything that walks it
+  (checking, ``repr`` in an error message) then holds the GIL for minutes. `BoundedYamlLoader`
+  counts every node *as expanded* (an alias costs the size of the subtree it names) and refuses
+  the document once the count passes its budget: one node per byte of the document, at least
+  `YAML_MIN_NODE_BUDGET`. A document without aliases can never reach that budget (every node
+  takes at least two bytes: a character and a separator), so anchors for repeated values stay
+  usable, and the work of everything downstream stays linear in the upload's size. Counting
+  was chosen over refusing aliases outright for exactly that reason.
+- **Numbers no float64 can hold.** A 4,000-digit integer is a Python int that ``float()``
+  refuses (OverflowError), and past 4,300 digits ``int()`` itself raises ValueError. Integer
+  literals longer than `MAX_INT_LITERAL_CHARS` become `OutOfRangeNumber` without being
+  converted (a sexagesimal or binary YAML literal of megabytes would otherwise cost quadratic
+  big-int work), and `read_number` turns any value into a float or a sentence saying why not.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import reprlib
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+
+YAML_MIN_NODE_BUDGET = 10_000
+# float64 tops out near 1.8e308 (309 digits); a longer literal is out of range in any base
+# that a trajectory would use, and a bound keeps int() off quadratic big-number work.
+MAX_INT_LITERAL_CHARS = 400
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 2
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 4
+_REPR.maxstring = _REPR.maxother = 40
+
+
+def short_repr(val: Any) -> str:
+    """A repr of bounded size and bounded work (nested and huge values included)."""
+    try:
+        r = _REPR.repr(val)
+    except ValueError:  # an int past Python's str-digits limit
+        r = f"<{type(val).__name__}>"
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+class OutOfRangeNumber:
+    """A number literal too long to be a float64 (kept unconverted, reported by its size)."""
+
+    def __init__(self, literal: str) -> None:
+        self.chars = len(literal)
+
+    def __repr__(self) -> str:
+        return f"<a {self.chars}-character number>"
+
+
+@dataclass(frozen=True)
+class NumberProblem:
+    """Why a value is not a usable number; ``limit`` is "finite" for out-of-range numbers."""
+
+    why: str
+    limit: str | None = None
+
+
+def read_number(val: Any) -> float | NumberProblem:
+    """The value as a finite float, or the problem with it (never raises)."""
+    if isinstance(val, OutOfRangeNumber):
+        return NumberProblem(
+            f"a {val.chars}-character number is beyond the float64 range (~1.8e308)", "finite"
+        )
+    if isinstance(val, bool) or not isinstance(val, int | float):
+        return NumberProblem(f"expected a number, got {short_repr(val)}")
+    try:
+        x = float(val)
+    except OverflowError:  # only an int overflows float()
+        assert isinstance(val, int)
+        return NumberProblem(
+            f"an integer of {val.bit_length()} bits is beyond the float64 range", "finite"
+        )
+    if not math.isfinite(x):
+        return NumberProblem(f"{x} is not finite", "finite")
+    return x
+
+
+# ---------------------------------------------------------------------------- JSON
+def _json_int(literal: str) -> int | OutOfRangeNumber:
+    digits = literal.lstrip("-")
+    return OutOfRangeNumber(literal) if len(digits) > MAX_INT_LITERAL_CHARS else int(literal)
+
+
+def load_json(text: str) -> Any:
+    """``json.loads`` with integers past `MAX_INT_LITERAL_CHARS` digits kept unconverted
+    (NaN/Infinity literals load as floats; `read_number` refuses them)."""
+    return json.loads(text, parse_int=_json_int)
+
+
+# ---------------------------------------------------------------------------- YAML
+class YamlBudgetError(yaml.composer.ComposerError):
+    """The document expands (through aliases) to more nodes than its budget."""
+
+
+class BoundedYamlLoader(yaml.SafeLoader):
+    """SafeLoader with an expanded-node budget and safe integers (see the module docstring).
+
+    It also reads exponent floats without a dot (1e-3, 2E5) as numbers, as YAML 1.2 and JSON
+    do; PyYAML's YAML 1.1 rules would make them strings.
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.node_budget = max(YAML_MIN_NODE_BUDGET, len(stream))
+        self._expanded = 0  # nodes composed so far, each alias counted as its subtree
+        self._subtree: dict[int, int] = {}  # id(node) -> expanded size of its subtree
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        mark = self.peek_event().start_mark  # type: ignore[no-untyped-call]
+        if self.check_event(yaml.AliasEvent):
+            node = super().compose_node(parent, index)
+            # an alias to a node still being composed (a recursive structure) counts once
+            self._spend(self._subtree.get(id(node), 1), mark)
+            return node
+        before = self._expanded
+        node = super().compose_node(parent, index)
+        self._spend(1, mark)
+        self._subtree[id(node)] = self._expanded - before
+        return node
+
+    def _spend(self, nodes: int, mark: yaml.Mark) -> None:
+        self._expanded += nodes
+        if self._expanded > self.node_budget:
+            raise YamlBudgetError(
+                None,
+                None,
+                f"the document expands to more than {self.node_budget} nodes through "
+                "aliases (*name); write the values out or use fewer aliases",
+                mark,
+            )
+
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> Any:
+        literal = str(self.construct_scalar(node))
+        if len(literal) > MAX_INT_LITERAL_CHARS:
+            return OutOfRangeNumber(literal)
+        return super().construct_yaml_int(node)
+
+
+BoundedYamlLoader.add_constructor("tag:yaml.org,2002:int", BoundedYamlLoader.construct_yaml_int)
+BoundedYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def load_yaml(text: str) -> Any:
+    """One YAML document through `BoundedYamlLoader`; raises yaml.YAMLError (a
+    `YamlBudgetError` for an alias bomb) with the position of the problem."""
+    loader = BoundedYamlLoader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
