@@ -31,6 +31,10 @@ from voliro_gcs.link.errors import (
 log = logging.getLogger(__name__)
 
 JSON_BODY_LIMIT_BYTES = 64 * 1024  # commands, params: tiny JSON; anything bigger is a mistake
+# A 422 body stays small whatever the input: at most this many problems listed (then one
+# "and N more"), each sentence at most this long.
+MAX_LISTED_PROBLEMS = 20
+MAX_SENTENCE_CHARS = 300
 MULTIPART_OVERHEAD_BYTES = 64 * 1024  # boundaries and part headers around an upload
 
 # The status of each link error family (docs/api.md), and what the detail puts before the
@@ -45,6 +49,18 @@ LINK_ERROR_STATUS: dict[type[LinkError], tuple[int, str]] = {
 }
 
 
+def truncate(text: str, limit: int = MAX_SENTENCE_CHARS) -> str:
+    """``text`` cut to ``limit`` characters, marked with an ellipsis when cut."""
+    return text if len(text) <= limit else text[: limit - 1] + "\u2026"
+
+
+def capped(items: list[Any], more: Callable[[int], Any]) -> list[Any]:
+    """The first MAX_LISTED_PROBLEMS items, then ``more(n_left_off)`` if any were left off."""
+    if len(items) <= MAX_LISTED_PROBLEMS:
+        return list(items)
+    return [*items[:MAX_LISTED_PROBLEMS], more(len(items) - MAX_LISTED_PROBLEMS)]
+
+
 def _location(loc: tuple[Any, ...] | list[Any]) -> str:
     parts = [str(p) for p in loc if p not in ("body",)]
     return ".".join(parts) if parts else "request body"
@@ -53,7 +69,7 @@ def _location(loc: tuple[Any, ...] | list[Any]) -> str:
 def describe_validation_errors(errors: list[dict[str, Any]]) -> str:
     """One sentence per problem, e.g. ``altitude_m: Input should be a valid number (got 'x')``."""
     sentences = []
-    for err in errors[:10]:
+    for err in errors[:MAX_LISTED_PROBLEMS]:
         where = _location(err.get("loc", ()))
         msg = str(err.get("msg", "invalid"))
         if err.get("type") == "json_invalid":
@@ -65,8 +81,9 @@ def describe_validation_errors(errors: list[dict[str, Any]]) -> str:
             continue
         got = err.get("input")
         shown = "" if got is None or isinstance(got, dict | list) else f" (got {got!r:.60})"
-        sentences.append(f"{where}: {msg}{shown}")
-    more = f"; and {len(errors) - 10} more" if len(errors) > 10 else ""
+        sentences.append(truncate(f"{where}: {msg}{shown}"))
+    left = len(errors) - MAX_LISTED_PROBLEMS
+    more = f"; and {left} more" if left > 0 else ""
     return "; ".join(sentences) + more
 
 

@@ -1,15 +1,19 @@
 """Uploaded trajectories on disk, plus the simulator's built-ins, behind one id space.
 
 Parsing, interpolation and validation are voliro_core.trajectory's; this module only stores.
-Layout in ``<data_dir>/trajectories/``: ``<id>.<ext>`` (the uploaded bytes, unchanged) and
-``<id>.json`` (its summary). Both are written to a temporary name and renamed, so a crash never
-leaves half a trajectory; a trajectory that fails validation is never written. Built-ins use
-their name as id (uploaded ids are 12 hex digits, so the two never collide).
+Layout in ``<data_dir>/trajectories/`` (docs/operations.md): ``<id>.source.<ext>`` (the uploaded
+bytes, unchanged; ext csv, json or yaml) and ``<id>.summary.json`` (its summary). Each is written
+to a temporary name (``.<name>.<random>.tmp``, removed if the write fails) and renamed; the
+source goes first and the summary last, so a trajectory exists once its summary does and a
+crash never leaves half of one. A trajectory that fails validation is never written. Data
+directories of the old layout (``<id>.<ext>`` + ``<id>.json``, where a JSON upload's source was
+overwritten by its summary) are migrated by `open()` (layout.py). Built-ins
+use their name as id (uploaded ids are 12 hex digits, so the two never collide).
 """
 
 from __future__ import annotations
 
-import os
+import logging
 import re
 import threading
 import uuid
@@ -31,6 +35,17 @@ from voliro_core.trajectory import (
     validate_trajectory,
 )
 from voliro_core.trajectory.formats import FORMAT_OF_SUFFIX, TrajectoryFormat
+
+from voliro_gcs.trajectories.layout import (
+    SUMMARY_SUFFIX,
+    migrate_old_layout,
+    remove_stale_temps,
+    source_path,
+    summary_path,
+    write_atomic,
+)
+
+log = logging.getLogger(__name__)
 
 _ID_RE = re.compile(r"^[0-9a-f]{12}$")
 SUMMARY_SAMPLES = 500  # samples used for the summary's bounds and peak speed
@@ -68,6 +83,10 @@ class UploadRejectedError(ValueError):
 
 class BuiltinReadOnlyError(ValueError):
     pass
+
+
+class TrajectoryStorageError(OSError):
+    """The upload was valid but could not be written (disk full, permissions); nothing kept."""
 
 
 class TrajectoryInvalidError(ValueError):
@@ -149,15 +168,6 @@ def preview(traj: Trajectory, n: int) -> TrajectoryPreview:
     )
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:6]}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 class TrajectoryStore:
     """Uploaded and built-in trajectories. The constructor does no I/O; ``open()`` does."""
 
@@ -168,18 +178,34 @@ class TrajectoryStore:
         self._summaries: dict[str, TrajectorySummary] = {}
         self._loaded: dict[str, Trajectory] = {}
         self._builtin_summaries: dict[str, TrajectorySummary] = {}
+        # what open() found and left alone (unreadable or incomplete files), one sentence each
+        self.problems: list[str] = []
 
     def open(self) -> None:
+        """Remove stale temporary files, migrate an old-layout directory, load the summaries."""
         self.directory.mkdir(parents=True, exist_ok=True)
-        for meta in sorted(self.directory.glob("*.json")):
-            if not _ID_RE.match(meta.stem):
+        remove_stale_temps(self.directory)
+        self.problems = migrate_old_layout(self.directory)
+        for meta in sorted(self.directory.glob(f"*{SUMMARY_SUFFIX}")):
+            traj_id = meta.name.removesuffix(SUMMARY_SUFFIX)
+            if not _ID_RE.match(traj_id):
                 continue
             try:
                 summary = TrajectorySummary.model_validate_json(meta.read_bytes())
             except ValueError:
-                continue  # unreadable summary: ignore it, the upload can be repeated
-            if self._source_path(summary).is_file():
+                self.problems.append(f"{meta.name} is not a readable summary; left as it is")
+                continue
+            if summary.id != traj_id or summary.format == "builtin":
+                self.problems.append(f"{meta.name} describes {summary.id!r}; left as it is")
+            elif not self._source_path(summary).is_file():
+                self.problems.append(
+                    f"{meta.name}: its source {self._source_path(summary).name} is missing; "
+                    "left as it is (upload the trajectory again)"
+                )
+            else:
                 self._summaries[summary.id] = summary
+        for problem in self.problems:
+            log.warning("trajectories: %s", problem)
 
     def warm_up(self) -> None:
         """Validate one built-in once: the validator's first call compiles its kernels and
@@ -269,9 +295,17 @@ class TrajectoryStore:
             created_at=datetime.now(UTC).isoformat(timespec="seconds"),
             size_bytes=len(data),
         )
-        self.directory.mkdir(parents=True, exist_ok=True)
-        _write_atomic(self._source_path(summary), data)
-        _write_atomic(self.directory / f"{traj_id}.json", summary.model_dump_json().encode())
+        src = self._source_path(summary)
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            write_atomic(src, data)
+            # the summary last: a trajectory exists once its summary does
+            write_atomic(summary_path(self.directory, traj_id), summary.model_dump_json().encode())
+        except OSError as exc:
+            src.unlink(missing_ok=True)
+            raise TrajectoryStorageError(
+                exc.errno, f"could not store {filename!r}: {exc.strerror or exc}"
+            ) from exc
         with self._lock:
             self._summaries[traj_id] = summary
             self._loaded[traj_id] = traj
@@ -283,7 +317,7 @@ class TrajectoryStore:
                 f"{traj_id!r} is a built-in trajectory and cannot be deleted"
             )
         summary = self.get(traj_id)
-        (self.directory / f"{traj_id}.json").unlink(missing_ok=True)
+        summary_path(self.directory, traj_id).unlink(missing_ok=True)  # first: then it is gone
         self._source_path(summary).unlink(missing_ok=True)
         with self._lock:
             self._summaries.pop(traj_id, None)
@@ -291,7 +325,7 @@ class TrajectoryStore:
 
     # ------------------------------------------------------------------ helpers
     def _source_path(self, summary: TrajectorySummary) -> Path:
-        return self.directory / f"{summary.id}.{summary.format}"
+        return source_path(self.directory, summary.id, summary.format)
 
     def _builtin_summary(self, name: str) -> TrajectorySummary:
         cached = self._builtin_summaries.get(name)

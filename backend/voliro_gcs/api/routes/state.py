@@ -107,4 +107,3 @@ async def _drain(websocket: WebSocket) -> None:
             await websocket.receive_text()
     except (WebSocketDisconnect, RuntimeError):
         return
-

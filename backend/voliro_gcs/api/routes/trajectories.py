@@ -7,8 +7,10 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query, Response, UploadFile
 from fastapi.responses import JSONResponse
+from voliro_core.trajectory import TrajectoryIssue
 
 from voliro_gcs.api.deps import Authorized, ServicesDep, connected_link
+from voliro_gcs.api.errors import MAX_SENTENCE_CHARS, capped, truncate
 from voliro_gcs.state.models import ExecutorStatus
 from voliro_gcs.trajectories import (
     BuiltinReadOnlyError,
@@ -16,6 +18,7 @@ from voliro_gcs.trajectories import (
     TrajectoryInvalidError,
     TrajectoryNotFoundError,
     TrajectoryPreview,
+    TrajectoryStorageError,
     TrajectorySummary,
     UploadRejectedError,
 )
@@ -34,18 +37,24 @@ def _summary_or_404(services: ServicesDep, traj_id: str) -> TrajectorySummary:
 
 
 def issues_body(exc: TrajectoryInvalidError) -> dict[str, Any]:
+    """The 422 body: the first issues (each sentence capped), then one "and N more" entry."""
+    total = len(exc.issues)
+    listed = capped(
+        exc.issues,
+        lambda n: TrajectoryIssue(None, "issues", f"and {n} more not listed ({total} in total)"),
+    )
     return {
         "detail": {
-            "message": exc.message,
+            "message": truncate(exc.message, 2 * MAX_SENTENCE_CHARS),
             "issues": [
                 {
                     "index": i.index,
-                    "field": i.field,
-                    "message": i.message,
-                    "limit": i.limit,
-                    "t_s": getattr(i, "t_s", None),
+                    "field": truncate(i.field, 80),
+                    "message": truncate(i.message),
+                    "limit": None if i.limit is None else truncate(i.limit, 80),
+                    "t_s": i.t_s,
                 }
-                for i in exc.issues
+                for i in listed
             ],
         }
     }
@@ -64,6 +73,7 @@ def list_trajectories(services: ServicesDep) -> list[TrajectorySummary]:
         201: {"model": TrajectorySummary},
         413: {"description": "file too large"},
         422: {"description": "invalid"},
+        507: {"description": "valid, but it could not be written (disk full)"},
     },
 )
 async def upload_trajectory(services: ServicesDep, file: UploadFile) -> Any:
@@ -88,6 +98,8 @@ async def upload_trajectory(services: ServicesDep, file: UploadFile) -> Any:
         raise HTTPException(status_code=422, detail=str(exc)) from None
     except TrajectoryInvalidError as exc:
         return JSONResponse(status_code=422, content=issues_body(exc))
+    except TrajectoryStorageError as exc:
+        raise HTTPException(status_code=507, detail=str(exc.strerror)) from None
     return JSONResponse(status_code=201, content=summary.model_dump(mode="json"))
 
 
