@@ -88,7 +88,7 @@ def _migrate_one(directory: Path, traj_id: str, old_summary: Path) -> str | None
         doc = json.loads(old_summary.read_bytes())
     except (OSError, ValueError) as exc:
         return f"not a readable summary ({type(exc).__name__})"
-    if not isinstance(doc, dict) or "keyframes" in doc:
+    if not isinstance(doc, dict) or isinstance(doc.get("keyframes"), list):
         # a summary write that never happened: the file is the uploaded JSON, no summary
         return "not a summary (an uploaded JSON file without its summary)"
     fmt = doc.get("format")
