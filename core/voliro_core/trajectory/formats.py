@@ -8,7 +8,8 @@ R = Rz(yaw) Ry(pitch) Rx(roll) (intrinsic z-y'-x'', the aerospace convention).
 
 Every problem found is reported at once as a `TrajectoryError`; issue indices are 0-based
 keyframe indices (the CSV's data rows, header and comment lines excluded; the JSON/YAML
-``keyframes`` list entries).
+``keyframes`` list entries). Files are untrusted: JSON/YAML are read by `safe_load` (alias
+budget, out-of-range numbers), and keyframes, CSV columns and the issues per kind are capped.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import io
 import json
 import math
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,6 +30,7 @@ from voliro_core.trajectory.core import Trajectory
 from voliro_core.trajectory.issues import IssueCollector, TrajectoryError, TrajectoryIssue
 from voliro_core.trajectory.safe_load import (
     NumberProblem,
+    listing,
     load_json,
     load_yaml,
     read_number,
@@ -53,7 +55,6 @@ KEYFRAME_KEYS = {"t", "position", "quat_wxyz", "euler_deg", "velocity", "angular
 MAX_KEYFRAMES = 120_000
 # The known CSV columns are 14; a header far wider is not a trajectory file.
 MAX_CSV_COLUMNS = 32
-UNKNOWN_KEYS_LISTED = 10  # names listed in the one "unknown keys" issue
 
 
 def euler_deg_to_quat(
@@ -244,12 +245,12 @@ def _check_csv_columns(header: list[str], col: IssueCollector) -> None:
         col.add(
             None,
             "header",
-            f"{_listing('unknown columns', unknown)}; columns are {', '.join(CSV_REQUIRED)} "
+            f"{listing('unknown columns', unknown)}; columns are {', '.join(CSV_REQUIRED)} "
             "and optional vx,vy,vz / wx,wy,wz",
         )
     repeated = [f"{c!r} x{n}" for c, n in counts.items() if n > 1 and c in known]
     if repeated:
-        col.add(None, "header", _listing("repeated columns", repeated, str))
+        col.add(None, "header", listing("repeated columns", repeated, str))
 
 
 def _check_csv_finite(
@@ -273,17 +274,6 @@ def _check_csv_finite(
         )
         col.add(int(i), header[j], f"line {lineno}, column {j + 1}: {what}", "finite")
     bad_rows.update(int(i) for i in np.flatnonzero(bad.any(axis=1)))
-
-
-def _listing(what: str, names: Sequence[Any], render: Callable[[Any], str] = short_repr) -> str:
-    """``"unknown keys: 'a', 'b' ... and 12 more"``: at most a few names, each shortened."""
-    shown = ", ".join(render(n) for n in names[:UNKNOWN_KEYS_LISTED])
-    more = (
-        f" ... and {len(names) - UNKNOWN_KEYS_LISTED} more"
-        if len(names) > UNKNOWN_KEYS_LISTED
-        else ""
-    )
-    return f"{what}: {shown}{more}"
 
 
 def _check_keyframe_count(k: int, what: str) -> None:
@@ -384,7 +374,7 @@ def _unknown_keys(
         col.add(
             i,
             "keys",
-            f"{where}: {_listing('unknown keys', unknown)}; keys are {', '.join(sorted(known))}",
+            f"{where}: {listing('unknown keys', unknown)}; keys are {', '.join(sorted(known))}",
         )
 
 

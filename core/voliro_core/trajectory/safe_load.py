@@ -1,9 +1,10 @@
 """Bounded JSON and YAML loading for trajectory documents (hostile uploads included).
 
-Two hazards of the stock loaders are closed here, before any trajectory code sees the data:
+Two hazards of the stock loaders are closed here, before any trajectory code sees the data
+(`short_repr` and `listing` then keep error messages short whatever the value):
 
 - **YAML alias expansion.** An alias (``*a``) re-uses the anchored node, so a 1.4 KB "billion
-  laughs" document composes cheaply but stands for ~10^9 nodes; anything that walks it
+  laughs" document composes cheaply but stands for ~10^12 nodes; anything that walks it
   (checking, ``repr`` in an error message) then holds the GIL for minutes. `BoundedYamlLoader`
   counts every node *as expanded* (an alias costs the size of the subtree it names) and refuses
   the document once the count passes its budget: one node per byte of the document, at least
@@ -24,6 +25,7 @@ import json
 import math
 import re
 import reprlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +35,7 @@ YAML_MIN_NODE_BUDGET = 10_000
 # float64 tops out near 1.8e308 (309 digits); a longer literal is out of range in any base
 # that a trajectory would use, and a bound keeps int() off quadratic big-number work.
 MAX_INT_LITERAL_CHARS = 400
+NAMES_LISTED = 10  # names shown by `listing` (unknown keys, columns), then "and N more"
 
 _REPR = reprlib.Repr()
 _REPR.maxlevel = 2
@@ -47,6 +50,13 @@ def short_repr(val: Any) -> str:
     except ValueError:  # an int past Python's str-digits limit
         r = f"<{type(val).__name__}>"
     return r if len(r) <= 60 else r[:57] + "..."
+
+
+def listing(what: str, names: Sequence[Any], render: Callable[[Any], str] = short_repr) -> str:
+    """``"unknown keys: 'a', 'b' ... and 12 more"``: at most a few names, each shortened."""
+    shown = ", ".join(render(n) for n in names[:NAMES_LISTED])
+    more = f" ... and {len(names) - NAMES_LISTED} more" if len(names) > NAMES_LISTED else ""
+    return f"{what}: {shown}{more}"
 
 
 class OutOfRangeNumber:

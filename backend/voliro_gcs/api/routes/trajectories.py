@@ -73,7 +73,6 @@ def list_trajectories(services: ServicesDep) -> list[TrajectorySummary]:
         201: {"model": TrajectorySummary},
         413: {"description": "file too large"},
         422: {"description": "invalid"},
-        507: {"description": "valid, but it could not be written (disk full)"},
     },
 )
 async def upload_trajectory(services: ServicesDep, file: UploadFile) -> Any:
