@@ -12,7 +12,14 @@ import json
 import pytest
 from voliro_core.trajectory import TrajectoryError, TrajectoryIssue, parse_trajectory
 from voliro_core.trajectory.formats import MAX_CSV_COLUMNS, MAX_KEYFRAMES
-from voliro_core.trajectory.safe_load import YAML_MIN_NODE_BUDGET, load_yaml, short_repr
+from voliro_core.trajectory.safe_load import (
+    BOUNDED_LOADERS,
+    YAML_MIN_NODE_BUDGET,
+    OutOfRangeNumber,
+    YamlBudgetError,
+    load_yaml,
+    short_repr,
+)
 
 HEADER = "t,x,y,z,qw,qx,qy,qz\n"
 HUGE_INT = "1" * 4000  # under Python's 4,300-digit int() limit, far over float64's range
@@ -62,6 +69,17 @@ def test_yaml_alias_bomb_refused_as_over_the_node_budget() -> None:
     assert "aliases" in issues[0].message
     assert str(YAML_MIN_NODE_BUDGET) in issues[0].message
     assert "line " in issues[0].message  # where the budget ran out
+
+
+@pytest.mark.parametrize("loader", BOUNDED_LOADERS, ids=lambda c: c.__name__)
+def test_yaml_every_bounded_loader_refuses_the_bomb_and_keeps_anchors(loader: type) -> None:
+    # libyaml's parser and PyYAML's pure-Python one (the fallback) behave the same
+    with pytest.raises(YamlBudgetError) as e:
+        load_yaml(alias_bomb(), loader)
+    assert e.value.problem_mark is not None and e.value.problem_mark.line > 0
+    doc = load_yaml(f"a: &v [1, 2e0, {HUGE_INT}]\nb: *v\n", loader)
+    assert doc["a"] is doc["b"] and doc["a"][:2] == [1, 2.0]
+    assert isinstance(doc["a"][2], OutOfRangeNumber) and doc["a"][2].chars == 4000
 
 
 def test_yaml_anchors_for_repeated_values_still_accepted() -> None:

@@ -6,12 +6,14 @@ Two hazards of the stock loaders are closed here, before any trajectory code see
 - **YAML alias expansion.** An alias (``*a``) re-uses the anchored node, so a 1.4 KB "billion
   laughs" document composes cheaply but stands for ~10^12 nodes; anything that walks it
   (checking, ``repr`` in an error message) then holds the GIL for minutes. `BoundedYamlLoader`
-  counts every node *as expanded* (an alias costs the size of the subtree it names) and refuses
-  the document once the count passes its budget: one node per byte of the document, at least
-  `YAML_MIN_NODE_BUDGET`. A document without aliases can never reach that budget (every node
-  takes at least two bytes: a character and a separator), so anchors for repeated values stay
-  usable, and the work of everything downstream stays linear in the upload's size. Counting
-  was chosen over refusing aliases outright for exactly that reason.
+  counts every node *as expanded* (an alias costs the size of the subtree it names) and
+  refuses the document once the count passes its budget: one node per byte of the document,
+  at least `YAML_MIN_NODE_BUDGET`. A trajectory written out without aliases stays far below
+  it (a keyframe is some 16 nodes in 50 or more bytes), so anchors for repeated values stay
+  usable (the reason for counting rather than refusing aliases outright), and the work of
+  everything downstream stays linear in the upload's size. Scanning and parsing run in
+  libyaml when PyYAML has it (about 5x faster; one short C call per event), composing in
+  Python, where the budget is counted.
 - **Numbers no float64 can hold.** A 4,000-digit integer is a Python int that ``float()``
   refuses (OverflowError), and past 4,300 digits ``int()`` itself raises ValueError. Integer
   literals longer than `MAX_INT_LITERAL_CHARS` become `OutOfRangeNumber` without being
@@ -30,6 +32,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import yaml
+from yaml.composer import Composer
+from yaml.constructor import SafeConstructor
+from yaml.parser import Parser
+from yaml.reader import Reader
+from yaml.resolver import Resolver
+from yaml.scanner import Scanner
 
 YAML_MIN_NODE_BUDGET = 10_000
 # float64 tops out near 1.8e308 (309 digits); a longer literal is out of range in any base
@@ -114,22 +122,25 @@ class YamlBudgetError(yaml.composer.ComposerError):
     """The document expands (through aliases) to more nodes than its budget."""
 
 
-class BoundedYamlLoader(yaml.SafeLoader):
-    """SafeLoader with an expanded-node budget and safe integers (see the module docstring).
+class _BoundedLoading(Composer, SafeConstructor, Resolver):
+    """The composer with the expanded-node budget, the safe constructor with safe integers and
+    the resolver; the event source (libyaml's or PyYAML's parser) is mixed in below.
 
     It also reads exponent floats without a dot (1e-3, 2E5) as numbers, as YAML 1.2 and JSON
     do; PyYAML's YAML 1.1 rules would make them strings.
     """
 
     def __init__(self, stream: str) -> None:
-        super().__init__(stream)
+        Composer.__init__(self)
+        SafeConstructor.__init__(self)
+        Resolver.__init__(self)
         self.node_budget = max(YAML_MIN_NODE_BUDGET, len(stream))
         self._expanded = 0  # nodes composed so far, each alias counted as its subtree
         self._subtree: dict[int, int] = {}  # id(node) -> expanded size of its subtree
 
     def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
-        mark = self.peek_event().start_mark  # type: ignore[no-untyped-call]
-        if self.check_event(yaml.AliasEvent):
+        mark = self.peek_event().start_mark  # type: ignore[attr-defined]
+        if self.check_event(yaml.AliasEvent):  # type: ignore[attr-defined]
             node = super().compose_node(parent, index)
             # an alias to a node still being composed (a recursive structure) counts once
             self._spend(self._subtree.get(id(node), 1), mark)
@@ -158,19 +169,48 @@ class BoundedYamlLoader(yaml.SafeLoader):
         return super().construct_yaml_int(node)
 
 
-BoundedYamlLoader.add_constructor("tag:yaml.org,2002:int", BoundedYamlLoader.construct_yaml_int)
-BoundedYamlLoader.add_implicit_resolver(
+# (the stubs bound a constructor's loader type to PyYAML's own loader classes)
+_BoundedLoading.add_constructor(  # type: ignore[type-var]
+    "tag:yaml.org,2002:int", _BoundedLoading.construct_yaml_int
+)
+_BoundedLoading.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
     list("-+0123456789"),
 )
 
 
-def load_yaml(text: str) -> Any:
-    """One YAML document through `BoundedYamlLoader`; raises yaml.YAMLError (a
+class PyBoundedYamlLoader(_BoundedLoading, Reader, Scanner, Parser):
+    """The bounded loader on PyYAML's pure-Python scanner and parser."""
+
+    def __init__(self, stream: str) -> None:
+        Reader.__init__(self, stream)
+        Scanner.__init__(self)
+        Parser.__init__(self)
+        _BoundedLoading.__init__(self, stream)
+
+
+if yaml.__with_libyaml__:
+    from yaml._yaml import CParser
+
+    class CBoundedYamlLoader(_BoundedLoading, CParser):
+        """The bounded loader on libyaml's scanner and parser."""
+
+        def __init__(self, stream: str) -> None:
+            CParser.__init__(self, stream)
+            _BoundedLoading.__init__(self, stream)
+
+    BOUNDED_LOADERS: tuple[type[_BoundedLoading], ...] = (CBoundedYamlLoader, PyBoundedYamlLoader)
+else:  # pragma: no cover - PyYAML built without libyaml
+    BOUNDED_LOADERS = (PyBoundedYamlLoader,)
+BoundedYamlLoader = BOUNDED_LOADERS[0]  # the fastest one available
+
+
+def load_yaml(text: str, loader: type[_BoundedLoading] = BoundedYamlLoader) -> Any:
+    """One YAML document through a bounded loader; raises yaml.YAMLError (a
     `YamlBudgetError` for an alias bomb) with the position of the problem."""
-    loader = BoundedYamlLoader(text)
+    instance = loader(text)
     try:
-        return loader.get_single_data()
+        return instance.get_single_data()
     finally:
-        loader.dispose()
+        instance.dispose()  # type: ignore[attr-defined]  # the parser's
