@@ -322,11 +322,16 @@ def test_old_layout_migration_is_idempotent(tmp_path: Path) -> None:
     assert second.load(ids["csv"]).duration_s == pytest.approx(4.0)
 
 
-def test_stale_temporary_files_removed_at_start(tmp_path: Path) -> None:
+def test_stale_temporary_files_removed_at_start_orphan_source_reported(tmp_path: Path) -> None:
     d = tmp_path / "trajectories"
     d.mkdir()
     (d / ".aaaaaaaaaaa1.source.csv.0a1b2c.tmp").write_bytes(b"half a file")
+    (d / "aaaaaaaaaaa2.source.csv").write_bytes(CSV_OK)  # a crash before its summary
     (d / "notes.txt").write_bytes(b"not ours")
     store = TrajectoryStore(d, VehicleModel.default())
     store.open()
-    assert sorted(p.name for p in d.iterdir()) == ["notes.txt"]
+    assert sorted(p.name for p in d.iterdir()) == ["aaaaaaaaaaa2.source.csv", "notes.txt"]
+    assert store.problems == [
+        "aaaaaaaaaaa2.source.csv has no summary (an upload cut short); left as it is"
+    ]
+    assert not [s for s in store.list() if not s.builtin]

@@ -37,6 +37,7 @@ from voliro_core.trajectory import (
 from voliro_core.trajectory.formats import FORMAT_OF_SUFFIX, TrajectoryFormat
 
 from voliro_gcs.trajectories.layout import (
+    SOURCE_INFIX,
     SUMMARY_SUFFIX,
     migrate_old_layout,
     remove_stale_temps,
@@ -204,6 +205,12 @@ class TrajectoryStore:
                 )
             else:
                 self._summaries[summary.id] = summary
+        for src in sorted(self.directory.glob(f"*{SOURCE_INFIX}*")):
+            traj_id = src.name.split(".", 1)[0]
+            if _ID_RE.match(traj_id) and not summary_path(self.directory, traj_id).exists():
+                self.problems.append(
+                    f"{src.name} has no summary (an upload cut short); left as it is"
+                )
         for problem in self.problems:
             log.warning("trajectories: %s", problem)
 
