@@ -308,7 +308,7 @@ def _parse_csv_rows(
                 data[i, j] = float(f)
             except ValueError:
                 what = "is empty" if f == "" else f"{f!r} is not a number"
-                col.add(i, header[j], f"line {lineno}: {what}")
+                col.add(i, header[j], f"line {lineno}, column {j + 1}: {what}")
                 bad_rows.add(i)
     return data
 
