@@ -227,6 +227,25 @@ def test_uploaded_json_trajectory_previews_and_executes_after_restart(
         second.stop()
 
 
+def test_stored_file_changed_on_disk_409_names_it(tmp_path: Path) -> None:
+    first = GcsServer(make_settings(tmp_path, free_udp_port())).start()
+    try:
+        with first.client() as c:
+            traj_id = upload(c, "climb.csv", CSV_OK).json()["id"]
+    finally:
+        first.stop()
+    (tmp_path / "trajectories" / f"{traj_id}.source.csv").write_bytes(b"t,x\n1,2\n")
+    second = GcsServer(make_settings(tmp_path, free_udp_port())).start()
+    try:
+        with second.client() as c:
+            r = c.get(f"/api/trajectories/{traj_id}/preview")
+            assert r.status_code == 409, r.text
+            assert f"{traj_id}.source.csv" in r.json()["detail"]
+            assert "upload it again" in r.json()["detail"]
+    finally:
+        second.stop()
+
+
 def test_failed_write_leaves_no_file_and_answers_507(
     client: httpx.Client, gcs: GcsServer, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -87,7 +87,13 @@ class BuiltinReadOnlyError(ValueError):
 
 
 class TrajectoryStorageError(OSError):
-    """The upload was valid but could not be written (disk full, permissions); nothing kept."""
+    """A trajectory file could not be written (disk full, permissions; nothing was kept) or a
+    stored one read back; ``strerror`` is the sentence."""
+
+
+def truncate_reason(exc: BaseException, limit: int = 200) -> str:
+    text = f"{type(exc).__name__}: {exc}"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class TrajectoryInvalidError(ValueError):
@@ -248,7 +254,15 @@ class TrajectoryStore:
         fmt = summary.format
         if fmt == "builtin":  # pragma: no cover - uploaded summaries never say builtin
             raise TrajectoryNotFoundError(traj_id)
-        traj = parse_trajectory(self._source_path(summary).read_bytes(), fmt, name=summary.name)
+        src = self._source_path(summary)
+        try:
+            traj = parse_trajectory(src.read_bytes(), fmt, name=summary.name)
+        except (OSError, ValueError) as exc:  # removed or changed on disk since it was stored
+            raise TrajectoryStorageError(
+                getattr(exc, "errno", None) or 0,
+                f"the stored file {src.name} of trajectory {traj_id!r} cannot be read "
+                f"({truncate_reason(exc)}); upload it again",
+            ) from None
         with self._lock:
             self._loaded[traj_id] = traj
         return traj

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query, Response, UploadFile
 from fastapi.responses import JSONResponse
-from voliro_core.trajectory import TrajectoryIssue
+from voliro_core.trajectory import Trajectory, TrajectoryIssue
 
 from voliro_gcs.api.deps import Authorized, ServicesDep, connected_link
 from voliro_gcs.api.errors import MAX_SENTENCE_CHARS, capped, truncate
@@ -34,6 +34,13 @@ def _summary_or_404(services: ServicesDep, traj_id: str) -> TrajectorySummary:
         return services.store.get(traj_id)
     except TrajectoryNotFoundError as exc:
         raise HTTPException(status_code=404, detail=str(exc)) from None
+
+
+def _load_or_409(services: ServicesDep, traj_id: str) -> Trajectory:
+    try:
+        return services.store.load(traj_id)
+    except TrajectoryStorageError as exc:
+        raise HTTPException(status_code=409, detail=str(exc.strerror)) from None
 
 
 def issues_body(exc: TrajectoryInvalidError) -> dict[str, Any]:
@@ -114,7 +121,7 @@ def preview_trajectory(
     n: Annotated[int, Query(ge=2, le=PREVIEW_MAX_POINTS)] = 300,
 ) -> TrajectoryPreview:
     _summary_or_404(services, traj_id)
-    return make_preview(services.store.load(traj_id), n)
+    return make_preview(_load_or_409(services, traj_id), n)
 
 
 @router.post("/{traj_id}/show", status_code=204, dependencies=[Authorized])
@@ -125,7 +132,7 @@ def show_trajectory(services: ServicesDep, traj_id: str) -> Response:
         raise HTTPException(
             status_code=409, detail="a trajectory is being flown: the 3D view shows its path"
         )
-    services.show_planned(services.store.load(traj_id))
+    services.show_planned(_load_or_409(services, traj_id))
     return Response(status_code=204)
 
 
@@ -150,7 +157,7 @@ async def execute_trajectory(services: ServicesDep, traj_id: str) -> ExecutorSta
         raise HTTPException(status_code=409, detail="the vehicle is not armed")
     if state.landed is not False:
         raise HTTPException(status_code=409, detail="the vehicle is not airborne; take off first")
-    traj = services.store.load(traj_id)
+    traj = _load_or_409(services, traj_id)
     try:
         return services.executor.execute(traj_id, traj)
     except ExecutorBusyError as exc:
