@@ -18,6 +18,7 @@ from typing import Any
 
 import httpx
 import pytest
+from _support.hostile_files import HUGE_INT, alias_bomb, many_keys_json, wide_csv
 from _support.waiting import wait_for
 from test_api_support import AUTH, GcsServer, free_udp_port, make_settings
 from voliro_core.model import VehicleModel
@@ -25,7 +26,6 @@ from voliro_core.trajectory import parse_trajectory
 from voliro_gcs.trajectories import TrajectoryStore
 from voliro_gcs.trajectories.store import summarise
 
-HUGE_INT = "1" * 4000
 JSON_OK = json.dumps(
     {
         "name": "climb-json",
@@ -38,15 +38,6 @@ JSON_OK = json.dumps(
 ).encode()
 CSV_OK = b"t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n4.0,0,0,2.0,1,0,0,0\n"
 BODY_LIMIT_BYTES = 16 * 1024  # what a 422 may weigh, whatever was uploaded
-
-
-def alias_bomb() -> bytes:
-    """~1.4 KB of YAML standing for ~10**12 nodes ("billion laughs")."""
-    lines = ['laughs0: &laughs0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
-    for k in range(1, 12):
-        lines.append(f"laughs{k}: &laughs{k} [" + ", ".join([f"*laughs{k - 1}"] * 10) + "]")
-    lines.append("keyframes: *laughs11")
-    return ("\n".join(lines) + "\n").encode()
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +73,7 @@ def issues_of(r: httpx.Response) -> list[dict[str, Any]]:
 def test_upload_yaml_alias_bomb_422_while_health_keeps_answering(
     client: httpx.Client, gcs: GcsServer
 ) -> None:
-    bomb = alias_bomb()
+    bomb = alias_bomb().encode()
     assert len(bomb) < 1500
     before = stored_files(gcs)
 
@@ -143,16 +134,13 @@ def test_upload_4000_digit_number_422_names_the_cell(
 
 
 def test_upload_csv_twenty_thousand_duplicated_columns_422(client: httpx.Client) -> None:
-    data = b"t,x,y,z,qw,qx,qy,qz" + b",x" * 20_000 + b"\n0,0,0,1.5,1,0,0,0\n"
-    issues = issues_of(upload(client, "wide.csv", data))
+    issues = issues_of(upload(client, "wide.csv", wide_csv(20_000).encode()))
     assert len(issues) == 1
     assert issues[0]["field"] == "header" and "20008 columns" in issues[0]["message"]
 
 
 def test_upload_150000_unknown_keys_one_issue_small_body(client: httpx.Client) -> None:
-    doc: dict[str, Any] = json.loads(JSON_OK)
-    doc.update({f"k{n}": n for n in range(150_000)})
-    data = json.dumps(doc).encode()
+    data = many_keys_json(150_000).encode()
     assert len(data) > 2_000_000
     r = upload(client, "keys.json", data)
     issues = issues_of(r)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from _support.hostile_files import CSV_HEADER, HUGE_INT, alias_bomb, keyframes_yaml, wide_csv
 from voliro_core.trajectory import TrajectoryError, TrajectoryIssue, parse_trajectory
 from voliro_core.trajectory.formats import MAX_CSV_COLUMNS, MAX_KEYFRAMES
 from voliro_core.trajectory.safe_load import (
@@ -21,8 +22,7 @@ from voliro_core.trajectory.safe_load import (
     short_repr,
 )
 
-HEADER = "t,x,y,z,qw,qx,qy,qz\n"
-HUGE_INT = "1" * 4000  # under Python's 4,300-digit int() limit, far over float64's range
+HEADER = CSV_HEADER + "\n"
 HUGER_INT = "9" * 10_000  # past the int() limit as well
 
 
@@ -32,18 +32,7 @@ def _issues(text: str | bytes, fmt: str) -> list[TrajectoryIssue]:
     return e.value.issues
 
 
-def alias_bomb(levels: int = 12, fan_out: int = 10) -> str:
-    """The "billion laughs" document: each level lists the previous one ``fan_out`` times,
-    so ~1.4 KB stand for fan_out**levels nodes."""
-    lines = ['laughs0: &laughs0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
-    for k in range(1, levels):
-        refs = ", ".join([f"*laughs{k - 1}"] * fan_out)
-        lines.append(f"laughs{k}: &laughs{k} [{refs}]")
-    lines.append(f"keyframes: *laughs{levels - 1}")
-    return "\n".join(lines) + "\n"
-
-
-def yaml_keyframes(first_position: str) -> str:
+def yaml_with_first_x(first_position: str) -> str:
     return (
         "keyframes:\n"
         f"  - {{t: 0, position: [{first_position}, 0, 1.5], quat_wxyz: [1, 0, 0, 0]}}\n"
@@ -51,7 +40,7 @@ def yaml_keyframes(first_position: str) -> str:
     )
 
 
-def json_keyframes(first_position: str) -> str:
+def json_with_first_x(first_position: str) -> str:
     return (
         '{"keyframes": ['
         f'{{"t": 0, "position": [{first_position}, 0, 1.5], "quat_wxyz": [1, 0, 0, 0]}}, '
@@ -94,9 +83,7 @@ def test_yaml_anchors_for_repeated_values_still_accepted() -> None:
 
 def test_yaml_alias_free_document_larger_than_the_floor_loads() -> None:
     # the budget is one node per byte: an alias-free document has fewer nodes than bytes
-    rows = [f"  - {{t: {k}, position: [0, 0, 1.5], quat_wxyz: [1, 0, 0, 0]}}" for k in range(2000)]
-    text = "keyframes:\n" + "\n".join(rows) + "\n"
-    doc = load_yaml(text)
+    doc = load_yaml(keyframes_yaml(2000))
     nodes_without_aliases = 1 + 2 + 2000 * (1 + 6 + 4 + 5)
     assert nodes_without_aliases > YAML_MIN_NODE_BUDGET  # past the floor, within the budget
     assert len(doc["keyframes"]) == 2000
@@ -118,7 +105,7 @@ def test_short_repr_of_a_huge_nested_value_is_short() -> None:
 # ---------------------------------------------------------------------- numbers
 @pytest.mark.parametrize("literal", [HUGE_INT, HUGER_INT, "-" + HUGE_INT])
 def test_json_huge_integer_names_the_json_path(literal: str) -> None:
-    issues = _issues(json_keyframes(literal), "json")
+    issues = _issues(json_with_first_x(literal), "json")
     assert [(i.index, i.field) for i in issues] == [(0, "position")]
     assert "keyframes[0].position[0]" in issues[0].message
     assert f"{len(literal)}-character number" in issues[0].message
@@ -128,7 +115,7 @@ def test_json_huge_integer_names_the_json_path(literal: str) -> None:
 @pytest.mark.parametrize("literal", [HUGE_INT, HUGER_INT, "0x" + "f" * 900, "1:" * 300 + "1"])
 def test_yaml_huge_integer_names_the_path(literal: str) -> None:
     # decimal, past int()'s limit, hexadecimal and sexagesimal (YAML 1.1) integers
-    issues = _issues(yaml_keyframes(literal), "yaml")
+    issues = _issues(yaml_with_first_x(literal), "yaml")
     assert [(i.index, i.field) for i in issues] == [(0, "position")]
     assert "keyframes[0].position[0]" in issues[0].message
     assert "beyond the float64 range" in issues[0].message
@@ -136,20 +123,20 @@ def test_yaml_huge_integer_names_the_path(literal: str) -> None:
 
 def test_yaml_integer_of_309_digits_overflows_float_and_is_named() -> None:
     # short enough to be read as an int, too large for a float: OverflowError, not a 500
-    issues = _issues(yaml_keyframes("9" * 320), "yaml")
+    issues = _issues(yaml_with_first_x("9" * 320), "yaml")
     assert "keyframes[0].position[0]" in issues[0].message
     assert "bits is beyond the float64 range" in issues[0].message
 
 
 @pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity", "1e400"])
 def test_json_non_finite_number_names_the_json_path(literal: str) -> None:
-    issues = _issues(json_keyframes(literal), "json")
+    issues = _issues(json_with_first_x(literal), "json")
     assert "keyframes[0].position[0]" in issues[0].message
     assert issues[0].limit == "finite"
 
 
 def test_json_huge_time_names_t() -> None:
-    text = json_keyframes("0").replace('"t": 0,', f'"t": {HUGE_INT},')
+    text = json_with_first_x("0").replace('"t": 0,', f'"t": {HUGE_INT},')
     issues = _issues(text, "json")
     assert (0, "t") in {(i.index, i.field) for i in issues}
     assert any("keyframes[0].t" in i.message for i in issues)
@@ -173,8 +160,7 @@ def test_csv_infinite_cell_named_and_neighbouring_time_order_still_checked() -> 
 
 # ---------------------------------------------------------------------- CSV columns, rows
 def test_csv_twenty_thousand_duplicated_columns_refused_by_the_column_cap() -> None:
-    text = HEADER.strip() + ",x" * 20_000 + "\n0,0,0,1.5,1,0,0,0\n"
-    issues = _issues(text, "csv")
+    issues = _issues(wide_csv(20_000), "csv")
     assert len(issues) == 1
     assert "20008 columns" in issues[0].message
     assert issues[0].limit == f"<= {MAX_CSV_COLUMNS} columns"
