@@ -12,7 +12,8 @@ import json
 import pytest
 from _support.hostile_files import CSV_HEADER, HUGE_INT, alias_bomb, keyframes_yaml, wide_csv
 from voliro_core.trajectory import TrajectoryError, TrajectoryIssue, parse_trajectory
-from voliro_core.trajectory.formats import MAX_CSV_COLUMNS, MAX_KEYFRAMES
+from voliro_core.trajectory.csv_cells import MAX_CSV_COLUMNS
+from voliro_core.trajectory.formats import MAX_KEYFRAMES
 from voliro_core.trajectory.safe_load import (
     BOUNDED_LOADERS,
     YAML_MIN_NODE_BUDGET,
@@ -205,3 +206,17 @@ def test_many_unknown_keys_are_one_issue_with_and_n_more(fmt: str) -> None:
     assert f"and {n - 10} more" in doc_level.message
     assert len(doc_level.message) < 400
     assert "'colour'" in next(i for i in unknown if i.index == 1).message
+
+
+@pytest.mark.parametrize(
+    ("fmt", "text"),
+    [
+        ("json", "[" * 100_000 + "]" * 100_000),
+        ("yaml", "a:\n" + "".join(" " * (i + 1) + "a:\n" for i in range(3000))),
+    ],
+    ids=["json", "yaml-block"],
+)
+def test_deep_nesting_is_one_file_issue(fmt: str, text: str) -> None:
+    issues = _issues(text, fmt)
+    assert len(issues) == 1 and issues[0].index is None
+    assert "nested too deeply" in issues[0].message or "nesting depth" in issues[0].message

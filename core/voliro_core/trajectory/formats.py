@@ -17,7 +17,6 @@ from __future__ import annotations
 import io
 import json
 import math
-from collections import Counter
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -27,6 +26,15 @@ import yaml
 
 from voliro_core.so3 import quat_from_euler_zyx
 from voliro_core.trajectory.core import Trajectory
+from voliro_core.trajectory.csv_cells import (
+    CSV_OPTIONAL_GROUPS,
+    CSV_REQUIRED,
+    check_csv_columns,
+    check_csv_finite,
+    csv_header,
+    is_number,
+    parse_csv_rows,
+)
 from voliro_core.trajectory.issues import IssueCollector, TrajectoryError, TrajectoryIssue
 from voliro_core.trajectory.safe_load import (
     NumberProblem,
@@ -44,8 +52,6 @@ FORMAT_OF_SUFFIX: dict[str, TrajectoryFormat] = {
     ".yaml": "yaml",
     ".yml": "yaml",
 }
-CSV_REQUIRED = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
-CSV_OPTIONAL_GROUPS = (("vx", "vy", "vz"), ("wx", "wy", "wz"))
 FRAMES = ("world_enu",)
 DOC_KEYS = {"name", "frame", "description", "keyframes"}
 KEYFRAME_KEYS = {"t", "position", "quat_wxyz", "euler_deg", "velocity", "angular_velocity"}
@@ -53,8 +59,6 @@ KEYFRAME_KEYS = {"t", "position", "quat_wxyz", "euler_deg", "velocity", "angular
 # upload limit a CSV of typical 50-80 byte rows holds fewer; the cap bounds the work when the
 # limit is raised or the rows are minimal (16 bytes: 327,000 rows in 5 MB).
 MAX_KEYFRAMES = 120_000
-# The known CSV columns are 14; a header far wider is not a trajectory file.
-MAX_CSV_COLUMNS = 32
 
 
 def euler_deg_to_quat(
@@ -99,6 +103,8 @@ def parse_trajectory(
                     )
                 ]
             ) from None
+        except RecursionError:
+            raise _too_deep("JSON") from None
         return _from_document(doc, name)
     if fmt == "yaml":
         try:
@@ -110,9 +116,17 @@ def parse_trajectory(
             raise TrajectoryError(
                 [TrajectoryIssue(None, "file", f"invalid YAML{where}: {problem}")]
             ) from None
+        except RecursionError:
+            raise _too_deep("YAML") from None
         return _from_document(doc, name)
     raise TrajectoryError(
         [TrajectoryIssue(None, "format", f"unknown format {fmt!r}; expected csv, json or yaml")]
+    )
+
+
+def _too_deep(syntax: str) -> TrajectoryError:
+    return TrajectoryError(
+        [TrajectoryIssue(None, "file", f"invalid {syntax}: lists or objects nested too deeply")]
     )
 
 
@@ -145,7 +159,7 @@ def _parse_csv(s: str, name: str) -> Trajectory:
         if not line or line.startswith("#"):
             continue
         if header is None:
-            header = _csv_header(line)
+            header = csv_header(line)
         else:
             rows.append((lineno, line))
     if header is None:
@@ -156,7 +170,7 @@ def _parse_csv(s: str, name: str) -> Trajectory:
                 )
             ]
         )
-    if all(_is_number(h) for h in header if h):
+    if all(is_number(h) for h in header if h):
         raise TrajectoryError(
             [
                 TrajectoryIssue(
@@ -168,7 +182,7 @@ def _parse_csv(s: str, name: str) -> Trajectory:
                 )
             ]
         )
-    _check_csv_columns(header, col)
+    check_csv_columns(header, col)
     for c in CSV_REQUIRED:
         if c not in header:
             col.add(None, "header", f"missing column {c!r}")
@@ -199,8 +213,8 @@ def _parse_csv(s: str, name: str) -> Trajectory:
         if data.shape != (K, len(header)):
             raise ValueError("shape")
     except ValueError:
-        data = _parse_csv_rows(rows, header, col, bad_rows)
-    _check_csv_finite(data, rows, header, col, bad_rows)
+        data = parse_csv_rows(rows, header, col, bad_rows)
+    check_csv_finite(data, rows, header, col, bad_rows)
 
     def cols(names: Sequence[str]) -> np.ndarray[Any, np.dtype[np.float64]]:
         return data[:, [idx[c] for c in names]]
@@ -219,63 +233,6 @@ def _parse_csv(s: str, name: str) -> Trajectory:
     )
 
 
-def _csv_header(line: str) -> list[str]:
-    n = line.count(",") + 1
-    if n > MAX_CSV_COLUMNS:
-        raise TrajectoryError(
-            [
-                TrajectoryIssue(
-                    None,
-                    "header",
-                    f"the header has {n} columns, more than the {MAX_CSV_COLUMNS} accepted; "
-                    f"columns are {','.join(CSV_REQUIRED)} and optional vx,vy,vz / wx,wy,wz",
-                    f"<= {MAX_CSV_COLUMNS} columns",
-                )
-            ]
-        )
-    return [f.strip().lower() for f in line.split(",")]
-
-
-def _check_csv_columns(header: list[str], col: IssueCollector) -> None:
-    """Unknown and repeated columns, each kind as one issue (every name counted once)."""
-    known = set(CSV_REQUIRED) | {c for g in CSV_OPTIONAL_GROUPS for c in g}
-    counts = Counter(header)
-    unknown = [c for c in counts if c not in known]
-    if unknown:
-        col.add(
-            None,
-            "header",
-            f"{listing('unknown columns', unknown)}; columns are {', '.join(CSV_REQUIRED)} "
-            "and optional vx,vy,vz / wx,wy,wz",
-        )
-    repeated = [f"{c!r} x{n}" for c, n in counts.items() if n > 1 and c in known]
-    if repeated:
-        col.add(None, "header", listing("repeated columns", repeated, str))
-
-
-def _check_csv_finite(
-    data: np.ndarray[Any, np.dtype[np.float64]],
-    rows: list[tuple[int, str]],
-    header: list[str],
-    col: IssueCollector,
-    bad_rows: set[int],
-) -> None:
-    """Name every cell that parsed to inf/nan (a 4,000-digit number parses to inf)."""
-    bad = ~np.isfinite(data)
-    for i, j in zip(*np.nonzero(bad), strict=True):
-        if i in bad_rows:
-            continue  # already reported as unreadable (its cells are nan placeholders)
-        lineno, line = rows[i]
-        cell = line.split(",")[j].strip()
-        what = (
-            f"a {len(cell)}-character number is beyond the float64 range (~1.8e308)"
-            if math.isinf(float(data[i, j])) and "inf" not in cell.lower()
-            else f"{short_repr(cell)} is not finite"
-        )
-        col.add(int(i), header[j], f"line {lineno}, column {j + 1}: {what}", "finite")
-    bad_rows.update(int(i) for i in np.flatnonzero(bad.any(axis=1)))
-
-
 def _check_keyframe_count(k: int, what: str) -> None:
     if k > MAX_KEYFRAMES:
         raise TrajectoryError(
@@ -288,37 +245,6 @@ def _check_keyframe_count(k: int, what: str) -> None:
                 )
             ]
         )
-
-
-def _parse_csv_rows(
-    rows: list[tuple[int, str]], header: list[str], col: IssueCollector, bad_rows: set[int]
-) -> np.ndarray[Any, np.dtype[np.float64]]:
-    """Row-by-row parse that names every unreadable field (row index, column, line)."""
-    data = np.full((len(rows), len(header)), np.nan)
-    for i, (lineno, line) in enumerate(rows):
-        fields = [f.strip() for f in line.split(",")]
-        if len(fields) != len(header):
-            col.add(
-                i, "row", f"line {lineno} has {len(fields)} fields, the header has {len(header)}"
-            )
-            bad_rows.add(i)
-            continue
-        for j, f in enumerate(fields):
-            try:
-                data[i, j] = float(f)
-            except ValueError:
-                what = "is empty" if f == "" else f"{f!r} is not a number"
-                col.add(i, header[j], f"line {lineno}, column {j + 1}: {what}")
-                bad_rows.add(i)
-    return data
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
 
 
 def _build(
