@@ -295,10 +295,8 @@ class TrajectoryExecutor:
             return
         self.status.progress = 1.0
         hold = await self.port.request_hold()
-        message = (
-            "trajectory complete; holding"
-            if hold.accepted
-            else (f"trajectory complete; HOLD refused: {hold.message}")
+        message = "trajectory complete; holding" if hold.accepted else (
+            f"trajectory complete; HOLD refused: {hold.message}"
         )
         self._finish("done", message)
 

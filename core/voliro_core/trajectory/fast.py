@@ -23,6 +23,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 SMALL = 1e-2  # so3_chart.SMALL_ANGLE_RAD
 
 
+
+
 def _sample_into_py(
     t_s: float,
     knots: FloatArray,

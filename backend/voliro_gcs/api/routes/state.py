@@ -107,3 +107,4 @@ async def _drain(websocket: WebSocket) -> None:
             await websocket.receive_text()
     except (WebSocketDisconnect, RuntimeError):
         return
+
