@@ -7,8 +7,10 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query, Response, UploadFile
 from fastapi.responses import JSONResponse
+from voliro_core.trajectory import Trajectory, TrajectoryIssue
 
 from voliro_gcs.api.deps import Authorized, ServicesDep, connected_link
+from voliro_gcs.api.errors import MAX_SENTENCE_CHARS, capped, truncate
 from voliro_gcs.state.models import ExecutorStatus
 from voliro_gcs.trajectories import (
     BuiltinReadOnlyError,
@@ -16,6 +18,7 @@ from voliro_gcs.trajectories import (
     TrajectoryInvalidError,
     TrajectoryNotFoundError,
     TrajectoryPreview,
+    TrajectoryStorageError,
     TrajectorySummary,
     UploadRejectedError,
 )
@@ -33,19 +36,32 @@ def _summary_or_404(services: ServicesDep, traj_id: str) -> TrajectorySummary:
         raise HTTPException(status_code=404, detail=str(exc)) from None
 
 
+def _load_or_409(services: ServicesDep, traj_id: str) -> Trajectory:
+    try:
+        return services.store.load(traj_id)
+    except TrajectoryStorageError as exc:
+        raise HTTPException(status_code=409, detail=str(exc.strerror)) from None
+
+
 def issues_body(exc: TrajectoryInvalidError) -> dict[str, Any]:
+    """The 422 body: the first issues (each sentence capped), then one "and N more" entry."""
+    total = len(exc.issues)
+    listed = capped(
+        exc.issues,
+        lambda n: TrajectoryIssue(None, "issues", f"and {n} more not listed ({total} in total)"),
+    )
     return {
         "detail": {
-            "message": exc.message,
+            "message": truncate(exc.message, 2 * MAX_SENTENCE_CHARS),
             "issues": [
                 {
                     "index": i.index,
-                    "field": i.field,
-                    "message": i.message,
-                    "limit": i.limit,
-                    "t_s": getattr(i, "t_s", None),
+                    "field": truncate(i.field, 80),
+                    "message": truncate(i.message),
+                    "limit": None if i.limit is None else truncate(i.limit, 80),
+                    "t_s": i.t_s,
                 }
-                for i in exc.issues
+                for i in listed
             ],
         }
     }
@@ -88,6 +104,8 @@ async def upload_trajectory(services: ServicesDep, file: UploadFile) -> Any:
         raise HTTPException(status_code=422, detail=str(exc)) from None
     except TrajectoryInvalidError as exc:
         return JSONResponse(status_code=422, content=issues_body(exc))
+    except TrajectoryStorageError as exc:
+        raise HTTPException(status_code=507, detail=str(exc.strerror)) from None
     return JSONResponse(status_code=201, content=summary.model_dump(mode="json"))
 
 
@@ -103,7 +121,7 @@ def preview_trajectory(
     n: Annotated[int, Query(ge=2, le=PREVIEW_MAX_POINTS)] = 300,
 ) -> TrajectoryPreview:
     _summary_or_404(services, traj_id)
-    return make_preview(services.store.load(traj_id), n)
+    return make_preview(_load_or_409(services, traj_id), n)
 
 
 @router.post("/{traj_id}/show", status_code=204, dependencies=[Authorized])
@@ -114,7 +132,7 @@ def show_trajectory(services: ServicesDep, traj_id: str) -> Response:
         raise HTTPException(
             status_code=409, detail="a trajectory is being flown: the 3D view shows its path"
         )
-    services.show_planned(services.store.load(traj_id))
+    services.show_planned(_load_or_409(services, traj_id))
     return Response(status_code=204)
 
 
@@ -139,7 +157,7 @@ async def execute_trajectory(services: ServicesDep, traj_id: str) -> ExecutorSta
         raise HTTPException(status_code=409, detail="the vehicle is not armed")
     if state.landed is not False:
         raise HTTPException(status_code=409, detail="the vehicle is not airborne; take off first")
-    traj = services.store.load(traj_id)
+    traj = _load_or_409(services, traj_id)
     try:
         return services.executor.execute(traj_id, traj)
     except ExecutorBusyError as exc:
