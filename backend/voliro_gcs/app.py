@@ -47,7 +47,13 @@ GIL_SWITCH_INTERVAL_S = 0.001
 def _build_services(settings: Settings, token: str, model: VehicleModel) -> Services:
     # opens the database; paths inside the data directory are stored relative to it
     catalog = FlightCatalog(settings.resolved_database_url, root=settings.data_dir)
-    link = MavlinkLink(settings.link, model)
+    link = MavlinkLink(
+        settings.link,
+        model,
+        vehicle_system_id=settings.vehicle_system_id,
+        forward=settings.forward,
+        signing_key=settings.signing_secret,
+    )
     analysis = AnalysisWorker()
     recorder = FlightRecorder(settings.flights_dir, catalog, model, report=analysis.compute_report)
     store = TrajectoryStore(settings.trajectories_dir, model)

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, field_validator
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -47,6 +47,17 @@ class Settings(BaseSettings):
     max_upload_bytes: int = Field(5 * MB, gt=0, description="largest accepted upload")
     frontend_dir: Path | None = Field(None, description="built browser app; default frontend/dist")
     viser_enabled: bool = Field(True, description="start the viser 3D view")
+    vehicle_system_id: int | None = Field(
+        None, ge=1, le=255, description="MAVLink system id of the vehicle; None = first autopilot"
+    )
+    forward: list[str] = Field(
+        default_factory=list,
+        description="udpout://host:port outputs that get a copy of the vehicle's messages",
+    )
+    signing_key: SecretStr | None = Field(
+        None,
+        description="MAVLink 2 signing: 64 hex chars (the secret) or a passphrase (SHA-256)",
+    )
 
     @field_validator("token")
     @classmethod
@@ -58,14 +69,32 @@ class Settings(BaseSettings):
     @field_validator("link")
     @classmethod
     def _link_is_mavlink_url(cls, value: str) -> str:
-        from voliro_gcs.link import mavutil_device  # the link's own parser: one definition
+        from voliro_gcs.link import parse_link_url  # the link's own parser: one definition
 
         if "://" not in value and not value.startswith("/dev/"):
             raise ValueError(
                 f"link {value!r} is not a MAVLink URL such as udpin://127.0.0.1:14550, "
                 "udpout://host:port, tcp://host:port or serial:///dev/ttyUSB0:57600"
             )
-        mavutil_device(value)  # ValueError naming the bad part (port, baud rate, scheme)
+        parse_link_url(value)  # ValueError naming the bad part (port, baud rate, scheme)
+        return value
+
+    @field_validator("forward")
+    @classmethod
+    def _forwards_are_udpout(cls, value: list[str]) -> list[str]:
+        from voliro_gcs.link import forward_address
+
+        for url in value:
+            forward_address(url)  # ValueError naming the output
+        return value
+
+    @field_validator("signing_key")
+    @classmethod
+    def _signing_key_usable(cls, value: SecretStr | None) -> SecretStr | None:
+        from voliro_core.mavlink.signing import parse_signing_key
+
+        if value is not None:
+            parse_signing_key(value.get_secret_value())  # the error never repeats the key
         return value
 
     @classmethod
@@ -94,6 +123,15 @@ class Settings(BaseSettings):
     def resolved_frontend_dir(self) -> Path | None:
         candidate = self.frontend_dir if self.frontend_dir is not None else REPO_FRONTEND_DIST
         return candidate if (candidate / "index.html").is_file() else None
+
+    @property
+    def signing_secret(self) -> bytes | None:
+        """The 32-byte MAVLink signing secret, None without signing."""
+        from voliro_core.mavlink.signing import parse_signing_key
+
+        if self.signing_key is None:
+            return None
+        return parse_signing_key(self.signing_key.get_secret_value())
 
     @property
     def flights_dir(self) -> Path:

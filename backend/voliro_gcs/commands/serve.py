@@ -22,6 +22,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--database-url", help="SQLAlchemy URL of the flight catalog")
     parser.add_argument("--vehicle-config", type=Path, help="vehicle TOML (default VoliroX)")
     parser.add_argument("--frontend-dir", type=Path, help="built browser app to serve at /")
+    parser.add_argument(
+        "--vehicle-system-id", type=int, help="accept only this MAVLink system as the vehicle"
+    )
+    parser.add_argument(
+        "--forward",
+        action="append",
+        metavar="udpout://HOST:PORT",
+        help="copy the vehicle's messages to this output (QGroundControl); repeatable",
+    )
     parser.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
 
 
@@ -44,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
             database_url=args.database_url,
             vehicle_config=args.vehicle_config,
             frontend_dir=args.frontend_dir,
+            vehicle_system_id=args.vehicle_system_id,
+            forward=args.forward,
         )
     except (ConfigFileError, ValidationError) as exc:
         print(f"voliro-gcs serve: bad settings: {exc}", file=sys.stderr)

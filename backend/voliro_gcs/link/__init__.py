@@ -1,8 +1,10 @@
-"""MAVLink I/O (pymavlink): a transport (connection, framing, link state, heartbeat) and one
+"""MAVLink I/O: our own ports (UDP, TCP, serial), a transport (framing with pymavlink's codec,
+the pinned vehicle and the other components, link state, heartbeat, signing) and one
 module per capability on it (commands, parameters, setpoints, onboard logs), composed by
 ``MavlinkLink``. Frames (NED/FRD <-> ENU/FLU) come from ``voliro_core.mavlink.frames``."""
 
 from voliro_gcs.link.commands import CommandAck, Commands
+from voliro_gcs.link.components import Component
 from voliro_gcs.link.errors import (
     CommandTimeoutError,
     LinkError,
@@ -15,14 +17,17 @@ from voliro_gcs.link.link import MavlinkLink
 from voliro_gcs.link.logs import LogDownload, LogEntry, Logs
 from voliro_gcs.link.parameters import Parameters, ParamValue
 from voliro_gcs.link.setpoints import Setpoints
-from voliro_gcs.link.transport import MavlinkTransport, mavutil_device
+from voliro_gcs.link.sockets import LinkUrl, parse_link_url
+from voliro_gcs.link.transport import MavlinkTransport, forward_address, mavutil_device
 
 __all__ = [
     "CommandAck",
     "CommandTimeoutError",
     "Commands",
+    "Component",
     "LinkError",
     "LinkTimeoutError",
+    "LinkUrl",
     "LogDownload",
     "LogEntry",
     "LogNotFoundError",
@@ -34,5 +39,7 @@ __all__ = [
     "ParamValue",
     "Parameters",
     "Setpoints",
+    "forward_address",
     "mavutil_device",
+    "parse_link_url",
 ]

@@ -9,6 +9,8 @@ build the same message object pymavlink builds (``_msgbuf`` = the frame's bytes 
 ``_header``, ``_crc``). Anything else (MAVLink 1, signed frames, unknown ids, a bad CRC,
 partial frames: serial and TCP streams) goes to pymavlink's parser unchanged, so the result
 is what pymavlink returns, only faster. The tests compare the two on every message type.
+With MAVLink signing set up on ``mav`` everything goes to pymavlink's parser, which checks
+the signatures.
 """
 
 from __future__ import annotations
@@ -79,7 +81,11 @@ class FrameDecoder:
     def decode(self, data: bytes) -> list[Any]:
         crc16 = self._crc16
         n = len(data)
-        if crc16 is None or n < HEADER_V2_BYTES + CHECKSUM_BYTES or data[0] != MAGIC_V2:
+        # With signing on, every frame must pass pymavlink's signature check: no fast path
+        # (it would take unsigned frames as they are).
+        if crc16 is None or self.mav.signing.secret_key is not None:
+            return self._fallback(data)
+        if n < HEADER_V2_BYTES + CHECKSUM_BYTES or data[0] != MAGIC_V2:
             return self._fallback(data)
         out: list[Any] = []
         view = memoryview(data)

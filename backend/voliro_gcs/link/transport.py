@@ -1,17 +1,26 @@
-"""MavlinkTransport: the ground station's one MAVLink connection (pymavlink) and its link state.
+"""MavlinkTransport: the ground station's one MAVLink connection, its link state and its vehicle.
 
-One receive thread reads the connection (select on its socket, then the frame decoder),
-applies the vehicle's messages to the ``VehicleStateTracker``, hands them to the capability
+One receive thread reads the port (``link.sockets``: UDP, TCP or serial; select on it, then
+the frame decoder), counts every sender in the component table (``link.components``), applies
+the pinned vehicle's messages to the ``VehicleStateTracker``, hands them to the capability
 that registered for their type (``on_vehicle_message``) and to the waiting requests
 (``subscription``), hands every message (vehicle or not, decoded or not) to the listeners with
 its monotonic receive time, sends our HEARTBEAT at 1 Hz and watches for silence. The asyncio
 side never blocks: a request registers a subscription the receive thread feeds through
 ``loop.call_soon_threadsafe``.
 
-Link state: ``waiting`` until the first vehicle HEARTBEAT (autopilot not INVALID, not a GCS),
-``connected`` while the vehicle talks, ``lost`` after ``lost_after_s`` of silence (default 1.5 s,
-so loss shows within 2 s), ``connected`` again ("back") on its next message, when the connect
-hooks run again (the vehicle may have rebooted).
+Trust (docs/operations.md "Security model"): the vehicle is the (system id, component id,
+source address) of the first autopilot HEARTBEAT (autopilot not INVALID, not a GCS, and
+``vehicle_system_id`` when set); only its messages drive the state, answer requests and count
+as link activity, and on UDP we send only to its address (nothing before it is known) plus a
+copy of its messages to each ``forward`` output. It is chosen again only while the link is
+``lost``. With ``signing_key`` every frame we send is signed and unsigned or wrongly signed
+frames are refused (counted in ``signing_counters``).
+
+Link state: ``waiting`` until the first vehicle HEARTBEAT, ``connected`` while the vehicle
+talks, ``lost`` after ``lost_after_s`` of silence (default 1.5 s, so loss shows within 2 s),
+``connected`` again ("back") on its next message, when the connect hooks run again (the
+vehicle may have rebooted).
 
 The capabilities (commands, parameters, setpoints, logs) are modules of their own on this
 transport, as MAVSDK has one plugin per capability; ``link.MavlinkLink`` composes them.
@@ -23,18 +32,27 @@ import asyncio
 import contextlib
 import logging
 import select
-import socket
 import threading
 import time
 from collections.abc import Awaitable, Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, Self
 
+from voliro_core.mavlink.signing import SigningCounters, enable_signing
 from voliro_core.model import VehicleModel
 
+from voliro_gcs.link.components import (
+    MAV_AUTOPILOT_INVALID,
+    MAV_TYPE_GCS,
+    Component,
+    ComponentKey,
+    ComponentTable,
+    is_autopilot_heartbeat,
+)
 from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.link.errors import LinkError, LinkTimeoutError
+from voliro_gcs.link.sockets import Address, LinkUrl, Port, UdpPort, open_port, parse_link_url
 from voliro_gcs.state.models import LinkStateName
 from voliro_gcs.state.tracker import VehicleStateTracker
 
@@ -47,8 +65,6 @@ LinkListener = Callable[[LinkStateName, LinkStateName], None]
 VehicleHandler = Callable[[Any], None]
 ConnectHook = Callable[[], Awaitable[None]]
 
-MAV_AUTOPILOT_INVALID = 8
-MAV_TYPE_GCS = 6
 MAV_COMP_ID_MISSIONPLANNER = 190
 
 
@@ -62,35 +78,20 @@ class Subscription:
 
 
 def mavutil_device(url: str) -> tuple[str, int]:
-    """pymavlink device string and baud rate of a MAVLink URL.
+    """pymavlink's (MAVProxy's) device string and baud rate for a MAVLink URL of ours
+    (``parse_link_url``), for the tools that take that form."""
+    u = parse_link_url(url)
+    if u.scheme == "serial":
+        return u.device, u.baud
+    return f"{u.scheme}:{u.host}:{u.port}", u.baud
 
-    Accepts ``udpin://host:port``, ``udpout://host:port``, ``udp://host:port`` (listen, as
-    MAVSDK), ``tcp://host:port``, ``tcpin://host:port``, ``serial:///dev/ttyX:baud`` and bare
-    ``/dev/ttyX[:baud]``; also pymavlink's own ``udpin:host:port`` forms.
-    """
-    baud = 57600
-    if url.startswith("serial://") or url.startswith("/dev/"):
-        path = url.removeprefix("serial://")
-        if ":" in path:
-            path, baud_text = path.rsplit(":", 1)
-            try:
-                baud = int(baud_text)
-            except ValueError as exc:
-                raise ValueError(f"link {url!r}: baud rate {baud_text!r} is not a number") from exc
-        return path, baud
-    scheme, sep, rest = url.partition(":")
-    if not sep or scheme not in ("udpin", "udpout", "udp", "tcp", "tcpin"):
-        raise ValueError(
-            f"link {url!r} is not a MAVLink URL such as udpin://127.0.0.1:14550, "
-            "udpout://host:port, tcp://host:port or serial:///dev/ttyUSB0:57600"
-        )
-    rest = rest.removeprefix("//")
-    host, _, port = rest.rpartition(":")
-    if not port.isdigit():
-        raise ValueError(f"link {url!r}: port {port!r} is not a number")
-    if scheme == "udp":
-        scheme = "udpin"
-    return f"{scheme}:{host or '0.0.0.0'}:{port}", baud
+
+def forward_address(url: str) -> Address:
+    """The address of a ``forward`` output, ``udpout://host:port``; ValueError otherwise."""
+    u = parse_link_url(url)
+    if u.scheme != "udpout":
+        raise ValueError(f"forward {url!r}: only udpout://host:port outputs are supported")
+    return u.host, u.port
 
 
 class MavlinkTransport:
@@ -98,7 +99,13 @@ class MavlinkTransport:
 
     Construction does no I/O; ``await start()`` opens the connection and starts the receive
     thread, ``await stop()`` ends both. Listeners (``add_listener``) are called in the receive
-    thread for every message, with ``time.monotonic_ns()`` of its arrival; they must be quick.
+    thread for every message from every sender, with ``time.monotonic_ns()`` of its arrival;
+    they must be quick (``from_vehicle(msg)`` tells the vehicle's apart).
+
+    ``vehicle_system_id``: accept only this system as the vehicle (None: the first
+    autopilot). ``forward``: ``udpout://host:port`` outputs that get a copy of every vehicle
+    message (QGroundControl beside us). ``signing_key``: the 32-byte MAVLink 2 signing
+    secret (``voliro_core.mavlink.signing.parse_signing_key``), None for no signing.
     """
 
     def __init__(
@@ -112,9 +119,12 @@ class MavlinkTransport:
         lost_after_s: float = 1.5,
         heartbeat_period_s: float = 1.0,
         udp_rcvbuf_bytes: int = 4 * 1024 * 1024,
+        vehicle_system_id: int | None = None,
+        forward: tuple[str, ...] | list[str] = (),
+        signing_key: bytes | None = None,
     ) -> None:
         self.url = url
-        self._device, self._baud = mavutil_device(url)
+        self._url: LinkUrl = parse_link_url(url)
         self.model = model or VehicleModel.default()
         self.state = tracker or VehicleStateTracker(self.model, url)
         self.state.link_url = url
@@ -123,15 +133,26 @@ class MavlinkTransport:
         self.lost_after_s = lost_after_s
         self.heartbeat_period_s = heartbeat_period_s
         self.udp_rcvbuf_bytes = udp_rcvbuf_bytes
+        if vehicle_system_id is not None and not 1 <= vehicle_system_id <= 255:
+            raise ValueError(f"vehicle_system_id must be 1..255, got {vehicle_system_id}")
+        self.vehicle_system_id = vehicle_system_id
+        self.forward: tuple[Address, ...] = tuple(forward_address(f) for f in forward)
         self.target_system: int | None = None
         self.target_component: int = 1
         self.autopilot: int | None = None
         self.messages_received = 0
         self.bytes_received = 0
+        self.components = ComponentTable()
         # Our monotonic clock when the transport was made: setpoints are stamped from it.
         self.start_monotonic_s = time.monotonic()
-        self._conn: Any = None
-        self._mav: Any = None
+        self._port: Port | None = None
+        self._forward_port: UdpPort | None = None
+        self._vehicle: ComponentKey | None = None
+        self._mav: Any = make_mav(None, source_system, source_component)
+        self.signing_enabled = signing_key is not None
+        self.signing_counters: SigningCounters | None = (
+            enable_signing(self._mav, signing_key) if signing_key is not None else None
+        )
         self._decode: Callable[[bytes], Any] = lambda data: None
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
@@ -156,39 +177,31 @@ class MavlinkTransport:
     def running(self) -> bool:
         return self._running.is_set()
 
+    @property
+    def vehicle_address(self) -> Address | None:
+        """The source address of the pinned vehicle, None before one is pinned."""
+        return self._vehicle[2] if self._vehicle is not None else None
+
     async def start(self) -> None:
         """Open the connection and start receiving (idempotent)."""
         if self.running:
             return
         self._loop = asyncio.get_running_loop()
         self._connected_event = asyncio.Event()
-        self._conn = await asyncio.to_thread(self._open)
+        self._port = await asyncio.to_thread(self._open)
         self._running.set()
         self._thread = threading.Thread(target=self._run, name="mavlink-rx", daemon=True)
         self._thread.start()
 
-    def _open(self) -> Any:
-        from pymavlink import mavutil
-
-        conn = mavutil.mavlink_connection(
-            self._device,
-            baud=self._baud,
-            source_system=self.source_system,
-            source_component=self.source_component,
-            autoreconnect=True,
-        )
-        conn.mav = make_mav(conn, self.source_system, self.source_component)
-        port = getattr(conn, "port", None)
-        if isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM:
-            # Bursts at 5,000 msg/s must not overflow the kernel buffer between two reads.
-            with contextlib.suppress(OSError):
-                port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, self.udp_rcvbuf_bytes)
-        self._mav = conn.mav
+    def _open(self) -> Port:
+        port = open_port(self._url, udp_rcvbuf_bytes=self.udp_rcvbuf_bytes)
+        if self.forward:
+            self._forward_port = UdpPort(("0.0.0.0", 0), 256 * 1024)
         # Whole frames per datagram only on UDP; byte streams (serial, TCP) keep pymavlink's
         # resynchronising parser.
-        is_udp = isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM
-        self._decode = FrameDecoder(conn.mav).decode if is_udp else conn.mav.parse_buffer
-        return conn
+        udp = self._url.is_udp
+        self._decode = FrameDecoder(self._mav).decode if udp else self._mav.parse_buffer
+        return port
 
     async def stop(self) -> None:
         """Stop the receive thread and close the connection."""
@@ -199,8 +212,10 @@ class MavlinkTransport:
             await asyncio.to_thread(self._thread.join, 2.0)
         for task in list(self._bg_tasks):
             task.cancel()
-        with contextlib.suppress(Exception):
-            self._conn.close()
+        for port in (self._port, self._forward_port):
+            if port is not None:
+                with contextlib.suppress(OSError):
+                    port.close()
         self._set_link_state("waiting" if self.target_system is None else "lost")
 
     async def __aenter__(self) -> Self:
@@ -211,7 +226,8 @@ class MavlinkTransport:
         await self.stop()
 
     def add_listener(self, callback: Listener) -> None:
-        """``callback(msg, log_time_ns)`` for every message received, in the receive thread."""
+        """``callback(msg, log_time_ns)`` for every message received from any sender, in the
+        receive thread (raw traffic of other components too: the recorder keeps it)."""
         self._listeners.append(callback)
 
     def remove_listener(self, callback: Listener) -> None:
@@ -244,10 +260,17 @@ class MavlinkTransport:
                 f"no vehicle heartbeat on {self.url} within {timeout_s:g} s"
             ) from exc
 
+    def from_vehicle(self, msg: Any) -> bool:
+        """Whether a message handed to the listeners came from the pinned vehicle."""
+        return bool(getattr(msg, "_from_vehicle", False))
+
+    def component_list(self) -> list[tuple[Component, bool]]:
+        """The components on the link, most recently heard first, each with "is the vehicle"."""
+        pinned = self._vehicle
+        return [(c, c.key == pinned) for c in self.components.snapshot()]
+
     # ------------------------------------------------------------------ receive thread
     def _run(self) -> None:
-        conn = self._conn
-        fd = getattr(conn, "fd", None)
         next_heartbeat_s = 0.0
         while self._running.is_set():
             now_s = time.monotonic()
@@ -255,70 +278,90 @@ class MavlinkTransport:
                 self._send_heartbeat()
                 next_heartbeat_s = now_s + self.heartbeat_period_s
             self._check_silence(now_s)
+            port = self._port
             try:
-                if fd is not None:
-                    ready, _, _ = select.select([fd], [], [], 0.05)
-                    if not ready:
-                        continue
-                self._read_available(conn)
-                if fd is None:
-                    time.sleep(0.002)
+                fd = port.fileno() if port is not None else None
+                if port is None or fd is None:
+                    time.sleep(0.05)  # TCP reconnecting
+                    continue
+                ready, _, _ = select.select([fd], [], [], 0.05)
+                if ready:
+                    self._read_available(port)
             except (OSError, ValueError) as exc:
                 if not self._running.is_set():
                     break
                 log.warning("MAVLink read error on %s: %s", self.url, exc)
                 time.sleep(0.1)
 
-    def _read_available(self, conn: Any) -> None:
-        # Drain what is there: several datagrams per wake-up at high rates.
-        for _ in range(256):
-            data = conn.recv(65535)
-            if not data:
-                return
+    def _read_available(self, port: Port) -> None:
+        for data, address in port.receive():
             self.bytes_received += len(data)
             msgs = self._decode(data)
             if msgs:
                 now_ns = time.monotonic_ns()
+                forwarded = bytearray()
                 for msg in msgs:
-                    self._handle(msg, now_ns)
+                    if self._handle(msg, address, now_ns) and self.forward:
+                        forwarded += msg.get_msgbuf()
+                if forwarded:
+                    self._forward(bytes(forwarded))
 
-    def _handle(self, msg: Any, now_ns: int) -> None:
+    def _handle(self, msg: Any, address: Address, now_ns: int) -> bool:
+        """Apply one message; True when it came from the vehicle."""
         self.messages_received += 1
         mtype = msg.get_type()
-        if mtype == "BAD_DATA":
-            return
-        src = msg.get_srcSystem()
-        if (
-            self.target_system is None
-            and mtype == "HEARTBEAT"
-            and msg.autopilot != MAV_AUTOPILOT_INVALID
-            and msg.type != MAV_TYPE_GCS
-        ):
-            self.target_system = src
-            self.target_component = msg.get_srcComponent()
-            self.autopilot = msg.autopilot
-        if src == self.target_system and self.target_system is not None:
-            self._last_vehicle_rx_s = now_ns * 1e-9
-            if mtype == "HEARTBEAT":
-                self.state.last_heartbeat_monotonic_s = self._last_vehicle_rx_s
-            if self.state.link_state != "connected" and (
-                mtype == "HEARTBEAT" or self.state.link_state == "lost"
+        from_vehicle = False
+        if mtype != "BAD_DATA":
+            now_s = now_ns * 1e-9
+            entry = self.components.heard(msg, address, now_s)
+            key = entry.key
+            if (
+                key != self._vehicle
+                and self.state.link_state != "connected"
+                and is_autopilot_heartbeat(msg, self.vehicle_system_id)
             ):
-                self._on_connected()
-            self.state.apply(msg)
-            handler = self._vehicle_handlers.get(mtype)
-            if handler is not None:
-                handler(msg)
-            with self._subs_lock:
-                subs = list(self._subs)
-            for sub in subs:
-                if sub.predicate(msg):
-                    sub.loop.call_soon_threadsafe(sub.queue.put_nowait, msg)
+                self._pin(key, msg)
+            from_vehicle = key == self._vehicle
+            if from_vehicle:
+                self._on_vehicle_message(msg, mtype, now_s)
+        msg._from_vehicle = from_vehicle
         for listener in self._listeners:
             try:
                 listener(msg, now_ns)
             except Exception:
                 log.exception("MAVLink listener %r failed", listener)
+        return from_vehicle
+
+    def _pin(self, key: ComponentKey, msg: Any) -> None:
+        """Make ``key`` the vehicle (only while the link is not connected: waiting or lost)."""
+        if self._vehicle is not None:
+            log.warning(
+                "link %s: vehicle re-selected after loss: system %s component %s at %s:%s",
+                self.url, key[0], key[1], *key[2],
+            )  # fmt: skip
+            self.state.reset()  # a different vehicle (or a restarted one) reports afresh
+        self._vehicle = key
+        self.components.pin(key)
+        self.target_system, self.target_component = key[0], key[1]
+        self.autopilot = msg.autopilot
+
+    def _on_vehicle_message(self, msg: Any, mtype: str, now_s: float) -> None:
+        self._last_vehicle_rx_s = now_s
+        if mtype == "HEARTBEAT":
+            self.state.last_heartbeat_monotonic_s = now_s
+        if self.state.link_state != "connected" and (
+            mtype == "HEARTBEAT" or self.state.link_state == "lost"
+        ):
+            self._on_connected()
+        self.state.apply(msg)
+        handler = self._vehicle_handlers.get(mtype)
+        if handler is not None:
+            handler(msg)
+        with self._subs_lock:
+            subs = list(self._subs)
+        for sub in subs:
+            if sub.predicate(msg):
+                sub.loop.call_soon_threadsafe(sub.queue.put_nowait, msg)
 
     def _check_silence(self, now_s: float) -> None:
         last = self._last_vehicle_rx_s
@@ -360,17 +403,35 @@ class MavlinkTransport:
                 log.exception("link listener %r failed", cb)
 
     # ------------------------------------------------------------------ sending
-    def send(self, msg: Any) -> None:
-        """Send one message object of the dialect (thread-safe)."""
-        if self._mav is None:
+    def _destination(self) -> Address | None:
+        """Where our messages go: the vehicle (udpin: once pinned), the remote (udpout), the
+        one peer of a byte stream."""
+        if self._url.scheme == "udpin":
+            return self.vehicle_address
+        return self._url.host, self._url.port
+
+    def _write(self, buf: bytes) -> None:
+        port = self._port
+        if port is None:
             raise LinkError("link not started")
-        with self._send_lock:
-            self._mav.send(msg)
+        to = self._destination()
+        if to is not None or not self._url.is_udp:
+            port.send(buf, to)
+
+    def _forward(self, buf: bytes) -> None:
+        port = self._forward_port
+        if port is not None:
+            for address in self.forward:
+                port.send(buf, address)
+
+    def send(self, msg: Any) -> None:
+        """Send one message object of the dialect to the vehicle (thread-safe)."""
+        self.send_together([msg])
 
     def send_together(self, msgs: list[Any]) -> None:
         """Send messages in one write (one UDP datagram), so they leave and arrive together:
         a thread preempted between two sends would otherwise split them by its wait."""
-        if self._mav is None:
+        if self._port is None:
             raise LinkError("link not started")
         with self._send_lock:
             mav = self._mav
@@ -378,12 +439,12 @@ class MavlinkTransport:
             for msg in msgs:
                 buf += msg.pack(mav)
                 mav.seq = (mav.seq + 1) % 256
-            mav.file.write(bytes(buf))
+            self._write(bytes(buf))
             mav.total_packets_sent += len(msgs)
             mav.total_bytes_sent += len(buf)
 
     def _send_heartbeat(self) -> None:
-        with contextlib.suppress(OSError, AttributeError, TypeError):
+        with contextlib.suppress(OSError, LinkError):
             self.send(
                 mavlink.MAVLink_heartbeat_message(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 4, 3)
             )

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 from pathlib import Path
 from types import FrameType
+
+SIGNING_KEY_ENV = "VOLIRO_SIM_SIGNING_KEY"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,6 +54,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=14580,
         help="local port of the API link (PX4 SITL: 14580; 0 = any free port)",
+    )
+    net.add_argument(
+        "--signing-key",
+        default=os.environ.get(SIGNING_KEY_ENV),
+        help="MAVLink 2 signing: 64 hex chars (the secret) or a passphrase (its SHA-256); "
+        f"default ${SIGNING_KEY_ENV}, which keeps it out of the process list; unset = unsigned",
     )
     net.add_argument(
         "--home",
@@ -137,6 +146,14 @@ def run(args: argparse.Namespace) -> int:
         lat, lon, alt = args.home
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0 and math.isfinite(alt)):
             errors.append(f"--home must be a latitude, longitude and altitude, got {args.home}")
+    signing_key: bytes | None = None
+    if args.signing_key is not None:
+        from voliro_core.mavlink.signing import SigningKeyError, parse_signing_key
+
+        try:
+            signing_key = parse_signing_key(args.signing_key)
+        except SigningKeyError as exc:
+            errors.append(f"--signing-key: {exc}")
     if errors:
         for e in errors:
             print(f"voliro-sim run: {e}", file=sys.stderr)
@@ -182,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
         api_bind_port=args.api_bind_port,
         log_dir=None if args.no_logs else args.log_dir,
         home=Home(*args.home) if args.home is not None else Home(),
+        signing_key=signing_key,
     )
     endpoint = MavlinkEndpoint(sim, config)
     try:

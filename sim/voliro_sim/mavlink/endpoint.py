@@ -83,6 +83,7 @@ class EndpointConfig:
     home: telemetry.Home = field(default_factory=telemetry.Home)
     poll_period_s: float = 0.004  # simulated time between socket polls (250 Hz)
     ver_sw: str = ""  # reported as ULog ver_sw / AUTOPILOT_VERSION custom version
+    signing_key: bytes | None = None  # MAVLink 2 signing secret (32 bytes); None = unsigned
 
 
 @dataclass
@@ -110,8 +111,14 @@ class MavlinkEndpoint:
         self.config = config or EndpointConfig()
         c = self.config
         encoder = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
-        self.gcs = UdpLink("gcs", c.bind_host, c.gcs_bind_port, (c.host, c.gcs_port), encoder)
-        self.api = UdpLink("api", c.bind_host, c.api_bind_port, (c.host, c.api_port), encoder)
+        self.gcs = UdpLink(
+            "gcs", c.bind_host, c.gcs_bind_port, (c.host, c.gcs_port), encoder,
+            signing_key=c.signing_key,
+        )
+        self.api = UdpLink(
+            "api", c.bind_host, c.api_bind_port, (c.host, c.api_port), encoder,
+            signing_key=c.signing_key,
+        )  # fmt: skip
         self.links: tuple[UdpLink, ...] = (self.gcs, self.api)
         self._streams = [_Streams(link, _default_periods(), {}) for link in self.links]
         self._streams_of = {st.link.name: st for st in self._streams}

@@ -3,6 +3,10 @@
 Like PX4 SITL, each link binds a local port and sends to a configured remote (the ground
 station on 14550, the API/MAVSDK on 14540); every address that sends us a valid MAVLink
 packet becomes a peer too, so replies and telemetry reach whoever talks to the vehicle.
+
+With a ``signing_key`` (MAVLink 2 signing, ``voliro_core.mavlink.signing``) every frame sent is
+signed and only validly signed frames are valid: unsigned or wrongly signed ones are refused
+(``stats.bad_packets``, and ``signing_counters``) and make no one a peer.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.mavlink.signing import SigningCounters, enable_signing, share_signing
 
 Address = tuple[str, int]
 # What the endpoint's services plug in: a message handler (the link a message came on, the
@@ -74,12 +79,21 @@ class UdpLink:
     # telemetry message is packed once and the same bytes go out on every link.
     encoder: Any = None
     stats: LinkStats = field(default_factory=LinkStats)
+    # 32-byte MAVLink 2 signing secret; None: no signing. A shared encoder is set up once.
+    signing_key: bytes | None = None
 
     def __post_init__(self) -> None:
         self._sock: socket.socket | None = None
         if self.encoder is None:
             self.encoder = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
         self._tx = self.encoder
+        self.signing_counters: SigningCounters | None = None
+        if self.signing_key is not None:
+            if self._tx.signing.secret_key is None:
+                enable_signing(self._tx, self.signing_key)
+            elif self._tx.signing.secret_key != self.signing_key:
+                raise ValueError(f"{self.name} link: the shared encoder signs with another key")
+            self.signing_counters = SigningCounters(self._tx)
         self._peers: dict[Address, _Peer] = {}
 
     @property
@@ -150,6 +164,8 @@ class UdpLink:
             if peer is None:
                 parser = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
                 parser.robust_parsing = True
+                if self.signing_key is not None:
+                    share_signing(parser, self._tx)  # one replay window for every sender
                 peer = _Peer(parser=parser, last_seen_s=0.0)
             msgs = self._parse(peer.parser, data)
             if not msgs:
