@@ -212,7 +212,8 @@ class MavlinkTransport:
             await asyncio.to_thread(self._thread.join, 2.0)
         for task in list(self._bg_tasks):
             task.cancel()
-        for port in (self._port, self._forward_port):
+        ports, self._port, self._forward_port = (self._port, self._forward_port), None, None
+        for port in ports:
             if port is not None:
                 with contextlib.suppress(OSError):
                     port.close()
@@ -415,8 +416,14 @@ class MavlinkTransport:
         if port is None:
             raise LinkError("link not started")
         to = self._destination()
-        if to is not None or not self._url.is_udp:
+        if to is None and self._url.is_udp:
+            return
+        try:
             port.send(buf, to)
+        except OSError as exc:
+            if not self.running:  # closed by stop() under a sender's feet
+                raise LinkError(f"link {self.url} stopped") from exc
+            raise
 
     def _forward(self, buf: bytes) -> None:
         port = self._forward_port

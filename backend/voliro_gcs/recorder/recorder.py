@@ -327,7 +327,9 @@ class FlightRecorder:
         """Listener: record one received message (runs in the link's receive thread)."""
         tracker = self._tracker or self.tracker
         link = self._link
-        from_vehicle = link is None or msg.get_srcSystem() == link.target_system
+        # the pinned vehicle's (link.from_vehicle): a companion or a spoofer with its system
+        # id is recorded raw only
+        from_vehicle = link is None or link.from_vehicle(msg)
         mtype = msg.get_type()
         if from_vehicle and mtype == "HEARTBEAT" and self.auto_record:
             armed = tracker.armed

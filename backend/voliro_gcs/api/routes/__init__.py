@@ -8,6 +8,7 @@ from voliro_gcs.api.routes import (
     executor,
     flights,
     health,
+    link,
     params,
     recording,
     state,
@@ -18,6 +19,7 @@ from voliro_gcs.api.routes import (
 ROUTERS: tuple[APIRouter, ...] = (
     health.router,
     state.router,
+    link.router,
     commands.router,
     params.router,
     trajectories.router,
