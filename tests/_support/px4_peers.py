@@ -35,6 +35,7 @@ from voliro_core.mavlink.px4 import (
     MainMode,
     encode_custom_mode,
 )
+from voliro_core.mavlink.signing import enable_signing
 from voliro_gcs.link.dialect import DIALECT, make_mav
 
 mavlink: Any = DIALECT
@@ -84,12 +85,15 @@ class FakeVehicle:
         drop_log_chunks: frozenset[int] = frozenset(),
         log_chunk_period_s: float = 0.0,
         pwm_outputs: bool = False,
+        signing_key: bytes | None = None,
     ) -> None:
         self.gcs = ("127.0.0.1", gcs_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.005)
         self.mav = make_mav(self, system_id, 1)
+        if signing_key is not None:  # MAVLink 2 signing both ways, as a signed PX4
+            enable_signing(self.mav, signing_key)
         self.with_debug_arrays = with_debug_arrays
         self.with_esc = with_esc
         self.rate_hz = rate_hz

@@ -99,11 +99,12 @@ class Sim:
 
 
 @contextlib.contextmanager
-def sim_and_gcs(workdir: Path) -> Iterator[tuple[GcsServer, Sim]]:
+def sim_and_gcs(workdir: Path, **settings: Any) -> Iterator[tuple[GcsServer, Sim]]:
     """A ground station (in this process) linked to a new simulator; both stopped on exit.
-    RuntimeError with the simulator's stderr if it never connects."""
+    ``settings`` override the ground station's. RuntimeError with the simulator's stderr if
+    it never connects."""
     gcs_port = free_udp_port()
-    gcs = GcsServer(make_settings(workdir / "gcs", gcs_port)).start()
+    gcs = GcsServer(make_settings(workdir / "gcs", gcs_port, **settings)).start()
     sim = Sim(gcs_port, workdir / "sim-logs").start()
     try:
         try:
