@@ -2,7 +2,7 @@
 // message is a sentence a person can act on; trajectory validation issues are kept as data.
 
 import type {
-  AnalysisMaps, CommandResponse, ExecutorStatus, FlightReport, FlightSummary, Health, LogDownload,
+  AnalysisMaps, CommandResponse, ExecutorStatus, FlightReport, FlightSummary, Health, LinkComponents, LogDownload,
   OnboardLog, Param, TrajectoryIssue, TrajectoryPreview, TrajectorySummary, VehicleState,
 } from "./types";
 
@@ -178,6 +178,7 @@ export class ApiClient {
 
   health() { return this.request<Health>("GET", "/api/health", "Reading the ground-station status"); }
   state() { return this.request<VehicleState>("GET", "/api/state", "Reading the vehicle state"); }
+  linkComponents() { return this.request<LinkComponents>("GET", "/api/link/components", "Reading the components on the link"); }
 
   async checkToken(token: string): Promise<boolean> {
     let res: Response;

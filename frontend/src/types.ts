@@ -28,6 +28,8 @@ export type FlightReport = Schemas["FlightReport"];
 export type OnboardLog = Schemas["OnboardLog"];
 export type LogDownload = Schemas["LogDownloadStatus"];
 export type AnalysisMaps = Schemas["AnalysisMaps"];
+export type LinkComponents = Schemas["LinkComponents"];
+export type LinkComponent = Schemas["LinkComponent"];
 
 /** One problem of a rejected trajectory upload, as api.ts reads it from the 422 body's
  * `detail.issues` (that body has no schema in the OpenAPI document). */

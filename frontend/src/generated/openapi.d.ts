@@ -55,6 +55,23 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/link/components": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Link Components */
+        get: operations["link_components_api_link_components_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/commands/{name}": {
         parameters: {
             query?: never;
@@ -646,6 +663,75 @@ export interface components {
              */
             power_w: (number | null)[];
         };
+        /** LinkComponent */
+        LinkComponent: {
+            /** System Id */
+            system_id: number;
+            /** Component Id */
+            component_id: number;
+            /**
+             * Address
+             * @description source address, "host:port" (a device path on serial)
+             */
+            address: string;
+            /**
+             * Mav Type
+             * @description HEARTBEAT type ("DODECAROTOR", "ONBOARD_CONTROLLER", ...)
+             */
+            mav_type?: string | null;
+            /**
+             * Autopilot
+             * @description "PX4", "INVALID", ...
+             */
+            autopilot?: string | null;
+            /**
+             * Last Seen S
+             * @description seconds since its last message
+             */
+            last_seen_s: number;
+            /**
+             * Messages
+             * @description messages received from it
+             */
+            messages: number;
+            /**
+             * Pinned
+             * @description this is the vehicle the ground station listens to
+             */
+            pinned: boolean;
+        };
+        /** LinkComponents */
+        LinkComponents: {
+            /** Url */
+            url: string;
+            /**
+             * Vehicle System Id
+             * @description the configured vehicle system id; None = first autopilot
+             */
+            vehicle_system_id?: number | null;
+            /**
+             * Signing
+             * @description MAVLink 2 signing required
+             */
+            signing: boolean;
+            /**
+             * Refused Unsigned
+             * @description frames refused for having no signature
+             */
+            refused_unsigned: number;
+            /**
+             * Refused Bad Signature
+             * @description frames refused for a wrong signature
+             */
+            refused_bad_signature: number;
+            /**
+             * Forgotten
+             * @description components dropped from the bounded list
+             */
+            forgotten: number;
+            /** Components */
+            components: components["schemas"]["LinkComponent"][];
+        };
         /** LinkInfo */
         LinkInfo: {
             /**
@@ -1073,6 +1159,26 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["VehicleState"];
+                };
+            };
+        };
+    };
+    link_components_api_link_components_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["LinkComponents"];
                 };
             };
         };

@@ -10,6 +10,7 @@ import { SeriesRing } from "../ringbuffer";
 import { FrameThrottle, RateGate } from "../throttle";
 import type { Param, VehicleState } from "../types";
 import { checkParamInput } from "../params";
+import { linkComponentsCard } from "./linkpanel";
 
 const WINDOW_S = 30;
 const N_ARMS = 6;
@@ -250,6 +251,8 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
       h("thead", {}, h("tr", {}, h("th", {}, "name"), h("th", {}, "type"), h("th", {}, "value"), h("th", {}, "new value"), h("th", {}, "result"))),
       paramBody)));
 
+  const linkCard = linkComponentsCard(ctx);
+  disposers.push(linkCard.dispose);
   root.append(
     h("h1", { class: "sr-only" }, "Live"),
     h("div", { class: "live-grid" },
@@ -262,6 +265,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
       h("section", { class: "card", "aria-labelledby": "tilt-h" }, h("h2", { id: "tilt-h" }, "Tilt angles (commanded vs measured)"),
         h("ul", { class: "tilt-list" }, ...tiltNums.map((n, i) => h("li", {}, `arm ${i + 1}: `, n)))),
       h("section", { class: "card wide", "aria-label": "Tilt angle plots" }, h("div", { class: "tilts" }, ...tiltPlots.map((p) => p.el))),
-      paramSection));
+      paramSection,
+      linkCard.el));
   return () => disposers.forEach((d) => d());
 };
