@@ -166,6 +166,7 @@ def test_run_cli_lockstep_duration_exits_by_itself(tmp_path: Path) -> None:
         (["--home", "95", "0", "0"], "--home"),
         (["--config", "/nonexistent/vehicle.toml"], "vehicle.toml"),
         (["--gust-std", "-1"], "wind_gust_std_m_s"),
+        (["--signing-key", " "], "--signing-key: signing key is empty"),
     ],
 )
 def test_run_cli_bad_option_exits_2_naming_it(args: list[str], message: str) -> None:
