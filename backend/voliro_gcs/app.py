@@ -51,7 +51,7 @@ def _build_services(settings: Settings, token: str, model: VehicleModel) -> Serv
         settings.link,
         model,
         vehicle_system_id=settings.vehicle_system_id,
-        forward=settings.forward,
+        forward=settings.forward or (),
         signing_key=settings.signing_secret,
     )
     analysis = AnalysisWorker()

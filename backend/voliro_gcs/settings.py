@@ -50,9 +50,8 @@ class Settings(BaseSettings):
     vehicle_system_id: int | None = Field(
         None, ge=1, le=255, description="MAVLink system id of the vehicle; None = first autopilot"
     )
-    forward: list[str] = Field(
-        default_factory=list,
-        description="udpout://host:port outputs that get a copy of the vehicle's messages",
+    forward: list[str] | None = Field(
+        None, description="udpout://host:port outputs that get a copy of the vehicle's messages"
     )
     signing_key: SecretStr | None = Field(
         None,
@@ -81,10 +80,10 @@ class Settings(BaseSettings):
 
     @field_validator("forward")
     @classmethod
-    def _forwards_are_udpout(cls, value: list[str]) -> list[str]:
+    def _forwards_are_udpout(cls, value: list[str] | None) -> list[str] | None:
         from voliro_gcs.link import forward_address
 
-        for url in value:
+        for url in value or ():
             forward_address(url)  # ValueError naming the output
         return value
 

@@ -17,7 +17,8 @@ from collections.abc import Callable
 from typing import Any
 
 import pytest
-from test_api_support import free_udp_port
+from _support.ports import free_tcp_port, free_udp_port
+from _support.waiting import wait_for_async
 from voliro_core.model import VehicleModel
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.link.dialect import make_mav
@@ -130,6 +131,34 @@ async def test_link_tcp_client_to_a_vehicle_server() -> None:
         streamer.stop()
         conn.close()
         server.close()
+    assert "HEARTBEAT" in _received_types(bytes(streamer.received))
+
+
+async def test_link_tcp_server_takes_a_vehicle_that_connects() -> None:
+    port = free_tcp_port()
+    link = MavlinkLink(f"tcpin://127.0.0.1:{port}", MODEL)
+    await link.start()
+    vehicle = socket.create_connection(("127.0.0.1", port), 5.0)
+    vehicle.setblocking(False)
+
+    def read() -> bytes:
+        try:
+            return vehicle.recv(65536)
+        except BlockingIOError:
+            return b""
+
+    streamer = _Streamer(vehicle.sendall, read).start()
+    try:
+        await link.wait_connected(10.0)
+        await wait_for_async(
+            lambda: link.state.snapshot().position_m is not None, 5.0, "the vehicle's position"
+        )
+        await _check(link)
+        await asyncio.sleep(1.2)  # the link's own heartbeat (1 Hz) and stream requests come back
+    finally:
+        await link.stop()
+        streamer.stop()
+        vehicle.close()
     assert "HEARTBEAT" in _received_types(bytes(streamer.received))
 
 

@@ -8,7 +8,8 @@ pymavlink's ``udpin`` does. Byte streams (TCP, serial) have one peer; their sour
 is that peer (``host, port``, or the device path with port 0) and ``to`` is ignored.
 
 URLs (``parse_link_url``): ``udpin://host:port`` and ``udp://host:port`` listen (as MAVSDK),
-``udpout://host:port`` sends first, ``tcp://host:port`` connects, ``serial:///dev/ttyX:baud``
+``udpout://host:port`` sends first, ``tcp://host:port`` connects, ``tcpin://host:port``
+listens for one TCP connection at a time, ``serial:///dev/ttyX:baud``
 or a bare ``/dev/ttyX[:baud]`` opens a serial device (pyserial, a pymavlink dependency).
 """
 
@@ -24,7 +25,7 @@ from typing import Any, Literal, Protocol
 log = logging.getLogger(__name__)
 
 Address = tuple[str, int]
-Scheme = Literal["udpin", "udpout", "tcp", "serial"]
+Scheme = Literal["udpin", "udpout", "tcp", "tcpin", "serial"]
 DEFAULT_BAUD = 57600
 # Datagrams (or stream reads) per receive() call: a flood cannot keep the thread in one call.
 MAX_READS = 256
@@ -65,7 +66,7 @@ def parse_link_url(url: str) -> LinkUrl:
             raise ValueError(f"link {url!r}: no serial device path")
         return LinkUrl("serial", device=path, baud=baud)
     scheme, sep, rest = url.partition(":")
-    if not sep or scheme not in ("udpin", "udpout", "udp", "tcp"):
+    if not sep or scheme not in ("udpin", "udpout", "udp", "tcp", "tcpin"):
         raise ValueError(f"link {url!r} is not a MAVLink URL such as {URL_EXAMPLES}")
     host, _, port_text = rest.removeprefix("//").rpartition(":")
     if not port_text.isdigit() or not 0 <= int(port_text) <= 65535:
@@ -136,13 +137,22 @@ class UdpPort:
 class TcpClientPort:
     """A TCP connection to ``remote``, reconnected (at most once a second) when it drops."""
 
-    def __init__(self, remote: Address) -> None:
+    def __init__(self, remote: Address, *, connect: bool = True) -> None:
         self.remote = remote
         self.sock: socket.socket | None = None
+        self._reconnect = connect
         self._next_try_s = 0.0
-        self._connect()
-        if self.sock is None:
-            raise OSError(f"cannot connect to TCP {remote[0]}:{remote[1]}")
+        if connect:
+            self._connect()
+            if self.sock is None:
+                raise OSError(f"cannot connect to TCP {remote[0]}:{remote[1]}")
+
+    @classmethod
+    def connected(cls, sock: socket.socket, remote: Address) -> TcpClientPort:
+        """An accepted connection (never reconnected: the peer connects again)."""
+        port = cls(remote, connect=False)
+        port.sock = sock
+        return port
 
     def _connect(self) -> None:
         self._next_try_s = time.monotonic() + TCP_RETRY_PERIOD_S
@@ -161,7 +171,7 @@ class TcpClientPort:
             self.sock = None
 
     def fileno(self) -> int | None:
-        if self.sock is None and time.monotonic() >= self._next_try_s:
+        if self.sock is None and self._reconnect and time.monotonic() >= self._next_try_s:
             self._connect()
         return self.sock.fileno() if self.sock is not None else None
 
@@ -195,6 +205,52 @@ class TcpClientPort:
 
     def close(self) -> None:
         self._drop()
+
+
+class TcpServerPort:
+    """Listens on ``bind`` and talks to one accepted connection at a time (the newest)."""
+
+    def __init__(self, bind: Address) -> None:
+        server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            server.bind(bind)
+            server.listen(1)
+        except OSError as exc:
+            server.close()
+            where = f"{bind[0]}:{bind[1]}"
+            raise OSError(exc.errno, f"cannot listen on TCP {where}: {exc.strerror}") from exc
+        server.setblocking(False)
+        self.server = server
+        self.peer: TcpClientPort | None = None
+
+    def fileno(self) -> int | None:
+        if self.peer is not None and self.peer.sock is None:
+            self.peer = None  # the connection dropped: wait for the next
+        if self.peer is not None and self.peer.sock is not None:
+            return self.peer.sock.fileno()
+        return self.server.fileno()
+
+    def receive(self) -> list[tuple[bytes, Address]]:
+        if self.peer is None:
+            try:
+                sock, addr = self.server.accept()
+            except BlockingIOError:
+                return []
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            sock.setblocking(False)
+            self.peer = TcpClientPort.connected(sock, (str(addr[0]), int(addr[1])))
+            return []
+        return self.peer.receive()
+
+    def send(self, data: bytes, to: Address | None) -> None:
+        if self.peer is not None:
+            self.peer.send(data, to)
+
+    def close(self) -> None:
+        if self.peer is not None:
+            self.peer.close()
+        self.server.close()
 
 
 class SerialPort:
@@ -236,4 +292,6 @@ def open_port(url: LinkUrl, *, udp_rcvbuf_bytes: int) -> Port:
         return UdpPort(("0.0.0.0", 0), udp_rcvbuf_bytes)
     if url.scheme == "tcp":
         return TcpClientPort((url.host, url.port))
+    if url.scheme == "tcpin":
+        return TcpServerPort((url.host, url.port))
     return SerialPort(url.device, url.baud)

@@ -409,7 +409,7 @@ class MavlinkTransport:
         one peer of a byte stream."""
         if self._url.scheme == "udpin":
             return self.vehicle_address
-        return self._url.host, self._url.port
+        return self._url.host, self._url.port  # udpout's remote; byte streams ignore it
 
     def _write(self, buf: bytes) -> None:
         port = self._port
