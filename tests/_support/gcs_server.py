@@ -80,6 +80,16 @@ class GcsServer:
     def client(self) -> httpx.Client:
         return httpx.Client(base_url=self.url, timeout=60.0)
 
+    def wait_vehicle(self, peer: Any, timeout_s: float = 10.0) -> None:
+        """Until the link is connected to ``peer`` (a FakeVehicle): a new peer on another port
+        becomes the vehicle only after the previous one's link is lost (Security model)."""
+        link = self.services.link
+        wait_for(
+            lambda: link.link_state == "connected" and link.vehicle_address == peer.address,
+            timeout_s,
+            f"the link pinned to the vehicle at {peer.address}",
+        )
+
     def wait_link(self, state: str, timeout_s: float = 10.0) -> None:
         """Until /api/health reports the link ``state``; a TimeoutError if not."""
         with self.client() as c:

@@ -137,6 +137,12 @@ class FakeVehicle:
         self.esc_voltage = 24.0
         self.esc_current = 1.5
 
+    @property
+    def address(self) -> tuple[str, int]:
+        """The peer's source address, as the ground station sees it."""
+        host, port = self.sock.getsockname()[:2]
+        return str(host), int(port)
+
     # the pymavlink encoder writes through this
     def write(self, buf: bytes) -> None:
         self.sock.sendto(buf, self.gcs)
@@ -327,6 +333,12 @@ class PacedPoseVehicle:
         self.t0_ns = time.monotonic_ns() // 1_000_000 * 1_000_000
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The peer's source address, as the ground station sees it."""
+        host, port = self.sock.getsockname()[:2]
+        return str(host), int(port)
 
     # the pymavlink encoder writes through this
     def write(self, buf: bytes) -> None:

@@ -52,7 +52,7 @@ def client(gcs: GcsServer) -> Iterator[httpx.Client]:
 @pytest.fixture
 def vehicle(vehicle_factory: Callable[..., Any], gcs: GcsServer) -> Any:
     peer = vehicle_factory()
-    gcs.wait_link("connected")
+    gcs.wait_vehicle(peer)
     return peer
 
 
@@ -381,7 +381,7 @@ def test_api_vehicle_log_download_reports_progress_while_it_runs(
 ) -> None:
     size = 90 * 120  # 120 LOG_DATA chunks, paced at 5 ms: about 0.6 s of transfer
     peer = vehicle_factory(log_sizes=(size,), log_chunk_period_s=0.005)
-    gcs.wait_link("connected")
+    gcs.wait_vehicle(peer)
     assert client.post("/api/vehicle/logs/0/download", headers=AUTH).status_code == 200
     seen: list[int] = []
     deadline = time.monotonic() + 20.0

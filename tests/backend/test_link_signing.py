@@ -57,10 +57,11 @@ class RawSender:
         out: list[str] = []
         while True:
             try:
-                data = self.sock.recv(65535)
+                data, source = self.sock.recvfrom(65535)
             except BlockingIOError:
                 return out
-            out += [m.get_type() for m in parser.parse_buffer(data) or []]
+            if source == self.to:  # not another process's traffic to a reused port
+                out += [m.get_type() for m in parser.parse_buffer(data) or []]
 
     def close(self) -> None:
         self.sock.close()

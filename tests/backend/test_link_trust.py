@@ -68,12 +68,16 @@ class Peer:
         self.send(hb)
 
     def received(self) -> list[bytes]:
+        """Datagrams from the ground station's port (others' traffic to a port this socket
+        happens to reuse is not ours)."""
         out: list[bytes] = []
         while True:
             try:
-                out.append(self.sock.recv(65535))
+                data, source = self.sock.recvfrom(65535)
             except BlockingIOError:
                 return out
+            if source == self.gcs:
+                out.append(data)
 
     def close(self) -> None:
         self.sock.close()
@@ -153,14 +157,15 @@ async def test_link_spoofed_heartbeat_from_another_port_is_listed_not_applied(
     for _ in range(20):
         spoof_armed_offboard(spoofer)
     await wait_for_async(
-        lambda: seen.count((1, 1, False)) == 20, 5.0, "the spoofer's heartbeats at the listener"
+        lambda: seen.count((1, 1, False)) == 20 and (1, 1, True) in seen,
+        5.0,
+        "the spoofer's heartbeats and the vehicle's messages at the listener",
     )
     assert not link.state.armed and link.state.mode == "HOLD"
     listed = components(link)
     assert listed[(1, 1, spoofer.address)][1] is False  # listed, not the vehicle
     assert sum(pinned for _, pinned in listed.values()) == 1
     # the recorder's listeners still get its raw traffic, marked as not the vehicle's
-    assert (1, 1, True) in seen
 
 
 async def test_link_spoofed_command_ack_does_not_accept_a_refused_arm(

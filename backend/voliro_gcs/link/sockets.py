@@ -78,6 +78,14 @@ def parse_link_url(url: str) -> LinkUrl:
     return LinkUrl(kind, host=host or "0.0.0.0", port=port)
 
 
+def resolve(host: str, port: int) -> Address:
+    """``(IPv4 address, port)`` of a host name or address (OSError naming it if unknown)."""
+    try:
+        return socket.gethostbyname(host), port
+    except OSError as exc:
+        raise OSError(f"cannot resolve MAVLink host {host!r}: {exc}") from exc
+
+
 class Port(Protocol):
     """What the transport needs of a byte transport."""
 

@@ -52,7 +52,15 @@ from voliro_gcs.link.components import (
 from voliro_gcs.link.decoder import FrameDecoder
 from voliro_gcs.link.dialect import DIALECT, make_mav
 from voliro_gcs.link.errors import LinkError, LinkTimeoutError
-from voliro_gcs.link.sockets import Address, LinkUrl, Port, UdpPort, open_port, parse_link_url
+from voliro_gcs.link.sockets import (
+    Address,
+    LinkUrl,
+    Port,
+    UdpPort,
+    open_port,
+    parse_link_url,
+    resolve,
+)
 from voliro_gcs.state.models import LinkStateName
 from voliro_gcs.state.tracker import VehicleStateTracker
 
@@ -146,6 +154,8 @@ class MavlinkTransport:
         # Our monotonic clock when the transport was made: setpoints are stamped from it.
         self.start_monotonic_s = time.monotonic()
         self._port: Port | None = None
+        self._remote: Address | None = None
+        self._forward_to: tuple[Address, ...] = ()
         self._forward_port: UdpPort | None = None
         self._vehicle: ComponentKey | None = None
         self._mav: Any = make_mav(None, source_system, source_component)
@@ -194,6 +204,9 @@ class MavlinkTransport:
         self._thread.start()
 
     def _open(self) -> Port:
+        # Names resolved once (a lookup per send would stall the setpoint stream on DNS).
+        self._remote = resolve(self._url.host, self._url.port) if self._url.port else None
+        self._forward_to = tuple(resolve(*a) for a in self.forward)
         port = open_port(self._url, udp_rcvbuf_bytes=self.udp_rcvbuf_bytes)
         if self.forward:
             self._forward_port = UdpPort(("0.0.0.0", 0), 256 * 1024)
@@ -409,7 +422,7 @@ class MavlinkTransport:
         one peer of a byte stream."""
         if self._url.scheme == "udpin":
             return self.vehicle_address
-        return self._url.host, self._url.port  # udpout's remote; byte streams ignore it
+        return self._remote  # udpout's remote; byte streams ignore it
 
     def _write(self, buf: bytes) -> None:
         port = self._port
@@ -428,7 +441,7 @@ class MavlinkTransport:
     def _forward(self, buf: bytes) -> None:
         port = self._forward_port
         if port is not None:
-            for address in self.forward:
+            for address in self._forward_to:
                 port.send(buf, address)
 
     def send(self, msg: Any) -> None:
