@@ -45,6 +45,17 @@ FLOODER = textwrap.dedent(
     import socket, sys, time
     from voliro_core.mavlink.dialect import voliro as mavlink
     port, n, duration = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+
+    def drain(s):
+        # datagrams from the ground station's port only (not other traffic to a reused port)
+        n = 0
+        try:
+            while True:
+                _data, src = s.recvfrom(65535)
+                n += src == ("127.0.0.1", port)
+        except BlockingIOError:
+            return n
+
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     socks = []
     for _ in range(n):
@@ -63,19 +74,10 @@ FLOODER = textwrap.dedent(
         k += 1
         if k % n == 0:
             for s in socks:
-                try:
-                    while s.recv(65535):
-                        replies += 1
-                except BlockingIOError:
-                    pass
+                replies += drain(s)
         time.sleep(max(0.0, t0 + k / n - time.monotonic()))  # each socket once a second
     time.sleep(1.0)
-    for s in socks:
-        try:
-            while s.recv(65535):
-                replies += 1
-        except BlockingIOError:
-            pass
+    replies += sum(drain(s) for s in socks)
     print(sent, replies, flush=True)
     """
 )
