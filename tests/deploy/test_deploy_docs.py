@@ -7,6 +7,7 @@ documented command that stops working fails here.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -202,6 +203,10 @@ def test_docs_voliro_variables_exist() -> None:
     settings = pytest.importorskip("voliro_gcs.settings")
     known = {settings.ENV_PREFIX + n.upper() for n in settings.Settings.model_fields}
     known |= {settings.CONFIG_ENV} | interpolation_variables(load_compose())
+    with contextlib.suppress(ImportError):  # the simulator's own, where it is installed
+        from voliro_sim.commands.run import SIGNING_KEY_ENV
+
+        known.add(SIGNING_KEY_ENV)
     for doc in (*OUR_DOCS, REPO / "config" / "voliro.example.toml"):
         text = doc.read_text(encoding="utf-8")
         used = {n for n in re.findall(r"\bVOLIRO_[A-Z0-9_]+\b", text) if not n.endswith("_")}
