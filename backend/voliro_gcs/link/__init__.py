@@ -17,8 +17,8 @@ from voliro_gcs.link.link import MavlinkLink
 from voliro_gcs.link.logs import LogDownload, LogEntry, Logs
 from voliro_gcs.link.parameters import Parameters, ParamValue
 from voliro_gcs.link.setpoints import Setpoints
-from voliro_gcs.link.sockets import LinkUrl, parse_link_url
-from voliro_gcs.link.transport import MavlinkTransport, forward_address, mavutil_device
+from voliro_gcs.link.sockets import LinkUrl, forward_address, mavutil_device, parse_link_url
+from voliro_gcs.link.transport import MavlinkTransport
 
 __all__ = [
     "CommandAck",

@@ -78,6 +78,23 @@ def parse_link_url(url: str) -> LinkUrl:
     return LinkUrl(kind, host=host or "0.0.0.0", port=port)
 
 
+def mavutil_device(url: str) -> tuple[str, int]:
+    """pymavlink's (MAVProxy's) device string and baud rate for a MAVLink URL of ours
+    (``parse_link_url``), for the tools that take that form."""
+    u = parse_link_url(url)
+    if u.scheme == "serial":
+        return u.device, u.baud
+    return f"{u.scheme}:{u.host}:{u.port}", u.baud
+
+
+def forward_address(url: str) -> Address:
+    """The address of a ``forward`` output, ``udpout://host:port``; ValueError otherwise."""
+    u = parse_link_url(url)
+    if u.scheme != "udpout":
+        raise ValueError(f"forward {url!r}: only udpout://host:port outputs are supported")
+    return u.host, u.port
+
+
 def resolve(host: str, port: int) -> Address:
     """``(IPv4 address, port)`` of a host name or address (OSError naming it if unknown)."""
     try:

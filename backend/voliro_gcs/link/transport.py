@@ -57,6 +57,7 @@ from voliro_gcs.link.sockets import (
     LinkUrl,
     Port,
     UdpPort,
+    forward_address,
     open_port,
     parse_link_url,
     resolve,
@@ -83,23 +84,6 @@ class Subscription:
     predicate: Callable[[Any], bool]
     loop: asyncio.AbstractEventLoop
     queue: asyncio.Queue[Any]
-
-
-def mavutil_device(url: str) -> tuple[str, int]:
-    """pymavlink's (MAVProxy's) device string and baud rate for a MAVLink URL of ours
-    (``parse_link_url``), for the tools that take that form."""
-    u = parse_link_url(url)
-    if u.scheme == "serial":
-        return u.device, u.baud
-    return f"{u.scheme}:{u.host}:{u.port}", u.baud
-
-
-def forward_address(url: str) -> Address:
-    """The address of a ``forward`` output, ``udpout://host:port``; ValueError otherwise."""
-    u = parse_link_url(url)
-    if u.scheme != "udpout":
-        raise ValueError(f"forward {url!r}: only udpout://host:port outputs are supported")
-    return u.host, u.port
 
 
 class MavlinkTransport:
@@ -155,6 +139,7 @@ class MavlinkTransport:
         self.start_monotonic_s = time.monotonic()
         self._port: Port | None = None
         self._remote: Address | None = None
+        self._next_resolve_s = 0.0
         self._forward_to: tuple[Address, ...] = ()
         self._forward_port: UdpPort | None = None
         self._vehicle: ComponentKey | None = None
@@ -205,7 +190,7 @@ class MavlinkTransport:
 
     def _open(self) -> Port:
         # Names resolved once (a lookup per send would stall the setpoint stream on DNS).
-        self._remote = resolve(self._url.host, self._url.port) if self._url.port else None
+        self._resolve_remote()
         self._forward_to = tuple(resolve(*a) for a in self.forward)
         port = open_port(self._url, udp_rcvbuf_bytes=self.udp_rcvbuf_bytes)
         if self.forward:
@@ -422,7 +407,20 @@ class MavlinkTransport:
         one peer of a byte stream."""
         if self._url.scheme == "udpin":
             return self.vehicle_address
+        if self._remote is None and time.monotonic() >= self._next_resolve_s:
+            self._resolve_remote()
         return self._remote  # udpout's remote; byte streams ignore it
+
+    def _resolve_remote(self) -> None:
+        """udpout's remote address; a name not known yet (a container starting) is tried
+        again at most once a second, from the sender's thread."""
+        if self._url.scheme != "udpout":
+            return
+        self._next_resolve_s = time.monotonic() + 1.0
+        try:
+            self._remote = resolve(self._url.host, self._url.port)
+        except OSError as exc:
+            log.warning("link %s: %s; trying again", self.url, exc)
 
     def _write(self, buf: bytes) -> None:
         port = self._port
