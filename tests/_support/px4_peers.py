@@ -35,6 +35,7 @@ from voliro_core.mavlink.px4 import (
     MainMode,
     encode_custom_mode,
 )
+from voliro_core.mavlink.signing import enable_signing
 from voliro_gcs.link.dialect import DIALECT, make_mav
 
 mavlink: Any = DIALECT
@@ -84,12 +85,15 @@ class FakeVehicle:
         drop_log_chunks: frozenset[int] = frozenset(),
         log_chunk_period_s: float = 0.0,
         pwm_outputs: bool = False,
+        signing_key: bytes | None = None,
     ) -> None:
         self.gcs = ("127.0.0.1", gcs_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.005)
         self.mav = make_mav(self, system_id, 1)
+        if signing_key is not None:  # MAVLink 2 signing both ways, as a signed PX4
+            enable_signing(self.mav, signing_key)
         self.with_debug_arrays = with_debug_arrays
         self.with_esc = with_esc
         self.rate_hz = rate_hz
@@ -132,6 +136,12 @@ class FakeVehicle:
         self.rpm = [5000 + 10 * j for j in range(12)]
         self.esc_voltage = 24.0
         self.esc_current = 1.5
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The peer's source address, as the ground station sees it."""
+        host, port = self.sock.getsockname()[:2]
+        return str(host), int(port)
 
     # the pymavlink encoder writes through this
     def write(self, buf: bytes) -> None:
@@ -323,6 +333,12 @@ class PacedPoseVehicle:
         self.t0_ns = time.monotonic_ns() // 1_000_000 * 1_000_000
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The peer's source address, as the ground station sees it."""
+        host, port = self.sock.getsockname()[:2]
+        return str(host), int(port)
 
     # the pymavlink encoder writes through this
     def write(self, buf: bytes) -> None:

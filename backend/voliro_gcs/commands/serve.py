@@ -31,6 +31,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--allowed-origins", nargs="+", metavar="ORIGIN",
         help="extra browser origins (scheme://host:port) allowed to open the 3D view",
     )  # fmt: skip
+    parser.add_argument(
+        "--vehicle-system-id", type=int, help="accept only this MAVLink system as the vehicle"
+    )
+    parser.add_argument(
+        "--forward",
+        action="append",
+        metavar="udpout://HOST:PORT",
+        help="copy the vehicle's messages to this output (QGroundControl); repeatable",
+    )
     parser.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
 
 
@@ -56,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
             frontend_dir=args.frontend_dir,
             allowed_hosts=args.allowed_hosts,
             allowed_origins=args.allowed_origins,
+            vehicle_system_id=args.vehicle_system_id,
+            forward=args.forward,
         )
     except (ConfigFileError, ValidationError) as exc:
         print(f"voliro-gcs serve: bad settings: {exc}", file=sys.stderr)
