@@ -166,6 +166,8 @@ class Settings(BaseSettings):
         if self.host not in ("0.0.0.0", "::", "") and self.host not in names:
             names.append(self.host)
         return names + [h for h in self.allowed_hosts or () if h not in names]
+
+    @property
     def signing_secret(self) -> bytes | None:
         """The 32-byte MAVLink signing secret, None without signing."""
         from voliro_core.mavlink.signing import parse_signing_key
