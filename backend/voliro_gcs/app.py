@@ -47,9 +47,15 @@ GIL_SWITCH_INTERVAL_S = 0.001
 def _build_services(settings: Settings, token: str, model: VehicleModel) -> Services:
     # opens the database; paths inside the data directory are stored relative to it
     catalog = FlightCatalog(settings.resolved_database_url, root=settings.data_dir)
-    link = MavlinkLink(settings.link, model)
+    link = MavlinkLink(settings.link, model, lost_after_s=settings.link_lost_after_s)
     analysis = AnalysisWorker()
-    recorder = FlightRecorder(settings.flights_dir, catalog, model, report=analysis.compute_report)
+    recorder = FlightRecorder(
+        settings.flights_dir,
+        catalog,
+        model,
+        report=analysis.compute_report,
+        end_after_lost_s=settings.recording_end_after_lost_s,
+    )
     store = TrajectoryStore(settings.trajectories_dir, model)
     return Services(
         settings=settings,

@@ -47,6 +47,12 @@ class Settings(BaseSettings):
     max_upload_bytes: int = Field(5 * MB, gt=0, description="largest accepted upload")
     frontend_dir: Path | None = Field(None, description="built browser app; default frontend/dist")
     viser_enabled: bool = Field(True, description="start the viser 3D view")
+    link_lost_after_s: float = Field(
+        1.5, gt=0, description="silence after which the link reads 'lost', s"
+    )
+    recording_end_after_lost_s: float = Field(
+        30.0, gt=0, description="an armed recording ends when the link stays lost this long, s"
+    )
 
     @field_validator("token")
     @classmethod

@@ -258,7 +258,9 @@ def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any, synthetic_
     data = json.loads(
         compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL).model_dump_json()
     )
-    assert set(data) == {"flight_id", "duration_s", "metrics", "series", "hover_points"}
+    assert set(data) == {
+        "flight_id", "duration_s", "metrics", "series", "hover_points", "link_gaps", "end_reason"
+    }  # fmt: skip
     assert set(data["metrics"]) == {
         "pos_err_rms_m", "pos_err_max_m", "att_err_rms_deg", "att_err_max_deg", "energy_j",
         "eta_p_mean", "eta_f_mean", "time_near_singularity_s", "time_near_rank_loss_s",

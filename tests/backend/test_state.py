@@ -223,7 +223,7 @@ def test_state_json_matches_api_shape() -> None:
     assert set(data["wrench"]) == {"desired_b", "achieved_b"}
     assert set(data["efficiency"]) == {"eta_p", "eta_f"}
     assert set(data["tracking"]) == {"pos_err_m", "att_err_deg"}
-    assert set(data["recording"]) == {"active", "flight_id"}
+    assert set(data["recording"]) == {"active", "flight_id", "state", "error", "path"}
     assert set(data["executor"]) == {
         "state",
         "trajectory_id",

@@ -78,7 +78,7 @@ def default_text(name: str) -> str | None:
         return None
     if isinstance(default, bool):
         return "true" if default else "false"
-    if isinstance(default, int):
+    if isinstance(default, int | float):
         return str(default)
     return f'"{default}"'
 

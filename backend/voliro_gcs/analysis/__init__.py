@@ -8,6 +8,7 @@ pydantic models.
 from voliro_gcs.analysis.models import (
     FlightReport,
     HoverPoints,
+    LinkGap,
     ReportError,
     ReportMetrics,
     ReportSeries,
@@ -17,6 +18,7 @@ from voliro_gcs.analysis.report import compute_report
 __all__ = [
     "FlightReport",
     "HoverPoints",
+    "LinkGap",
     "ReportError",
     "ReportMetrics",
     "ReportSeries",

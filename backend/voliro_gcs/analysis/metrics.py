@@ -19,7 +19,7 @@ from voliro_core.model import VehicleModel
 from voliro_core.so3 import quat_angle_rad_array
 
 from voliro_gcs.analysis.streams import Streams
-from voliro_gcs.analysis.timeline import BoolArray, FloatArray, hold, interp
+from voliro_gcs.analysis.timeline import BoolArray, FloatArray, Gaps, hold, interp
 
 # Efficiency counts only while the rotors carry at least this fraction of the weight (the
 # live state's rule too): drops touchdown and spin-down, where the landed flag lags and
@@ -44,13 +44,17 @@ def rms_max(values: FloatArray) -> tuple[float | None, float | None]:
     return float(np.sqrt(np.mean(v * v))), float(v.max())
 
 
-def trapz(t: FloatArray, y: FloatArray) -> float | None:
-    """Trapezoid integral over the finite samples, None with fewer than two."""
+def trapz(t: FloatArray, y: FloatArray, gaps: Gaps = ()) -> float | None:
+    """Trapezoid integral over the finite samples, None with fewer than two; a segment across
+    one of the ``gaps`` (a link gap) is not integrated (the value there is unknown)."""
     ok = np.isfinite(y)
     if ok.sum() < 2:
         return None
     tt, yy = t[ok], y[ok]
-    return float(np.sum(0.5 * (yy[1:] + yy[:-1]) * np.diff(tt)))
+    segment = 0.5 * (yy[1:] + yy[:-1]) * np.diff(tt)
+    for start, end in gaps:
+        segment[(tt[:-1] < end) & (tt[1:] > start)] = 0.0
+    return float(np.sum(segment))
 
 
 def att_err_deg(q: FloatArray, q_sp: FloatArray) -> FloatArray:
@@ -82,11 +86,11 @@ class Tracking:
 def tracking(s: Streams) -> Tracking:
     """Each measured part against the setpoint interpolated at its own vehicle time, scored
     while the executor runs (else while airborne)."""
-    pos = s.position
+    pos, gaps = s.position, s.gaps
     tp, tp_veh, p = pos.t_log, pos.t_veh, pos.values
-    q = interp(s.attitude, tp_veh, quaternion=True)
-    sp_p_at = interp(s.sp_position, tp_veh)
-    sp_q_at = interp(s.sp_attitude, tp_veh, quaternion=True)
+    q = interp(s.attitude, tp_veh, quaternion=True, gaps=gaps)
+    sp_p_at = interp(s.sp_position, tp_veh, gaps=gaps)
+    sp_q_at = interp(s.sp_attitude, tp_veh, quaternion=True, gaps=gaps)
     pos_err = np.linalg.norm(p - sp_p_at, axis=1) if len(tp) else np.zeros(0)
     # The metric: the true attitude when the recording has it (a simulation; what
     # `voliro-sim fly` scores), else the estimate; the plots stay on the estimate's timeline.
@@ -94,7 +98,9 @@ def tracking(s: Streams) -> Tracking:
     attitude_source: Literal["ground_truth", "estimate"] = "estimate"
     if len(s.attitude_truth):
         att_s, attitude_source = s.attitude_truth, "ground_truth"
-    att_err_s = att_err_deg(att_s.values, interp(s.sp_attitude, att_s.t_veh, quaternion=True))
+    att_err_s = att_err_deg(
+        att_s.values, interp(s.sp_attitude, att_s.t_veh, quaternion=True, gaps=gaps)
+    )
     airborne_p = s.airborne(tp)
     window = s.executing(tp)
     window_att = s.executing(att_s.t_log)
@@ -192,14 +198,16 @@ def efficiency(s: Streams, model: VehicleModel) -> Efficiency:
 
 
 def energy_j(s: Streams) -> float | None:
-    """Integral of battery V * I; else the battery's energy counter; else the rotors' V * I."""
-    energy = trapz(s.t_battery, s.battery_voltage_v * s.battery_current_a)
+    """Integral of battery V * I; else the battery's energy counter; else the rotors' V * I
+    (the integrals skip link gaps; the vehicle's own counter spans them)."""
+    energy = trapz(s.t_battery, s.battery_voltage_v * s.battery_current_a, s.gaps)
     if energy is None:
         used = s.battery_energy_used_j[np.isfinite(s.battery_energy_used_j)]
         energy = float(used[-1] - used[0]) if used.size >= 2 else None
     if energy is None and len(s.t_rotors):
         p = s.rotor_power_w
-        energy = trapz(s.t_rotors, np.where(np.isfinite(p).all(axis=1), p.sum(axis=1), np.nan))
+        power = np.where(np.isfinite(p).all(axis=1), p.sum(axis=1), np.nan)
+        energy = trapz(s.t_rotors, power, s.gaps)
     return energy
 
 

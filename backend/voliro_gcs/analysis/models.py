@@ -51,9 +51,23 @@ class HoverPoints(BaseModel):
     power_w: list[float | None] = []
 
 
+class LinkGap(BaseModel):
+    """A link gap of the recording (/gcs/link): from the vehicle's last message before the
+    loss, for ``duration_s``; ``until_end``: the recording ended before the link was back."""
+
+    start_s: float  # from the recording's first message
+    duration_s: float
+    until_end: bool = False
+
+
 class FlightReport(BaseModel):
     flight_id: str
     duration_s: float
     metrics: ReportMetrics
     series: ReportSeries
     hover_points: HoverPoints
+    # Link gaps: no metric is interpolated across one (docs/api.md FlightReport).
+    link_gaps: list[LinkGap] = []
+    # Why the recording ended (metadata flight_end: disarm, manual, link lost, write error,
+    # shutdown); None for recordings without it (older, or recovered after a crash).
+    end_reason: str | None = None

@@ -30,6 +30,8 @@
 - Hover points for the efficiency map: samples at rest (|v| < HOVER_SPEED_M_S, |omega| <
   HOVER_RATE_RAD_S), force direction R^T e_z in the body frame, with eta_P, eta_f and power.
 - Series for plots, downsampled to at most ``MAX_SERIES_POINTS`` on the pose timeline.
+- Link gaps (``/gcs/link``): listed with start and duration; no pairing interpolates across
+  one and no energy integral spans one. ``end_reason``: the metadata ``flight_end``.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from voliro_gcs.analysis.metrics import Efficiency, Tracking
 from voliro_gcs.analysis.models import (
     FlightReport,
     HoverPoints,
+    LinkGap,
     ReportMetrics,
     ReportSeries,
 )
@@ -93,6 +96,11 @@ def compute_report(
         ),
         series=_series(s, track, eff),
         hover_points=_hover_points(s, track, eff),
+        link_gaps=[
+            LinkGap(start_s=a, duration_s=b - a, until_end=until_end)
+            for a, b, until_end in s.link_gaps
+        ],
+        end_reason=s.end_reason,
     )
 
 

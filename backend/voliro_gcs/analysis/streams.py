@@ -39,6 +39,7 @@ _TOPICS = (
     schemas.TOPIC_WRENCH,
     schemas.TOPIC_MODE,
     schemas.TOPIC_EXECUTOR,
+    schemas.TOPIC_LINK,
 )
 
 
@@ -94,6 +95,13 @@ class Streams:
     wrench_desired_b: FloatArray  # (N, 6)
     flying: Flags | None  # armed and not landed; None without /vehicle/mode
     running: Flags | None  # the executor reports "running"; None without /executor/status
+    link_gaps: list[tuple[float, float, bool]]  # /gcs/link: (start, end, until the end) s
+    end_reason: str | None  # metadata flight_end
+
+    @property
+    def gaps(self) -> list[tuple[float, float]]:
+        """The link gaps as (start, end) log-time intervals."""
+        return [(a, b) for a, b, _ in self.link_gaps]
 
     def airborne(self, t_query: FloatArray) -> BoolArray:
         """Armed and not landed at each time (always, without mode records)."""
@@ -110,7 +118,7 @@ def read_streams(path: Path, progress: Callable[[float], None] | None = None) ->
     """The report's topics of the recording at ``path``; ``progress(fraction)`` while reading.
 
     Raises ReportError naming the problem for a missing, truncated or foreign file."""
-    topics, t0, t_end, flight_id = _read(path, progress)
+    topics, t0, t_end, flight_id, end_reason = _read(path, progress)
     pos, att = _pose_samples(topics[schemas.TOPIC_POSE], t0)
     _, truth = _pose_samples(topics[schemas.TOPIC_POSE_TRUTH], t0)
     sp_pos, sp_att = _pose_samples(topics[schemas.TOPIC_SETPOINT], t0)
@@ -150,12 +158,35 @@ def read_streams(path: Path, progress: Callable[[float], None] | None = None) ->
             topics[schemas.TOPIC_MODE], t0, lambda r: r["armed"] and r.get("landed") is not True
         ),
         running=_flags(topics[schemas.TOPIC_EXECUTOR], t0, lambda r: r["state"] == "running"),
+        link_gaps=_link_gaps(topics[schemas.TOPIC_LINK], t0, (t_end - t0) * 1e-9),
+        end_reason=end_reason,
     )
+
+
+def _link_gaps(topic: _Topic, t0_ns: int, end_s: float) -> list[tuple[float, float, bool]]:
+    """(start, end, until_end) of each link gap: from the last message before "lost" (its
+    ``silent_s`` before it) to the "back" record; a loss never back lasts to the end."""
+    gaps: list[tuple[float, float, bool]] = []
+    start: float | None = None
+    t = topic.times_s(t0_ns)
+    for i in order(t):
+        row, ti = topic.rows[i], float(t[i])
+        if row["event"] == "lost" and start is None:
+            start = max(0.0, ti - float(row["silent_s"]))
+        elif row["event"] == "back":
+            if start is None and row.get("gap_s") is not None:
+                start = max(0.0, ti - float(row["gap_s"]))
+            if start is not None:
+                gaps.append((start, ti, False))
+            start = None
+    if start is not None:
+        gaps.append((start, max(start, end_s), True))
+    return gaps
 
 
 def _read(
     path: Path, progress: Callable[[float], None] | None
-) -> tuple[dict[str, _Topic], int, int, str]:
+) -> tuple[dict[str, _Topic], int, int, str, str | None]:
     topics = {name: _Topic() for name in _TOPICS}
     if not path.is_file():
         raise ReportError(f"{path}: no such file")
@@ -171,9 +202,12 @@ def _read(
             t_start, t_end = stats.message_start_time, stats.message_end_time
             span = max(1, t_end - t_start)
             flight_id = path.stem
+            end_reason: str | None = None
             for meta in reader.iter_metadata():
                 if meta.name == "flight" and meta.metadata.get("flight_id"):
                     flight_id = meta.metadata["flight_id"]
+                elif meta.name == "flight_end":
+                    end_reason = meta.metadata.get("reason")
             wanted = [c.topic for c in summary.channels.values() if c.topic in topics]
             loads = json.loads
             messages = reader.iter_messages(topics=wanted, log_time_order=False)
@@ -191,7 +225,7 @@ def _read(
         ) from exc
     if progress is not None:
         progress(1.0)
-    return topics, t_start, t_end, flight_id
+    return topics, t_start, t_end, flight_id, end_reason
 
 
 def _nan(v: Any) -> float:

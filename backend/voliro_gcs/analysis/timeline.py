@@ -3,6 +3,8 @@ by vehicle time (linear interpolation; normalised lerp for quaternions)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -41,11 +43,17 @@ class Samples:
         return len(self.t_log)
 
 
-def interp(src: Samples, t_veh: FloatArray, quaternion: bool = False) -> FloatArray:
+Gaps = Sequence[tuple[float, float]]  # (start, end) log-time intervals without data, s
+
+
+def interp(
+    src: Samples, t_veh: FloatArray, quaternion: bool = False, gaps: Gaps = ()
+) -> FloatArray:
     """``src`` linearly interpolated at vehicle times ``t_veh`` (quaternions: normalised lerp
     along the shorter arc). NaN outside the samples' span (a value after the last sample is
-    not known yet: holding it is the misalignment this pairing avoids) and where the
-    neighbouring samples are further apart than PAIR_MAX_GAP_S."""
+    not known yet: holding it is the misalignment this pairing avoids), where the
+    neighbouring samples are further apart than PAIR_MAX_GAP_S, and where they lie on both
+    sides of one of the log-time ``gaps`` (a link gap: never interpolated across)."""
     width = src.values.shape[1]
     out = np.full((len(t_veh), width), np.nan)
     n = len(src)
@@ -61,6 +69,8 @@ def interp(src: Samples, t_veh: FloatArray, quaternion: bool = False) -> FloatAr
     exact = t_veh == t_lo
     ok &= (hi < n) | exact
     ok &= exact | (t_hi - t_lo <= PAIR_MAX_GAP_S)
+    for start, end in gaps:
+        ok &= exact | ~((src.t_log[lo_c] <= start) & (src.t_log[hi_c] >= end))
     span = t_hi - t_lo
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = np.where(span > 0.0, (t_veh - t_lo) / span, 0.0)

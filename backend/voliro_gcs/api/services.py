@@ -91,6 +91,7 @@ class Services:
         self.recorder.attach(self.link)
         self.link.add_listener(self.notifier.on_message)
         self.link.add_link_listener(self._on_link_state)
+        self.link.state.add_restart_listener(self._on_vehicle_restart)
         await self.link.start()
         self.spawn(asyncio.to_thread(self._warm_up))
 
@@ -121,6 +122,12 @@ class Services:
         loop = self._loop
         if new == "connected" and loop is not None and not loop.is_closed():
             loop.call_soon_threadsafe(lambda: self.spawn(self.refresh_params()))
+
+    def _on_vehicle_restart(self) -> None:
+        # receive thread: the executor's state belongs to the event loop
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            loop.call_soon_threadsafe(self.executor.reset, "vehicle restarted")
 
     async def refresh_params(self) -> None:
         try:

@@ -25,8 +25,10 @@ from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 from sqlalchemy.pool import StaticPool
 
-FlightStatus = Literal["recording", "complete", "recovered"]
-STATUSES: tuple[str, ...] = ("recording", "complete", "recovered")
+# "error": the recording ended on a write error (disk full, ...) or its file is not an MCAP;
+# what was written is kept (docs/operations.md).
+FlightStatus = Literal["recording", "complete", "recovered", "error"]
+STATUSES: tuple[str, ...] = ("recording", "complete", "recovered", "error")
 
 
 class FlightNotFoundError(KeyError):

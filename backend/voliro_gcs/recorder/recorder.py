@@ -4,25 +4,35 @@ Attached to the link (``attach(link)``) it sees every message in the link's rece
 after the state tracker applied it: each message goes to ``/mavlink/raw`` as received, and the
 vehicle's messages that carry a quantity become the typed topics that ``recorder.topics``
 encodes from the tracker's public state. This module decides when a recording starts and
-stops, names and catalogs its file, writes its metadata, and computes its summary. A
-recording started by arming stops on disarm and when the link is lost (so a recording always
-ends cleanly); a manual one only on ``stop`` (and ``close`` at shutdown). On ``stop`` the
-summary metrics are computed from the finished file (``analysis.compute_report``, in a worker
-thread, never the receive thread; the app runs it in its analysis process,
-``analysis.worker``) and stored in the same catalog update that marks the flight "complete".
+stops, names and catalogs its file, writes its metadata, and computes its summary.
+
+One flight, one file: a recording started by arming ends when the vehicle's autopilot
+HEARTBEAT says disarmed (armed as the vehicle says it, from that HEARTBEAT's own flags). A
+link gap does not end it: "lost" and "back" are written to ``/gcs/link`` and the same file
+goes on; only a link lost for longer than ``end_after_lost_s`` ends it (metadata
+``flight_end`` reason "link lost"). A manual recording ends only on ``stop`` (and ``close`` at
+shutdown). On ``stop`` the summary metrics are computed from the finished file
+(``analysis.compute_report``, in a worker thread, never the receive thread; the app runs it in
+its analysis process, ``analysis.worker``) and stored in the same catalog update that marks the
+flight "complete".
+
+Write errors (ENOSPC, ...): the writer stops and finishes what it wrote (``recorder.writer``);
+the recording then ends at once in the error state (one log line; ``error`` and the tracker's
+``recording`` carry the OSError's message and the file, until the next recording starts) and
+its catalog row turns "error" (with its summary where the file could be finished).
 
 Crash safety: ``recorder.writer`` finishes a chunk about every second; ``recover()`` (call it
-at start-up) rewrites every file the catalog still lists as "recording", and every MCAP in the
-directory the catalog does not know, into a valid MCAP and catalogs it as "recovered".
+at start-up, ``recovery.recover_directory``) rewrites every interrupted recording into a valid
+MCAP and leaves files that are not MCAP untouched (``unrecognised_files``).
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import functools
 import json
 import logging
-import re
 import secrets
 import threading
 import time
@@ -35,7 +45,7 @@ from voliro_core.model import VehicleModel
 
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.recorder import topics
-from voliro_gcs.recorder.recovery import recover_file
+from voliro_gcs.recorder.recovery import FLIGHT_ID_RE, recover_directory
 from voliro_gcs.recorder.writer import FlightWriter
 from voliro_gcs.state.models import ExecutorStatus, RecordingState
 from voliro_gcs.state.tracker import VehicleStateTracker
@@ -45,9 +55,11 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-FLIGHT_ID_RE = re.compile(r"^[0-9]{8}T[0-9]{6}Z-[0-9a-f]{6}$")
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+DEFAULT_END_AFTER_LOST_S = 30.0
 
 
+@functools.cache  # package metadata lookups are slow; a start must not stall the receive thread
 def software_version() -> str:
     parts = []
     for pkg in ("voliro-gcs", "voliro-sim", "pymavlink", "mcap"):
@@ -77,7 +89,10 @@ class FlightRecorder:
         compute_summary: bool = True,
         params_provider: Callable[[], dict[str, float | int]] | None = None,
         report: Callable[[Path, VehicleModel], FlightReport] | None = None,
+        end_after_lost_s: float = DEFAULT_END_AFTER_LOST_S,
     ) -> None:
+        if not end_after_lost_s > 0:
+            raise ValueError(f"end_after_lost_s must be > 0 s, not {end_after_lost_s}")
         self.flights_dir = Path(flights_dir)
         self.catalog = catalog
         self.model = model or VehicleModel.default()
@@ -100,6 +115,13 @@ class FlightRecorder:
         self._summaries: list[threading.Thread] = []
         self._closed = False
         self._topics = topics.TopicEncoder(self.model)
+        self.end_after_lost_s = end_after_lost_s
+        self.error: RecordingState | None = None  # the last recording's write error, if any
+        self.unrecognised_files: list[str] = []  # left untouched by recover(): not MCAP
+        self._last_vehicle_ns = 0  # log time of the vehicle's last message
+        self._lost_at_s: float | None = None  # monotonic time the link was declared lost
+        self._back_pending = False  # the link is back: note it with the next vehicle message
+        self._closing: FlightWriter | None = None  # the writer stop() is finishing
 
     # ------------------------------------------------------------------ wiring
     def attach(self, link: Any) -> None:
@@ -108,6 +130,7 @@ class FlightRecorder:
         self._tracker = link.state
         link.add_listener(self.on_message)
         link.add_link_listener(self._on_link_state)
+        link.state.add_restart_listener(self._on_vehicle_restart)
 
     @property
     def tracker(self) -> VehicleStateTracker:
@@ -135,18 +158,40 @@ class FlightRecorder:
 
     # ------------------------------------------------------------------ start / stop
     def start(self, reason: str = "manual") -> str:
-        """Start a new recording (no-op returning the current id if one runs)."""
+        """Start a new recording (no-op returning the current id if one runs).
+
+        OSError when the file cannot be created or its header not written (the error state
+        is set, nothing is catalogued and no file is left)."""
         with self._lock:
             if self._writer is not None and self._flight_id is not None:
                 return self._flight_id
             if self._closed:
                 raise RuntimeError("recorder is closed")
-            self.flights_dir.mkdir(parents=True, exist_ok=True)
             started = dt.datetime.now(dt.UTC)
             flight_id = new_flight_id(started)
             path = self.path_of(flight_id)
-            self.catalog.add(flight_id, path, started, trajectory=self._trajectory_name)
-            writer = FlightWriter(path, flush_interval_s=self.flush_interval_s)
+            try:
+                self.flights_dir.mkdir(parents=True, exist_ok=True)
+                writer = FlightWriter(path, flush_interval_s=self.flush_interval_s)
+            except OSError as exc:
+                path.unlink(missing_ok=True)
+                self._set_error(flight_id, path, exc)
+                log.error("recording not started: %s: %s", path, exc)
+                raise
+            writer.on_error = lambda exc: self._on_write_error(writer, exc)
+            try:
+                self.catalog.add(flight_id, path, started, trajectory=self._trajectory_name)
+            except Exception:
+                writer.close()
+                path.unlink(missing_ok=True)
+                raise
+            self._writer = writer
+            self._flight_id = flight_id
+            self._reason = reason
+            self.error = None
+            self.tracker.recording = RecordingState(
+                active=True, state="recording", flight_id=flight_id, path=str(path)
+            )
             writer.add_metadata(
                 "flight",
                 {
@@ -165,36 +210,50 @@ class FlightRecorder:
                 writer.add_metadata("parameters", {k: repr(v) for k, v in sorted(params.items())})
             if self._trajectory is not None:
                 writer.add_metadata("trajectory", self._trajectory)
-            self._writer = writer
-            self._flight_id = flight_id
-            self._reason = reason
-            self.tracker.recording = RecordingState(active=True, flight_id=flight_id)
-            self._timer = threading.Thread(target=self._tick, args=(writer,), daemon=True)
-            self._timer.start()
-            log.info("recording flight %s (%s) to %s", flight_id, reason, path)
+            if self._writer is writer:  # a write error above ends it at once
+                self._timer = threading.Thread(target=self._tick, args=(writer,), daemon=True)
+                self._timer.start()
+                log.info("recording flight %s (%s) to %s", flight_id, reason, path)
             return flight_id
 
-    def stop(self, wait_summary: bool = False) -> str | None:
+    def stop(self, wait_summary: bool = False, reason: str | None = None) -> str | None:
         """Finish the file, compute its summary and catalog it as complete with the summary
         (in a worker thread unless ``wait_summary``). Returns the flight id, None if nothing
-        was recording.
+        was recording. ``reason``: why it ends (metadata ``flight_end``), default the start's
+        counterpart ("disarm" for an armed start, else "manual").
 
         The catalog row turns "complete" together with its metrics (one update), so a listed
         complete flight always carries them; until then it stays "recording" (the file is
-        finished, the summary is being computed: a crash then recovers it unchanged)."""
+        finished, the summary is being computed: a crash then recovers it unchanged). A
+        recording ended by a write error turns "error" instead."""
         summary_thread: threading.Thread | None = None
         with self._lock:
             writer, flight_id = self._writer, self._flight_id
             if writer is None or flight_id is None:
                 return None
-            writer.close()
-            if self.compute_summary and not wait_summary:
+            if writer.error is None:
+                end = reason or ("disarm" if self._reason == "arm" else "manual")
+                writer.add_metadata(
+                    "flight_end",
+                    {"reason": end, "ended_at_utc": dt.datetime.now(dt.UTC).isoformat()},
+                )
+            self._closing = writer
+            try:
+                writer.close()
+            finally:
+                self._closing = None
+            error = writer.error
+            status = "complete" if error is None else "error"
+            if error is not None:
+                self._set_error(flight_id, writer.path, error)
+            summarise = self.compute_summary and writer.finalised
+            if summarise and not wait_summary:
                 # Registered before the recorder reads as inactive, so wait_idle() after
                 # "not active" always sees it. The caller may be the link's receive thread
                 # (disarm): never block it.
                 summary_thread = threading.Thread(
                     target=self._summarise,
-                    args=(flight_id, writer.path, "complete"),
+                    args=(flight_id, writer.path, status),
                     name=f"summary-{flight_id}",
                     daemon=True,
                 )
@@ -202,14 +261,40 @@ class FlightRecorder:
                 summary_thread.start()
             self._writer = None
             self._flight_id = None
-            self.tracker.recording = RecordingState(active=False, flight_id=None)
+            self._lost_at_s = None
+            self.tracker.recording = self.error or RecordingState()
         size = writer.path.stat().st_size
         log.info("flight %s recorded: %d messages, %d bytes", flight_id, writer.message_count, size)
-        if not self.compute_summary:
-            self.catalog.update(flight_id, status="complete", size_bytes=size)
+        if not summarise:
+            self.catalog.update(flight_id, status=status, size_bytes=size)
         elif summary_thread is None:  # wait_summary
-            self._summarise(flight_id, writer.path, status="complete")
+            self._summarise(flight_id, writer.path, status=status)
         return flight_id
+
+    def _set_error(self, flight_id: str, path: Path, exc: OSError) -> None:
+        self.error = RecordingState(
+            active=False,
+            state="error",
+            flight_id=flight_id,
+            path=str(path),
+            error=f"{exc.strerror or exc} (errno {exc.errno})" if exc.errno else str(exc),
+        )
+        self.tracker.recording = self.error
+
+    def _on_write_error(self, writer: FlightWriter, exc: OSError) -> None:
+        """The writer stopped on ``exc`` (any thread): end the recording in the error state."""
+        log.error(
+            "recording %s stopped: cannot write %s: %s (%s)",
+            writer.path.stem,
+            writer.path,
+            exc,
+            "what was written is a valid MCAP"
+            if writer.finalised
+            else "recovered at the next start, once there is space",
+        )
+        with self._lock:
+            if self._writer is writer and self._closing is not writer:
+                self.stop(reason="write error")
 
     async def start_manual(self) -> str:
         import asyncio
@@ -238,13 +323,30 @@ class FlightRecorder:
         wait for summaries still being computed; no recording starts afterwards."""
         with self._lock:
             self._closed = True
-        self.stop(wait_summary=True)
+        self.stop(wait_summary=True, reason="shutdown")
         self.wait_idle()
 
     def _tick(self, writer: FlightWriter) -> None:
+        """Flush a waiting chunk; end an armed recording whose link stays lost too long."""
         while not writer.closed:
             time.sleep(max(0.01, min(0.25, self.flush_interval_s / 2)))
             writer.tick()
+            lost_at = self._lost_at_s
+            if (
+                lost_at is not None
+                and self._reason == "arm"
+                and time.monotonic() - lost_at > self.end_after_lost_s
+            ):
+                with self._lock:
+                    if self._writer is not writer or self._lost_at_s is None:
+                        continue
+                    log.warning(
+                        "link lost for over %.0f s: ending recording %s",
+                        self.end_after_lost_s,
+                        self._flight_id,
+                    )
+                    self.stop(reason="link lost")
+                    self._armed = False  # armed when it is back: a new recording
 
     def _parameters(self) -> dict[str, float | int]:
         if self.params_provider is None:
@@ -317,11 +419,36 @@ class FlightRecorder:
         writer.write_text(topic, text, time.monotonic_ns(), pub_ns)
 
     # ------------------------------------------------------------------ link callbacks
+    def _write_link_event(self, event: str, gap_s: float | None = None) -> None:
+        writer = self._writer
+        if writer is None:
+            return
+        now_ns = time.monotonic_ns()
+        silent_s = (now_ns - self._last_vehicle_ns) * 1e-9 if self._last_vehicle_ns else 0.0
+        state = "lost" if event == "lost" else "connected"
+        pub_ns = self.tracker.boot_time_ms * 1_000_000
+        topic, text = topics.link_event(event, state, silent_s, gap_s, pub_ns)
+        writer.write_text(topic, text, now_ns, pub_ns)
+
     def _on_link_state(self, old: str, new: str) -> None:
-        if new == "lost" and self._reason == "arm" and self.active:
-            log.warning("link lost: ending recording %s", self._flight_id)
-            self.stop()
-            self._armed = False
+        """Link gaps go into the file; the recording goes on (module docstring)."""
+        with self._lock:
+            if not self.active:
+                return
+            if new == "lost":
+                self._lost_at_s = time.monotonic()
+                log.warning("link lost during recording %s: the file goes on", self._flight_id)
+                self._write_link_event("lost")
+            elif old == "lost" and new == "connected":
+                self._lost_at_s = None
+                # "back" is written with the message that brought it back (on_message)
+                self._back_pending = True
+
+    def _on_vehicle_restart(self) -> None:
+        with self._lock:
+            if self.active:
+                log.warning("vehicle restarted during recording %s", self._flight_id)
+                self._write_link_event("vehicle_restarted")
 
     def on_message(self, msg: Any, log_time_ns: int) -> None:
         """Listener: record one received message (runs in the link's receive thread)."""
@@ -329,12 +456,25 @@ class FlightRecorder:
         link = self._link
         from_vehicle = link is None or msg.get_srcSystem() == link.target_system
         mtype = msg.get_type()
-        if from_vehicle and mtype == "HEARTBEAT" and self.auto_record:
-            armed = tracker.armed
+        if from_vehicle:
+            if self._back_pending:
+                self._back_pending = False
+                last = self._last_vehicle_ns
+                self._write_link_event("back", (log_time_ns - last) * 1e-9 if last else None)
+            self._last_vehicle_ns = log_time_ns
+        if (
+            from_vehicle
+            and mtype == "HEARTBEAT"
+            and self.auto_record
+            and (link is None or msg.get_srcComponent() == link.target_component)
+        ):
+            # Armed as the vehicle's autopilot says it, from this HEARTBEAT itself.
+            armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
             if armed and not self._armed and not self.active:
-                self.start("arm")
+                with contextlib.suppress(OSError):  # logged, and the error state set, by start()
+                    self.start("arm")
             elif not armed and self._armed and self.active and self._reason == "arm":
-                self.stop()
+                self.stop(reason="disarm")
             self._armed = armed
         writer = self._writer
         if writer is None:
@@ -347,47 +487,12 @@ class FlightRecorder:
 
     # ------------------------------------------------------------------ crash recovery
     def recover(self) -> list[str]:
-        """Make every interrupted recording a valid, catalogued MCAP (status "recovered").
-
-        Candidates: flights the catalog lists as "recording" (the process died before
-        ``stop``) and ``*.mcap`` files in the directory the catalog does not know.
-        Returns the recovered flight ids.
-        """
+        """Make every interrupted recording a valid, catalogued MCAP (status "recovered");
+        files that are not MCAP are left untouched and listed in ``unrecognised_files``
+        (``recovery.recover_directory``). Returns the recovered flight ids."""
         if self.active:
             raise RuntimeError("recover() must run before recording starts")
-        recovered: list[str] = []
-        candidates: dict[str, Path] = {}
-        for flight in self.catalog.list(status="recording"):
-            candidates[flight.id] = self.catalog.path_of(flight.id)
-        known = self.catalog.known_paths()
-        if self.flights_dir.is_dir():
-            for path in sorted(self.flights_dir.glob("*.mcap")):
-                if path.resolve() not in known and FLIGHT_ID_RE.match(path.stem):
-                    candidates[path.stem] = path
-        for flight_id, path in candidates.items():
-            if not path.is_file():
-                log.warning(
-                    "flight %s: file %s is gone; dropping it from the catalog", flight_id, path
-                )
-                with contextlib.suppress(Exception):
-                    self.catalog.update(flight_id, status="recovered", size_bytes=0)
-                continue
-            try:
-                stats = recover_file(path)
-            except Exception:
-                log.exception("flight %s: %s could not be recovered", flight_id, path)
-                continue
-            if self.catalog.get(flight_id) is None:
-                started = _started_from_id(flight_id)
-                self.catalog.add(flight_id, path, started)
-            log.warning("flight %s recovered: %d messages kept", flight_id, stats.messages)
-            if self.compute_summary:  # "recovered" together with its summary metrics
-                self._summarise(flight_id, path, status="recovered")
-            else:
-                self.catalog.update(flight_id, status="recovered", size_bytes=path.stat().st_size)
-            recovered.append(flight_id)
-        return recovered
-
-
-def _started_from_id(flight_id: str) -> dt.datetime:
-    return dt.datetime.strptime(flight_id.split("-")[0], "%Y%m%dT%H%M%SZ").replace(tzinfo=dt.UTC)
+        summarise = self._summarise if self.compute_summary else None
+        result = recover_directory(self.flights_dir, self.catalog, summarise)
+        self.unrecognised_files = result.unrecognised
+        return result.recovered

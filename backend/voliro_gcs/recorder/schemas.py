@@ -33,6 +33,7 @@ TOPIC_BATTERY = "/vehicle/battery"
 TOPIC_MODE = "/vehicle/mode"
 TOPIC_LOG = "/vehicle/log"
 TOPIC_EXECUTOR = "/executor/status"
+TOPIC_LINK = "/gcs/link"  # the ground station's link to the vehicle: gaps, vehicle restarts
 
 _TIME: dict[str, Any] = {
     "type": "object",
@@ -149,6 +150,28 @@ EXECUTOR = _voliro(
         "progress": {"type": "number", "minimum": 0, "maximum": 1},
     },
 )
+LINK_EVENTS = ("lost", "back", "vehicle_restarted")
+LINK = _voliro(
+    "voliro.Link",
+    "The ground station's link to the vehicle, one record per change: 'lost' when the vehicle "
+    "fell silent for the link's lost threshold, 'back' at its first message after that, "
+    "'vehicle_restarted' when its boot clock went back (timestamp: vehicle boot time)",
+    {
+        "event": {"enum": list(LINK_EVENTS)},
+        "state": {"enum": ["connected", "lost"], "description": "link state after the event"},
+        "silent_s": {
+            "type": "number",
+            "minimum": 0,
+            "description": "time since the vehicle's last message before this record, s",
+        },
+        "gap_s": {
+            "type": ["number", "null"],
+            "minimum": 0,
+            "description": "on 'back': the gap from the last message before the loss to the "
+            "first after it, s; null otherwise",
+        },
+    },
+)
 
 # topic -> (schema name, JSON Schema); the raw channel is separate (no schema).
 TOPIC_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -164,4 +187,5 @@ TOPIC_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
     TOPIC_BATTERY: ("voliro.Battery", BATTERY),
     TOPIC_MODE: ("voliro.Mode", MODE),
     TOPIC_EXECUTOR: ("voliro.ExecutorStatus", EXECUTOR),
+    TOPIC_LINK: ("voliro.Link", LINK),
 }

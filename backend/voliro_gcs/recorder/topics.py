@@ -273,6 +273,20 @@ def executor_status(status: ExecutorStatus, pub_ns: int) -> tuple[str, str]:
     return (schemas.TOPIC_EXECUTOR, _dumps(record))
 
 
+def link_event(
+    event: str, state: str, silent_s: float, gap_s: float | None, pub_ns: int
+) -> tuple[str, str]:
+    """A change of the ground station's link (not a MAVLink message): /gcs/link."""
+    record = {
+        "timestamp": _stamp(pub_ns),
+        "event": event,
+        "state": state,
+        "silent_s": max(0.0, float(silent_s)),
+        "gap_s": None if gap_s is None else max(0.0, float(gap_s)),
+    }
+    return (schemas.TOPIC_LINK, _dumps(record))
+
+
 # ---------------------------------------------------------------------- per recording
 class ArmTransforms:
     """body -> arm_i on /tf (rotation about arm i's axis by its tilt), throttled: at hover

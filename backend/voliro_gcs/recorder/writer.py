@@ -14,19 +14,30 @@ Layout: magic, Header, the Schemas and Channels of ``recorder.schemas``, then on
 section (schemas, channels, statistics, chunk and metadata indexes, summary offsets) and the
 Footer. Every finished chunk is handed to the OS at once, so a ``kill -9`` loses at most the
 chunk in progress, and the file up to there is readable record by record (recovery).
+
+Write errors (ENOSPC, EIO, ...): the file is unbuffered, so an error surfaces at the write that
+failed and the bookkeeping only counts records fully written. The writer then stops (no more
+writes, ``error`` holds the OSError), cuts the torn record off (``ftruncate`` to the last whole
+record, which also frees its bytes), drops the unwritten chunk's messages from the statistics
+and tries once to finish the file with its summary and footer, so what was written is a valid
+MCAP (``finalised``); if even that does not fit, the file ends at its last whole record, which
+recovery makes valid later. ``on_error(exc)`` is then called once, outside the writer's lock.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import struct
 import sys
 import threading
 import time
 import zlib
 from array import array
+from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import zstandard
 from mcap.data_stream import RecordBuilder
@@ -83,13 +94,18 @@ class FlightWriter:
         *,
         flush_interval_s: float = 1.0,
         chunk_size_bytes: int = 4 * 1024 * 1024,
+        on_error: Callable[[OSError], None] | None = None,
     ) -> None:
         self.path = path
         self.flush_interval_s = flush_interval_s
         self.chunk_size_bytes = chunk_size_bytes
+        self.on_error = on_error
+        self.error: OSError | None = None  # the write error that stopped the writer
+        self.finalised = False  # the file ends with its summary and footer (a valid MCAP)
         self._lock = threading.Lock()
-        self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
-        self._offset = 0  # bytes written to the file
+        # Unbuffered: a write error surfaces at the write that failed (module docstring).
+        self._file = open(path, "wb", buffering=0)  # noqa: SIM115 - closed in close()
+        self._offset = 0  # bytes written to the file, whole records only
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._channel_ids: dict[str, int] = {}
@@ -104,6 +120,13 @@ class FlightWriter:
         self.message_count = 0
         self._last_flush_s = time.monotonic()
         self.closed = False
+        try:
+            self._write_header()
+        except OSError:
+            self._file.close()
+            raise
+
+    def _write_header(self) -> None:
         self._write(MAGIC + _record_bytes(Header(profile=PROFILE, library=LIBRARY)))
         schema_ids: dict[str, int] = {}
         for topic, (name, schema) in schemas.TOPIC_SCHEMAS.items():
@@ -116,11 +139,16 @@ class FlightWriter:
             0,
             {"description": "every MAVLink frame received, bytes as received"},
         )
-        self._file.flush()  # header, schemas and channels on disk at once
 
     # ------------------------------------------------------------------ records
     def _write(self, data: bytes) -> None:
-        self._file.write(data)
+        """All of ``data`` or OSError (an unbuffered write may be short: write the rest)."""
+        view = memoryview(data)
+        while view:
+            n = self._file.write(view)
+            if not n:  # the OS took nothing and said nothing: as full as ENOSPC
+                raise OSError(28, "No space left on device (short write)")
+            view = view[n:]
         self._offset += len(data)
 
     def _add_schema(self, name: str, data: bytes) -> int:
@@ -192,12 +220,19 @@ class FlightWriter:
             elif log_time_ns > self._t_last:
                 self._t_last = log_time_ns
             self.message_count += 1
-            if len(chunk) > self.chunk_size_bytes:
-                self._finish_chunk_locked()
-            # Checking the clock on every message costs more than it is worth: every 32nd
-            # (at >= 100 msg/s that is well under the flush interval; tick() covers silence).
-            elif self.message_count & 31 == 0 or self.flush_interval_s <= 0.0:
-                self._maybe_flush_locked()
+            if not (
+                len(chunk) > self.chunk_size_bytes
+                # Checking the clock on every message costs more than it is worth: every
+                # 32nd (at >= 100 msg/s well under the flush interval; tick() covers silence).
+                or (
+                    (self.message_count & 31 == 0 or self.flush_interval_s <= 0.0)
+                    and time.monotonic() - self._last_flush_s >= self.flush_interval_s
+                )
+            ):
+                return
+            failed = self._guarded_locked(self._finish_chunk_locked)
+        if failed is not None:
+            self._notify(failed)
 
     def _finish_chunk_locked(self) -> None:
         """The chunk in progress as a zstd Chunk record and its MessageIndexes, to the OS."""
@@ -246,88 +281,149 @@ class FlightWriter:
         )
         self._chunk = bytearray()
         self._chunk_index = {}
-        self._file.flush()
         self._last_flush_s = time.monotonic()
-
-    def _maybe_flush_locked(self) -> None:
-        if time.monotonic() - self._last_flush_s >= self.flush_interval_s:
-            self._finish_chunk_locked()
 
     def tick(self) -> None:
         """Finish a chunk that waits since ``flush_interval_s`` (called by a timer when the
         vehicle is silent, so the last second is on disk even without new messages)."""
+        failed = None
         with self._lock:
-            if not self.closed and self._chunk:
-                self._maybe_flush_locked()
+            if (
+                not self.closed
+                and self._chunk
+                and time.monotonic() - self._last_flush_s >= self.flush_interval_s
+            ):
+                failed = self._guarded_locked(self._finish_chunk_locked)
+        if failed is not None:
+            self._notify(failed)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """A Metadata record, on disk at once (after the messages before it)."""
-        with self._lock:
-            if self.closed:
-                return
+
+        def write() -> None:
             self._finish_chunk_locked()
             metadata = {k: str(v) for k, v in data.items()}
             record = _record_bytes(Metadata(name=name, metadata=metadata))
-            self._metadata_indexes.append(
-                MetadataIndex(offset=self._offset, length=len(record), name=name)
-            )
+            offset = self._offset
             self._write(record)
-            self._file.flush()
+            self._metadata_indexes.append(
+                MetadataIndex(offset=offset, length=len(record), name=name)
+            )
+
+        with self._lock:
+            if self.closed:
+                return
+            failed = self._guarded_locked(write)
+        if failed is not None:
+            self._notify(failed)
+
+    # ------------------------------------------------------------------ write errors
+    def _guarded_locked(self, write: Callable[[], None]) -> OSError | None:
+        """Run ``write``; on OSError stop the writer (module docstring) and return the error."""
+        try:
+            write()
+        except OSError as exc:
+            self._fail_locked(exc)
+            return exc
+        return None
+
+    def _fail_locked(self, exc: OSError) -> None:
+        self.error = exc
+        self.closed = True
+        # The chunk that was not written: its messages are not in the file.
+        for channel_id, pairs in self._chunk_index.items():
+            n = len(pairs) // 2
+            self._counts[channel_id] -= n
+            self.message_count -= n
+        self._chunk = bytearray()
+        self._chunk_index = {}
+        indexes = self._chunk_indexes
+        self._t_first = min((c.message_start_time for c in indexes), default=0)
+        self._t_last = max((c.message_end_time for c in indexes), default=0)
+        try:
+            self._truncate()  # the torn record off: frees its bytes for the summary
+            self._write(self._summary_bytes())
+            self.finalised = True
+        except OSError:
+            with contextlib.suppress(OSError):
+                self._truncate()  # ends at its last whole record: recovery can finish it
+        with contextlib.suppress(OSError):
+            self._file.close()
+
+    def _truncate(self) -> None:
+        os.ftruncate(self._file.fileno(), self._offset)
+        self._file.seek(self._offset)
+
+    def _notify(self, exc: OSError) -> None:
+        if self.on_error is not None:
+            self.on_error(exc)
 
     # ------------------------------------------------------------------ summary
     def close(self) -> None:
-        """Finish the last chunk and write the summary section and footer."""
+        """Finish the last chunk and write the summary section and footer (on a write error
+        the file is finished as far as it goes: ``error``, ``finalised``, ``on_error``)."""
+
+        def finish() -> None:
+            self._finish_chunk_locked()
+            self._write(self._summary_bytes())
+            self.finalised = True
+            self._file.close()
+
         with self._lock:
             if self.closed:
                 return
             self.closed = True
-            self._finish_chunk_locked()
-            self._write(_record_bytes(DataEnd(data_section_crc=0)))  # 0: no data CRC
-            summary_start = self._offset
-            statistics = Statistics(
-                message_count=self.message_count,
-                schema_count=len(self._schemas),
-                channel_count=len(self._channels),
-                attachment_count=0,
-                metadata_count=len(self._metadata_indexes),
-                chunk_count=len(self._chunk_indexes),
-                message_start_time=self._t_first,
-                message_end_time=self._t_last,
-                channel_message_counts={
-                    c.id: self._counts[c.id] for c in self._channels if self._counts[c.id]
-                },
-            )
-            groups: list[tuple[Opcode, list[Any]]] = [
-                (Opcode.SCHEMA, self._schemas),
-                (Opcode.CHANNEL, self._channels),
-                (Opcode.STATISTICS, [statistics]),
-                (Opcode.CHUNK_INDEX, self._chunk_indexes),
-                (Opcode.METADATA_INDEX, self._metadata_indexes),
-            ]
-            summary = b""
-            offsets: list[SummaryOffset] = []
-            for opcode, records in groups:
-                group = _record_bytes(*records)
-                offsets.append(
-                    SummaryOffset(
-                        group_opcode=opcode,
-                        group_start=summary_start + len(summary),
-                        group_length=len(group),
-                    )
+            failed = self._guarded_locked(finish)
+        if failed is not None:
+            self._notify(failed)
+
+    def _summary_bytes(self) -> bytes:
+        """DataEnd, the summary section and the Footer, for the records written so far."""
+        data_end = _record_bytes(DataEnd(data_section_crc=0))  # 0: no data CRC
+        summary_start = self._offset + len(data_end)
+        statistics = Statistics(
+            message_count=self.message_count,
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=0,
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self._t_first,
+            message_end_time=self._t_last,
+            channel_message_counts={
+                c.id: self._counts[c.id] for c in self._channels if self._counts[c.id]
+            },
+        )
+        groups: list[tuple[Opcode, list[Any]]] = [
+            (Opcode.SCHEMA, self._schemas),
+            (Opcode.CHANNEL, self._channels),
+            (Opcode.STATISTICS, [statistics]),
+            (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.METADATA_INDEX, self._metadata_indexes),
+        ]
+        summary = b""
+        offsets: list[SummaryOffset] = []
+        for opcode, records in groups:
+            group = _record_bytes(*records)
+            offsets.append(
+                SummaryOffset(
+                    group_opcode=opcode,
+                    group_start=summary_start + len(summary),
+                    group_length=len(group),
                 )
-                summary += group
-            summary_offset_start = summary_start + len(summary)
-            summary += _record_bytes(*offsets)
-            crc = zlib.crc32(
-                _FOOTER_CRC_PREFIX.pack(
-                    int(Opcode.FOOTER), 8 + 8 + 4, summary_start, summary_offset_start
-                ),
-                zlib.crc32(summary),
             )
-            footer = Footer(
-                summary_start=summary_start,
-                summary_offset_start=summary_offset_start,
-                summary_crc=crc,
-            )
-            self._write(summary + _record_bytes(footer) + MAGIC)
-            self._file.close()
+            summary += group
+        summary_offset_start = summary_start + len(summary)
+        summary += _record_bytes(*offsets)
+        crc = zlib.crc32(
+            _FOOTER_CRC_PREFIX.pack(
+                int(Opcode.FOOTER), 8 + 8 + 4, summary_start, summary_offset_start
+            ),
+            zlib.crc32(summary),
+        )
+        footer = Footer(
+            summary_start=summary_start,
+            summary_offset_start=summary_offset_start,
+            summary_crc=crc,
+        )
+        return data_end + summary + _record_bytes(footer) + MAGIC

@@ -71,8 +71,14 @@ class TrackingState(BaseModel):
 
 
 class RecordingState(BaseModel):
+    """The MCAP recorder: ``state`` "error" when the last recording ended on a write error
+    (disk full, ...), with the OSError's message and the file, until the next one starts."""
+
     active: bool = False
     flight_id: str | None = None
+    state: Literal["idle", "recording", "error"] = "idle"
+    error: str | None = None
+    path: str | None = None
 
 
 class ExecutorStatus(BaseModel):

@@ -19,6 +19,12 @@ Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
     battery         BATTERY_STATUS (SYS_STATUS as fallback)
     mode, armed     HEARTBEAT (PX4 custom mode), landed from EXTENDED_SYS_STATE
     home            HOME_POSITION (global origin of the local frame)
+    boot time       time_boot_ms of the timed messages (and SYSTEM_TIME)
+Vehicle restart: the boot clock going back by more than REBOOT_JUMP_MS, or (after the link
+was lost) the first timed message older than the last one by more than REORDER_MARGIN_MS.
+The setpoint the vehicle reported before is then forgotten (it would show the old setpoint's
+tracking error on a landed vehicle) and the restart listeners are called
+(``add_restart_listener``; the executor and the recorder).
 Field decoding (units, "not provided" sentinels) is in ``state.decode``. The vehicle's
 quantities are public attributes that only ``apply`` writes: readers treat them as read-only.
 
@@ -39,6 +45,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -70,6 +77,9 @@ TILT_ARRAY = ("TILT", 1)
 WRENCH_ARRAY = ("WRENCH", 2)
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 REBOOT_JUMP_MS = 5000
+# After a link loss: a reordered datagram is older by milliseconds, a restarted vehicle's clock
+# by at least its time to boot.
+REORDER_MARGIN_MS = 500
 # H9 (issue 4, defect 3): efficiency only while the rotors carry at least this fraction of
 # the weight; an analysis threshold shared with voliro_gcs.analysis.report (which imports it).
 AIRBORNE_THRUST_FRACTION = 0.5
@@ -87,7 +97,10 @@ class VehicleStateTracker:
     def __init__(self, model: VehicleModel, url: str = "") -> None:
         self.model = model
         self._lock = threading.Lock()
-        self.link_state: LinkStateName = "waiting"
+        self._lost_seen = False  # the link was lost since the last timed message
+        self._restart_listeners: list[Callable[[], None]] = []
+        self.restarts = 0  # vehicle restarts detected
+        self.link_state = "waiting"
         self.link_url = url
         self.last_heartbeat_monotonic_s: float | None = None
         self.recording = RecordingState()
@@ -136,6 +149,26 @@ class VehicleStateTracker:
             self.messages_applied = 0
 
     @property
+    def link_state(self) -> LinkStateName:
+        return self._link_state
+
+    @link_state.setter
+    def link_state(self, value: LinkStateName) -> None:
+        if value == "lost":
+            self._lost_seen = True
+        self._link_state = value
+
+    def add_restart_listener(self, callback: Callable[[], None]) -> None:
+        """``callback()`` when a vehicle restart is detected (in the thread that applied the
+        message, after the state forgot the old setpoint; outside the state's lock)."""
+        self._restart_listeners.append(callback)
+
+    def _forget_setpoint(self) -> None:
+        self.sp_position_m = self.sp_velocity_m_s = None
+        self.sp_quat_wxyz = None
+        self.sp_position_time_ms = self.sp_attitude_time_ms = None
+
+    @property
     def has_attitude_quaternion(self) -> bool:
         """ATTITUDE_QUATERNION seen: the attitude comes from it, ATTITUDE is ignored."""
         return self._have_attitude_quaternion
@@ -155,15 +188,29 @@ class VehicleStateTracker:
         """Apply one message of the vehicle (any type; unknown types are ignored)."""
         handler = _HANDLERS.get(msg.get_type())
         if handler is not None:
+            restarts = self.restarts
             with self._lock:
                 handler(self, msg)
                 self.messages_applied += 1
+            if self.restarts != restarts:
+                for callback in list(self._restart_listeners):
+                    callback()
 
     def _time_ms(self, t_ms: int) -> None:
         # Monotonic across slightly reordered streams; a jump back by more than
-        # REBOOT_JUMP_MS means the vehicle rebooted, and its clock starts again.
-        if t_ms > self.boot_time_ms or t_ms + REBOOT_JUMP_MS < self.boot_time_ms:
+        # REBOOT_JUMP_MS (or REORDER_MARGIN_MS, first message after a loss) means the vehicle
+        # restarted, and its clock starts again.
+        margin = REORDER_MARGIN_MS if self._lost_seen else REBOOT_JUMP_MS
+        self._lost_seen = False
+        if t_ms + margin < self.boot_time_ms:
+            self.restarts += 1
+            self._forget_setpoint()
             self.boot_time_ms = t_ms
+        elif t_ms > self.boot_time_ms:
+            self.boot_time_ms = t_ms
+
+    def _system_time(self, m: Any) -> None:
+        self._time_ms(m.time_boot_ms)
 
     def _heartbeat(self, m: Any) -> None:
         self.autopilot, self.armed, self.custom_mode, self.mode = decode.heartbeat(m)
@@ -465,4 +512,5 @@ _HANDLERS: dict[str, Any] = {
     "ACTUATOR_OUTPUT_STATUS": VehicleStateTracker._actuator_output_status,
     "DEBUG_FLOAT_ARRAY": VehicleStateTracker._debug_float_array,
     "PARAM_VALUE": VehicleStateTracker._param_value,
+    "SYSTEM_TIME": VehicleStateTracker._system_time,
 }

@@ -139,6 +139,20 @@ class TrajectoryExecutor:
             self.status.message += f"; HOLD refused: {result.message}"
         return self.snapshot()
 
+    def reset(self, reason: str = "vehicle restarted") -> None:
+        """The vehicle restarted (call in the event loop): a running trajectory ends as
+        "aborted" with ``reason`` and its stream stops, without commanding the vehicle (the
+        restarted vehicle is disarmed and knows nothing of it); a finished one's status is
+        cleared to "idle" with ``reason``, so no old progress or failure is shown."""
+        if self.running:
+            self._finish("aborted", reason)
+            self._abort.set()
+            return
+        if self.status.state != "idle":
+            self.status = ExecutorStatus(message=reason)
+            self._t0 = 0.0
+            self._report()
+
     async def stop(self) -> None:
         """Service shutdown: end the task without commanding the vehicle."""
         if self._task is not None and not self._task.done():

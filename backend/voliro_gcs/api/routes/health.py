@@ -9,6 +9,7 @@ from fastapi import APIRouter, Header, Request
 from pydantic import BaseModel
 
 from voliro_gcs.api.deps import ServicesDep, bearer_token, token_valid
+from voliro_gcs.api.routes.recording import RecordingStatus, recording_status_of
 
 router = APIRouter(tags=["health"])
 
@@ -26,10 +27,16 @@ class LinkSummary(BaseModel):
 
 
 class Health(BaseModel):
+    """``status`` "degraded" while the recording is in its error state (``recording``);
+    ``unrecognised_flight_files``: files in flights/ that recovery left untouched because
+    they are not MCAP (docs/operations.md)."""
+
     status: str
     version: str
     link: LinkSummary
     viser_url: str | None
+    recording: RecordingStatus
+    unrecognised_flight_files: list[str] = []
 
 
 class AuthCheck(BaseModel):
@@ -43,11 +50,14 @@ def health(services: ServicesDep, request: Request) -> Health:
     if services.scene is not None and services.scene.server is not None:
         # The browser reaches the 3D view on the host it reached us on (LAN, docker, loopback).
         viser_url = services.scene.url(request.url.hostname)
+    recording = recording_status_of(services.recorder)
     return Health(
-        status="ok",
+        status="degraded" if recording.state == "error" else "ok",
         version=package_version(),
         link=LinkSummary(state=link.state, url=link.url),
         viser_url=viser_url,
+        recording=recording,
+        unrecognised_flight_files=list(services.recorder.unrecognised_files),
     )
 
 
