@@ -1,8 +1,9 @@
-"""FlightRecorder over a real link: arm-to-disarm files, topics, schemas, counts, link loss."""
+"""FlightRecorder over a real link: arm-to-disarm files, topics, schemas, counts, link gaps."""
 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import time
 from collections import Counter
@@ -14,6 +15,7 @@ import pytest
 from _support.waiting import wait_for_async
 from mcap.reader import make_reader
 from voliro_core.model import VehicleModel
+from voliro_gcs.analysis import compute_report
 from voliro_gcs.link import MavlinkLink
 from voliro_gcs.link.dialect import make_mav
 from voliro_gcs.recorder import FlightRecorder, schemas
@@ -144,24 +146,120 @@ async def test_recorder_manual_start_stop_while_disarmed(rig: Any, catalog: Any)
     assert catalog.get(flight_id).status == "complete"
 
 
-async def test_recorder_link_loss_ends_arm_recording_cleanly(
+def _link_events(messages: list[tuple[Any, Any, Any]]) -> list[dict[str, Any]]:
+    return [json.loads(m.data) for _, c, m in messages if c.topic == "/gcs/link"]
+
+
+async def test_recorder_link_gap_during_armed_flight_continues_the_same_file(
     rig: Any, fake_vehicle: Any, catalog: Any
 ) -> None:
+    """One arm-to-disarm, one file: the link lost and back in between is written to
+    /gcs/link, the report lists the gap and integrates no energy across it."""
     link, recorder, _ = rig
+    flights_before = len(catalog.list())
     assert (await link.arm()).accepted
     await wait_for_async(lambda: recorder.active, 5.0, "a recording started")
     flight_id = recorder.flight_id
     await asyncio.sleep(0.5)
     fake_vehicle.pause()
-    await wait_for_async(lambda: not recorder.active, 4.0, "the recording closed on link loss")
+    await wait_for_async(lambda: link.link_state == "lost", 5.0, "the link lost")
+    assert recorder.active and recorder.flight_id == flight_id
+    fake_vehicle.resume()
+    await wait_for_async(lambda: link.link_state == "connected", 5.0, "the link back")
+    await asyncio.sleep(0.5)
+    assert recorder.active and recorder.flight_id == flight_id  # the same recording
+    assert (await link.disarm()).accepted
+    await wait_for_async(lambda: not recorder.active, 5.0, "the recording closed on disarm")
     recorder.wait_idle()
-    summary, _, _ = _read(recorder.path_of(flight_id))  # a finished, indexed file
-    assert summary.statistics.message_count > 0
-    assert catalog.get(flight_id).status == "complete"
-    fake_vehicle.resume()  # still armed: the returning link starts a new recording
-    await wait_for_async(
-        lambda: recorder.active and recorder.flight_id != flight_id, 5.0, "a new recording"
+    assert len(catalog.list()) == flights_before + 1
+    path = recorder.path_of(flight_id)
+    summary, messages, metadata = _read(path)
+    events = _link_events(messages)
+    assert [e["event"] for e in events] == ["lost", "back"]
+    lost, back = events
+    assert lost["state"] == "lost" and lost["silent_s"] >= link.lost_after_s
+    assert back["state"] == "connected" and back["gap_s"] >= link.lost_after_s
+    assert metadata["flight_end"]["reason"] == "disarm"
+    schema = next(
+        summary.schemas[c.schema_id] for c in summary.channels.values() if c.topic == "/gcs/link"
     )
+    assert schema.name == "voliro.Link"
+    for event in events:
+        jsonschema.validate(event, json.loads(schema.data))
+
+    report = compute_report(path, MODEL)
+    assert report.end_reason == "disarm"
+    assert len(report.link_gaps) == 1
+    gap = report.link_gaps[0]
+    assert gap.duration_s == pytest.approx(back["gap_s"], abs=0.05) and not gap.until_end
+    # Energy: battery V * I (the peer's 24 V, 20 A) over the samples, the gap left out.
+    t_bat = sorted(m.log_time * 1e-9 for _, c, m in messages if c.topic == "/vehicle/battery")
+    covered = t_bat[-1] - t_bat[0] - max(b - a for a, b in itertools.pairwise(t_bat))
+    assert report.metrics.energy_j == pytest.approx(24.0 * 20.0 * covered, rel=1e-3)
+
+
+async def test_recorder_link_lost_beyond_end_after_lost_ends_the_flight(
+    gcs_port: int, fake_vehicle: Any, catalog: Any, tmp_path: Path
+) -> None:
+    link = MavlinkLink(f"udpin://127.0.0.1:{gcs_port}", MODEL)
+    recorder = FlightRecorder(tmp_path / "flights", catalog, MODEL, end_after_lost_s=1.0)
+    recorder.attach(link)
+    await link.start()
+    try:
+        await link.wait_connected(5.0)
+        assert (await link.arm()).accepted
+        await wait_for_async(lambda: recorder.active, 5.0, "a recording started")
+        flight_id = recorder.flight_id
+        await asyncio.sleep(0.5)
+        fake_vehicle.pause()
+        await wait_for_async(lambda: link.link_state == "lost", 5.0, "the link lost")
+        await wait_for_async(lambda: not recorder.active, 10.0, "the recording ended")
+        recorder.wait_idle()
+        summary, messages, metadata = _read(recorder.path_of(flight_id))  # finished, indexed
+        assert summary.statistics.message_count > 0
+        assert metadata["flight_end"]["reason"] == "link lost"
+        assert [e["event"] for e in _link_events(messages)] == ["lost"]
+        assert catalog.get(flight_id).status == "complete"
+        report = compute_report(recorder.path_of(flight_id), MODEL)
+        assert report.end_reason == "link lost"
+        assert len(report.link_gaps) == 1 and report.link_gaps[0].until_end
+        fake_vehicle.resume()  # still armed: the returning link starts a new recording
+        await wait_for_async(
+            lambda: recorder.active and recorder.flight_id != flight_id, 5.0, "a new recording"
+        )
+    finally:
+        await link.stop()
+        recorder.close()
+
+
+async def test_recorder_heartbeat_of_another_component_does_not_end_the_flight(
+    rig: Any, catalog: Any
+) -> None:
+    """Armed as the autopilot says it: a companion computer's HEARTBEAT (same system,
+    component 191, disarmed) neither ends nor splits the recording."""
+    import socket
+
+    from voliro_gcs.link.dialect import DIALECT
+
+    link, recorder, _ = rig
+    assert (await link.arm()).accepted
+    await wait_for_async(lambda: recorder.active, 5.0, "a recording started")
+    flight_id = recorder.flight_id
+    companion = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    class _Out:
+        def write(self, buf: bytes) -> None:
+            companion.sendto(buf, ("127.0.0.1", int(link.url.rsplit(":", 1)[1])))
+
+    mav = make_mav(_Out(), 1, 191)
+    try:
+        for _ in range(5):
+            mav.send(DIALECT.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3))  # ONBOARD_CONTROLLER
+            await asyncio.sleep(0.1)
+        await asyncio.sleep(0.5)  # the autopilot's next HEARTBEATs (5 Hz) arrive too
+        assert recorder.active and recorder.flight_id == flight_id
+    finally:
+        companion.close()
 
 
 def test_recorder_path_of_rejects_malformed_ids(tmp_path: Path, catalog: Any) -> None:

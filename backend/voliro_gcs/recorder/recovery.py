@@ -29,7 +29,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from voliro_gcs.catalog import FlightCatalog
-from voliro_gcs.recorder.writer import LIBRARY, MAGIC, PROFILE
+from voliro_gcs.recorder.writer import LIBRARY, MAGIC, PROFILE, RESERVE_SUFFIX
 
 log = logging.getLogger(__name__)
 
@@ -163,7 +163,8 @@ def recover_directory(
     "recovered" ("error" ones stay "error"), with its summary through ``summarise(id, path,
     status)`` when given. A candidate that is not an MCAP is left untouched, listed in
     ``unrecognised`` and logged; its catalog row (if any) turns "error". Leftover temporary
-    files of an earlier recovery (``*.mcap.recovering``) are removed first.
+    files of an earlier recovery or recording (``*.mcap.recovering``, ``*.mcap.reserve``) are
+    removed first.
     """
     result = RecoveryResult()
     candidates: dict[str, tuple[Path, str]] = {}
@@ -175,8 +176,12 @@ def recover_directory(
             candidates[flight.id] = (path, "error")
     known = catalog.known_paths()
     if flights_dir.is_dir():
-        for tmp in sorted(flights_dir.glob("*.mcap" + TMP_SUFFIX)):
-            log.warning("removing %s, left by an interrupted recovery", tmp)
+        leftovers = [
+            *flights_dir.glob("*.mcap" + TMP_SUFFIX),
+            *flights_dir.glob("*.mcap" + RESERVE_SUFFIX),
+        ]
+        for tmp in sorted(leftovers):
+            log.warning("removing %s, left by an interrupted recording or recovery", tmp)
             with contextlib.suppress(OSError):
                 tmp.unlink()
         for path in sorted(flights_dir.glob("*.mcap")):

@@ -18,10 +18,13 @@ chunk in progress, and the file up to there is readable record by record (recove
 Write errors (ENOSPC, EIO, ...): the file is unbuffered, so an error surfaces at the write that
 failed and the bookkeeping only counts records fully written. The writer then stops (no more
 writes, ``error`` holds the OSError), cuts the torn record off (``ftruncate`` to the last whole
-record, which also frees its bytes), drops the unwritten chunk's messages from the statistics
-and tries once to finish the file with its summary and footer, so what was written is a valid
-MCAP (``finalised``); if even that does not fit, the file ends at its last whole record, which
-recovery makes valid later. ``on_error(exc)`` is then called once, outside the writer's lock.
+record), drops the unwritten chunk's messages from the statistics and finishes the file with
+its summary and footer, so what was written is a valid MCAP (``finalised``). The room for that
+is kept from the start: ``<name>.reserve`` next to the file, allocated (``posix_fallocate``) at
+least as large as the summary would be and grown with it, is deleted just before the summary
+is written (and at every close). If even that does not fit, the file ends at its last whole
+record, which recovery makes valid later. ``on_error(exc)`` is then called once, outside the
+writer's lock.
 """
 
 from __future__ import annotations
@@ -71,6 +74,11 @@ _OP_MESSAGE = int(Opcode.MESSAGE)
 _MESSAGE_INDEX_HEADER = struct.Struct("<BQHI")
 _FOOTER_CRC_PREFIX = struct.Struct("<BQQQ")  # the Footer's bytes covered by its summary CRC
 _BIG_ENDIAN = sys.byteorder == "big"  # MCAP is little-endian
+RESERVE_SUFFIX = ".reserve"
+# Summary size bound per chunk or metadata index (a ChunkIndex with 16 channels is ~250 B),
+# and slack for the statistics, summary offsets and footer.
+RESERVE_PER_INDEX_BYTES = 600
+RESERVE_SLACK_BYTES = 8 * 1024
 
 
 def _dumps(obj: Any) -> bytes:
@@ -111,6 +119,7 @@ class FlightWriter:
         self._channel_ids: dict[str, int] = {}
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
+        self._defs_bytes = 0  # Schema and Channel records: the summary repeats them
         # the chunk in progress: Message records, and per channel (log_time, offset) pairs
         self._chunk = bytearray()
         self._chunk_index: dict[int, array[int]] = {}
@@ -120,9 +129,15 @@ class FlightWriter:
         self.message_count = 0
         self._last_flush_s = time.monotonic()
         self.closed = False
+        self._reserve_path = path.with_name(path.name + RESERVE_SUFFIX)
+        self._reserve: Any = None
+        self._reserve_size = 0
         try:
             self._write_header()
+            self._reserve = open(self._reserve_path, "wb", buffering=0)  # noqa: SIM115
+            self._grow_reserve()
         except OSError:
+            self._release_reserve()
             self._file.close()
             raise
 
@@ -156,7 +171,9 @@ class FlightWriter:
             id=len(self._schemas) + 1, data=data, encoding=schemas.SCHEMA_ENCODING, name=name
         )
         self._schemas.append(schema)
-        self._write(_record_bytes(schema))
+        record = _record_bytes(schema)
+        self._write(record)
+        self._defs_bytes += len(record)
         return schema.id
 
     def _add_channel(
@@ -171,7 +188,9 @@ class FlightWriter:
         )
         self._channels.append(channel)
         self._channel_ids[topic] = channel.id
-        self._write(_record_bytes(channel))
+        record = _record_bytes(channel)
+        self._write(record)
+        self._defs_bytes += len(record)
 
     # ------------------------------------------------------------------ messages
     def write_raw(self, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
@@ -282,6 +301,35 @@ class FlightWriter:
         self._chunk = bytearray()
         self._chunk_index = {}
         self._last_flush_s = time.monotonic()
+        self._grow_reserve()
+
+    # ------------------------------------------------------------------ the summary's room
+    def _grow_reserve(self) -> None:
+        """Keep the reserve at least as large as the summary (OSError when it cannot grow:
+        the disk is full, and the reserve still holds the room for the summary so far)."""
+        needed = (
+            self._defs_bytes
+            + RESERVE_PER_INDEX_BYTES * (len(self._chunk_indexes) + len(self._metadata_indexes))
+            + RESERVE_SLACK_BYTES
+        )
+        if self._reserve is None or needed <= self._reserve_size:
+            return
+        size = 2 * needed
+        allocate = getattr(os, "posix_fallocate", None)
+        if allocate is not None:
+            allocate(self._reserve.fileno(), 0, size)
+        else:  # no fallocate (macOS): zeros take the room as well
+            self._reserve.seek(self._reserve_size)
+            self._reserve.write(bytes(size - self._reserve_size))
+        self._reserve_size = size
+
+    def _release_reserve(self) -> None:
+        if self._reserve is not None:
+            with contextlib.suppress(OSError):
+                self._reserve.close()
+            self._reserve = None
+        with contextlib.suppress(FileNotFoundError):
+            self._reserve_path.unlink()
 
     def tick(self) -> None:
         """Finish a chunk that waits since ``flush_interval_s`` (called by a timer when the
@@ -340,8 +388,9 @@ class FlightWriter:
         indexes = self._chunk_indexes
         self._t_first = min((c.message_start_time for c in indexes), default=0)
         self._t_last = max((c.message_end_time for c in indexes), default=0)
+        self._release_reserve()  # the summary's room
         try:
-            self._truncate()  # the torn record off: frees its bytes for the summary
+            self._truncate()  # the torn record off
             self._write(self._summary_bytes())
             self.finalised = True
         except OSError:
@@ -368,6 +417,7 @@ class FlightWriter:
             self._write(self._summary_bytes())
             self.finalised = True
             self._file.close()
+            self._release_reserve()
 
         with self._lock:
             if self.closed:
