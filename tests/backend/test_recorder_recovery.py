@@ -155,3 +155,60 @@ def test_recover_file_keeps_a_complete_file_whole(
     shutil.copy(path, tmp_path / "copy.mcap")
     stats = recover_file(tmp_path / "copy.mcap")
     assert stats.complete and stats.messages == before == _count_messages(tmp_path / "copy.mcap")
+
+
+def test_recorder_recover_leaves_files_that_are_not_mcap_untouched(
+    tmp_path: Path, catalog: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Docs/operations.md: recovery never replaces a file it cannot recognise as MCAP; it
+    lists it (``unrecognised_files``, /api/health) and logs it. Its catalog row turns
+    "error"; leftovers of an interrupted recovery or recording are removed."""
+    import datetime as dt
+    import logging
+
+    flights = tmp_path / "flights"
+    flights.mkdir()
+    junk = b"this is not a recording\n" * 100
+    unknown = flights / "20261201T000000Z-aaaaaa.mcap"  # not in the catalog
+    unknown.write_bytes(junk)
+    listed = flights / "20261201T000001Z-bbbbbb.mcap"  # catalogued as still recording
+    listed.write_bytes(b"\x89MCAP0\r\n" + junk)  # the magic, but no Header record
+    catalog.add(listed.stem, listed, dt.datetime(2026, 12, 1, tzinfo=dt.UTC))
+    empty = flights / "20261201T000002Z-cccccc.mcap"
+    empty.write_bytes(b"")
+    (flights / "20261201T000003Z-dddddd.mcap.recovering").write_bytes(b"")
+    (flights / "20261201T000003Z-dddddd.mcap.reserve").write_bytes(bytes(100))
+    rec = FlightRecorder(flights, catalog, MODEL)
+    with caplog.at_level(logging.WARNING):
+        assert rec.recover() == []
+    assert sorted(rec.unrecognised_files) == sorted([unknown.name, listed.name, empty.name])
+    assert unknown.read_bytes() == junk
+    assert listed.read_bytes() == b"\x89MCAP0\r\n" + junk
+    assert empty.read_bytes() == b""
+    assert sorted(p.name for p in flights.iterdir()) == sorted(
+        [unknown.name, listed.name, empty.name]
+    )
+    assert catalog.get(listed.stem).status == "error"
+    assert catalog.get(unknown.stem) is None
+    logged = " ".join(r.getMessage() for r in caplog.records)
+    assert all(f"left {flights / n} untouched" in logged for n in rec.unrecognised_files)
+
+
+def test_recorder_recover_lists_unrecognised_files_in_health(
+    tmp_path: Path, gcs_port: int
+) -> None:
+    from _support.gcs_server import GcsServer, make_settings
+
+    flights = tmp_path / "data" / "flights"
+    flights.mkdir(parents=True)
+    junk = flights / "20261201T000000Z-aaaaaa.mcap"
+    junk.write_bytes(b"PK\x03\x04 a zip, not a recording")
+    server = GcsServer(make_settings(tmp_path / "data", gcs_port)).start()
+    try:
+        with server.client() as c:
+            health = c.get("/api/health").json()
+            assert health["unrecognised_flight_files"] == [junk.name]
+            assert c.get("/api/flights").json() == []
+    finally:
+        server.stop()
+    assert junk.read_bytes() == b"PK\x03\x04 a zip, not a recording"
