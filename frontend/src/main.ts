@@ -12,6 +12,7 @@ import { trajectoriesPage } from "./pages/trajectories";
 import { flightsPage } from "./pages/flights";
 import { reportPage } from "./pages/report";
 import { perf } from "./perf";
+import { recordingPill } from "./recording";
 
 const params = new URLSearchParams(location.search);
 const rateHz = Math.min(100, Math.max(1, Number(params.get("rate_hz") ?? 20) || 20));
@@ -94,8 +95,11 @@ function refreshStatus(): void {
   setText(st.battery, `battery: ${fmtNum(b?.voltage_v, 1, "V")} ${fmtPercent(b?.remaining)}`);
   st.battery.className = `pill ${b?.remaining != null && b.remaining < 0.2 ? "bad" : ""}`;
   setText(st.flight, `flight time: ${ctx.flightTimeS == null ? "—" : fmtDuration(ctx.flightTimeS)}`);
-  st.rec.hidden = !s.recording?.active;
-  st.rec.title = s.recording?.active ? `recording flight ${s.recording.flight_id ?? ""}` : "";
+  const rec = recordingPill(s.recording);
+  st.rec.hidden = rec.hidden;
+  setText(st.rec, rec.text);
+  st.rec.className = rec.className;
+  st.rec.title = rec.title;
 }
 let statusPending = false;
 ctx.telemetry.onFrame(() => {

@@ -7,7 +7,7 @@ const state = (over: Partial<VehicleState> = {}): VehicleState => ({
   time_s: 1, boot_time_ms: 1000, link: { state: "connected", url: "udpin://127.0.0.1:1", last_heartbeat_s: 0.1, autopilot: "PX4" },
   mode: "HOLD", armed: false, landed: true, position_m: [0, 0, 0], velocity_m_s: [0, 0, 0], quat_wxyz: [1, 0, 0, 0],
   euler_deg: [0, 0, 0], angular_velocity_rad_s: [0, 0, 0], battery: {}, rotors: [], arms: [], total_power_w: null,
-  setpoint: null, wrench: null, efficiency: null, tracking: null, recording: { active: false },
+  setpoint: null, wrench: null, efficiency: null, tracking: null, recording: { active: false, state: "idle" },
   executor: { state: "idle", progress: 0, elapsed_s: 0, duration_s: 0, message: "" }, not_reported: [], ...over,
 });
 

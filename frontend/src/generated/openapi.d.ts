@@ -262,7 +262,8 @@ export interface paths {
         put?: never;
         /**
          * Start
-         * @description Start recording now (no-op while a recording runs).
+         * @description Start recording now (no-op while a recording runs); 507 when the file cannot be
+         *     written (the state then reads "error").
          */
         post: operations["start_api_recording_start_post"];
         delete?: never;
@@ -569,6 +570,13 @@ export interface components {
             metrics: components["schemas"]["ReportMetrics"];
             series: components["schemas"]["ReportSeries"];
             hover_points: components["schemas"]["HoverPoints"];
+            /**
+             * Link Gaps
+             * @default []
+             */
+            link_gaps: components["schemas"]["LinkGap"][];
+            /** End Reason */
+            end_reason?: string | null;
         };
         /**
          * FlightSummary
@@ -606,14 +614,19 @@ export interface components {
              * @default recording
              * @enum {string}
              */
-            status: "recording" | "complete" | "recovered";
+            status: "recording" | "complete" | "recovered" | "error";
         };
         /** HTTPValidationError */
         HTTPValidationError: {
             /** Detail */
             detail?: components["schemas"]["ValidationError"][];
         };
-        /** Health */
+        /**
+         * Health
+         * @description ``status`` "degraded" while the recording is in its error state (``recording``);
+         *     ``unrecognised_flight_files``: files in flights/ that recovery left untouched because
+         *     they are not MCAP (docs/operations.md).
+         */
         Health: {
             /** Status */
             status: string;
@@ -622,6 +635,12 @@ export interface components {
             link: components["schemas"]["LinkSummary"];
             /** Viser Url */
             viser_url: string | null;
+            recording: components["schemas"]["RecordingStatus"];
+            /**
+             * Unrecognised Flight Files
+             * @default []
+             */
+            unrecognised_flight_files: string[];
         };
         /** HoverPoints */
         HoverPoints: {
@@ -645,6 +664,22 @@ export interface components {
              * @default []
              */
             power_w: (number | null)[];
+        };
+        /**
+         * LinkGap
+         * @description A link gap of the recording (/gcs/link): from the vehicle's last message before the
+         *     loss, for ``duration_s``; ``until_end``: the recording ended before the link was back.
+         */
+        LinkGap: {
+            /** Start S */
+            start_s: number;
+            /** Duration S */
+            duration_s: number;
+            /**
+             * Until End
+             * @default false
+             */
+            until_end: boolean;
         };
         /** LinkInfo */
         LinkInfo: {
@@ -722,7 +757,11 @@ export interface components {
             /** Value */
             value: number;
         };
-        /** RecordingState */
+        /**
+         * RecordingState
+         * @description The MCAP recorder: ``state`` "error" when the last recording ended on a write error
+         *     (disk full, ...), with the OSError's message and the file, until the next one starts.
+         */
         RecordingState: {
             /**
              * Active
@@ -731,13 +770,38 @@ export interface components {
             active: boolean;
             /** Flight Id */
             flight_id?: string | null;
+            /**
+             * State
+             * @default idle
+             * @enum {string}
+             */
+            state: "idle" | "recording" | "error";
+            /** Error */
+            error?: string | null;
+            /** Path */
+            path?: string | null;
         };
-        /** RecordingStatus */
+        /**
+         * RecordingStatus
+         * @description ``state`` "error": the last recording ended on a write error; ``error`` is the OSError's
+         *     message, ``flight_id`` and ``path`` its file (kept, catalogued as "error"), until the next
+         *     recording starts.
+         */
         RecordingStatus: {
             /** Recording */
             recording: boolean;
             /** Flight Id */
             flight_id: string | null;
+            /**
+             * State
+             * @default idle
+             * @enum {string}
+             */
+            state: "idle" | "recording" | "error";
+            /** Error */
+            error?: string | null;
+            /** Path */
+            path?: string | null;
         };
         /** ReportMetrics */
         ReportMetrics: {

@@ -8,6 +8,7 @@ import { fmtDuration, fmtEnergy, fmtNum } from "../format";
 import { perf } from "../perf";
 import { column, finiteRange, nearestGrid, PALETTE, setInitialPlotWidth, sphereMap, timePlot, type TimePlot } from "../plots";
 import type { AnalysisMaps, FlightReport } from "../types";
+import { linkGapsText } from "../recording";
 
 const errorText = (e: unknown) => (e instanceof Error ? e.message : String(e));
 const MAX_POINTS = 1500; // more than a laptop plot has pixels
@@ -104,6 +105,8 @@ export const reportPage: Page = (ctx: AppContext, root: HTMLElement) => {
       kv(`attitude error rms / max (${mt.attitude_source === "ground_truth" ? "ground truth" : "estimate"})`, `${fmtNum(mt.att_err_rms_deg, 2)} / ${fmtNum(mt.att_err_max_deg, 2)} °`),
       kv("mean η_P / η_f", `${fmtNum(mt.eta_p_mean, 3)} / ${fmtNum(mt.eta_f_mean, 3)}`),
       kv("time near singularity", fmtNum(mt.time_near_singularity_s, 1, "s")),
+      kv("link gaps", linkGapsText(r.link_gaps)),
+      kv("ended by", r.end_reason ?? "not recorded"),
       h("a", { class: "btn", href: ctx.api.mcapUrl(r.flight_id), download: `${r.flight_id}.mcap` }, "Download MCAP")));
     // start the plots at their final width (two columns), so they draw once, not twice
     setInitialPlotWidth((plotsBox.clientWidth || 1200) / 2 - 12);
