@@ -190,3 +190,29 @@ def test_recorder_write_error_on_close_still_finalises_the_catalog_row(
     assert catalog.get(flight_id).status == "error"
     assert tracker.snapshot().recording.state == "error"
     assert not writer.finalised and writer.error is not None
+
+
+def test_recorder_write_error_at_the_end_record_catalogues_once(
+    tmp_path: Path, catalog: Any, synthetic_feed: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The disk fills while stop() writes the flight_end record: one "error" update, one
+    summary, one log line."""
+    rec, tracker = _recorder(tmp_path, catalog, compute_summary=False)
+    feed = synthetic_feed(tracker, rec)
+    flight_id = rec.start("manual")
+    for i in range(50):
+        feed.step(0.02, heartbeat=i % 10 == 0, **POSE)
+    updates: list[dict[str, Any]] = []
+    real_update = catalog.update
+
+    def counted(fid: str, **fields: Any) -> Any:
+        updates.append(fields)
+        return real_update(fid, **fields)
+
+    monkeypatch.setattr(catalog, "update", counted)
+    writer = rec._writer
+    assert writer is not None
+    writer._file = FullDisk(writer._file, writer._reserve_path, 0, stuck=True)  # type: ignore[assignment]
+    assert rec.stop() == flight_id
+    assert [u["status"] for u in updates] == ["error"]
+    assert rec.error is not None and rec.error.flight_id == flight_id

@@ -231,14 +231,12 @@ class FlightRecorder:
             writer, flight_id = self._writer, self._flight_id
             if writer is None or flight_id is None:
                 return None
-            if writer.error is None:
-                end = reason or ("disarm" if self._reason == "arm" else "manual")
-                writer.add_metadata(
-                    "flight_end",
-                    {"reason": end, "ended_at_utc": dt.datetime.now(dt.UTC).isoformat()},
-                )
-            self._closing = writer
+            self._closing = writer  # a write error from here on is this stop's to handle
             try:
+                if writer.error is None:
+                    end = reason or ("disarm" if self._reason == "arm" else "manual")
+                    now = dt.datetime.now(dt.UTC).isoformat()
+                    writer.add_metadata("flight_end", {"reason": end, "ended_at_utc": now})
                 writer.close()
             finally:
                 self._closing = None
