@@ -44,6 +44,18 @@ def tiny_flights_dir(tmp_path: Path) -> Iterator[Path]:
         subprocess.run(["umount", "-l", str(flights)], capture_output=True, timeout=30)
 
 
+def _fill_by_arming(c: Any) -> dict[str, Any]:
+    """Arm; wait for the recording to start and to end in its error state; its status."""
+    assert c.post("/api/commands/arm", headers=AUTH).status_code == 200
+    wait_for(lambda: c.get("/api/recording").json()["state"] != "idle", 15.0, "recording")
+    status: dict[str, Any] = wait_for(
+        lambda: (s := c.get("/api/recording").json())["state"] == "error" and s,
+        120.0,
+        "the disk full and the recording in its error state",
+    )
+    return status
+
+
 @pytest.mark.slow
 def test_recorder_disk_full_ends_recording_in_error_state_through_the_api(
     tiny_flights_dir: Path, gcs_port: int, fake_vehicle: Any, caplog: pytest.LogCaptureFixture
@@ -53,13 +65,7 @@ def test_recorder_disk_full_ends_recording_in_error_state_through_the_api(
     try:
         server.wait_link("connected", 15.0)
         with server.client() as c, caplog.at_level(logging.INFO):
-            assert c.post("/api/commands/arm", headers=AUTH).status_code == 200
-            wait_for(lambda: c.get("/api/recording").json()["state"] != "idle", 15.0, "recording")
-            status = wait_for(
-                lambda: (s := c.get("/api/recording").json())["state"] == "error" and s,
-                120.0,
-                "the disk full and the recording in its error state",
-            )
+            status = _fill_by_arming(c)
             flight_id = status["flight_id"]
             assert status["recording"] is False
             assert "No space left on device" in status["error"]
@@ -105,5 +111,35 @@ def test_recorder_disk_full_ends_recording_in_error_state_through_the_api(
                 60.0,
                 "the second flight complete",
             )
+    finally:
+        server.stop()
+
+
+@pytest.mark.slow
+def test_recorder_disk_full_shows_rec_error_in_the_app(
+    tiny_flights_dir: Path, gcs_port: int, fake_vehicle: Any, tmp_path: Path
+) -> None:
+    """The web app's header: REC while recording, REC ERROR with the message after."""
+    from _support.browser_stack import CHROMIUM, FRONTEND_DIST, browser_context
+
+    if not CHROMIUM.exists() or not (FRONTEND_DIST / "index.html").exists():
+        pytest.skip("needs Chromium and the built frontend (make chromium, make frontend)")
+    playwright_api = pytest.importorskip("playwright.sync_api")
+    server = GcsServer(make_settings(tiny_flights_dir.parent, gcs_port)).start()
+    try:
+        server.wait_link("connected", 15.0)
+        with (
+            server.client() as c,
+            playwright_api.sync_playwright() as pw,
+            browser_context(pw, tmp_path / "chromium") as ctx,
+        ):
+            page = ctx.new_page()
+            page.goto(f"{server.url}/#/live")
+            pill = page.get_by_test_id("hdr-recording")
+            status = _fill_by_arming(c)
+            playwright_api.expect(pill).to_have_text("REC ERROR", timeout=15_000)
+            playwright_api.expect(pill).to_be_visible()
+            title = pill.get_attribute("title") or ""
+            assert "No space left on device" in title and status["path"] in title
     finally:
         server.stop()
