@@ -203,8 +203,13 @@ def test_recorder_recover_lists_unrecognised_files_in_health(
     flights.mkdir(parents=True)
     junk = flights / "20261201T000000Z-aaaaaa.mcap"
     junk.write_bytes(b"PK\x03\x04 a zip, not a recording")
-    server = GcsServer(make_settings(tmp_path / "data", gcs_port)).start()
+    settings = make_settings(
+        tmp_path / "data", gcs_port, link_lost_after_s=0.7, recording_end_after_lost_s=5.0
+    )
+    server = GcsServer(settings).start()
     try:
+        assert server.services.link.lost_after_s == 0.7  # the settings reach the link
+        assert server.services.recorder.end_after_lost_s == 5.0
         with server.client() as c:
             health = c.get("/api/health").json()
             assert health["unrecognised_flight_files"] == [junk.name]
