@@ -54,9 +54,16 @@ def _build_services(settings: Settings, token: str, model: VehicleModel) -> Serv
         vehicle_system_id=settings.vehicle_system_id,
         forward=settings.forward or (),
         signing_key=settings.signing_secret,
+        lost_after_s=settings.link_lost_after_s,
     )
     analysis = AnalysisWorker()
-    recorder = FlightRecorder(settings.flights_dir, catalog, model, report=analysis.compute_report)
+    recorder = FlightRecorder(
+        settings.flights_dir,
+        catalog,
+        model,
+        report=analysis.compute_report,
+        end_after_lost_s=settings.recording_end_after_lost_s,
+    )
     store = TrajectoryStore(settings.trajectories_dir, model)
     return Services(
         settings=settings,

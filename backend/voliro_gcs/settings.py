@@ -58,6 +58,23 @@ class Settings(BaseSettings):
         "the app's and the view's own on the allowed hosts",
     )
 
+    vehicle_system_id: int | None = Field(
+        None, ge=1, le=255, description="MAVLink system id of the vehicle; None = first autopilot"
+    )
+    forward: list[str] | None = Field(
+        None, description="udpout://host:port outputs that get a copy of the vehicle's messages"
+    )
+    signing_key: SecretStr | None = Field(
+        None,
+        description="MAVLink 2 signing: 64 hex chars (the secret) or a passphrase (SHA-256)",
+    )
+    link_lost_after_s: float = Field(
+        1.5, gt=0, description="silence after which the link reads 'lost', s"
+    )
+    recording_end_after_lost_s: float = Field(
+        30.0, gt=0, description="an armed recording ends when the link stays lost this long, s"
+    )
+
     @field_validator("allowed_hosts")
     @classmethod
     def _host_patterns(cls, value: list[str] | None) -> list[str] | None:
@@ -81,16 +98,6 @@ class Settings(BaseSettings):
                     "http://192.168.1.20:8000 (scheme, host and port, no path)"
                 )
         return None if value is None else [o.rstrip("/") for o in value]
-    vehicle_system_id: int | None = Field(
-        None, ge=1, le=255, description="MAVLink system id of the vehicle; None = first autopilot"
-    )
-    forward: list[str] | None = Field(
-        None, description="udpout://host:port outputs that get a copy of the vehicle's messages"
-    )
-    signing_key: SecretStr | None = Field(
-        None,
-        description="MAVLink 2 signing: 64 hex chars (the secret) or a passphrase (SHA-256)",
-    )
 
     @field_validator("token")
     @classmethod
