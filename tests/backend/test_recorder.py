@@ -299,9 +299,9 @@ def test_recorder_numbers_roundtrip_float32_and_write_null_for_missing() -> None
 
 
 def test_recorder_non_finite_values_never_break_a_schema(catalog: Any, tmp_path: Path) -> None:
-    """A vehicle may send NaN (PX4 does for unknown fields). Topics with plain-number schemas
-    (the Foxglove ones, twist, wrench) skip such a record, nullable ones write null, and the
-    raw channel keeps every message: every typed record validates against its schema."""
+    """A vehicle may send NaN (PX4 does for unknown fields). A message the tracker rejects as
+    implausible is recorded raw only, the others' typed records skip or null what is not
+    finite, and the raw channel keeps every message: every typed record validates."""
     import math
 
     from voliro_gcs.link.decoder import FrameDecoder
@@ -348,6 +348,5 @@ def test_recorder_non_finite_values_never_break_a_schema(catalog: Any, tmp_path:
     assert topics["/vehicle/pose"] == 1  # only the finite one of three
     assert topics["/vehicle/twist"] == 1
     assert topics["/vehicle/wrench"] == 0
-    assert topics["/vehicle/tilt"] == 1  # nullable: written, with null for the NaN
-    tilt_record = next(json.loads(m.data) for _, c, m in messages if c.topic == "/vehicle/tilt")
-    assert tilt_record["meas_rad"][0] is None and tilt_record["meas_rad"][1] == pytest.approx(0.1)
+    # a NaN tilt cannot be a measurement: the tracker rejects the message, so it is raw only
+    assert topics["/vehicle/tilt"] == 0

@@ -481,7 +481,8 @@ class FlightRecorder:
             return
         pub_ns = tracker.boot_time_ms * 1_000_000
         writer.write_raw(msg.get_msgbuf(), log_time_ns, pub_ns)  # bytes as received
-        if from_vehicle:  # the tracker applied only the vehicle's messages
+        # the tracker applied only the vehicle's messages, and not those it rejected as implausible
+        if from_vehicle and not tracker.last_message_rejected:
             for topic, text in self._topics.encode(tracker, msg, log_time_ns, pub_ns):
                 writer.write_text(topic, text, log_time_ns, pub_ns)
 

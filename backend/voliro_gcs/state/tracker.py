@@ -150,6 +150,7 @@ class VehicleStateTracker:
             self.wrench_achieved_b: tuple[float, ...] | None = None
             self.messages_applied = 0
             self._stale_streams: set[str] = set()
+            self.last_message_rejected = False
 
     @property
     def link_state(self) -> LinkStateName:
@@ -196,8 +197,11 @@ class VehicleStateTracker:
         """
         msg_type = msg.get_type()
         handler = _HANDLERS.get(msg_type)
+        self.last_message_rejected = False
         if handler is not None:
             why = decode.implausible(msg_type, msg)
+            # read by the listeners after us in the receive thread (the recorder's typed topics)
+            self.last_message_rejected = why is not None
             restarts = self.restarts
             with self._lock:
                 stream = decode.stream_of(msg_type, msg)
