@@ -11,6 +11,7 @@ import { FrameThrottle, RateGate } from "../throttle";
 import type { Param, VehicleState } from "../types";
 import { checkParamInput } from "../params";
 import { linkComponentsCard } from "./linkpanel";
+import { rejectedLine, staleMark, staleTiles, type LiveTile } from "../stale";
 
 const WINDOW_S = 30;
 const N_ARMS = 6;
@@ -24,6 +25,14 @@ function view3dWanted(): boolean {
   const q = new URLSearchParams(location.search).get("view3d");
   if (q === "0" || q === "1") return q === "1";
   try { return localStorage.getItem(VIEW3D_KEY) !== "0"; } catch { return true; }
+}
+
+/** Grey a value showing its last good reading, with the reason on hover (src/stale.ts). */
+function markStale(el: HTMLElement, isStale: boolean): void {
+  const m = staleMark(isStale);
+  el.classList.toggle("stale", m.stale);
+  if (m.title) el.title = m.title;
+  else el.removeAttribute("title");
 }
 
 function errorText(e: unknown): string {
@@ -74,7 +83,11 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     row("position error", cells.posErr), row("attitude error", cells.attErr),
     row("η_P (power efficiency)", cells.etaP), row("η_f (force efficiency)", cells.etaF),
     row("total power", cells.power), row("trajectory", cells.exec)));
+  const cellTiles: [HTMLElement, LiveTile][] = [
+    [cells.pos, "position"], [cells.sp, "setpoint"], [cells.vel, "velocity"], [cells.att, "attitude"],
+    [cells.posErr, "posErr"], [cells.attErr, "attErr"], [cells.etaP, "etaP"], [cells.etaF, "etaF"], [cells.power, "power"]];
   const notReported = h("p", { class: "note", "data-testid": "live-not-reported" });
+  const rejected = h("p", { class: "note rejected", "data-testid": "live-rejected", role: "status", hidden: true });
 
   // --- plots ---
   const posPlot = timePlot("Position vs setpoint", "m", [
@@ -114,12 +127,14 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
 
   const v3 = (v: number[] | null | undefined, d = 2) => (v ? v.map((x) => fmtNum(x, d)).join(", ") : "n/a");
   function onFrame(s: VehicleState): void {
+    const stale = staleTiles(s);
+    // a stale value is no new sample: a gap in the plots, not a flat line drawn as measured
     const vals: (number | null)[] = new Array(COL.n).fill(null);
-    s.position_m?.forEach((v, i) => { vals[COL.pos + i] = v; });
-    s.setpoint?.position_m?.forEach((v, i) => { vals[COL.sp + i] = v; });
-    vals[COL.posErr] = s.tracking?.pos_err_m ?? null;
-    vals[COL.attErr] = s.tracking?.att_err_deg ?? null;
-    for (const a of s.arms ?? []) {
+    if (!stale.has("position")) s.position_m?.forEach((v, i) => { vals[COL.pos + i] = v; });
+    if (!stale.has("setpoint")) s.setpoint?.position_m?.forEach((v, i) => { vals[COL.sp + i] = v; });
+    vals[COL.posErr] = stale.has("posErr") ? null : s.tracking?.pos_err_m ?? null;
+    vals[COL.attErr] = stale.has("attErr") ? null : s.tracking?.att_err_deg ?? null;
+    for (const a of stale.has("tilts") ? [] : s.arms ?? []) {
       const i = a.index - 1;
       if (i < 0 || i >= N_ARMS) continue;
       vals[COL.tiltMeas + i] = a.tilt_meas_rad == null ? null : radToDeg(a.tilt_meas_rad);
@@ -142,6 +157,11 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     setText(cells.exec, ex && ex.state !== "idle" ? `${ex.state} ${Math.round(ex.progress * 100)} %` : "none");
     setText(totalPower, `total ${fmtPower(s.total_power_w)}`);
     setText(notReported, s.not_reported?.length ? `Not reported by this vehicle: ${s.not_reported.join(", ")}.` : "");
+    for (const [cell, tile] of cellTiles) markStale(cell, stale.has(tile));
+    markStale(totalPower, stale.has("power"));
+    const rejectedText = rejectedLine(s.rejected_messages);
+    setText(rejected, rejectedText);
+    rejected.hidden = rejectedText === "";
     for (const r of s.rotors ?? []) if (r.power_w != null) barMaxW = Math.max(barMaxW, r.power_w);
     for (const r of s.rotors ?? []) {
       const b = bars[r.index - 1];
@@ -152,9 +172,11 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
       setText(b.value, fmtPower(w));
       b.el.setAttribute("aria-valuenow", w == null ? "" : w.toFixed(1));
     }
+    for (const b of bars) { markStale(b.el, stale.has("rotors")); b.value.classList.toggle("stale", stale.has("rotors")); }
     tiltNums.forEach((cell, i) => {
       const a = s.arms?.find((x) => x.index === i + 1);
       setText(cell, a ? `${fmtDeg(a.tilt_cmd_rad)} cmd / ${fmtDeg(a.tilt_meas_rad)} meas` : "n/a");
+      markStale(cell, stale.has("tilts"));
     });
   }
   disposers.push(ctx.telemetry.onFrame(onFrame));
@@ -257,7 +279,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     h("h1", { class: "sr-only" }, "Live"),
     h("div", { class: "live-grid" },
       h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox, h("div", { class: "row" }, viewToggle)),
-      h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers, notReported),
+      h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers, notReported, rejected),
         commands),
       h("section", { class: "card wide", "aria-label": "Position and tracking plots" }, h("div", { class: "two" }, posPlot.el, errPlot.el)),
       h("section", { class: "card", "aria-labelledby": "rotor-h" }, h("h2", { id: "rotor-h" }, "Rotor power"), totalPower,
