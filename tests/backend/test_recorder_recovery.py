@@ -46,7 +46,8 @@ CHILD = textwrap.dedent(
             feed.step(0.02, pos_enu=(0.0, 0.0, 1.5), q_enu=ident, sp_pos_enu=(0.0, 0.0, 1.5),
                       sp_q_enu=ident, heartbeat=i % 10 == 0)
             i += 1
-        print("COUNT", rec._writer.message_count, time.monotonic(), flush=True)
+        writer = rec._writer
+        print("COUNT", writer.message_count, writer.written_message_count, flush=True)
         time.sleep(0.1)
     """
 )
@@ -69,25 +70,30 @@ def _has_summary(path: Path) -> bool:
 
 @pytest.mark.slow
 def test_recorder_kill9_recovered_losing_at_most_about_1s(tmp_path: Path) -> None:
+    """Kill -9 mid-flight: every message in a chunk the writer had handed to the OS (it does so
+    at least every flush interval, 1 s) is in the recovered file, and nothing is invented.
+    The child runs until two such flushes past 1.5 s of vehicle time were reported, however
+    slow the machine is."""
     url = f"sqlite:///{tmp_path / 'catalog.sqlite'}"
     flights = tmp_path / "flights"
     code = CHILD.format(here=str(HERE), flights=str(flights), url=url)
     child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    counts: list[tuple[int, float]] = []
+    counts: list[tuple[int, int]] = []  # (messages given to the writer, written to the OS)
     flight_id = ""
+    deadline = time.monotonic() + 120.0
     try:
         assert child.stdout is not None
-        t_start = None
         for line in child.stdout:
             kind, *rest = line.split()
             if kind == "FLIGHT":
                 flight_id = rest[0]
             elif kind == "COUNT":
-                counts.append((int(rest[0]), float(rest[1])))
-                t_start = t_start or time.monotonic()
-                if time.monotonic() - t_start > 3.0:
+                counts.append((int(rest[0]), int(rest[1])))
+                # each COUNT line is 0.1 s of vehicle time; wait for two flushes after 1.5 s
+                flushes = {w for _, w in counts[15:]}
+                if len(counts) > 15 and len(flushes - {counts[15][1]}) >= 2:
                     break
-        killed_at = time.monotonic()
+            assert time.monotonic() < deadline, f"no two flushes in 120 s: {counts[-3:]}"
         os.kill(child.pid, signal.SIGKILL)
     finally:
         child.kill()
@@ -102,9 +108,7 @@ def test_recorder_kill9_recovered_losing_at_most_about_1s(tmp_path: Path) -> Non
         recorder = FlightRecorder(flights, catalog, MODEL)
         assert recorder.recover() == [flight_id]
         kept = _count_messages(path)
-        # everything written 1.5 s before the kill is in the file (1 s flushes + timer slack)
-        must_keep = max(n for n, t in counts if t <= killed_at - 1.5)
-        assert kept >= must_keep
+        assert kept >= counts[-1][1]  # everything handed to the OS before the kill
         assert kept <= counts[-1][0] + 200
         flight = catalog.get(flight_id)
         assert flight.status == "recovered" and flight.size_bytes == path.stat().st_size

@@ -127,6 +127,7 @@ class FlightWriter:
         self._t_first = self._t_last = 0
         self._counts = [0] * 65536  # messages per channel id (u16), also the next sequence
         self.message_count = 0
+        self.written_message_count = 0  # of those, in whole chunks handed to the OS
         self._last_flush_s = time.monotonic()
         self.closed = False
         self._reserve_path = path.with_name(path.name + RESERVE_SUFFIX)
@@ -301,6 +302,7 @@ class FlightWriter:
         self._chunk = bytearray()
         self._chunk_index = {}
         self._last_flush_s = time.monotonic()
+        self.written_message_count = self.message_count  # survives a kill -9 from here on
         self._grow_reserve()
 
     # ------------------------------------------------------------------ the summary's room
