@@ -374,3 +374,30 @@ async def test_link_forward_output_gets_the_vehicles_messages_only(
     finally:
         await lk.stop()
         qgc.close()
+
+
+async def test_link_starved_receive_thread_is_not_a_lost_link(
+    link: MavlinkLink, fake_vehicle: FakeVehicle
+) -> None:
+    """The receive thread held up for twice ``lost_after_s`` (a loaded machine, a long GIL
+    hold; here: a slow listener) while the vehicle goes on talking: what it sent waits in the
+    socket, so the link never reads "lost" (the socket is drained before silence counts)."""
+    import threading
+
+    changes: list[tuple[str, str]] = []
+    link.add_link_listener(lambda old, new: changes.append((old, new)))
+    held = threading.Event()
+
+    def slow_once(_msg: Any, _t_ns: int) -> None:
+        if not held.is_set():
+            held.set()
+            time.sleep(2 * link.lost_after_s)
+
+    link.add_listener(slow_once)
+    try:
+        await wait_for_async(held.is_set, 5.0, "the receive thread held")
+        n = link.messages_received
+        await wait_for_async(lambda: link.messages_received > n + 10, 20.0, "reading again")
+    finally:
+        link.remove_listener(slow_once)
+    assert changes == [] and link.link_state == "connected"

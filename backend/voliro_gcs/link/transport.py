@@ -75,6 +75,9 @@ VehicleHandler = Callable[[Any], None]
 ConnectHook = Callable[[], Awaitable[None]]
 
 MAV_COMP_ID_MISSIONPLANNER = 190
+# reads of what waits in the socket before a silence counts as a lost link (a flood of others'
+# datagrams ahead of the vehicle's is read this many batches deep)
+SILENCE_DRAIN_BATCHES = 8
 
 
 @dataclass
@@ -276,24 +279,26 @@ class MavlinkTransport:
             if now_s >= next_heartbeat_s:
                 self._send_heartbeat()
                 next_heartbeat_s = now_s + self.heartbeat_period_s
-            self._check_silence(now_s)
             port = self._port
             try:
                 fd = port.fileno() if port is not None else None
                 if port is None or fd is None:
                     time.sleep(0.05)  # TCP reconnecting
-                    continue
-                ready, _, _ = select.select([fd], [], [], 0.05)
-                if ready:
-                    self._read_available(port)
+                else:
+                    ready, _, _ = select.select([fd], [], [], 0.05)
+                    if ready:
+                        self._read_available(port)
             except (OSError, ValueError) as exc:
                 if not self._running.is_set():
                     break
                 log.warning("MAVLink read error on %s: %s", self.url, exc)
                 time.sleep(0.1)
+            self._check_silence(port)
 
-    def _read_available(self, port: Port) -> None:
-        for data, address in port.receive():
+    def _read_available(self, port: Port) -> int:
+        """Read and handle what the port has; the number of datagrams (or reads) it gave."""
+        received = port.receive()
+        for data, address in received:
             self.bytes_received += len(data)
             msgs = self._decode(data)
             if msgs:
@@ -304,6 +309,7 @@ class MavlinkTransport:
                         forwarded += msg.get_msgbuf()
                 if forwarded:
                     self._forward(bytes(forwarded))
+        return len(received)
 
     def _handle(self, msg: Any, address: Address, now_ns: int) -> bool:
         """Apply one message; True when it came from the vehicle."""
@@ -362,14 +368,27 @@ class MavlinkTransport:
             if sub.predicate(msg):
                 sub.loop.call_soon_threadsafe(sub.queue.put_nowait, msg)
 
-    def _check_silence(self, now_s: float) -> None:
+    def _silent_for_s(self) -> float | None:
         last = self._last_vehicle_rx_s
-        if (
-            self.state.link_state == "connected"
-            and last is not None
-            and now_s - last > self.lost_after_s
-        ):
-            log.warning("link %s lost: no message for %.1f s", self.url, now_s - last)
+        if self.state.link_state != "connected" or last is None:
+            return None
+        silence_s = time.monotonic() - last
+        return silence_s if silence_s > self.lost_after_s else None
+
+    def _check_silence(self, port: Port | None) -> None:
+        if self._silent_for_s() is None:
+            return
+        # Drain the socket before judging: when this thread was starved (a loaded machine, a
+        # long GIL hold, a slow listener), what the vehicle sent meanwhile waits there, and
+        # the vehicle was not silent.
+        if port is not None:
+            with contextlib.suppress(OSError, ValueError):
+                for _ in range(SILENCE_DRAIN_BATCHES):
+                    if not self._read_available(port):
+                        break
+        silence_s = self._silent_for_s()
+        if silence_s is not None:
+            log.warning("link %s lost: no message for %.1f s", self.url, silence_s)
             self._set_link_state("lost")
 
     def _on_connected(self) -> None:
