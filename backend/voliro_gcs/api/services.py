@@ -1,7 +1,8 @@
 """The running parts of the ground station, wired together; one instance per app.
 
 ``Services`` holds the link, recorder, catalog, trajectory store, executor and scene, and
-composes the one VehicleState the API serves (the link's state + executor + recording).
+composes the one VehicleState the API serves (the link's state + executor + recording); the
+telemetry hub (api/telemetry.py) builds it once per tick for every client.
 Vehicle commands (arm, takeoff, modes) go through the link (MAV_CMDs, PX4's encoding).
 """
 
@@ -19,6 +20,7 @@ from voliro_core.trajectory import Trajectory
 from voliro_core.types import Setpoint
 
 from voliro_gcs.analysis.worker import AnalysisWorker
+from voliro_gcs.api.telemetry import TelemetryHub
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link import LinkError, MavlinkLink
 from voliro_gcs.recorder import FlightRecorder
@@ -64,6 +66,7 @@ class Services:
     analysis: AnalysisWorker  # reports and maps, in a process of their own
     executor: TrajectoryExecutor = field(init=False)
     notifier: StateNotifier = field(init=False)
+    telemetry: TelemetryHub = field(init=False)  # /api/state and the WebSocket frames
     scene: VehicleScene | None = None
     maps_cache: dict[int, Any] = field(default_factory=dict)
     maps_lock: asyncio.Lock = field(default_factory=asyncio.Lock)
@@ -78,6 +81,7 @@ class Services:
         self.executor.on_start = self._on_trajectory_start
         self.executor.on_status = self._on_executor_status
         self.notifier = StateNotifier()
+        self.telemetry = TelemetryHub(self.vehicle_state, self.notifier.subscribe())
         self.recorder.params_provider = lambda: dict(self.param_cache)
         self._loop: asyncio.AbstractEventLoop | None = None
 
@@ -92,6 +96,7 @@ class Services:
         self.link.add_listener(self.notifier.on_message)
         self.link.add_link_listener(self._on_link_state)
         await self.link.start()
+        self.spawn(self.telemetry.run())
         self.spawn(asyncio.to_thread(self._warm_up))
 
     def _warm_up(self) -> None:
@@ -144,6 +149,7 @@ class Services:
         self.show_planned(traj)
         if self.scene is not None:
             self.scene.clear_trail()
+        self.telemetry.invalidate()
 
     def show_planned(self, traj: Trajectory) -> None:
         """Draw a trajectory's planned path in the 3D view (flown or only previewed)."""
@@ -154,6 +160,7 @@ class Services:
     def _on_executor_status(self, status: ExecutorStatus) -> None:
         self.link.state.executor = status
         self.recorder.on_executor_status(status)
+        self.telemetry.invalidate()
 
     # ------------------------------------------------------------------ state
     def vehicle_state(self) -> VehicleState:
@@ -183,7 +190,7 @@ class Services:
 
 
 class StateNotifier:
-    """Wakes WebSocket senders when a new vehicle pose arrives (listener in the link's thread).
+    """Wakes the telemetry hub when a new vehicle pose arrives (listener in the link's thread).
 
     Frames follow LOCAL_POSITION_NED, the pose stream, so each frame leaves right after the
     pose it carries; other messages (ESCs, battery, targets) ride along in the next frame.

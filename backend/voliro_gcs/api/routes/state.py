@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
-import time
 
-from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
+from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, status
 
 from voliro_gcs.api.deps import ServicesDep
 from voliro_gcs.api.services import Services
+from voliro_gcs.api.telemetry import ClientSlot
 from voliro_gcs.state.models import VehicleState
 
 router = APIRouter(tags=["state"])
@@ -18,12 +17,14 @@ telemetry_router = APIRouter(tags=["state"])
 RATE_MIN_HZ = 1.0
 RATE_MAX_HZ = 100.0
 DEFAULT_RATE_HZ = 20.0
-PHASE_GAIN = 0.05  # fraction of the data's phase offset the frame schedule follows per frame
 
 
-@router.get("/state")
-def get_state(services: ServicesDep) -> VehicleState:
-    return services.vehicle_state()
+@router.get("/state", response_model=VehicleState)
+async def get_state(services: ServicesDep) -> Response:
+    # The telemetry hub's latest frame (at most one tick old), the same JSON the WebSocket
+    # clients get: N pollers cost one snapshot per tick. (A comment: a docstring would become
+    # the OpenAPI description.)
+    return Response(services.telemetry.latest().body, media_type="application/json")
 
 
 def parse_rate(raw: str | None) -> float:
@@ -40,11 +41,13 @@ def parse_rate(raw: str | None) -> float:
 
 @telemetry_router.websocket("/ws/telemetry")
 async def telemetry(websocket: WebSocket) -> None:
-    """One VehicleState JSON text frame per period (1/rate_hz).
+    """One VehicleState JSON text frame per period (1/rate_hz), from the telemetry hub.
 
     A frame goes out as soon as a new vehicle pose arrives (within the rate), so the latency
     from the vehicle is the processing time, not up to one period; without new data frames
-    still come at the rate (link state, last-heartbeat age).
+    still come at the rate (link state, last-heartbeat age). Every client of one rate gets the
+    same frames; a client that reads slowly gets the latest frame when it is ready, and the
+    ones it missed are dropped (api/telemetry.py).
     """
     try:
         rate_hz = parse_rate(websocket.query_params.get("rate_hz"))
@@ -58,40 +61,16 @@ async def telemetry(websocket: WebSocket) -> None:
         await websocket.close(code=status.WS_1013_TRY_AGAIN_LATER, reason="starting up")
         return
     await websocket.accept()
-    period_s = 1.0 / rate_hz
-    updated = services.notifier.subscribe()
-    receiver = asyncio.ensure_future(_drain(websocket))
+    hub = services.telemetry
+    slot = hub.subscribe(rate_hz)
+    receiver = asyncio.ensure_future(_drain(websocket, slot))
     try:
-        # One frame per slot of 1/rate_hz, sent the moment fresh vehicle data arrives within
-        # the slot's window, else at the window's end (so frames come at the rate even when
-        # the vehicle is silent). The slot centres drift slowly (PHASE_GAIN) toward where data
-        # arrives, so the frames lock onto the pose stream's phase and its clock drift; a
-        # fixed schedule could sit just behind each pose and add up to a period of latency.
-        centre = time.monotonic() + 0.5 * period_s
-        while not receiver.done():
-            window_start, window_end = centre - 0.5 * period_s, centre + 0.5 * period_s
-            now = time.monotonic()
-            if now < window_start:
-                await asyncio.sleep(window_start - now)
-            fresh = False
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(
-                    updated.wait(), timeout=max(0.0, window_end - time.monotonic())
-                )
-                fresh = True
-            updated.clear()
-            await websocket.send_text(services.vehicle_state().model_dump_json())
-            now = time.monotonic()
-            if fresh:
-                centre += period_s + PHASE_GAIN * (now - centre)
-            else:
-                centre += period_s
-            if now - centre > period_s:  # fell far behind (stalled client): restart the grid
-                centre = now + 0.5 * period_s
+        while (frame := await slot.next()) is not None:
+            await websocket.send_text(frame.body)
     except (WebSocketDisconnect, RuntimeError):
         pass  # client went away mid-send
     finally:
-        services.notifier.unsubscribe(updated)
+        hub.unsubscribe(slot)
         receiver.cancel()
 
 
@@ -100,11 +79,12 @@ def get_services_ws(websocket: WebSocket) -> Services | None:
     return services
 
 
-async def _drain(websocket: WebSocket) -> None:
-    """Read (and ignore) client frames so a close is noticed at once."""
+async def _drain(websocket: WebSocket, slot: ClientSlot) -> None:
+    """Read (and ignore) client frames so a close is noticed at once (and the sender woken)."""
     try:
         while True:
             await websocket.receive_text()
     except (WebSocketDisconnect, RuntimeError):
         return
-
+    finally:
+        slot.close()
