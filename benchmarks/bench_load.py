@@ -20,6 +20,7 @@ import math
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,7 @@ from loadgen import (
     LoadResult,
     LoadSpec,
     SetpointRelay,
+    cpu_s,
     emit,
     gaps_ms,
     pct,
@@ -72,9 +74,15 @@ def loop_csv(duration_s: float) -> str:
 
 
 def fly_under(
-    c: httpx.Client, gcs: GcsProcess, relay: SetpointRelay, traj_id: str, load: dict[str, Any]
-) -> tuple[LoadResult, list[float]]:
-    """Execute the trajectory; once it flies, run the load; its result and the setpoint gaps."""
+    c: httpx.Client,
+    gcs: GcsProcess,
+    relay: SetpointRelay,
+    traj_id: str,
+    load: dict[str, Any],
+    pids: dict[str, int],
+) -> tuple[LoadResult, list[float], dict[str, float]]:
+    """Execute the trajectory; once it flies, run the load: its result, the setpoint gaps and
+    the CPU share (cores) of each process in ``pids`` and of the load generator."""
     r = c.post(f"/api/trajectories/{traj_id}/execute", headers=AUTH)
     assert r.status_code == 200, r.text
     wait_for(
@@ -85,15 +93,20 @@ def fly_under(
     )
     relay.take()
     spec = LoadSpec(gcs.url, load["ws_clients"], WS_RATE_HZ, load["rest_per_s"], LOAD_S)
+    cpu0 = {name: cpu_s(pid) for name, pid in pids.items()}
+    t0 = time.monotonic()
     result = LoadProcess(spec).result()
     arrivals = relay.take()
+    span_s = time.monotonic() - t0
+    cpu = {name: round((cpu_s(pid) - cpu0[name]) / span_s, 2) for name, pid in pids.items()}
+    cpu["load_generator"] = round(result.cpu_s / result.wall_s, 2)
     # the stream must have run through the window (it stops when the trajectory ends)
     if not arrivals.size or arrivals.max() < result.window_end:
         raise RuntimeError("the trajectory ended before the load did; lengthen TRAJECTORY_S")
     r = c.post("/api/executor/abort", headers=AUTH)  # holds where it is; the next run approaches
     assert r.status_code == 200, r.text
     gaps = gaps_ms(arrivals, result.window_start, result.window_end)
-    return result, gaps.tolist()
+    return result, gaps.tolist(), cpu
 
 
 def main() -> int:
@@ -107,14 +120,19 @@ def main() -> int:
         with gcs.client() as c:
             traj_id = upload(c, loop_csv(TRAJECTORY_S), name="load-loop.csv")
             take_off(c)
-            base, base_gaps = fly_under(c, gcs, relay, traj_id, BASELINE)
-            loaded, loaded_gaps = fly_under(c, gcs, relay, traj_id, LOADED)
+            assert sim.proc is not None
+            pids = {"gcs": gcs.pid, "sim": sim.proc.pid}
+            base, base_gaps, base_cpu = fly_under(c, gcs, relay, traj_id, BASELINE, pids)
+            loaded, loaded_gaps, loaded_cpu = fly_under(c, gcs, relay, traj_id, LOADED, pids)
             command(c, "land")
     finally:
         sim.stop()
         gcs.stop()
         relay.stop()
-    common = {"load_s": LOAD_S, "ws_rate_hz": WS_RATE_HZ, "loaded": LOADED, "light": BASELINE}
+    common = {
+        "cpu_cores": loaded_cpu, "baseline_cpu_cores": base_cpu,
+        "load_s": LOAD_S, "ws_rate_hz": WS_RATE_HZ, "loaded": LOADED, "light": BASELINE,
+    }  # fmt: skip
     state, state_base = summary_ms(loaded.rest_latency_ms), summary_ms(base.rest_latency_ms)
     emit({
         "benchmark": "load_api_state_latency",

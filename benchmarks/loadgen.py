@@ -9,7 +9,8 @@
 - ``run_load``: the load generator (N telemetry WebSocket clients at a rate, M REST
   ``/api/state`` requests per second, open loop) in a process of its own; per-client frame
   counts and per-request latencies come back.
-- ``rss_kib``: a process's resident set size from /proc (psutil is not a dependency).
+- ``rss_kib``, ``cpu_s``: a process's resident set size and CPU time from /proc (psutil is not
+  a dependency).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import contextlib
 import json
 import multiprocessing
 import os
+import resource
 import selectors
 import socket
 import struct
@@ -72,6 +74,12 @@ def rss_kib(pid: int) -> int:
         if line.startswith("VmRSS:"):
             return int(line.split()[1])
     raise RuntimeError(f"no VmRSS in /proc/{pid}/status")
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU time of ``pid`` so far, s (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 # ---------------------------------------------------------------------- the ground station
@@ -248,6 +256,8 @@ class LoadResult:
     rest_latency_ms: list[float]
     rest_errors: int
     ws_errors: list[str] = field(default_factory=list)
+    cpu_s: float = 0.0  # the load generator's own CPU time (is it the bottleneck?)
+    wall_s: float = 0.0
 
     def frames_per_s(self) -> list[float]:
         span = self.window_end - self.window_start
@@ -326,7 +336,11 @@ async def _load(spec: LoadSpec) -> LoadResult:
 
 def _load_main(spec: LoadSpec, conn: Connection) -> None:
     try:
+        t0 = time.monotonic()
         result = asyncio.run(_load(spec))
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        result.cpu_s = usage.ru_utime + usage.ru_stime
+        result.wall_s = time.monotonic() - t0
         conn.send(("ok", result))
     except Exception as exc:
         conn.send(("error", f"{type(exc).__name__}: {exc}"))

@@ -16,6 +16,7 @@ stops the stream; the vehicle's own setpoint-loss failsafe (COM_OF_LOSS_T) then 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import threading
 import time
@@ -182,36 +183,64 @@ class TrajectoryExecutor:
     ) -> str | None:
         """Stream setpoints until ``until(t)``; returns a stop reason (None = until was met).
 
-        The loop runs in its own thread, so API requests, WebSocket frames and the rest of
-        the event loop never delay a setpoint.
+        The loop runs in a thread of its own (not the loop's shared pool, where other
+        blocking work could hold back its start), so API requests, WebSocket frames and the
+        rest of the event loop never delay a setpoint.
         """
-        return await asyncio.to_thread(self._stream_blocking, setpoint_at, until)
+        loop = asyncio.get_running_loop()
+        result: asyncio.Future[str | None] = loop.create_future()
+
+        def deliver(value: str | None, error: BaseException | None) -> None:
+            if result.done():  # the awaiting task was cancelled (service shutdown)
+                return
+            if error is not None:
+                result.set_exception(error)
+            else:
+                result.set_result(value)
+
+        def run() -> None:
+            value: str | None = None
+            error: BaseException | None = None
+            try:
+                value = self._stream_blocking(setpoint_at, until)
+            except Exception as exc:  # delivered to the awaiting task, which reports it
+                error = exc
+            with contextlib.suppress(RuntimeError):  # the loop closed at shutdown
+                loop.call_soon_threadsafe(deliver, value, error)
+
+        threading.Thread(target=run, name="setpoint-stream", daemon=True).start()
+        return await result
 
     def _stream_blocking(
         self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
     ) -> str | None:
+        """The stream on absolute deadlines ``start + k / rate_hz``; setpoint k is the
+        trajectory at its deadline, computed while waiting for it, so at the deadline only
+        the send is left (a thread that wakes into a busy process waits for the GIL at each
+        step, bench_load.py)."""
         period_s = 1.0 / self.rate_hz
         start = time.monotonic()
         tick = 0
+        setpoint = setpoint_at(0.0)
         while True:
-            sampled_at_s = time.monotonic()
-            t = sampled_at_s - start
             if self._abort.is_set():
                 return "aborted"
             if not self.port.link_connected():
                 return "link lost: stopped streaming setpoints"
-            # Stamped with the time it was sampled at, not sent at: this thread may wait for
-            # the GIL in between, and the vehicle may date the setpoint by its stamp.
-            self.port.send_setpoint(setpoint_at(t), sampled_at_s)
+            # Stamped with its deadline, the time it holds for, not when it left: this thread
+            # may wait for the CPU or the GIL in between, and the vehicle dates it by the stamp.
+            t = tick * period_s
+            self.port.send_setpoint(setpoint, start + t)
             self.setpoints_sent += 1
             if until(t):
                 return None
             tick += 1
+            late_s = time.monotonic() - (start + tick * period_s)
+            if late_s > period_s:  # stalled for more than a period: resync instead of bursting
+                tick += int(late_s / period_s)
+            setpoint = setpoint_at(tick * period_s)
             delay = start + tick * period_s - time.monotonic()
-            if delay < -period_s:  # stalled for more than a period: resync instead of bursting
-                tick = int((time.monotonic() - start) / period_s) + 1
-                delay = start + tick * period_s - time.monotonic()
-            self._abort.wait(max(0.0, delay))  # sleeps one period, wakes at once on abort
+            self._abort.wait(max(0.0, delay))  # sleeps until the deadline, wakes at once on abort
 
     async def _fly(self, traj: Trajectory) -> None:
         try:
