@@ -10,8 +10,11 @@ flight's MCAP is read back.
 Figures (JSON lines):
 - RSS growth from the end of the warm-up (the first ``WARMUP_FRACTION`` of the run) to the end,
   % (target < 10 %); the series' first and peak values too;
-- lost raw MAVLink messages in the MCAP: gaps in each (system, component)'s MAVLink sequence
-  numbers on ``/mavlink/raw`` (target 0), with the messages recorded.
+- lost raw MAVLink messages in the MCAP (target 0): the simulator sends through a relay
+  process (loadgen.SetpointRelay) that notes every frame it passes on; a frame passed on while
+  a file was recording that is missing from its ``/mavlink/raw`` is lost. (The simulator's
+  sequence numbers cannot tell: its two links share one counter, so the frames sent on the
+  API link only are gaps on ours.)
 ``VOLIRO_SOAK_SIM_S`` sets the simulated duration (default 3600 s: 6 min of wall time).
 """
 
@@ -28,7 +31,16 @@ from typing import Any
 
 import httpx
 from bench_load import loop_csv
-from loadgen import AUTH, GcsProcess, LoadProcess, LoadSpec, emit, rss_kib
+from loadgen import (
+    AUTH,
+    GcsProcess,
+    LoadProcess,
+    LoadSpec,
+    SetpointRelay,
+    emit,
+    frame_keys,
+    rss_kib,
+)
 from mcap.reader import make_reader
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -48,39 +60,36 @@ RAW_TOPIC = "/mavlink/raw"
 TARGET_RSS_GROWTH_PCT = 10.0
 
 
-def header_ids(frame: bytes) -> tuple[int, int, int] | None:
-    """(sequence, system, component) of a raw MAVLink frame (v2 0xFD or v1 0xFE)."""
-    if len(frame) >= 7 and frame[0] == 0xFD:
-        return frame[4], frame[5], frame[6]
-    if len(frame) >= 5 and frame[0] == 0xFE:
-        return frame[2], frame[3], frame[4]
-    return None
-
-
-def lost_messages(paths: list[Path]) -> dict[str, Any]:
-    """Gaps in the MAVLink sequence numbers per (system, component), in every file."""
-    lost: Counter[tuple[int, int]] = Counter()
-    recorded: Counter[tuple[int, int]] = Counter()
+def lost_messages(paths: list[Path], relayed: list[int]) -> dict[str, Any]:
+    """Frames the relay passed to the ground station while a file was recording (between its
+    first and last raw frame) that the file lacks. Each file's raw frames are a subsequence
+    of the relayed ones, in order (one loopback socket pair), so a walk over both counts them."""
+    lost = recorded = unmatched = 0
+    i = 0
     for path in paths:
-        last: dict[tuple[int, int], int] = {}  # per file: a new file may start anywhere
         with path.open("rb") as f:
-            for _schema, channel, message in make_reader(f).iter_messages(topics=[RAW_TOPIC]):
-                _ = channel
-                ids = header_ids(message.data)
-                if ids is None:
-                    continue
-                seq, sysid, compid = ids
-                key = (sysid, compid)
-                recorded[key] += 1
-                if key in last:
-                    lost[key] += (seq - last[key] - 1) % 256
-                last[key] = seq
-    return {
-        "lost": sum(lost.values()),
-        "recorded": sum(recorded.values()),
-        "per_component": {f"{s}/{c}": {"recorded": n, "lost": lost[(s, c)]}
-                          for (s, c), n in sorted(recorded.items())},
-    }  # fmt: skip
+            keys = [
+                k
+                for _s, _c, message in make_reader(f).iter_messages(topics=[RAW_TOPIC])
+                for k in frame_keys(message.data)
+            ]
+        recorded += len(keys)
+        if not keys:
+            continue
+        try:
+            i = relayed.index(keys[0], i)
+        except ValueError:
+            unmatched += len(keys)
+            continue
+        for j, key in enumerate(keys):
+            while i < len(relayed) and relayed[i] != key:
+                lost += 1
+                i += 1
+            if i == len(relayed):
+                unmatched += len(keys) - j
+                break
+            i += 1
+    return {"lost": lost, "recorded": recorded, "relayed": len(relayed), "unmatched": unmatched}
 
 
 class RssSampler:
@@ -101,12 +110,13 @@ class RssSampler:
 
     def stop(self) -> None:
         self._stop.set()
-        self._thread.join(10.0)
+        if self._thread.is_alive():
+            self._thread.join(10.0)
 
 
 def fly_loops(c: httpx.Client, traj_id: str, until_s: float) -> Counter[str]:
     """Execute the trajectory again and again until ``until_s`` (monotonic); outcomes."""
-    outcomes: Counter[str] = Counter()
+    outcomes: Counter[str] = Counter()  # "state: message" of each run
     while time.monotonic() < until_s:
         r = c.post(f"/api/trajectories/{traj_id}/execute", headers=AUTH)
         if r.status_code != 200:
@@ -118,14 +128,16 @@ def fly_loops(c: httpx.Client, traj_id: str, until_s: float) -> Counter[str]:
             TRAJECTORY_S + 60.0,
             "a loop's end",
         )
-        outcomes[c.get("/api/executor").json()["state"]] += 1
+        status = c.get("/api/executor").json()
+        outcomes[f"{status['state']}: {status['message']}"] += 1
     return outcomes
 
 
 def main() -> int:
     workdir = Path(tempfile.mkdtemp(prefix="bench-soak-"))
     gcs = GcsProcess(workdir / "gcs")
-    sim = Sim(gcs.link_port, workdir / "sim-logs")
+    relay = SetpointRelay(gcs.link_port)  # here for its count of the frames it passes on
+    sim = Sim(relay.port, workdir / "sim-logs")
     sim.cmd[sim.cmd.index("--speed") + 1] = f"{SPEED:g}"
     sim.start()
     sampler = RssSampler(gcs.pid)
@@ -136,9 +148,11 @@ def main() -> int:
             traj_id = upload(c, loop_csv(TRAJECTORY_S), name="soak-loop.csv")
             take_off(c)
             start = time.monotonic()
+            vehicle_t0 = float(c.get("/api/state").json()["time_s"])
             load = LoadProcess(LoadSpec(gcs.url, WS_CLIENTS, WS_RATE_HZ, REST_PER_S, WALL_S))
             sampler.start()  # after the fork: the load generator is a copy of no thread
             outcomes = fly_loops(c, traj_id, start + WALL_S)
+            vehicle_s = float(c.get("/api/state").json()["time_s"]) - vehicle_t0
             result = load.result()
             sampler.stop()
             command(c, "land")
@@ -149,11 +163,12 @@ def main() -> int:
                 lambda: not c.get("/api/state").json()["recording"]["active"], 30.0, "record end"
             )
             flights = c.get("/api/flights").json()
-            health = c.get("/api/health").json()
     finally:
         sampler.stop()
         sim.stop()
         gcs.stop()
+    relayed = relay.frames().tolist()
+    relay.stop()
     warm = [kib for t, kib in sampler.samples if t >= WARMUP_FRACTION * WALL_S]
     growth = 100.0 * (warm[-1] - warm[0]) / warm[0]
     emit({
@@ -164,21 +179,20 @@ def main() -> int:
         "rss_first_mib": round(sampler.samples[0][1] / 1024, 1),
         "rss_peak_mib": round(max(k for _, k in sampler.samples) / 1024, 1),
         "sim_s": SIM_S, "speed": SPEED, "wall_s": round(WALL_S, 1),
+        "vehicle_s_flown": round(vehicle_s, 1),  # the vehicle's own clock over the run
         "ws_clients": WS_CLIENTS, "ws_min_frames_per_s": round(min(result.frames_per_s()), 2),
         "rest_errors": result.rest_errors, "loops": dict(outcomes),
         "target_growth_pct_max": TARGET_RSS_GROWTH_PCT,
         "pass": growth < TARGET_RSS_GROWTH_PCT,
     })  # fmt: skip
-    items = flights.get("items", flights) if isinstance(flights, dict) else flights
-    _ = health
     paths = sorted((workdir / "gcs" / "flights").glob("*.mcap"))
-    raw = lost_messages(paths)
+    raw = lost_messages(paths, relayed)
     emit({
         "benchmark": "soak_lost_raw_mavlink",
         **raw,
-        "mcap_files": len(paths), "catalog_flights": len(items),
+        "mcap_files": len(paths), "catalog_flights": len(flights),
         "target_lost": 0,
-        "pass": raw["lost"] == 0,
+        "pass": raw["lost"] == 0 and raw["unmatched"] == 0,
     })  # fmt: skip
     return 0
 

@@ -114,7 +114,7 @@ class GcsProcess:
     def client(self) -> httpx.Client:
         return httpx.Client(base_url=self.url, timeout=60.0)
 
-    def wait_up(self, timeout_s: float = 60.0) -> None:
+    def wait_up(self, timeout_s: float = 180.0) -> None:
         def up() -> bool:
             if self.proc.poll() is not None:
                 err = self.proc.stderr.read().decode() if self.proc.stderr else ""
@@ -152,6 +152,33 @@ def _msgid(datagram: bytes) -> int | None:
     return None
 
 
+def frame_keys(data: bytes) -> list[int]:
+    """One key per MAVLink frame in ``data``: sequence, message id, CRC, system, component
+    packed in 64 bits, the same for the frame wherever it is seen (relay, MCAP raw channel)."""
+    keys = []
+    i = 0
+    while i < len(data):
+        if data[i] == 0xFD and i + 10 <= len(data):
+            n = data[i + 1]
+            size = 12 + n + (13 if data[i + 2] & 1 else 0)
+            seq, sysid, compid = data[i + 4], data[i + 5], data[i + 6]
+            msgid = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+            crc_at = i + 10 + n
+        elif data[i] == 0xFE and i + 6 <= len(data):
+            n = data[i + 1]
+            size = 8 + n
+            seq, sysid, compid, msgid = data[i + 2], data[i + 3], data[i + 4], data[i + 5]
+            crc_at = i + 6 + n
+        else:
+            break
+        if crc_at + 2 > len(data):
+            break
+        crc = data[crc_at] | data[crc_at + 1] << 8
+        keys.append(seq | (msgid & 0xFFFFFF) << 8 | crc << 32 | sysid << 48 | compid << 56)
+        i += size
+    return keys
+
+
 def _recv_stamped(sock: socket.socket) -> tuple[bytes, Any, float]:
     anc = socket.CMSG_SPACE(struct.calcsize("ll"))
     data, ancdata, _flags, addr = sock.recvmsg(65535, anc)
@@ -165,7 +192,8 @@ def _recv_stamped(sock: socket.socket) -> tuple[bytes, Any, float]:
 
 def _relay_main(listen_port: int, gcs_port: int, conn: Connection) -> None:
     """Relay sim <-> ground station; on "take" send back and forget the setpoint stamps
-    (CLOCK_REALTIME, s); on "stop" end."""
+    (CLOCK_REALTIME, s), on "frames" the keys of the frames relayed to the ground station
+    (``frame_keys``); on "stop" end."""
     to_sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     to_sim.bind(("127.0.0.1", listen_port))
     to_gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -180,6 +208,7 @@ def _relay_main(listen_port: int, gcs_port: int, conn: Connection) -> None:
     sel.register(conn.fileno(), selectors.EVENT_READ, "ctl")
     sim_addr: Any = None
     stamps = array.array("d")
+    relayed = array.array("Q")
     conn.send("ready")
     while True:
         for key, _ in sel.select(1.0):
@@ -187,6 +216,10 @@ def _relay_main(listen_port: int, gcs_port: int, conn: Connection) -> None:
                 cmd = conn.recv()
                 if cmd == "stop":
                     return
+                if cmd == "frames":
+                    conn.send(relayed.tobytes())
+                    relayed = array.array("Q")
+                    continue
                 conn.send(stamps.tobytes())
                 stamps = array.array("d")
                 continue
@@ -196,6 +229,7 @@ def _relay_main(listen_port: int, gcs_port: int, conn: Connection) -> None:
                     if key.data == "sim":
                         data, sim_addr = sock.recvfrom(65535)
                         to_gcs.sendto(data, ("127.0.0.1", gcs_port))
+                        relayed.extend(frame_keys(data))
                     else:
                         data, _addr, stamp = _recv_stamped(sock)
                         if _msgid(data) == SET_POSITION_TARGET_LOCAL_NED:
@@ -220,6 +254,12 @@ class SetpointRelay:
         """Arrival times (CLOCK_REALTIME, s) of setpoints since the last take."""
         self._conn.send("take")
         return np.frombuffer(self._conn.recv(), dtype=np.float64)
+
+    def frames(self) -> np.ndarray:
+        """Keys (``frame_keys``) of the frames relayed to the ground station, in order, since
+        the last call."""
+        self._conn.send("frames")
+        return np.frombuffer(self._conn.recv(), dtype=np.uint64)
 
     def stop(self) -> None:
         with contextlib.suppress(OSError, BrokenPipeError):
