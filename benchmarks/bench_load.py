@@ -80,7 +80,7 @@ def fly_under(
     traj_id: str,
     load: dict[str, Any],
     pids: dict[str, int],
-) -> tuple[LoadResult, list[float], dict[str, float]]:
+) -> tuple[LoadResult, list[float], dict[str, Any]]:
     """Execute the trajectory; once it flies, run the load: its result, the setpoint gaps and
     the CPU share (cores) of each process in ``pids`` and of the load generator."""
     r = c.post(f"/api/trajectories/{traj_id}/execute", headers=AUTH)
@@ -98,13 +98,15 @@ def fly_under(
     result = LoadProcess(spec).result()
     arrivals = relay.take()
     span_s = time.monotonic() - t0
-    cpu = {name: round((cpu_s(pid) - cpu0[name]) / span_s, 2) for name, pid in pids.items()}
+    cpu: dict[str, Any] = {
+        name: round((cpu_s(pid) - cpu0[name]) / span_s, 2) for name, pid in pids.items()
+    }
     cpu["load_generator"] = round(result.cpu_s / result.wall_s, 2)
-    # the stream must have run through the window (it stops when the trajectory ends)
-    if not arrivals.size or arrivals.max() < result.window_end:
-        raise RuntimeError("the trajectory ended before the load did; lengthen TRAJECTORY_S")
+    status = c.get("/api/executor").json()
+    cpu["flight"] = f"{status['state']}: {status['message']}"  # running, unless it broke off
     r = c.post("/api/executor/abort", headers=AUTH)  # holds where it is; the next run approaches
     assert r.status_code == 200, r.text
+    # the gaps while the stream ran (it stops if the flight broke off: then "flight" says why)
     gaps = gaps_ms(arrivals, result.window_start, result.window_end)
     return result, gaps.tolist(), cpu
 

@@ -58,6 +58,10 @@ WARMUP_FRACTION = 0.15
 TRAJECTORY_S = 20.0  # wall time per loop
 RAW_TOPIC = "/mavlink/raw"
 TARGET_RSS_GROWTH_PCT = 10.0
+# COM_OF_LOSS_T counts vehicle time: at 10x the wall-clock setpoint stream is ten times
+# sparser to the vehicle, and its default 1 s would be 100 ms of wall time (one CPU hiccup
+# of a busy machine, then failsafe, landing, disarm: the soak's flight over). 1 s of wall time.
+OFFBOARD_LOSS_S = SPEED * 1.0
 
 
 def lost_messages(paths: list[Path], relayed: list[int]) -> dict[str, Any]:
@@ -145,6 +149,8 @@ def main() -> int:
         gcs.wait_up()
         gcs.wait_link()
         with gcs.client() as c:
+            r = c.put("/api/params/COM_OF_LOSS_T", headers=AUTH, json={"value": OFFBOARD_LOSS_S})
+            assert r.status_code == 200, r.text
             traj_id = upload(c, loop_csv(TRAJECTORY_S), name="soak-loop.csv")
             take_off(c)
             start = time.monotonic()

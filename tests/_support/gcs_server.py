@@ -16,6 +16,7 @@ from typing import Any
 import httpx
 import uvicorn
 from voliro_gcs.app import create_app
+from voliro_gcs.commands.serve import WS_PER_MESSAGE_DEFLATE
 from voliro_gcs.settings import Settings
 
 from _support.ports import free_tcp_port
@@ -51,7 +52,11 @@ class GcsServer:
         self.port: int = self._sock.getsockname()[1]
         self.url = f"http://127.0.0.1:{self.port}"
         config = uvicorn.Config(
-            self.app, log_level="warning", lifespan="on", ws="websockets-sansio"
+            self.app,
+            log_level="warning",
+            lifespan="on",
+            ws="websockets-sansio",
+            ws_per_message_deflate=WS_PER_MESSAGE_DEFLATE,  # as `voliro-gcs serve` runs
         )
         self.server = uvicorn.Server(config)
         self._thread = threading.Thread(

@@ -10,6 +10,11 @@ import argparse
 import sys
 from pathlib import Path
 
+# Telemetry frames go out uncompressed: permessage-deflate compresses every frame once per
+# client (its own zlib context each), ~0.5 ms a frame, which with 50 clients at 20 Hz was the
+# largest cost of the event loop (benchmarks/bench_load.py); a frame is ~2 KB of JSON.
+WS_PER_MESSAGE_DEFLATE = False
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, help="TOML settings file (also VOLIRO_GCS_CONFIG)")
@@ -54,5 +59,11 @@ def run(args: argparse.Namespace) -> int:
         f"(3D view on port {settings.viser_port}), link {settings.link}",
         file=sys.stderr,
     )
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level)
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level,
+        ws_per_message_deflate=WS_PER_MESSAGE_DEFLATE,
+    )
     return 0
