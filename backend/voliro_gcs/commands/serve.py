@@ -11,6 +11,11 @@ import argparse
 import sys
 from pathlib import Path
 
+# Telemetry frames go out uncompressed: permessage-deflate compresses every frame once per
+# client (its own zlib context each), ~0.5 ms a frame, which with 50 clients at 20 Hz was the
+# largest cost of the event loop (benchmarks/bench_load.py); a frame is ~2 KB of JSON.
+WS_PER_MESSAGE_DEFLATE = False
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, help="TOML settings file (also VOLIRO_GCS_CONFIG)")
@@ -84,5 +89,6 @@ def run(args: argparse.Namespace) -> int:
         port=settings.port,
         log_level=args.log_level,
         log_config=uvicorn_log_config(),
+        ws_per_message_deflate=WS_PER_MESSAGE_DEFLATE,
     )
     return 0
