@@ -1,5 +1,9 @@
 """FastAPI dependencies (``Annotated``): settings, the running services, a connected link,
-bearer-token auth."""
+bearer-token auth.
+
+The ones that only read app state are ``async``: FastAPI runs a sync dependency in its thread
+pool, a thread hop per request that cost more than the whole lookup.
+"""
 
 from __future__ import annotations
 
@@ -13,12 +17,12 @@ from voliro_gcs.link import MavlinkLink
 from voliro_gcs.settings import Settings
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_services(request: Request) -> Services:
+async def get_services(request: Request) -> Services:
     services: Services | None = getattr(request.app.state, "services", None)
     if services is None:
         raise HTTPException(status_code=503, detail="the ground station is starting up")
@@ -61,7 +65,7 @@ def token_valid(services: Services, token: str | None) -> bool:
     )
 
 
-def require_token(
+async def require_token(
     services: ServicesDep,
     authorization: Annotated[str | None, Header()] = None,
 ) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cache
 from importlib.metadata import PackageNotFoundError, version
 from typing import Annotated
 
@@ -14,6 +15,7 @@ from voliro_gcs.api.routes.recording import RecordingStatus, recording_status_of
 router = APIRouter(tags=["health"])
 
 
+@cache  # reading the installed metadata costs milliseconds; it does not change while we run
 def package_version() -> str:
     try:
         return version("voliro-gcs")
@@ -44,8 +46,8 @@ class AuthCheck(BaseModel):
 
 
 @router.get("/health")
-def health(services: ServicesDep, request: Request) -> Health:
-    link = services.vehicle_state().link
+async def health(services: ServicesDep, request: Request) -> Health:
+    tracker = services.link.state  # the link's state only: no snapshot of the whole vehicle
     viser_url = None
     if services.scene is not None and services.scene.server is not None:
         # The browser reaches the 3D view on the host it reached us on (LAN, docker, loopback).
@@ -54,7 +56,7 @@ def health(services: ServicesDep, request: Request) -> Health:
     return Health(
         status="degraded" if recording.state == "error" else "ok",
         version=package_version(),
-        link=LinkSummary(state=link.state, url=link.url),
+        link=LinkSummary(state=tracker.link_state, url=tracker.link_url),
         viser_url=viser_url,
         recording=recording,
         unrecognised_flight_files=list(services.recorder.unrecognised_files),
@@ -62,7 +64,7 @@ def health(services: ServicesDep, request: Request) -> Health:
 
 
 @router.get("/auth/check")
-def auth_check(
+async def auth_check(
     services: ServicesDep, authorization: Annotated[str | None, Header()] = None
 ) -> AuthCheck:
     return AuthCheck(valid=token_valid(services, bearer_token(authorization)))
