@@ -42,7 +42,7 @@ def test_api_settings_bad_values_name_the_field(tmp_path: Path) -> None:
         load_settings(port=70000)
     with pytest.raises(ValueError, match="not a MAVLink URL"):
         load_settings(link="localhost:14550")
-    with pytest.raises(ValueError, match="port 'x' is not a number"):
+    with pytest.raises(ValueError, match="port 'x' is not a port number"):
         load_settings(link="udpin://127.0.0.1:x")
     with pytest.raises(ConfigFileError, match="does not exist"):
         load_settings(tmp_path / "missing.toml")

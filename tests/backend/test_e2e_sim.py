@@ -228,7 +228,7 @@ def _fly_record_and_check(stack: tuple[GcsServer, Sim], tmp_path: Path) -> None:
         assert m[k] == pytest.approx(aligned[k], rel=0.02, abs=1e-4), (k, compared)
 
 
-def test_e2e_sim_link_loss_stops_executor_and_recording_then_reconnects(
+def test_e2e_sim_link_loss_stops_executor_keeps_one_recording_then_reconnects(
     stack: tuple[GcsServer, Sim], tmp_path: Path
 ) -> None:
     from mcap.reader import make_reader
@@ -261,7 +261,16 @@ def test_e2e_sim_link_loss_stops_executor_and_recording_then_reconnects(
         time.sleep(0.2)
         assert gcs.services.executor.setpoints_sent == sent_after > sent_before
 
-        wait_for(lambda: not state(c)["recording"]["active"], 5.0, "recording end")
+        # One flight, one recording: a link gap does not end it (docs/operations.md).
+        assert state(c)["recording"]["active"] and state(c)["recording"]["flight_id"] == flight_id
+
+    # The simulator returns (a new process, as after a reboot): the link comes back, and the
+    # restarted vehicle's disarmed HEARTBEAT ends the same recording.
+    sim.start()
+    gcs.wait_link("connected", timeout_s=SIM_START_TIMEOUT_S)
+    with gcs.client() as c:
+        wait_for(lambda: state(c)["position_m"] is not None, 10.0, "telemetry after reconnect")
+        wait_for(lambda: not state(c)["recording"]["active"], 30.0, "recording end")
         gcs.services.recorder.wait_idle()
         flight = c.get(f"/api/flights/{flight_id}").json()
         assert flight["status"] == "complete"
@@ -269,12 +278,11 @@ def test_e2e_sim_link_loss_stops_executor_and_recording_then_reconnects(
     path = tmp_path / "lost.mcap"
     path.write_bytes(data)
     with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        link_events = [
+            json.loads(m.data)["event"] for _, _, m in reader.iter_messages(["/gcs/link"])
+        ]
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count > 0
-
-    # The simulator returns (a new process, as after a reboot): the link comes back.
-    sim.start()
-    gcs.wait_link("connected", timeout_s=SIM_START_TIMEOUT_S)
-    with gcs.client() as c:
-        wait_for(lambda: state(c)["position_m"] is not None, 10.0, "telemetry after reconnect")
+    assert "lost" in link_events and link_events.index("lost") < len(link_events) - 1, link_events

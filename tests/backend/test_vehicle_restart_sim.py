@@ -59,4 +59,6 @@ def test_vehicle_restart_of_real_simulator_clears_setpoint_tracking_and_executor
             ]
             end = {m.name: dict(m.metadata) for m in reader.iter_metadata()}["flight_end"]
         # the restarted vehicle's first HEARTBEAT says disarmed: the flight ends with it
-        assert events == ["lost", "back"] and end["reason"] == "disarm"
+        # the restarted simulator sends from a new port: re-selected, which counts as a restart
+        assert events[0] == "lost" and sorted(events[1:]) == ["back", "vehicle_restarted"]
+        assert end["reason"] == "disarm"

@@ -11,6 +11,7 @@ flight software carries the setpoint forward from then by its own derivatives
 from __future__ import annotations
 
 import math
+import select
 import socket
 import sys
 import time
@@ -191,7 +192,11 @@ def test_link_dates_datagrams_with_their_kernel_arrival_time() -> None:
         sent = time.perf_counter()
         sender.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav),
                       link.local_address)  # fmt: skip
-        send_returned = time.perf_counter()  # loopback: queued for the link inside sendto
+        # Queued (and stamped by the kernel) before the socket reads ready; on a loaded machine
+        # loopback delivery can lag the sendto call, so the bracket ends here, not at sendto.
+        assert link._sock is not None
+        select.select([link._sock], [], [], 10.0)
+        queued_by = time.perf_counter()
         time.sleep(0.05)
         received = link.receive()
         read = time.perf_counter()
@@ -200,8 +205,8 @@ def test_link_dates_datagrams_with_their_kernel_arrival_time() -> None:
         link.close()
     assert len(received) == 1
     _msg, _addr, arrived = received[0]
-    # when it came (bracketed by the send call, whatever the load), not when it was read
-    assert sent - 0.002 <= arrived <= send_returned + 0.002
+    # when it came (bracketed by the send and the socket reading ready), not when it was read
+    assert sent - 0.002 <= arrived <= queued_by + 0.002
     assert read - arrived >= 0.045
 
 

@@ -344,7 +344,7 @@ class MavlinkTransport:
                 "link %s: vehicle re-selected after loss: system %s component %s at %s:%s",
                 self.url, key[0], key[1], *key[2],
             )  # fmt: skip
-            self.state.reset()  # a different vehicle (or a restarted one) reports afresh
+            self.state.replace_vehicle()  # a different vehicle (or a restarted one)
         self._vehicle = key
         self.components.pin(key)
         self.target_system, self.target_component = key[0], key[1]

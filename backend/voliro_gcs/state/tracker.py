@@ -152,6 +152,15 @@ class VehicleStateTracker:
             self._stale_streams: set[str] = set()
             self.last_message_rejected = False
 
+    def replace_vehicle(self) -> None:
+        """Another sender is the vehicle now (re-selected after a loss: the vehicle restarted
+        as a new process on a new port, or a different one): forget what the old one reported
+        and tell the restart listeners, as for a restart seen in the boot clock."""
+        self.reset()
+        self.restarts += 1
+        for callback in list(self._restart_listeners):
+            callback()
+
     @property
     def link_state(self) -> LinkStateName:
         return self._link_state
