@@ -97,6 +97,22 @@ def test_tracker_older_boot_time_after_link_loss_is_a_restart() -> None:
     assert tracker.restarts == 1
 
 
+def test_tracker_straggler_after_link_loss_does_not_hide_the_restart() -> None:
+    """A message stamped before the loss that arrives after it (within the margin) is neither
+    a restart nor the end of the after-loss rule: the new clock that follows is one."""
+    tracker = VehicleStateTracker(MODEL)
+    for m in _pose_and_target(3_000):
+        tracker.apply(m)
+    tracker.link_state = "lost"
+    tracker.link_state = "connected"
+    for m in _pose_and_target(3_000 - 20):  # sent before the loss, read after it
+        tracker.apply(m)
+    assert tracker.restarts == 0
+    for m in _pose_and_target(100):  # the restarted vehicle's clock
+        tracker.apply(m)
+    assert tracker.restarts == 1 and tracker.boot_time_ms == 100
+
+
 def test_vehicle_restart_aborts_executor_and_clears_live_setpoint(
     gcs_port: int, tmp_path: Path
 ) -> None:

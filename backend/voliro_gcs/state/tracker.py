@@ -236,13 +236,16 @@ class VehicleStateTracker:
         # Monotonic across slightly reordered streams; a jump back by more than
         # REBOOT_JUMP_MS (or REORDER_MARGIN_MS, first message after a loss) means the vehicle
         # restarted, and its clock starts again.
+        # After a loss the rule stays armed until the clock moves on: a straggler from before
+        # the loss (within the margin) neither is a restart nor hides the one that follows.
         margin = REORDER_MARGIN_MS if self._lost_seen else REBOOT_JUMP_MS
-        self._lost_seen = False
         if t_ms + margin < self.boot_time_ms:
+            self._lost_seen = False
             self.restarts += 1
             self._forget_setpoint()
             self.boot_time_ms = t_ms
         elif t_ms > self.boot_time_ms:
+            self._lost_seen = False
             self.boot_time_ms = t_ms
 
     def _system_time(self, m: Any) -> None:
