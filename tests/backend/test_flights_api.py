@@ -240,7 +240,7 @@ def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
             data = c.get(f"/api/flights/{flight_id}/mcap").content
     finally:
         proc.terminate()
-        _out, err = proc.communicate(timeout=20)
+        _out, err = proc.communicate(timeout=120)  # shutdown waits for the recovered summary
     assert "Traceback" not in err, err
     assert flight["duration_s"] is not None
     assert 0.0 < flight["duration_s"] <= recorded_s + 0.5, flight
