@@ -181,6 +181,60 @@ async def test_executor_link_lost_stops_with_failed_state() -> None:
     assert "HOLD" not in port.modes  # nothing to command over a dead link
 
 
+class SlowAckPort(RecordingPort):
+    """The OFFBOARD request waits ``ack_after_s`` for its COMMAND_ACK, then is accepted."""
+
+    def __init__(self, ack_after_s: float) -> None:
+        super().__init__()
+        self.ack_after_s = ack_after_s
+
+    async def request_offboard(self) -> ModeResult:
+        await asyncio.sleep(self.ack_after_s)
+        return await super().request_offboard()
+
+
+async def test_executor_link_lost_while_offboard_request_waits_fails_not_flies() -> None:
+    """The stream stops on link loss; an acknowledgement that arrives afterwards (the link came
+    back) must not start the flight on a vehicle that went without setpoints."""
+    port = SlowAckPort(ack_after_s=0.3)
+    port.lose_link_after = round(PRESTREAM_S * 250) + 5  # just after the OFFBOARD request
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    await wait_done(executor)
+    status = executor.snapshot()
+    assert status.state == "failed" and "link lost" in status.message, status
+    assert port.modes == ["OFFBOARD"]
+    assert len(port.setpoints) == port.lose_link_after
+
+
+async def test_executor_reset_aborts_a_running_trajectory_without_commanding() -> None:
+    port = RecordingPort()
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    await asyncio.sleep(0.05)
+    executor.reset("vehicle restarted")
+    await wait_done(executor)
+    status = executor.snapshot()
+    assert (status.state, status.message) == ("aborted", "vehicle restarted")
+    assert "HOLD" not in port.modes  # the restarted vehicle knows nothing of the trajectory
+    sent = len(port.setpoints)
+    await asyncio.sleep(0.05)
+    assert len(port.setpoints) == sent
+
+
+async def test_executor_reset_after_a_finished_one_clears_its_status() -> None:
+    port = RecordingPort()
+    port.lose_link_after = 20
+    executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)
+    executor.execute("climb", climb())
+    await wait_done(executor)
+    assert executor.snapshot().state == "failed"
+    executor.reset("vehicle restarted")
+    status = executor.snapshot()
+    assert (status.state, status.message) == ("idle", "vehicle restarted")
+    assert status.progress == 0.0 and status.trajectory_id is None
+
+
 async def test_executor_offboard_refused_fails_with_vehicle_reason() -> None:
     port = RecordingPort(refuse_offboard="Offboard signal lost")
     executor = TrajectoryExecutor(port, prestream_s=PRESTREAM_S)

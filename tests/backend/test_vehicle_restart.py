@@ -26,6 +26,12 @@ class RestartingVehicle(FakeVehicle):
 
     drop_targets = False
 
+    def __init__(self, gcs_port: int) -> None:
+        super().__init__(gcs_port)
+        # Up for a minute before the test, as a vehicle that is armed after its start-up (a
+        # clock a few hundred ms old is within REORDER_MARGIN_MS of the restarted one's).
+        self.t0 -= 60.0
+
     def send(self, msg: Any) -> None:
         if self.drop_targets and msg.get_type() in ("POSITION_TARGET_LOCAL_NED", "ATTITUDE_TARGET"):
             return
@@ -133,13 +139,15 @@ def test_vehicle_restart_aborts_executor_and_clears_live_setpoint(
 
             vehicle.restart(server)
             server.wait_link("connected", 10.0)
+            # Stopped either way: by the link loss (its stream stopped; the restart then clears
+            # the failure to idle) or, when the stream never saw the short loss, by the restart.
             executor = wait_for(
-                lambda: (e := c.get("/api/executor").json())["state"] != "running" and e,
-                10.0,
-                "the executor to stop",
+                lambda: (e := c.get("/api/executor").json())["message"] == "vehicle restarted"
+                and e,
+                30.0,
+                "the executor reset by the restart",
             )
-            assert executor["state"] == "aborted"
-            assert executor["message"] == "vehicle restarted"
+            assert executor["state"] in ("aborted", "idle"), executor
             state = wait_for(
                 lambda: (s := c.get("/api/state").json())["armed"] is False and s,
                 10.0,
@@ -147,7 +155,7 @@ def test_vehicle_restart_aborts_executor_and_clears_live_setpoint(
             )
             assert state["setpoint"] is None and state["tracking"] is None
             assert "setpoint" in state["not_reported"] and "tracking" in state["not_reported"]
-            assert state["executor"]["state"] == "aborted"
+            assert state["executor"]["state"] in ("aborted", "idle")
             assert server.services.link.state.restarts == 1
             # the flight ended on the restarted vehicle's disarm; its summary done before stop
             wait_for(

@@ -20,7 +20,7 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -274,17 +274,17 @@ class TrajectoryExecutor:
             self._finish("aborted" if reason == "aborted" else "failed", reason)
             return
 
-        async def streaming(task: Awaitable[ModeResult]) -> ModeResult:
-            # keep the stream alive while the mode request waits for its COMMAND_ACK
-            done = threading.Event()
-            stream = asyncio.ensure_future(self._stream(lambda _t: first, lambda _t: done.is_set()))
-            try:
-                return await task
-            finally:
-                done.set()
-                await stream
-
-        result = await streaming(self.port.request_offboard())
+        # keep the stream alive while the mode request waits for its COMMAND_ACK
+        done = threading.Event()
+        stream = asyncio.ensure_future(self._stream(lambda _t: first, lambda _t: done.is_set()))
+        try:
+            result = await self.port.request_offboard()
+        finally:
+            done.set()
+            reason = await stream
+        if reason is not None:  # the stream stopped (link lost): PX4 has no setpoints to follow
+            self._finish("aborted" if reason == "aborted" else "failed", reason)
+            return
         if not result.accepted:
             self._finish("failed", f"vehicle refused OFFBOARD: {result.message or 'no reason'}")
             return
