@@ -72,6 +72,12 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
                   "low battery warning, remaining fraction"),
         ParamSpec("BAT_CRIT_THR", "float", b.critical_fraction, 0.0, 0.5, "",
                   "critical battery (land), remaining fraction"),
+        # PX4's failure injection switch (commander, SYS_FAILURE_EN: boolean, default 0) and
+        # its SITL GNSS receiver's satellites (sensor_gps_sim, SIM_GPS_USED: default 10).
+        ParamSpec("SYS_FAILURE_EN", "int32", 0, 0, 1, "",
+                  "enable failure injection (MAV_CMD_INJECT_FAILURE)"),
+        ParamSpec("SIM_GPS_USED", "int32", 10, 0, 50, "",
+                  "simulated GNSS satellites used (< 4: no fix)"),
     ]
     # PX4's tilt servo ranges: outputs normalised -1..1 over wrap(alpha) in [-180, 180] deg
     # (docs/architecture.md, ACTUATOR_OUTPUT_STATUS). Reported for the ground station's PX4 path.

@@ -18,7 +18,7 @@ from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.mavlink.px4 import FORCE_ARM_DISARM_MAGIC, AutoSubMode, MainMode
 
 from voliro_sim.flight import CommandResult, FlightMode
-from voliro_sim.mavlink import telemetry
+from voliro_sim.mavlink import health, telemetry
 from voliro_sim.mavlink.link import SYSTEM_ID, Address, Handler, UdpLink, addressed_to_us
 
 if TYPE_CHECKING:
@@ -137,6 +137,11 @@ class CommandService:
         sim = self._ep.sim
         force = p[1] == FORCE_ARM_DISARM_MAGIC
         if p[0] == 1.0:
+            # PX4's health checks refuse arming with a sensor without data (health.py).
+            errors = health.health_report(sim.snapshot(), self._ep.failures, sim.params)
+            if errors.arming_errors:
+                self._ep.status(mavlink.MAV_SEVERITY_CRITICAL, errors.arming_errors[0])
+                return int(mavlink.MAV_RESULT_DENIED)
             # Force-arming is accepted as a normal arm: the simulator keeps its checks.
             return self._result(sim.arm(), mavlink.MAV_SEVERITY_CRITICAL)
         if p[0] == 0.0:
@@ -233,6 +238,17 @@ class CommandService:
             return int(mavlink.MAV_RESULT_UNSUPPORTED)
         return int(mavlink.MAV_RESULT_ACCEPTED)
 
+    def _cmd_inject_failure(
+        self, link: UdpLink, addr: Address, p: list[float], frame: int | None
+    ) -> int:
+        # PX4 mavlink_receiver: DENIED unless SYS_FAILURE_EN (no text; we also say why).
+        if not int(self._ep.sim.params.get("SYS_FAILURE_EN")):
+            return self._deny("Failure injection disabled (SYS_FAILURE_EN 0)")
+        if not all(math.isfinite(v) and v >= 0.0 for v in p[:3]):
+            return self._deny("inject failure: unit, type and instance must be finite and >= 0")
+        unit, failure_type, instance = (int(v + 0.5) for v in p[:3])  # PX4 rounds the same
+        return self._ep.failures.inject(unit, failure_type, instance, self._ep.sim.time_s)
+
     def _cmd_autopilot_capabilities(
         self, link: UdpLink, addr: Address, p: list[float], frame: int | None
     ) -> int:
@@ -281,4 +297,5 @@ _COMMANDS: dict[int, _Command] = {
     mavlink.MAV_CMD_REQUEST_MESSAGE: CommandService._cmd_request_message,
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: CommandService._cmd_autopilot_capabilities,
     mavlink.MAV_CMD_REQUEST_PROTOCOL_VERSION: CommandService._cmd_protocol_version,
+    mavlink.MAV_CMD_INJECT_FAILURE: CommandService._cmd_inject_failure,
 }

@@ -122,7 +122,11 @@ class MavlinkEndpoint:
         self.links: tuple[UdpLink, ...] = (self.gcs, self.api)
         self._streams = [_Streams(link, _default_periods(), {}) for link in self.links]
         self._streams_of = {st.link.name: st for st in self._streams}
-        self._ctx = telemetry.TelemetryContext(model=sim.model, home=c.home)
+        self._ctx = telemetry.TelemetryContext(
+            model=sim.model, home=c.home, params=sim.params, sim_config=sim.config
+        )
+        # Sensor failures injected by MAV_CMD_INJECT_FAILURE (health.py), seen by the streams.
+        self.failures = self._ctx.failures
         # Angular-acceleration feed-forward from the streamed body rates, fitted over one
         # period of the slowest allowed stream (so at least two samples at 50 Hz).
         self._offboard = OffboardAssembler(

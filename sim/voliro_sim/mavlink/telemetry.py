@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -19,7 +19,9 @@ from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
 from voliro_core.so3 import quat_to_euler_zyx
 
-from voliro_sim.mavlink import modes
+from voliro_sim.flight.params import ParameterStore
+from voliro_sim.mavlink import health, modes, sensors
+from voliro_sim.physics import SimConfig
 
 INT16_MAX = 32767
 UINT16_MAX = 65535
@@ -33,23 +35,6 @@ DEFAULT_HOME_LAT_DEG = 47.397742
 DEFAULT_HOME_LON_DEG = 8.545594
 DEFAULT_HOME_ALT_M = 488.0
 
-# What SYS_STATUS reports as present, enabled and healthy: a motion-capture-fed vehicle.
-SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION
-    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-    | mavlink.MAV_SYS_STATUS_AHRS
-    | mavlink.MAV_SYS_STATUS_LOGGING
-    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
-)
-
 
 @dataclass(frozen=True)
 class Home:
@@ -62,6 +47,9 @@ class Home:
 class TelemetryContext:
     model: VehicleModel
     home: Home
+    params: ParameterStore
+    sim_config: SimConfig  # the simulated sensors' noise and latency (ESTIMATOR_STATUS)
+    failures: health.SensorFailures = field(default_factory=health.SensorFailures)
 
 
 Builder = Callable[[Any, Any, TelemetryContext], list[Any]]
@@ -276,14 +264,13 @@ def _remaining_pct(snap: Any) -> int:
 
 
 def sys_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
-    healthy = (
-        SENSORS if not snap.crashed else SENSORS & ~mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    )
+    # Sensor bits as PX4's health report sets them (health.py).
+    report = health.health_report(snap, ctx.failures, ctx.params)
     return [
         mav.sys_status_encode(
-            SENSORS,
-            SENSORS,
-            healthy,
+            report.present,
+            report.enabled,
+            report.health,
             0,
             round(_f(snap.battery_voltage_v) * 1000.0),
             round(_f(snap.battery_current_a) * 100.0),
@@ -449,4 +436,6 @@ STREAMS: dict[int, tuple[Builder, float]] = {
     mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: (debug_float_array, 50.0),
     # PX4 SITL's rate on the simulator link (px4-rc.mavlink: HIL_STATE_QUATERNION 25 Hz).
     mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: (hil_state_quaternion, 25.0),
+    # GPS_RAW_INT, ESTIMATOR_STATUS, VFR_HUD at PX4's GCS-link rates (sensors.py).
+    **sensors.STREAMS,
 }
