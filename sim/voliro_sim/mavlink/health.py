@@ -169,6 +169,9 @@ class HealthReport:
     present: int
     enabled: int
     health: int
+    present_extended: int  # the MAV_SYS_STATUS_SENSOR_EXTENDED words (recovery system)
+    enabled_extended: int
+    health_extended: int
     arming_errors: tuple[str, ...]
 
 
@@ -212,7 +215,6 @@ def health_report(
     if remaining < crit:
         errors.append("Preflight Fail: Low battery")
     b.component(mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, True, bool(snap.crashed))
-    b.component(mavlink.MAV_SYS_STATUS_RECOVERY_SYSTEM, False, False)
     b.component(mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER, False, False)
     # The attitude and local position estimate (motion capture) are unaffected by the faults.
     b.component(mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION, True, False)
@@ -221,4 +223,8 @@ def health_report(
     b.component(mavlink.MAV_SYS_STATUS_LOGGING, True, False)
     b.component(mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE, False, False)
     health = b.health | (0 if errors else mavlink.MAV_SYS_STATUS_PREARM_CHECK)
-    return HealthReport(b.present, b.enabled, health, tuple(errors))
+    ext = _Builder()  # PX4 sends the parachute in the extended words: none, no error
+    ext.component(mavlink.MAV_SYS_STATUS_RECOVERY_SYSTEM, False, False)
+    return HealthReport(
+        b.present, b.enabled, health, ext.present, ext.enabled, ext.health, tuple(errors)
+    )

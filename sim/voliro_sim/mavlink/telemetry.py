@@ -281,6 +281,9 @@ def sys_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
             0,
             0,
             0,
+            report.present_extended,
+            report.enabled_extended,
+            report.health_extended,
         )
     ]
 
