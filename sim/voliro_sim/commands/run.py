@@ -66,7 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         nargs=3,
         metavar=("LAT_DEG", "LON_DEG", "ALT_M"),
-        help="home position for GLOBAL_POSITION_INT (default PX4 SITL's Zurich home)",
+        help="home and GNSS origin (GLOBAL_POSITION_INT, HOME_POSITION, GPS_RAW_INT); "
+        "default PX4 SITL's 47.397742 8.545594 488.0",
     )
     sim = parser.add_argument_group("simulation")
     sim.add_argument("--config", type=Path, help="vehicle TOML (default: the VoliroX config)")
