@@ -112,6 +112,8 @@ def test_mavlink_inject_failure_unsupported_unit_or_type(vehicle: Vehicle) -> No
     assert c.command(INJECT, GPS, stuck, 0)[0].result == mavlink.MAV_RESULT_UNSUPPORTED
     motor = health.FailureUnit.SYSTEM_MOTOR
     assert c.command(INJECT, motor, OFF, 0)[0].result == mavlink.MAV_RESULT_UNSUPPORTED
+    battery, wrong = health.FailureUnit.SYSTEM_BATTERY, health.FailureType.WRONG
+    assert c.command(INJECT, battery, wrong, 0)[0].result == mavlink.MAV_RESULT_UNSUPPORTED
     assert c.command(INJECT, 77, OFF, 0)[0].result == mavlink.MAV_RESULT_UNSUPPORTED
     assert not vehicle.endpoint.failures.off_since_s
 
@@ -165,6 +167,24 @@ def test_mavlink_inject_failure_sensor_off_unhealthy_blocks_arming_then_ok(
     ss = _sys_status(c)
     assert ss.onboard_control_sensors_health & bit
     assert ss.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_mavlink_inject_failure_battery_off_silent_then_unhealthy_then_ok(
+    vehicle: Vehicle,
+) -> None:
+    _enable_failures(vehicle)
+    c, bit = vehicle.gcs, mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+    unit = health.FailureUnit.SYSTEM_BATTERY
+    assert c.command(INJECT, unit, OFF, 0)[0].result == mavlink.MAV_RESULT_ACCEPTED
+    # batteryCheck: unhealthy (an error, no arming) once silent for 5 s; still present.
+    ss = _sys_status(c, lambda m: not m.onboard_control_sensors_health & bit)
+    assert ss.onboard_control_sensors_present & bit
+    assert not ss.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    c.drain()
+    assert not any(m.get_type() == "BATTERY_STATUS" for m in c.messages(2.0))
+    assert c.command(INJECT, unit, OK, 0)[0].result == mavlink.MAV_RESULT_ACCEPTED
+    c.wait_type("BATTERY_STATUS", SENSOR_WAIT_S)
+    assert _sys_status(c).onboard_control_sensors_health & bit
 
 
 def test_mavlink_gps_too_few_satellites_no_fix_unhealthy(vehicle: Vehicle) -> None:

@@ -12,7 +12,8 @@ MAV_CMD_INJECT_FAILURE (PX4's FailureInjector, enabled by SYS_FAILURE_EN) turns 
 sensor off or back on. As on PX4, a sensor that stops publishing is judged by the checks one
 ``SENSOR_TIMEOUT_S`` later: the IMU, compass and barometer stay present but unhealthy ("No valid
 data"), which blocks arming; the GNSS receiver stops being fused, so it is no longer present
-(MAVSDK's ``is_global_position_ok`` goes false) and GPS_RAW_INT reports NO_GPS. The flight
+(MAVSDK's ``is_global_position_ok`` goes false) and GPS_RAW_INT reports NO_GPS; the battery
+stops BATTERY_STATUS and is unhealthy ``BATTERY_TIMEOUT_S`` later. The flight
 software's own estimate is motion capture (plus the gyro rates), so its flight is unaffected;
 details and what differs from PX4 in docs/mavlink.md.
 """
@@ -31,6 +32,8 @@ from voliro_sim.flight.params import ParameterStore
 # (magnetometerCheck.cpp and the IMU and baro checks), and GPS_RAW_INT reports NO_GPS 1 s after
 # the last sample (kNoGpsSendInterval); EKF2 stops GNSS fusion within about that time too.
 SENSOR_TIMEOUT_S = 1.0
+# PX4 batteryCheck.cpp: a battery not published for 5 s is "Battery unhealthy" (an error).
+BATTERY_TIMEOUT_S = 5.0
 # EKF2's GNSS quality checks (EKF2_REQ_NSATS default 6, PX4 ekf2_params.c); a receiver needs a
 # 3D fix and this many satellites before the estimator fuses it.
 EKF2_REQ_NSATS = 6
@@ -81,6 +84,7 @@ SUPPORTED: dict[FailureUnit, frozenset[FailureType]] = {
         FailureUnit.SENSOR_MAG,
         FailureUnit.SENSOR_BARO,
         FailureUnit.SENSOR_GPS,
+        FailureUnit.SYSTEM_BATTERY,
     )
 }
 
@@ -126,10 +130,10 @@ class SensorFailures:
     def is_off(self, unit: FailureUnit) -> bool:
         return unit in self.off_since_s
 
-    def lost(self, unit: FailureUnit, now_s: float) -> bool:
-        """Off for SENSOR_TIMEOUT_S: PX4's checks and streams have noticed."""
+    def lost(self, unit: FailureUnit, now_s: float, timeout_s: float = SENSOR_TIMEOUT_S) -> bool:
+        """Off for timeout_s: PX4's checks and streams have noticed."""
         since = self.off_since_s.get(unit)
-        return since is not None and now_s - since >= SENSOR_TIMEOUT_S - 1e-9
+        return since is not None and now_s - since >= timeout_s - 1e-9
 
 
 @dataclass(frozen=True)
@@ -210,9 +214,13 @@ def health_report(
     low = float(params.get("BAT_LOW_THR"))
     crit = float(params.get("BAT_CRIT_THR"))
     # batteryCheck.cpp: below BAT_LOW_THR a warning (unhealthy), below BAT_CRIT_THR an error
-    # in every mode (no arming).
-    b.component(mavlink.MAV_SYS_STATUS_SENSOR_BATTERY, True, remaining < low)
-    if remaining < crit:
+    # in every mode (no arming); a battery silent for 5 s an error. It stays present: PX4
+    # judges from the last sample it got, which was connected.
+    battery_lost = failures.lost(FailureUnit.SYSTEM_BATTERY, now_s, BATTERY_TIMEOUT_S)
+    b.component(mavlink.MAV_SYS_STATUS_SENSOR_BATTERY, True, remaining < low or battery_lost)
+    if battery_lost:
+        errors.append("Preflight Fail: Battery unhealthy")
+    elif remaining < crit:
         errors.append("Preflight Fail: Low battery")
     b.component(mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, True, bool(snap.crashed))
     b.component(mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER, False, False)

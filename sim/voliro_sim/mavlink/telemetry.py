@@ -303,6 +303,8 @@ def extended_sys_state(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
 
 
 def battery_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
+    if ctx.failures.is_off(health.FailureUnit.SYSTEM_BATTERY):
+        return []  # injected "off": the battery publishes nothing (PX4 battery_simulator)
     b = ctx.model.params.battery
     cells = b.cells_series
     cell_mv = round(_f(snap.battery_voltage_v) / cells * 1000.0)
