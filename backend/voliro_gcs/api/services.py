@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -98,7 +99,9 @@ class Services:
         self.link.state.add_restart_listener(self._on_vehicle_restart)
         await self.link.start()
         self.spawn(self.telemetry.run())
-        self.spawn(asyncio.to_thread(self._warm_up))
+        # A daemon thread of its own, not the loop's executor: shutdown must not wait for a
+        # compile that a loaded machine can take a minute over (the executor is joined at exit).
+        threading.Thread(target=self._warm_up, name="validator-warm-up", daemon=True).start()
 
     def _warm_up(self) -> None:
         try:
