@@ -62,3 +62,10 @@ def catalog(tmp_path: Any) -> Iterator[Any]:
 def synthetic_feed() -> type[SyntheticFeed]:
     """The SyntheticFeed class (a fixture, so test modules need not import conftest)."""
     return SyntheticFeed
+
+
+@pytest.fixture
+def client(gcs: Any) -> Iterator[Any]:
+    """An HTTP client of the test module's ``gcs`` (each module configures its own server)."""
+    with gcs.client() as c:
+        yield c

@@ -44,12 +44,6 @@ def gcs(gcs_port: int, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Gcs
 
 
 @pytest.fixture
-def client(gcs: GcsServer) -> Iterator[httpx.Client]:
-    with gcs.client() as c:
-        yield c
-
-
-@pytest.fixture
 def vehicle(vehicle_factory: Callable[..., Any], gcs: GcsServer) -> Any:
     peer = vehicle_factory()
     gcs.wait_vehicle(peer)

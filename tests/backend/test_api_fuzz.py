@@ -66,12 +66,6 @@ def gcs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GcsServer]:
     server.stop()
 
 
-@pytest.fixture
-def client(gcs: GcsServer) -> Iterator[httpx.Client]:
-    with gcs.client() as c:
-        yield c
-
-
 def assert_clear_4xx(r: httpx.Response, *expected: int) -> None:
     where = f"{r.request.method} {r.request.url}"
     assert 400 <= r.status_code < 500, f"{where}: {r.status_code} {r.text}"

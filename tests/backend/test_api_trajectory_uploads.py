@@ -48,12 +48,6 @@ def gcs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GcsServer]:
     server.stop()
 
 
-@pytest.fixture
-def client(gcs: GcsServer) -> Iterator[httpx.Client]:
-    with gcs.client() as c:
-        yield c
-
-
 def upload(client: httpx.Client, name: str, data: bytes) -> httpx.Response:
     return client.post("/api/trajectories", headers=AUTH, files={"file": (name, data)})
 
