@@ -11,25 +11,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Literal
 
 from voliro_core.model import VehicleModel
 
-ParamType = Literal["float", "int32"]
+from voliro_sim.flight.param_spec import ParamSpec, ParamType
+from voliro_sim.flight.px4_params import px4_specs
+
+__all__ = ["ParamSpec", "ParamType", "ParameterStore"]
 N_BUILTIN_TRAJECTORIES = 6  # len(voliro_core.trajectory.BUILTIN_TRAJECTORIES)
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    type: ParamType
-    default: float | int
-    min: float
-    max: float
-    unit: str
-    description: str
-    read_only: bool = False
 
 
 def _specs(model: VehicleModel) -> list[ParamSpec]:
@@ -80,7 +69,8 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
             specs.append(ParamSpec(f"CA_SV_TL{i}_{suffix}", "float", value, -180.0, 180.0, "deg",
                                    f"tilt servo {i + 1} angle at output {suffix[:3].lower()}",
                                    read_only=True))
-    return specs
+    # PX4's standard parameters (flight/px4_params.toml), after ours.
+    return specs + px4_specs(model)
 
 
 Listener = Callable[[str, float | int], None]
@@ -90,7 +80,10 @@ class ParameterStore:
     """Named parameters with validation; listeners are told of every accepted change."""
 
     def __init__(self, model: VehicleModel) -> None:
-        self._specs: dict[str, ParamSpec] = {s.name: s for s in _specs(model)}
+        specs = _specs(model)
+        self._specs: dict[str, ParamSpec] = {s.name: s for s in specs}
+        if len(self._specs) != len(specs):
+            raise ValueError("a parameter is defined twice (flight/params.py, px4_params.toml)")
         for name in self._specs:
             assert len(name) <= 16, name  # MAVLink param_id is 16 chars
         self._values: dict[str, float | int] = {n: s.default for n, s in self._specs.items()}
@@ -98,6 +91,10 @@ class ParameterStore:
 
     def names(self) -> list[str]:
         return list(self._specs)
+
+    def specs(self) -> list[ParamSpec]:
+        """Every parameter's definition, in index order (the component metadata's source)."""
+        return list(self._specs.values())
 
     def spec(self, name: str) -> ParamSpec:
         try:

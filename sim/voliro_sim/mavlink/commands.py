@@ -227,6 +227,15 @@ class CommandService:
             link.send(self._autopilot_version(mav), to=addr)
         elif mid == mavlink.MAVLINK_MSG_ID_PROTOCOL_VERSION:
             link.send(mav.protocol_version_encode(200, 100, 200, [0] * 8, [0] * 8), to=addr)
+        elif mid == mavlink.MAVLINK_MSG_ID_COMPONENT_METADATA:
+            meta = self._ep.component_metadata
+            if meta is None:  # no file system root, no file to point at: as if unknown
+                return int(mavlink.MAV_RESULT_UNSUPPORTED)
+            boot_ms = int(self._ep.sim.snapshot().boot_time_us) // 1000
+            link.send(
+                mav.component_metadata_encode(boot_ms, meta.general_crc, meta.uri.encode()),
+                to=addr,
+            )
         elif mid in telemetry.STREAMS:
             self._ep.send_stream(link, mid, addr)
         else:

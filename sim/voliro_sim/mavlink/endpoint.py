@@ -40,6 +40,7 @@ from voliro_core.types import Setpoint
 from voliro_sim.flight import Simulator
 from voliro_sim.mavlink import modes, telemetry
 from voliro_sim.mavlink.commands import CommandService
+from voliro_sim.mavlink.component_metadata import ComponentMetadata, write_component_metadata
 from voliro_sim.mavlink.link import (
     COMPONENT_ID,
     MAX_PEERS,
@@ -84,6 +85,9 @@ class EndpointConfig:
     poll_period_s: float = 0.004  # simulated time between socket polls (250 Hz)
     ver_sw: str = ""  # reported as ULog ver_sw / AUTOPILOT_VERSION custom version
     signing_key: bytes | None = None  # MAVLink 2 signing secret (32 bytes); None = unsigned
+    # The simulator's file-system root (PX4's "/" as MAVLink FTP serves it): start() writes
+    # the component metadata files into <fs_root>/etc/extras/. None = no files.
+    fs_root: Path | None = None
 
 
 @dataclass
@@ -171,10 +175,16 @@ class MavlinkEndpoint:
         self._arrived_perf_s = 0.0  # arrival of the message being handled
         self._sender_clocks: dict[tuple[str, int, int], SenderClock] = {}
         self.started = False
+        # Written by start() when config.fs_root is set (COMPONENT_METADATA answers with it).
+        self.component_metadata: ComponentMetadata | None = None
         self.stream_errors = 0  # stream samples skipped because a value could not be encoded
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
+        if self.config.fs_root is not None:
+            self.component_metadata = write_component_metadata(
+                self.config.fs_root, self.sim.params.specs()
+            )
         try:
             for link in self.links:
                 link.open()

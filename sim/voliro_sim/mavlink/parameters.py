@@ -27,15 +27,6 @@ from voliro_sim.mavlink.link import Address, Handler, StatusSink, UdpLink, addre
 
 # PARAM_VALUE messages sent per link and poll while answering PARAM_REQUEST_LIST.
 PARAM_BURST = 20
-# The param_type values whose param_value carries an integer's bytes (bytewise encoding).
-_INT_PARAM_TYPES = {
-    mavlink.MAV_PARAM_TYPE_UINT8,
-    mavlink.MAV_PARAM_TYPE_INT8,
-    mavlink.MAV_PARAM_TYPE_UINT16,
-    mavlink.MAV_PARAM_TYPE_INT16,
-    mavlink.MAV_PARAM_TYPE_UINT32,
-    mavlink.MAV_PARAM_TYPE_INT32,
-}
 
 
 class ParameterService:
@@ -105,17 +96,18 @@ class ParameterService:
         if name not in self._index:
             self._status(mavlink.MAV_SEVERITY_WARNING, f"param set: unknown parameter {name!r}")
             return
-        value: float | int
-        raw = _raw_payload(msg)[0:4]  # param_value's bytes exactly as sent
-        if self._params.type_of(name) == "int32":
-            if msg.param_type in _INT_PARAM_TYPES:
-                value = int32_of_bytes(raw)
-            else:
-                value = float(msg.param_value)
-        else:
-            value = float(msg.param_value)
-            if msg.param_type in _INT_PARAM_TYPES:
-                value = float(int32_of_bytes(raw))
+        int_param = self._params.type_of(name) == "int32"
+        if msg.param_type != (MAV_PARAM_TYPE_INT32 if int_param else MAV_PARAM_TYPE_REAL32):
+            # PX4 (mavlink_parameters.cpp) sets nothing and sends no PARAM_VALUE when the
+            # message's type is not the parameter's: INT32 for int32, REAL32 for float.
+            self._status(
+                mavlink.MAV_SEVERITY_WARNING, f"[pm] param types mismatch param: {name}"
+            )
+            return
+        # An int32's bytes from the payload as sent (see _raw_payload).
+        value: float | int = (
+            int32_of_bytes(_raw_payload(msg)[0:4]) if int_param else float(msg.param_value)
+        )
         reason = self._params.set(name, value)
         if reason is not None:
             self._status(mavlink.MAV_SEVERITY_WARNING, f"param {name} refused: {reason}")

@@ -9347,6 +9347,7 @@ MAVLINK_MSG_ID_UNKNOWN = -2
 MAVLINK_MSG_ID_ESC_INFO = 290
 MAVLINK_MSG_ID_ESC_STATUS = 291
 MAVLINK_MSG_ID_PROTOCOL_VERSION = 300
+MAVLINK_MSG_ID_COMPONENT_METADATA = 397
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -9836,6 +9837,56 @@ class MAVLink_protocol_version_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_protocol_version_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_component_metadata_message(MAVLink_message):
+    """
+    Component metadata message, which may be requested using
+    MAV_CMD_REQUEST_MESSAGE. This contains the MAVLink FTP URI and CRC
+    for the component's general metadata file.
+    """
+
+    id = MAVLINK_MSG_ID_COMPONENT_METADATA
+    msgname = "COMPONENT_METADATA"
+    fieldnames = ["time_boot_ms", "file_crc", "uri"]
+    ordered_fieldnames = ["time_boot_ms", "file_crc", "uri"]
+    fieldtypes = ["uint32_t", "uint32_t", "char"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms"}
+    native_format = bytearray(b"<IIc")
+    orders = [0, 1, 2]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 100]
+    crc_extra = 182
+    unpacker = struct.Struct("<II100s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_boot_ms: int, file_crc: int, uri: bytes):
+        MAVLink_message.__init__(
+            self, MAVLink_component_metadata_message.id, MAVLink_component_metadata_message.msgname
+        )
+        self._fieldnames = MAVLink_component_metadata_message.fieldnames
+        self._instance_field = MAVLink_component_metadata_message.instance_field
+        self._instance_offset = MAVLink_component_metadata_message.instance_offset
+        self.time_boot_ms = time_boot_ms
+        self.file_crc = file_crc
+        self._uri_raw = uri
+        self.uri = uri.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(
+            mav,
+            self.crc_extra,
+            self.unpacker.pack(self.time_boot_ms, self.file_crc, self._uri_raw),
+            force_mavlink1=force_mavlink1,
+        )
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_component_metadata_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -34175,6 +34226,7 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_ESC_INFO: MAVLink_esc_info_message,
     MAVLINK_MSG_ID_ESC_STATUS: MAVLink_esc_status_message,
     MAVLINK_MSG_ID_PROTOCOL_VERSION: MAVLink_protocol_version_message,
+    MAVLINK_MSG_ID_COMPONENT_METADATA: MAVLink_component_metadata_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -35010,6 +35062,39 @@ class MAVLink(object):
             self.protocol_version_encode(
                 version, min_version, max_version, spec_version_hash, library_version_hash
             ),
+            force_mavlink1=force_mavlink1,
+        )
+
+    def component_metadata_encode(
+        self, time_boot_ms: int, file_crc: int, uri: bytes
+    ) -> MAVLink_component_metadata_message:
+        """
+        Component metadata message, which may be requested using
+        MAV_CMD_REQUEST_MESSAGE. This contains the MAVLink FTP URI and
+        CRC for the component's general metadata file.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        file_crc                  : CRC32 of the general metadata file. (type:uint32_t)
+        uri                       : MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. The file contains general component metadata, and may contain URI links for additional metadata (see COMP_METADATA_TYPE). The information is static from boot, and may be generated at compile time. The string needs to be zero terminated. (type:char)
+
+        """
+        return MAVLink_component_metadata_message(time_boot_ms, file_crc, uri)
+
+    def component_metadata_send(
+        self, time_boot_ms: int, file_crc: int, uri: bytes, force_mavlink1: bool = False
+    ) -> None:
+        """
+        Component metadata message, which may be requested using
+        MAV_CMD_REQUEST_MESSAGE. This contains the MAVLink FTP URI and
+        CRC for the component's general metadata file.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        file_crc                  : CRC32 of the general metadata file. (type:uint32_t)
+        uri                       : MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. The file contains general component metadata, and may contain URI links for additional metadata (see COMP_METADATA_TYPE). The information is static from boot, and may be generated at compile time. The string needs to be zero terminated. (type:char)
+
+        """
+        self.send(
+            self.component_metadata_encode(time_boot_ms, file_crc, uri),
             force_mavlink1=force_mavlink1,
         )
 

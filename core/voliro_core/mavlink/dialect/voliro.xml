@@ -1,10 +1,10 @@
 <?xml version="1.0"?>
 <!--
   The MAVLink dialect the simulator speaks: common.xml (as pymavlink ships it) plus the standard
-  messages PX4 sends that this pymavlink's common.xml lacks. The three definitions below are
+  messages PX4 sends that this pymavlink's common.xml lacks. The definitions below are
   MAVLink's common-set definitions unchanged (same ids, fields and so the same CRC extras:
-  ESC_INFO 251, ESC_STATUS 10, PROTOCOL_VERSION 217), so MAVSDK, QGroundControl and PX4 tools
-  decode them. Regenerate voliro.py with `python -m voliro_core.mavlink.dialect.generate`.
+  ESC_INFO 251, ESC_STATUS 10, PROTOCOL_VERSION 217, COMPONENT_METADATA 182), so MAVSDK,
+  QGroundControl and PX4 tools decode them. Regenerate voliro.py with `python -m voliro_core.mavlink.dialect.generate`.
 -->
 <mavlink>
   <include>common.xml</include>
@@ -36,6 +36,12 @@
       <field type="uint16_t" name="max_version">Maximum MAVLink version supported (set to the same value as version by default)</field>
       <field type="uint8_t[8]" name="spec_version_hash">The first 8 bytes (not characters printed in hex!) of the git hash.</field>
       <field type="uint8_t[8]" name="library_version_hash">The first 8 bytes (not characters printed in hex!) of the git hash.</field>
+    </message>
+    <message id="397" name="COMPONENT_METADATA">
+      <description>Component metadata message, which may be requested using MAV_CMD_REQUEST_MESSAGE. This contains the MAVLink FTP URI and CRC for the component's general metadata file.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Timestamp (time since system boot).</field>
+      <field type="uint32_t" name="file_crc">CRC32 of the general metadata file.</field>
+      <field type="char[100]" name="uri">MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. The file contains general component metadata, and may contain URI links for additional metadata (see COMP_METADATA_TYPE). The information is static from boot, and may be generated at compile time. The string needs to be zero terminated.</field>
     </message>
   </messages>
 </mavlink>
