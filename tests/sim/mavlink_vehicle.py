@@ -119,8 +119,9 @@ def udp_socket() -> socket.socket:
 
 
 @contextmanager
-def running_vehicle(tmp_path: Path) -> Iterator[Vehicle]:
-    """The simulator with its endpoint running at SPEED, and a client on each link."""
+def running_vehicle(tmp_path: Path, fs_root: Path | None = None) -> Iterator[Vehicle]:
+    """The simulator with its endpoint running at SPEED, and a client on each link
+    (``fs_root``: the endpoint's file-system root, EndpointConfig.fs_root)."""
     gcs_sock, api_sock = udp_socket(), udp_socket()
     sim = Simulator(VehicleModel.default(), seed=11)
     config = EndpointConfig(
@@ -129,6 +130,7 @@ def running_vehicle(tmp_path: Path) -> Iterator[Vehicle]:
         gcs_bind_port=0,
         api_bind_port=0,
         log_dir=tmp_path / "logs",
+        fs_root=fs_root,
     )
     endpoint = MavlinkEndpoint(sim, config)
     endpoint.start()
