@@ -446,11 +446,13 @@ class FlightSoftware:
         descent = self._descent
         assert descent is not None
         if est.position_m[2] < LANDED_HEIGHT_M:
-            # Touchdown: rotors to idle, disarm after COM_DISARM_LAND on the ground.
+            # Touchdown: rotors to idle, disarm after COM_DISARM_LAND on the ground (PX4: a
+            # value of 0 or less disables the auto-disarm; the vehicle stays armed at idle).
             if self._touchdown_s is None:
                 self._touchdown_s = t
                 self.say(SEVERITY_INFO, "Landing detected")
-            if t - self._touchdown_s >= float(self.params.get("COM_DISARM_LAND")):
+            delay_s = float(self.params.get("COM_DISARM_LAND"))
+            if delay_s > 0.0 and t - self._touchdown_s >= delay_s:
                 self._disarm("Landed: disarmed")
             return None
         self._touchdown_s = None
