@@ -24,6 +24,9 @@ from voliro_core.mavlink.crc import mavlink_crc32
 from voliro_sim.flight.param_spec import ParamSpec
 from voliro_sim.flight.px4_params import group_of
 
+# PX4 compresses with xz preset 9; its 64 MiB dictionary (some 670 MiB to compress) buys
+# nothing on files this small, so the same preset with a 1 MiB dictionary (any xz reads it).
+_XZ_FILTERS = [{"id": lzma.FILTER_LZMA2, "preset": 9, "dict_size": 1 << 20}]
 COMP_METADATA_TYPE_GENERAL = 0
 COMP_METADATA_TYPE_PARAMETER = 1
 EXTRAS_DIR = Path("etc") / "extras"  # PX4's /etc/extras below the simulator's fs root
@@ -134,18 +137,21 @@ def write_component_metadata(fs_root: Path, specs: Iterable[ParamSpec]) -> Compo
     ``<fs_root>/etc/extras/`` (created if missing); what COMPONENT_METADATA reports."""
     extras = fs_root / EXTRAS_DIR
     extras.mkdir(parents=True, exist_ok=True)
-    # sort_keys as PX4's jsonout.py; the xz stream as its lzma.open(preset=9).
-    params_json = json.dumps(parameter_metadata(specs), sort_keys=True).encode()
-    params_xz = lzma.compress(params_json, preset=9)
+    params_json = json.dumps(parameter_metadata(specs), sort_keys=True).encode()  # as jsonout.py
+    params_xz = _xz(params_json)
     parameters_path = extras / PARAMETER_FILE
     _write_atomic(parameters_path, params_xz)
     parameters_crc = mavlink_crc32(params_xz)
     general_json = json.dumps(general_metadata(parameters_crc)).encode()
     general_path = extras / GENERAL_FILE
-    _write_atomic(general_path, lzma.compress(general_json, preset=9))
+    _write_atomic(general_path, _xz(general_json))
     return ComponentMetadata(
         general_path, parameters_path, mavlink_crc32(general_json), parameters_crc
     )
+
+
+def _xz(data: bytes) -> bytes:
+    return lzma.compress(data, format=lzma.FORMAT_XZ, filters=_XZ_FILTERS)
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
