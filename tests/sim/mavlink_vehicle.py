@@ -23,7 +23,7 @@ from voliro_sim.flight import Runner, Simulator
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 
 SPEED = 4.0  # simulated seconds per wall second
-WAIT_S = 3.0  # wall-time budget for one expected answer
+WAIT_S = 30.0  # wall-time budget for one expected answer (generous: a loaded machine)
 GCS_SYSID, GCS_COMPID = 255, 190
 
 

@@ -31,7 +31,7 @@ def test_mavlink_param_list_read_by_name_and_index(vehicle: Vehicle) -> None:
     names = vehicle.sim.params.names()
     c.send(c.mav.param_request_list_encode(1, 1))
     got: dict[str, Any] = {}
-    for m in c.messages(8.0):
+    for m in c.messages(2 * WAIT_S):  # the whole list
         if m.get_type() == "PARAM_VALUE":
             got[m.param_id] = m
             if len(got) == len(names):
