@@ -20,7 +20,7 @@ from typing import Any
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
 from voliro_sim.flight import Runner, Simulator
-from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
+from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint, log_root
 
 SPEED = 4.0  # simulated seconds per wall second
 WAIT_S = 3.0  # wall-time budget for one expected answer
@@ -109,7 +109,8 @@ class Vehicle:
     endpoint: MavlinkEndpoint
     gcs: Client  # where the vehicle sends GCS telemetry
     api: Client  # where the vehicle sends API telemetry
-    log_dir: Path
+    log_dir: Path  # the onboard log root (PX4: /fs/microsd/log)
+    fs_root: Path | None = None
 
 
 def udp_socket() -> socket.socket:
@@ -128,7 +129,7 @@ def running_vehicle(tmp_path: Path) -> Iterator[Vehicle]:
         api_port=api_sock.getsockname()[1],
         gcs_bind_port=0,
         api_bind_port=0,
-        log_dir=tmp_path / "logs",
+        fs_root=tmp_path / "fs",  # the onboard logs in its fs/microsd/log
     )
     endpoint = MavlinkEndpoint(sim, config)
     endpoint.start()
@@ -149,7 +150,8 @@ def running_vehicle(tmp_path: Path) -> Iterator[Vehicle]:
             endpoint,
             Client(gcs_sock, endpoint.gcs_address),
             Client(api_sock, endpoint.api_address),
-            tmp_path / "logs",
+            log_root(config) or tmp_path,
+            config.fs_root,
         )
     finally:
         runner.stop()

@@ -4,6 +4,7 @@ QGroundControl and MAVSDK do (with re-requests), ended early, erased.
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -63,7 +64,10 @@ def test_mavlink_log_list_empty_then_flight_logged_downloaded_erased(
     [entry] = _log_entries(c)
     assert entry.num_logs == 1 and entry.id == 0 and entry.size > 1000
     data = _download(c, entry)
-    [path] = list(vehicle.log_dir.glob("*.ulg"))
+    # PX4's layout: <log root>/<YYYY-MM-DD>/<HH_MM_SS>.ulg
+    [path] = list(vehicle.log_dir.glob("*/*.ulg"))
+    assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", path.parent.name)
+    assert re.fullmatch(r"\d{2}_\d{2}_\d{2}(_\d+)?\.ulg", path.name)
     assert data == path.read_bytes()
     out = tmp_path / "downloaded.ulg"
     out.write_bytes(data)
@@ -98,8 +102,9 @@ def test_mavlink_log_request_unknown_id_statustext(vehicle: Vehicle) -> None:
 
 def test_mavlink_log_request_end_stops_transfer_and_erase_refused_armed(vehicle: Vehicle) -> None:
     c = vehicle.gcs
-    vehicle.log_dir.mkdir(parents=True, exist_ok=True)
-    (vehicle.log_dir / "log_0000_big.ulg").write_bytes(bytes(2_000_000))  # ~1 s at 2 MB/s
+    big = vehicle.log_dir / "2026-01-01" / "00_00_00.ulg"
+    big.parent.mkdir(parents=True, exist_ok=True)
+    big.write_bytes(bytes(2_000_000))  # ~1 s at 2 MB/s
     [entry] = _log_entries(c)
     c.send(c.mav.log_request_data_encode(1, 1, entry.id, 0, 0xFFFFFFFF))
     c.wait_type("LOG_DATA", id=entry.id)
@@ -112,4 +117,4 @@ def test_mavlink_log_request_end_stops_transfer_and_erase_refused_armed(vehicle:
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     c.send(c.mav.log_erase_encode(1, 1))
     assert "log erase refused: vehicle is armed" in c.statustexts(1.5)
-    assert (vehicle.log_dir / "log_0000_big.ulg").exists()
+    assert big.exists()

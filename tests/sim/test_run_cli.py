@@ -117,7 +117,7 @@ def test_run_cli_serves_both_links_and_stops_cleanly_on_signal(
     assert proc.returncode == 0, err
     assert "stopped at t =" in out
     # The flight in progress (armed) was closed into a readable log on shutdown.
-    [log] = list((tmp_path / "logs").glob("*.ulg"))
+    [log] = list((tmp_path / "logs").glob("*/*.ulg"))  # PX4's <date>/<time>.ulg
     from pyulog import ULog
 
     assert not ULog(str(log)).file_corruption

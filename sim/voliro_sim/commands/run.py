@@ -112,10 +112,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="thrust loss between arms (the paper's cartwheel remark)",
     )
     sim.add_argument(
+        "--fs-root",
+        type=Path,
+        help="the vehicle's file system, served over MAVLink FTP (PX4 paths under it: "
+        "/fs/microsd/log, /etc/extras); default: a new voliro-sim-fs-* directory in the "
+        "system temp dir for each run, kept after exit",
+    )
+    sim.add_argument(
         "--log-dir",
         type=Path,
-        default=Path("sim-logs"),
-        help="where onboard ULog files are written and served (default ./sim-logs)",
+        help="onboard ULog root (PX4 layout <YYYY-MM-DD>/<HH_MM_SS>.ulg), mounted at "
+        "/fs/microsd/log (default: <fs-root>/fs/microsd/log)",
     )
     sim.add_argument("--no-logs", action="store_true", help="write no onboard logs")
 
@@ -190,6 +197,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"voliro-sim run: {exc}", file=sys.stderr)
         return 2
 
+    fs_root = args.fs_root
+    if fs_root is None:
+        import tempfile
+
+        fs_root = Path(tempfile.mkdtemp(prefix="voliro-sim-fs-"))
     config = EndpointConfig(
         host=args.host,
         gcs_port=args.gcs_port,
@@ -197,7 +209,9 @@ def run(args: argparse.Namespace) -> int:
         bind_host=args.bind_host,
         gcs_bind_port=args.gcs_bind_port,
         api_bind_port=args.api_bind_port,
-        log_dir=None if args.no_logs else args.log_dir,
+        fs_root=fs_root,
+        log_dir=args.log_dir,
+        onboard_logs=not args.no_logs,
         home=Home(*args.home) if args.home is not None else Home(),
         signing_key=signing_key,
     )
@@ -223,7 +237,9 @@ def run(args: argparse.Namespace) -> int:
         f"  API link: udp {ah}:{ap} -> {args.host}:{args.api_port}  "
         f"(MAVSDK: udpin://0.0.0.0:{args.api_port})"
     )
-    print(f"  onboard logs: {'off' if config.log_dir is None else config.log_dir.resolve()}")
+    print(f"  file system (MAVLink FTP): {fs_root.resolve()}")
+    logs = endpoint.store.directory
+    print(f"  onboard logs: {'off' if logs is None else logs.resolve()}")
     print("  Ctrl-C to stop", flush=True)
     try:
         runner.run(args.duration)

@@ -4,6 +4,7 @@ the per-service handlers (PX4 splits its MAVLink module the same way):
     commands.py      COMMAND_LONG / COMMAND_INT / SET_MODE (arming, modes, intervals, requests)
     parameters.py    PARAM_REQUEST_LIST / READ / SET, the list answered in bursts
     log_transfer.py  LOG_REQUEST_LIST / DATA / END / ERASE, LOG_DATA rate-limited
+    ftp.py           FILE_TRANSFER_PROTOCOL (MAVLink FTP) over the fs root, bursts rate-limited
 
 and, here, the telemetry streams (per link and message, in simulated time), STATUSTEXT, the
 offboard setpoints (SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET), TIMESYNC, the empty
@@ -40,6 +41,8 @@ from voliro_core.types import Setpoint
 from voliro_sim.flight import Simulator
 from voliro_sim.mavlink import modes, telemetry
 from voliro_sim.mavlink.commands import CommandService
+from voliro_sim.mavlink.ftp import FtpService
+from voliro_sim.mavlink.ftp_fs import LOG_DIR, FtpFileSystem
 from voliro_sim.mavlink.link import (
     COMPONENT_ID,
     MAX_PEERS,
@@ -79,7 +82,13 @@ class EndpointConfig:
     bind_host: str = "127.0.0.1"
     gcs_bind_port: int = 18570  # PX4 SITL's local ports of the two links
     api_bind_port: int = 14580
-    log_dir: Path | None = None  # onboard ULog files; None = no onboard logging
+    # The vehicle's file system (MAVLink FTP; PX4 paths under it, /fs/microsd/... and
+    # /etc/extras/...); None = none. Its /fs/microsd/log holds the onboard logs.
+    fs_root: Path | None = None
+    # Onboard ULog root (PX4's <date>/<time>.ulg under it), mounted at /fs/microsd/log;
+    # None = <fs_root>/fs/microsd/log, or no onboard logging without an fs root.
+    log_dir: Path | None = None
+    onboard_logs: bool = True  # False: write none (the file system is served all the same)
     home: telemetry.Home = field(default_factory=telemetry.Home)
     poll_period_s: float = 0.004  # simulated time between socket polls (250 Hz)
     ver_sw: str = ""  # reported as ULog ver_sw / AUTOPILOT_VERSION custom version
@@ -139,10 +148,11 @@ class MavlinkEndpoint:
         # The simulator's version (ULog ver_sw, AUTOPILOT_VERSION middleware_sw_version).
         self.ver_sw = c.ver_sw or _package_version()
         self.parameters = ParameterService(sim.params, self.links, self.status)
-        self.store = LogStore(c.log_dir)
+        self.store = LogStore(log_root(c))
         self.log_transfer = LogTransferService(
             self.store, self.links, self.status, lambda: sim.armed
         )
+        self.ftp = FtpService(FtpFileSystem(c.fs_root, c.log_dir), self.links)
         self.commands = CommandService(self)
         info: dict[str, str | int | float] = {
             "sys_name": "VoliroX SIL",
@@ -160,11 +170,13 @@ class MavlinkEndpoint:
             "TIMESYNC": self._on_timesync,
             "MISSION_REQUEST_LIST": self._on_mission_request_list,
             **self.log_transfer.handlers(),
+            **self.ftp.handlers(),
         }
         # What each link sends after its streams, every poll: list answers, then log data.
         self._services_out: tuple[Callable[[UdpLink], None], ...] = (
             self.parameters.poll,
             self.log_transfer.poll,
+            self.ftp.poll,
         )
         # perf_counter time -> simulated time (Runner.sim_time_at); None: date by the poll.
         self.sim_time_at: Callable[[float], float | None] | None = None
@@ -175,6 +187,10 @@ class MavlinkEndpoint:
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
+        if self.config.fs_root is not None:  # PX4's storage and log root exist on a vehicle
+            self.config.fs_root.joinpath(*LOG_DIR.strip("/").split("/")).mkdir(
+                parents=True, exist_ok=True
+            )
         try:
             for link in self.links:
                 link.open()
@@ -186,6 +202,7 @@ class MavlinkEndpoint:
 
     def stop(self) -> None:
         self.logger.close()
+        self.ftp.close()
         for link in self.links:
             link.close()
         self.started = False
@@ -404,6 +421,17 @@ class MavlinkEndpoint:
     def _nav_state(snap: Any) -> int:
         main, sub = modes.px4_mode_of(snap.mode)
         return main * 10 + sub
+
+
+def log_root(config: EndpointConfig) -> Path | None:
+    """Where the onboard logs go: ``log_dir``, else ``<fs_root>/fs/microsd/log``."""
+    if not config.onboard_logs:
+        return None
+    if config.log_dir is not None:
+        return config.log_dir
+    if config.fs_root is not None:
+        return config.fs_root.joinpath(*LOG_DIR.strip("/").split("/"))
+    return None
 
 
 def _package_version() -> str:

@@ -8,6 +8,7 @@ outputs, wrench) get their own topics. Everything comes from ``SimSnapshot`` thr
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -76,7 +77,8 @@ class LogEntry:
 
 
 class LogStore:
-    """The finished ``*.ulg`` files of a directory, numbered 0.. in name order (as PX4's list)."""
+    """The finished ``*.ulg`` files of a log root in PX4's layout, ``<root>/<YYYY-MM-DD>/
+    <HH_MM_SS>.ulg`` (UTC), numbered 0.. in date and time order (as PX4's log list)."""
 
     def __init__(self, directory: Path | None) -> None:
         self.directory = directory
@@ -85,19 +87,38 @@ class LogStore:
     def entries(self) -> list[LogEntry]:
         if self.directory is None or not self.directory.is_dir():
             return []
-        paths = sorted(p for p in self.directory.glob("*" + LOG_SUFFIX) if p != self.active)
+        paths = sorted(
+            p
+            for p in self.directory.glob("*/*" + LOG_SUFFIX)
+            if p != self.active and p.parent.is_dir() and p.is_file()
+        )
         out = []
         for i, p in enumerate(paths):
             st = p.stat()
             out.append(LogEntry(id=i, path=p, size_bytes=st.st_size, time_utc_s=int(st.st_mtime)))
         return out
 
+    def new_path(self, utc_s: float) -> Path:
+        """Where a log started at ``utc_s`` goes: PX4's ``<date>/<time>.ulg``, with ``_<n>``
+        added for a second log in the same second (PX4 would overwrite it)."""
+        assert self.directory is not None
+        t = time.gmtime(utc_s)
+        folder = self.directory / time.strftime("%Y-%m-%d", t)
+        stem = time.strftime("%H_%M_%S", t)
+        path, n = folder / (stem + LOG_SUFFIX), 0
+        while path.exists():
+            n += 1
+            path = folder / f"{stem}_{n}{LOG_SUFFIX}"
+        return path
+
     def erase(self) -> int:
-        """Delete every finished log; returns how many."""
+        """Delete every finished log, and the date folders left empty; returns how many."""
         n = 0
         for entry in self.entries():
             entry.path.unlink(missing_ok=True)
             n += 1
+            with contextlib.suppress(OSError):  # not empty yet (or holds the active log)
+                entry.path.parent.rmdir()
         return n
 
 
@@ -124,7 +145,6 @@ class FlightLogger:
         self._period_s = period_s
         self._writer: ULogWriter | None = None
         self._next_sample_s = 0.0
-        self._sequence = 0
 
     @property
     def logging(self) -> bool:
@@ -137,12 +157,8 @@ class FlightLogger:
         if self.store.directory is None:
             return None
         self.close()
-        stamp = time.strftime("%Y-%m-%d_%H-%M-%S", time.gmtime())
-        self._sequence += 1
-        path = self.store.directory / f"log_{stamp}_{self._sequence:03d}{LOG_SUFFIX}"
-        while path.exists():
-            self._sequence += 1
-            path = self.store.directory / f"log_{stamp}_{self._sequence:03d}{LOG_SUFFIX}"
+        path = self.store.new_path(time.time())
+        path.parent.mkdir(parents=True, exist_ok=True)
         writer = ULogWriter(path, boot_time_us)
         for name, fields in _TOPICS.items():
             writer.add_topic(name, fields)
