@@ -159,7 +159,6 @@ class _Server:
     """One link's FTP state (PX4: the MavlinkFTP of one MAVLink instance)."""
 
     sessions: list[_Session] = field(default_factory=list)
-    next_id: int = 0
     last_reply: _LastReply | None = None
     last_access_s: float = field(default_factory=time.monotonic)
     tokens: float = 0.0
@@ -319,11 +318,10 @@ class FtpService:
                 raise
             file_size = 0
         fd = os.open(host, flags | getattr(os, "O_CLOEXEC", 0), 0o666)
+        # The lowest free id: 0 while a client has one file open, as PX4 1.15's one session
+        # (MAVSDK 4 reads and writes session 0 whatever the open answered).
         used = {s.id for s in server.sessions}
-        while server.next_id in used:
-            server.next_id = (server.next_id + 1) & 0xFF
-        session = _Session(server.next_id, fd, owner, file_size, to)
-        server.next_id = (server.next_id + 1) & 0xFF
+        session = _Session(min(set(range(MAX_SESSIONS)) - used), fd, owner, file_size, to)
         server.sessions.append(session)
         p.session = session.id
         _set_u32(p, file_size)
