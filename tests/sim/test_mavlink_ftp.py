@@ -145,11 +145,16 @@ def test_ftp_malformed_requests_get_px4_naks_and_the_loop_goes_on(vehicle: Vehic
 def test_ftp_sessions_limited_owned_and_reset(vehicle: Vehicle) -> None:
     f = _fs(vehicle) / "fs" / "microsd" / "f.bin"
     f.write_bytes(bytes(range(256)) * 4)
+    for name in ("g.bin", "h.bin"):
+        (f.parent / name).write_bytes(f.read_bytes())
     ftp = Ftp(vehicle.gcs)
-    opened = [ftp(OPEN_RO, b"/fs/microsd/f.bin") for _ in range(3)]
+    paths = (b"/fs/microsd/f.bin", b"/fs/microsd/g.bin", b"/fs/microsd/h.bin")
+    opened = [ftp(OPEN_RO, path) for path in paths]
     assert [r.u32() for r in opened] == [1024] * 3
     assert len({r.session for r in opened}) == 3
-    assert ftp(OPEN_RO, b"/fs/microsd/f.bin").error == NO_SESSIONS
+    assert ftp(OPEN_RO, b"/fs/microsd/f.bin", session=7).error == NO_SESSIONS
+    # A retried open (its ACK lost, another reply cached since) gets its session again.
+    assert ftp(OPEN_RO, paths[1], session=opened[1].session).session == opened[1].session
     # Another client on the same link may not use them.
     other = Client(vehicle.gcs.sock, vehicle.gcs.vehicle)
     other.mav = mavlink.MAVLink(None, srcSystem=254, srcComponent=190)

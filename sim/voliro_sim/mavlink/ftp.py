@@ -27,6 +27,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
+from pathlib import Path
 from typing import Any
 
 from voliro_sim.mavlink.ftp_fs import FtpFileSystem, PathProtectedError
@@ -141,6 +142,8 @@ class _Session:
     owner: tuple[int, int]  # (system, component) of the client that opened it
     file_size: int
     to: Address
+    path: Path  # what was opened, and how (a retried open finds its session)
+    opcode: int
     streaming: bool = False
     stream_offset: int = 0
     stream_seq: int = 0
@@ -152,6 +155,7 @@ class _Session:
 class _LastReply:
     payload: Payload
     owner: tuple[int, int]
+    request_session: int  # a client's concurrent operations have a session (and seq) each
 
 
 @dataclass
@@ -226,6 +230,7 @@ class FtpService:
                 last is not None
                 and (req.seq_number + 1) & 0xFFFF == last.payload.seq_number
                 and last.owner == owner
+                and last.request_session == req.session
             ):
                 # The same request again: its reply was lost. Side effects are not repeated.
                 self._send(link, last.payload, owner, addr)
@@ -257,17 +262,23 @@ class FtpService:
         server.last_reply = None
         # A started burst answers with its stream, unless it was refused.
         if req.opcode != Opcode.BURST_READ_FILE or code != FtpError.NONE:
-            self._reply(server, link, reply, owner, addr)
+            self._reply(server, link, reply, owner, addr, req.session)
 
     def _reply(
-        self, server: _Server, link: UdpLink, reply: Payload, owner: tuple[int, int], to: Address
+        self,
+        server: _Server,
+        link: UdpLink,
+        reply: Payload,
+        owner: tuple[int, int],
+        to: Address,
+        request_session: int,
     ) -> None:
         reply.data = bytes(reply.data[: reply.size])
         # PX4 keeps short replies to resend; not a NoSessionsAvailable NAK (a retry may succeed).
         if reply.size <= 4 and not (
             reply.opcode == Opcode.NAK and reply.data[:1] == bytes([FtpError.NO_SESSIONS_AVAILABLE])
         ):
-            server.last_reply = _LastReply(reply, owner)
+            server.last_reply = _LastReply(reply, owner, request_session)
         self._send(link, reply, owner, to)
 
     @staticmethod
@@ -302,8 +313,6 @@ class FtpService:
         p.size = 0
 
     def _open(self, server: _Server, p: Payload, owner: tuple[int, int], to: Address) -> None:
-        if len(server.sessions) >= MAX_SESSIONS:
-            raise _NakError(FtpError.NO_SESSIONS_AVAILABLE)
         flags = {
             Opcode.OPEN_FILE_RO: os.O_RDONLY,
             Opcode.CREATE_FILE: os.O_CREAT | os.O_TRUNC | os.O_WRONLY,
@@ -311,6 +320,14 @@ class FtpService:
         }[Opcode(p.opcode)]
         write = p.opcode != Opcode.OPEN_FILE_RO
         host = self.fs.resolve(p.text(), write=write)
+        for s in server.sessions:
+            if (s.id, s.owner, s.path, s.opcode) == (p.session, owner, host, p.opcode):
+                # A retried open whose ACK was lost and no longer cached (a client's other
+                # operation answered since): the same session again, not a second one.
+                _set_u32(p, s.file_size)
+                return
+        if len(server.sessions) >= MAX_SESSIONS:
+            raise _NakError(FtpError.NO_SESSIONS_AVAILABLE)
         try:
             file_size = os.stat(host).st_size
         except OSError:
@@ -318,10 +335,12 @@ class FtpService:
                 raise
             file_size = 0
         fd = os.open(host, flags | getattr(os, "O_CLOEXEC", 0), 0o666)
-        # The lowest free id: 0 while a client has one file open, as PX4 1.15's one session
-        # (MAVSDK 4 reads and writes session 0 whatever the open answered).
+        # The id the client put in its request when free (ArduPilot's rule, which MAVProxy
+        # routes replies by), else the lowest free one. PX4 assigns its own; its clients ask
+        # for 0, and MAVSDK 4 reads session 0 whatever the open answered: both get 0.
         used = {s.id for s in server.sessions}
-        session = _Session(min(set(range(MAX_SESSIONS)) - used), fd, owner, file_size, to)
+        sid = p.session if p.session not in used else min(set(range(256)) - used)
+        session = _Session(sid, fd, owner, file_size, to, host, p.opcode)
         server.sessions.append(session)
         p.session = session.id
         _set_u32(p, file_size)
@@ -457,7 +476,7 @@ class FtpService:
                 s.chunk_sent += len(data)
                 if s.chunk_sent > BURST_CHUNK_BYTES:
                     p.burst_complete, s.streaming, s.chunk_sent = 1, False, 0
-        self._reply(server, link, p, s.owner, s.to)
+        self._reply(server, link, p, s.owner, s.to, s.id)
 
 
 def _read_session(session: _Session, offset: int, count: int) -> bytes:
