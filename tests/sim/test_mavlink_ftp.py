@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import os
 import struct
+import subprocess
+import sys
+import threading
 from pathlib import Path
 from typing import Any
 
 import pytest
+from _support.waiting import wait_for
 from mavlink_vehicle import GCS_COMPID, GCS_SYSID, Client, Vehicle
 from pymavlink import mavutil
 from voliro_core.mavlink.dialect import voliro as mavlink
@@ -277,3 +281,44 @@ def test_ftp_pymavlink_mavftp_list_get_put_crc_rename(vehicle: Vehicle, tmp_path
         assert not (_fs(vehicle) / "fs/microsd/up2.bin").exists()
     finally:
         master.close()
+
+
+# ------------------------------------------------------------------ MAVProxy's ftp module
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+def test_ftp_mavproxy_module_lists_and_gets_a_log(vehicle: Vehicle, tmp_path: Path) -> None:
+    log = _fs(vehicle) / "fs" / "microsd" / "log" / "2026-12-17" / "10_00_00.ulg"
+    log.parent.mkdir(parents=True)
+    log.write_bytes(os.urandom(50_000))
+    out = tmp_path / "mavproxy.ulg"
+    _, port = vehicle.endpoint.gcs_address
+    remote = "/fs/microsd/log/2026-12-17"
+    # Commands on MAVProxy's console once it sees the vehicle (run at its start-up, before the
+    # link is up, its first FTP replies can go unmatched).
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpout:127.0.0.1:{port}"],
+        cwd=tmp_path, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True,
+    )  # fmt: skip
+    printed: list[str] = []
+    reader = threading.Thread(target=lambda: printed.extend(iter(proc.stdout.readline, "")))  # type: ignore[union-attr]
+    reader.start()
+    try:
+        wait_for(lambda: any("online system 1" in ln for ln in printed), 120.0, "MAVProxy online")
+        assert proc.stdin is not None
+        proc.stdin.write(f"ftp list {remote}\n")
+        proc.stdin.flush()
+        wait_for(lambda: any("10_00_00.ulg\t50000" in ln for ln in printed), 60.0, "ftp list")
+        proc.stdin.write(f"ftp get {remote}/10_00_00.ulg {out}\n")
+        proc.stdin.flush()
+        wait_for(
+            lambda: out.exists() and out.read_bytes() == log.read_bytes(), 60.0, "MAVProxy ftp get"
+        )
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        reader.join(10.0)
