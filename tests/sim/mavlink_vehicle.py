@@ -15,12 +15,12 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
 from voliro_sim.flight import Runner, Simulator
-from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
+from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint, log_root
 
 SPEED = 4.0  # simulated seconds per wall second
 WAIT_S = 30.0  # wall-time budget for one expected answer (generous: a loaded machine)
@@ -109,7 +109,8 @@ class Vehicle:
     endpoint: MavlinkEndpoint
     gcs: Client  # where the vehicle sends GCS telemetry
     api: Client  # where the vehicle sends API telemetry
-    log_dir: Path
+    log_dir: Path  # the onboard log root (PX4: /fs/microsd/log)
+    fs_root: Path | None = None
 
 
 def udp_socket() -> socket.socket:
@@ -119,9 +120,12 @@ def udp_socket() -> socket.socket:
 
 
 @contextmanager
-def running_vehicle(tmp_path: Path, fs_root: Path | None = None) -> Iterator[Vehicle]:
+def running_vehicle(
+    tmp_path: Path, fs_root: Path | Literal["tmp"] | None = "tmp"
+) -> Iterator[Vehicle]:
     """The simulator with its endpoint running at SPEED, and a client on each link
-    (``fs_root``: the endpoint's file-system root, EndpointConfig.fs_root)."""
+    (``fs_root``: the endpoint's file-system root, EndpointConfig.fs_root; "tmp": tmp_path/fs;
+    None: no file system)."""
     gcs_sock, api_sock = udp_socket(), udp_socket()
     sim = Simulator(VehicleModel.default(), seed=11)
     config = EndpointConfig(
@@ -129,8 +133,8 @@ def running_vehicle(tmp_path: Path, fs_root: Path | None = None) -> Iterator[Veh
         api_port=api_sock.getsockname()[1],
         gcs_bind_port=0,
         api_bind_port=0,
-        log_dir=tmp_path / "logs",
-        fs_root=fs_root,
+        # the onboard logs in its fs/microsd/log, the component metadata in its etc/extras
+        fs_root=tmp_path / "fs" if fs_root == "tmp" else fs_root,
     )
     endpoint = MavlinkEndpoint(sim, config)
     endpoint.start()
@@ -151,7 +155,8 @@ def running_vehicle(tmp_path: Path, fs_root: Path | None = None) -> Iterator[Veh
             endpoint,
             Client(gcs_sock, endpoint.gcs_address),
             Client(api_sock, endpoint.api_address),
-            tmp_path / "logs",
+            log_root(config) or tmp_path,
+            config.fs_root,
         )
     finally:
         runner.stop()

@@ -103,8 +103,9 @@ def test_component_metadata_request_message_gives_px4_uri_and_crc(
     assert m.file_crc == vehicle_with_fs.endpoint.component_metadata.general_crc  # type: ignore[union-attr]
 
 
-def test_component_metadata_without_fs_root_unsupported(vehicle: Vehicle) -> None:
-    ack, _ = vehicle.gcs.command(
-        mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_COMPONENT_METADATA
-    )
+def test_component_metadata_without_fs_root_unsupported(tmp_path: Path) -> None:
+    with running_vehicle(tmp_path, fs_root=None) as vehicle:
+        ack, _ = vehicle.gcs.command(
+            mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_COMPONENT_METADATA
+        )
     assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
