@@ -60,7 +60,7 @@ run: setup
 	@echo ">>> open http://$(HOST):$(PORT)/ in a browser (3D view: http://$(HOST):$(VISER_PORT)/)"
 	$(UV) run python -m voliro_sim.cli run & sim=$$!; \
 	trap "kill $$sim 2>/dev/null" EXIT INT TERM; \
-	$(UV) run voliro-gcs serve --link udpin://127.0.0.1:14550 --host $(HOST) --port $(PORT) \
+	$(UV) run voliro-gcs serve --link udpin://127.0.0.1:14560 --host $(HOST) --port $(PORT) \
 	  --viser-port $(VISER_PORT) --data-dir $(DATA_DIR)
 
 clean:

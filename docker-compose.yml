@@ -38,9 +38,10 @@ x-gcs: &gcs
     # No value: taken from your shell if set there, else unset, and then a token is generated
     # on first start, stored in the data volume (/data/token) and printed once.
     VOLIRO_GCS_TOKEN:
-    # The ground station speaks first to the simulator's ground-station link (PX4 SITL's port
-    # 18570), which then streams to it: neither needs the other's address in advance.
-    VOLIRO_GCS_LINK: udpout://sim:18570
+    # The ground station speaks first to the simulator's second ground-station link (local
+    # port 18560), which then streams to it: neither needs the other's address in advance. The
+    # first one (PX4 SITL's 18570) stays free for QGroundControl.
+    VOLIRO_GCS_LINK: udpout://sim:18560
   volumes:
     - voliro-data:/data
   ports:
@@ -61,10 +62,12 @@ x-gcs: &gcs
     start_period: 60s
 
 services:
-  # The simulated VoliroX, with PX4 SITL's ports: its ground-station link binds UDP 18570 (the
-  # ground station connects to it), its MAVLink API link binds UDP 14580, published on the
-  # host's 127.0.0.1:14540 for MAVSDK scripts, which connect with udpout://127.0.0.1:14540 (the
-  # vehicle answers whoever talks to it). Its links bind 0.0.0.0 inside the container.
+  # The simulated VoliroX, with PX4 SITL's ports: its ground-station link binds UDP 18570,
+  # published on the host's 127.0.0.1:18570 for QGroundControl (a UDP comm link with server
+  # 127.0.0.1:18570); its second ground-station link binds 18560 (the gcs service connects to
+  # it); its MAVLink API link binds UDP 14580, published on the host's 127.0.0.1:14540 for
+  # MAVSDK scripts, which connect with udpout://127.0.0.1:14540 (the vehicle answers whoever
+  # talks to it). Its links bind 0.0.0.0 inside the container.
   sim:
     build:
       context: .
@@ -80,6 +83,8 @@ services:
       - "18570"
       - --api-bind-port
       - "14580"
+      - --gcs2-bind-port
+      - "18560"
       - --speed
       - ${VOLIRO_SIM_SPEED:-1}
       - --seed
@@ -91,6 +96,10 @@ services:
     ports:
       - target: 14580 # MAVLink API link, for MAVSDK scripts on the host
         published: "14540"
+        host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
+        protocol: udp
+      - target: 18570 # ground-station link, for QGroundControl on the host
+        published: "18570"
         host_ip: ${VOLIRO_PUBLISH_ADDR:-127.0.0.1}
         protocol: udp
     healthcheck:

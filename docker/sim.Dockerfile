@@ -50,11 +50,13 @@ ENV PATH=/opt/venv/bin:$PATH \
 USER 1000:1000
 WORKDIR /home/voliro
 # PX4 SITL's ports: the ground-station link binds 18570 and sends to --host:14550, the MAVLink
-# API link binds 14580 and sends to --host:14540. MAVSDK scripts outside the container connect
-# to the published 14580 with udpout:// (the vehicle answers whoever talks to it). The links
-# bind 0.0.0.0 so that published ports and other containers reach them.
-EXPOSE 14580/udp 18570/udp
+# API link binds 14580 and sends to --host:14540; the second ground-station link (voliro-gcs)
+# binds 18560 and sends to --host:14560. MAVSDK scripts outside the container connect to the
+# published 14580 with udpout:// (the vehicle answers whoever talks to it), QGroundControl to
+# 18570, the gcs container to 18560. The links bind 0.0.0.0 so that published ports and other
+# containers reach them.
+EXPOSE 14580/udp 18570/udp 18560/udp
 HEALTHCHECK --interval=30s --timeout=5s --start-period=60s --retries=3 \
     CMD ["python", "/usr/local/bin/voliro-sim-healthcheck"]
 CMD ["voliro-sim", "run", "--bind-host", "0.0.0.0", "--gcs-bind-port", "18570", \
-     "--api-bind-port", "14580", "--log-dir", "/data/sim-logs"]
+     "--api-bind-port", "14580", "--gcs2-bind-port", "18560", "--log-dir", "/data/sim-logs"]

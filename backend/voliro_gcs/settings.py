@@ -36,7 +36,7 @@ class Settings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix=ENV_PREFIX, extra="forbid")
 
-    link: str = Field("udpin://127.0.0.1:14550", description="MAVLink URL of the vehicle")
+    link: str = Field("udpin://127.0.0.1:14560", description="MAVLink URL of the vehicle")
     host: str = Field("127.0.0.1", description="bind address of the REST/WebSocket API")
     port: int = Field(8000, ge=0, le=65535, description="API port (0 = any free port)")
     viser_port: int = Field(8080, ge=0, le=65535, description="port of the viser 3D view")

@@ -194,6 +194,8 @@ def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
             "--api-port",
             str(sim_api_udp),
             # the vehicle's own ports: any free one, so parallel runs never collide
+            "--gcs2-port",
+            "0",
             "--gcs-bind-port",
             "0",
             "--api-bind-port",

@@ -58,7 +58,7 @@ def sim_command(gcs_port: int, log_dir: Path) -> list[str]:
         "--host", "127.0.0.1",
         "--gcs-port", str(gcs_port),
         "--api-port", str(free_udp_port()),
-        "--gcs-bind-port", "0",
+        "--gcs2-port", "0", "--gcs-bind-port", "0",
         "--api-bind-port", "0",
         "--speed", "1",
         "--log-dir", str(log_dir),

@@ -17,7 +17,7 @@ def test_api_settings_defaults_are_loopback_and_documented_names() -> None:
     s = Settings()
     assert s.host == "127.0.0.1"
     assert (s.port, s.viser_port) == (8000, 8080)
-    assert s.link == "udpin://127.0.0.1:14550"
+    assert s.link == "udpin://127.0.0.1:14560"
     assert s.max_upload_bytes == 5 * 1024 * 1024
     assert s.token is None
     assert s.resolved_database_url.startswith("sqlite:///")

@@ -30,6 +30,7 @@ async def sim_link(
 ) -> AsyncIterator[tuple[MavlinkLink, FlightRecorder]]:
     gcs, api = free_udp_port(), free_udp_port()
     ports = ["--gcs-port", str(gcs), "--api-port", str(api), "--gcs-bind-port", "0"]
+    ports += ["--gcs2-port", "0"]  # no second GCS link: a developer's voliro-gcs is on 14560
     cmd = [
         sys.executable,
         "-m",

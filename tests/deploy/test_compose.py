@@ -199,13 +199,14 @@ def test_compose_sim_healthcheck_asks_the_api_link_port(compose: dict[str, Any])
 
 
 def test_compose_gcs_link_matches_sim_target(compose: dict[str, Any]) -> None:
-    """The ground stations of the simulator stack connect to the sim's GCS link port."""
+    """The ground stations of the simulator stack connect to the sim's second GCS link port
+    (its first, PX4 SITL's 18570, is QGroundControl's)."""
     argv = command_of(compose["services"]["sim"])
-    gcs_bind_port = argv[argv.index("--gcs-bind-port") + 1]
+    gcs2_bind_port = argv[argv.index("--gcs2-bind-port") + 1]
     for name, svc in compose["services"].items():
         if "sim" in (svc.get("depends_on") or {}):
             link = environment_of(svc)["VOLIRO_GCS_LINK"]
-            assert link == f"udpout://sim:{gcs_bind_port}", name
+            assert link == f"udpout://sim:{gcs2_bind_port}", name
     try:
         from voliro_gcs.link import mavutil_device
     except ImportError:

@@ -108,6 +108,8 @@ def test_sim_healthcheck_real_simulator_healthy(tmp_path: Path) -> None:
         "run",
         "--api-bind-port",
         str(api_bind_port),
+        "--gcs2-port",
+        "0",
         "--gcs-bind-port",
         str(ports[1]),
         "--api-port",

@@ -46,31 +46,35 @@ def test_compose_stack_ground_station_sees_simulated_vehicle(tmp_path: Path) -> 
         for k, v in environment_of(compose["services"]["gcs"]).items()
         if v is not None
     }
-    udp = [free_udp_port() for _ in range(4)]
-    gcs_bind_port, api_bind_port = udp[0], udp[1]
+    udp = [free_udp_port() for _ in range(6)]
+    gcs_bind_port, api_bind_port, gcs2_bind_port = udp[0], udp[1], udp[4]
     sim_argv = replace_flag_values(
         sim_argv,
         {
             "--bind-host": "127.0.0.1",
             "--gcs-bind-port": str(gcs_bind_port),
             "--api-bind-port": str(api_bind_port),
+            "--gcs2-bind-port": str(gcs2_bind_port),
             "--log-dir": str(tmp_path / "sim-logs"),
         },
     )
     assert sim_argv[:2] == ["voliro-sim", "run"]
     # Where the sim pushes its links by default (its own loopback in the container): free
-    # ports here, so a developer's own ground station on 14550 is not disturbed.
-    sim_cmd = [*SIM_MAIN, *sim_argv[1:], "--gcs-port", str(udp[2]), "--api-port", str(udp[3])]
+    # ports here, so a developer's own ground stations on 14550 and 14560 are not disturbed.
+    sim_cmd = [
+        *SIM_MAIN, *sim_argv[1:],
+        "--gcs-port", str(udp[2]), "--api-port", str(udp[3]), "--gcs2-port", str(udp[5]),
+    ]  # fmt: skip
 
     link = gcs_env["VOLIRO_GCS_LINK"]
-    assert link == f"udpout://sim:{sim_flag(compose, '--gcs-bind-port')}", link
+    assert link == f"udpout://sim:{sim_flag(compose, '--gcs2-bind-port')}", link
     api_port, viser_port = free_tcp_port(), free_tcp_port()
     gcs_env |= {
         "VOLIRO_GCS_HOST": "127.0.0.1",
         "VOLIRO_GCS_PORT": str(api_port),
         "VOLIRO_GCS_VISER_PORT": str(viser_port),
         "VOLIRO_GCS_DATA_DIR": str(tmp_path / "data"),
-        "VOLIRO_GCS_LINK": f"udpout://127.0.0.1:{gcs_bind_port}",  # compose: the host sim
+        "VOLIRO_GCS_LINK": f"udpout://127.0.0.1:{gcs2_bind_port}",  # compose: the host sim
     }
     gcs_env.pop("VOLIRO_GCS_FRONTEND_DIR")  # the image's path; here the repo's build, if any
     env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")} | gcs_env

@@ -107,6 +107,7 @@ def test_gcs_only_venv_serves_the_simulated_vehicle(gcs_venv: Path, tmp_path: Pa
     api_port, viser_port = free_port(), free_port()
     sim_cmd = [
         *SIM_MAIN, "run", "--bind-host", "127.0.0.1", "--gcs-bind-port", str(gcs_bind),
+        "--gcs2-port", "0",
         "--api-bind-port", "0", "--gcs-port", str(gcs_push), "--api-port", str(api_push),
         "--no-logs",
     ]  # fmt: skip

@@ -19,7 +19,9 @@ WS_PER_MESSAGE_DEFLATE = False
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, help="TOML settings file (also VOLIRO_GCS_CONFIG)")
-    parser.add_argument("--link", help="MAVLink URL (default udpin://127.0.0.1:14550)")
+    parser.add_argument(
+        "--link", help="MAVLink URL (default udpin://127.0.0.1:14560: voliro-sim's 2nd GCS link)"
+    )
     parser.add_argument("--data-dir", type=Path, help="data directory (default ./data)")
     parser.add_argument("--host", help="bind address of API and 3D view (default 127.0.0.1)")
     parser.add_argument("--port", type=int, help="API port (default 8000)")

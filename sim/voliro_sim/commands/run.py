@@ -1,7 +1,11 @@
 """`voliro-sim run`: the simulated VoliroX with its PX4-like MAVLink endpoint.
 
-Like PX4 SITL: telemetry goes to the ground station on UDP 14550 and to the API link on 14540
-(MAVSDK listens there with ``udpin://0.0.0.0:14540``); both reply to whoever talks to them.
+Like PX4 SITL with several MAVLink instances: telemetry goes to QGroundControl on UDP 14550,
+to the API link on 14540 (MAVSDK listens there with ``udpin://0.0.0.0:14540``) and to a second
+ground-station link on 14560, where ``voliro-gcs serve`` listens by default, so both ground
+stations watch one vehicle; every link replies to whoever talks to it. Ports: docs/simulator.md.
+Every numba kernel the loop runs is compiled (or loaded from numba's cache) before the links
+open (``flight.warmup``), so no compilation stalls the telemetry later.
 Runs until SIGINT/SIGTERM (or ``--duration`` of simulated time) and exits cleanly, closing the
 onboard log of a flight still in progress.
 """
@@ -30,13 +34,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--gcs-port",
         type=int,
         default=14550,
-        help="ground-station port the vehicle sends to (default 14550)",
+        help="ground-station (QGroundControl) port the vehicle sends to (default 14550)",
     )
     net.add_argument(
         "--api-port",
         type=int,
         default=14540,
         help="API/MAVSDK port the vehicle sends to (default 14540)",
+    )
+    net.add_argument(
+        "--gcs2-port",
+        type=int,
+        default=14560,
+        help="second ground-station (voliro-gcs) port the vehicle sends to (default 14560; "
+        "0 = no second ground-station link)",
     )
     net.add_argument(
         "--bind-host",
@@ -54,6 +65,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=14580,
         help="local port of the API link (PX4 SITL: 14580; 0 = any free port)",
+    )
+    net.add_argument(
+        "--gcs2-bind-port",
+        type=int,
+        default=18560,
+        help="local port of the second GCS link (default 18560; 0 = any free port)",
     )
     net.add_argument(
         "--signing-key",
@@ -133,8 +150,10 @@ def run(args: argparse.Namespace) -> int:
         for e in (
             _port(args.gcs_port, "--gcs-port", False),
             _port(args.api_port, "--api-port", False),
+            _port(args.gcs2_port, "--gcs2-port", True),
             _port(args.gcs_bind_port, "--gcs-bind-port", True),
             _port(args.api_bind_port, "--api-bind-port", True),
+            _port(args.gcs2_bind_port, "--gcs2-bind-port", True),
         )
         if e
     ]
@@ -164,6 +183,7 @@ def run(args: argparse.Namespace) -> int:
     from voliro_core.model import ConfigError, VehicleModel
 
     from voliro_sim.flight import Runner, Simulator
+    from voliro_sim.flight.warmup import warm_up
     from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
     from voliro_sim.mavlink.telemetry import Home
     from voliro_sim.physics import SimConfig
@@ -181,11 +201,20 @@ def run(args: argparse.Namespace) -> int:
             sim_config = replace(sim_config, wind_gust_std_m_s=args.gust_std)
         if args.gust_tau is not None:
             sim_config = replace(sim_config, wind_gust_tau_s=args.gust_tau)
-        sim = Simulator(model, sim_config.validated(), seed=args.seed)
-        if args.external_force is not None or args.external_torque is not None:
-            sim.add_external_wrench(
-                args.external_force or (0.0, 0.0, 0.0), args.external_torque or (0.0, 0.0, 0.0)
-            )
+        sim_config = sim_config.validated()
+
+        def make_sim() -> Simulator:
+            made = Simulator(model, sim_config, seed=args.seed)
+            if args.external_force is not None or args.external_torque is not None:
+                made.add_external_wrench(
+                    args.external_force or (0.0, 0.0, 0.0),
+                    args.external_torque or (0.0, 0.0, 0.0),
+                )
+            return made
+
+        # Before the links open: a kernel compiled in the loop would stop the telemetry.
+        warm = warm_up(make_sim)
+        sim = make_sim()
     except (ConfigError, SimConfigError, OSError, ValueError) as exc:
         print(f"voliro-sim run: {exc}", file=sys.stderr)
         return 2
@@ -197,6 +226,8 @@ def run(args: argparse.Namespace) -> int:
         bind_host=args.bind_host,
         gcs_bind_port=args.gcs_bind_port,
         api_bind_port=args.api_bind_port,
+        gcs2_port=args.gcs2_port or None,
+        gcs2_bind_port=args.gcs2_bind_port,
         log_dir=None if args.no_logs else args.log_dir,
         home=Home(*args.home) if args.home is not None else Home(),
         signing_key=signing_key,
@@ -218,11 +249,21 @@ def run(args: argparse.Namespace) -> int:
     ah, ap = endpoint.api_address
     speed = "lockstep (as fast as possible)" if args.speed == 0 else f"{args.speed:g}x real time"
     print(f"voliro-sim: VoliroX (MAVLink system 1, component 1) at {speed}, seed {args.seed}")
-    print(f"  GCS link: udp {gh}:{gp} -> {args.host}:{args.gcs_port}")
+    print(f"  {warm.describe()}, before the links opened")
+    print(
+        f"  GCS link: udp {gh}:{gp} -> {args.host}:{args.gcs_port}  (QGroundControl listens "
+        f"on {args.gcs_port})"
+    )
     print(
         f"  API link: udp {ah}:{ap} -> {args.host}:{args.api_port}  "
         f"(MAVSDK: udpin://0.0.0.0:{args.api_port})"
     )
+    if endpoint.gcs2_address is not None:
+        g2h, g2p = endpoint.gcs2_address
+        print(
+            f"  GCS2 link: udp {g2h}:{g2p} -> {args.host}:{args.gcs2_port}  "
+            f"(voliro-gcs: udpin://127.0.0.1:{args.gcs2_port})"
+        )
     print(f"  onboard logs: {'off' if config.log_dir is None else config.log_dir.resolve()}")
     print("  Ctrl-C to stop", flush=True)
     try:

@@ -74,11 +74,15 @@ class EndpointConfig:
     """Where the endpoint listens and sends. Ports 0 bind an ephemeral port (tests)."""
 
     host: str = "127.0.0.1"  # where the vehicle sends its telemetry
-    gcs_port: int = 14550  # ground station (QGroundControl, voliro-gcs) listens here
+    gcs_port: int = 14550  # the ground station (QGroundControl) listens here
     api_port: int = 14540  # MAVSDK listens here (udpin://0.0.0.0:14540)
     bind_host: str = "127.0.0.1"
     gcs_bind_port: int = 18570  # PX4 SITL's local ports of the two links
     api_bind_port: int = 14580
+    # A second ground-station link, for voliro-gcs beside QGroundControl (like a further PX4
+    # SITL MAVLink instance); None: no third link. `voliro-sim run` opens it (14560 <- 18560).
+    gcs2_port: int | None = None
+    gcs2_bind_port: int = 18560
     log_dir: Path | None = None  # onboard ULog files; None = no onboard logging
     home: telemetry.Home = field(default_factory=telemetry.Home)
     poll_period_s: float = 0.004  # simulated time between socket polls (250 Hz)
@@ -100,7 +104,8 @@ def _default_periods() -> dict[int, float]:
 
 
 class MavlinkEndpoint:
-    """PX4-like MAVLink endpoint for one Simulator, on two UDP links (GCS and API).
+    """PX4-like MAVLink endpoint for one Simulator, on two or three UDP links (GCS, API and,
+    when configured, a second GCS link), each with its own stream table.
 
     Use ``start()`` (binds the sockets), pass ``on_tick`` to the Runner, ``stop()`` at the end
     (closes the sockets and the open onboard log). Also a context manager.
@@ -119,7 +124,15 @@ class MavlinkEndpoint:
             "api", c.bind_host, c.api_bind_port, (c.host, c.api_port), encoder,
             signing_key=c.signing_key,
         )  # fmt: skip
-        self.links: tuple[UdpLink, ...] = (self.gcs, self.api)
+        self.gcs2: UdpLink | None = None
+        if c.gcs2_port is not None:
+            self.gcs2 = UdpLink(
+                "gcs2", c.bind_host, c.gcs2_bind_port, (c.host, c.gcs2_port), encoder,
+                signing_key=c.signing_key,
+            )  # fmt: skip
+        self.links: tuple[UdpLink, ...] = tuple(
+            link for link in (self.gcs, self.api, self.gcs2) if link is not None
+        )
         self._streams = [_Streams(link, _default_periods(), {}) for link in self.links]
         self._streams_of = {st.link.name: st for st in self._streams}
         self._ctx = telemetry.TelemetryContext(model=sim.model, home=c.home)
@@ -204,6 +217,10 @@ class MavlinkEndpoint:
     @property
     def api_address(self) -> Address:
         return self.api.local_address
+
+    @property
+    def gcs2_address(self) -> Address | None:
+        return None if self.gcs2 is None else self.gcs2.local_address
 
     # ------------------------------------------------------------------ the tick
     def on_tick(self, sim: Simulator) -> None:
@@ -367,7 +384,7 @@ class MavlinkEndpoint:
         key = (addr[0], addr[1], int(msg.get_srcSystem()))
         clock = self._sender_clocks.get(key)
         if clock is None:
-            if len(self._sender_clocks) >= 2 * MAX_PEERS:  # the peers of both links
+            if len(self._sender_clocks) >= len(self.links) * MAX_PEERS:  # every link's peers
                 self._sender_clocks.pop(next(iter(self._sender_clocks)))
             clock = self._sender_clocks[key] = SenderClock()
         return clock.valid_at(int(msg.time_boot_ms), arrived_s)

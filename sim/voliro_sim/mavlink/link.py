@@ -1,7 +1,7 @@
 """One UDP MAVLink link of the endpoint: a non-blocking socket, its peers, MAVLink 2 codec.
 
-Like PX4 SITL, each link binds a local port and sends to a configured remote (the ground
-station on 14550, the API/MAVSDK on 14540); every address that sends us a valid MAVLink
+Like PX4 SITL, each link binds a local port and sends to a configured remote (QGroundControl
+on 14550, the API/MAVSDK on 14540, voliro-gcs on 14560); every address that sends us a valid MAVLink
 packet becomes a peer too, so replies and telemetry reach whoever talks to the vehicle.
 
 With a ``signing_key`` (MAVLink 2 signing, ``voliro_core.mavlink.signing``) every frame sent is
