@@ -150,6 +150,17 @@ class CommandService:
             # PX4: param7 is AMSL for COMMAND_LONG; COMMAND_INT says so by its frame.
             relative = frame in _RELATIVE_FRAMES
             altitude_m = alt if relative else alt - self._ep.config.home.alt_amsl_m
+            # PX4's navigator raises a target below the minimum clearance to MIS_TAKEOFF_ALT
+            # and says so (MAVProxy's `takeoff 2` sends 2 m AMSL, far below home). Here only a
+            # target below MIS_TAKEOFF_ALT's range is raised: an indoor arena flies lower
+            # hovers on purpose (docs/mavlink.md).
+            if altitude_m < self._ep.sim.params.spec("MIS_TAKEOFF_ALT").min:
+                minimum_m = float(self._ep.sim.params.get("MIS_TAKEOFF_ALT"))
+                self._ep.status(
+                    mavlink.MAV_SEVERITY_CRITICAL,
+                    f"Using minimum takeoff altitude: {minimum_m:.2f} m",
+                )
+                altitude_m = None
         return self._result(self._ep.sim.takeoff(altitude_m), mavlink.MAV_SEVERITY_CRITICAL)
 
     def _cmd_land(self, link: UdpLink, addr: Address, p: list[float], frame: int | None) -> int:
