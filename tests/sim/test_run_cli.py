@@ -167,6 +167,8 @@ def test_run_cli_lockstep_duration_exits_by_itself(tmp_path: Path) -> None:
         (["--speed", "-1"], "--speed"),
         (["--gcs-port", "0"], "--gcs-port"),
         (["--api-port", "70000"], "--api-port"),
+        (["--gcs2-port", "-1"], "--gcs2-port"),
+        (["--gcs2-bind-port", "65536"], "--gcs2-bind-port"),
         (["--home", "95", "0", "0"], "--home"),
         (["--config", "/nonexistent/vehicle.toml"], "vehicle.toml"),
         (["--gust-std", "-1"], "wind_gust_std_m_s"),

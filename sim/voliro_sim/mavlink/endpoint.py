@@ -77,7 +77,7 @@ class EndpointConfig:
     gcs_port: int = 14550  # the ground station (QGroundControl) listens here
     api_port: int = 14540  # MAVSDK listens here (udpin://0.0.0.0:14540)
     bind_host: str = "127.0.0.1"
-    gcs_bind_port: int = 18570  # PX4 SITL's local ports of the two links
+    gcs_bind_port: int = 18570  # PX4 SITL's local ports of these two links
     api_bind_port: int = 14580
     # A second ground-station link, for voliro-gcs beside QGroundControl (like a further PX4
     # SITL MAVLink instance); None: no third link. `voliro-sim run` opens it (14560 <- 18560).
