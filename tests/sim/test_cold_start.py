@@ -13,10 +13,13 @@ Also: ``warm_up`` leaves nothing for a whole flight to compile (in-process, dete
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import socket
 import struct
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -28,10 +31,6 @@ from _support.ports import free_udp_port
 from _support.sim_run import SimRun
 from _support.waiting import wait_for
 from voliro_core.mavlink.dialect import voliro as mavlink
-from voliro_core.model import VehicleModel
-from voliro_core.types import Setpoint
-from voliro_sim.flight import FlightMode, Simulator
-from voliro_sim.flight.warmup import specializations, warm_up
 
 MAX_GAP_S = 0.5  # issue 12's acceptance figure
 START_TIMEOUT_S = 300.0  # a cold compile on a busy 2-core machine
@@ -150,25 +149,47 @@ def test_cold_start_first_flight_has_no_telemetry_gap(
     assert gap_s < MAX_GAP_S, f"telemetry stopped for {gap_s:.2f} s"
 
 
+# In a fresh interpreter: in this one, earlier tests may have compiled what warm_up misses.
+_FLIGHT_AFTER_WARM_UP = """
+import json
+from voliro_core.model import VehicleModel
+from voliro_core.types import Setpoint
+from voliro_sim.flight import FlightMode, Simulator
+from voliro_sim.flight.warmup import specializations, warm_up
+
+model = VehicleModel.default()
+warm_up(lambda: Simulator(model))
+before = specializations()
+sim = Simulator(model, seed=3)
+sim.run_for(0.1)
+steps = [sim.arm().accepted, sim.takeoff(1.2).accepted]
+sim.run_for(3.0)
+for index in range(int(sim.params.spec("VX_TRAJ").max) + 1):
+    sim.params.set("VX_TRAJ", index)
+    steps.append(sim.set_mode(FlightMode.PLAYBACK).accepted)
+    sim.run_for(0.3)
+est = sim.estimate
+sim.set_offboard_setpoint(Setpoint.hold(est.position_m + 0.1, est.quat_wxyz))
+steps.append(sim.set_mode(FlightMode.OFFBOARD).accepted)
+sim.run_for(0.3)
+steps.append(sim.land().accepted)
+sim.run_for(8.0)
+print(json.dumps({"before": before, "after": specializations(), "steps": steps,
+                  "armed": sim.armed}))
+"""
+
+
 def test_warm_up_leaves_nothing_to_compile_for_a_flight() -> None:
     """After warm_up, a flight through every mode and every built-in adds no specialization."""
-    model = VehicleModel.default()
-    warm_up(lambda: Simulator(model))
-    before = specializations()
-    assert before, "no compiled kernel found"
-    sim = Simulator(model, seed=3)
-    sim.run_for(0.1)
-    assert sim.arm().accepted
-    assert sim.takeoff(1.2).accepted
-    sim.run_for(3.0)
-    for index in range(int(sim.params.spec("VX_TRAJ").max) + 1):
-        sim.params.set("VX_TRAJ", index)
-        assert sim.set_mode(FlightMode.PLAYBACK).accepted
-        sim.run_for(0.3)
-    est = sim.estimate
-    sim.set_offboard_setpoint(Setpoint.hold(est.position_m + 0.1, est.quat_wxyz))
-    assert sim.set_mode(FlightMode.OFFBOARD).accepted
-    sim.run_for(0.3)
-    assert sim.land().accepted
-    sim.run_for(8.0)
-    assert specializations() == before
+    out = subprocess.run(
+        [sys.executable, "-c", _FLIGHT_AFTER_WARM_UP],
+        capture_output=True,
+        text=True,
+        timeout=START_TIMEOUT_S,
+    )
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert all(result["steps"]), result["steps"]
+    assert result["armed"] is False  # landed and auto-disarmed: every phase ran
+    assert result["before"], "no compiled kernel found"
+    assert result["after"] == result["before"]
