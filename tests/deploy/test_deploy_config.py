@@ -175,10 +175,10 @@ def test_configuration_doc_simulator_flags_match_run_cli() -> None:
     if "invalid choice" in result.stderr:
         pytest.skip("`voliro-sim run` is not implemented yet")
     assert result.returncode == 0, result.stderr
-    cli = set(re.findall(r"(?<![\w-])(--[a-z][a-z-]*)", result.stdout)) - {"--help"}
+    cli = set(re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", result.stdout)) - {"--help"}
     text = CONFIG_DOC.read_text(encoding="utf-8")
     section = text.split("## Simulator flags", 1)[1].split("\n## ", 1)[0]
-    documented = set(re.findall(r"^\| `(--[a-z-]+)` \|", section, flags=re.MULTILINE))
+    documented = set(re.findall(r"^\| `(--[a-z][a-z0-9-]*)` \|", section, flags=re.MULTILINE))
     assert sorted(cli - documented) == [], "flags missing from docs/configuration.md"
     assert sorted(documented - cli) == [], "documented flags the CLI does not have"
 
