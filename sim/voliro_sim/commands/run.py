@@ -250,10 +250,7 @@ def run(args: argparse.Namespace) -> int:
     speed = "lockstep (as fast as possible)" if args.speed == 0 else f"{args.speed:g}x real time"
     print(f"voliro-sim: VoliroX (MAVLink system 1, component 1) at {speed}, seed {args.seed}")
     print(f"  {warm.describe()}, before the links opened")
-    print(
-        f"  GCS link: udp {gh}:{gp} -> {args.host}:{args.gcs_port}  (QGroundControl listens "
-        f"on {args.gcs_port})"
-    )
+    print(f"  GCS link: udp {gh}:{gp} -> {args.host}:{args.gcs_port}  (QGroundControl)")
     print(
         f"  API link: udp {ah}:{ap} -> {args.host}:{args.api_port}  "
         f"(MAVSDK: udpin://0.0.0.0:{args.api_port})"
@@ -262,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
         g2h, g2p = endpoint.gcs2_address
         print(
             f"  GCS2 link: udp {g2h}:{g2p} -> {args.host}:{args.gcs2_port}  "
-            f"(voliro-gcs: udpin://127.0.0.1:{args.gcs2_port})"
+            f"(voliro-gcs --link udpin://127.0.0.1:{args.gcs2_port})"
         )
     print(f"  onboard logs: {'off' if config.log_dir is None else config.log_dir.resolve()}")
     print("  Ctrl-C to stop", flush=True)
