@@ -72,7 +72,7 @@ def test_ulog_writer_bad_definitions_raise_naming_problem(tmp_path: Path) -> Non
 def test_ulog_flight_logger_one_file_per_flight_in_ned(tmp_path: Path) -> None:
     sim = Simulator(VehicleModel.default(), seed=3)
     store = LogStore(tmp_path)
-    logger = FlightLogger(store, {"sys_name": "VoliroX SIL"}, sim.params.as_dict)
+    logger = FlightLogger(store, [("sys_name", "VoliroX SIL")], sim.params.as_dict, sim.model)
     assert sim.arm().accepted
     assert sim.takeoff(1.0).accepted
     logger.start(sim.snapshot().boot_time_us)
@@ -81,7 +81,7 @@ def test_ulog_flight_logger_one_file_per_flight_in_ned(tmp_path: Path) -> None:
         sim.step_control_period()
         snap = sim.snapshot()
         if logger.due(snap.time_s):
-            logger.sample(snap, nav_state=43)
+            logger.sample(snap)
     logger.close()
     [entry] = store.entries()
     assert entry.id == 0 and entry.size_bytes == entry.path.stat().st_size

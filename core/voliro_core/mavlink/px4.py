@@ -102,3 +102,58 @@ def mode_of_name(name: str) -> tuple[int, int]:
     known = sorted([m.name for m in MainMode if m is not MainMode.AUTO], key=str)
     known += sorted(_AUTO_NAMES.values())
     raise ValueError(f"unknown PX4 mode {name!r}; known: {', '.join(sorted(known))}")
+
+
+class NavState(IntEnum):
+    """vehicle_status.nav_state: PX4's NAVIGATION_STATE_* (msg/versioned/VehicleStatus.msg),
+    the mode as the onboard log (and Flight Review's mode colours) know it."""
+
+    MANUAL = 0
+    ALTCTL = 1
+    POSCTL = 2
+    AUTO_MISSION = 3
+    AUTO_LOITER = 4
+    AUTO_RTL = 5
+    ACRO = 10
+    DESCEND = 12
+    TERMINATION = 13
+    OFFBOARD = 14
+    STAB = 15
+    AUTO_TAKEOFF = 17
+    AUTO_LAND = 18
+    AUTO_FOLLOW_TARGET = 19
+    AUTO_PRECLAND = 20
+
+
+_MAIN_NAV_STATES: dict[int, NavState] = {
+    MainMode.MANUAL: NavState.MANUAL,
+    MainMode.ALTCTL: NavState.ALTCTL,
+    MainMode.POSCTL: NavState.POSCTL,
+    MainMode.ACRO: NavState.ACRO,
+    MainMode.OFFBOARD: NavState.OFFBOARD,
+    MainMode.STABILIZED: NavState.STAB,
+}
+
+# AUTO.READY has no nav state of its own: PX4's commander never reports it (it is AUTO_LOITER
+# on the ground), so neither do we.
+_AUTO_NAV_STATES: dict[int, NavState] = {
+    AutoSubMode.READY: NavState.AUTO_LOITER,
+    AutoSubMode.TAKEOFF: NavState.AUTO_TAKEOFF,
+    AutoSubMode.LOITER: NavState.AUTO_LOITER,
+    AutoSubMode.MISSION: NavState.AUTO_MISSION,
+    AutoSubMode.RTL: NavState.AUTO_RTL,
+    AutoSubMode.LAND: NavState.AUTO_LAND,
+    AutoSubMode.FOLLOW_TARGET: NavState.AUTO_FOLLOW_TARGET,
+    AutoSubMode.PRECLAND: NavState.AUTO_PRECLAND,
+}
+
+
+def nav_state_of(main_mode: int, sub_mode: int = 0) -> NavState:
+    """The vehicle_status.nav_state of a PX4 (main_mode, sub_mode), as PX4's commander maps
+    them (the inverse of its get_px4_custom_mode); ValueError for a mode PX4 does not have."""
+    table = _AUTO_NAV_STATES if main_mode == MainMode.AUTO else _MAIN_NAV_STATES
+    key = sub_mode if main_mode == MainMode.AUTO else main_mode
+    try:
+        return table[key]
+    except KeyError:
+        raise ValueError(f"no PX4 nav_state for mode {mode_name(main_mode, sub_mode)}") from None

@@ -38,7 +38,7 @@ from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.types import Setpoint
 
 from voliro_sim.flight import Simulator
-from voliro_sim.mavlink import modes, telemetry
+from voliro_sim.mavlink import telemetry
 from voliro_sim.mavlink.commands import CommandService
 from voliro_sim.mavlink.link import (
     COMPONENT_ID,
@@ -59,7 +59,7 @@ from voliro_sim.mavlink.offboard import (
     SetpointError,
     max_angular_acceleration_rad_s2,
 )
-from voliro_sim.mavlink.onboard_log import FlightLogger, LogStore
+from voliro_sim.mavlink.onboard_log import FlightLogger, LogStore, px4_info, vehicle_uuid
 from voliro_sim.mavlink.parameters import ParameterService
 
 # STATUSTEXT.text length (char[50]): longer texts go out in chunks.
@@ -144,14 +144,10 @@ class MavlinkEndpoint:
             self.store, self.links, self.status, lambda: sim.armed
         )
         self.commands = CommandService(self)
-        info: dict[str, str | int | float] = {
-            "sys_name": "VoliroX SIL",
-            "ver_hw": "VOLIRO_SIM",
-            "ver_sw": self.ver_sw,
-            "sys_os_name": "voliro-sim",
-            "time_ref_utc": 0,
-        }
-        self.logger = FlightLogger(self.store, info, self.parameters.values)
+        info = px4_info(self.ver_sw, ver_hw="VOLIRO_SIM", vehicle_uuid=vehicle_uuid(SYSTEM_ID))
+        self.logger = FlightLogger(
+            self.store, info, self.parameters.values, sim.model, c.home, sim.params.type_of
+        )
         self._handlers: dict[str, Handler] = {
             **self.commands.handlers(),
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,
@@ -394,16 +390,11 @@ class MavlinkEndpoint:
         if armed and not self._was_armed:
             self.logger.start(int(snap.boot_time_us))
         elif not armed and self._was_armed:
-            self.logger.sample(snap, self._nav_state(snap))
+            self.logger.sample(snap)
             self.logger.close()
         self._was_armed = armed
         if self.logger.due(float(snap.time_s)):
-            self.logger.sample(snap, self._nav_state(snap))
-
-    @staticmethod
-    def _nav_state(snap: Any) -> int:
-        main, sub = modes.px4_mode_of(snap.mode)
-        return main * 10 + sub
+            self.logger.sample(snap)
 
 
 def _package_version() -> str:

@@ -1,70 +1,90 @@
 """Onboard logs: one ULog file per flight (arm -> disarm), and the store that lists them.
 
-The logged topics use PX4's names and frames (local NED, body FRD) so that pyulog, Flight
-Review and Foxglove read them like a PX4 log; the VoliroX-specific ones (tilt angles, rotor
-outputs, wrench) get their own topics. Everything comes from ``SimSnapshot`` through
-``frames.py``; nothing is computed here.
+The file is written as PX4's logger writes one: PX4's info block (``px4_info``), every
+parameter typed as PX4 types it, and PX4's uORB topics in PX4's own formats (``uorb_msgs``)
+and frames (local NED, body FRD), so pyulog and PX4 Flight Review read it as a PX4 log; the
+VoliroX-specific values (tilt angles, per-rotor outputs, wrench, energy) are topics of their
+own. ``log_topics`` fills the samples from ``SimSnapshot``.
 """
 
 from __future__ import annotations
 
-import math
+import platform
 import time
-from collections.abc import Callable
+import uuid
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from voliro_core.mavlink import frames
+from voliro_core.model import VehicleModel
 
+from voliro_sim.mavlink.log_topics import OWN_TOPICS, LogTopics, px4_formats
+from voliro_sim.mavlink.telemetry import Home
 from voliro_sim.mavlink.ulog import LOG_LEVEL_INFO, ULogWriter
 
 LOG_SUFFIX = ".ulg"
-# Sample period of the logged topics in simulated time (PX4 logs its estimates at ~50-100 Hz).
+# Sample periods in simulated time: PX4 logs its estimates at ~50 Hz and its IMU, rates and
+# actuator topics at the control rate; Flight Review's spectra need 100 Hz or more.
 DEFAULT_LOG_PERIOD_S = 0.02
+FAST_LOG_PERIOD_S = 0.005
 
-_TOPICS: dict[str, list[tuple[str, str]]] = {
-    "vehicle_status": [("uint8_t", "arming_state"), ("uint8_t", "nav_state"), ("bool", "landed")],
-    "vehicle_local_position": [
-        ("float", "x"),
-        ("float", "y"),
-        ("float", "z"),
-        ("float", "vx"),
-        ("float", "vy"),
-        ("float", "vz"),
-    ],
-    "vehicle_attitude": [("float[4]", "q")],
-    "vehicle_angular_velocity": [("float[3]", "xyz")],
-    "vehicle_local_position_setpoint": [
-        ("float", "x"),
-        ("float", "y"),
-        ("float", "z"),
-        ("float", "vx"),
-        ("float", "vy"),
-        ("float", "vz"),
-        ("float[3]", "acceleration"),
-    ],
-    "vehicle_attitude_setpoint": [("float[4]", "q_d"), ("float[3]", "rates_d")],
-    "tilt_angles": [("float[6]", "measured_rad"), ("float[6]", "commanded_rad")],
-    "rotor_outputs": [
-        ("float[12]", "omega_rad_s"),
-        ("float[12]", "thrust_n"),
-        ("float[12]", "current_a"),
-        ("float[12]", "power_w"),
-    ],
-    "vehicle_wrench": [("float[6]", "desired_frd"), ("float[6]", "achieved_frd")],
-    "battery_status": [
-        ("float", "voltage_v"),
-        ("float", "current_a"),
-        ("float", "remaining"),
-        ("float", "energy_used_j"),
-    ],
-}
+InfoValue = str | int | float
+# (key, value, ULog type or None for the value's own: str -> char[n], int -> int32_t).
+Info = tuple[str, InfoValue, str | None]
+
+# ULog info ver_data_format: 2 is the format whose vehicle_gps_position carries altitude_msl_m
+# (SensorGps.msg today); Flight Review reads the altitude from that field only from 2 on.
+VER_DATA_FORMAT = 2
 
 
-def _nan_to_zero(v: Any) -> list[float]:
-    return [float(x) if math.isfinite(float(x)) else 0.0 for x in np.ravel(v)]
+def version_release_number(version: str) -> int:
+    """PX4's ver_sw_release encoding 0xAABBCCTT (major, minor, patch, type) of a version
+    string: type 255 for a release ("1.2.3"), 0 (development) for anything else ("0.1.0.dev2")."""
+    parts = version.split(".")
+    nums = []
+    for part in parts[:3]:
+        if not part.isdigit():
+            break
+        nums.append(min(255, int(part)))
+    is_release = len(nums) == 3 and len(parts) == 3
+    nums += [0] * (3 - len(nums))
+    return nums[0] << 24 | nums[1] << 16 | nums[2] << 8 | (0xFF if is_release else 0)
+
+
+def px4_info(ver_sw: str, ver_hw: str, vehicle_uuid: str) -> list[Info]:
+    """The info block as PX4's logger writes it (Logger::write_version), filled with what the
+    simulator is: the version of voliro-sim, the host OS and Python as OS and toolchain."""
+    os_release = platform.release().split("-")[0]  # "6.1.0-18-amd64" -> 6.1.0
+    return [
+        ("ver_sw", ver_sw, None),
+        ("ver_sw_release", version_release_number(ver_sw), "uint32_t"),
+        ("ver_hw", ver_hw, None),
+        ("sys_name", "PX4", None),  # PX4's logger writes this constant; ver_hw says which one
+        ("sys_os_name", platform.system(), None),
+        ("sys_os_ver", platform.release(), None),
+        ("sys_os_ver_release", version_release_number(os_release), "uint32_t"),
+        ("sys_toolchain", platform.python_implementation(), None),
+        ("sys_toolchain_ver", platform.python_version(), None),
+        ("sys_mcu", f"{platform.machine() or 'unknown'} host, rev. U", None),
+        ("ver_data_format", VER_DATA_FORMAT, None),
+        ("sys_uuid", vehicle_uuid, None),
+        ("time_ref_utc", 0, None),  # SDLOG_UTC_OFFSET * 60: the log's times are UTC
+    ]
+
+
+def vehicle_uuid(system_id: int) -> str:
+    """sys_uuid: PX4 writes its board's unique id; a simulated vehicle is this host's MAC-based
+    node id with its MAVLink system id, so Flight Review tells the simulators of two hosts
+    (and two system ids on one host) apart and one simulator's logs go together."""
+    return uuid.uuid5(uuid.NAMESPACE_OID, f"voliro-sim:{uuid.getnode():012x}:{system_id}").hex
+
+
+def _log_value(value: int | float, param_type: str | None) -> int | float:
+    """A parameter as PX4 logs it: int32_t for INT32 parameters, float for the others."""
+    if param_type is None:
+        return value
+    return int(value) if param_type == "int32" else float(value)
 
 
 @dataclass(frozen=True)
@@ -106,24 +126,37 @@ class FlightLogger:
 
     Args:
         store: where the files go (no logging if its directory is None).
-        info: ULog info messages (sys_name, ver_sw, ...).
+        info: ULog info messages, ``px4_info(...)``'s (key, value, type) or (key, value).
         parameters: returns the current parameters, written into each file's header.
+        model: the vehicle (the scale of PX4's normalised setpoints, the battery capacity).
+        home: the simulator's home, origin of the global position and GPS topics.
+        param_type: "int32" or "float" of a parameter (logged as int32_t or float, as PX4).
         period_s: sample period of the topics in simulated time.
+        fast_period_s: that of the fast topics (``LogTopics.fast_samples``).
     """
 
     def __init__(
         self,
         store: LogStore,
-        info: dict[str, str | int | float],
+        info: Sequence[tuple[Any, ...]],
         parameters: Callable[[], dict[str, int | float]],
+        model: VehicleModel,
+        home: Home | None = None,
+        param_type: Callable[[str], str] | None = None,
         period_s: float = DEFAULT_LOG_PERIOD_S,
+        fast_period_s: float = FAST_LOG_PERIOD_S,
     ) -> None:
         self.store = store
-        self._info = info
+        self._info = [(i[0], i[1], i[2] if len(i) > 2 else None) for i in info]
         self._parameters = parameters
+        self._param_type = param_type
         self._period_s = period_s
+        self._fast_period_s = min(fast_period_s, period_s)
+        self._topics = LogTopics(model, home or Home())
+        self._formats = px4_formats()
         self._writer: ULogWriter | None = None
-        self._next_sample_s = 0.0
+        self._next_sample_s = 0.0  # the next fast sample
+        self._next_slow_s = 0.0
         self._sequence = 0
 
     @property
@@ -144,15 +177,19 @@ class FlightLogger:
             self._sequence += 1
             path = self.store.directory / f"log_{stamp}_{self._sequence:03d}{LOG_SUFFIX}"
         writer = ULogWriter(path, boot_time_us)
-        for name, fields in _TOPICS.items():
-            writer.add_topic(name, fields)
-        for key, value in self._info.items():
-            writer.add_info(key, value)
+        for name, fields in self._formats.items():
+            writer.add_format(name, fields)
+        for name, own in OWN_TOPICS.items():
+            writer.add_topic(name, own)
+        for key, value, type_name in self._info:
+            writer.add_info(key, value, type_name)
         for pname, pvalue in self._parameters().items():
-            writer.add_parameter(pname, pvalue)
+            ptype = self._param_type(pname) if self._param_type is not None else None
+            writer.add_parameter(pname, _log_value(pvalue, ptype))
         self._writer = writer
         self.store.active = path
-        self._next_sample_s = 0.0
+        self._next_sample_s = self._next_slow_s = 0.0
+        self._topics.reset(boot_time_us)
         return path
 
     def close(self) -> None:
@@ -167,75 +204,18 @@ class FlightLogger:
                 severity if 0 <= severity <= 7 else LOG_LEVEL_INFO, boot_time_us, text
             )
 
-    def sample(self, snap: Any, nav_state: int) -> None:
-        """Log one sample of every topic from a SimSnapshot."""
+    def sample(self, snap: Any) -> None:
+        """Log one sample of the fast topics from a SimSnapshot, and of the others when their
+        period is up (always on the first sample and when called to close a flight)."""
         w = self._writer
         if w is None:
             return
-        self._next_sample_s = float(snap.time_s) + self._period_s
+        t_s = float(snap.time_s)
         t = int(snap.boot_time_us)
-        est = snap.estimate
-        w.write("vehicle_status", t, [2 if snap.armed else 1, nav_state, bool(snap.landed)])
-        p = frames.enu_to_ned_array(est.position_m)
-        v = frames.enu_to_ned_array(est.velocity_m_s)
-        w.write("vehicle_local_position", t, [*_nan_to_zero(p), *_nan_to_zero(v)])
-        w.write(
-            "vehicle_attitude",
-            t,
-            [_nan_to_zero(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))],
-        )
-        w.write(
-            "vehicle_angular_velocity",
-            t,
-            [_nan_to_zero(frames.flu_to_frd_array(est.angular_velocity_rad_s))],
-        )
-        sp = snap.setpoint
-        if sp is not None:
-            w.write(
-                "vehicle_local_position_setpoint",
-                t,
-                [
-                    *_nan_to_zero(frames.enu_to_ned_array(sp.position_m)),
-                    *_nan_to_zero(frames.enu_to_ned_array(sp.velocity_m_s)),
-                    _nan_to_zero(frames.enu_to_ned_array(sp.acceleration_m_s2)),
-                ],
-            )
-            w.write(
-                "vehicle_attitude_setpoint",
-                t,
-                [
-                    _nan_to_zero(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz)),
-                    _nan_to_zero(frames.flu_to_frd_array(sp.angular_velocity_rad_s)),
-                ],
-            )
-        w.write(
-            "tilt_angles", t, [_nan_to_zero(snap.alpha_meas_rad), _nan_to_zero(snap.alpha_cmd_rad)]
-        )
-        w.write(
-            "rotor_outputs",
-            t,
-            [
-                _nan_to_zero(snap.rotor_omega_rad_s),
-                _nan_to_zero(snap.rotor_thrust_n),
-                _nan_to_zero(snap.rotor_current_a),
-                _nan_to_zero(snap.rotor_power_w),
-            ],
-        )
-        w.write(
-            "vehicle_wrench",
-            t,
-            [
-                _nan_to_zero(frames.wrench_flu_to_frd_array(snap.desired_wrench_b)),
-                _nan_to_zero(frames.wrench_flu_to_frd_array(snap.achieved_wrench_b)),
-            ],
-        )
-        w.write(
-            "battery_status",
-            t,
-            [
-                float(snap.battery_voltage_v),
-                float(snap.battery_current_a),
-                float(snap.battery_remaining),
-                float(snap.energy_used_j),
-            ],
-        )
+        self._next_sample_s = t_s + self._fast_period_s
+        for topic, values in self._topics.fast_samples(snap):
+            w.write_fields(topic, t, values)
+        if t_s >= self._next_slow_s:
+            self._next_slow_s = t_s + self._period_s
+            for topic, values in self._topics.slow_samples(snap):
+                w.write_fields(topic, t, values)
