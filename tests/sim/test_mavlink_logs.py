@@ -77,7 +77,9 @@ def test_mavlink_log_list_empty_then_flight_logged_downloaded_erased(
         "battery_status",
         "vehicle_local_position_setpoint",
     } <= {d.name for d in u.data_list}
-    assert u.msg_info_dict["sys_name"] == "VoliroX SIL"
+    # PX4's logger writes sys_name "PX4"; ver_hw names the board, here the simulator.
+    assert u.msg_info_dict["sys_name"] == "PX4"
+    assert u.msg_info_dict["ver_hw"] == "VOLIRO_SIM"
     assert "VX_KP" in u.initial_parameters
     assert any("Armed" in m.message for m in u.logged_messages)
     # Reading past the end answers with an empty chunk.
