@@ -7,7 +7,8 @@ of a real flight (arm, take off to 1 m, hover) are recorded first; the logger th
 them to a file over and over, and the median of every call is taken (robust to the other
 processes on shared cores). Figures: the fast sample alone (IMU, rates, wrench
 setpoints, motors: every ``FAST_LOG_PERIOD_S``), a fast + slow sample (every topic), and the
-resulting share of the control loop at the default periods.
+resulting share of the control loop at the default periods, counting a snapshot for every
+fast sample (an upper bound: a stream due on the same tick shares it).
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ def main() -> None:
         step_s.append(time.perf_counter() - t0)
         snaps.append(sim.snapshot())
     step_best = _per_call_s(lambda _: sim.step_control_period(), list(range(N_SNAPSHOTS)))
+    # The endpoint takes a snapshot on every tick the logger is due (streams may share it).
+    snapshot_s = _per_call_s(lambda _: sim.snapshot(), list(range(N_SNAPSHOTS)))
     control_period_s = snaps[1].time_s - snaps[0].time_s
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -85,11 +88,13 @@ def main() -> None:
     def per_s(period_s: float) -> float:
         return 1.0 / (math.ceil(period_s / control_period_s - 1e-6) * control_period_s)
 
-    logger_s_per_s = per_s(FAST_LOG_PERIOD_S) * fast_s + per_s(DEFAULT_LOG_PERIOD_S) * slow_s
+    fast_hz = per_s(FAST_LOG_PERIOD_S)
+    logger_s_per_s = fast_hz * (fast_s + snapshot_s) + per_s(DEFAULT_LOG_PERIOD_S) * slow_s
     loop_s_per_s = step_best / control_period_s
     for name, value in (
         ("onboard_log_fast_sample_us", fast_s * 1e6),
         ("onboard_log_full_sample_us", full_s * 1e6),
+        ("snapshot_us", snapshot_s * 1e6),
         ("baseline_control_step_us", step_best * 1e6),
     ):
         print(json.dumps({"benchmark": name, "value": round(value, 1), "unit": "us"}))

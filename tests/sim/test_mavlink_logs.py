@@ -83,8 +83,11 @@ def test_mavlink_log_list_empty_then_flight_logged_downloaded_erased(
     assert "VX_KP" in u.initial_parameters
     assert any("Armed" in m.message for m in u.logged_messages)
     # Reading past the end answers with an empty chunk.
-    c.send(c.mav.log_request_data_encode(1, 1, 0, entry.size + 900, 90))
-    assert c.wait_type("LOG_DATA", id=0).count == 0
+    # (The answer to this request, by its offset: chunks of a re-requested gap sent before
+    # LOG_REQUEST_END may still be arriving.)
+    past = entry.size + 900
+    c.send(c.mav.log_request_data_encode(1, 1, 0, past, 90))
+    assert c.wait(lambda m: m.get_type() == "LOG_DATA" and m.ofs == past).count == 0
     c.send(c.mav.log_erase_encode(1, 1))
     c.wait(lambda m: m.get_type() == "STATUSTEXT" and "erased 1" in m.text)
     [after] = _log_entries(c)

@@ -95,8 +95,9 @@ class LogTopics:
         self._low, self._critical = p.battery.low_fraction, p.battery.critical_fraction
         self._n_cpus = os.cpu_count() or 1
         self._platform = platform.system().upper().encode()[:10]  # as PX4's "LINUX", "NUTTX"
-        supported = {int(nav_state_of(*modes.px4_mode_of(m))) for m in FlightMode}
-        self._nav_mask = _mask(supported)
+        # By PX4 main/sub mode, so a mode added to ``modes`` needs nothing here.
+        self._nav_of = {m: int(nav_state_of(*modes.px4_mode_of(m))) for m in FlightMode}
+        self._nav_mask = _mask(set(self._nav_of.values()))
         self.reset(0)
 
     def reset(self, boot_time_us: int) -> None:
@@ -162,7 +163,7 @@ class LogTopics:
     # ------------------------------------------------------------------ topics
     def _status(self, snap: Any) -> Iterator[Sample]:
         t = int(snap.boot_time_us)
-        nav = int(nav_state_of(*modes.px4_mode_of(snap.mode)))
+        nav = self._nav_of[snap.mode]
         if nav != self._nav_state:
             self._nav_state, self._nav_since_us = nav, t
         if self._takeoff_us == 0 and not snap.landed:
