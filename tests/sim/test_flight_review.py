@@ -46,8 +46,9 @@ STANDARD_PLOTS = {
 # PX4 >= 1.14 (dynamic control allocation: actuator_motors / actuator_servos) draws these in
 # place of the older "Actuator Outputs (Main)" of the vendored v1.11 log.
 ALLOCATION_PLOTS = {"Motor Outputs", "Servo Outputs"}
-# On the real log only: plots of hardware the simulator has no model of (docs/simulator.md):
-# airspeed sensor, RC, magnetometer, per-IMU vibration, angular acceleration topic, VTOL.
+# On the real log only (docs/simulator.md): hardware the simulator has no model of (airspeed
+# sensor, RC, magnetometer, per-IMU vibration, VTOL), the pre-1.14 actuator outputs, and
+# vehicle_angular_acceleration, a topic today's PX4 no longer has.
 REAL_ONLY_PLOTS = {
     "Airspeed",
     "Manual Control Inputs (Radio or Joystick)",

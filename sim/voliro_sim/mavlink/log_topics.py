@@ -7,7 +7,8 @@ field from hardware the simulator does not have, it is filled as PX4 fills an ab
 unknown value (0, or NaN where PX4 says "NaN if unknown"); docs/simulator.md lists them. The
 normalised setpoints of PX4 (thrust, torque, motors, servos in [-1, 1]) are scaled by the
 vehicle's own limits from its config: full thrust = 12 rotors at full thrust, full torque =
-full thrust x arm length, motor = rotor thrust / its full thrust, servo = tilt angle / pi.
+full thrust x arm length; motors and servos as ACTUATOR_OUTPUT_STATUS
+(``telemetry.normalized_outputs``).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from voliro_core.so3 import quat_to_euler_zyx, quat_to_rot
 from voliro_sim.flight import FlightMode
 from voliro_sim.mavlink import modes
 from voliro_sim.mavlink.link import COMPONENT_ID, SYSTEM_ID
-from voliro_sim.mavlink.telemetry import Home
+from voliro_sim.mavlink.telemetry import Home, normalized_outputs
 from voliro_sim.mavlink.uorb_msgs import PX4_TOPICS, px4_topic_fields
 
 Sample = tuple[str, Mapping[str, Any]]
@@ -86,7 +87,6 @@ class LogTopics:
         p = model.params
         self._model = model
         self._home = home
-        self._rotor_full_n = model.rotor_full_thrust_n
         self._thrust_full_n = N_ROTORS * model.rotor_full_thrust_n
         self._torque_full_nm = self._thrust_full_n * p.geometry.arm_length_m
         self._g = model.gravity_m_s2
@@ -258,11 +258,8 @@ class LogTopics:
 
     def _actuators(self, snap: Any) -> Iterator[Sample]:
         t = int(snap.boot_time_us)
-        k = 1.0 / self._rotor_full_n
-        motors = [min(1.0, max(-1.0, f * k)) for f in snap.rotor_thrust_n.tolist()]
+        motors, tilt = normalized_outputs(snap, self._model)
         yield "actuator_motors", {"timestamp_sample": t, "control": motors}
-        # Tilt angle wrapped to [-pi, pi], over pi.
-        tilt = [math.remainder(a, math.tau) / math.pi for a in snap.alpha_cmd_rad.tolist()]
         servos = tilt + [math.nan] * (SERVO_SLOTS - len(tilt))
         yield "actuator_servos", {"timestamp_sample": t, "control": servos}
 

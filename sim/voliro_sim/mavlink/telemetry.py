@@ -391,13 +391,19 @@ def esc_info(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     ]
 
 
-def actuator_output_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
-    full_n = ctx.model.rotor_full_thrust_n
+def normalized_outputs(snap: Any, model: VehicleModel) -> tuple[list[float], list[float]]:
+    """(rotors, tilt servos) as PX4's normalised actuator outputs: rotor thrust over its full
+    thrust; wrap(alpha) in [-pi, pi] mapped to -1..1 (CA_SV_TL*_MINA/MAXA = -/+180). Shared by
+    ACTUATOR_OUTPUT_STATUS and the onboard log's actuator_motors / actuator_servos."""
+    full_n = model.rotor_full_thrust_n
     rotors = [_f(t) / full_n for t in snap.rotor_thrust_n]
-    # Tilt servo outputs: wrap(alpha) in [-pi, pi] mapped to -1..1 (CA_SV_TL*_MINA/MAXA = -/+180).
     alpha = np.asarray(snap.alpha_cmd_rad, dtype=np.float64)
     wrapped = (alpha + math.pi) % (2.0 * math.pi) - math.pi
-    tilts = [_f(a) / math.pi for a in wrapped]
+    return rotors, [_f(a) / math.pi for a in wrapped]
+
+
+def actuator_output_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
+    rotors, tilts = normalized_outputs(snap, ctx.model)
     values = rotors + tilts
     return [
         mav.actuator_output_status_encode(
