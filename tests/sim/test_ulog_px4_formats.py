@@ -47,7 +47,10 @@ def sim_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[ULog, Simulator]:
     assert sim.arm().accepted
     logger.start(sim.snapshot().boot_time_us)
     assert sim.takeoff(1.0).accepted
+    sim.params.add_listener(logger.parameter_changed)
     while sim.time_s < 4.0:
+        if sim.time_s >= 2.0 and sim.params.get("VX_KP") != 30.0:
+            assert sim.params.set("VX_KP", 30.0) is None  # a change in flight
         sim.step_control_period()
         snap = sim.snapshot()
         if logger.due(snap.time_s):
@@ -119,6 +122,7 @@ def test_onboard_log_info_and_parameters_typed_as_px4(sim_log: tuple[ULog, Simul
     assert types["ver_sw_release"] == "uint32_t" and types["ver_data_format"] == "int32_t"
     assert u.msg_info_dict["ver_data_format"] == 2
     assert u.msg_info_dict["sys_name"] == "PX4"
+    assert [(name, value) for _, name, value in u.changed_parameters] == [("VX_KP", 30.0)]
     for name, value in u.initial_parameters.items():
         kind = int if sim.params.type_of(name) == "int32" else float
         assert type(value) is kind, (name, value)

@@ -148,6 +148,7 @@ class MavlinkEndpoint:
         self.logger = FlightLogger(
             self.store, info, self.parameters.values, sim.model, c.home, sim.params.type_of
         )
+        sim.params.add_listener(self.logger.parameter_changed)  # changes in flight, as PX4
         self._handlers: dict[str, Handler] = {
             **self.commands.handlers(),
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,

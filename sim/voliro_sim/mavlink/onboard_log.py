@@ -198,6 +198,12 @@ class FlightLogger:
             self._writer = None
             self.store.active = None
 
+    def parameter_changed(self, name: str, value: int | float) -> None:
+        """A ``ParameterStore`` listener: logs the new value while a flight is logged."""
+        if self._writer is not None:
+            ptype = self._param_type(name) if self._param_type is not None else None
+            self._writer.change_parameter(name, _log_value(value, ptype))
+
     def log_text(self, severity: int, boot_time_us: int, text: str) -> None:
         if self._writer is not None:
             self._writer.log_message(

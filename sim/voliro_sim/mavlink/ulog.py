@@ -197,6 +197,13 @@ class ULogWriter:
         """The declared fields of a topic (padding left out), timestamp first."""
         return list(self._topics[topic].field_names)
 
+    def change_parameter(self, name: str, value: int | float) -> None:
+        """A parameter changed while logging: a 'P' message in the data section, as PX4's
+        logger writes one on every change (readers list them as changed_parameters, dated by
+        the sample before)."""
+        self._begin_data()
+        self._emit(b"P", _key_value(name, value))
+
     def log_message(self, level: int, timestamp_us: int, text: str) -> None:
         """A logged string ('L' message), like PX4's mavlink_log / STATUSTEXT."""
         self._begin_data()
