@@ -7,6 +7,7 @@ element size, padded to 8 bytes) is checked against the formats a real PX4 logge
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,7 @@ from voliro_sim.mavlink.uorb_msgs import PX4_TOPICS, MsgField, px4_topic_fields,
 
 REAL_PX4_LOG = Path(__file__).resolve().parents[1] / "data" / "px4" / "sample_log_small.ulg"
 # PX4's Logger::write_version keys (src/modules/logger/logger.cpp) that Flight Review reads.
+WALL_CLOCK_AT_START_S: list[float] = []  # set by the fixture
 PX4_INFO_KEYS = {
     "ver_sw", "ver_sw_release", "ver_hw", "sys_name", "sys_os_name", "sys_os_ver",
     "sys_os_ver_release", "sys_toolchain", "sys_toolchain_ver", "sys_mcu", "ver_data_format",
@@ -45,6 +47,7 @@ def sim_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[ULog, Simulator]:
     logger = FlightLogger(store, info, sim.params.as_dict, sim.model, Home(),
                           sim.params.type_of)  # fmt: skip
     assert sim.arm().accepted
+    WALL_CLOCK_AT_START_S.append(time.time() - 1e-6)  # time_ns -> us may round down
     logger.start(sim.snapshot().boot_time_us)
     assert sim.takeoff(1.0).accepted
     sim.params.add_listener(logger.parameter_changed)
@@ -154,6 +157,9 @@ def test_onboard_log_battery_gps_and_global_position_agree(
     gps = u.get_dataset("vehicle_gps_position").data
     assert gps["altitude_msl_m"][-1] == pytest.approx(home.alt_amsl_m + 1.0, abs=0.1)
     assert np.all(gps["fix_type"] == 3)
+    utc_s = gps["time_utc_usec"] * 1e-6
+    assert np.allclose(np.diff(utc_s), np.diff(gps["timestamp"]) * 1e-6)  # simulated time
+    assert WALL_CLOCK_AT_START_S[0] <= utc_s[0] <= time.time()  # the wall clock at arming
     # Hovering: the ideal accelerometer reads about +g up, i.e. -g along FRD z.
     acc_z = u.get_dataset("sensor_combined").data["accelerometer_m_s2[2]"]
     assert float(np.median(acc_z[-50:])) == pytest.approx(-sim.model.gravity_m_s2, rel=0.05)

@@ -103,6 +103,8 @@ class LogTopics:
     def reset(self, boot_time_us: int) -> None:
         """A new log starts (armed at ``boot_time_us``)."""
         self._armed_us = boot_time_us
+        # The receiver's UTC: the wall clock at arming, advancing with the simulated time.
+        self._utc_at_arm_us = time.time_ns() // 1000
         self._takeoff_us = 0
         self._nav_state = -1
         self._nav_since_us = boot_time_us
@@ -309,6 +311,7 @@ class LogTopics:
             "fix_type": 3,  # FIX_TYPE_3D
             "vel_m_s": math.hypot(vn, ve), "vel_n_m_s": vn, "vel_e_m_s": ve, "vel_d_m_s": vd,
             "cog_rad": math.atan2(ve, vn), "vel_ned_valid": True,
+            "time_utc_usec": self._utc_at_arm_us + int(snap.boot_time_us) - self._armed_us,
             "heading": math.nan, "heading_offset": math.nan,
         }  # fmt: skip
 
