@@ -137,7 +137,7 @@ def test_mavsdk_ftp_and_log_files_on_the_px4_file_system(
         assert result == LogFilesResult.SUCCESS
         assert via_log.read_bytes() == local.path.read_bytes()
         u = ULog(str(tmp_path / "burst" / name))
-        assert not u.file_corruption and u.msg_info_dict["sys_name"] == "VoliroX SIL"
+        assert not u.file_corruption and u.msg_info_dict["ver_hw"] == "VOLIRO_SIM"
         assert ftp.are_files_identical(str(via_log), remote)
 
         # Upload, compare by CRC32, rename, directories, remove.

@@ -39,7 +39,7 @@ from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.types import Setpoint
 
 from voliro_sim.flight import Simulator
-from voliro_sim.mavlink import modes, telemetry
+from voliro_sim.mavlink import telemetry
 from voliro_sim.mavlink.commands import CommandService
 from voliro_sim.mavlink.component_metadata import ComponentMetadata, write_component_metadata
 from voliro_sim.mavlink.ftp import FtpService
@@ -63,7 +63,7 @@ from voliro_sim.mavlink.offboard import (
     SetpointError,
     max_angular_acceleration_rad_s2,
 )
-from voliro_sim.mavlink.onboard_log import FlightLogger, LogStore
+from voliro_sim.mavlink.onboard_log import FlightLogger, LogStore, px4_info, vehicle_uuid
 from voliro_sim.mavlink.parameters import ParameterService
 
 # STATUSTEXT.text length (char[50]): longer texts go out in chunks.
@@ -173,14 +173,11 @@ class MavlinkEndpoint:
         )
         self.ftp = FtpService(FtpFileSystem(c.fs_root, c.log_dir), self.links)
         self.commands = CommandService(self)
-        info: dict[str, str | int | float] = {
-            "sys_name": "VoliroX SIL",
-            "ver_hw": "VOLIRO_SIM",
-            "ver_sw": self.ver_sw,
-            "sys_os_name": "voliro-sim",
-            "time_ref_utc": 0,
-        }
-        self.logger = FlightLogger(self.store, info, self.parameters.values)
+        info = px4_info(self.ver_sw, ver_hw="VOLIRO_SIM", vehicle_uuid=vehicle_uuid(SYSTEM_ID))
+        self.logger = FlightLogger(
+            self.store, info, self.parameters.values, sim.model, c.home, sim.params.type_of
+        )
+        sim.params.add_listener(self.logger.parameter_changed)  # changes in flight, as PX4
         self._handlers: dict[str, Handler] = {
             **self.commands.handlers(),
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,
@@ -439,16 +436,11 @@ class MavlinkEndpoint:
         if armed and not self._was_armed:
             self.logger.start(int(snap.boot_time_us))
         elif not armed and self._was_armed:
-            self.logger.sample(snap, self._nav_state(snap))
+            self.logger.sample(snap)
             self.logger.close()
         self._was_armed = armed
         if self.logger.due(float(snap.time_s)):
-            self.logger.sample(snap, self._nav_state(snap))
-
-    @staticmethod
-    def _nav_state(snap: Any) -> int:
-        main, sub = modes.px4_mode_of(snap.mode)
-        return main * 10 + sub
+            self.logger.sample(snap)
 
 
 def log_root(config: EndpointConfig) -> Path | None:
