@@ -171,7 +171,7 @@ def test_params_validation_refuses_with_reasons() -> None:
     assert "read-only" in (store.set("CA_SV_TL0_MINA", -90.0) or "")
     assert store.set("CA_SV_TL0_MINA", -180.0) is None
     assert "VX_PHID" in (store.set("VX_PHI0", 20.0) or "")
-    assert "BAT_LOW_THR" in (store.set("BAT_CRIT_THR", 0.3) or "")
+    assert "BAT_LOW_THR" in (store.set("BAT_CRIT_THR", 0.2) or "")  # PX4: 0.05 .. 0.25
     assert store.type_of("VX_TRAJ") == "int32" and store.type_of("VX_KP") == "float"
     assert store.get("VX_KP") == MODEL.params.controller.k_p
 

@@ -56,11 +56,35 @@ def test_px4_params_range_and_type_validated_as_px4_defines() -> None:
 
 
 def test_px4_params_table_has_no_name_of_flight_params_and_every_entry_sourced() -> None:
-    ours = {"COM_OF_LOSS_T", "COM_DISARM_LAND", "BAT_LOW_THR", "BAT_CRIT_THR", "MIS_TAKEOFF_ALT"}
+    ours = {"COM_OF_LOSS_T", "COM_DISARM_LAND", "BAT_LOW_THR", "BAT_CRIT_THR", "MIS_TAKEOFF_ALT",
+            "MPC_TKO_SPEED", "MPC_LAND_SPEED", "SYS_FAILURE_EN", "SIM_GPS_USED"}
     table = px4_table()
     assert not ours & set(table)  # one definition per name (the store also refuses two)
     for name, entry in table.items():
         assert entry["src"].startswith("src/") and entry["group"] and entry["short"], name
+
+
+# The keys px4_params.py reads; any other is a typo it would silently ignore.
+_TABLE_KEYS = {
+    "src", "group", "type", "default", "sim_default", "vehicle", "min", "max", "unit", "decimal",
+    "increment", "reboot_required", "read_only", "acted", "short", "long", "values", "bitmask",
+    "boolean", "fltmode_slot", "rc_channel", "differs",
+}  # fmt: skip
+
+
+def test_px4_params_table_keys_known_and_values_consistent() -> None:
+    for name, entry in px4_table().items():
+        assert set(entry) <= _TABLE_KEYS, (name, set(entry) - _TABLE_KEYS)
+        assert entry["src"].endswith((".yaml", ".c")), name  # a PX4 definition file
+    store = ParameterStore(MODEL)
+    for spec in store.specs():
+        if spec.values:  # an enum's value is one of its values (as QGroundControl shows it)
+            assert store.get(spec.name) in dict(spec.values), spec.name
+        if spec.bitmask:  # a bitmask's value sets only its defined bits
+            bits = sum(1 << i for i, _ in spec.bitmask)
+            assert int(store.get(spec.name)) & ~bits == 0, spec.name
+        if spec.source:  # a PX4 parameter: PX4's definition file and group
+            assert spec.source.startswith("src/") and spec.group, spec.name
 
 
 def test_com_disarm_land_zero_keeps_vehicle_armed_after_landing_as_px4() -> None:

@@ -8,6 +8,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 ParamType = Literal["float", "int32"]
+# int32 / float limits where PX4 gives none (the type's range, as the metadata schema says).
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+FLOAT_MAX = 3.4028234663852886e38
 
 
 @dataclass(frozen=True)

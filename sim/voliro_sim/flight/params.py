@@ -14,11 +14,15 @@ from collections.abc import Callable
 
 from voliro_core.model import VehicleModel
 
-from voliro_sim.flight.param_spec import ParamSpec, ParamType
+from voliro_sim.flight.param_spec import FLOAT_MAX, ParamSpec, ParamType
 from voliro_sim.flight.px4_params import px4_specs
 
 __all__ = ["ParamSpec", "ParamType", "ParameterStore"]
 N_BUILTIN_TRAJECTORIES = 6  # len(voliro_core.trajectory.BUILTIN_TRAJECTORIES)
+# PX4 source files of the PX4 parameters defined here.
+_COMMANDER = "src/modules/commander/commander_params.yaml"
+_MPC_TKO_LAND = "src/modules/mc_pos_control/multicopter_takeoff_land_params.yaml"
+_BATTERY = "src/lib/battery/battery_params_common.c"
 
 
 def _specs(model: VehicleModel) -> list[ParamSpec]:
@@ -51,22 +55,58 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
                   "built-in trajectory flown in PLAYBACK (index into BUILTIN_TRAJECTORIES)"),
         ParamSpec("VX_OBL_HOLD_T", "float", 5.0, 0.0, 600.0, "s",
                   "hold time after offboard loss before landing"),
-        # PX4 parameters with PX4's defaults (MIS_TAKEOFF_ALT: the built-ins' hover height).
-        ParamSpec("COM_OF_LOSS_T", "float", 1.0, 0.0, 60.0, "s", "offboard setpoint loss timeout"),
-        ParamSpec("COM_DISARM_LAND", "float", 2.0, 0.0, 20.0, "s", "auto-disarm delay on landing"),
-        ParamSpec("MIS_TAKEOFF_ALT", "float", 1.5, 0.2, 20.0, "m", "take-off altitude"),
-        ParamSpec("MPC_TKO_SPEED", "float", 1.0, 0.1, 5.0, "m/s", "take-off climb speed"),
-        ParamSpec("MPC_LAND_SPEED", "float", 0.5, 0.1, 2.0, "m/s", "landing descent speed"),
-        ParamSpec("BAT_LOW_THR", "float", b.low_fraction, 0.0, 0.5, "",
-                  "low battery warning, remaining fraction"),
-        ParamSpec("BAT_CRIT_THR", "float", b.critical_fraction, 0.0, 0.5, "",
-                  "critical battery (land), remaining fraction"),
-        # PX4's failure injection switch (commander, SYS_FAILURE_EN: boolean, default 0) and
-        # its SITL GNSS receiver's satellites (sensor_gps_sim, SIM_GPS_USED: default 10).
-        ParamSpec("SYS_FAILURE_EN", "int32", 0, 0, 1, "",
-                  "enable failure injection (MAV_CMD_INJECT_FAILURE)"),
+        # PX4 parameters the flight software acts on, as PX4 defines them (each with its
+        # source file; commit in px4_params.toml's header); defaults PX4's, except
+        # MIS_TAKEOFF_ALT (the built-ins' hover height) and the battery thresholds (the
+        # vehicle config's).
+        ParamSpec("COM_OF_LOSS_T", "float", 1.0, 0.0, 60.0, "s",
+                  "Offboard connection loss timeout", group="Commander",
+                  long_desc="Time-out to wait when offboard connection is lost before "
+                  "triggering offboard lost action. See COM_OBL_RC_ACT to configure action.",
+                  increment=0.01, source=_COMMANDER),
+        ParamSpec("COM_DISARM_LAND", "float", 2.0, -FLOAT_MAX, FLOAT_MAX, "s",
+                  "Time-out for auto disarm after landing", group="Commander",
+                  long_desc="A non-zero, positive value specifies the time-out period in "
+                  "seconds after which the vehicle will be automatically disarmed in case a "
+                  "landing situation has been detected during this period. A zero or negative "
+                  "value means that automatic disarming triggered by landing detection is "
+                  "disabled.", decimals=1, increment=0.1, source=_COMMANDER),
+        ParamSpec("MIS_TAKEOFF_ALT", "float", 1.5, 0.2, 20.0, "m", "Default take-off altitude",
+                  group="Mission",
+                  long_desc="This is the relative altitude the system will take off to if not "
+                  "otherwise specified.", decimals=1, increment=0.5, px4_default=2.5,
+                  source="src/modules/navigator/mission_params.yaml",
+                  differs="PX4's default is 2.5 m, min 0, no max; here 1.5 m, the built-in "
+                  "trajectories' hover height, and 0.2 .. 20 m, the altitudes the simulated "
+                  "take-off accepts (MAV_CMD_NAV_TAKEOFF's altitude too)."),
+        ParamSpec("MPC_TKO_SPEED", "float", 1.5, 1.0, 5.0, "m/s", "Takeoff climb rate",
+                  group="Multicopter Position Control", decimals=2, source=_MPC_TKO_LAND),
+        ParamSpec("MPC_LAND_SPEED", "float", 0.7, 0.6, FLOAT_MAX, "m/s", "Landing descend rate",
+                  group="Multicopter Position Control", decimals=1, source=_MPC_TKO_LAND),
+        ParamSpec("BAT_LOW_THR", "float", b.low_fraction, 0.12, 0.5, "norm", "Low threshold",
+                  group="Battery Calibration",
+                  long_desc="Sets the threshold when the battery will be reported as low. "
+                  "This has to be higher than the critical threshold.", decimals=2,
+                  increment=0.01, px4_default=0.15, source=_BATTERY,
+                  differs="The default is the vehicle config's battery.low_fraction."),
+        ParamSpec("BAT_CRIT_THR", "float", b.critical_fraction, 0.05, 0.25, "norm",
+                  "Critical threshold", group="Battery Calibration",
+                  long_desc="Sets the threshold when the battery will be reported as "
+                  "critically low. This has to be lower than the low threshold. This threshold "
+                  "commonly will trigger RTL.", decimals=2, increment=0.01, px4_default=0.07,
+                  source=_BATTERY,
+                  differs="The default is the vehicle config's battery.critical_fraction; "
+                  "below it the simulated flight software lands (COM_LOW_BAT_ACT 2)."),
+        # PX4's failure injection switch and its SITL GNSS receiver's satellites.
+        ParamSpec("SYS_FAILURE_EN", "int32", 0, 0, 1, "", "Enable failure injection",
+                  group="System",
+                  long_desc="If enabled allows MAVLink INJECT_FAILURE commands. WARNING: the "
+                  "failures can easily cause crashes and are to be used with caution!",
+                  values=((0, "Disabled"), (1, "Enabled")),
+                  source="src/lib/systemlib/system_params.yaml"),
         ParamSpec("SIM_GPS_USED", "int32", 10, 0, 50, "",
-                  "simulated GNSS satellites used (< 4: no fix)"),
+                  "simulated GPS number of satellites used", group="Simulator",
+                  source="src/modules/simulation/sensor_gps_sim/parameters.yaml"),
     ]
     # PX4's tilt servo ranges: outputs normalised -1..1 over wrap(alpha) in [-180, 180] deg
     # (docs/architecture.md, ACTUATOR_OUTPUT_STATUS). Reported for the ground station's PX4 path.

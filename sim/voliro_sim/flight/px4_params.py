@@ -23,21 +23,19 @@ from typing import Any
 from voliro_core.model import VehicleModel
 from voliro_core.model.vehicle import N_ROTORS
 
-from voliro_sim.flight.param_spec import ParamSpec
+from voliro_sim.flight.param_spec import FLOAT_MAX, INT32_MAX, INT32_MIN, ParamSpec
 
 # Flight-mode slots (COM_FLTMODE1..6): PX4 commander's module.yaml value list.
 _FLTMODE_VALUES = {
-    -1: "Unassigned", 0: "Manual", 1: "Altitude", 2: "Position", 3: "Mission", 4: "Hold",
-    10: "Takeoff", 11: "Land", 5: "Return", 6: "Acro", 7: "Offboard", 8: "Stabilized",
-    12: "Follow Me", 13: "Precision Land",
+    -1: "Unassigned", 0: "Manual", 1: "Altitude", 2: "Position", 9: "Position Slow",
+    3: "Mission", 4: "Hold", 10: "Takeoff", 11: "Land", 5: "Return", 6: "Acro", 7: "Offboard",
+    8: "Stabilized", 12: "Follow Me", 13: "Precision Land", 16: "Altitude Cruise",
+    **{100 + i: f"External Mode {i + 1}" for i in range(8)},
 }  # fmt: skip
 # RC_MAP_*: 0 unassigned, 1..18 the channel (PX4 rc_update's @value list).
 _RC_CHANNEL_VALUES = {0: "Unassigned", **{i: f"Channel {i}" for i in range(1, 19)}}
 # PX4's @boolean parameters (px_process_params writes them as this two-value enum).
 _BOOLEAN_VALUES = {0: "Disabled", 1: "Enabled"}
-# int32 / float limits where PX4 gives none (the type's range, as the metadata schema says).
-_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
-_FLOAT_MAX = 3.4028234663852886e38
 
 
 def _cell_resistance_ohm(m: VehicleModel) -> float:
@@ -104,7 +102,7 @@ def _spec(name: str, e: dict[str, Any], model: VehicleModel) -> ParamSpec:
         raise ValueError(f"px4_params.toml: {name} has type {ptype!r}")
     values = _values(e)
     lo_default, hi_default = (
-        (_INT32_MIN, _INT32_MAX) if ptype == "int32" else (-_FLOAT_MAX, _FLOAT_MAX)
+        (INT32_MIN, INT32_MAX) if ptype == "int32" else (-FLOAT_MAX, FLOAT_MAX)
     )
     default: float | int = e["default"]
     if "vehicle" in e:
