@@ -98,7 +98,7 @@ def _fly(log_dir: Path) -> Path:
         assert sim.land().accepted
         runner.run(12.0)
         assert not sim.armed, "the landing should have ended in an auto-disarm"
-    [log] = sorted(log_dir.glob("*.ulg"))
+    [log] = sorted(log_dir.rglob("*.ulg")  # PX4 layout: <date>/<time>.ulg)
     return log
 
 
