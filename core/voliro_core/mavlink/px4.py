@@ -46,6 +46,8 @@ class AutoSubMode(IntEnum):
     LAND = 6
     FOLLOW_TARGET = 8
     PRECLAND = 9
+    VTOL_TAKEOFF = 10
+    EXTERNAL1 = 11  # the first mode an external component registers (PX4 1.15)
 
 
 _AUTO_NAMES: dict[AutoSubMode, str] = {
@@ -57,6 +59,8 @@ _AUTO_NAMES: dict[AutoSubMode, str] = {
     AutoSubMode.LAND: "LAND",
     AutoSubMode.FOLLOW_TARGET: "FOLLOW_TARGET",
     AutoSubMode.PRECLAND: "PRECLAND",
+    AutoSubMode.VTOL_TAKEOFF: "VTOL_TAKEOFF",
+    AutoSubMode.EXTERNAL1: "EXTERNAL1",
 }
 
 

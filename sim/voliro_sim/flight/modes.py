@@ -15,6 +15,8 @@ class FlightMode(Enum):
     LAND = "LAND"
     OFFBOARD = "OFFBOARD"  # 6-DOF setpoints streamed by a client
     PLAYBACK = "PLAYBACK"  # a Trajectory flown on board
+    MISSION = "MISSION"  # the uploaded mission (flight.navigator)
+    RTL = "RTL"  # return to home or the closest rally point, then land
 
 
 @dataclass(frozen=True)

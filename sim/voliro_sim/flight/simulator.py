@@ -25,7 +25,9 @@ from voliro_core.trajectory import BUILTIN_TRAJECTORIES, Trajectory, builtin_tra
 from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.flight.firmware import FlightSoftware
+from voliro_sim.flight.geofence import Fence
 from voliro_sim.flight.modes import CommandResult, FlightMode
+from voliro_sim.flight.navigator import NavItem
 from voliro_sim.flight.params import ParameterStore
 from voliro_sim.physics import MocapEstimator, PhysicsEngine, SimConfig, WindModel, true_state
 from voliro_sim.physics.layout import (
@@ -73,6 +75,17 @@ class SimSnapshot:
     trajectory_name: str | None = None
     k_t: float = 0.0
     k_alpha: FloatArray | None = None
+
+
+@dataclass(frozen=True)
+class MissionProgress:
+    """The uploaded mission's progress: items, the one flown (``current``), the last completed
+    (``reached``, -1 none) and whether it is finished."""
+
+    count: int
+    current: int
+    reached: int
+    finished: bool
 
 
 def _builtin_by_index(index: int) -> Trajectory:
@@ -280,6 +293,30 @@ class Simulator:
 
     def start_playback(self, trajectory: Trajectory) -> CommandResult:
         return self.fsw.start_playback(trajectory)
+
+    # ------------------------------------------------------------------ navigator
+    def load_mission(self, items: list[NavItem], current: int = 0) -> None:
+        self.fsw.load_mission(items, current)
+
+    def set_mission_current(self, seq: int) -> CommandResult:
+        return self.fsw.set_mission_current(seq)
+
+    def return_to_launch(self) -> CommandResult:
+        return self.fsw.return_to_launch()
+
+    def goto(self, position_m: ArrayLike, yaw_rad: float = math.nan) -> CommandResult:
+        """Fly to a world ENU position (NaN components: keep) and hold (DO_REPOSITION)."""
+        return self.fsw.goto(np.asarray(position_m, dtype=np.float64).reshape(3), yaw_rad)
+
+    def load_rally_points(self, points_m: list[FloatArray]) -> None:
+        self.fsw.load_rally_points(points_m)
+
+    def load_fence(self, fence: Fence) -> None:
+        self.fsw.load_fence(fence)
+
+    def mission_progress(self) -> MissionProgress:
+        m = self.fsw.nav.mission
+        return MissionProgress(len(m.items), m.current, m.reached, m.finished)
 
     def set_offboard_setpoint(self, setpoint: Setpoint, valid_at_s: float | None = None) -> None:
         """Latest streamed 6-DOF setpoint, stamped now (COM_OF_LOSS_T), with the values for

@@ -14,7 +14,11 @@ _MODE_TO_PX4: dict[FlightMode, tuple[int, int]] = {
     FlightMode.TAKEOFF: (MainMode.AUTO, AutoSubMode.TAKEOFF),
     FlightMode.LAND: (MainMode.AUTO, AutoSubMode.LAND),
     FlightMode.OFFBOARD: (MainMode.OFFBOARD, 0),
-    FlightMode.PLAYBACK: (MainMode.AUTO, AutoSubMode.MISSION),
+    # PX4 has no on-board trajectory playback: the mode an external component registers
+    # (PX4's ROS 2 modes) is the honest slot, so AUTO.MISSION means the uploaded mission only.
+    FlightMode.PLAYBACK: (MainMode.AUTO, AutoSubMode.EXTERNAL1),
+    FlightMode.MISSION: (MainMode.AUTO, AutoSubMode.MISSION),
+    FlightMode.RTL: (MainMode.AUTO, AutoSubMode.RTL),
 }
 
 
