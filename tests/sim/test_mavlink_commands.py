@@ -147,7 +147,7 @@ def test_mavlink_set_mode_unavailable_and_playback(vehicle: Vehicle) -> None:
     )
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED, texts
     c.wait(
-        lambda m: m.get_type() == "HEARTBEAT" and px4.decode_custom_mode(m.custom_mode) == (4, 4)
+        lambda m: m.get_type() == "HEARTBEAT" and px4.decode_custom_mode(m.custom_mode) == (4, 11)
     )
     assert vehicle.sim.snapshot().mode == FlightMode.PLAYBACK
     # Back to hold, then MISSION_START plays the built-in again.

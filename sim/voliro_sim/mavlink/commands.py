@@ -20,6 +20,7 @@ from voliro_core.mavlink.px4 import FORCE_ARM_DISARM_MAGIC, AutoSubMode, MainMod
 from voliro_sim.flight import CommandResult, FlightMode
 from voliro_sim.mavlink import telemetry
 from voliro_sim.mavlink.link import SYSTEM_ID, Address, Handler, UdpLink, addressed_to_us
+from voliro_sim.mavlink.mission import local_of_global
 
 if TYPE_CHECKING:
     from voliro_sim.mavlink.endpoint import MavlinkEndpoint
@@ -27,13 +28,20 @@ if TYPE_CHECKING:
 # PX4 version whose behaviour this endpoint follows, reported in AUTOPILOT_VERSION so that
 # ground stations enable their PX4 code paths (encoded major<<24 | minor<<16 | patch<<8 | type).
 PX4_COMPAT_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
+# The bits PX4's Mavlink::send_autopilot_capabilities sets, but SET_ACTUATOR_TARGET (no
+# SET_ACTUATOR_CONTROL_TARGET here; PX4 keeps the bit although it dropped the handler).
 CAPABILITIES = (
-    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_FTP
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
 )
 # COMMAND_INT frames whose z is relative to home (NAV_TAKEOFF's altitude).
 _RELATIVE_FRAMES = (
@@ -161,7 +169,42 @@ class CommandService:
     def _cmd_mission_start(
         self, link: UdpLink, addr: Address, p: list[float], frame: int | None
     ) -> int:
-        return self._start_playback()
+        sim = self._ep.sim
+        count = sim.mission_progress().count
+        if count and math.isfinite(p[0]) and 0 < int(p[0]) < count:
+            sim.set_mission_current(int(p[0]))  # param1: the first item to fly
+        return self._start_mission()
+
+    def _start_mission(self) -> int:
+        # The uploaded mission; without one, the built-in trajectory (VoliroX: PX4 refuses).
+        if self._ep.sim.mission_progress().count == 0:
+            return self._start_playback()
+        return self._result(self._ep.sim.set_mode(FlightMode.MISSION))
+
+    def _cmd_rtl(self, link: UdpLink, addr: Address, p: list[float], frame: int | None) -> int:
+        return self._result(self._ep.sim.return_to_launch())
+
+    def _cmd_set_mission_current(
+        self, link: UdpLink, addr: Address, p: list[float], frame: int | None
+    ) -> int:
+        if not math.isfinite(p[0]):
+            return self._deny("set mission current: param1 must be an item index")
+        return self._result(self._ep.sim.set_mission_current(int(p[0])))
+
+    def _cmd_reposition(
+        self, link: UdpLink, addr: Address, p: list[float], frame: int | None
+    ) -> int:
+        """DO_REPOSITION (MAVSDK goto_location): lat/lon (COMMAND_INT degE7, COMMAND_LONG deg;
+        unset keeps the position), altitude AMSL unless the frame is relative, yaw param4 deg
+        (NaN keeps the heading); flies there in HOLD."""
+        lat, lon, alt = p[4], p[5], p[6]
+        if frame is not None:
+            lat, lon = (math.nan, math.nan) if lat == 0 and lon == 0 else (lat * 1e-7,
+                                                                            lon * 1e-7)
+        relative = frame in _RELATIVE_FRAMES
+        target = local_of_global(self._ep.config.home, lat, lon, alt, relative)
+        yaw = math.pi / 2 - math.radians(p[3]) if math.isfinite(p[3]) else math.nan
+        return self._result(self._ep.sim.goto(target, yaw))
 
     def _start_playback(self) -> int:
         # The flight software flies the built-in chosen by VX_TRAJ (and refuses with a reason).
@@ -190,6 +233,10 @@ class CommandService:
             if sub == AutoSubMode.LAND:
                 return self._result(sim.land())
             if sub == AutoSubMode.MISSION:
+                return self._start_mission()
+            if sub == AutoSubMode.RTL:
+                return self._result(sim.return_to_launch())
+            if sub == AutoSubMode.EXTERNAL1:
                 return self._start_playback()
         return self._deny(f"mode {px4.mode_name(main, sub)} is not available on VoliroX")
 
@@ -276,6 +323,9 @@ _COMMANDS: dict[int, _Command] = {
     mavlink.MAV_CMD_NAV_LOITER_UNLIM: CommandService._cmd_hold,
     mavlink.MAV_CMD_MISSION_START: CommandService._cmd_mission_start,
     mavlink.MAV_CMD_DO_SET_MODE: CommandService._cmd_set_mode,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: CommandService._cmd_rtl,
+    mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: CommandService._cmd_set_mission_current,
+    mavlink.MAV_CMD_DO_REPOSITION: CommandService._cmd_reposition,
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: CommandService._cmd_set_message_interval,
     mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: CommandService._cmd_get_message_interval,
     mavlink.MAV_CMD_REQUEST_MESSAGE: CommandService._cmd_request_message,

@@ -4,10 +4,11 @@ the per-service handlers (PX4 splits its MAVLink module the same way):
     commands.py      COMMAND_LONG / COMMAND_INT / SET_MODE (arming, modes, intervals, requests)
     parameters.py    PARAM_REQUEST_LIST / READ / SET, the list answered in bursts
     log_transfer.py  LOG_REQUEST_LIST / DATA / END / ERASE, LOG_DATA rate-limited
+    mission.py       the mission protocol for mission, fence and rally; MISSION_CURRENT
 
 and, here, the telemetry streams (per link and message, in simulated time), STATUSTEXT, the
-offboard setpoints (SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET), TIMESYNC, the empty
-mission list and the onboard log's recording.
+offboard setpoints (SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET), TIMESYNC and the
+onboard log's recording.
 
 Threading: none. The endpoint runs inside the simulation loop as the Runner's ``on_tick``
 hook; every ``poll_period_s`` of simulated time it drains its UDP sockets (non-blocking),
@@ -50,6 +51,7 @@ from voliro_sim.mavlink.link import (
     addressed_to_us,
 )
 from voliro_sim.mavlink.log_transfer import LogTransferService
+from voliro_sim.mavlink.mission import MissionService
 from voliro_sim.mavlink.offboard import (
     FEEDFORWARD_GAP_PERIODS,
     SLOWEST_SETPOINT_PERIOD_S,
@@ -144,6 +146,7 @@ class MavlinkEndpoint:
             self.store, self.links, self.status, lambda: sim.armed
         )
         self.commands = CommandService(self)
+        self.missions = MissionService(self)
         info: dict[str, str | int | float] = {
             "sys_name": "VoliroX SIL",
             "ver_hw": "VOLIRO_SIM",
@@ -158,13 +161,14 @@ class MavlinkEndpoint:
             "SET_ATTITUDE_TARGET": self._on_attitude_target,
             **self.parameters.handlers(),
             "TIMESYNC": self._on_timesync,
-            "MISSION_REQUEST_LIST": self._on_mission_request_list,
+            **self.missions.handlers(),
             **self.log_transfer.handlers(),
         }
         # What each link sends after its streams, every poll: list answers, then log data.
         self._services_out: tuple[Callable[[UdpLink], None], ...] = (
             self.parameters.poll,
             self.log_transfer.poll,
+            self.missions.poll,
         )
         # perf_counter time -> simulated time (Runner.sim_time_at); None: date by the poll.
         self.sim_time_at: Callable[[float], float | None] | None = None
@@ -372,21 +376,12 @@ class MavlinkEndpoint:
             clock = self._sender_clocks[key] = SenderClock()
         return clock.valid_at(int(msg.time_boot_ms), arrived_s)
 
-    # ------------------------------------------------------------------ time, missions
+    # ------------------------------------------------------------------ time
     def _on_timesync(self, link: UdpLink, msg: Any, addr: Address) -> None:
         if msg.tc1 != 0:
             return  # a reply to a request of ours; we send none
         now_ns = int(self.sim.snapshot().boot_time_us) * 1000
         link.send(link.mav.timesync_encode(now_ns, msg.ts1), to=addr)
-
-    def _on_mission_request_list(self, link: UdpLink, msg: Any, addr: Address) -> None:
-        if not addressed_to_us(msg):
-            return
-        # No uploadable missions: PLAYBACK flies the built-in chosen by VX_TRAJ.
-        count = link.mav.mission_count_encode(
-            msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type
-        )
-        link.send(count, to=addr)
 
     # ------------------------------------------------------------------ onboard logs
     def _update_log(self, snap: Any) -> None:
