@@ -137,7 +137,7 @@ class MissionService:
         self._sent_reached = -1
         self._reached_repeats = 0
         self._due_links: set[str] = set()  # links the progress messages are due on
-        self._send_reached = False
+        self._reached_out: list[int] = []  # the MISSION_ITEM_REACHED seqs due
 
     def handlers(self) -> dict[str, Handler]:
         return {
@@ -470,16 +470,20 @@ class MissionService:
         t = sim.time_s
         due = t >= self._next_current_s or prog.current != self._sent_current
         new_reached = prog.reached != self._sent_reached
+        self._reached_out = []
         if new_reached:
+            # Every item completed since the last poll (instant items complete several at once).
+            first = self._sent_reached + 1 if prog.reached > self._sent_reached else prog.reached
+            self._reached_out = list(range(max(first, 0), prog.reached + 1))
             self._sent_reached = prog.reached
             self._reached_repeats = 0
         if due or new_reached:
             self._next_current_s = t + MISSION_CURRENT_PERIOD_S
             self._sent_current = prog.current
             self._due_links = {lk.name for lk in self._ep.links}
-            self._send_reached = new_reached or (
-                prog.reached >= 0 and prog.count > 0 and self._reached_repeats < REACHED_REPEATS)
-            if self._send_reached and not new_reached:
+            if (not new_reached and prog.reached >= 0 and prog.count > 0
+                    and self._reached_repeats < REACHED_REPEATS):
+                self._reached_out = [prog.reached]  # PX4 repeats the last one ten times
                 self._reached_repeats += 1
         else:
             self._due_links = set()
@@ -503,8 +507,8 @@ class MissionService:
         seq = min(prog.current, max(prog.count - 1, 0))
         total = prog.count if prog.count > 0 else 0xFFFF
         link.send(mav.mission_current_encode(seq, total, state))
-        if self._send_reached and prog.reached >= 0:
-            link.send(mav.mission_item_reached_encode(prog.reached))
+        for seq in self._reached_out:
+            link.send(mav.mission_item_reached_encode(seq))
 
 
 def _position(it: StoredItem, home: Home) -> np.ndarray:
