@@ -195,15 +195,16 @@ class CommandService:
         self, link: UdpLink, addr: Address, p: list[float], frame: int | None
     ) -> int:
         """DO_REPOSITION (MAVSDK goto_location): lat/lon (COMMAND_INT degE7, COMMAND_LONG deg;
-        unset keeps the position), altitude AMSL unless the frame is relative, yaw param4 deg
-        (NaN keeps the heading); flies there in HOLD."""
+        unset keeps the position), altitude AMSL unless the frame is relative, yaw param4 rad
+        (NaN: face the point); flies there in HOLD."""
         lat, lon, alt = p[4], p[5], p[6]
         if frame is not None:
             lat, lon = (math.nan, math.nan) if lat == 0 and lon == 0 else (lat * 1e-7,
                                                                             lon * 1e-7)
         relative = frame in _RELATIVE_FRAMES
         target = local_of_global(self._ep.config.home, lat, lon, alt, relative)
-        yaw = math.pi / 2 - math.radians(p[3]) if math.isfinite(p[3]) else math.nan
+        # param4 in radians, as PX4's navigator reads it (and MAVSDK sends it).
+        yaw = math.pi / 2 - p[3] if math.isfinite(p[3]) else math.nan
         return self._result(self._ep.sim.goto(target, yaw))
 
     def _start_playback(self) -> int:
