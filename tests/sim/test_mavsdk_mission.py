@@ -238,15 +238,16 @@ def test_mavsdk_goto_land_then_return_to_launch(vehicle: tuple[RunningSim, Any])
     action.goto_location(lat, lon, alt, 45.0)
     wait_for(lambda: telemetry.flight_mode() == MavsdkMode.HOLD, 10.0, "HOLD (AUTO.LOITER)")
 
-    def _at(east: float, north: float, up: float) -> bool:
+    def _at(east: float, north: float, up: float, tol_m: float = 0.1) -> bool:
         p = rs.sim.estimate.position_m
-        return abs(p[0] - east) < 0.1 and abs(p[1] - north) < 0.1 and abs(p[2] - up) < 0.1
+        return abs(p[0] - east) < tol_m and abs(p[1] - north) < tol_m and abs(p[2] - up) < tol_m
 
-    wait_for(lambda: _at(3.0, -2.0, 2.0), FLIGHT_S, "the go-to point")
+    # At rest there (the leg's last centimetres are slow): then landing lands on the spot.
+    wait_for(lambda: _at(3.0, -2.0, 2.0, 0.02), FLIGHT_S, "the go-to point")
     assert telemetry.attitude_euler().yaw_deg == pytest.approx(45.0, abs=2.0)
     action.land()
     wait_for(lambda: not rs.sim.armed, FLIGHT_S, "landed at the go-to point")
-    assert _at(3.0, -2.0, 0.0)
+    assert _at(3.0, -2.0, 0.0), rs.sim.estimate.position_m
 
     action.arm()
     action.takeoff()
@@ -255,7 +256,7 @@ def test_mavsdk_goto_land_then_return_to_launch(vehicle: tuple[RunningSim, Any])
     wait_for(lambda: telemetry.flight_mode() == MavsdkMode.RETURN_TO_LAUNCH, 10.0, "AUTO.RTL")
     wait_for(lambda: rs.sim.estimate.position_m[2] > 2.9, FLIGHT_S, "climb to RTL_RETURN_ALT")
     wait_for(lambda: not rs.sim.armed, FLIGHT_S, "returned, landed and disarmed")
-    assert _at(0.0, 0.0, 0.0)
+    assert _at(0.0, 0.0, 0.0), rs.sim.estimate.position_m
 
 
 @pytest.mark.slow
