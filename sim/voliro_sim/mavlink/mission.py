@@ -275,15 +275,15 @@ class MissionService:
         if frame in _GLOBAL_INT_FRAMES or frame in _GLOBAL_FRAMES:
             if command not in _GLOBAL_COMMANDS:
                 return None, mavlink.MAV_MISSION_UNSUPPORTED
-            if frame in _GLOBAL_FRAMES:  # degrees as floats: kept in the _INT form
-                relative = _GLOBAL_FRAMES[frame]
-                frame = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if relative
+            if frame in _GLOBAL_FRAMES:  # kept in the _INT form
+                frame = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if _GLOBAL_FRAMES[frame]
                          else mavlink.MAV_FRAME_GLOBAL_INT)
-                if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
-                    return None, mavlink.MAV_MISSION_INVALID_PARAM5_X
+            if int_mode:  # MISSION_ITEM_INT: degE7 whatever the frame says (PX4)
+                x, y = int(msg.x), int(msg.y)
+            elif math.isfinite(msg.x) and math.isfinite(msg.y):  # legacy: degrees as floats
                 x, y = round(float(msg.x) * 1e7), round(float(msg.y) * 1e7)
             else:
-                x, y = int(msg.x), int(msg.y)
+                return None, mavlink.MAV_MISSION_INVALID_PARAM5_X
             if not (-900_000_000 <= x <= 900_000_000):
                 return None, mavlink.MAV_MISSION_INVALID_PARAM5_X
             if not (-1_800_000_000 <= y <= 1_800_000_000):
