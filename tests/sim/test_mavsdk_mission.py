@@ -140,7 +140,7 @@ def test_mavsdk_mission_fence_rally_upload_download_clear(
     fence.append(_item(rs, 4, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 5.0, 5.0, 0.0,
                        (2.0, 0.0, 0.0, 0.0), FENCE))
     mission.upload_geofence(fence)
-    loaded = rs.sim.fsw.fence
+    loaded = rs.sim.fsw.auto.fence
     assert len(loaded.inclusion_polygons) == 1 and len(loaded.exclusion_circles) == 1
     assert loaded.inclusion_polygons[0][1] == pytest.approx([10.0, -10.0], abs=0.01)
     assert [_fields(d) for d in mission.download_geofence()] == [_fields(f) for f in fence]

@@ -26,8 +26,8 @@ from voliro_core.so3 import quat_to_rot, rotation_angle_rad
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
+from voliro_sim.flight.auto_modes import AutoModes
 from voliro_sim.flight.control_law import ActuatorCommand, ControlLaw, ProjectionAllocator
-from voliro_sim.flight.geofence import Fence, FenceAction, breach
 from voliro_sim.flight.modes import (
     ACCEPTED,
     SEVERITY_CRITICAL,
@@ -36,7 +36,6 @@ from voliro_sim.flight.modes import (
     CommandResult,
     FlightMode,
 )
-from voliro_sim.flight.navigator import LAND, RTL, Navigator, NavItem, PlanRunner
 from voliro_sim.flight.params import ParameterStore
 from voliro_sim.flight.profiles import Descent, PoseLeg, leash, yaw_only
 from voliro_sim.physics.layout import FloatArray
@@ -86,7 +85,8 @@ class FirmwareStatus:
 
 
 class FlightSoftware:
-    """Modes, checks, failsafes and the control loop of the simulated vehicle."""
+    """Modes, checks, failsafes and the control loop of the simulated vehicle (the navigator's
+    modes in ``AutoModes``)."""
 
     def __init__(self, model: VehicleModel, params: ParameterStore, control_dt_s: float,
                  builtin_trajectory: Callable[[int], Trajectory] | None = None, *,
@@ -118,10 +118,8 @@ class FlightSoftware:
         self._obl_hold_since_s: float | None = None
         self._bat_warned = False
         self._bat_crit = False
-        self.nav = Navigator(params)
-        self._nav_landing = False  # a mission's or a return's land item is landing
-        self.fence = Fence()
-        self._fence_breached = False
+        self.auto = AutoModes(self)
+        self.nav = self.auto.nav
         self._omega_idle = math.sqrt(IDLE_THRUST_FRACTION * model.omega_sq_full)
 
     # ------------------------------------------------------------------ status texts
@@ -180,8 +178,7 @@ class FlightSoftware:
         self._traj = None
         self._leg = None
         self._descent = None
-        self._nav_landing = False
-        self.nav.goto = None
+        self.auto.reset()
         self.say(severity, text)
 
     def takeoff(self, altitude_m: float | None = None) -> CommandResult:
@@ -196,7 +193,7 @@ class FlightSoftware:
         if self._crashed:
             return self._refuse("Takeoff denied: vehicle crashed")
         est = self._require_est()
-        self.nav.goto = None
+        self.auto.reset()
         target = est.position_m.copy()
         target[2] = alt
         speed = float(self.params.get("MPC_TKO_SPEED"))
@@ -210,8 +207,7 @@ class FlightSoftware:
         if not self.armed:
             return self._refuse("Land denied: vehicle is not armed")
         self._start_descent()
-        self._nav_landing = False
-        self.nav.goto = None
+        self.auto.reset()
         self.mode = FlightMode.LAND
         self.say(SEVERITY_INFO, "Landing")
         return ACCEPTED
@@ -247,8 +243,7 @@ class FlightSoftware:
         self._traj = None
         self._leg = None
         self._descent = None
-        self._nav_landing = False
-        self.nav.goto = None
+        self.auto.reset()
 
     def _reference_pose(self, est: KinematicState) -> tuple[FloatArray, FloatArray]:
         """Where a new mode starts from: the last setpoint's pose when the vehicle is at it (no
@@ -273,137 +268,18 @@ class FlightSoftware:
             self.mode = FlightMode.OFFBOARD
             self._obl_hold_since_s = None
             self._traj = None
-            self._nav_landing = False
-            self.nav.goto = None
+            self.auto.reset()
             self.say(SEVERITY_INFO, "Offboard")
             return ACCEPTED
         if mode == FlightMode.MISSION:
-            return self.start_mission()
+            return self.auto.start_mission()
         if mode == FlightMode.RTL:
-            return self.return_to_launch()
+            return self.auto.return_to_launch()
         if mode == FlightMode.PLAYBACK:
             if self._builtin is None:
                 return self._refuse("Playback denied: no built-in trajectories")
             return self.start_playback(self._builtin(int(self.params.get("VX_TRAJ"))))
         return self._refuse(f"Mode {mode} not supported")
-
-    # ------------------------------------------------------------------ navigator modes
-    def load_mission(self, items: list[NavItem], current: int = 0) -> None:
-        """A new uploaded mission; flying it in MISSION mode goes on with the new one (PX4)."""
-        self.nav.load_mission(items, current)
-        if self.mode == FlightMode.MISSION:
-            self._nav_landing = False
-
-    def set_mission_current(self, seq: int) -> CommandResult:
-        mission = self.nav.mission
-        if not 0 <= seq < len(mission.items):
-            return self._refuse(f"Mission item {seq} is not in the mission "
-                                f"({len(mission.items)} items)")
-        mission.set_current(seq)
-        self._nav_landing = False
-        return ACCEPTED
-
-    def start_mission(self) -> CommandResult:
-        """AUTO.MISSION: flies the mission from its current item (from the start once it is
-        finished); armed on the ground, its take-off item takes off. Disarmed, the mode is set
-        and the mission starts with the arming."""
-        mission = self.nav.mission
-        if not mission.items:
-            return self._refuse("Mission denied: no mission uploaded")
-        if self._crashed:
-            return self._refuse("Mission denied: vehicle crashed")
-        if mission.finished:
-            mission.set_current(0)
-        mission.restart()
-        self._leave_for_navigator()
-        self.mode = FlightMode.MISSION
-        self.say(SEVERITY_INFO, f"Mission: item {mission.current} of {len(mission.items)}")
-        return ACCEPTED
-
-    def return_to_launch(self) -> CommandResult:
-        if not self.armed or not self.airborne:
-            return self._refuse("Return denied: vehicle is not flying")
-        est = self._require_est()
-        self._leave_for_navigator()
-        self.nav.start_rtl(self._reference_pose(est)[0])
-        self.mode = FlightMode.RTL
-        self.say(SEVERITY_INFO, "Returning")
-        return ACCEPTED
-
-    def goto(self, position_m: FloatArray, yaw_rad: float = math.nan) -> CommandResult:
-        """DO_REPOSITION: fly to an ENU position (NaN components: keep) and hold there, in HOLD
-        (PX4's AUTO.LOITER)."""
-        if not self.armed or not self.airborne:
-            return self._refuse("Reposition denied: vehicle is not flying")
-        self._leave_for_navigator()
-        self._hold_sp = None
-        self.nav.start_goto(position_m, yaw_rad)
-        self.mode = FlightMode.HOLD
-        return ACCEPTED
-
-    def load_rally_points(self, points_m: list[FloatArray]) -> None:
-        self.nav.rally_points_m = [np.asarray(p, dtype=np.float64) for p in points_m]
-
-    def load_fence(self, fence: Fence) -> None:
-        self.fence = fence
-        self._fence_breached = False
-
-    def _leave_for_navigator(self) -> None:
-        self._traj = None
-        self._leg = None
-        self._descent = None
-        self._nav_landing = False
-        self._obl_hold_since_s = None
-        self.nav.goto = None
-
-    def _nav_setpoint(self, runner: PlanRunner | None, t: float) -> Setpoint | None:
-        """A plan's setpoint; its land items land through the LAND machinery."""
-        if runner is None:
-            return None
-        if self._nav_landing:
-            sp = self._land_setpoint(t)
-            if not self.armed:
-                runner.landed()
-            return sp
-        est = self._require_est()
-        ref_p, ref_q = self._reference_pose(est)
-        out = runner.step(t, est.position_m, est.quat_wxyz, ref_p, ref_q, self._on_ground)
-        if out == LAND:
-            self._start_descent()
-            self._nav_landing = True
-            return self._land_setpoint(t)
-        if out == RTL:
-            if self.return_to_launch().accepted:
-                return self._mode_setpoint()
-            self._enter_hold()
-            return self._hold_sp
-        return out if isinstance(out, Setpoint) else None
-
-    def _geofence(self, est: KinematicState) -> None:
-        """PX4's geofence check: the breach action once per breach, while flying."""
-        if not self.armed or not self.airborne:
-            self._fence_breached = False
-            return
-        reason = breach(self.fence, self.params, est.position_m)
-        if reason is None:
-            self._fence_breached = False
-            return
-        if self._fence_breached:
-            return
-        self._fence_breached = True
-        action = int(self.params.get("GF_ACTION"))
-        if action == FenceAction.NONE:
-            return
-        self.say(SEVERITY_CRITICAL, f"Geofence breached: {reason}")
-        if action == FenceAction.HOLD:
-            self._enter_hold()
-        elif action == FenceAction.RETURN:
-            if not self.return_to_launch().accepted:
-                self._enter_hold()
-        elif action == FenceAction.TERMINATE:
-            self._disarm("Geofence: flight termination", SEVERITY_CRITICAL)
-        elif action == FenceAction.LAND and self.mode != FlightMode.LAND:
-            self.land()
 
     def start_playback(self, trajectory: Trajectory) -> CommandResult:
         if not self.armed:
@@ -411,8 +287,7 @@ class FlightSoftware:
         if not self.airborne:
             return self._refuse("Playback denied: take off first")
         est = self._require_est()
-        self.nav.goto = None
-        self._nav_landing = False
+        self.auto.reset()
         start = trajectory.sample(0.0)
         p0, q0 = self._reference_pose(est)
         self._leg = None
@@ -479,7 +354,7 @@ class FlightSoftware:
             self._disarm("Crash detected: motors stopped", SEVERITY_CRITICAL)
         self._battery_failsafe(battery_remaining)
         if ok:
-            self._geofence(est)
+            self.auto.geofence(est)
         if not self.armed:
             return self._idle(alpha_meas_rad, armed=False)
         sp = self._mode_setpoint()
@@ -539,11 +414,11 @@ class FlightSoftware:
                 return self._hold_sp
             return leg.sample(t)
         if mode == FlightMode.MISSION:
-            return self._nav_setpoint(self.nav.mission, t)
+            return self.auto.nav_setpoint(self.nav.mission, t)
         if mode == FlightMode.RTL:
-            return self._nav_setpoint(self.nav.rtl, t)
+            return self.auto.nav_setpoint(self.nav.rtl, t)
         if mode == FlightMode.HOLD and self.nav.goto is not None:
-            return self._nav_setpoint(self.nav.goto, t)
+            return self.auto.nav_setpoint(self.nav.goto, t)
         if mode == FlightMode.HOLD:
             if self._obl_hold_since_s is not None and (
                 t - self._obl_hold_since_s >= float(self.params.get("VX_OBL_HOLD_T"))

@@ -182,6 +182,7 @@ class PlanRunner:
             self._last = a.target
         self.reached = self.current
         self.current += 1
+        self.finished = self.current >= len(self.items)
         self._active = None
         self._chain = True
 
@@ -256,6 +257,7 @@ class PlanRunner:
     def _instant(self) -> None:
         self.reached = self.current
         self.current += 1
+        self.finished = self.current >= len(self.items)
         self._active = None
 
     def _attitude(self, item: NavItem, p0: FloatArray, q0: FloatArray,

@@ -296,23 +296,23 @@ class Simulator:
 
     # ------------------------------------------------------------------ navigator
     def load_mission(self, items: list[NavItem], current: int = 0) -> None:
-        self.fsw.load_mission(items, current)
+        self.fsw.auto.load_mission(items, current)
 
     def set_mission_current(self, seq: int) -> CommandResult:
-        return self.fsw.set_mission_current(seq)
+        return self.fsw.auto.set_mission_current(seq)
 
     def return_to_launch(self) -> CommandResult:
-        return self.fsw.return_to_launch()
+        return self.fsw.auto.return_to_launch()
 
     def goto(self, position_m: ArrayLike, yaw_rad: float = math.nan) -> CommandResult:
         """Fly to a world ENU position (NaN components: keep) and hold (DO_REPOSITION)."""
-        return self.fsw.goto(np.asarray(position_m, dtype=np.float64).reshape(3), yaw_rad)
+        return self.fsw.auto.goto(np.asarray(position_m, dtype=np.float64).reshape(3), yaw_rad)
 
     def load_rally_points(self, points_m: list[FloatArray]) -> None:
-        self.fsw.load_rally_points(points_m)
+        self.fsw.auto.load_rally_points(points_m)
 
     def load_fence(self, fence: Fence) -> None:
-        self.fsw.load_fence(fence)
+        self.fsw.auto.load_fence(fence)
 
     def mission_progress(self) -> MissionProgress:
         m = self.fsw.nav.mission
