@@ -131,9 +131,12 @@ class AutoModes:
             return sp
         est = fw._require_est()
         ref_p, ref_q = fw._reference_pose(est)
-        out = runner.step(t, est.position_m, est.quat_wxyz, ref_p, ref_q, fw._on_ground)
+        sp = fw.status.setpoint  # the reference's velocity: the setpoint's, or the vehicle's
+        ref_v = sp.velocity_m_s if sp is not None and np.array_equal(sp.position_m, ref_p) \
+            else est.velocity_m_s
+        out = runner.step(t, est.position_m, est.quat_wxyz, ref_p, ref_q, fw._on_ground, ref_v)
         if out == LAND:
-            fw._start_descent()
+            fw._start_descent(runner.target)  # over the item's spot, where its leg ended
             self.landing = True
             return fw._land_setpoint(t)
         if out == RTL:
@@ -157,6 +160,9 @@ class AutoModes:
             return
         self._fence_breached = True
         action = int(fw.params.get("GF_ACTION"))
+        if (action, fw.mode) in ((FenceAction.RETURN, FlightMode.RTL),
+                                 (FenceAction.LAND, FlightMode.LAND)):
+            return  # already doing what a breach asks
         if action == FenceAction.NONE:
             return
         fw.say(SEVERITY_CRITICAL, f"Geofence breached: {reason}")

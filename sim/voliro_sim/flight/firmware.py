@@ -212,10 +212,14 @@ class FlightSoftware:
         self.say(SEVERITY_INFO, "Landing")
         return ACCEPTED
 
-    def _start_descent(self) -> None:
-        """Level, then descend at MPC_LAND_SPEED until the land detector disarms."""
+    def _start_descent(self, over: Setpoint | None = None) -> None:
+        """Level, then descend at MPC_LAND_SPEED until the land detector disarms; from where
+        the vehicle is, or from ``over`` (a land item's spot)."""
         est = self._require_est()
-        start_p, start_q = self._reference_pose(est)
+        if over is None:
+            start_p, start_q = self._reference_pose(est)
+        else:
+            start_p, start_q = over.position_m.copy(), over.quat_wxyz.copy()
         level = yaw_only(start_q)
         # Level first (an omnidirectional vehicle may be anywhere in attitude), then descend.
         self._leg = None

@@ -25,7 +25,7 @@ from voliro_core.so3 import quat_from_euler_zyx
 from voliro_core.types import Setpoint
 
 from voliro_sim.flight.params import ParameterStore
-from voliro_sim.flight.profiles import PoseLeg, yaw_only
+from voliro_sim.flight.profiles import BrakeLeg, PoseLeg, yaw_only
 from voliro_sim.physics.layout import FloatArray
 
 # Peak acceleration of the minimum-jerk profile per metre and per 1/T^2: 10 / sqrt(3).
@@ -34,6 +34,8 @@ MIN_JERK_PEAK_VEL = 1.875
 # Nearer than this horizontally, a waypoint without a yaw keeps the heading (PX4's
 # MPC_YAW_MODE 0 faces the waypoint; a heading to a point overhead is undefined).
 FACE_WAYPOINT_MIN_M = 0.5
+# A plan started from a setpoint moving faster than this first brakes to rest (BrakeLeg).
+BRAKE_MIN_SPEED_M_S = 0.05
 # A runaway plan (DO_JUMP loops of instant items) is cut after this many instant items in one
 # control period.
 MAX_INSTANT_ITEMS = 64
@@ -91,8 +93,8 @@ NavOutput = Setpoint | str
 @dataclass
 class _Active:
     index: int
-    phase: str  # "climb" (implicit take-off), "move", "hold", "land"
-    leg: PoseLeg | None
+    phase: str  # "pre" (braking, implicit take-off: then the item), "move", "hold", "land"
+    leg: PoseLeg | BrakeLeg | None
     target: Setpoint
     hold_until_s: float = math.inf
     acceptance_m: float = 0.0
@@ -126,6 +128,11 @@ class PlanRunner:
         self._active = None
         self._chain = False
 
+    @property
+    def target(self) -> Setpoint | None:
+        """The pose the current item flies to (None before it starts)."""
+        return None if self._active is None else self._active.target
+
     def landed(self) -> None:
         """The flight software has landed the current land item."""
         if self._active is not None and self._active.phase == "land":
@@ -133,9 +140,11 @@ class PlanRunner:
 
     # ------------------------------------------------------------------ stepping
     def step(self, t: float, est_p: FloatArray, est_q: FloatArray, ref_p: FloatArray,
-             ref_q: FloatArray, on_ground: bool) -> NavOutput | None:
+             ref_q: FloatArray, on_ground: bool,
+             ref_v: FloatArray | None = None) -> NavOutput | None:
         """The setpoint at time t, ``LAND`` (land here), ``RTL`` (switch to return), or None
-        (on the ground with nothing to fly)."""
+        (on the ground with nothing to fly). ``ref_*``: the pose (and velocity) a fresh start
+        begins from."""
         for _ in range(MAX_INSTANT_ITEMS):
             if self.current >= len(self.items):
                 self.finished = True
@@ -145,17 +154,22 @@ class PlanRunner:
                 start_p, start_q = ref_p, ref_q
                 if self._chain and self._last is not None:
                     start_p, start_q = self._last.position_m, self._last.quat_wxyz
+                elif ref_v is not None and float(np.linalg.norm(ref_v)) > BRAKE_MIN_SPEED_M_S:
+                    brake = BrakeLeg(t, ref_p, ref_v, ref_q, float(self.params.get("MPC_ACC_HOR")))
+                    self._active = _Active(self.current, "pre", brake,
+                                           Setpoint.hold(brake.p1.copy(), brake.q1.copy()))
+                    continue
                 out = self._begin(self.items[self.current], t, start_p, start_q, on_ground)
                 if isinstance(out, str) or out is None:
                     return out
                 if not isinstance(out, _Active):
                     continue  # an instant item, done
                 a = self._active = out
-            if a.phase in ("climb", "move"):
+            if a.phase in ("pre", "move"):
                 assert a.leg is not None
                 if t < a.leg.end_s:
                     return a.leg.sample(t)
-                if a.phase == "climb":  # implicit take-off done: now the item itself
+                if a.phase == "pre":  # stopped, or taken off: now the item itself
                     self._active = None
                     self._last = a.target
                     self._chain = True
@@ -235,7 +249,7 @@ class PlanRunner:
                 # PX4 takes off to MIS_TAKEOFF_ALT first when a mission starts on the ground.
                 target_p = np.array(p0, dtype=np.float64)
                 target_p[2] = float(self.params.get("MIS_TAKEOFF_ALT"))
-                return self._move(item, t, p0, q0, target_p, yaw_only(q0), "climb",
+                return self._move(item, t, p0, q0, target_p, yaw_only(q0), "pre",
                                   speed_m_s=float(self.params.get("MPC_TKO_SPEED")))
         if cmd in _LAND_ITEMS:
             target_p = _fill(item.position_m, p0)

@@ -98,6 +98,37 @@ class PoseLeg:
         )
 
 
+class BrakeLeg:
+    """A stop from a moving setpoint: per axis the quintic from (p0, v0, 0) to rest at
+    p0 + v0 T / 2, x(u) = p0 + v0 T (u - u^3 + u^4 / 2), whose peak deceleration 1.5 |v0| / T
+    is max_acc_m_s2 (a new mode's first leg starts at rest; this bridges to it without a jump
+    in the velocity setpoint). The attitude is held."""
+
+    def __init__(self, t0_s: float, p0_m: FloatArray, v0_m_s: FloatArray, q_wxyz: FloatArray,
+                 max_acc_m_s2: float) -> None:
+        self.t0_s = t0_s
+        self.p0 = np.array(p0_m, dtype=np.float64)
+        self.v0 = np.array(v0_m_s, dtype=np.float64)
+        self.q1 = np.array(q_wxyz, dtype=np.float64)
+        speed = float(np.linalg.norm(self.v0))
+        self.duration_s = max(1e-3, 1.5 * speed / max_acc_m_s2)
+        self.p1 = self.p0 + 0.5 * self.duration_s * self.v0
+
+    @property
+    def end_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+    def sample(self, t_s: float) -> Setpoint:
+        T = self.duration_s
+        u = min(max((t_s - self.t0_s) / T, 0.0), 1.0)
+        return Setpoint(
+            position_m=self.p0 + self.v0 * T * (u - u**3 + 0.5 * u**4),
+            velocity_m_s=self.v0 * (1.0 - 3.0 * u**2 + 2.0 * u**3),
+            acceleration_m_s2=self.v0 * (-6.0 * u + 6.0 * u**2) / T,
+            quat_wxyz=self.q1.copy(),
+        )
+
+
 class Descent:
     """Constant-speed descent from p0 (the landing setpoint), attitude level at the heading."""
 
