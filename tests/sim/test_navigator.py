@@ -118,3 +118,26 @@ def test_six_dof_waypoint_attitude_is_the_mavlink_euler_angles_in_enu_flu() -> N
     expected_ned = quat_from_euler_zyx(roll, pitch, yaw_ned)  # FRD Euler in NED
     assert rotation_angle_rad(quat_to_rot(np.array(want)), quat_to_rot(expected_ned)) < 1e-9
     assert rotation_angle_rad(quat_to_rot(np.array(q_ned_frd)), quat_to_rot(expected_ned)) < 0.01
+
+
+def test_return_started_at_cruise_speed_brakes_smoothly_and_lands_at_home() -> None:
+    sim = flying()
+    for name, value in (("RTL_RETURN_ALT", 2.0), ("RTL_DESCEND_ALT", 2.0)):
+        assert sim.params.set(name, value) is None
+    assert sim.goto([12.0, 0.0, 1.5]).accepted
+    sim.run_for(2.5)  # mid-leg, near MPC_XY_CRUISE
+    assert np.linalg.norm(sim.estimate.velocity_m_s) > 2.0
+    assert sim.return_to_launch().accepted
+    jumps = []
+    last = sim.fsw.status.setpoint
+    assert last is not None
+    while sim.armed and sim.time_s < 60.0:
+        sim.step_control_period()
+        sp = sim.fsw.status.setpoint
+        if sp is not None and not sim.fsw.auto.landing:  # (the descent starts at its speed)
+            jumps.append(float(np.linalg.norm(sp.velocity_m_s - last.velocity_m_s)))
+            last = sp
+    assert not sim.armed and not sim.snapshot().crashed
+    assert np.linalg.norm(sim.estimate.position_m[:2]) < 0.05
+    # No velocity step: at most MPC_ACC_HOR-ish per 4 ms control period (3 m/s^2 -> 0.012).
+    assert max(jumps) < 0.05
