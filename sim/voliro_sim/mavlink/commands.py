@@ -20,7 +20,7 @@ from voliro_core.mavlink.px4 import FORCE_ARM_DISARM_MAGIC, AutoSubMode, MainMod
 from voliro_sim.flight import CommandResult, FlightMode
 from voliro_sim.mavlink import telemetry
 from voliro_sim.mavlink.link import SYSTEM_ID, Address, Handler, UdpLink, addressed_to_us
-from voliro_sim.mavlink.mission import local_of_global
+from voliro_sim.mavlink.mission_items import local_of_global
 
 if TYPE_CHECKING:
     from voliro_sim.mavlink.endpoint import MavlinkEndpoint

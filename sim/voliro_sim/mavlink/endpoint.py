@@ -5,6 +5,7 @@ the per-service handlers (PX4 splits its MAVLink module the same way):
     parameters.py    PARAM_REQUEST_LIST / READ / SET, the list answered in bursts
     log_transfer.py  LOG_REQUEST_LIST / DATA / END / ERASE, LOG_DATA rate-limited
     mission.py       the mission protocol for mission, fence and rally; MISSION_CURRENT
+                     (mission_items.py: PX4's item parsing, conversion to the flight plan)
 
 and, here, the telemetry streams (per link and message, in simulated time), STATUSTEXT, the
 offboard setpoints (SET_POSITION_TARGET_LOCAL_NED, SET_ATTITUDE_TARGET), TIMESYNC and the
