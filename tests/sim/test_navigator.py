@@ -141,3 +141,12 @@ def test_return_started_at_cruise_speed_brakes_smoothly_and_lands_at_home() -> N
     assert np.linalg.norm(sim.estimate.position_m[:2]) < 0.05
     # No velocity step: at most MPC_ACC_HOR-ish per 4 ms control period (3 m/s^2 -> 0.012).
     assert max(jumps) < 0.05
+
+
+def test_mission_of_instant_items_in_the_air_holds_where_it_is() -> None:
+    sim = flying()
+    sim.load_mission([NavItem(NavCommand.DO_CHANGE_SPEED, NAN3, speed_m_s=2.0)])
+    assert sim.set_mode(FlightMode.MISSION).accepted
+    sim.run_for(2.0)
+    assert sim.mission_progress().finished and sim.armed
+    assert sim.estimate.position_m == pytest.approx([0.0, 0.0, 1.5], abs=0.02)

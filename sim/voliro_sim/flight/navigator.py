@@ -148,7 +148,7 @@ class PlanRunner:
         for _ in range(MAX_INSTANT_ITEMS):
             if self.current >= len(self.items):
                 self.finished = True
-                return self._last
+                return self._hold_last(ref_p, ref_q, on_ground)
             a = self._active
             if a is None or a.index != self.current:
                 start_p, start_q = ref_p, ref_q
@@ -188,6 +188,15 @@ class PlanRunner:
                 continue
             if a.phase == "land":
                 return LAND
+        return self._hold_last(ref_p, ref_q, on_ground)
+
+    def _hold_last(self, ref_p: FloatArray, ref_q: FloatArray,
+                   on_ground: bool) -> Setpoint | None:
+        """Where a finished (or runaway) plan holds: its last item's pose; in the air with no
+        pose flown yet (only instant items), where the vehicle is."""
+        if self._last is None and not on_ground:
+            self._last = Setpoint.hold(np.array(ref_p, dtype=np.float64),
+                                       np.array(ref_q, dtype=np.float64))
         return self._last
 
     def _complete(self) -> None:
