@@ -71,3 +71,25 @@ def test_mission_lost_request_is_repeated(vehicle: Vehicle) -> None:
     c.send(_legacy_item(vehicle, 0, mavlink.MAV_CMD_NAV_WAYPOINT, 2.0))
     assert c.wait_type("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
 
+
+
+def test_mission_bad_frame_and_command_get_px4_errors_and_keep_the_plan(vehicle: Vehicle) -> None:
+    c = vehicle.gcs
+    h = vehicle.endpoint.config.home
+    lat, lon = round(h.lat_deg * 1e7), round(h.lon_deg * 1e7)
+    cases = [
+        (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_NAV_WAYPOINT,
+         mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
+        (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_NAV_LOITER_TURNS,
+         mavlink.MAV_MISSION_UNSUPPORTED),
+        (mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_MISSION_UNSUPPORTED),
+        (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_NAV_RALLY_POINT,
+         mavlink.MAV_MISSION_ERROR),  # a rally point in a mission
+    ]
+    for frame, command, error in cases:
+        c.send(c.mav.mission_count_encode(1, 1, 1, M))
+        c.wait_type("MISSION_REQUEST_INT", seq=0)
+        c.send(c.mav.mission_item_int_encode(1, 1, 0, frame, command, 0, 1, 0, 0, 0, 0, lat,
+                                             lon, 2.0, M))
+        assert c.wait_type("MISSION_ACK").type == error, (frame, command)
+    assert vehicle.sim.mission_progress().count == 0
