@@ -46,6 +46,8 @@ class AutoSubMode(IntEnum):
     LAND = 6
     FOLLOW_TARGET = 8
     PRECLAND = 9
+    VTOL_TAKEOFF = 10
+    EXTERNAL1 = 11  # the first mode an external component registers (PX4 1.15)
 
 
 _AUTO_NAMES: dict[AutoSubMode, str] = {
@@ -57,6 +59,8 @@ _AUTO_NAMES: dict[AutoSubMode, str] = {
     AutoSubMode.LAND: "LAND",
     AutoSubMode.FOLLOW_TARGET: "FOLLOW_TARGET",
     AutoSubMode.PRECLAND: "PRECLAND",
+    AutoSubMode.VTOL_TAKEOFF: "VTOL_TAKEOFF",
+    AutoSubMode.EXTERNAL1: "EXTERNAL1",
 }
 
 
@@ -123,6 +127,8 @@ class NavState(IntEnum):
     AUTO_LAND = 18
     AUTO_FOLLOW_TARGET = 19
     AUTO_PRECLAND = 20
+    AUTO_VTOL_TAKEOFF = 22
+    EXTERNAL1 = 23
 
 
 _MAIN_NAV_STATES: dict[int, NavState] = {
@@ -145,6 +151,8 @@ _AUTO_NAV_STATES: dict[int, NavState] = {
     AutoSubMode.LAND: NavState.AUTO_LAND,
     AutoSubMode.FOLLOW_TARGET: NavState.AUTO_FOLLOW_TARGET,
     AutoSubMode.PRECLAND: NavState.AUTO_PRECLAND,
+    AutoSubMode.VTOL_TAKEOFF: NavState.AUTO_VTOL_TAKEOFF,
+    AutoSubMode.EXTERNAL1: NavState.EXTERNAL1,
 }
 
 

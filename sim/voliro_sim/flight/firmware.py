@@ -26,6 +26,7 @@ from voliro_core.so3 import quat_to_rot, rotation_angle_rad
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
+from voliro_sim.flight.auto_modes import AutoModes
 from voliro_sim.flight.control_law import ActuatorCommand, ControlLaw, ProjectionAllocator
 from voliro_sim.flight.modes import (
     ACCEPTED,
@@ -84,7 +85,8 @@ class FirmwareStatus:
 
 
 class FlightSoftware:
-    """Modes, checks, failsafes and the control loop of the simulated vehicle."""
+    """Modes, checks, failsafes and the control loop of the simulated vehicle (the navigator's
+    modes in ``AutoModes``)."""
 
     def __init__(self, model: VehicleModel, params: ParameterStore, control_dt_s: float,
                  builtin_trajectory: Callable[[int], Trajectory] | None = None, *,
@@ -116,6 +118,8 @@ class FlightSoftware:
         self._obl_hold_since_s: float | None = None
         self._bat_warned = False
         self._bat_crit = False
+        self.auto = AutoModes(self)
+        self.nav = self.auto.nav
         self._omega_idle = math.sqrt(IDLE_THRUST_FRACTION * model.omega_sq_full)
 
     # ------------------------------------------------------------------ status texts
@@ -174,6 +178,7 @@ class FlightSoftware:
         self._traj = None
         self._leg = None
         self._descent = None
+        self.auto.reset()
         self.say(severity, text)
 
     def takeoff(self, altitude_m: float | None = None) -> CommandResult:
@@ -188,6 +193,7 @@ class FlightSoftware:
         if self._crashed:
             return self._refuse("Takeoff denied: vehicle crashed")
         est = self._require_est()
+        self.auto.reset()
         target = est.position_m.copy()
         target[2] = alt
         speed = float(self.params.get("MPC_TKO_SPEED"))
@@ -200,8 +206,20 @@ class FlightSoftware:
     def land(self) -> CommandResult:
         if not self.armed:
             return self._refuse("Land denied: vehicle is not armed")
+        self._start_descent()
+        self.auto.reset()
+        self.mode = FlightMode.LAND
+        self.say(SEVERITY_INFO, "Landing")
+        return ACCEPTED
+
+    def _start_descent(self, over: Setpoint | None = None) -> None:
+        """Level, then descend at MPC_LAND_SPEED until the land detector disarms; from where
+        the vehicle is, or from ``over`` (a land item's spot)."""
         est = self._require_est()
-        start_p, start_q = self._reference_pose(est)
+        if over is None:
+            start_p, start_q = self._reference_pose(est)
+        else:
+            start_p, start_q = over.position_m.copy(), over.quat_wxyz.copy()
         level = yaw_only(start_q)
         # Level first (an omnidirectional vehicle may be anywhere in attitude), then descend.
         self._leg = None
@@ -212,9 +230,6 @@ class FlightSoftware:
         self._descent = Descent(t0, start_p, level, float(self.params.get("MPC_LAND_SPEED")),
                                 LAND_FLOOR_M)
         self._touchdown_s = None
-        self.mode = FlightMode.LAND
-        self.say(SEVERITY_INFO, "Landing")
-        return ACCEPTED
 
     def hold(self) -> CommandResult:
         if not self.armed or not self.airborne:
@@ -232,6 +247,7 @@ class FlightSoftware:
         self._traj = None
         self._leg = None
         self._descent = None
+        self.auto.reset()
 
     def _reference_pose(self, est: KinematicState) -> tuple[FloatArray, FloatArray]:
         """Where a new mode starts from: the last setpoint's pose when the vehicle is at it (no
@@ -256,8 +272,13 @@ class FlightSoftware:
             self.mode = FlightMode.OFFBOARD
             self._obl_hold_since_s = None
             self._traj = None
+            self.auto.reset()
             self.say(SEVERITY_INFO, "Offboard")
             return ACCEPTED
+        if mode == FlightMode.MISSION:
+            return self.auto.start_mission()
+        if mode == FlightMode.RTL:
+            return self.auto.return_to_launch()
         if mode == FlightMode.PLAYBACK:
             if self._builtin is None:
                 return self._refuse("Playback denied: no built-in trajectories")
@@ -270,6 +291,7 @@ class FlightSoftware:
         if not self.airborne:
             return self._refuse("Playback denied: take off first")
         est = self._require_est()
+        self.auto.reset()
         start = trajectory.sample(0.0)
         p0, q0 = self._reference_pose(est)
         self._leg = None
@@ -335,6 +357,8 @@ class FlightSoftware:
             self._crashed = True
             self._disarm("Crash detected: motors stopped", SEVERITY_CRITICAL)
         self._battery_failsafe(battery_remaining)
+        if ok:
+            self.auto.geofence(est)
         if not self.armed:
             return self._idle(alpha_meas_rad, armed=False)
         sp = self._mode_setpoint()
@@ -393,6 +417,12 @@ class FlightSoftware:
                 self.say(SEVERITY_INFO, "Takeoff complete, holding")
                 return self._hold_sp
             return leg.sample(t)
+        if mode == FlightMode.MISSION:
+            return self.auto.nav_setpoint(self.nav.mission, t)
+        if mode == FlightMode.RTL:
+            return self.auto.nav_setpoint(self.nav.rtl, t)
+        if mode == FlightMode.HOLD and self.nav.goto is not None:
+            return self.auto.nav_setpoint(self.nav.goto, t)
         if mode == FlightMode.HOLD:
             if self._obl_hold_since_s is not None and (
                 t - self._obl_hold_since_s >= float(self.params.get("VX_OBL_HOLD_T"))

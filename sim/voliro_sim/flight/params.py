@@ -23,6 +23,10 @@ N_BUILTIN_TRAJECTORIES = 6  # len(voliro_core.trajectory.BUILTIN_TRAJECTORIES)
 _COMMANDER = "src/modules/commander/commander_params.yaml"
 _MPC_TKO_LAND = "src/modules/mc_pos_control/multicopter_takeoff_land_params.yaml"
 _BATTERY = "src/lib/battery/battery_params_common.c"
+_NAVIGATOR = "src/modules/navigator/navigator_params.yaml"
+_RTL = "src/modules/navigator/rtl_params.yaml"
+_GEOFENCE = "src/modules/navigator/geofence_params.yaml"
+_MPC_AUTO = "src/modules/mc_pos_control/multicopter_autonomous_params.yaml"
 
 
 def _specs(model: VehicleModel) -> list[ParamSpec]:
@@ -107,6 +111,61 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
         ParamSpec("SIM_GPS_USED", "int32", 10, 0, 50, "",
                   "simulated GPS number of satellites used", group="Simulator",
                   source="src/modules/simulation/sensor_gps_sim/parameters.yaml"),
+        # Navigator, return and geofence (AUTO.MISSION, AUTO.RTL, go-to), as PX4 defines them.
+        ParamSpec("NAV_ACC_RAD", "float", 10.0, 0.05, 200.0, "m", "Acceptance Radius",
+                  group="Mission", long_desc="Default acceptance radius, overridden by "
+                  "acceptance radius of waypoint if set.", decimals=1, increment=0.5,
+                  source=_NAVIGATOR),
+        ParamSpec("NAV_MC_ALT_RAD", "float", 0.8, 0.05, 200.0, "m",
+                  "MC Altitude Acceptance Radius", group="Mission",
+                  long_desc="Acceptance radius for multicopter altitude.", decimals=1,
+                  increment=0.5, source=_NAVIGATOR),
+        ParamSpec("MPC_XY_CRUISE", "float", 5.0, 3.0, 20.0, "m/s",
+                  "Default horizontal velocity in autonomous modes",
+                  group="Multicopter Position Control", decimals=2, increment=1.0,
+                  source=_MPC_AUTO),
+        ParamSpec("MPC_ACC_HOR", "float", 3.0, 2.0, 15.0, "m/s^2",
+                  "Acceleration for autonomous and for manual modes",
+                  group="Multicopter Position Control",
+                  long_desc="When piloting manually, this parameter is only used in "
+                  "MPC_POS_MODE Acceleration based.", decimals=1, increment=1.0,
+                  source=_MPC_AUTO),
+        ParamSpec("MPC_Z_V_AUTO_UP", "float", 3.0, 0.5, 8.0, "m/s",
+                  "Ascent velocity in autonomous modes", group="Multicopter Position Control",
+                  decimals=1, increment=0.5, source=_MPC_AUTO),
+        ParamSpec("MPC_Z_V_AUTO_DN", "float", 1.5, 0.5, 4.0, "m/s",
+                  "Descent velocity in autonomous modes", group="Multicopter Position Control",
+                  decimals=1, increment=0.5, source=_MPC_AUTO),
+        ParamSpec("MPC_YAWRAUTO_MAX", "float", 45.0, 0.0, 360.0, "deg/s",
+                  "Maximum yaw rate in autonomous modes", group="Multicopter Position Control",
+                  decimals=1, increment=5.0, source=_MPC_AUTO),
+        ParamSpec("RTL_RETURN_ALT", "float", 60.0, 0.0, 150.0, "m", "Return mode return altitude",
+                  group="Return Mode", long_desc="Default minimum altitude above destination "
+                  "(e.g. home, safe point, landing pattern) for return flight.", decimals=1,
+                  increment=0.5, source=_RTL),
+        ParamSpec("RTL_DESCEND_ALT", "float", 30.0, 2.0, 100.0, "m", "Return mode loiter altitude",
+                  group="Return Mode", long_desc="Descend to this altitude (above destination "
+                  "position) after return, and wait for time defined in RTL_LAND_DELAY.",
+                  decimals=1, increment=0.5, source=_RTL),
+        ParamSpec("RTL_LAND_DELAY", "float", 0.0, -1.0, 300.0, "s",
+                  "Return mode delay", group="Return Mode", long_desc="Delay before landing "
+                  "(after initial descent) in Return mode. If set to -1 the system will not "
+                  "land but loiter at RTL_DESCEND_ALT.", decimals=1, increment=0.5,
+                  source=_RTL),
+        ParamSpec("GF_ACTION", "int32", 2, 0, 5, "", "Geofence violation action",
+                  group="Geofence", values=((0, "None"), (1, "Warning"), (2, "Hold mode"),
+                  (3, "Return mode"), (4, "Terminate"), (5, "Land mode")),
+                  source=_GEOFENCE),
+        ParamSpec("GF_MAX_HOR_DIST", "float", 0.0, 0.0, 10000.0, "m",
+                  "Max horizontal distance from Home", group="Geofence",
+                  long_desc="Maximum horizontal distance in meters the vehicle can be from "
+                  "Home before triggering a geofence action. Disabled if 0.", decimals=0,
+                  increment=1.0, source=_GEOFENCE),
+        ParamSpec("GF_MAX_VER_DIST", "float", 0.0, 0.0, 1000.0, "m",
+                  "Max vertical distance from Home", group="Geofence",
+                  long_desc="Maximum vertical distance in meters the vehicle can be from Home "
+                  "before triggering a geofence action. Disabled if 0.", decimals=0,
+                  increment=1.0, source=_GEOFENCE),
     ]
     # PX4's tilt servo ranges: outputs normalised -1..1 over wrap(alpha) in [-180, 180] deg
     # (docs/architecture.md, ACTUATOR_OUTPUT_STATUS). Reported for the ground station's PX4 path.
