@@ -169,7 +169,8 @@ def running_vehicle(
 
 
 def take_off(v: Vehicle, altitude_m: float = 1.0) -> None:
-    """Arm, take off to ``altitude_m`` above home and wait until there."""
+    """Arm, take off to ``altitude_m`` above home and wait until there, at rest (the climb's
+    braking phase over)."""
     ack, texts = v.gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED, texts
     ack, texts = v.gcs.command(
@@ -177,5 +178,8 @@ def take_off(v: Vehicle, altitude_m: float = 1.0) -> None:
     )
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED, texts
     v.gcs.wait(
-        lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.95 * altitude_m, timeout_s=15.0
+        lambda m: m.get_type() == "LOCAL_POSITION_NED"
+        and m.z < -0.95 * altitude_m
+        and abs(m.vz) < 0.02,
+        timeout_s=2 * WAIT_S,
     )

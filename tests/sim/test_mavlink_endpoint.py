@@ -165,7 +165,9 @@ def test_mavlink_request_message_sends_one_stream_message(vehicle: Vehicle) -> N
     c = vehicle.gcs
     ack, _ = c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
-    ack, _ = c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 397.0)  # COMPONENT_METADATA: none
+    ack, _ = c.command(
+        mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_CAMERA_INFORMATION
+    )  # no camera
     assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
 
 

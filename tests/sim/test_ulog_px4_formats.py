@@ -107,7 +107,8 @@ def test_onboard_log_vehicle_status_has_px4_enum_values(sim_log: tuple[ULog, Sim
 def test_nav_state_of_simulator_modes_is_px4_navigation_state() -> None:
     expected = {
         FlightMode.IDLE: 4, FlightMode.HOLD: 4, FlightMode.TAKEOFF: 17, FlightMode.LAND: 18,
-        FlightMode.OFFBOARD: 14, FlightMode.PLAYBACK: 3,
+        FlightMode.OFFBOARD: 14, FlightMode.MISSION: 3, FlightMode.RTL: 5,
+        FlightMode.PLAYBACK: 23,  # AUTO.EXTERNAL1, an externally registered mode
     }  # fmt: skip
     for mode, nav in expected.items():
         assert nav_state_of(*modes.px4_mode_of(mode)) == nav, mode
