@@ -45,6 +45,9 @@ class Settings(BaseSettings):
     database_url: str | None = Field(None, description="SQLAlchemy URL; default sqlite in data_dir")
     vehicle_config: Path = Field(DEFAULT_CONFIG_PATH, description="vehicle TOML")
     max_upload_bytes: int = Field(5 * MB, gt=0, description="largest accepted upload")
+    max_import_bytes: int = Field(
+        2048 * MB, gt=0, description="largest accepted ULog import (POST /api/flights/import)"
+    )
     frontend_dir: Path | None = Field(None, description="built browser app; default frontend/dist")
     viser_enabled: bool = Field(True, description="start the viser 3D view")
     allowed_hosts: list[str] | None = Field(

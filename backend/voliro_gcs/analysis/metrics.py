@@ -205,9 +205,12 @@ def energy_j(s: Streams) -> float | None:
         used = s.battery_energy_used_j[np.isfinite(s.battery_energy_used_j)]
         energy = float(used[-1] - used[0]) if used.size >= 2 else None
     if energy is None and len(s.t_rotors):
-        p = s.rotor_power_w
-        power = np.where(np.isfinite(p).all(axis=1), p.sum(axis=1), np.nan)
-        energy = trapz(s.t_rotors, power, s.gaps)
+        # The rotors the vehicle has: those that ever report (an imported log of a vehicle
+        # with fewer ESCs leaves the other columns null throughout).
+        p = s.rotor_power_w[:, np.isfinite(s.rotor_power_w).any(axis=0)]
+        if p.shape[1]:
+            power = np.where(np.isfinite(p).all(axis=1), p.sum(axis=1), np.nan)
+            energy = trapz(s.t_rotors, power, s.gaps)
     return energy
 
 

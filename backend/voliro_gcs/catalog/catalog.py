@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel
-from sqlalchemy import DateTime, Float, Integer, String, create_engine, select
+from sqlalchemy import DateTime, Float, Integer, String, create_engine, inspect, select, text
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 from sqlalchemy.pool import StaticPool
@@ -29,6 +29,9 @@ from sqlalchemy.pool import StaticPool
 # what was written is kept (docs/operations.md).
 FlightStatus = Literal["recording", "complete", "recovered", "error"]
 STATUSES: tuple[str, ...] = ("recording", "complete", "recovered", "error")
+# Where a flight came from: recorded over the link, or imported from the vehicle's ULog.
+FlightSource = Literal["recorded", "ulog"]
+SOURCES: tuple[str, ...] = ("recorded", "ulog")
 
 
 class FlightNotFoundError(KeyError):
@@ -57,6 +60,7 @@ class FlightRow(Base):
     eta_p_mean: Mapped[float | None] = mapped_column(Float, nullable=True)
     eta_f_mean: Mapped[float | None] = mapped_column(Float, nullable=True)
     size_bytes: Mapped[int] = mapped_column(Integer, default=0)
+    source: Mapped[str] = mapped_column(String(16), default="recorded", server_default="recorded")
 
 
 class FlightSummary(BaseModel):
@@ -73,11 +77,12 @@ class FlightSummary(BaseModel):
     eta_f_mean: float | None = None
     size_bytes: int = 0
     status: FlightStatus = "recording"
+    source: FlightSource = "recorded"
 
 
 SUMMARY_FIELDS = (
     "duration_s", "trajectory", "energy_j", "pos_err_max_m", "att_err_max_deg",
-    "eta_p_mean", "eta_f_mean", "size_bytes", "status",
+    "eta_p_mean", "eta_f_mean", "size_bytes", "status", "source",
 )  # fmt: skip
 
 
@@ -97,6 +102,7 @@ def _to_summary(row: FlightRow) -> FlightSummary:
         eta_f_mean=row.eta_f_mean,
         size_bytes=row.size_bytes,
         status=row.status,  # type: ignore[arg-type]
+        source=row.source or "recorded",  # type: ignore[arg-type]
     )
 
 
@@ -108,6 +114,7 @@ class FlightCatalog:
         self.root = Path(root).resolve() if root is not None else None
         self._engine: Engine = _make_engine(url)
         Base.metadata.create_all(self._engine)
+        _add_missing_columns(self._engine)
 
     def _stored(self, path: str | Path) -> str:
         full = Path(path).resolve()
@@ -138,6 +145,7 @@ class FlightCatalog:
         row = FlightRow(id=flight_id, path=self._stored(path), started_at=started_at)
         row.status = "recording"
         row.size_bytes = 0
+        row.source = "recorded"
         for key, value in fields.items():
             setattr(row, key, value)
         with self._session() as s:
@@ -188,6 +196,7 @@ class FlightCatalog:
         """
         path: Path | None = None
         aside: Path | None = None
+        imported = False
         try:
             with self._session() as s:
                 row = s.get(FlightRow, flight_id)
@@ -196,6 +205,7 @@ class FlightCatalog:
                 if row.status == "recording":
                     raise ValueError(f"flight {flight_id!r} is still being recorded; stop it first")
                 path = self._full(row.path)
+                imported = row.source == "ulog"
                 if path.exists():
                     aside = path.with_name(path.name + ".deleting")
                     os.replace(path, aside)
@@ -207,15 +217,32 @@ class FlightCatalog:
         if aside is not None:
             with contextlib.suppress(FileNotFoundError):
                 aside.unlink()
+        if imported and path is not None:  # the original ULog kept beside an imported flight
+            with contextlib.suppress(FileNotFoundError):
+                path.with_suffix(".ulg").unlink()
 
 
 def _check_fields(fields: dict[str, Any]) -> None:
     unknown = sorted(set(fields) - set(SUMMARY_FIELDS))
     if unknown:
         raise ValueError(f"unknown flight field {unknown[0]!r}; known: {', '.join(SUMMARY_FIELDS)}")
+    source = fields.get("source")
+    if source is not None and source not in SOURCES:
+        raise ValueError(f"flight source {source!r} is not one of {', '.join(SOURCES)}")
     status = fields.get("status")
     if status is not None and status not in STATUSES:
         raise ValueError(f"flight status {status!r} is not one of {', '.join(STATUSES)}")
+
+
+def _add_missing_columns(engine: Engine) -> None:
+    """Columns added since a catalog was created (``source``), with their defaults: an older
+    data directory keeps working without a migration tool."""
+    present = {c["name"] for c in inspect(engine).get_columns(FlightRow.__tablename__)}
+    if "source" not in present:
+        with engine.begin() as conn:
+            conn.execute(
+                text("ALTER TABLE flights ADD COLUMN source VARCHAR(16) DEFAULT 'recorded'")
+            )
 
 
 def _make_engine(url: str) -> Engine:

@@ -32,7 +32,8 @@ NOTHING: Encoded = ()
 
 ARM_TF_STEP_RAD = 1e-3  # re-send body -> arm_i transforms after this much tilt motion
 ARM_TF_PERIOD_NS = 1_000_000_000  # ... or after this long (Foxglove keeps the latest)
-_LOG_LEVEL = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}  # MAV_SEVERITY -> foxglove.LogLevel
+# MAV_SEVERITY -> foxglove.LogLevel (also the ULog import's logged messages)
+LOG_LEVEL_OF_SEVERITY = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
 
 _isfinite = math.isfinite
 
@@ -253,7 +254,7 @@ def statustext(tr: VehicleStateTracker, msg: Any, t_ns: int, pub_ns: int) -> Enc
     """STATUSTEXT as a foxglove.Log on /vehicle/log."""
     record = {
         "timestamp": _stamp(pub_ns),
-        "level": _LOG_LEVEL.get(int(msg.severity), 0),
+        "level": LOG_LEVEL_OF_SEVERITY.get(int(msg.severity), 0),
         "message": str(msg.text),
         "name": "vehicle",
         "file": "",

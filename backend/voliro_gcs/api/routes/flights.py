@@ -22,7 +22,7 @@ RANGE_RE = re.compile(r"^bytes=(\d*)-(\d*)$")
 CHUNK_BYTES = 256 * 1024
 
 
-def _flight_or_404(services: Services, flight_id: str) -> FlightSummary:
+def flight_or_404(services: Services, flight_id: str) -> FlightSummary:
     flight: FlightSummary | None = services.catalog.get(flight_id)
     if flight is None:
         raise HTTPException(status_code=404, detail=f"no flight with id {flight_id!r}")
@@ -50,7 +50,7 @@ def list_flights(services: ServicesDep) -> list[FlightSummary]:
 
 @router.get("/{flight_id}")
 def get_flight(services: ServicesDep, flight_id: str) -> FlightSummary:
-    return _flight_or_404(services, flight_id)
+    return flight_or_404(services, flight_id)
 
 
 def parse_range(header: str, size: int) -> tuple[int, int]:
@@ -95,12 +95,16 @@ def download_mcap(
     flight_id: str,
     range_header: Annotated[str | None, Header(alias="Range")] = None,
 ) -> Response:
-    _flight_or_404(services, flight_id)
-    path = _mcap_path(services, flight_id)
+    flight_or_404(services, flight_id)
+    return file_response(_mcap_path(services, flight_id), f"{flight_id}.mcap", range_header)
+
+
+def file_response(path: Path, filename: str, range_header: str | None) -> Response:
+    """The file, whole or the single byte range asked for (206; 416 when unsatisfiable)."""
     size = os.path.getsize(path)
     headers = {
         "Accept-Ranges": "bytes",
-        "Content-Disposition": f'attachment; filename="{flight_id}.mcap"',
+        "Content-Disposition": f'attachment; filename="{filename}"',
     }
     if range_header is None:
         headers["Content-Length"] = str(size)
@@ -129,7 +133,7 @@ def download_mcap(
 # Documented, not a response_model: the cached report is sent as it is, not validated again.
 @router.get("/{flight_id}/report", responses={200: {"model": FlightReport}})
 async def flight_report(services: ServicesDep, flight_id: str) -> Any:
-    _flight_or_404(services, flight_id)
+    flight_or_404(services, flight_id)
     if _recording_now(services, flight_id):
         raise HTTPException(status_code=409, detail=f"flight {flight_id} is still recording")
     path = _mcap_path(services, flight_id)
@@ -155,7 +159,7 @@ async def flight_report(services: ServicesDep, flight_id: str) -> Any:
 
 @router.delete("/{flight_id}", status_code=204, dependencies=[Authorized])
 def delete_flight(services: ServicesDep, flight_id: str) -> Response:
-    _flight_or_404(services, flight_id)
+    flight_or_404(services, flight_id)
     if _recording_now(services, flight_id):
         raise HTTPException(status_code=409, detail=f"flight {flight_id} is still recording")
     try:
