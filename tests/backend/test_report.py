@@ -259,7 +259,8 @@ def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any, synthetic_
         compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL).model_dump_json()
     )
     assert set(data) == {
-        "flight_id", "duration_s", "metrics", "series", "hover_points", "link_gaps", "end_reason"
+        "flight_id", "duration_s", "metrics", "unavailable", "series", "hover_points",
+        "link_gaps", "end_reason",
     }  # fmt: skip
     assert set(data["metrics"]) == {
         "pos_err_rms_m", "pos_err_max_m", "att_err_rms_deg", "att_err_max_deg", "energy_j",

@@ -108,6 +108,10 @@ def test_ulog_import_px4_v114_log_gives_tracking_energy_rotors_and_a_valid_mcap(
     assert (tmp_path / "flights" / f"{summary.id}.ulg").read_bytes() == PX4_V114.read_bytes()
     report = compute_report(mcap_path, MODEL)
     assert _finite(report.metrics.pos_err_rms_m, report.metrics.att_err_rms_deg)
+    # What PX4 does not log is "not available, because ...", naming the missing input.
+    assert "desired wrench" in report.unavailable["time_near_singularity_s"]
+    assert "tilt" in report.unavailable["eta_f_mean"]
+    assert "pos_err_rms_m" not in report.unavailable
 
 
 def test_ulog_import_px4_v111_log_takes_the_navigator_setpoint_and_battery(
@@ -141,6 +145,7 @@ def test_ulog_import_simulator_log_has_tilt_wrench_and_efficiency(
     assert all(v is not None for v in topics[schemas.TOPIC_ROTORS][-1]["power_w"])
     report = compute_report(mcap_path, MODEL)
     assert report.metrics.time_near_singularity_s is not None  # the desired wrench is logged
+    assert report.unavailable == {}
 
 
 # ---------------------------------------------------------------------- the mapping file

@@ -64,6 +64,9 @@ class FlightReport(BaseModel):
     flight_id: str
     duration_s: float
     metrics: ReportMetrics
+    # metric name -> why it is not available (its inputs are not in the recording), for
+    # every metric that is None (analysis/availability.py).
+    unavailable: dict[str, str] = {}
     series: ReportSeries
     hover_points: HoverPoints
     # Link gaps: no metric is interpolated across one (docs/api.md FlightReport).

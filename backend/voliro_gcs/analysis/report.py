@@ -45,6 +45,7 @@ from voliro_core.model import VehicleModel
 from voliro_core.so3 import quat_to_euler_zyx_array
 
 from voliro_gcs.analysis import metrics
+from voliro_gcs.analysis.availability import unavailable
 from voliro_gcs.analysis.metrics import Efficiency, Tracking
 from voliro_gcs.analysis.models import (
     FlightReport,
@@ -78,22 +79,24 @@ def compute_report(
     track = metrics.tracking(s)
     eff = metrics.efficiency(s, model)
     near = metrics.singularity_times(s, model)
+    figures = ReportMetrics(
+        pos_err_rms_m=track.pos_err_rms_m,
+        pos_err_max_m=track.pos_err_max_m,
+        att_err_rms_deg=track.att_err_rms_deg,
+        att_err_max_deg=track.att_err_max_deg,
+        attitude_source=track.attitude_source,
+        energy_j=metrics.energy_j(s),
+        eta_p_mean=metrics.mean(eff.eta_p, eff.airborne),
+        eta_f_mean=metrics.mean(eff.eta_f, eff.airborne),
+        time_near_singularity_s=near.either_s,
+        time_near_rank_loss_s=near.rank_loss_s,
+        time_near_arm_axis_s=near.arm_axis_s,
+    )
     return FlightReport(
         flight_id=s.flight_id,
         duration_s=s.duration_s,
-        metrics=ReportMetrics(
-            pos_err_rms_m=track.pos_err_rms_m,
-            pos_err_max_m=track.pos_err_max_m,
-            att_err_rms_deg=track.att_err_rms_deg,
-            att_err_max_deg=track.att_err_max_deg,
-            attitude_source=track.attitude_source,
-            energy_j=metrics.energy_j(s),
-            eta_p_mean=metrics.mean(eff.eta_p, eff.airborne),
-            eta_f_mean=metrics.mean(eff.eta_f, eff.airborne),
-            time_near_singularity_s=near.either_s,
-            time_near_rank_loss_s=near.rank_loss_s,
-            time_near_arm_axis_s=near.arm_axis_s,
-        ),
+        metrics=figures,
+        unavailable=unavailable(s, figures),
         series=_series(s, track, eff),
         hover_points=_hover_points(s, track, eff),
         link_gaps=[

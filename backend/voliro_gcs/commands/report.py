@@ -32,27 +32,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _fmt(value: float | None, unit: str, digits: int = 3) -> str:
-    return "not reported" if value is None else f"{value:.{digits}f} {unit}".rstrip()
+def _fmt(value: float | None, unit: str, digits: int = 3, why: str | None = None) -> str:
+    if value is None:
+        return "not reported" if why is None else f"not available, because {why}"
+    return f"{value:.{digits}f} {unit}".rstrip()
+
+
+# (label, metric, unit, digits) of the text report
+_METRIC_ROWS = (
+    ("position error RMS", "pos_err_rms_m", "m", 4),
+    ("position error max", "pos_err_max_m", "m", 4),
+    ("attitude error RMS", "att_err_rms_deg", "deg", 2),
+    ("attitude error max", "att_err_max_deg", "deg", 2),
+    ("energy", "energy_j", "J", 0),
+    ("eta_P mean (p_h / p)", "eta_p_mean", "", 3),
+    ("eta_f mean (||F|| / sum f)", "eta_f_mean", "", 3),
+    ("time near singularities", "time_near_singularity_s", "s", 2),
+    ("time near rank loss (phi_t)", "time_near_rank_loss_s", "s", 2),
+    ("time near an arm axis (phi_d)", "time_near_arm_axis_s", "s", 2),
+)
 
 
 def format_report(report: Any) -> str:
-    m = report.metrics
-    rows = [
-        ("flight", report.flight_id),
-        ("duration", _fmt(report.duration_s, "s", 1)),
-        ("position error RMS", _fmt(m.pos_err_rms_m, "m", 4)),
-        ("position error max", _fmt(m.pos_err_max_m, "m", 4)),
-        ("attitude error RMS", _fmt(m.att_err_rms_deg, "deg", 2)),
-        ("attitude error max", _fmt(m.att_err_max_deg, "deg", 2)),
-        ("energy", _fmt(m.energy_j, "J", 0)),
-        ("eta_P mean (p_h / p)", _fmt(m.eta_p_mean, "", 3)),
-        ("eta_f mean (||F|| / sum f)", _fmt(m.eta_f_mean, "", 3)),
-        ("time near singularities", _fmt(m.time_near_singularity_s, "s", 2)),
-        ("time near rank loss (phi_t)", _fmt(m.time_near_rank_loss_s, "s", 2)),
-        ("time near an arm axis (phi_d)", _fmt(m.time_near_arm_axis_s, "s", 2)),
-        ("hover points", str(len(report.hover_points.force_dir_b))),
+    m, why = report.metrics, report.unavailable
+    rows = [("flight", report.flight_id), ("duration", _fmt(report.duration_s, "s", 1))]
+    rows += [
+        (label, _fmt(getattr(m, name), unit, digits, why.get(name)))
+        for label, name, unit, digits in _METRIC_ROWS
     ]
+    rows.append(("hover points", str(len(report.hover_points.force_dir_b))))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 

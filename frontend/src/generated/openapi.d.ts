@@ -630,6 +630,13 @@ export interface components {
             /** Duration S */
             duration_s: number;
             metrics: components["schemas"]["ReportMetrics"];
+            /**
+             * Unavailable
+             * @default {}
+             */
+            unavailable: {
+                [key: string]: string;
+            };
             series: components["schemas"]["ReportSeries"];
             hover_points: components["schemas"]["HoverPoints"];
             /**
