@@ -2,9 +2,10 @@
 command line and the API (a real uvicorn), read back with the official mcap reader.
 
 The PX4 logs are pyulog's test logs (tests/data/px4/README.md): ``sample_log_small.ulg``
-(PX4 v1.11, CubeOrange) and ``sample_px4_events.ulg`` (PX4 v1.14 SITL: trajectory_setpoint,
-esc_status, actuator_motors). Every message of the MCAP must validate against the JSON Schema
-registered for its channel (the recorder's, generated from Foxglove's official ones).
+(PX4 v1.11, CubeOrange) and ``sample_px4_events.ulg`` (PX4 v1.15 development SITL:
+trajectory_setpoint, esc_status, actuator_motors). Every message of the MCAP must validate
+against the JSON Schema registered for its channel (the recorder's, generated from Foxglove's
+official ones).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from voliro_gcs.recorder import schemas
 
 PX4_DIR = Path(__file__).resolve().parents[1] / "data" / "px4"
 PX4_V111 = PX4_DIR / "sample_log_small.ulg"
-PX4_V114 = PX4_DIR / "sample_px4_events.ulg"
+PX4_V115 = PX4_DIR / "sample_px4_events.ulg"
 MODEL = VehicleModel.default()
 
 
@@ -83,10 +84,10 @@ def simulator_ulog(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 # ---------------------------------------------------------------------- real PX4 logs
-def test_ulog_import_px4_v114_log_gives_tracking_energy_rotors_and_a_valid_mcap(
+def test_ulog_import_px4_v115_log_gives_tracking_energy_rotors_and_a_valid_mcap(
     tmp_path: Path,
 ) -> None:
-    summary = _import(PX4_V114, tmp_path)
+    summary = _import(PX4_V115, tmp_path)
     assert summary.source == "ulog" and summary.status == "complete"
     assert _finite(summary.pos_err_max_m, summary.att_err_max_deg, summary.energy_j)
     assert summary.energy_j is not None and summary.energy_j > 0
@@ -105,7 +106,7 @@ def test_ulog_import_px4_v114_log_gives_tracking_energy_rotors_and_a_valid_mcap(
     # The recording's frame is ENU: a multicopter in the air is above its origin (NED z < 0).
     assert max(r["pose"]["position"]["z"] for r in topics[schemas.TOPIC_POSE]) > 1.0
     # The original is kept beside it, byte for byte.
-    assert (tmp_path / "flights" / f"{summary.id}.ulg").read_bytes() == PX4_V114.read_bytes()
+    assert (tmp_path / "flights" / f"{summary.id}.ulg").read_bytes() == PX4_V115.read_bytes()
     report = compute_report(mcap_path, MODEL)
     assert _finite(report.metrics.pos_err_rms_m, report.metrics.att_err_rms_deg)
     # What PX4 does not log is "not available, because ...", naming the missing input.
@@ -155,13 +156,13 @@ def test_ulog_import_mapping_file_maps_a_vehicles_own_topic_without_code(
     default = load_mapping().path.read_text()
     mapping = tmp_path / "mine.toml"
     # A vehicle logging its arm angles in degrees on a topic of its own (here: the motor
-    # outputs of the v1.14 log stand in for it).
+    # outputs of the v1.15 log stand in for it).
     mapping.write_text(
         default
         + '\n[[tilt_meas_rad]]\ntopic = "actuator_motors"\nfields = "control[{i}]"\n'
         + "count = 6\nscale = 0.017453292519943295\n"
     )
-    summary = _import(PX4_V114, tmp_path, mapping=load_mapping(mapping))
+    summary = _import(PX4_V115, tmp_path, mapping=load_mapping(mapping))
     tilt = read_back(tmp_path / "flights" / f"{summary.id}.mcap")[schemas.TOPIC_TILT]
     assert any(r["meas_rad"][0] for r in tilt) and all(r["cmd_rad"][0] is None for r in tilt)
 
@@ -186,7 +187,7 @@ def test_ulog_import_mapping_errors_name_the_problem(
 
 # ---------------------------------------------------------------------- refusals
 def _hostile(tmp_path: Path) -> dict[str, tuple[Path, str]]:
-    data = PX4_V114.read_bytes()
+    data = PX4_V115.read_bytes()
     files = {
         "empty": (b"", "the file is empty"),
         "not_ulog": (b"\x89MCAP0\r\n" + b"\0" * 100, "not a ULog file"),
@@ -222,7 +223,7 @@ def test_ulog_import_log_without_a_pose_is_refused(tmp_path: Path) -> None:
     mapping = tmp_path / "no_pose.toml"
     mapping.write_text('[[battery_voltage_v]]\ntopic = "battery_status"\nfields = ["voltage_v"]\n')
     with pytest.raises(UlogImportError, match="no vehicle position and attitude"):
-        _import(PX4_V114, tmp_path, mapping=load_mapping(mapping))
+        _import(PX4_V115, tmp_path, mapping=load_mapping(mapping))
     assert _leftovers(tmp_path) == []
 
 
@@ -236,7 +237,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
 
 def test_ulog_import_cli_json_summary_and_clear_errors(tmp_path: Path) -> None:
     data_dir = tmp_path / "gcs"
-    done = _cli("import", str(PX4_V114), "--json", "--data-dir", str(data_dir))
+    done = _cli("import", str(PX4_V115), "--json", "--data-dir", str(data_dir))
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
     assert summary["source"] == "ulog" and _finite(summary["energy_j"], summary["pos_err_max_m"])
@@ -263,8 +264,8 @@ def _post(c: httpx.Client, path: Path, headers: dict[str, str] | None = AUTH) ->
 def test_ulog_import_api_end_to_end(gcs: GcsServer, tmp_path: Path) -> None:
     data_dir = gcs.settings.data_dir
     with gcs.client() as c:
-        assert _post(c, PX4_V114, headers=None).status_code == 401
-        r = _post(c, PX4_V114)
+        assert _post(c, PX4_V115, headers=None).status_code == 401
+        r = _post(c, PX4_V115)
         assert r.status_code == 201, r.text
         summary = r.json()
         flight_id = summary["id"]
@@ -276,7 +277,7 @@ def test_ulog_import_api_end_to_end(gcs: GcsServer, tmp_path: Path) -> None:
         m = report.json()["metrics"]
         assert _finite(m["pos_err_rms_m"], m["att_err_rms_deg"], m["energy_j"])
         original = c.get(f"/api/flights/{flight_id}/ulog")
-        assert original.status_code == 200 and original.content == PX4_V114.read_bytes()
+        assert original.status_code == 200 and original.content == PX4_V115.read_bytes()
         mcap = c.get(f"/api/flights/{flight_id}/mcap")
         assert mcap.status_code == 200
         (tmp_path / "down.mcap").write_bytes(mcap.content)
@@ -295,7 +296,7 @@ def test_ulog_import_api_upload_limit(gcs_port: int, tmp_path: Path) -> None:
     server = GcsServer(settings).start()
     try:
         with server.client() as c:
-            r = _post(c, PX4_V114)
+            r = _post(c, PX4_V115)
         assert r.status_code == 413 and "100000 bytes" in r.json()["detail"]
         assert _leftovers(settings.data_dir) == []
     finally:
