@@ -137,7 +137,7 @@ def test_api_web_access_log_has_no_query_strings(tmp_path: Path) -> None:
             ws.recv(timeout=10)
     finally:
         proc.terminate()
-        out, _ = proc.communicate(timeout=30)
+        out, _ = proc.communicate(timeout=120)  # a loaded machine: shutdown joins the workers
     assert '"GET /api/state HTTP/1.1" 200' in out, out  # the access log is on...
     assert '"WebSocket /api/ws/telemetry" [accepted]' in out, out
     assert SECRET not in out, out  # ...and without the query strings

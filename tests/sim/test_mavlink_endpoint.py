@@ -263,7 +263,15 @@ def test_mavlink_offboard_6dof_setpoint_combined_and_flown(vehicle: Vehicle) -> 
             if m.get_type() == "ATTITUDE" and abs(m.yaw - yaw) < math.radians(1.0):
                 turned = True
     assert turned
-    hb = c.wait_type("HEARTBEAT")
+    # Still streaming while the next HEARTBEAT comes (1 Hz): without setpoints for
+    # COM_OF_LOSS_T the vehicle leaves OFFBOARD, as PX4 does.
+    hb = None
+    deadline = time.monotonic() + 30.0
+    while hb is None and time.monotonic() < deadline:
+        c.send(_pstl(c, 0.1, 0.0, -1.0))
+        c.send(_sat(c, q))
+        hb = next((m for m in c.messages(0.02) if m.get_type() == "HEARTBEAT"), None)
+    assert hb is not None, "no HEARTBEAT while streaming"
     assert px4.decode_custom_mode(hb.custom_mode) == (6, 0)
 
 
