@@ -251,3 +251,29 @@ def test_hub_latest_builds_anew_after_invalidate() -> None:
     first, second = asyncio.run(run())
     assert second.seq == first.seq + 1
     assert len(builds) == 2
+
+
+def test_hub_run_ends_when_cancelled_at_any_step_of_a_wake_up() -> None:
+    """Cancelling run() ends it whichever await it is suspended at: a cancellation that arrived
+    while it tidied up its waiters after a wake-up was once swallowed, run() went on for ever,
+    and the ground station's shutdown hung (CI: `serve` still running 120 s after SIGTERM)."""
+
+    async def run() -> list[int]:
+        ignored: list[int] = []
+        for steps in range(12):  # every loop step of a wake-up and the next wait
+            fresh = asyncio.Event()
+            task = asyncio.ensure_future(TelemetryHub(VehicleState, fresh).run())
+            await asyncio.sleep(0)  # run() waits for data
+            fresh.set()
+            for _ in range(steps):
+                await asyncio.sleep(0)
+            task.cancel()
+            # ends within a few loop steps; 30 s only tells "ended" from "runs for ever"
+            done, _ = await asyncio.wait({task}, timeout=30.0)
+            if task not in done:
+                ignored.append(steps)
+                task.cancel()
+                await asyncio.wait({task}, timeout=1.0)
+        return ignored
+
+    assert asyncio.run(run()) == []

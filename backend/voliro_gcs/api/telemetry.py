@@ -17,7 +17,6 @@ benchmarks/bench_load.py).
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -202,7 +201,7 @@ class TelemetryHub:
         try:
             await asyncio.wait(waits, timeout=timeout, return_when=asyncio.FIRST_COMPLETED)
         finally:
+            # Cancelled, not awaited: a cancellation of run() arriving while it awaited their
+            # end was swallowed with theirs, and run() went on for ever (shutdown hung).
             for w in waits:
                 w.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await asyncio.gather(*waits, return_exceptions=True)
