@@ -1,15 +1,19 @@
 """MAVLink I/O: our own ports (UDP, TCP, serial), a transport (framing with pymavlink's codec,
 the pinned vehicle and the other components, link state, heartbeat, signing) and one
-module per capability on it (commands, parameters, setpoints, onboard logs), composed by
-``MavlinkLink``. Frames (NED/FRD <-> ENU/FLU) come from ``voliro_core.mavlink.frames``."""
+module per capability on it (commands, parameters, setpoints, onboard logs, component
+metadata over FTP), composed by ``MavlinkLink``. Frames (NED/FRD <-> ENU/FLU) come from
+``voliro_core.mavlink.frames``."""
 
 from voliro_gcs.link.commands import CommandAck, Commands
+from voliro_gcs.link.component_metadata import ComponentMetadataClient, ParameterMetadataFile
 from voliro_gcs.link.components import Component
 from voliro_gcs.link.errors import (
     CommandTimeoutError,
+    FtpError,
     LinkError,
     LinkTimeoutError,
     LogNotFoundError,
+    MetadataError,
     ParamError,
     ParamUnknownError,
 )
@@ -25,6 +29,8 @@ __all__ = [
     "CommandTimeoutError",
     "Commands",
     "Component",
+    "ComponentMetadataClient",
+    "FtpError",
     "LinkError",
     "LinkTimeoutError",
     "LinkUrl",
@@ -34,9 +40,11 @@ __all__ = [
     "Logs",
     "MavlinkLink",
     "MavlinkTransport",
+    "MetadataError",
     "ParamError",
     "ParamUnknownError",
     "ParamValue",
+    "ParameterMetadataFile",
     "Parameters",
     "Setpoints",
     "forward_address",

@@ -26,3 +26,11 @@ class ParamUnknownError(ParamError):
 
 class LogNotFoundError(LinkError):
     """The vehicle has no onboard log of that id."""
+
+
+class FtpError(LinkError):
+    """The vehicle answered a MAVLink FTP request with a NAK, or sent an inconsistent file."""
+
+
+class MetadataError(LinkError):
+    """The vehicle's component metadata is missing, unreadable or not in PX4's schema."""

@@ -24,6 +24,7 @@ from typing import Any
 from voliro_core.model import VehicleModel
 
 from voliro_gcs.link.commands import MAVLINK_MSG_ID_HOME_POSITION, Commands
+from voliro_gcs.link.component_metadata import ComponentMetadataClient
 from voliro_gcs.link.errors import LinkError
 from voliro_gcs.link.logs import Logs
 from voliro_gcs.link.parameters import Parameters
@@ -79,6 +80,7 @@ class MavlinkLink(MavlinkTransport):
         self.params = Parameters(self)
         self.setpoints = Setpoints(self)
         self.logs = Logs(self)
+        self.metadata = ComponentMetadataClient(self)  # parameter metadata over MAVLink FTP
         self.add_connect_hook(self._after_connect)
         # The capabilities' methods under the link's names (one definition each, there).
         self.command_long = self.commands.command_long

@@ -1,4 +1,6 @@
-"""Vehicle parameters over the MAVLink parameter protocol.
+"""Vehicle parameters over the MAVLink parameter protocol, their PX4 metadata (the vehicle's
+component metadata over MAVLink FTP, else the bundled definitions) and QGroundControl
+``.params`` files (download; a loaded file's differences from the vehicle, before applying).
 
 The link's errors answer through the handlers of ``api.errors``: an unknown parameter 404, a
 refused value 422, no answer 504, no vehicle 409.
@@ -11,10 +13,18 @@ import re
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Path
-from pydantic import BaseModel, ConfigDict, StrictFloat, StrictInt
+from fastapi.responses import PlainTextResponse
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt
 
 from voliro_gcs.api.deps import Authorized, ConnectedLinkDep, ServicesDep, connected_link
-from voliro_gcs.link import ParamValue
+from voliro_gcs.link import MetadataError, ParamValue
+from voliro_gcs.params import qgc_file
+from voliro_gcs.params.metadata import (
+    MetadataSchemaError,
+    ParamMetadata,
+    bundled,
+    parse_parameter_document,
+)
 
 router = APIRouter(prefix="/params", tags=["params"])
 PARAM_NAME_RE = re.compile(r"^[A-Za-z0-9_]{1,16}$")
@@ -43,6 +53,93 @@ def _check_name(name: str) -> None:
             status_code=422,
             detail=f"parameter name {name!r} must be 1..16 characters of A-Z, a-z, 0-9 and _",
         )
+
+
+class ParamsFileText(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    text: str = Field(max_length=2_000_000, description="a QGroundControl .params file")
+
+
+class ParamFileChange(BaseModel):
+    """One parameter whose value in the file differs from the vehicle's."""
+
+    line: int
+    name: str
+    type: Literal["float", "int32"]
+    current: float | int
+    file_value: float | int
+
+
+class ParamsFileDiff(BaseModel):
+    changes: list[ParamFileChange]
+    unchanged: int  # parameters with the vehicle's value already
+    unknown: list[str]  # names the vehicle does not have (not applied)
+    other_vehicle: int | None  # the file's Vehicle-Id when it is not this vehicle's
+
+
+@router.get("/metadata")
+async def param_metadata(services: ServicesDep) -> ParamMetadata:
+    """The vehicle's parameter metadata (COMPONENT_METADATA, MAVLink FTP), else the bundled."""
+    link = services.link
+    if link.link_state != "connected":
+        return bundled(f"no vehicle: the link is {link.link_state}")
+    try:
+        got = await link.metadata.parameter_metadata()
+        params = parse_parameter_document(got.document, got.uri)
+    except (MetadataError, MetadataSchemaError) as exc:
+        return bundled(str(exc))
+    return ParamMetadata(source="vehicle", uri=got.uri, crc=got.crc, parameters=params)
+
+
+@router.get("/file", response_class=PlainTextResponse)
+async def download_params_file(link: ConnectedLinkDep) -> PlainTextResponse:
+    """All parameters as a QGroundControl .params file."""
+    values = await link.params.get_all()
+    sysid, compid = link.target()
+    text = qgc_file.serialise(
+        ((p.name, p.value, _mav_type(p)) for p in values), system_id=sysid, component_id=compid
+    )
+    return PlainTextResponse(
+        text, headers={"Content-Disposition": f'attachment; filename="vehicle{sysid}.params"'}
+    )
+
+
+@router.post("/file/diff", responses={422: {"description": "a malformed line (named)"}})
+async def diff_params_file(body: ParamsFileText, services: ServicesDep) -> ParamsFileDiff:
+    """What applying the file would change: name, the vehicle's value, the file's."""
+    try:
+        rows = qgc_file.parse(body.text)
+    except qgc_file.ParamsFileError as exc:
+        raise HTTPException(status_code=422, detail=str(exc)) from None
+    link = connected_link(services)  # after the file's check: 422 whatever the link's state
+    current = {p.name: p for p in await link.params.get_all()}
+    sysid = link.target()[0]
+    changes, unknown, unchanged = [], [], 0
+    for row in rows:
+        cur = current.get(row.name)
+        if cur is None:
+            unknown.append(row.name)
+        elif _differs(cur, row.value):
+            kind = _param(cur).type
+            value = int(row.value) if kind == "int32" else float(row.value)
+            changes.append(ParamFileChange(line=row.line, name=row.name, type=kind,
+                                           current=cur.value, file_value=value))  # fmt: skip
+        else:
+            unchanged += 1
+    others = {r.system_id for r in rows if r.system_id != sysid}
+    return ParamsFileDiff(changes=changes, unchanged=unchanged, unknown=unknown,
+                          other_vehicle=min(others) if others else None)  # fmt: skip
+
+
+def _mav_type(p: ParamValue) -> int:
+    return qgc_file.MAV_PARAM_TYPE_INT32 if p.type == "int32" else qgc_file.MAV_PARAM_TYPE_REAL32
+
+
+def _differs(cur: ParamValue, value: float | int) -> bool:
+    if cur.type == "int32":
+        return int(cur.value) != value
+    # Both at float32: the vehicle holds float32, the file may carry more digits.
+    return qgc_file.format_value(cur.value, 9) != qgc_file.format_value(value, 9)
 
 
 @router.get("")
