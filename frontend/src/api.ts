@@ -3,7 +3,7 @@
 
 import type {
   AnalysisMaps, CommandResponse, ExecutorStatus, FlightReport, FlightSummary, Health, LinkComponents, LogDownload,
-  OnboardLog, Param, TrajectoryIssue, TrajectoryPreview, TrajectorySummary, VehicleState,
+  OnboardLog, Param, ParamMetadata, ParamsFileDiff, TrajectoryIssue, TrajectoryPreview, TrajectorySummary, VehicleState,
 } from "./types";
 
 export const TOKEN_KEY = "voliro.token";
@@ -40,11 +40,14 @@ export class ApiError extends Error {
   /** HTTP status, or 0 when the server could not be reached. */
   readonly status: number;
   readonly issues: TrajectoryIssue[];
-  constructor(status: number, message: string, issues: TrajectoryIssue[] = []) {
+  /** The server's own sentence (the response's detail), e.g. a vehicle's refusal verbatim. */
+  readonly detail: string | null;
+  constructor(status: number, message: string, issues: TrajectoryIssue[] = [], detail: string | null = null) {
     super(message);
     this.name = "ApiError";
     this.status = status;
     this.issues = issues;
+    this.detail = detail;
   }
 }
 
@@ -115,7 +118,7 @@ export function errorFromResponse(status: number, body: unknown, action: string)
         ? `${action} failed: the ground station had an internal error (HTTP ${status})${text ? `: ${text}` : ""}.`
         : `${action} failed (HTTP ${status})${text ? `: ${text}` : ""}.`;
   }
-  return new ApiError(status, message.replace(/\.\.$/, "."), issues);
+  return new ApiError(status, message.replace(/\.\.$/, "."), issues, text ?? null);
 }
 
 export function networkError(action: string, cause: unknown): ApiError {
@@ -198,6 +201,10 @@ export class ApiClient {
   }
 
   params() { return this.request<Param[]>("GET", "/api/params", "Reading the parameters"); }
+  paramMetadata() { return this.request<ParamMetadata>("GET", "/api/params/metadata", "Reading the parameter descriptions"); }
+  paramsFileDiff(text: string) {
+    return this.request<ParamsFileDiff>("POST", "/api/params/file/diff", "Comparing the parameter file", { text });
+  }
   setParam(name: string, value: number) {
     return this.request<Param>("PUT", `/api/params/${encodeURIComponent(name)}`, `Setting ${name}`, { value });
   }

@@ -22,6 +22,7 @@ MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_PARAM_TYPE_REAL32 = 9
 # How long a refused value waits for its reason (a STATUSTEXT just after the echo).
 LATE_REASON_WAIT_S = 0.2
+STATUSTEXT_LEN = 50  # STATUSTEXT.text
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ class Parameters:
                 else MAV_PARAM_TYPE_REAL32
             )
         encoded = self._encode(value, ptype)
-        texts: list[str] = []
+        texts = _StatusTexts()
         with tr.subscription(
             lambda m: (
                 (m.get_type() == "PARAM_VALUE" and m.param_id == name)
@@ -102,16 +103,25 @@ class Parameters:
                 deadline = time.monotonic() + timeout_s
                 while (m := await tr.next_message(sub, deadline)) is not None:
                     if m.get_type() == "STATUSTEXT":
-                        texts.append(str(m.text))
+                        texts.add(m)
                         continue
                     got = self._decode(m)
                     if _same_value(got.value, value, got.type):
                         return got
-                    late = await tr.next_message(sub, time.monotonic() + LATE_REASON_WAIT_S)
-                    if late is not None and late.get_type() == "STATUSTEXT":
-                        texts.append(str(late.text))
-                    reason = "; ".join(texts) or f"the vehicle kept {got.value!r}"
-                    raise ParamError(f"vehicle refused {name} = {value!r}: {reason}")
+                    # The reason may follow the echo, possibly in several chunks.
+                    late_deadline = time.monotonic() + LATE_REASON_WAIT_S
+                    while not texts.about(name) or texts.pending():
+                        late = await tr.next_message(sub, late_deadline)
+                        if late is None:
+                            break
+                        if late.get_type() == "STATUSTEXT":
+                            texts.add(late)
+                    texts.flush()
+                    # The vehicle's own words, once and as sent; else what it kept.
+                    reason = texts.about(name) or (
+                        f"the vehicle kept {name} = {got.value!r} (asked for {value!r})"
+                    )
+                    raise ParamError(reason)
         raise LinkTimeoutError(f"no PARAM_VALUE echo for {name} after {retries + 1} attempts")
 
     async def get_all(self, *, timeout_s: float = 2.0, retries: int = 3) -> list[ParamValue]:
@@ -142,6 +152,40 @@ class Parameters:
         raise LinkTimeoutError(
             f"parameter list incomplete: {got} of {count if count is not None else '?'}"
         )
+
+
+class _StatusTexts:
+    """STATUSTEXTs as received, chunked ones (MAVLink 2 id + chunk_seq) joined in order."""
+
+    def __init__(self) -> None:
+        self._done: list[str] = []
+        self._chunks: dict[int, dict[int, str]] = {}
+
+    def add(self, m: Any) -> None:
+        text = str(m.text)
+        text_id = int(getattr(m, "id", 0) or 0)
+        if not text_id:
+            self._done.append(text)
+            return
+        parts = self._chunks.setdefault(text_id, {})
+        parts[int(m.chunk_seq)] = text
+        # The last chunk is short (the spec: a NUL ends the text; pymavlink strips it).
+        if len(text.encode()) < STATUSTEXT_LEN:
+            self._done.append("".join(parts[i] for i in sorted(parts)))
+            del self._chunks[text_id]
+
+    def flush(self) -> None:
+        """Keep incomplete chunked texts too (a last chunk of exactly 50 bytes has no end)."""
+        for parts in self._chunks.values():
+            self._done.append("".join(parts[i] for i in sorted(parts)))
+        self._chunks.clear()
+
+    def pending(self) -> bool:
+        return bool(self._chunks)
+
+    def about(self, name: str) -> str:
+        """The texts that name the parameter, joined by a space (usually one)."""
+        return " ".join(t for t in self._done if name in t)
 
 
 def _check_name(name: str) -> None:

@@ -89,6 +89,66 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/params/metadata": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Param Metadata
+         * @description The vehicle's parameter metadata (COMPONENT_METADATA, MAVLink FTP), else the bundled.
+         */
+        get: operations["param_metadata_api_params_metadata_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/params/file": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Download Params File
+         * @description All parameters as a QGroundControl .params file.
+         */
+        get: operations["download_params_file_api_params_file_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/params/file/diff": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Diff Params File
+         * @description What applying the file would change: name, the vehicle's value, the file's.
+         */
+        post: operations["diff_params_file_api_params_file_diff_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/params": {
         parameters: {
             query?: never;
@@ -896,10 +956,137 @@ export interface components {
              */
             type: "float" | "int32";
         };
+        /** ParamBit */
+        ParamBit: {
+            /** Index */
+            index: number;
+            /** Description */
+            description: string;
+        };
+        /** ParamEnumValue */
+        ParamEnumValue: {
+            /** Value */
+            value: number;
+            /** Description */
+            description: string;
+        };
+        /**
+         * ParamFileChange
+         * @description One parameter whose value in the file differs from the vehicle's.
+         */
+        ParamFileChange: {
+            /** Line */
+            line: number;
+            /** Name */
+            name: string;
+            /**
+             * Type
+             * @enum {string}
+             */
+            type: "float" | "int32";
+            /** Current */
+            current: number;
+            /** File Value */
+            file_value: number;
+        };
+        /**
+         * ParamMeta
+         * @description One parameter's metadata (the schema's fields the editor uses).
+         */
+        ParamMeta: {
+            /** Name */
+            name: string;
+            /**
+             * Type
+             * @enum {string}
+             */
+            type: "Uint8" | "Int8" | "Uint16" | "Int16" | "Uint32" | "Int32" | "Uint64" | "Int64" | "Float" | "Double";
+            /**
+             * Shortdesc
+             * @default
+             */
+            shortDesc: string;
+            /**
+             * Longdesc
+             * @default
+             */
+            longDesc: string;
+            /**
+             * Units
+             * @default
+             */
+            units: string;
+            /** Min */
+            min?: number | null;
+            /** Max */
+            max?: number | null;
+            /** Default */
+            default?: number | null;
+            /**
+             * Group
+             * @default Other
+             */
+            group: string;
+            /** Decimalplaces */
+            decimalPlaces?: number | null;
+            /**
+             * Rebootrequired
+             * @default false
+             */
+            rebootRequired: boolean;
+            /**
+             * Values
+             * @default []
+             */
+            values: components["schemas"]["ParamEnumValue"][];
+            /**
+             * Bitmask
+             * @default []
+             */
+            bitmask: components["schemas"]["ParamBit"][];
+        };
+        /**
+         * ParamMetadata
+         * @description The metadata the editor shows and where it came from.
+         */
+        ParamMetadata: {
+            /**
+             * Source
+             * @enum {string}
+             */
+            source: "vehicle" | "bundled";
+            /** Uri */
+            uri?: string | null;
+            /** Crc */
+            crc?: number | null;
+            /** Fallback Reason */
+            fallback_reason?: string | null;
+            /** Parameters */
+            parameters: components["schemas"]["ParamMeta"][];
+        };
         /** ParamUpdate */
         ParamUpdate: {
             /** Value */
             value: number;
+        };
+        /** ParamsFileDiff */
+        ParamsFileDiff: {
+            /** Changes */
+            changes: components["schemas"]["ParamFileChange"][];
+            /** Unchanged */
+            unchanged: number;
+            /** Unknown */
+            unknown: string[];
+            /** Other Vehicle */
+            other_vehicle: number | null;
+        };
+        /** ParamsFileText */
+        ParamsFileText: {
+            /**
+             * Text
+             * @description a QGroundControl .params file
+             */
+            text: string;
         };
         /**
          * RecordingState
@@ -1358,6 +1545,77 @@ export interface operations {
                 content: {
                     "application/json": components["schemas"]["HTTPValidationError"];
                 };
+            };
+        };
+    };
+    param_metadata_api_params_metadata_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ParamMetadata"];
+                };
+            };
+        };
+    };
+    download_params_file_api_params_file_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/plain": string;
+                };
+            };
+        };
+    };
+    diff_params_file_api_params_file_diff_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ParamsFileText"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ParamsFileDiff"];
+                };
+            };
+            /** @description a malformed line (named) */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
             };
         };
     };

@@ -1,4 +1,4 @@
-// Live: 3D view, pose and tracking, tilt angles, rotor power, commands, parameters.
+// Live: 3D view, pose and tracking, tilt angles, rotor power, commands, parameters (./params.ts).
 
 import type { AppContext, Page } from "../app";
 import { ApiError } from "../api";
@@ -8,8 +8,8 @@ import { perf } from "../perf";
 import { PALETTE, timePlot, type TimePlot } from "../plots";
 import { SeriesRing } from "../ringbuffer";
 import { FrameThrottle, RateGate } from "../throttle";
-import type { Param, VehicleState } from "../types";
-import { checkParamInput } from "../params";
+import type { VehicleState } from "../types";
+import { paramsPanel } from "./params";
 import { linkComponentsCard } from "./linkpanel";
 import { rejectedLine, staleMark, staleTiles, type LiveTile } from "../stale";
 
@@ -215,63 +215,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
       cmdButton("hold", "Hold"), cmdButton("land", "Land"), cmdButton("disarm", "Disarm", true)),
     cmdMsg);
 
-  // --- parameters ---
-  const paramFilter = h("input", { id: "param-filter", type: "search", placeholder: "e.g. VX_ or MC_", size: 16 });
-  const paramBody = h("tbody");
-  const paramMsg = h("div");
-  let params: Param[] = [];
-  function paramRow(p: Param): HTMLElement {
-    const id = `param-${p.name}`;
-    const input = h("input", { id, type: "text", inputmode: "decimal", value: String(p.value), size: 10, "aria-describedby": `${id}-msg` });
-    const current = h("td", { class: "mono" }, String(p.value));
-    const msg = h("td", { id: `${id}-msg`, class: "param-msg", "aria-live": "polite" });
-    const set = async () => {
-      const check = checkParamInput(input.value, p.type);
-      if (!check.ok) { msg.replaceChildren(message("error", check.error)); input.setAttribute("aria-invalid", "true"); return; }
-      input.removeAttribute("aria-invalid");
-      msg.replaceChildren(message("info", "setting..."));
-      try {
-        const r = await ctx.api.setParam(p.name, check.value);
-        p.value = r.value;
-        setText(current, String(r.value));
-        input.value = String(r.value);
-        msg.replaceChildren(message("ok", `set to ${r.value}`));
-      } catch (e) {
-        msg.replaceChildren(message("error", errorText(e)));
-      }
-    };
-    input.addEventListener("keydown", (e) => { if (e.key === "Enter") void set(); });
-    return h("tr", { "data-param": p.name },
-      h("th", { scope: "row" }, h("label", { for: id, class: "mono" }, p.name)), h("td", {}, p.type), current,
-      h("td", {}, input, " ", h("button", { type: "button", class: "btn", onclick: () => void set() }, "Set")), msg);
-  }
-  function renderParams(): void {
-    const f = paramFilter.value.trim().toUpperCase();
-    const shown = params.filter((p) => !f || p.name.toUpperCase().includes(f)).slice(0, 200);
-    paramBody.replaceChildren(...shown.map(paramRow));
-    if (params.length && !shown.length) paramBody.replaceChildren(h("tr", {}, h("td", { colspan: "5" }, `No parameter contains "${f}".`)));
-  }
-  paramFilter.addEventListener("input", renderParams);
-  async function loadParams(): Promise<void> {
-    paramMsg.replaceChildren(message("info", "Reading the parameters from the vehicle..."));
-    try {
-      params = (await ctx.api.params()).sort((a, b) => a.name.localeCompare(b.name));
-      paramMsg.replaceChildren();
-      renderParams();
-    } catch (e) {
-      paramMsg.replaceChildren(message("error", errorText(e)), h("button", { type: "button", class: "btn", onclick: () => void loadParams() }, "Retry"));
-    }
-  }
-  void loadParams();
-  const paramSection = h("section", { class: "card wide", "aria-labelledby": "param-h" },
-    h("h2", { id: "param-h" }, "Parameters"),
-    h("p", {}, "Controller gains and singularity-handling parameters are applied by the vehicle at once; it refuses out-of-range values with its reason."),
-    h("div", { class: "row" }, h("label", { for: "param-filter" }, "Filter"), paramFilter,
-      h("button", { type: "button", class: "btn", onclick: () => void loadParams() }, "Reload")),
-    paramMsg,
-    h("div", { class: "scroll" }, h("table", { class: "params" },
-      h("thead", {}, h("tr", {}, h("th", {}, "name"), h("th", {}, "type"), h("th", {}, "value"), h("th", {}, "new value"), h("th", {}, "result"))),
-      paramBody)));
+  const paramSection = paramsPanel(ctx).el; // the parameter editor (pages/params.ts)
 
   const linkCard = linkComponentsCard(ctx);
   disposers.push(linkCard.dispose);
