@@ -64,7 +64,9 @@ def test_params_metadata_comes_from_the_vehicle_over_ftp_as_the_sim_wrote_it(
         assert body["source"] == "vehicle", body.get("fallback_reason")
         assert body["uri"] == "mftp://etc/extras/parameters.json.xz"
         # The same document as the file the simulator serves, read here with xz directly.
-        on_disk = json.loads(lzma.decompress((fs_root / "etc/extras/parameters.json.xz").read_bytes()))
+        on_disk = json.loads(
+            lzma.decompress((fs_root / "etc/extras/parameters.json.xz").read_bytes())
+        )
         assert [p["name"] for p in body["parameters"]] == [p["name"] for p in on_disk["parameters"]]
         kp = next(p for p in body["parameters"] if p["name"] == "VX_KP")
         disk_kp = next(p for p in on_disk["parameters"] if p["name"] == "VX_KP")
