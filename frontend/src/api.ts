@@ -202,8 +202,10 @@ export class ApiClient {
 
   params() { return this.request<Param[]>("GET", "/api/params", "Reading the parameters"); }
   paramMetadata() { return this.request<ParamMetadata>("GET", "/api/params/metadata", "Reading the parameter descriptions"); }
-  paramsFileDiff(text: string) {
-    return this.request<ParamsFileDiff>("POST", "/api/params/file/diff", "Comparing the parameter file", { text });
+  paramsFileDiff(file: File | Blob, filename: string) {
+    const form = new FormData();
+    form.append("file", file, filename);
+    return this.request<ParamsFileDiff>("POST", "/api/params/file/diff", "Comparing the parameter file", form);
   }
   setParam(name: string, value: number) {
     return this.request<Param>("PUT", `/api/params/${encodeURIComponent(name)}`, `Setting ${name}`, { value });

@@ -8,6 +8,7 @@ import json
 import lzma
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -101,13 +102,13 @@ def test_params_file_download_edit_and_diff_names_each_change(client: httpx.Clie
     assert rows["VX_TRAJ"].param_type == qgc_file.MAV_PARAM_TYPE_INT32
     assert rows["VX_KP"].param_type == qgc_file.MAV_PARAM_TYPE_REAL32
     # Our own file, unedited, changes nothing.
-    same = client.post("/api/params/file/diff", json={"text": text}).json()
+    same = _diff(client, text)
     assert same["changes"] == [] and same["unknown"] == [] and same["unchanged"] == len(rows)
     edited = text.replace(
         f"\tVX_KP\t{qgc_file.format_value(rows['VX_KP'].value, 9)}\t", "\tVX_KP\t60\t"
     ).replace(f"\tVX_TRAJ\t{rows['VX_TRAJ'].value}\t", "\tVX_TRAJ\t3\t")
     edited += "1\t1\tNO_SUCH_PARAM\t1\t6\n"
-    diff = client.post("/api/params/file/diff", json={"text": edited}).json()
+    diff = _diff(client, edited)
     by_name = {c["name"]: c for c in diff["changes"]}
     assert set(by_name) == {"VX_KP", "VX_TRAJ"}
     assert by_name["VX_KP"]["file_value"] == 60.0
@@ -117,6 +118,15 @@ def test_params_file_download_edit_and_diff_names_each_change(client: httpx.Clie
         "current": rows["VX_TRAJ"].value, "file_value": 3,
     }  # fmt: skip
     assert diff["unknown"] == ["NO_SUCH_PARAM"]
-    bad = client.post("/api/params/file/diff", json={"text": text + "1\t1\tVX_KP 2\n"})
+    bad = client.post(
+        "/api/params/file/diff", files={"file": ("v.params", text + "1\t1\tVX_KP 2\n")}
+    )
     assert bad.status_code == 422
     assert bad.json()["detail"].startswith(f"line {len(text.splitlines()) + 1}: 3 tab-separated")
+
+
+def _diff(client: httpx.Client, text: str) -> dict[str, Any]:
+    r = client.post("/api/params/file/diff", files={"file": ("vehicle.params", text)})
+    assert r.status_code == 200, r.text
+    body: dict[str, Any] = r.json()
+    return body

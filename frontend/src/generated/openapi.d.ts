@@ -140,7 +140,8 @@ export interface paths {
         put?: never;
         /**
          * Diff Params File
-         * @description What applying the file would change: name, the vehicle's value, the file's.
+         * @description What applying the uploaded .params file would change: name, the vehicle's value, the
+         *     file's. Nothing is set (the client applies the changes it keeps, one PUT each).
          */
         post: operations["diff_params_file_api_params_file_diff_post"];
         delete?: never;
@@ -602,6 +603,14 @@ export interface components {
             remaining?: number | null;
             /** Energy Used J */
             energy_used_j?: number | null;
+        };
+        /** Body_diff_params_file_api_params_file_diff_post */
+        Body_diff_params_file_api_params_file_diff_post: {
+            /**
+             * File
+             * Format: binary
+             */
+            file: string;
         };
         /** Body_import_flight_api_flights_import_post */
         Body_import_flight_api_flights_import_post: {
@@ -1079,14 +1088,6 @@ export interface components {
             unknown: string[];
             /** Other Vehicle */
             other_vehicle: number | null;
-        };
-        /** ParamsFileText */
-        ParamsFileText: {
-            /**
-             * Text
-             * @description a QGroundControl .params file
-             */
-            text: string;
         };
         /**
          * RecordingState
@@ -1597,7 +1598,7 @@ export interface operations {
         };
         requestBody: {
             content: {
-                "application/json": components["schemas"]["ParamsFileText"];
+                "multipart/form-data": components["schemas"]["Body_diff_params_file_api_params_file_diff_post"];
             };
         };
         responses: {

@@ -148,7 +148,7 @@ export function paramsPanel(ctx: AppContext): ParamsPanel {
     if (!file) return;
     fileArea.replaceChildren(message("info", `Comparing ${file.name} with the vehicle...`));
     try {
-      const diff = await ctx.api.paramsFileDiff(await file.text());
+      const diff = await ctx.api.paramsFileDiff(file, file.name);
       showDiff(file.name, diff.changes, diff.unchanged, diff.unknown, diff.other_vehicle ?? null);
     } catch (e) {
       fileArea.replaceChildren(message("error", errorText(e)));

@@ -12,9 +12,9 @@ import math
 import re
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException, Path
+from fastapi import APIRouter, HTTPException, Path, UploadFile
 from fastapi.responses import PlainTextResponse
-from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt
+from pydantic import BaseModel, ConfigDict, StrictFloat, StrictInt
 
 from voliro_gcs.api.deps import Authorized, ConnectedLinkDep, ServicesDep, connected_link
 from voliro_gcs.link import MetadataError, ParamValue
@@ -53,11 +53,6 @@ def _check_name(name: str) -> None:
             status_code=422,
             detail=f"parameter name {name!r} must be 1..16 characters of A-Z, a-z, 0-9 and _",
         )
-
-
-class ParamsFileText(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    text: str = Field(max_length=2_000_000, description="a QGroundControl .params file")
 
 
 class ParamFileChange(BaseModel):
@@ -105,10 +100,17 @@ async def download_params_file(link: ConnectedLinkDep) -> PlainTextResponse:
 
 
 @router.post("/file/diff", responses={422: {"description": "a malformed line (named)"}})
-async def diff_params_file(body: ParamsFileText, services: ServicesDep) -> ParamsFileDiff:
-    """What applying the file would change: name, the vehicle's value, the file's."""
+async def diff_params_file(file: UploadFile, services: ServicesDep) -> ParamsFileDiff:
+    """What applying the uploaded .params file would change: name, the vehicle's value, the
+    file's. Nothing is set (the client applies the changes it keeps, one PUT each)."""
+    limit = services.settings.max_upload_bytes
+    data = await file.read(limit + 1)
+    if len(data) > limit:
+        raise HTTPException(status_code=413, detail=f"file is larger than {limit} bytes")
     try:
-        rows = qgc_file.parse(body.text)
+        rows = qgc_file.parse(data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise HTTPException(status_code=422, detail=f"not a text file: {exc}") from None
     except qgc_file.ParamsFileError as exc:
         raise HTTPException(status_code=422, detail=str(exc)) from None
     link = connected_link(services)  # after the file's check: 422 whatever the link's state
