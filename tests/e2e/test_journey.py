@@ -103,14 +103,15 @@ def test_parameter_editor_validates_and_reports_refusal(page: Any, stack: Stack)
     page.fill("#param-filter", "VX_KP")
     row = page.locator("tr[data-param='VX_KP']")
     box = row.locator("input")
-    original = row.locator("td.mono").inner_text()
+    original = box.input_value()  # the value at its float32 precision
     result = row.locator(".param-msg")
     box.fill("abc")
     box.press("Enter")
     expect(result).to_have_text(re.compile("is not a number"))  # caught before sending
     box.fill("-5")
     row.get_by_role("button", name="Set").click()
-    expect(result).to_have_text(re.compile("rejected: .*range"))  # the vehicle's own reason
+    # the vehicle's own reason, once and as it sent it (two STATUSTEXT chunks joined)
+    expect(result).to_have_text("param VX_KP refused: VX_KP = -5 is out of range [0, 1000]")
     box.fill(original)
     row.get_by_role("button", name="Set").click()
     expect(result).to_have_text(re.compile("set to"))
