@@ -110,6 +110,28 @@ def test_params_search_by_description_shows_units_range_default_and_modified(
     _set(served, "VX_KP", 49.0)
 
 
+def test_params_enum_as_select_and_bitmask_as_checkboxes(page: Any, served: GcsServer) -> None:
+    from playwright.sync_api import expect
+
+    _set(served, "GF_ACTION", 2)
+    _set(served, "COM_RCL_EXCEPT", 0)
+    _open(page, served)
+    page.locator("#param-filter").fill("GF_ACTION")
+    select = page.locator("select#param-GF_ACTION")
+    expect(select).to_have_value("2")
+    select.select_option("1")
+    expect(page.locator("#param-GF_ACTION-msg")).to_have_text("set to 1")
+    assert _get(served, "GF_ACTION") == 1
+    page.locator("#param-filter").fill("COM_RCL_EXCEPT")
+    bits = page.locator("fieldset#param-COM_RCL_EXCEPT input[type=checkbox]")
+    expect(bits).to_have_count(5)  # PX4's five exceptions
+    page.get_by_label("Offboard").check()  # bit 2
+    expect(page.locator("#param-COM_RCL_EXCEPT-msg")).to_have_text("set to 4")
+    assert _get(served, "COM_RCL_EXCEPT") == 4
+    _set(served, "GF_ACTION", 2)
+    _set(served, "COM_RCL_EXCEPT", 0)
+
+
 def test_params_refused_value_shown_once_in_the_vehicles_words(
     page: Any, served: GcsServer
 ) -> None:
