@@ -9,7 +9,7 @@ PORT ?= 8000
 VISER_PORT ?= 8080
 DATA_DIR ?= data
 
-.PHONY: help run test test-fast lint bench screenshots setup uv sync frontend chromium clean
+.PHONY: help run test test-fast lint bench screenshots setup uv sync frontend chromium postgres clean
 
 help:
 	@echo "make run    - start the bundled simulator and the ground station (prints the URL)"
@@ -36,10 +36,16 @@ chromium:
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) >/dev/null; \
 	fi
 
+# The catalog suites run on a throwaway PostgreSQL server too (tests/_support/postgres.py).
+postgres:
+	@if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql) >/dev/null; \
+	fi
+
 setup: sync frontend
 
-test: setup chromium
-	VOLIRO_REQUIRE_BROWSER=1 $(UV) run pytest tests
+test: setup chromium postgres
+	VOLIRO_REQUIRE_BROWSER=1 VOLIRO_REQUIRE_POSTGRES=1 $(UV) run pytest tests
 	@if [ -f frontend/package.json ]; then cd frontend && npm test; fi
 
 screenshots: setup chromium

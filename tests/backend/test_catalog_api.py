@@ -24,8 +24,10 @@ SUMMARY_METRICS = (
 
 
 @pytest.fixture
-def gcs(gcs_port: int, tmp_path: Path) -> Iterator[GcsServer]:
-    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port)).start()
+def gcs(gcs_port: int, tmp_path: Path, database_url: str) -> Iterator[GcsServer]:
+    """On SQLite and on PostgreSQL (conftest's ``database_url``)."""
+    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port, database_url=database_url))
+    server.start()
     yield server
     server.stop()
 
@@ -91,13 +93,13 @@ def test_catalog_api_manual_recording_listed_with_summary_after_stop(
 
 
 def test_catalog_api_manual_recording_running_at_shutdown_is_finalised(
-    gcs_port: int, fake_vehicle: Any, tmp_path: Path
+    gcs_port: int, fake_vehicle: Any, tmp_path: Path, database_url: str
 ) -> None:
     """Services.stop() closes the recorder: the file is finished and catalogued complete."""
     from mcap.reader import make_reader
     from voliro_gcs.catalog import FlightCatalog
 
-    settings = make_settings(tmp_path / "gcs", gcs_port)
+    settings = make_settings(tmp_path / "gcs", gcs_port, database_url=database_url)
     server = GcsServer(settings).start()
     try:
         server.wait_link("connected")

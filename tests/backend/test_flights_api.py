@@ -39,8 +39,10 @@ def _status(c: httpx.Client, flight_id: str) -> str | None:
 
 
 @pytest.fixture
-def gcs(gcs_port: int, tmp_path: Path) -> Iterator[GcsServer]:
-    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port)).start()
+def gcs(gcs_port: int, tmp_path: Path, database_url: str) -> Iterator[GcsServer]:
+    """On SQLite and on PostgreSQL (conftest's ``database_url``)."""
+    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port, database_url=database_url))
+    server.start()
     yield server
     server.stop()
 
@@ -180,8 +182,11 @@ def test_flights_api_report_equals_the_cli_report(gcs: GcsServer, fake_vehicle: 
     assert cli["metrics"]["energy_j"] is not None  # a report with content, not two empty ones
 
 
-def _serve(data_dir: Path, link_port: int, port: int) -> subprocess.Popen[str]:
+def _serve(
+    data_dir: Path, link_port: int, port: int, database_url: str
+) -> subprocess.Popen[str]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")}
+    env["VOLIRO_GCS_DATABASE_URL"] = database_url
     return subprocess.Popen(
         [
             sys.executable, "-m", "voliro_gcs.cli", "serve",
@@ -207,7 +212,7 @@ def _health(base: str, timeout_s: float = 180.0) -> dict[str, Any]:
 
 @pytest.mark.slow
 def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
-    gcs_port: int, fake_vehicle: Any, tmp_path: Path
+    gcs_port: int, fake_vehicle: Any, tmp_path: Path, database_url: str
 ) -> None:
     """`kill -9` of `voliro-gcs serve` while recording; the next start finds the file,
     rewrites it into a valid MCAP and lists it "recovered" with its summary metrics. (How much
@@ -215,7 +220,7 @@ def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
     wall-clock bound here would measure the machine's load.)"""
     port = free_tcp_port()
     base = f"http://127.0.0.1:{port}"
-    proc = _serve(tmp_path, gcs_port, port)
+    proc = _serve(tmp_path, gcs_port, port, database_url)
     try:
         _health(base)
         wait_until(lambda: _health(base)["link"]["state"] == "connected", 15.0, "link connected")
@@ -230,7 +235,7 @@ def test_flights_api_serve_killed_mid_flight_recovers_it_on_restart(
         if proc.poll() is None:
             proc.kill()
             proc.wait(10)
-    proc = _serve(tmp_path, gcs_port, port)
+    proc = _serve(tmp_path, gcs_port, port, database_url)
     try:
         _health(base)
         with httpx.Client(base_url=base, timeout=30.0) as c:

@@ -5,6 +5,12 @@ deployment) works. One row per MCAP file; the API's FlightSummary (docs/api.md) 
 view of a row. Every change is one transaction; ``delete`` removes the file and the row
 together or neither.
 
+The same on SQLite and PostgreSQL (both run by the test suites): times are stored in UTC and
+read back as UTC whatever the database's zone; strings are unbounded (``Text``) and sizes 64-bit
+(PostgreSQL enforces ``VARCHAR(n)`` and 32-bit ``INTEGER``, SQLite does not); a duplicate id is
+the same ``ValueError`` whichever of two writers commits second. Columns added or widened since a
+catalog was created are upgraded in place on open (``_upgrade_schema``).
+
 Paths: with a ``root`` (the ground station's data directory) a file inside it is stored
 relative to it, so a data directory moved or restored elsewhere keeps working; other files,
 and rows written before, hold absolute paths.
@@ -20,8 +26,19 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel
-from sqlalchemy import DateTime, Float, Integer, String, create_engine, inspect, select, text
+from sqlalchemy import (
+    BigInteger,
+    DateTime,
+    Float,
+    String,
+    Text,
+    create_engine,
+    inspect,
+    select,
+    text,
+)
 from sqlalchemy.engine import Engine, make_url
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 from sqlalchemy.pool import StaticPool
 
@@ -49,17 +66,17 @@ class FlightRow(Base):
     __tablename__ = "flights"
 
     id: Mapped[str] = mapped_column(String(64), primary_key=True)
-    path: Mapped[str] = mapped_column(String(1024))
+    path: Mapped[str] = mapped_column(Text)
     started_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True))
     status: Mapped[str] = mapped_column(String(16), default="recording")
     duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
-    trajectory: Mapped[str | None] = mapped_column(String(256), nullable=True)
+    trajectory: Mapped[str | None] = mapped_column(Text, nullable=True)
     energy_j: Mapped[float | None] = mapped_column(Float, nullable=True)
     pos_err_max_m: Mapped[float | None] = mapped_column(Float, nullable=True)
     att_err_max_deg: Mapped[float | None] = mapped_column(Float, nullable=True)
     eta_p_mean: Mapped[float | None] = mapped_column(Float, nullable=True)
     eta_f_mean: Mapped[float | None] = mapped_column(Float, nullable=True)
-    size_bytes: Mapped[int] = mapped_column(Integer, default=0)
+    size_bytes: Mapped[int] = mapped_column(BigInteger, default=0)  # ULog imports reach GBs
     source: Mapped[str] = mapped_column(String(16), default="recorded", server_default="recorded")
 
 
@@ -90,6 +107,8 @@ def _to_summary(row: FlightRow) -> FlightSummary:
     started = row.started_at
     if started.tzinfo is None:  # SQLite drops the zone; we store UTC
         started = started.replace(tzinfo=dt.UTC)
+    else:  # PostgreSQL answers in the session's zone
+        started = started.astimezone(dt.UTC)
     return FlightSummary(
         id=row.id,
         started_at=started,
@@ -114,7 +133,7 @@ class FlightCatalog:
         self.root = Path(root).resolve() if root is not None else None
         self._engine: Engine = _make_engine(url)
         Base.metadata.create_all(self._engine)
-        _add_missing_columns(self._engine)
+        _upgrade_schema(self._engine)
 
     def _stored(self, path: str | Path) -> str:
         full = Path(path).resolve()
@@ -142,16 +161,20 @@ class FlightCatalog:
         self, flight_id: str, path: str | Path, started_at: dt.datetime, **fields: Any
     ) -> FlightSummary:
         _check_fields(fields)
-        row = FlightRow(id=flight_id, path=self._stored(path), started_at=started_at)
+        row = FlightRow(id=flight_id, path=self._stored(path), started_at=_utc(started_at))
         row.status = "recording"
         row.size_bytes = 0
         row.source = "recorded"
         for key, value in fields.items():
             setattr(row, key, value)
-        with self._session() as s:
-            if s.get(FlightRow, flight_id) is not None:
-                raise ValueError(f"flight {flight_id!r} is already in the catalog")
-            s.add(row)
+        duplicate = ValueError(f"flight {flight_id!r} is already in the catalog")
+        try:
+            with self._session() as s:
+                if s.get(FlightRow, flight_id) is not None:
+                    raise duplicate
+                s.add(row)
+        except IntegrityError as e:  # another writer added it between the check and the commit
+            raise duplicate from e
         return _to_summary(row)
 
     def update(self, flight_id: str, **fields: Any) -> FlightSummary:
@@ -234,15 +257,32 @@ def _check_fields(fields: dict[str, Any]) -> None:
         raise ValueError(f"flight status {status!r} is not one of {', '.join(STATUSES)}")
 
 
-def _add_missing_columns(engine: Engine) -> None:
-    """Columns added since a catalog was created (``source``), with their defaults: an older
-    data directory keeps working without a migration tool."""
-    present = {c["name"] for c in inspect(engine).get_columns(FlightRow.__tablename__)}
-    if "source" not in present:
-        with engine.begin() as conn:
+def _utc(when: dt.datetime) -> dt.datetime:
+    """``when`` in UTC (a naive time is taken as UTC): SQLite keeps only the wall time, so a
+    time stored with another offset would come back shifted."""
+    if when.tzinfo is None:
+        return when.replace(tzinfo=dt.UTC)
+    return when.astimezone(dt.UTC)
+
+
+def _upgrade_schema(engine: Engine) -> None:
+    """Columns added or widened since a catalog was created, so an older data directory or
+    database keeps working without a migration tool: ``source`` (with its default), and on
+    PostgreSQL ``size_bytes`` 32 -> 64 bit and ``path``/``trajectory`` VARCHAR(n) -> TEXT
+    (SQLite stores any integer and string whatever the declared type)."""
+    columns = {c["name"]: c["type"] for c in inspect(engine).get_columns(FlightRow.__tablename__)}
+    with engine.begin() as conn:
+        if "source" not in columns:
             conn.execute(
                 text("ALTER TABLE flights ADD COLUMN source VARCHAR(16) DEFAULT 'recorded'")
             )
+        if engine.dialect.name != "postgresql":
+            return
+        if not isinstance(columns["size_bytes"], BigInteger):
+            conn.execute(text("ALTER TABLE flights ALTER COLUMN size_bytes TYPE BIGINT"))
+        for name in ("path", "trajectory"):
+            if not isinstance(columns[name], Text):
+                conn.execute(text(f"ALTER TABLE flights ALTER COLUMN {name} TYPE TEXT"))
 
 
 def _make_engine(url: str) -> Engine:
