@@ -4,7 +4,11 @@
    against the plain-numpy reference step (``voliro_sim.physics.reference``), steps/s.
 2. full loop in lockstep (1 kHz physics, 250 Hz estimator + controller + allocation), hovering:
    real-time factor with the compiled physics against the same loop on the numpy step.
-3. real-time mode at 1x: lateness of each control period against its wall-clock due time
+3. headless flight (``voliro-sim fly``'s loop, ``fly_trajectory``): take-off, settle and the
+   paper's flip, real-time factor on one core (CPU time) against the physics kernel alone in
+   the same run (its steps/s over the physics rate: the bound with a free control period).
+   The issue-16 target is >= 400x.
+4. real-time mode at 1x: lateness of each control period against its wall-clock due time
    (p50/p99/max, ms); the issue's target is p99 < 1 ms.
 
 For scale (issue 3): gym-pybullet-drones ~16x real time for one drone at 240 Hz, Flightmare
@@ -20,7 +24,9 @@ import time
 
 import numpy as np
 from voliro_core.model import VehicleModel
+from voliro_core.trajectory import builtin_trajectory
 from voliro_sim.flight import Runner, SimConfig, Simulator
+from voliro_sim.flight.headless import fly_trajectory
 from voliro_sim.physics import PhysicsEngine, warm_up_jit
 
 
@@ -38,7 +44,7 @@ def hovering_sim(model: VehicleModel, use_reference: bool = False) -> Simulator:
     return sim
 
 
-def bench_physics_step(model: VehicleModel, n_fast: int, n_ref: int) -> None:
+def bench_physics_step(model: VehicleModel, n_fast: int, n_ref: int) -> float:
     omega = np.full(12, np.sqrt(model.weight_n / 12 / model.c_f))
     fast = PhysicsEngine(model, SimConfig(), position_m=np.array([0.0, 0.0, 1.0]))
     ref = PhysicsEngine(model, SimConfig(), position_m=np.array([0.0, 0.0, 1.0]),
@@ -54,6 +60,25 @@ def bench_physics_step(model: VehicleModel, n_fast: int, n_ref: int) -> None:
     ref_s = (time.perf_counter() - t0) / n_ref
     emit(benchmark="physics_step", steps_per_s=1.0 / fast_s, baseline="plain numpy step",
          baseline_steps_per_s=1.0 / ref_s, speedup=ref_s / fast_s)
+    return 1.0 / fast_s
+
+
+def bench_headless_fly(model: VehicleModel, kernel_steps_per_s: float, repeats: int) -> None:
+    # Best of a few flights (a shared machine's other load only ever slows one down).
+    trajectory = builtin_trajectory("paper-flip")
+    best_cpu, best_wall, sim_s = 0.0, 0.0, 0.0
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = fly_trajectory(model, trajectory)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        sim_s = result.sim_time_s
+        best_cpu, best_wall = max(best_cpu, sim_s / cpu), max(best_wall, sim_s / wall)
+    physics_hz = SimConfig().physics_rate_hz
+    emit(benchmark="headless_fly", trajectory=trajectory.name, sim_s=sim_s,
+         real_time_factor_cpu=best_cpu, real_time_factor=best_wall, repeats=repeats,
+         baseline="physics kernel alone (steps/s / physics rate)",
+         baseline_real_time_factor=kernel_steps_per_s / physics_hz,
+         target_real_time_factor=400.0)
 
 
 def bench_full_loop(model: VehicleModel, sim_s: float, ref_sim_s: float) -> None:
@@ -107,7 +132,8 @@ def main() -> None:
     warm_up_jit()
     hovering_sim(model).run_for(0.1)  # compile/load every kernel of the loop
     k = 0.2 if args.quick else 1.0
-    bench_physics_step(model, n_fast=int(200_000 * k), n_ref=int(5_000 * k))
+    kernel = bench_physics_step(model, n_fast=int(200_000 * k), n_ref=int(5_000 * k))
+    bench_headless_fly(model, kernel, repeats=1 if args.quick else 3)
     bench_full_loop(model, sim_s=20.0 * k, ref_sim_s=2.0 * k)
     bench_real_time(model, sim_s=10.0 * k)
 

@@ -141,7 +141,7 @@ class ControlLaw:
         """Take this period's estimate; False if any of its values is not finite."""
         self._est = est
         # One reduction over the packed estimate: a NaN or inf anywhere makes the sum non-finite.
-        return math.isfinite(float(fc.pack_state(est, self._est_buf).sum()))
+        return math.isfinite(float(np.add.reduce(fc.pack_state(est, self._est_buf))))
 
     def reset_integrators(self) -> None:
         self._integ[:] = 0.0

@@ -55,6 +55,8 @@ class Fence:
     def violation(self, x: float, y: float) -> str | None:
         """Why the point breaks the uploaded fence (PX4: inside one inclusion area if there
         are any, and outside every exclusion area), or None."""
+        if self.empty:  # the usual case, checked every control period
+            return None
         inclusions = len(self.inclusion_polygons) + len(self.inclusion_circles)
         if inclusions and not (any(_inside(p, x, y) for p in self.inclusion_polygons)
                                or any(c.contains(x, y) for c in self.inclusion_circles)):
@@ -81,8 +83,7 @@ def _inside(poly: FloatArray, x: float, y: float) -> bool:
 
 def breach(fence: Fence, params: ParameterStore, position_m: FloatArray) -> str | None:
     """The reason the position breaches the geofence, or None."""
-    p = np.asarray(position_m, dtype=np.float64)
-    x, y, z = float(p[0]), float(p[1]), float(p[2])
+    x, y, z = np.asarray(position_m, dtype=np.float64).tolist()
     max_hor = float(params.get("GF_MAX_HOR_DIST"))
     if max_hor > 0.0 and math.hypot(x, y) > max_hor:
         return f"more than {max_hor:g} m from home"

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from voliro_core.analysis.efficiency import force_efficiency, power_efficiency
 from voliro_core.model import VehicleModel
-from voliro_core.so3 import quat_angle_rad
+from voliro_core.so3 import quat_angle_rad_array
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
@@ -57,25 +57,23 @@ class Geofence:
         return None
 
 
+# One row per sample in TrackingMetrics: raw values, the errors computed once in result().
+_ROW = 29
+_POS, _QUAT, _SP_POS, _SP_QUAT, _EST_POS, _EST_QUAT = 0, 3, 7, 10, 14, 17
+_ENERGY, _POWER, _THRUST, _FORCE, _TIME = 21, 22, 23, 24, 27  # 28: spare
+
+
 @dataclass
 class TrackingMetrics:
-    """Accumulates tracking and efficiency over snapshots."""
+    """Accumulates tracking and efficiency over snapshots.
+
+    Each sample is kept raw (true pose, setpoint, estimate, energy, power, thrust, body force:
+    one list of floats) and the errors are computed over all samples in ``result()``: the
+    per-period cost is a few copies, not the attitude-error math (the lockstep hot path).
+    """
 
     hover_power_w: float
-    pos_err_m: list[float] = field(default_factory=list)
-    att_err_deg: list[float] = field(default_factory=list)
-    # The same errors of the state estimate (what the vehicle reports to a ground station:
-    # mocap noise and latency on top of the true error).
-    est_pos_err_m: list[float] = field(default_factory=list)
-    est_att_err_deg: list[float] = field(default_factory=list)
-    power_w: list[float] = field(default_factory=list)
-    # Per sample for eta_f, computed in result(): achieved body force (N) and total thrust (N).
-    force_b_n: list[tuple[float, float, float]] = field(default_factory=list)
-    thrust_n: list[float] = field(default_factory=list)
-    energy_start_j: float | None = None
-    energy_end_j: float = 0.0
-    t_start_s: float = 0.0
-    t_end_s: float = 0.0
+    rows: list[list[float]] = field(default_factory=list)
 
     def add(self, s: SimSnapshot) -> None:
         if s.setpoint is None:
@@ -92,60 +90,66 @@ class TrackingMetrics:
         e = sim.engine
         row = e.hist[e.newest]
         out = e.out
+        add = np.add.reduce  # ndarray.sum without its Python wrapper: the same sum, faster
         self._add(sim.time_s, row[H_POS : H_POS + 3], row[H_QUAT : H_QUAT + 4], sp,
-                  float(e.x[X_ENERGY]), float(out[O_POWER : O_POWER + 12].sum()),
-                  float(out[O_THRUST : O_THRUST + 12].sum()), out[O_WRENCH : O_WRENCH + 3],
+                  float(e.x[X_ENERGY]), float(add(out[O_POWER : O_POWER + 12])),
+                  float(add(out[O_THRUST : O_THRUST + 12])), out[O_WRENCH : O_WRENCH + 3],
                   sim.estimate)
 
     def _add(self, t_s: float, pos: FloatArray, quat: FloatArray, sp: Setpoint, energy_j: float,
              p_total: float, f_total: float, force_b: FloatArray, est: KinematicState) -> None:
-        if self.energy_start_j is None:
-            self.energy_start_j = energy_j
-            self.t_start_s = t_s
-        self.energy_end_j = energy_j
-        self.t_end_s = t_s
-        d = pos - sp.position_m
-        self.pos_err_m.append(math.sqrt(float(d @ d)))
-        self.att_err_deg.append(math.degrees(quat_angle_rad(quat, sp.quat_wxyz)))
-        d = est.position_m - sp.position_m
-        self.est_pos_err_m.append(math.sqrt(float(d @ d)))
-        self.est_att_err_deg.append(math.degrees(quat_angle_rad(est.quat_wxyz, sp.quat_wxyz)))
-        self.power_w.append(p_total)
-        fx, fy, fz = force_b.tolist()  # a copy: force_b is a view of the engine's outputs
-        self.force_b_n.append((fx, fy, fz))
-        self.thrust_n.append(f_total)
+        # tolist(): copies, as pos, quat and force_b are views of the engine's buffers.
+        self.rows.append([
+            *pos.tolist(), *quat.tolist(), *sp.position_m.tolist(), *sp.quat_wxyz.tolist(),
+            *est.position_m.tolist(), *est.quat_wxyz.tolist(), energy_j, p_total, f_total,
+            *force_b.tolist(), t_s, 0.0,
+        ])
 
     def result(self) -> dict[str, float]:
-        def mean(v: list[float]) -> float:
-            return float(np.mean(v)) if v else float("nan")
+        nan = float("nan")
+        if not self.rows:
+            keys = ("pos_err_max_m", "pos_err_rms_m", "att_err_max_deg", "att_err_rms_deg",
+                    "estimate_pos_err_max_m", "estimate_pos_err_rms_m",
+                    "estimate_att_err_max_deg", "estimate_att_err_rms_deg", "power_mean_W",
+                    "eta_P_mean", "eta_f_mean")
+            return {**dict.fromkeys(keys, nan), "energy_J": 0.0, "flown_s": 0.0}
+        a = np.array(self.rows, dtype=np.float64)
+
+        def dist(i: int, j: int) -> FloatArray:
+            d = a[:, i : i + 3] - a[:, j : j + 3]
+            out: FloatArray = np.sqrt(np.einsum("ij,ij->i", d, d))
+            return out
+
+        def angle_deg(i: int, j: int) -> FloatArray:
+            return np.degrees(quat_angle_rad_array(a[:, i : i + 4], a[:, j : j + 4]))
 
         def defined_mean(v: FloatArray) -> float:
             """Mean over the samples where an efficiency is defined (NaN without power or
             thrust)."""
-            return mean(v[np.isfinite(v)].tolist())
+            v = v[np.isfinite(v)]
+            return float(np.mean(v)) if v.size else nan
 
-        def peak(v: list[float]) -> float:
-            return float(np.max(v)) if v else float("nan")
+        def rms(v: FloatArray) -> float:
+            return float(np.sqrt(np.mean(np.square(v))))
 
-        def rms(v: list[float]) -> float:
-            return float(np.sqrt(np.mean(np.square(v)))) if v else float("nan")
-
-        eta_p = power_efficiency(self.hover_power_w, self.power_w)
-        eta_f = force_efficiency(np.reshape(self.force_b_n, (-1, 3)), self.thrust_n)
+        pos, att = dist(_POS, _SP_POS), angle_deg(_QUAT, _SP_QUAT)
+        est_pos, est_att = dist(_EST_POS, _SP_POS), angle_deg(_EST_QUAT, _SP_QUAT)
+        eta_p = power_efficiency(self.hover_power_w, a[:, _POWER])
+        eta_f = force_efficiency(a[:, _FORCE : _FORCE + 3], a[:, _THRUST])
         return {
-            "pos_err_max_m": peak(self.pos_err_m),
-            "pos_err_rms_m": rms(self.pos_err_m),
-            "att_err_max_deg": peak(self.att_err_deg),
-            "att_err_rms_deg": rms(self.att_err_deg),
-            "estimate_pos_err_max_m": peak(self.est_pos_err_m),
-            "estimate_pos_err_rms_m": rms(self.est_pos_err_m),
-            "estimate_att_err_max_deg": peak(self.est_att_err_deg),
-            "estimate_att_err_rms_deg": rms(self.est_att_err_deg),
-            "energy_J": self.energy_end_j - (self.energy_start_j or 0.0),
-            "power_mean_W": mean(self.power_w),
+            "pos_err_max_m": float(np.max(pos)),
+            "pos_err_rms_m": rms(pos),
+            "att_err_max_deg": float(np.max(att)),
+            "att_err_rms_deg": rms(att),
+            "estimate_pos_err_max_m": float(np.max(est_pos)),
+            "estimate_pos_err_rms_m": rms(est_pos),
+            "estimate_att_err_max_deg": float(np.max(est_att)),
+            "estimate_att_err_rms_deg": rms(est_att),
+            "energy_J": float(a[-1, _ENERGY] - a[0, _ENERGY]),
+            "power_mean_W": float(np.mean(a[:, _POWER])),
             "eta_P_mean": defined_mean(eta_p),
             "eta_f_mean": defined_mean(eta_f),
-            "flown_s": self.t_end_s - self.t_start_s,
+            "flown_s": float(a[-1, _TIME] - a[0, _TIME]),
         }
 
 

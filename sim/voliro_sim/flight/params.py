@@ -208,8 +208,10 @@ class ParameterStore:
             raise KeyError(f"unknown parameter {name!r}") from None
 
     def get(self, name: str) -> float | int:
-        self.spec(name)
-        return self._values[name]
+        try:  # every defined parameter has a value: one lookup (called every control period)
+            return self._values[name]
+        except KeyError:
+            raise KeyError(f"unknown parameter {name!r}") from None
 
     def type_of(self, name: str) -> ParamType:
         return self.spec(name).type

@@ -158,12 +158,15 @@ def leash(sp: Setpoint, est_pos_m: FloatArray, est_quat_wxyz: FloatArray, max_po
     wrench the rate-limited tilt arms cannot follow; PX4 likewise limits what its position
     controller demands. Within the leash the setpoint is returned unchanged (same object).
     """
-    d = sp.position_m - est_pos_m
-    dist = math.sqrt(float(d[0]) ** 2 + float(d[1]) ** 2 + float(d[2]) ** 2)
+    # Python floats for the check made every control period (numpy scalars are slower).
+    sx, sy, sz = sp.position_m.tolist()
+    ex, ey, ez = est_pos_m.tolist()
+    dist = math.sqrt((sx - ex) ** 2 + (sy - ey) ** 2 + (sz - ez) ** 2)
     q_sp = sp.quat_wxyz
     angle = quat_angle_rad(q_sp, est_quat_wxyz)
     if dist <= max_pos_m and angle <= max_att_rad:
         return sp
+    d = sp.position_m - est_pos_m
     pos = sp.position_m
     if dist > max_pos_m:
         pos = est_pos_m + d * (max_pos_m / dist)
