@@ -250,8 +250,10 @@ def test_ulog_import_cli_json_summary_and_clear_errors(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------------- API
 @pytest.fixture
-def gcs(gcs_port: int, tmp_path: Path) -> Iterator[GcsServer]:
-    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port)).start()
+def gcs(gcs_port: int, tmp_path: Path, database_url: str) -> Iterator[GcsServer]:
+    """On SQLite and on PostgreSQL (conftest's ``database_url``)."""
+    server = GcsServer(make_settings(tmp_path / "gcs", gcs_port, database_url=database_url))
+    server.start()
     yield server
     server.stop()
 
