@@ -103,7 +103,7 @@ class PostgresServer:
 
         with psycopg.connect(f"host=127.0.0.1 port={self.port} user={SUPERUSER} dbname=postgres",
                              autocommit=True) as conn:
-            conn.execute(sql)  # type: ignore[call-overload]  # a literal built here, not input
+            conn.execute(sql)  # a statement built here from our own names, not input
 
     def create_database(self) -> str:
         """A new empty database; returns its SQLAlchemy URL."""
