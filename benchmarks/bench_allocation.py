@@ -102,7 +102,7 @@ def _loop_paper(pinv, arm_axes, bias, cfg, W, dt, out):
     alpha = np.zeros(6)
     acc = 0.0
     for k in range(W.shape[0]):
-        acc += kern.paper_step(pinv, arm_axes, bias, cfg, W[k], alpha, dt, out)
+        acc += kern.paper_step(pinv, arm_axes, bias, cfg, W[k], alpha, alpha, False, dt, out)
         for i in range(6):
             alpha[i] = out[i]
     return acc

@@ -334,7 +334,7 @@ def test_kernel_arrays_drive_the_same_step_and_stay_live(model: VehicleModel) ->
     wrench = np.array([12.0, -5.0, 35.0, 0.3, -0.2, 0.1])
     alpha_prev = np.array([0.1, -0.2, 0.3, 2.0 * math.pi, -0.5, 0.0])
     out = np.empty(kern.OUT_SIZE)
-    k_t = kern.paper_step(pinv, axes, bias, cfg, wrench, alpha_prev, DT_S, out)
+    k_t = kern.paper_step(pinv, axes, bias, cfg, wrench, alpha_prev, alpha_prev, False, DT_S, out)
     res = allocator.allocate(wrench, alpha_prev, DT_S)
     assert k_t == res.k_t
     np.testing.assert_array_equal(out[kern.OUT_ALPHA : kern.OUT_OMEGA], res.alpha_rad)

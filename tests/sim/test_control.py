@@ -60,23 +60,62 @@ def test_attitude_error_norm_is_sin_theta(theta_deg: float) -> None:
 
 
 # ------------------------------------------------------------------ the paper's law
-def test_zero_error_gives_gravity_coriolis_and_gyroscopic_terms(model: VehicleModel) -> None:
+def _steady_rotating_flight(
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A body spinning at constant omega (body) with constant body velocity v_b: the world
+    acceleration by central differences of x_dot(t) = R(t) v_b, R(t) = R0 exp(t omega^)."""
+    q0, omega, v_b = _random_quat(rng), rng.normal(size=3), rng.normal(size=3)
+    h = 1e-5
+
+    def R_at(t: float) -> np.ndarray:
+        dq = quat_from_axis_angle(omega, float(np.linalg.norm(omega)) * t)
+        return quat_to_rot(quat_mul(q0, dq))
+
+    acc_w = (R_at(h) @ v_b - R_at(-h) @ v_b) / (2.0 * h)
+    return q0, omega, v_b, quat_to_rot(q0) @ v_b, acc_w
+
+
+def test_feedforward_force_is_the_rigid_body_force_of_a_steady_rotating_flight(
+    model: VehicleModel,
+) -> None:
+    """Coriolis term off (the default): with zero errors F_d = m (vdot_b + omega x v_b) +
+    m R^T g, the rigid-body force of the flight (vdot_b = 0 here), with the acceleration taken
+    from the flight's kinematics, not from the controller's formula."""
+    assert model.params.controller.coriolis == "off"
     rng = np.random.default_rng(RNG_SEED + 2)
     controller = GeometricController(model)
+    assert not controller.include_coriolis
+    m, J = model.mass_kg, model.inertia_kg_m2
+    g_w = np.array([0.0, 0.0, model.gravity_m_s2])
     for _ in range(10):
-        q = _random_quat(rng)
-        v = rng.normal(size=3)
-        omega = rng.normal(size=3)
-        state = KinematicState(rng.normal(size=3), v, q, omega)
-        sp = Setpoint(state.position_m.copy(), v.copy(), np.zeros(3), q.copy(), omega.copy())
-        out = controller.update(state, sp)
+        q, omega, v_b, v_w, acc_w = _steady_rotating_flight(rng)
         R = quat_to_rot(q)
-        m, J = model.mass_kg, model.inertia_kg_m2
-        g_w = np.array([0.0, 0.0, model.gravity_m_s2])
-        np.testing.assert_allclose(out.wrench_b[:3], m * (R.T @ g_w + np.cross(omega, R.T @ v)))
+        state = KinematicState(rng.normal(size=3), v_w, q, omega)
+        sp = Setpoint(state.position_m.copy(), v_w.copy(), acc_w, q.copy(), omega.copy())
+        out = controller.update(state, sp)
+        rigid_body_force = m * np.cross(omega, v_b) + m * (R.T @ g_w)
+        np.testing.assert_allclose(out.wrench_b[:3], rigid_body_force, rtol=1e-7, atol=1e-7)
         np.testing.assert_allclose(out.wrench_b[3:], np.cross(omega, J @ omega), atol=1e-12)
         for err in (out.e_p, out.e_v, out.e_R, out.e_omega):
             np.testing.assert_allclose(err, 0.0, atol=1e-12)
+
+
+def test_paper_coriolis_switch_counts_omega_cross_v_twice(model: VehicleModel) -> None:
+    """coriolis = "paper" reproduces the printed law: twice the rigid body's omega x v_b."""
+    paper_model = VehicleModel(
+        replace(model.params, controller=replace(model.params.controller, coriolis="paper"))
+    )
+    paper = GeometricController(paper_model)
+    assert paper.include_coriolis
+    off = GeometricController(model)
+    rng = np.random.default_rng(RNG_SEED + 3)
+    for _ in range(5):
+        q, omega, v_b, v_w, acc_w = _steady_rotating_flight(rng)
+        state = KinematicState(np.zeros(3), v_w, q, omega)
+        sp = Setpoint(np.zeros(3), v_w.copy(), acc_w, q.copy(), omega.copy())
+        extra = paper.update(state, sp).wrench_b[:3] - off.update(state, sp).wrench_b[:3]
+        np.testing.assert_allclose(extra, model.mass_kg * np.cross(omega, v_b), atol=1e-9)
 
 
 def test_hover_wrench_is_weight_along_z_b(model: VehicleModel) -> None:

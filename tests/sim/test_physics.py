@@ -126,8 +126,10 @@ def test_rotors_disarmed_ignore_commands() -> None:
     assert np.all(e.out[O_POWER : O_POWER + 12] == 0.0)
 
 
-def test_servos_large_step_moves_at_the_rate_limit() -> None:
-    rate = MODEL.params.tilt.rate_limit_rad_s
+def test_servos_large_step_moves_at_the_servo_max_speed() -> None:
+    """The servo is a rate-limited tracker at its datasheet speed; the allocator's (lower)
+    tilt-rate limit shapes the commands, not the servo (flight.tilt_rate)."""
+    rate = MODEL.params.tilt.servo_max_speed_rad_s
     e = engine()
     e.command(np.full(6, 2.0), np.zeros(12), armed=False)
     e.advance(100)  # 0.1 s

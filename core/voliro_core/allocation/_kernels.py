@@ -48,10 +48,18 @@ def paper_step(
     cfg: np.ndarray,
     wrench: np.ndarray,
     alpha_prev: np.ndarray,
+    alpha_meas: np.ndarray,
+    project_measured: bool,
     dt_s: float,
     out: np.ndarray,
 ) -> float:
     """One step of the paper's allocation (NOTES.md "order of operations" 2-7).
+
+    alpha_prev: the previous *commanded* tilt angles (the paper's alpha_prev): the damping,
+    unwinding and rate limit step from them, so the commands ramp at exactly the rate limit
+    whatever the servo's lag. With project_measured, each rotor's (sin, cos) pair is
+    projected onto the measured angle alpha_meas, where the arm points while the speeds act;
+    without, onto the new command (the paper's step 7, for an ideal servo).
 
     cfg: packed parameters (CFG_* indices, angles in rad); out (48,): alpha (6), Omega (12),
     u (24), k_alpha (6) at the OUT_* offsets. Returns k_t, or -1.0 if the wrench is not finite.
@@ -128,17 +136,18 @@ def paper_step(
         a = a_prev + d
         out[OUT_ALPHA + i] = a
         out[OUT_K_ALPHA + i] = k_a
-        # 7. project each rotor's (sin, cos) pair onto the limited tilt angle. When the arm
-        # reaches its target this step (the common case), sin/cos of alpha = target are the
-        # normalised summed pair rotated by the bias: no trigonometric calls.
+        # 7. project each rotor's (sin, cos) pair onto the measured (or the new) tilt angle.
+        # When that is the target reached this step (the common case), sin/cos of it are
+        # the normalised summed pair rotated by the bias: no trigonometric calls.
         r_sum = math.sqrt(s_sum * s_sum + c_sum * c_sum)
-        if reached and r_sum > 0.0:
+        a_proj = alpha_meas[i] if project_measured else a
+        if reached and a_proj == a and r_sum > 0.0:
             sb = bias[i] * sin_bias
             sa = (s_sum * cos_bias + c_sum * sb) / r_sum
             ca = (c_sum * cos_bias - s_sum * sb) / r_sum
         else:
-            sa = math.sin(a)
-            ca = math.cos(a)
+            sa = math.sin(a_proj)
+            ca = math.cos(a_proj)
         for j in (up, lo):
             om = sa * out[OUT_U + 2 * j] + ca * out[OUT_U + 2 * j + 1]
             if om < 0.0:

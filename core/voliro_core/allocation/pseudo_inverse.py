@@ -103,11 +103,14 @@ class _ProjectionAllocator:
         return self._pinv, self._arm_axes, self._bias, self._cfg
 
     def allocate(
-        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
+        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float,
+        alpha_meas: FloatArray | None = None,
     ) -> AllocationResult:
         """One allocation step from the desired body wrench [F_d, tau_d] (6,).
 
-        alpha_prev: (6,) the previous commanded (continuous) tilt angles; dt_s: step length.
+        alpha_prev: (6,) the previous commanded (continuous) tilt angles, from which the rate
+        limit steps; dt_s: step length. alpha_meas: (6,) the measured angles the rotor speeds
+        are projected onto; None projects onto the new command (the paper's ideal servo).
         Raises ValueError for a non-finite wrench, wrong shapes or a non-positive dt_s.
         """
         if not dt_s > 0.0:
@@ -118,8 +121,12 @@ class _ProjectionAllocator:
             raise ValueError(
                 f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a_prev.shape}"
             )
+        a_meas = a_prev if alpha_meas is None else np.ascontiguousarray(alpha_meas, np.float64)
+        if a_meas.shape != (N_ARMS,):
+            raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
         out = np.empty(kern.OUT_SIZE)
-        k_t = paper_step(self._pinv, self._arm_axes, self._bias, self._cfg, w, a_prev, dt_s, out)
+        k_t = paper_step(self._pinv, self._arm_axes, self._bias, self._cfg, w, a_prev, a_meas,
+                         alpha_meas is not None, dt_s, out)
         if k_t < 0.0:
             raise ValueError(f"desired wrench is not finite: {w.tolist()}")
         return AllocationResult(

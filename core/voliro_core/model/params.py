@@ -26,6 +26,12 @@ def _spec(lo: float, hi: float, length: int = 0, integer: bool = False) -> Any:
     return field(metadata={"lo": lo, "hi": hi, "length": length, "integer": integer})
 
 
+def _choice(*options: str) -> Any:
+    """Field metadata of a string key that must be one of options (the first is the default
+    for code that builds the dataclass directly; the TOML must still name it)."""
+    return field(default=options[0], metadata={"choices": options})
+
+
 @dataclass(frozen=True)
 class GeometryParams:
     arm_angles_deg: tuple[float, ...] = _spec(-360.0, 360.0, length=6)
@@ -58,6 +64,7 @@ class RotorParams:
 class TiltParams:
     rate_limit_rad_s: float = _spec(0.01, 100.0)
     servo_bandwidth_rad_s: float = _spec(0.1, 1000.0)
+    servo_max_speed_rad_s: float = _spec(0.01, 100.0)
 
 
 @dataclass(frozen=True)
@@ -100,6 +107,8 @@ class ControllerParams:
     k_v: float = _spec(0.0, 1e4)
     k_R: float = _spec(0.0, 1e5)
     k_omega: float = _spec(0.0, 1e4)
+    # "off": F_d = m R^T (...) (rigid-body physics); "paper": + m omega x R^T xdot as printed.
+    coriolis: str = _choice("off", "paper")
 
 
 @dataclass(frozen=True)
@@ -193,6 +202,11 @@ def _load_table(table_type: type[T], raw: dict[str, Any], table: str, source: st
 
 
 def _check_value(value: Any, meta: Any, key: str, source: str) -> Any:
+    if "choices" in meta:
+        if value not in meta["choices"]:
+            raise ConfigError(f"{source}: {key} must be one of {list(meta['choices'])}, "
+                              f"got {value!r}")
+        return value
     length: int = meta["length"]
     if length:
         if not isinstance(value, list):

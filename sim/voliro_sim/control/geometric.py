@@ -1,6 +1,6 @@
 """The paper's 6-DOF geometric controller (eq. f_d) with the Lee 2010 errors (eq. error).
 
-    F_d   = m (R^T (-k_p e_p - k_v e_v + xddot_sp + g) + omega_b x R^T xdot)
+    F_d   = m (R^T (-k_p e_p - k_v e_v + xddot_sp + g) [+ omega_b x R^T xdot])
     tau_d = J_b (-k_R e_R - k_omega e_omega) + omega_b x J_b omega_b + x_com x F_d
 
     e_p = x - x_sp,  e_v = xdot - xdot_sp,
@@ -10,10 +10,12 @@ Frames (docs/conventions.md): world ENU with g = +g z_world inside F_d (the thru
 vehicle up points along +z), body FLU, R body -> world; omega_sp is in the setpoint's body frame.
 F_d, tau_d are in the body frame, ready for the allocator.
 
-Two optional terms, both off/on as the paper has them by default:
-- ``include_coriolis`` (default True, the paper's term m omega_b x R^T xdot). It comes from
-  the paper's body-frame equations of motion; on a world-frame rigid body it acts as a
-  transient disturbance m R (omega x v_b) that vanishes with omega, so the loop stays stable.
+Two optional terms:
+- ``include_coriolis``: the paper's m omega_b x R^T xdot. Off by default (vehicle config
+  ``controller.coriolis = "off"``): the rigid body's m R^T xddot already is
+  m (vdot_b + omega_b x v_b), so the printed term counts omega x v twice and acts as a transient
+  disturbance m R (omega x v_b). ``coriolis = "paper"`` (or include_coriolis=True) restores the
+  paper's law exactly.
 - ``angular_feedforward`` (default False; the paper's tau_d has none). When on, tau_d adds
   Lee 2010's J (R^T R_sp omegadot_sp - omega x R^T R_sp omega_sp), which removes the
   steady tracking lag on trajectories with angular acceleration (e.g. the spin-up of the
@@ -66,7 +68,7 @@ class GeometricController:
         model: VehicleModel,
         gains: ControllerParams | None = None,
         *,
-        include_coriolis: bool = True,
+        include_coriolis: bool | None = None,
         angular_feedforward: bool = False,
     ) -> None:
         self.model = model
@@ -74,7 +76,10 @@ class GeometricController:
         self.com_offset_m: FloatArray = np.array(model.com_offset_m, dtype=np.float64)
         self.mass_kg: float = model.mass_kg
         self.inertia_kg_m2: FloatArray = np.array(model.inertia_kg_m2, dtype=np.float64)
-        self.include_coriolis = include_coriolis
+        self.include_coriolis = (
+            model.params.controller.coriolis == "paper" if include_coriolis is None
+            else include_coriolis
+        )
         self.angular_feedforward = angular_feedforward
         self._gravity_w: FloatArray = np.array([0.0, 0.0, model.gravity_m_s2])
 

@@ -1,12 +1,20 @@
 """The control law of one control period: controller (eq. f_d) + integral action + allocation.
 
     setpoint, estimate -> GeometricController -> wrench - integral action
-    -> allocator (alpha_prev = measured tilt angles) -> rotor speeds and tilt commands
+    -> allocator (alpha_prev = the previous tilt command, rotor speeds projected onto the
+       measured tilt angles) -> rotor speeds and tilt commands
+
+The rate limit steps from the previous *command* (the paper's alpha_prev), so the commands
+ramp at exactly VX_TILT_RATE and the servo (a rate-limited tracker faster than that) follows
+with a constant lag; stepping from the measured angle instead made the arms turn at ~2.5 rad/s
+against a 4 rad/s limit (issue 13). The command is re-seeded from the measured angles whenever
+the integrators are reset (on the ground, disarmed).
 
 Integral action is the one addition to the paper's law: PX4-like integrators on the position
 and attitude errors (VX_KI_P, VX_KI_R; 0 turns them off), which remove the steady errors that
 unmodelled losses (coaxial wake), mass and CoM errors leave under a pure PD law. They run only
-while airborne and are clamped (anti-windup).
+while airborne, are clamped to bounds derived from the force/torque envelope and integrate
+conditionally while the allocation saturates (``flight.antiwindup``).
 
 Two paths with the same arithmetic: the compiled one (``flight.fastctrl``: controller,
 integrators and the allocator's own kernel fused into one call, the default) and the plain one
@@ -29,12 +37,9 @@ from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.control import GeometricController
 from voliro_sim.flight import fastctrl as fc
+from voliro_sim.flight.antiwindup import integral_limits
 from voliro_sim.flight.params import ParameterStore
 from voliro_sim.physics.layout import FloatArray
-
-# Anti-windup: limits of the integrated position (m s) and attitude (rad s) errors.
-INT_POS_LIMIT = 0.5
-INT_ATT_LIMIT = 0.2
 
 
 class ProjectionAllocator(Protocol):
@@ -47,7 +52,8 @@ class ProjectionAllocator(Protocol):
     singularity: SingularityParams
 
     def allocate(
-        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
+        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float,
+        alpha_meas: FloatArray | None = None,
     ) -> AllocationResult: ...
 
     def kernel_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]: ...
@@ -88,10 +94,15 @@ class ControlLaw:
         self.allocator = allocator if allocator is not None else SingularityHandlingAllocator(model)
         # The kernel's arrays are live: parameter changes below update them in place.
         self._kernel = self.allocator.kernel_arrays()
-        # Integrated e_p (m s) and e_R (rad s), shared by the compiled and the plain path.
-        self._integ = np.zeros(6)
+        # Integrated e_p (m s) and e_R (rad s) and the last allocation's saturation flag,
+        # shared by the compiled and the plain path.
+        self._integ = np.zeros(7)
         self._int_p = self._integ[0:3]
         self._int_R = self._integ[3:6]
+        self.int_limits = (0.0, 0.0)  # clamps of _int_p, _int_R (flight.antiwindup)
+        # The previous tilt command (the allocator's alpha_prev), seeded from the measurement.
+        self._alpha_cmd = np.zeros(6)
+        self._seed_alpha = True
         # The compiled control period (flight.fastctrl) unless switched to the plain path.
         self.use_compiled = True
         self._cp = fc.pack_controller(model, self.controller.include_coriolis,
@@ -130,7 +141,9 @@ class ControlLaw:
         cp[fc.CP_KP], cp[fc.CP_KV] = float(p.get("VX_KP")), float(p.get("VX_KV"))
         cp[fc.CP_KR], cp[fc.CP_KW] = float(p.get("VX_KR")), float(p.get("VX_KW"))
         cp[fc.CP_KIP], cp[fc.CP_KIR] = float(p.get("VX_KI_P")), float(p.get("VX_KI_R"))
-        cp[fc.CP_INT_P_LIM], cp[fc.CP_INT_R_LIM] = INT_POS_LIMIT, INT_ATT_LIMIT
+        self.int_limits = integral_limits(self.model, float(p.get("VX_KI_P")),
+                                          float(p.get("VX_KI_R")))
+        cp[fc.CP_INT_P_LIM], cp[fc.CP_INT_R_LIM] = self.int_limits
         cp[fc.CP_MASS] = c.mass_kg
         cp[fc.CP_COM : fc.CP_COM + 3] = c.com_offset_m
         cp[fc.CP_CORIOLIS] = 1.0 if c.include_coriolis else 0.0
@@ -144,7 +157,14 @@ class ControlLaw:
         return math.isfinite(float(fc.pack_state(est, self._est_buf).sum()))
 
     def reset_integrators(self) -> None:
+        """Zero the integrators and re-seed the tilt command from the next measurement."""
         self._integ[:] = 0.0
+        self._seed_alpha = True
+
+    @property
+    def alpha_cmd_rad(self) -> FloatArray:
+        """The last tilt command (the next period's alpha_prev)."""
+        return self._alpha_cmd
 
     def step(self, sp: Setpoint, alpha_meas_rad: FloatArray, integrate: bool) -> ControlOutput:
         """Control and allocation toward ``sp`` from the loaded estimate; the integrators run
@@ -152,12 +172,16 @@ class ControlLaw:
         est = self._est
         if est is None:
             raise RuntimeError("control law has no state estimate (call load_estimate first)")
+        if self._seed_alpha:
+            self._alpha_cmd[:] = alpha_meas_rad
+            self._seed_alpha = False
         if self.use_compiled:
             pinv, arm_axes, bias, acfg = self._kernel
             k_t = fc.control_step(
                 self._est_buf, fc.pack_setpoint(sp, self._sp_buf), self._cp,
                 self._integ, integrate, self.dt_s, pinv, arm_axes, bias, acfg,
-                alpha_meas_rad, self._aout, self._res,
+                self._alpha_cmd, np.ascontiguousarray(alpha_meas_rad, dtype=np.float64),
+                self._aout, self._res,
             )
             if k_t < 0.0:
                 raise ValueError("desired wrench is not finite")
@@ -170,16 +194,24 @@ class ControlLaw:
         out = self.controller.update(est, sp)
         wrench = out.wrench_b.copy()
         if integrate:
-            self._int_p[:] = np.clip(self._int_p + out.e_p * self.dt_s, -INT_POS_LIMIT,
-                                     INT_POS_LIMIT)
-            self._int_R[:] = np.clip(self._int_R + out.e_R * self.dt_s, -INT_ATT_LIMIT,
-                                     INT_ATT_LIMIT)
+            self._integrate(out.e_p, out.e_R)
         ki_p = float(self.params.get("VX_KI_P"))
         ki_R = float(self.params.get("VX_KI_R"))
         wrench[:3] -= self.model.mass_kg * (est.R.T @ (ki_p * self._int_p))
         wrench[3:] -= self.model.inertia_kg_m2 @ (ki_R * self._int_R)
-        res = self.allocator.allocate(wrench, alpha_meas_rad, self.dt_s)
+        res = self.allocator.allocate(wrench, self._alpha_cmd, self.dt_s, alpha_meas_rad)
+        self._integ[6] = 1.0 if np.any(res.omega_sq >= self.allocator.omega_sq_max) else 0.0
+        self._alpha_cmd[:] = res.alpha_rad
         return ControlOutput(
             ActuatorCommand(res.alpha_rad, np.sqrt(res.omega_sq), armed=True),
             wrench, res.k_t, res.k_alpha,
         )
+
+    def _integrate(self, e_p: FloatArray, e_R: FloatArray) -> None:
+        """Clamped integration; while the last allocation saturated, an axis integrates only
+        toward zero (flight.antiwindup)."""
+        saturated = self._integ[6] > 0.5
+        for integ, err, lim in ((self._int_p, e_p, self.int_limits[0]),
+                                (self._int_R, e_R, self.int_limits[1])):
+            grow = saturated & (err * integ > 0.0)
+            integ[:] = np.where(grow, integ, np.clip(integ + err * self.dt_s, -lim, lim))

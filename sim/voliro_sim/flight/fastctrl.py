@@ -9,7 +9,9 @@ keeps the plain path (controller object + allocator object) selectable with
 ``use_compiled = False``; tests assert both agree.
 
 Buffers: est (13) = p, v, q (wxyz), omega (body); sp (19) = p, v, a, q, omega, omega_dot as
-``Trajectory.sample`` lays them out; integ (6) = integrated e_p, e_R; res (OUT_SIZE).
+``Trajectory.sample`` lays them out; integ (7) = integrated e_p, e_R and the saturation flag of
+the last allocation (``flight.antiwindup``); alpha_cmd (6) = the previous tilt command, from
+which the rate limit steps (updated in place); res (R_SIZE).
 """
 
 from __future__ import annotations
@@ -84,7 +86,7 @@ def _rot(q: FloatArray, R: FloatArray) -> None:
 def control_step(
     est: FloatArray, sp: FloatArray, cp: FloatArray, integ: FloatArray, integrate: bool,
     dt_s: float, pinv: FloatArray, arm_axes: FloatArray, bias: FloatArray, acfg: FloatArray,
-    alpha_prev: FloatArray, aout: FloatArray, res: FloatArray,
+    alpha_cmd: FloatArray, alpha_meas: FloatArray, aout: FloatArray, res: FloatArray,
 ) -> float:
     """Wrench, errors, rotor speeds and tilt commands into res; returns k_t (-1: non-finite)."""
     R = np.empty((3, 3))
@@ -134,14 +136,18 @@ def control_step(
     wrench[3] = jx * a0 + (w1 * Jw2 - w2 * Jw1) + (c1 * fb[2] - c2 * fb[1])
     wrench[4] = jy * a1 + (w2 * Jw0 - w0 * Jw2) + (c2 * fb[0] - c0 * fb[2])
     wrench[5] = jz * a2 + (w0 * Jw1 - w1 * Jw0) + (c0 * fb[1] - c1 * fb[0])
-    # Integral action of the flight software (module doc of flight.control_law).
+    # Integral action of the flight software (module doc of flight.control_law), conditional
+    # on the last allocation's saturation (flight.antiwindup).
     if integrate:
         lim_p, lim_r = cp[CP_INT_P_LIM], cp[CP_INT_R_LIM]
+        saturated = integ[6] > 0.5
         for i in range(3):
-            integ[i] = min(max(integ[i] + ep[i] * dt_s, -lim_p), lim_p)
-        integ[3] = min(max(integ[3] + eR0 * dt_s, -lim_r), lim_r)
-        integ[4] = min(max(integ[4] + eR1 * dt_s, -lim_r), lim_r)
-        integ[5] = min(max(integ[5] + eR2 * dt_s, -lim_r), lim_r)
+            if not (saturated and ep[i] * integ[i] > 0.0):
+                integ[i] = min(max(integ[i] + ep[i] * dt_s, -lim_p), lim_p)
+        er = (eR0, eR1, eR2)
+        for i in range(3):
+            if not (saturated and er[i] * integ[3 + i] > 0.0):
+                integ[3 + i] = min(max(integ[3 + i] + er[i] * dt_s, -lim_r), lim_r)
     ip = np.empty(3)
     for i in range(3):
         ip[i] = cp[CP_KIP] * integ[i]
@@ -151,8 +157,15 @@ def control_step(
     wrench[3] -= jx * cp[CP_KIR] * integ[3]
     wrench[4] -= jy * cp[CP_KIR] * integ[4]
     wrench[5] -= jz * cp[CP_KIR] * integ[5]
-    k_t = alloc_kern.paper_step(pinv, arm_axes, bias, acfg, wrench, alpha_prev, dt_s, aout)
+    k_t = alloc_kern.paper_step(pinv, arm_axes, bias, acfg, wrench, alpha_cmd, alpha_meas, True,
+                                dt_s, aout)
+    omega_sq_max = acfg[alloc_kern.CFG_OMEGA_MAX]
+    integ[6] = 0.0
+    for j in range(12):
+        if aout[alloc_kern.OUT_OMEGA + j] >= omega_sq_max:
+            integ[6] = 1.0
     for i in range(6):
+        alpha_cmd[i] = aout[alloc_kern.OUT_ALPHA + i]
         res[R_WRENCH + i] = wrench[i]
         res[R_ALPHA + i] = aout[alloc_kern.OUT_ALPHA + i]
         res[R_KALPHA + i] = aout[alloc_kern.OUT_K_ALPHA + i]

@@ -14,8 +14,10 @@ Unmodelled by the controller (both optional, SimConfig):
   airflow_loss_fraction of its thrust, linearly in the cosine inside the cone, scaled by how
   strong the source arm is relative to the one it hits.
 
-Tilt servos: a position loop of bandwidth servo_bandwidth_rad_s whose step is saturated at
-rate_limit_rad_s (Dynamixel XL430, [N]).
+Tilt servos: rate-limited trackers, a position loop of bandwidth servo_bandwidth_rad_s whose
+step is saturated at the servo's own speed servo_max_speed_rad_s (XL430-W250 no-load speed,
+[D] in the vehicle TOML). The allocator's rate limit (rate_limit_rad_s, lower) shapes the
+commands; the servo follows them with a lag of rate / bandwidth.
 """
 
 from __future__ import annotations

@@ -59,7 +59,7 @@ P_UP = 71  # 1 - exp(-dt / tau_up)
 P_DOWN = 72  # 1 - exp(-dt / tau_down)
 P_OMEGA_MAX = 73  # physical rotor speed limit (a free rotor's max thrust), rad/s
 P_SERVO_GAIN = 74  # 1 - exp(-bandwidth dt)
-P_SERVO_STEP = 75  # rate_limit * dt, rad
+P_SERVO_STEP = 75  # servo_max_speed * dt, rad
 P_AF_ON = 76
 P_AF_LOSS = 77
 P_AF_COS = 78  # cos of the wake cone half-angle
@@ -124,7 +124,7 @@ def pack_params(model: VehicleModel, config: SimConfig) -> FloatArray:
     prm[P_DOWN] = 1.0 - math.exp(-dt / tau_down) if tau_down > 0.0 else 1.0
     prm[P_OMEGA_MAX] = math.sqrt(p.rotor.max_thrust_n / model.c_f)
     prm[P_SERVO_GAIN] = 1.0 - math.exp(-p.tilt.servo_bandwidth_rad_s * dt)
-    prm[P_SERVO_STEP] = p.tilt.rate_limit_rad_s * dt
+    prm[P_SERVO_STEP] = p.tilt.servo_max_speed_rad_s * dt
     prm[P_AF_ON] = 1.0 if config.airflow_interference else 0.0
     prm[P_AF_LOSS] = config.airflow_loss_fraction
     prm[P_AF_COS] = math.cos(math.radians(config.airflow_cone_deg))
