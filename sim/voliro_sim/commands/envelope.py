@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         return _fail(str(exc))
     maps = envelope_maps(model, n, args.limit)
     summary = summarize_maps(model, maps, args.limit)
+    summary.update(_tilt_rate_summary(model))
     if args.config is not None:
         summary["config"] = str(args.config)
     if maps_path is not None:
@@ -101,6 +102,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print_human(summary)
     return 0
+
+
+def _tilt_rate_summary(model: Any) -> dict[str, float]:
+    """The tilt rate measured in closed loop (allocator + servo model, flight.tilt_rate)."""
+    from voliro_sim.flight.tilt_rate import closed_loop_tilt_rate
+
+    r = closed_loop_tilt_rate(model)
+    return {
+        "tilt_rate_closed_loop_rad_s": r.rate_rad_s,
+        "tilt_rate_limit_rad_s": r.limit_rad_s,
+        "tilt_servo_max_speed_rad_s": r.servo_max_speed_rad_s,
+        "tilt_servo_lag_rad": r.lag_rad,
+    }
 
 
 def _print_human(s: dict[str, Any]) -> None:
@@ -126,6 +140,10 @@ def _print_human(s: dict[str, Any]) -> None:
         f"with singularity handling {fmt(s['cond_max_handled'])}",
         f"hover power {s['hover_power_w']:.4g} W (horizontal) to {s['hover_power_max_w']:.4g} W; "
         f"min eta_P {s['hover_eta_p_min']:.3g}, min eta_f {s['hover_eta_f_min']:.3g}",
+        f"tilt rate in closed loop: {s['tilt_rate_closed_loop_rad_s']:.4g} rad/s "
+        f"(allocator limit {s['tilt_rate_limit_rad_s']:.4g}, "
+        f"servo {s['tilt_servo_max_speed_rad_s']:.4g} rad/s; "
+        f"servo lag {s['tilt_servo_lag_rad'] * 1e3:.3g} mrad)",
     ]
     if "maps_file" in s:
         lines.append(f"maps written to {s['maps_file']}")
