@@ -340,3 +340,23 @@ def test_kernel_arrays_drive_the_same_step_and_stay_live(model: VehicleModel) ->
     np.testing.assert_array_equal(out[kern.OUT_ALPHA : kern.OUT_OMEGA], res.alpha_rad)
     np.testing.assert_array_equal(out[kern.OUT_OMEGA : kern.OUT_U], res.omega_sq)
     assert np.max(np.abs(res.alpha_rad - alpha_prev)) <= 2.0 * DT_S * (1 + 1e-12)
+
+
+def test_a_target_past_the_cable_limit_is_reached_the_other_way_round(
+    model: VehicleModel,
+) -> None:
+    """An arm near the cable's end (tilt.cable_limit_deg) whose shortest way to its target
+    would wind past it turns back the long way; a turn further in it takes the shortest."""
+    from dataclasses import replace
+
+    params = replace(model.params, tilt=replace(model.params.tilt, cable_limit_deg=710.0))
+    allocator = SingularityHandlingAllocator(VehicleModel(params))
+    limit = math.radians(710.0)
+    hover = np.array([0.0, 0.0, model.weight_n, 0.0, 0.0, 0.0])  # target alpha = 0 (mod 2 pi)
+    step = allocator.tilt_rate_limit_rad_s * DT_S
+    near_end = np.full(6, limit - 0.2)  # the nearest target, 720 deg, lies past the end
+    res = allocator.allocate(hover, near_end, DT_S)
+    np.testing.assert_allclose(res.alpha_rad - near_end, -step)
+    inside = near_end - 2.0 * math.pi  # its nearest target, 360 deg, is inside
+    res = allocator.allocate(hover, inside, DT_S)
+    np.testing.assert_allclose(res.alpha_rad - inside, step)

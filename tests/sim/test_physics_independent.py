@@ -2,7 +2,7 @@
 scipy's integrator.
 
 - The engine's rotor wrench (compiled step and numpy reference) equals ``VehicleModel.wrench``
-  (the paper's A_alpha) for random tilt angles and rotor speeds, unmodelled effects off. A sign
+  (the paper's A_alpha) for random tilt angles and rotor speeds, extra effects off. A sign
   error in the drag torque, the lever arm or a tilt direction fails it.
 - The rotational dynamics equal scipy's ``solve_ivp`` of Euler's equations
   J omega_dot = tau - omega x J omega with q_dot = 1/2 q (0, omega).
@@ -19,12 +19,14 @@ from voliro_sim.physics import PhysicsEngine, SimConfig
 from voliro_sim.physics.layout import O_WRENCH, X_ALPHA, X_OMEGA, X_QUAT, X_ROTOR
 
 MODEL = VehicleModel.default()
+# The paper's A has none of the simulator's extra rotor/arm effects (tests/sim/test_effects.py).
+NO_EXTRA_EFFECTS = SimConfig(rotor_gyroscopic=False, arm_reaction_torque=False)
 
 
 @pytest.mark.parametrize("reference", [False, True])
 def test_engine_wrench_equals_the_model_wrench_for_random_states(reference: bool) -> None:
     rng = np.random.default_rng(1301)
-    engine = PhysicsEngine(MODEL, SimConfig(), position_m=np.array([0.0, 0.0, 50.0]),
+    engine = PhysicsEngine(MODEL, NO_EXTRA_EFFECTS, position_m=np.array([0.0, 0.0, 50.0]),
                            use_reference=reference)
     omega_max = np.sqrt(MODEL.params.rotor.max_thrust_n / MODEL.c_f)
     for _ in range(50):

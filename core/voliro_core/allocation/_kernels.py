@@ -34,8 +34,8 @@ def _wrap(x: float) -> float:
 # Layout of the packed configuration vector of paper_step (fewer arguments = cheaper dispatch).
 CFG_RATE, CFG_OMEGA_MAX, CFG_HANDLED = 0, 1, 2
 CFG_PHI_0, CFG_PHI_D, CFG_PHI_T, CFG_C_T, CFG_OMEGA_U = 3, 4, 5, 6, 7
-CFG_COS_PHI_D, CFG_COS_PHI_T, CFG_SIN_PHI_T = 8, 9, 10
-CFG_SIZE = 11
+CFG_COS_PHI_D, CFG_COS_PHI_T, CFG_SIN_PHI_T, CFG_CABLE = 8, 9, 10, 11
+CFG_SIZE = 12
 # Layout of paper_step's single output vector.
 OUT_ALPHA, OUT_OMEGA, OUT_U, OUT_K_ALPHA, OUT_SIZE = 0, 6, 18, 42, 48
 
@@ -110,6 +110,9 @@ def paper_step(
         target = math.atan2(s_sum, c_sum) + bias[i] * bias_rad
         a_prev = alpha_prev[i]
         d = _wrap(target - a_prev)
+        # The shortest way would wind the cable past its end: go the other way round.
+        if abs(a_prev + d) > cfg[CFG_CABLE]:
+            d -= math.copysign(_TWO_PI, d)
         # 4. arm-axis damping and cable unwinding toward 0.
         k_a = 0.0
         if directional:

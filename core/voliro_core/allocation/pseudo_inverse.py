@@ -3,11 +3,13 @@
 One step, as NOTES.md "order of operations" lists it (steps 2-7; step 1 is the controller):
     2. u = A^+ [F_d, tau_d], A^+ precomputed once (A is constant and of rank 6);
     3. per arm, alpha_target = atan2(u_sin_up + u_sin_lo, u_cos_up + u_cos_lo) + k_t b_i c_t,
-       delta = shortest signed angle from alpha_prev (alpha itself stays continuous, note 7);
+       delta = shortest signed angle from alpha_prev (alpha itself stays continuous, note 7),
+       or the other way round if the shortest would wind the cable past tilt.cable_limit_deg;
     4. delta' = delta (1 - k_alpha,i), delta* = delta' - sign(alpha_prev) k_alpha,i omega_u dt;
     5. k_t from the angle phi of F_d to the z_b-axis / z_b-plane (rank loss);
     6. alpha = alpha_prev + sign(delta*) min(|delta*|, alpha_dot_max dt);
-    7. Omega_j = sin(alpha) u_sin_j + cos(alpha) u_cos_j, negative -> 0, clamped at the limit.
+    7. Omega_j = sin(alpha) u_sin_j + cos(alpha) u_cos_j, negative -> 0, clamped at the limit;
+       with a measured angle given, Omega is projected onto it instead (``allocate``).
 
 Deviation from a literal reading of the paper, on purpose: the paper writes the bias as
 delta~ = delta + k_t b_i c_t and NOTES.md adds it after the damping. Added to a *step*, the bias
@@ -53,6 +55,9 @@ class _ProjectionAllocator:
         self._bias: FloatArray = TILT_BIAS_SIGNS.copy()
         self._cfg: FloatArray = np.zeros(kern.CFG_SIZE)
         self._cfg[kern.CFG_HANDLED] = 1.0 if self._handled else 0.0
+        # The cable-winding limit (vehicle TOML tilt.cable_limit_deg): targets are reached
+        # the other way round rather than past it.
+        self._cfg[kern.CFG_CABLE] = math.radians(model.params.tilt.cable_limit_deg)
         self.tilt_rate_limit_rad_s = model.tilt_rate_limit_rad_s
         self.omega_sq_max = model.omega_sq_limit
         self.singularity = singularity if singularity is not None else model.params.singularity

@@ -58,6 +58,7 @@ class RotorParams:
     time_constant_up_s: float = _spec(0.0, 1.0)
     time_constant_down_s: float = _spec(0.0, 1.0)
     propeller_diameter_m: float = _spec(0.01, 2.0)
+    rotor_inertia_kg_m2: float = _spec(0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,8 @@ class TiltParams:
     rate_limit_rad_s: float = _spec(0.01, 100.0)
     servo_bandwidth_rad_s: float = _spec(0.1, 1000.0)
     servo_max_speed_rad_s: float = _spec(0.01, 100.0)
+    arm_inertia_kg_m2: float = _spec(0.0, 1.0)
+    cable_limit_deg: float = _spec(180.0, 36000.0)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,19 @@ class SimConfig:
     airflow_interference: bool = False
     airflow_loss_fraction: float = 0.3
     airflow_cone_deg: float = 35.0
+    # With coaxial_interference: the lower rotor's drag torque from momentum theory (it needs
+    # more torque than a free rotor although it makes less thrust, layout.lower_rotor_torque_
+    # factor) instead of falling with its wake-reduced thrust.
+    coaxial_wake_torque: bool = True
+    # Rotor angular momentum I_r s_j omega_j t_i (vehicle TOML rotor_inertia_kg_m2): the
+    # gyroscopic moment -omega x h, the precession moment of tilting spinning rotors and the
+    # spin-up reaction torque.
+    rotor_gyroscopic: bool = True
+    # Reaction of the servos' torque on the body, -I_arm alpha_ddot along the arm axis
+    # (vehicle TOML arm_inertia_kg_m2).
+    arm_reaction_torque: bool = True
+    # The tilt angle stops at +-cable_limit_deg (vehicle TOML): the cable's end.
+    cable_winding_limit: bool = True
     # Model errors of the robustness case: the simulated vehicle's mass is (1 + this) times the
     # controller's model mass, and its centre of mass sits com_error_m away from the model's.
     mass_error_fraction: float = 0.0

@@ -74,7 +74,11 @@ P_RHO = 86
 P_CDA = 87
 P_CRASH_SPEED = 88
 P_CRASH_COS = 89  # cos of the crash tilt
-NPRM = 90
+P_TORQUE_GAIN = 90  # (12) drag torque per unit of actual thrust (wake-aware lower rotors)
+P_ROTOR_INERTIA = 102  # kg m^2 of one rotor about its axis; 0 = no rotor momentum effects
+P_ARM_INERTIA = 103  # kg m^2 of one tilting unit about its arm axis; 0 = no reaction torque
+P_CABLE_LIM = 104  # cable-winding limit of |alpha|, rad (inf = unlimited)
+NPRM = 105
 
 # --- outputs out --------------------------------------------------------------------------
 O_THRUST = 0  # (12) N
@@ -100,6 +104,18 @@ def coaxial_lower_factor(model: VehicleModel) -> float:
     return (r.coaxial_pair_max_thrust_n - r.max_thrust_n) / r.max_thrust_n
 
 
+def lower_rotor_torque_factor(k: float) -> float:
+    """Drag torque of a lower rotor relative to a free rotor at the same speed, for its thrust
+    factor k, by momentum theory: the lower rotor works as a climbing rotor in the upper
+    rotor's disk inflow v_f (the upper is a free rotor at that speed; 6 cm apart its wake has
+    not contracted). With T_l = k T_f its own induced velocity is
+    v_l = v_f (-1/2 + sqrt(1/4 + k)), so P_l / P_f = T_l (v_f + v_l) / (T_f v_f)
+    = k (1/2 + sqrt(1/4 + k)); at equal speed torque scales with power. 1.27 for k = 0.825:
+    the lower rotor makes less thrust but needs more torque (Leishman, Principles of Helicopter
+    Aerodynamics, 2nd ed., sec. 3.7: a coaxial's lower rotor has the larger induced power)."""
+    return k * (0.5 + math.sqrt(0.25 + k))
+
+
 def pack_params(model: VehicleModel, config: SimConfig) -> FloatArray:
     """Constants of the physics step from the vehicle model and the simulator settings."""
     p = model.params
@@ -119,6 +135,15 @@ def pack_params(model: VehicleModel, config: SimConfig) -> FloatArray:
     if config.coaxial_interference:
         gains[N_ARMS:] = coaxial_lower_factor(model)
     prm[P_ROTOR_GAIN : P_ROTOR_GAIN + 12] = gains
+    torque_gains = np.ones(N_ROTORS)
+    if config.coaxial_interference and config.coaxial_wake_torque:
+        k = coaxial_lower_factor(model)
+        torque_gains[N_ARMS:] = lower_rotor_torque_factor(k) / k  # per unit of reduced thrust
+    prm[P_TORQUE_GAIN : P_TORQUE_GAIN + 12] = torque_gains
+    prm[P_ROTOR_INERTIA] = p.rotor.rotor_inertia_kg_m2 if config.rotor_gyroscopic else 0.0
+    prm[P_ARM_INERTIA] = p.tilt.arm_inertia_kg_m2 if config.arm_reaction_torque else 0.0
+    prm[P_CABLE_LIM] = (math.radians(p.tilt.cable_limit_deg) if config.cable_winding_limit
+                        else math.inf)
     tau_up, tau_down = p.rotor.time_constant_up_s, p.rotor.time_constant_down_s
     prm[P_UP] = 1.0 - math.exp(-dt / tau_up) if tau_up > 0.0 else 1.0
     prm[P_DOWN] = 1.0 - math.exp(-dt / tau_down) if tau_down > 0.0 else 1.0

@@ -32,10 +32,12 @@ from voliro_sim.physics.layout import (
     P_AF_COS,
     P_AF_LOSS,
     P_AF_ON,
+    P_ARM_INERTIA,
     P_ARM_POS,
     P_BAT_CAP,
     P_BAT_CELLS,
     P_BAT_R,
+    P_CABLE_LIM,
     P_CD,
     P_CDA,
     P_CELL_EMPTY,
@@ -54,10 +56,12 @@ from voliro_sim.physics.layout import (
     P_POWER_K,
     P_RHO,
     P_ROTOR_GAIN,
+    P_ROTOR_INERTIA,
     P_SERVO_GAIN,
     P_SERVO_STEP,
     P_SPIN,
     P_TILT_AX,
+    P_TORQUE_GAIN,
     P_UP,
     X_ALPHA,
     X_ALPHA_RATE,
@@ -108,13 +112,18 @@ def reference_step(
     target = np.clip(cmd[C_ROTOR : C_ROTOR + 12], 0.0, prm[P_OMEGA_MAX])
     if not powered:
         target = np.zeros(12)
-    w += (target - w) * np.where(target > w, prm[P_UP], prm[P_DOWN])
-    # servos
+    dw = (target - w) * np.where(target > w, prm[P_UP], prm[P_DOWN])
+    w += dw
+    rotor_acc = dw / dt
+    # servos (stopped at the cable's end)
     alpha = x[X_ALPHA : X_ALPHA + 6]
     lim = prm[P_SERVO_STEP]
     d = np.clip((cmd[C_ALPHA : C_ALPHA + 6] - alpha) * prm[P_SERVO_GAIN], -lim, lim)
-    alpha += d
-    x[X_ALPHA_RATE : X_ALPHA_RATE + 6] = d / dt
+    a_new = np.clip(alpha + d, -prm[P_CABLE_LIM], prm[P_CABLE_LIM])
+    rate = (a_new - alpha) / dt
+    tilt_acc = (rate - x[X_ALPHA_RATE : X_ALPHA_RATE + 6]) / dt
+    alpha[:] = a_new
+    x[X_ALPHA_RATE : X_ALPHA_RATE + 6] = rate
     # thrusts
     tilt_ax = prm[P_TILT_AX : P_TILT_AX + 18].reshape(6, 3)
     arm_pos = prm[P_ARM_POS : P_ARM_POS + 18].reshape(6, 3)
@@ -138,9 +147,20 @@ def reference_step(
         thrust *= np.concatenate([keep, keep])
     out[O_THRUST : O_THRUST + 12] = thrust
     forces = thrust[:, None] * t_dir[ARM]
-    spin_cd = prm[P_SPIN : P_SPIN + 12] * prm[P_CD]
+    spin_cd = prm[P_SPIN : P_SPIN + 12] * prm[P_CD] * prm[P_TORQUE_GAIN : P_TORQUE_GAIN + 12]
     force_b = forces.sum(axis=0)
     torque_o = (np.cross(arm_pos[ARM], forces) - spin_cd[:, None] * forces).sum(axis=0)
+    # rotor angular momentum and arm reaction (physics.actuators)
+    k = prm[P_ROTOR_INERTIA] * prm[P_SPIN : P_SPIN + 12]
+    t_rot = t_dir[ARM]
+    dt_dalpha = np.cos(alpha)[:, None] * tilt_ax
+    dt_dalpha[:, 2] -= np.sin(alpha)
+    h = (k * w)[:, None] * t_rot
+    omega_b = x[X_OMEGA : X_OMEGA + 3]
+    torque_o -= (np.cross(omega_b, h) + (k * rotor_acc)[:, None] * t_rot
+                 + (k * w * rate[ARM])[:, None] * dt_dalpha[ARM]).sum(axis=0)
+    arm_axes = arm_pos / np.linalg.norm(arm_pos, axis=1)[:, None]
+    torque_o -= (prm[P_ARM_INERTIA] * tilt_acc[:, None] * arm_axes).sum(axis=0)
     out[O_WRENCH : O_WRENCH + 3] = force_b
     out[O_WRENCH + 3 : O_WRENCH + 6] = torque_o
     # power and battery

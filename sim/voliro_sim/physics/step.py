@@ -1,7 +1,8 @@
 """One physics step, compiled: the explicit pipeline of the simulated vehicle.
 
     rotors (first order) -> servos (rate-limited loop) -> thrusts (+ interference) -> wrench
-    -> power and battery -> rigid body RK4 (+ wind drag, external wrench) -> ground contact
+    (+ rotor momentum and arm reaction torques) -> power and battery
+    -> rigid body RK4 (+ wind drag, external wrench) -> ground contact
     -> history ring of the body origin (for the estimator's latency)
 
 ``advance`` runs n steps in one call so the Python side pays the call overhead once per
@@ -13,7 +14,13 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from voliro_sim.physics.actuators import rotor_thrusts, rotor_wrench, step_rotors, step_servos
+from voliro_sim.physics.actuators import (
+    rotor_momentum_torques,
+    rotor_thrusts,
+    rotor_wrench,
+    step_rotors,
+    step_servos,
+)
 from voliro_sim.physics.contact import ground_contact
 from voliro_sim.physics.layout import (
     C_EXT_F,
@@ -35,7 +42,9 @@ from voliro_sim.physics.layout import (
 from voliro_sim.physics.power import step_power
 from voliro_sim.physics.rigid_body import RK4_WORK_SIZE, quat_rotate, rb_rk4_step
 
-ACT_WORK = 30  # thrust directions (18) + airflow loss (6) + pair thrusts (6)
+# thrust directions (18) + airflow loss (6) + pair thrusts (6) + rotor (12) and tilt (6)
+# accelerations of the step
+ACT_WORK = 48
 WORK_SIZE = ACT_WORK + RK4_WORK_SIZE + 12  # + torque (3), lift/temp vectors (9)
 
 
@@ -70,10 +79,11 @@ def physics_step(
     rk = work[ACT_WORK : ACT_WORK + RK4_WORK_SIZE]
     torque = work[ACT_WORK + RK4_WORK_SIZE : ACT_WORK + RK4_WORK_SIZE + 3]
     tmp = work[ACT_WORK + RK4_WORK_SIZE + 3 : ACT_WORK + RK4_WORK_SIZE + 6]
-    step_rotors(x, cmd, prm)
-    step_servos(x, cmd, prm)
+    step_rotors(x, cmd, prm, act)
+    step_servos(x, cmd, prm, act)
     rotor_thrusts(x, prm, out, act)
     rotor_wrench(prm, out, act)
+    rotor_momentum_torques(x, prm, out, act)
     step_power(x, cmd, prm, out)
     f = out[O_WRENCH : O_WRENCH + 3]
     c0, c1, c2 = prm[P_COM], prm[P_COM + 1], prm[P_COM + 2]
