@@ -111,10 +111,15 @@ def test_rotors_first_order_with_separate_spin_up_and_down_constants() -> None:
     assert e.x[X_ROTOR] == pytest.approx(expected, rel=1e-6)
 
 
+def _settle_steps() -> int:
+    """Physics steps for the rotors to settle to 1e-13 (30 spin-up time constants)."""
+    return round(30.0 * MODEL.params.rotor.time_constant_up_s / SimConfig().dt_s)
+
+
 def test_rotors_saturate_at_the_free_rotor_max_thrust() -> None:
     e = engine()
     e.command(np.zeros(6), np.full(12, 1e5), armed=True)
-    e.advance(300)
+    e.advance(_settle_steps())
     assert e.out[O_THRUST] == pytest.approx(MODEL.params.rotor.max_thrust_n, rel=1e-6)
 
 
@@ -174,7 +179,7 @@ def test_coaxial_interference_lower_rotor_thrust_factor_from_config() -> None:
     assert factor == pytest.approx((r.coaxial_pair_max_thrust_n - r.max_thrust_n) / r.max_thrust_n)
     e = engine(SimConfig(coaxial_interference=True))
     e.command(np.zeros(6), np.full(12, 1e5), armed=True)
-    e.advance(300)
+    e.advance(_settle_steps())
     pair = e.out[O_THRUST] + e.out[O_THRUST + 6]
     assert pair == pytest.approx(r.coaxial_pair_max_thrust_n, rel=1e-6)  # the paper's 25 N
     assert e.out[O_THRUST + 6] / e.out[O_THRUST] == pytest.approx(factor)
