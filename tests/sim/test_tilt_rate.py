@@ -36,6 +36,10 @@ def test_a_limit_above_the_servo_speed_gives_the_servo_speed() -> None:
     r = closed_loop_tilt_rate(MODEL, 8.0)
     speed = MODEL.params.tilt.servo_max_speed_rad_s
     assert r.rate_rad_s == pytest.approx(speed, abs=2.0 * speed * r.dt_s / r.window_s)
+    # The commands do not run away from the servo: they lead it by at most the bound of
+    # ControlLaw._bound_lead (2 x rate / bandwidth + one period's step) plus one more step.
+    bw, period = MODEL.params.tilt.servo_bandwidth_rad_s, 1.0 / 250.0
+    assert r.lag_rad <= 8.0 * (2.0 / bw + 2.0 * period) + 1e-12
 
 
 def test_envelope_reports_the_closed_loop_rate(capsys: pytest.CaptureFixture[str]) -> None:

@@ -8,7 +8,8 @@ The rate limit steps from the previous *command* (the paper's alpha_prev), so th
 ramp at exactly VX_TILT_RATE and the servo (a rate-limited tracker faster than that) follows
 with a constant lag; stepping from the measured angle instead made the arms turn at ~2.5 rad/s
 against a 4 rad/s limit (issue 13). The command is re-seeded from the measured angles whenever
-the integrators are reset (on the ground, disarmed).
+the integrators are reset (on the ground, disarmed), and kept within the servo's normal lag of
+them (a servo that cannot follow does not leave the commands running away).
 
 Integral action is the one addition to the paper's law: PX4-like integrators on the position
 and attitude errors (VX_KI_P, VX_KI_R; 0 turns them off), which remove the steady errors that
@@ -175,6 +176,8 @@ class ControlLaw:
         if self._seed_alpha:
             self._alpha_cmd[:] = alpha_meas_rad
             self._seed_alpha = False
+        else:
+            self._bound_lead(alpha_meas_rad)
         if self.use_compiled:
             pinv, arm_axes, bias, acfg = self._kernel
             k_t = fc.control_step(
@@ -206,6 +209,16 @@ class ControlLaw:
             ActuatorCommand(res.alpha_rad, np.sqrt(res.omega_sq), armed=True),
             wrench, res.k_t, res.k_alpha,
         )
+
+    def _bound_lead(self, alpha_meas_rad: FloatArray) -> None:
+        """Keep the previous command within the servo's normal lag of the measurement, so a
+        servo that cannot follow (a rate limit above its speed, an arm at the cable's end)
+        does not leave the commands running away: the lag of a first-order loop on a ramp,
+        rate / bandwidth, twice, plus one period's step."""
+        rate = self.allocator.tilt_rate_limit_rad_s
+        lead = rate * (2.0 / self.model.params.tilt.servo_bandwidth_rad_s + self.dt_s)
+        np.clip(self._alpha_cmd, alpha_meas_rad - lead, alpha_meas_rad + lead,
+                out=self._alpha_cmd)
 
     def _integrate(self, e_p: FloatArray, e_R: FloatArray) -> None:
         """Clamped integration; while the last allocation saturated, an axis integrates only
