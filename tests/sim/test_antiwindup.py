@@ -26,7 +26,8 @@ def test_integral_bounds_spend_the_envelope_margin_once() -> None:
     assert MODEL.weight_n + math.sqrt(3) * MODEL.mass_kg * ki_p * lim_p == pytest.approx(
         s["force_min_N"])
     share = (s["force_min_N"] - MODEL.weight_n) / s["force_min_N"]
-    assert math.sqrt(3) * 0.18 * ki_r * lim_r == pytest.approx(share * s["torque_min_Nm"])
+    j_max = float(np.max(np.diag(MODEL.inertia_kg_m2)))
+    assert math.sqrt(3) * j_max * ki_r * lim_r == pytest.approx(share * s["torque_min_Nm"])
     # The integral action must stay inside the envelope: the old 0.5 m s x 40 did not.
     assert MODEL.mass_kg * ki_p * lim_p < s["force_min_N"] - MODEL.weight_n
     assert integral_limits(MODEL, 0.0, 0.0) == (0.0, 0.0)
