@@ -34,8 +34,8 @@ def _wrap(x: float) -> float:
 # Layout of the packed configuration vector of paper_step (fewer arguments = cheaper dispatch).
 CFG_RATE, CFG_OMEGA_MAX, CFG_HANDLED = 0, 1, 2
 CFG_PHI_0, CFG_PHI_D, CFG_PHI_T, CFG_C_T, CFG_OMEGA_U = 3, 4, 5, 6, 7
-CFG_COS_PHI_D, CFG_COS_PHI_T, CFG_SIN_PHI_T = 8, 9, 10
-CFG_SIZE = 11
+CFG_COS_PHI_D, CFG_COS_PHI_T, CFG_SIN_PHI_T, CFG_CABLE = 8, 9, 10, 11
+CFG_SIZE = 12
 # Layout of paper_step's single output vector.
 OUT_ALPHA, OUT_OMEGA, OUT_U, OUT_K_ALPHA, OUT_SIZE = 0, 6, 18, 42, 48
 
@@ -48,10 +48,18 @@ def paper_step(
     cfg: np.ndarray,
     wrench: np.ndarray,
     alpha_prev: np.ndarray,
+    alpha_meas: np.ndarray,
+    project_measured: bool,
     dt_s: float,
     out: np.ndarray,
 ) -> float:
     """One step of the paper's allocation (NOTES.md "order of operations" 2-7).
+
+    alpha_prev: the previous *commanded* tilt angles (the paper's alpha_prev): the damping,
+    unwinding and rate limit step from them, so the commands ramp at exactly the rate limit
+    whatever the servo's lag. With project_measured, each rotor's (sin, cos) pair is
+    projected onto the measured angle alpha_meas, where the arm points while the speeds act;
+    without, onto the new command (the paper's step 7, for an ideal servo).
 
     cfg: packed parameters (CFG_* indices, angles in rad); out (48,): alpha (6), Omega (12),
     u (24), k_alpha (6) at the OUT_* offsets. Returns k_t, or -1.0 if the wrench is not finite.
@@ -102,6 +110,9 @@ def paper_step(
         target = math.atan2(s_sum, c_sum) + bias[i] * bias_rad
         a_prev = alpha_prev[i]
         d = _wrap(target - a_prev)
+        # The shortest way would wind the cable past its end: go the other way round.
+        if abs(a_prev + d) > cfg[CFG_CABLE]:
+            d -= math.copysign(_TWO_PI, d)
         # 4. arm-axis damping and cable unwinding toward 0.
         k_a = 0.0
         if directional:
@@ -128,17 +139,18 @@ def paper_step(
         a = a_prev + d
         out[OUT_ALPHA + i] = a
         out[OUT_K_ALPHA + i] = k_a
-        # 7. project each rotor's (sin, cos) pair onto the limited tilt angle. When the arm
-        # reaches its target this step (the common case), sin/cos of alpha = target are the
-        # normalised summed pair rotated by the bias: no trigonometric calls.
+        # 7. project each rotor's (sin, cos) pair onto the measured (or the new) tilt angle.
+        # When that is the target reached this step (the common case), sin/cos of it are
+        # the normalised summed pair rotated by the bias: no trigonometric calls.
         r_sum = math.sqrt(s_sum * s_sum + c_sum * c_sum)
-        if reached and r_sum > 0.0:
+        a_proj = alpha_meas[i] if project_measured else a
+        if reached and a_proj == a and r_sum > 0.0:
             sb = bias[i] * sin_bias
             sa = (s_sum * cos_bias + c_sum * sb) / r_sum
             ca = (c_sum * cos_bias - s_sum * sb) / r_sum
         else:
-            sa = math.sin(a)
-            ca = math.cos(a)
+            sa = math.sin(a_proj)
+            ca = math.cos(a_proj)
         for j in (up, lo):
             om = sa * out[OUT_U + 2 * j] + ca * out[OUT_U + 2 * j + 1]
             if om < 0.0:

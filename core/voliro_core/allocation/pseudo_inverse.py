@@ -3,11 +3,13 @@
 One step, as NOTES.md "order of operations" lists it (steps 2-7; step 1 is the controller):
     2. u = A^+ [F_d, tau_d], A^+ precomputed once (A is constant and of rank 6);
     3. per arm, alpha_target = atan2(u_sin_up + u_sin_lo, u_cos_up + u_cos_lo) + k_t b_i c_t,
-       delta = shortest signed angle from alpha_prev (alpha itself stays continuous, note 7);
+       delta = shortest signed angle from alpha_prev (alpha itself stays continuous, note 7),
+       or the other way round if the shortest would wind the cable past tilt.cable_limit_deg;
     4. delta' = delta (1 - k_alpha,i), delta* = delta' - sign(alpha_prev) k_alpha,i omega_u dt;
     5. k_t from the angle phi of F_d to the z_b-axis / z_b-plane (rank loss);
     6. alpha = alpha_prev + sign(delta*) min(|delta*|, alpha_dot_max dt);
-    7. Omega_j = sin(alpha) u_sin_j + cos(alpha) u_cos_j, negative -> 0, clamped at the limit.
+    7. Omega_j = sin(alpha) u_sin_j + cos(alpha) u_cos_j, negative -> 0, clamped at the limit;
+       with a measured angle given, Omega is projected onto it instead (``allocate``).
 
 Deviation from a literal reading of the paper, on purpose: the paper writes the bias as
 delta~ = delta + k_t b_i c_t and NOTES.md adds it after the damping. Added to a *step*, the bias
@@ -53,6 +55,9 @@ class _ProjectionAllocator:
         self._bias: FloatArray = TILT_BIAS_SIGNS.copy()
         self._cfg: FloatArray = np.zeros(kern.CFG_SIZE)
         self._cfg[kern.CFG_HANDLED] = 1.0 if self._handled else 0.0
+        # The cable-winding limit (vehicle TOML tilt.cable_limit_deg): targets are reached
+        # the other way round rather than past it.
+        self._cfg[kern.CFG_CABLE] = math.radians(model.params.tilt.cable_limit_deg)
         self.tilt_rate_limit_rad_s = model.tilt_rate_limit_rad_s
         self.omega_sq_max = model.omega_sq_limit
         self.singularity = singularity if singularity is not None else model.params.singularity
@@ -103,11 +108,14 @@ class _ProjectionAllocator:
         return self._pinv, self._arm_axes, self._bias, self._cfg
 
     def allocate(
-        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
+        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float,
+        alpha_meas: FloatArray | None = None,
     ) -> AllocationResult:
         """One allocation step from the desired body wrench [F_d, tau_d] (6,).
 
-        alpha_prev: (6,) the previous commanded (continuous) tilt angles; dt_s: step length.
+        alpha_prev: (6,) the previous commanded (continuous) tilt angles, from which the rate
+        limit steps; dt_s: step length. alpha_meas: (6,) the measured angles the rotor speeds
+        are projected onto; None projects onto the new command (the paper's ideal servo).
         Raises ValueError for a non-finite wrench, wrong shapes or a non-positive dt_s.
         """
         if not dt_s > 0.0:
@@ -118,8 +126,12 @@ class _ProjectionAllocator:
             raise ValueError(
                 f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a_prev.shape}"
             )
+        a_meas = a_prev if alpha_meas is None else np.ascontiguousarray(alpha_meas, np.float64)
+        if a_meas.shape != (N_ARMS,):
+            raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
         out = np.empty(kern.OUT_SIZE)
-        k_t = paper_step(self._pinv, self._arm_axes, self._bias, self._cfg, w, a_prev, dt_s, out)
+        k_t = paper_step(self._pinv, self._arm_axes, self._bias, self._cfg, w, a_prev, a_meas,
+                         alpha_meas is not None, dt_s, out)
         if k_t < 0.0:
             raise ValueError(f"desired wrench is not finite: {w.tolist()}")
         return AllocationResult(
