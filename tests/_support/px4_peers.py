@@ -86,8 +86,11 @@ class FakeVehicle:
         log_chunk_period_s: float = 0.0,
         pwm_outputs: bool = False,
         signing_key: bytes | None = None,
+        clock_rate: float = 1.0,
     ) -> None:
         self.gcs = ("127.0.0.1", gcs_port)
+        # vehicle seconds per wall second: < 1 is a simulator falling behind real time
+        self.clock_rate = clock_rate
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.005)
@@ -168,7 +171,7 @@ class FakeVehicle:
         self.paused.clear()
 
     def boot_ms(self) -> int:
-        return int((time.monotonic() - self.t0) * 1000)
+        return int((time.monotonic() - self.t0) * 1000 * self.clock_rate)
 
     # ------------------------------------------------------------------ loop
     def _run(self) -> None:
@@ -244,6 +247,17 @@ class FakeVehicle:
     # ------------------------------------------------------------------ protocol answers
     def _statustext(self, text: str, severity: int = 4) -> None:
         self.send(mavlink.MAVLink_statustext_message(severity, text.encode()))
+
+    def send_statustext_chunks(
+        self, text: str, severity: int, text_id: int, skip: frozenset[int] = frozenset()
+    ) -> None:
+        """``text`` (UTF-8) as STATUSTEXT chunks of 50 bytes sharing ``text_id`` (MAVLink 2),
+        leaving out the chunk numbers in ``skip``."""
+        data = text.encode("utf-8")
+        for seq, k in enumerate(range(0, len(data), 50)):
+            if seq not in skip:
+                chunk = data[k : k + 50]
+                self.send(mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq))
 
     def _ack(self, command: int, result: int) -> None:
         self.send(mavlink.MAVLink_command_ack_message(command, result, 0, 0, 255, 190))

@@ -202,7 +202,8 @@ def test_state_json_matches_api_shape() -> None:
         "time_s", "boot_time_ms", "link", "mode", "armed", "landed", "position_m", "velocity_m_s",
         "quat_wxyz", "euler_deg", "angular_velocity_rad_s", "battery", "rotors", "arms",
         "total_power_w", "setpoint", "wrench", "efficiency", "tracking", "recording", "executor",
-        "not_reported", "stale", "rejected_messages",
+        "not_reported", "stale", "rejected_messages", "armed_since_unix_s", "flight_time_s",
+        "clock", "messages_seq", "messages",
     }  # fmt: skip
     assert set(data["link"]) == {"state", "url", "last_heartbeat_s", "autopilot"}
     assert set(data["battery"]) == {"voltage_v", "current_a", "remaining", "energy_used_j"}

@@ -32,7 +32,10 @@ NOTHING: Encoded = ()
 
 ARM_TF_STEP_RAD = 1e-3  # re-send body -> arm_i transforms after this much tilt motion
 ARM_TF_PERIOD_NS = 1_000_000_000  # ... or after this long (Foxglove keeps the latest)
-# MAV_SEVERITY -> foxglove.LogLevel (also the ULog import's logged messages)
+# MAV_SEVERITY (0 EMERGENCY, 1 ALERT, 2 CRITICAL, 3 ERROR, 4 WARNING, 5 NOTICE, 6 INFO,
+# 7 DEBUG; common.xml) -> foxglove.LogLevel (1 DEBUG, 2 INFO, 3 WARNING, 4 ERROR, 5 FATAL;
+# 0 UNKNOWN): the two enums run in opposite directions and Foxglove has fewer levels, so the
+# three most severe are FATAL and NOTICE is INFO. Also the ULog import's logged messages.
 LOG_LEVEL_OF_SEVERITY = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 2, 6: 2, 7: 1}
 
 _isfinite = math.isfinite
@@ -250,17 +253,23 @@ def mode(tr: VehicleStateTracker, msg: Any, t_ns: int, pub_ns: int) -> Encoded:
     return ((schemas.TOPIC_MODE, _dumps(record)),)
 
 
-def statustext(tr: VehicleStateTracker, msg: Any, t_ns: int, pub_ns: int) -> Encoded:
-    """STATUSTEXT as a foxglove.Log on /vehicle/log."""
+def vehicle_logs(tr: VehicleStateTracker, pub_ns: int) -> Encoded:
+    """The vehicle messages the latest message completed (STATUSTEXT, chunks reassembled by
+    ``state.messages``) as foxglove.Log on /vehicle/log."""
+    return tuple(vehicle_log(m.severity, m.text, pub_ns) for m in tr.messages.just_completed)
+
+
+def vehicle_log(severity: int, text: str, pub_ns: int) -> tuple[str, str]:
+    """One vehicle message as a foxglove.Log (level by ``LOG_LEVEL_OF_SEVERITY``)."""
     record = {
         "timestamp": _stamp(pub_ns),
-        "level": LOG_LEVEL_OF_SEVERITY.get(int(msg.severity), 0),
-        "message": str(msg.text),
+        "level": LOG_LEVEL_OF_SEVERITY.get(int(severity), 0),
+        "message": text,
         "name": "vehicle",
         "file": "",
         "line": 0,
     }
-    return ((schemas.TOPIC_LOG, _dumps(record)),)
+    return (schemas.TOPIC_LOG, _dumps(record))
 
 
 def executor_status(status: ExecutorStatus, pub_ns: int) -> tuple[str, str]:
@@ -359,14 +368,15 @@ class TopicEncoder:
             "SYS_STATUS": battery,
             "HEARTBEAT": mode,
             "EXTENDED_SYS_STATE": mode,
-            "STATUSTEXT": statustext,
         }
 
     def encode(self, tr: VehicleStateTracker, msg: Any, t_ns: int, pub_ns: int) -> Encoded:
         """The topics of ``msg`` (already applied to ``tr``); log time ``t_ns``, vehicle
         time ``pub_ns``."""
         encoder = self._by_type.get(msg.get_type())
-        return NOTHING if encoder is None else encoder(tr, msg, t_ns, pub_ns)
+        out = NOTHING if encoder is None else encoder(tr, msg, t_ns, pub_ns)
+        # a STATUSTEXT's last chunk, or any message after a chunked text timed out
+        return out + vehicle_logs(tr, pub_ns) if tr.messages.just_completed else out
 
     def _tilt_and_arms(self, tr: VehicleStateTracker, t_ns: int, pub_ns: int) -> Encoded:
         return (tilt(tr, pub_ns), *self._arms.encode(tr, t_ns, pub_ns))

@@ -11,6 +11,9 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
+from voliro_gcs.state.clock import ClockState
+from voliro_gcs.state.messages import VehicleMessage
+
 LinkStateName = Literal["waiting", "connected", "lost"]
 ExecutorStateName = Literal["idle", "running", "done", "aborted", "failed"]
 
@@ -126,4 +129,17 @@ class VehicleState(BaseModel):
         default_factory=dict,
         description="messages of the vehicle rejected as implausible (NaN, inf, out of range), "
         "per message type",
+    )
+    armed_since_unix_s: float | None = Field(
+        default=None, description="wall-clock time the ground station saw the vehicle arm"
+    )
+    flight_time_s: float | None = Field(
+        default=None,
+        description="vehicle seconds since it armed (the last flight's length once disarmed)",
+    )
+    clock: ClockState = Field(default_factory=lambda: ClockState())
+    messages_seq: int = Field(default=0, description="seq of the vehicle's latest message")
+    messages: list[VehicleMessage] = Field(
+        default_factory=list,
+        description="the vehicle's latest messages (at most 5; GET /api/messages for more)",
     )

@@ -57,6 +57,8 @@ from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
 from voliro_core.so3 import quat_angle_rad, quat_from_euler_zyx, quat_to_euler_zyx
 
 from voliro_gcs.state import decode
+from voliro_gcs.state.clock import VehicleClock
+from voliro_gcs.state.messages import VehicleMessages
 from voliro_gcs.state.models import (
     ArmState,
     BatteryState,
@@ -84,6 +86,8 @@ REORDER_MARGIN_MS = 500
 # H9 (issue 4, defect 3): efficiency only while the rotors carry at least this fraction of
 # the weight; an analysis threshold shared with voliro_gcs.analysis.report (which imports it).
 AIRBORNE_THRUST_FRACTION = 0.5
+# The latest vehicle messages in every state frame (the rest: GET /api/messages?since=).
+FRAME_MESSAGES = 5
 log = logging.getLogger(__name__)
 
 
@@ -107,6 +111,9 @@ class VehicleStateTracker:
         self.recording = RecordingState()
         self.executor = ExecutorStatus()
         self.rejected_messages: dict[str, int] = {}  # per message type, over the link's life
+        # the vehicle's text messages, kept over resets (the console shows what was said)
+        self.messages = VehicleMessages()
+        self.clock = VehicleClock()
         self.reset()
 
     def reset(self) -> None:
@@ -149,6 +156,7 @@ class VehicleStateTracker:
             self.wrench_desired_b: tuple[float, ...] | None = None
             self.wrench_achieved_b: tuple[float, ...] | None = None
             self.messages_applied = 0
+            self.clock.reset()
             self._stale_streams: set[str] = set()
             self.last_message_rejected = False
 
@@ -207,6 +215,7 @@ class VehicleStateTracker:
         msg_type = msg.get_type()
         handler = _HANDLERS.get(msg_type)
         self.last_message_rejected = False
+        self.messages.tick(self.boot_time_ms)  # chunked texts that timed out
         if handler is not None:
             why = decode.implausible(msg_type, msg)
             # read by the listeners after us in the receive thread (the recorder's typed topics)
@@ -244,15 +253,22 @@ class VehicleStateTracker:
             self.restarts += 1
             self._forget_setpoint()
             self.boot_time_ms = t_ms
+            self.clock.reset()
         elif t_ms > self.boot_time_ms:
             self._lost_seen = False
             self.boot_time_ms = t_ms
+            self.clock.on_boot_time(t_ms)
 
     def _system_time(self, m: Any) -> None:
         self._time_ms(m.time_boot_ms)
 
     def _heartbeat(self, m: Any) -> None:
+        was_armed = self.armed
         self.autopilot, self.armed, self.custom_mode, self.mode = decode.heartbeat(m)
+        self.clock.on_armed(self.armed, was_armed, self.boot_time_ms)
+
+    def _statustext(self, m: Any) -> None:
+        self.messages.on_statustext(m, self.boot_time_ms)
 
     def _home_position(self, m: Any) -> None:
         self.home = decode.home_position(m)
@@ -529,6 +545,11 @@ class VehicleStateTracker:
             not_reported=missing,
             stale=sorted({f for k in self._stale_streams for f in decode.STALE_FIELDS[k]}),
             rejected_messages=dict(self.rejected_messages),
+            armed_since_unix_s=self.clock.armed_at_unix_s,
+            flight_time_s=self.clock.flight_time_s(self.boot_time_ms),
+            clock=self.clock.state(),
+            messages_seq=self.messages.latest_seq,
+            messages=self.messages.since(0, limit=FRAME_MESSAGES),
         )
 
 
@@ -554,4 +575,5 @@ _HANDLERS: dict[str, Any] = {
     "DEBUG_FLOAT_ARRAY": VehicleStateTracker._debug_float_array,
     "PARAM_VALUE": VehicleStateTracker._param_value,
     "SYSTEM_TIME": VehicleStateTracker._system_time,
+    "STATUSTEXT": VehicleStateTracker._statustext,
 }

@@ -10,6 +10,7 @@ from voliro_gcs.api.routes import (
     flights,
     health,
     link,
+    messages,
     params,
     recording,
     state,
@@ -30,4 +31,5 @@ ROUTERS: tuple[APIRouter, ...] = (
     flights.router,
     vehicle_logs.router,
     analysis.router,
+    messages.router,
 )

@@ -11,6 +11,7 @@ from voliro_core.trajectory import Trajectory, TrajectoryIssue
 
 from voliro_gcs.api.deps import Authorized, ServicesDep, connected_link
 from voliro_gcs.api.errors import MAX_SENTENCE_CHARS, capped, truncate
+from voliro_gcs.state.clock import slow_clock_refusal
 from voliro_gcs.state.models import ExecutorStatus
 from voliro_gcs.trajectories import (
     BuiltinReadOnlyError,
@@ -157,6 +158,9 @@ async def execute_trajectory(services: ServicesDep, traj_id: str) -> ExecutorSta
         raise HTTPException(status_code=409, detail="the vehicle is not armed")
     if state.landed is not False:
         raise HTTPException(status_code=409, detail="the vehicle is not airborne; take off first")
+    refusal = None if state.clock.rate is None else slow_clock_refusal(state.clock.rate)
+    if refusal is not None:  # the setpoints are timed by our clock (state/clock.py)
+        raise HTTPException(status_code=409, detail=refusal)
     traj = _load_or_409(services, traj_id)
     try:
         return services.executor.execute(traj_id, traj)
