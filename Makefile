@@ -56,11 +56,10 @@ lint: sync
 bench: sync
 	@for b in benchmarks/bench_*.py; do echo "# $$b" >&2; $(UV) run python $$b || exit 1; done
 
+# scripts/run_stack.py waits for the API and the 3D view to listen, then prints the URL, the
+# token and how to stop.
 run: setup
-	@echo ">>> open http://$(HOST):$(PORT)/ in a browser (3D view: http://$(HOST):$(VISER_PORT)/)"
-	$(UV) run python -m voliro_sim.cli run & sim=$$!; \
-	trap "kill $$sim 2>/dev/null" EXIT INT TERM; \
-	$(UV) run voliro-gcs serve --link udpin://127.0.0.1:14560 --host $(HOST) --port $(PORT) \
+	$(UV) run python scripts/run_stack.py --host $(HOST) --port $(PORT) \
 	  --viser-port $(VISER_PORT) --data-dir $(DATA_DIR)
 
 clean:

@@ -4,16 +4,12 @@ import { ApiClient } from "./api";
 import { TelemetryStream, type StreamState } from "./telemetry";
 import type { Health, VehicleState } from "./types";
 
-/** Time since arming, from vehicle time (not the browser clock). */
+/** Time since arming from the ground station's record of the arm (VehicleState.flight_time_s:
+ * the vehicle's clock since the HEARTBEAT showed it armed), so a page reload does not restart
+ * it; null while disarmed (the header then shows the last flight's, src/status.ts). */
 export class FlightClock {
-  private armedAt: number | null = null;
-  update(s: Pick<VehicleState, "armed" | "time_s">): number | null {
-    if (!s.armed) {
-      this.armedAt = null;
-      return null;
-    }
-    if (this.armedAt === null || s.time_s < this.armedAt) this.armedAt = s.time_s;
-    return s.time_s - this.armedAt;
+  update(s: Pick<VehicleState, "armed" | "flight_time_s">): number | null {
+    return s.armed ? (s.flight_time_s ?? null) : null;
   }
 }
 

@@ -4,7 +4,7 @@ import "./style.css";
 import { ApiClient } from "./api";
 import { AppContext, type Page } from "./app";
 import { clear, h, setText } from "./dom";
-import { fmtDuration, fmtNum, fmtPercent } from "./format";
+import { fmtNum, fmtPercent } from "./format";
 import { parseHash, type Route } from "./router";
 import { linkVerdict } from "./telemetry";
 import { livePage } from "./pages/live";
@@ -13,6 +13,7 @@ import { flightsPage } from "./pages/flights";
 import { reportPage } from "./pages/report";
 import { perf } from "./perf";
 import { recordingPill } from "./recording";
+import { clockWarning, flightTimeText, headerStale } from "./status";
 
 const params = new URLSearchParams(location.search);
 const rateHz = Math.min(100, Math.max(1, Number(params.get("rate_hz") ?? 20) || 20));
@@ -61,6 +62,7 @@ function showTokenState(has: boolean): void {
 }
 
 const banner = h("div", { class: "banner", role: "alert", "data-testid": "link-banner", hidden: true });
+const clockBanner = h("p", { class: "clock-warn", role: "status", "data-testid": "clock-warning", hidden: true });
 const header = h("header", { class: "top" },
   h("div", { class: "brand" }, "VoliroX GCS"),
   h("nav", { "aria-label": "Pages" }, navLinks.live, navLinks.trajectories, navLinks.flights),
@@ -70,7 +72,7 @@ const header = h("header", { class: "top" },
     h("label", { for: "token" }, "Token"), tokenInput, tokenSave, tokenClear, tokenMsg),
 );
 const main = h("main", { id: "page", tabindex: "-1" });
-document.body.append(header, banner, main);
+document.body.append(header, banner, clockBanner, main);
 
 // --- status updates -------------------------------------------------------------------------
 const startedAtMs = performance.now();
@@ -94,7 +96,17 @@ function refreshStatus(): void {
   const b = s.battery;
   setText(st.battery, `battery: ${fmtNum(b?.voltage_v, 1, "V")} ${fmtPercent(b?.remaining)}`);
   st.battery.className = `pill ${b?.remaining != null && b.remaining < 0.2 ? "bad" : ""}`;
-  setText(st.flight, `flight time: ${ctx.flightTimeS == null ? "—" : fmtDuration(ctx.flightTimeS)}`);
+  setText(st.flight, flightTimeText(s));
+  // the vehicle's values are the last ones heard while the link is down: marked so
+  const stale = headerStale(linkOk, s);
+  for (const pill of [st.mode, st.armed, st.battery]) {
+    pill.classList.toggle("stale", stale.stale);
+    if (stale.title) pill.title = stale.title;
+    else pill.removeAttribute("title");
+  }
+  const slow = clockWarning(s);
+  clockBanner.hidden = slow === "";
+  setText(clockBanner, slow);
   const rec = recordingPill(s.recording);
   st.rec.hidden = rec.hidden;
   setText(st.rec, rec.text);

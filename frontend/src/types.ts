@@ -41,3 +41,6 @@ export interface TrajectoryIssue {
   /** time of the sample, s, when the server knows it */
   t_s?: number | null;
 }
+
+export type VehicleMessage = Schemas["VehicleMessage"];
+export type ClockState = Schemas["ClockState"];

@@ -8,7 +8,7 @@ const state = (over: Partial<VehicleState> = {}): VehicleState => ({
   mode: "HOLD", armed: false, landed: true, position_m: [0, 0, 0], velocity_m_s: [0, 0, 0], quat_wxyz: [1, 0, 0, 0],
   euler_deg: [0, 0, 0], angular_velocity_rad_s: [0, 0, 0], battery: {}, rotors: [], arms: [], total_power_w: null,
   setpoint: null, wrench: null, efficiency: null, tracking: null, recording: { active: false, state: "idle" },
-  executor: { state: "idle", progress: 0, elapsed_s: 0, duration_s: 0, message: "" }, not_reported: [], ...over,
+  executor: { state: "idle", progress: 0, elapsed_s: 0, duration_s: 0, message: "" }, not_reported: [], messages_seq: 0, ...over,
 });
 
 describe("linkVerdict", () => {
@@ -65,12 +65,12 @@ describe("TelemetryStream", () => {
 });
 
 describe("FlightClock", () => {
-  it("test_clock_counts_from_arming_resets_on_disarm", () => {
+  it("test_clock_is_the_ground_stations_flight_time_null_when_disarmed", () => {
     const c = new FlightClock();
-    expect(c.update({ armed: false, time_s: 5 })).toBeNull();
-    expect(c.update({ armed: true, time_s: 10 })).toBe(0);
-    expect(c.update({ armed: true, time_s: 72.5 })).toBe(62.5);
-    expect(c.update({ armed: false, time_s: 80 })).toBeNull();
-    expect(c.update({ armed: true, time_s: 90 })).toBe(0);
+    expect(c.update({ armed: false, flight_time_s: 5 })).toBeNull();
+    expect(c.update({ armed: true, flight_time_s: 62.5 })).toBe(62.5);
+    // a reloaded page gets the same figure at once: nothing is counted in the browser
+    expect(new FlightClock().update({ armed: true, flight_time_s: 62.5 })).toBe(62.5);
+    expect(c.update({ armed: true, flight_time_s: null })).toBeNull();
   });
 });

@@ -484,6 +484,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/messages": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Messages
+         * @description The vehicle's messages kept by the ground station (the last 500), oldest first.
+         */
+        get: operations["get_messages_api_messages_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -558,6 +578,31 @@ export interface components {
              * Format: binary
              */
             file: string;
+        };
+        /**
+         * ClockState
+         * @description The vehicle's clock rate (docs/api.md "Clock").
+         */
+        ClockState: {
+            /**
+             * Rate
+             * @description vehicle seconds per ground-station second (1.0 real time)
+             */
+            rate?: number | null;
+            /**
+             * Window S
+             * @description ground-station seconds measured over
+             * @default 0
+             */
+            window_s: number;
+            /**
+             * Behind
+             * @description rate below 0.9
+             * @default false
+             */
+            behind: boolean;
+            /** Warning */
+            warning?: string | null;
         };
         /** CommandBody */
         CommandBody: {
@@ -1143,6 +1188,47 @@ export interface components {
             /** Context */
             ctx?: Record<string, never>;
         };
+        /**
+         * VehicleMessage
+         * @description One message of the vehicle (docs/api.md "Vehicle messages").
+         */
+        VehicleMessage: {
+            /**
+             * Seq
+             * @description ground-station sequence number, from 1, increasing
+             */
+            seq: number;
+            /**
+             * Time Unix S
+             * @description wall-clock time the message was complete
+             */
+            time_unix_s: number;
+            /**
+             * Boot Time Ms
+             * @description the vehicle's boot time when it arrived
+             */
+            boot_time_ms: number;
+            /**
+             * Severity
+             * @description MAV_SEVERITY: 0 emergency .. 7 debug
+             */
+            severity: number;
+            /** Severity Name */
+            severity_name: string;
+            /** Text */
+            text: string;
+            /**
+             * Component
+             * @description MAVLink component id of the sender
+             */
+            component: number;
+            /**
+             * Incomplete
+             * @description chunks were missing (timed out); ' ... ' marks the gaps
+             * @default false
+             */
+            incomplete: boolean;
+        };
         /** VehicleState */
         VehicleState: {
             /**
@@ -1206,6 +1292,28 @@ export interface components {
             rejected_messages?: {
                 [key: string]: number;
             };
+            /**
+             * Armed Since Unix S
+             * @description wall-clock time the ground station saw the vehicle arm
+             */
+            armed_since_unix_s?: number | null;
+            /**
+             * Flight Time S
+             * @description vehicle seconds since it armed (the last flight's length once disarmed)
+             */
+            flight_time_s?: number | null;
+            clock?: components["schemas"]["ClockState"];
+            /**
+             * Messages Seq
+             * @description seq of the vehicle's latest message
+             * @default 0
+             */
+            messages_seq: number;
+            /**
+             * Messages
+             * @description the vehicle's latest messages (at most 5; GET /api/messages for more)
+             */
+            messages?: components["schemas"]["VehicleMessage"][];
         };
         /** WrenchState */
         WrenchState: {
@@ -2201,6 +2309,40 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["AnalysisMaps"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_messages_api_messages_get: {
+        parameters: {
+            query?: {
+                /** @description only messages with a larger seq (0: all kept) */
+                since?: number;
+                /** @description the latest this many */
+                limit?: number | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["VehicleMessage"][];
                 };
             };
             /** @description Validation Error */

@@ -12,6 +12,8 @@ import type { Param, VehicleState } from "../types";
 import { checkParamInput } from "../params";
 import { linkComponentsCard } from "./linkpanel";
 import { rejectedLine, staleMark, staleTiles, type LiveTile } from "../stale";
+import { notReportedLine } from "../status";
+import { messageConsole } from "./console";
 
 const WINDOW_S = 30;
 const N_ARMS = 6;
@@ -156,7 +158,7 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     const ex = s.executor;
     setText(cells.exec, ex && ex.state !== "idle" ? `${ex.state} ${Math.round(ex.progress * 100)} %` : "none");
     setText(totalPower, `total ${fmtPower(s.total_power_w)}`);
-    setText(notReported, s.not_reported?.length ? `Not reported by this vehicle: ${s.not_reported.join(", ")}.` : "");
+    setText(notReported, notReportedLine(s));
     for (const [cell, tile] of cellTiles) markStale(cell, stale.has(tile));
     markStale(totalPower, stale.has("power"));
     const rejectedText = rejectedLine(s.rejected_messages);
@@ -275,12 +277,16 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
 
   const linkCard = linkComponentsCard(ctx);
   disposers.push(linkCard.dispose);
+  const messages = messageConsole(ctx);
+  disposers.push(messages.dispose);
   root.append(
     h("h1", { class: "sr-only" }, "Live"),
+    messages.banner,
     h("div", { class: "live-grid" },
       h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox, h("div", { class: "row" }, viewToggle)),
       h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers, notReported, rejected),
         commands),
+      messages.el,
       h("section", { class: "card wide", "aria-label": "Position and tracking plots" }, h("div", { class: "two" }, posPlot.el, errPlot.el)),
       h("section", { class: "card", "aria-labelledby": "rotor-h" }, h("h2", { id: "rotor-h" }, "Rotor power"), totalPower,
         h("div", { class: "bars" }, ...bars.map((b) => b.el))),

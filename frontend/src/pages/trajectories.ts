@@ -6,6 +6,7 @@ import { confirmDialog, h, message, setText } from "../dom";
 import { fmtDuration, fmtNum } from "../format";
 import { column, pathPlot, PALETTE, timePlot } from "../plots";
 import type { ExecutorStatus, TrajectorySummary } from "../types";
+import { ScopedMessage } from "../status";
 import { checkUploadFile, groupIssues, summarizeIssues } from "../validation";
 
 const errorText = (e: unknown) => (e instanceof Error ? e.message : String(e));
@@ -87,9 +88,9 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
     try {
       const st = await ctx.api.execute(t.id);
       showExecutor(st);
-      actionMsg.replaceChildren(message("ok", `Flying ${t.name}.`));
+      showAction(actionMsg, "ok", `Flying ${t.name}.`);
     } catch (e) {
-      actionMsg.replaceChildren(message("error", errorText(e)));
+      showAction(actionMsg, "error", errorText(e));
     }
   }
   async function remove(t: TrajectorySummary): Promise<void> {
@@ -153,8 +154,8 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
   const abortMsg = h("div", { "aria-live": "polite" });
   const abortBtn = h("button", { type: "button", class: "btn btn-danger", "data-testid": "exec-abort",
     onclick: async () => {
-      try { showExecutor(await ctx.api.abort()); abortMsg.replaceChildren(message("ok", "Aborted: the vehicle holds its position.")); }
-      catch (e) { abortMsg.replaceChildren(message("error", errorText(e))); }
+      try { showExecutor(await ctx.api.abort()); showAction(abortMsg, "ok", "Aborted: the vehicle holds its position."); }
+      catch (e) { showAction(abortMsg, "error", errorText(e)); }
     } }, "Abort");
   function showExecutor(s: ExecutorStatus): void {
     const name = trajectories.find((x) => x.id === s.trajectory_id)?.name ?? s.trajectory_id ?? "";
@@ -163,7 +164,30 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
     setText(exText, `${Math.round(s.progress * 100)} % (${fmtNum(s.elapsed_s, 1)} of ${fmtNum(s.duration_s, 1)} s)${s.message ? `, ${s.message}` : ""}`);
     abortBtn.disabled = s.state !== "running";
   }
-  disposers.push(ctx.telemetry.onFrame((s) => { if (s.executor) showExecutor(s.executor); }));
+  // "Flying …" / "Aborted …" belong to their action and flight (src/status.ts ScopedMessage):
+  // the next fly/abort replaces them, a new arm clears them, and "Flying" ends with the run.
+  const flightAction = new ScopedMessage();
+  let runSeen = false;
+  function showAction(el: HTMLElement, kind: "ok" | "error", text: string): void {
+    actionMsg.replaceChildren();
+    abortMsg.replaceChildren();
+    el.replaceChildren(message(kind, text));
+    runSeen = false;
+    flightAction.show(kind, text, ctx.telemetry.latest?.armed_since_unix_s);
+  }
+  function clearAction(): void {
+    flightAction.clear();
+    actionMsg.replaceChildren();
+    abortMsg.replaceChildren();
+  }
+  disposers.push(ctx.telemetry.onFrame((s) => {
+    if (s.executor) showExecutor(s.executor);
+    if (flightAction.update(s)) { clearAction(); return; }
+    const flying = flightAction.text?.text.startsWith("Flying") ?? false;
+    // a frame built before the execute call may still say idle: the run ends after it ran
+    if (flying && s.executor?.state === "running") runSeen = true;
+    else if (flying && runSeen && s.executor) { clearAction(); runSeen = false; }
+  }));
   ctx.api.executor().then(showExecutor).catch(() => { /* shown by the banner */ });
   abortBtn.disabled = true;
 
