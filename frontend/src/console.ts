@@ -42,12 +42,15 @@ export function messageTime(m: Pick<VehicleMessage, "time_unix_s">): string {
 
 export class MessageLog {
   private readonly byOrder: VehicleMessage[] = [];
-  private readonly dismissed = new Set<number>();
   private spokenUpTo: number;
+  /** Alerts up to this time (the ground station's clock, time_unix_s) were dismissed: a time,
+   * not a seq, so it survives a reload and a ground-station restart (seq starts again). */
+  dismissedUpTo: number;
 
   /** ``spokenUpTo``: messages up to this seq were there before the page (never spoken). */
-  constructor(spokenUpTo = 0) {
+  constructor(spokenUpTo = 0, dismissedUpTo = 0) {
     this.spokenUpTo = spokenUpTo;
+    this.dismissedUpTo = dismissedUpTo;
   }
 
   get latestSeq(): number {
@@ -79,11 +82,13 @@ export class MessageLog {
 
   /** The critical-and-above messages not dismissed, newest first (the banner shows them). */
   alerts(): VehicleMessage[] {
-    return this.byOrder.filter((m) => m.severity <= BANNER_MAX_SEVERITY && !this.dismissed.has(m.seq)).reverse();
+    return this.byOrder.filter((m) => m.severity <= BANNER_MAX_SEVERITY && m.time_unix_s > this.dismissedUpTo).reverse();
   }
 
-  dismissAlerts(): void {
-    for (const m of this.byOrder) if (m.severity <= BANNER_MAX_SEVERITY) this.dismissed.add(m.seq);
+  /** Dismiss the alerts shown; returns the new ``dismissedUpTo`` (to keep across reloads). */
+  dismissAlerts(): number {
+    for (const m of this.alerts()) this.dismissedUpTo = Math.max(this.dismissedUpTo, m.time_unix_s);
+    return this.dismissedUpTo;
   }
 
   /** The messages to speak now (warnings and above, each once, none from before the page). */

@@ -44,6 +44,19 @@ describe("MessageLog", () => {
     expect(log.alerts().map((m) => m.seq)).toEqual([4]);
   });
 
+  it("test_dismissal_kept_by_time_survives_a_reload_and_a_restarted_seq", () => {
+    const first = new MessageLog();
+    first.add([msg(1, 2), msg(2, 2)]);
+    const upTo = first.dismissAlerts();
+    const reloaded = new MessageLog(0, upTo);
+    reloaded.add([msg(1, 2), msg(2, 2)]);
+    expect(reloaded.alerts()).toEqual([]);
+    // the ground station restarted: seq 1 again, but a later time
+    const restarted = new MessageLog(0, upTo);
+    restarted.add([{ ...msg(1, 0, "Emergency"), time_unix_s: msg(2, 2).time_unix_s + 60 }]);
+    expect(restarted.alerts().map((m) => m.text)).toEqual(["Emergency"]);
+  });
+
   it("test_speech_warnings_and_above_once_never_the_history", () => {
     const log = new MessageLog(2); // seq 1..2 were there when the page opened
     log.add([msg(1, 2), msg(2, 4)]);

@@ -153,10 +153,11 @@ def test_low_battery_warns_then_critical_battery_lands() -> None:
     sim.engine.x[X_CHARGE] = (1.0 - low + 0.001) * cap
     sim.run_for(0.1)
     log = texts(sim)
-    assert "Low battery" in log and sim.mode == FlightMode.HOLD
+    # PX4's texts (commander battery_failsafe): what QGroundControl users know
+    assert "Low battery level! Return advised" in log and sim.mode == FlightMode.HOLD
     sim.engine.x[X_CHARGE] = (1.0 - crit + 0.001) * cap
     sim.run_for(0.1)
-    assert "Critical battery" in texts(sim)
+    assert "Critical battery level!, landing" in texts(sim)
     assert sim.mode == FlightMode.LAND
 
 

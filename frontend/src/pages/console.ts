@@ -8,10 +8,15 @@ import { MessageLog, SEVERITY_FILTERS, messageTime, severityClass } from "../con
 import type { VehicleMessage, VehicleState } from "../types";
 
 const SPEECH_KEY = "voliro.speakMessages";
+const DISMISSED_KEY = "voliro.alertsDismissedUpTo";
 const SHOWN_MAX = 200; // rows in the list (the log keeps more; the filter searches them all)
 
 function speechWanted(): boolean {
   try { return localStorage.getItem(SPEECH_KEY) === "1"; } catch { return false; }
+}
+
+function dismissedUpTo(): number {
+  try { return Number(localStorage.getItem(DISMISSED_KEY) ?? 0) || 0; } catch { return 0; }
 }
 
 function speak(text: string): void {
@@ -75,7 +80,7 @@ export function messageConsole(ctx: AppContext): MessageConsole {
     try {
       const since = log?.latestSeq ?? 0;
       const got = await ctx.api.request<VehicleMessage[]>("GET", `/api/messages?since=${since}`, "Reading the vehicle messages");
-      if (!log) log = new MessageLog(got.length ? got[got.length - 1].seq : 0);
+      if (!log) log = new MessageLog(got.length ? got[got.length - 1].seq : 0, dismissedUpTo());
       log.add(got);
       const frames = pendingFrames;
       pendingFrames = [];
@@ -97,7 +102,12 @@ export function messageConsole(ctx: AppContext): MessageConsole {
     if (log.add(frame).length) { announce(); render(); }
   }
 
-  dismiss.addEventListener("click", () => { log?.dismissAlerts(); render(); });
+  dismiss.addEventListener("click", () => {
+    if (!log) return;
+    const upTo = log.dismissAlerts();
+    try { localStorage.setItem(DISMISSED_KEY, String(upTo)); } catch { /* this page only */ }
+    render();
+  });
   severity.addEventListener("change", render);
   search.addEventListener("input", render);
   speech.addEventListener("change", () => {

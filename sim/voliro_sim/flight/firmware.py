@@ -31,8 +31,8 @@ from voliro_sim.flight.control_law import ActuatorCommand, ControlLaw, Projectio
 from voliro_sim.flight.modes import (
     ACCEPTED,
     SEVERITY_CRITICAL,
+    SEVERITY_EMERGENCY,
     SEVERITY_INFO,
-    SEVERITY_WARNING,
     CommandResult,
     FlightMode,
 )
@@ -389,14 +389,17 @@ class FlightSoftware:
         return ActuatorCommand(st.alpha_cmd_rad.copy(), omega, armed=armed)
 
     def _battery_failsafe(self, remaining: float) -> None:
+        # PX4's texts and severities (commander battery_failsafe, state_machine_helper.cpp:
+        # mavlink_log_critical for the low warning, mavlink_log_emergency for the critical
+        # level with the LAND action, this simulator's failsafe action).
         if self._bat_warned and self._bat_crit:
             return
         if remaining < float(self.params.get("BAT_LOW_THR")) and not self._bat_warned:
             self._bat_warned = True
-            self.say(SEVERITY_WARNING, f"Low battery: {100 * remaining:.0f}% remaining")
+            self.say(SEVERITY_CRITICAL, "Low battery level! Return advised")
         if remaining < float(self.params.get("BAT_CRIT_THR")) and not self._bat_crit:
             self._bat_crit = True
-            self.say(SEVERITY_CRITICAL, "Critical battery: landing")
+            self.say(SEVERITY_EMERGENCY, "Critical battery level!, landing")
             if self.armed and self.airborne and self.mode != FlightMode.LAND:
                 self.land()
 

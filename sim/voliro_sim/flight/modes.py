@@ -30,6 +30,7 @@ class CommandResult:
 ACCEPTED = CommandResult(True)
 
 # MAV_SEVERITY values (MAVLink common.xml) for pop_status_texts.
+SEVERITY_EMERGENCY = 0
 SEVERITY_CRITICAL = 2
 SEVERITY_ERROR = 3
 SEVERITY_WARNING = 4
