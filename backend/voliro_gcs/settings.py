@@ -77,6 +77,12 @@ class Settings(BaseSettings):
     recording_end_after_lost_s: float = Field(
         30.0, gt=0, description="an armed recording ends when the link stays lost this long, s"
     )
+    min_vehicle_clock_rate: float = Field(
+        0.75,
+        ge=0,
+        le=1,
+        description="trajectories refused on a vehicle clock below this x real time (0: never)",
+    )
 
     @field_validator("allowed_hosts")
     @classmethod

@@ -168,7 +168,9 @@ def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
         data_dir=data_dir,
         token=TOKEN,
     )
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # the simulator flies in real time on a loaded machine: no refusal for a slow clock here
+    # (the warning still shows; the refusal has its own test in test_vehicle_messages)
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "VOLIRO_GCS_MIN_VEHICLE_CLOCK_RATE": "0"}
     cmds = {
         "gcs": [
             *_command("voliro-gcs"),

@@ -35,6 +35,9 @@ def make_settings(data_dir: Path, link_port: int, **overrides: Any) -> Settings:
         "data_dir": data_dir,
         "token": TOKEN,
         "viser_enabled": False,
+        # The flights of the tests run in real time on a shared, often loaded machine: a clock
+        # below 0.75x is the load's, not a defect. The refusal's own test sets it.
+        "min_vehicle_clock_rate": 0.0,
     }
     values.update(overrides)
     return Settings(**values)

@@ -124,7 +124,11 @@ def module_port() -> int:
 
 @pytest.fixture(scope="module")
 def gcs(module_port: int, tmp_path_factory: pytest.TempPathFactory) -> Iterator[GcsServer]:
-    server = GcsServer(make_settings(tmp_path_factory.mktemp("gcs-data"), module_port)).start()
+    server = GcsServer(
+        make_settings(
+            tmp_path_factory.mktemp("gcs-data"), module_port, min_vehicle_clock_rate=REFUSE_RATE
+        )
+    ).start()
     yield server
     server.stop()
 

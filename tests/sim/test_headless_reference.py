@@ -1,6 +1,6 @@
 """Headless flights reproduce the metrics the simulator computed before its control period was
-sped up (tests/sim/data/headless_reference.json, written by the code before the speed-up): a speed-up
-must not change what is flown. Every metric accumulates every control period (max, RMS,
+sped up (tests/sim/data/headless_reference.json, written by the code before the speed-up): a
+speed-up must not change what is flown. Every metric accumulates every control period (max, RMS,
 energy), so a changed step anywhere in estimator, controller, allocation or physics shows."""
 
 from __future__ import annotations

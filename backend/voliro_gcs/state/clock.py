@@ -26,8 +26,9 @@ SAMPLE_EVERY_S = 0.1  # one sample per this (bounds the window to ~100 samples)
 # Below this the vehicle is "behind": 10 % is far outside the rate's error over the window
 # (tens of ms of jitter over >= 3 s) and well above a real-time PX4's clock drift (ppm).
 SLOW_RATE = 0.9
-# Below this a trajectory is refused (between the two it is flown with the warning showing):
-# at 0.75x a 10 s trajectory's setpoints lead the vehicle by 2.5 s at its end.
+# Below this (the default of the setting min_vehicle_clock_rate) a trajectory is refused;
+# between the two it is flown with the warning showing: at 0.75x a 10 s trajectory's
+# setpoints lead the vehicle by 2.5 s at its end.
 REFUSE_RATE = 0.75
 
 
@@ -51,13 +52,11 @@ def slow_clock_warning(rate: float) -> str:
     )
 
 
-def slow_clock_refusal(rate: float) -> str | None:
+def slow_clock_refusal(rate: float, min_rate: float = REFUSE_RATE) -> str | None:
     """Why a trajectory must not be flown on a vehicle clock at ``rate`` (None: it may)."""
-    if rate >= REFUSE_RATE:
+    if rate >= min_rate:
         return None
-    return (
-        f"refused: {slow_clock_warning(rate)} Trajectories need at least {REFUSE_RATE:.2f}x."
-    )
+    return f"refused: {slow_clock_warning(rate)} Trajectories need at least {min_rate:.2f}x."
 
 
 class VehicleClock:

@@ -158,7 +158,9 @@ async def execute_trajectory(services: ServicesDep, traj_id: str) -> ExecutorSta
         raise HTTPException(status_code=409, detail="the vehicle is not armed")
     if state.landed is not False:
         raise HTTPException(status_code=409, detail="the vehicle is not airborne; take off first")
-    refusal = None if state.clock.rate is None else slow_clock_refusal(state.clock.rate)
+    min_rate = services.settings.min_vehicle_clock_rate
+    rate = state.clock.rate
+    refusal = None if rate is None else slow_clock_refusal(rate, min_rate)
     if refusal is not None:  # the setpoints are timed by our clock (state/clock.py)
         raise HTTPException(status_code=409, detail=refusal)
     traj = _load_or_409(services, traj_id)
