@@ -94,7 +94,7 @@ def test_flights_api_delete_removes_file_row_and_report(gcs: GcsServer, fake_veh
         flight_id = _record(c, 0.8)
         path = gcs.services.catalog.path_of(flight_id)
         assert c.get(f"/api/flights/{flight_id}/report").status_code == 200  # now cached
-        assert flight_id in gcs.services.reports
+        assert gcs.services.report_jobs.cached(flight_id, path) is not None
         # A flight still being recorded is neither deleted nor reported.
         recording = c.post("/api/recording/start", headers=AUTH).json()["flight_id"]
         r = c.delete(f"/api/flights/{recording}", headers=AUTH)
@@ -107,7 +107,7 @@ def test_flights_api_delete_removes_file_row_and_report(gcs: GcsServer, fake_veh
         r = c.delete(f"/api/flights/{flight_id}", headers=AUTH)
         assert r.status_code == 204
         assert not path.exists()
-        assert flight_id not in gcs.services.reports
+        assert not (gcs.services.report_jobs.cache.dir / f"{flight_id}.json").exists()
         assert c.get(f"/api/flights/{flight_id}").status_code == 404
         assert c.get(f"/api/flights/{flight_id}/mcap").status_code == 404
         assert c.get(f"/api/flights/{flight_id}/report").status_code == 404
@@ -146,7 +146,7 @@ def test_flights_api_report_made_in_the_analysis_process_which_is_replaced_when_
         wait_until(
             lambda: all(not Path(f"/proc/{pid}").exists() for pid in children), 5.0, "child gone"
         )
-        gcs.services.reports.clear()  # not the cached copy: a new computation
+        gcs.services.report_jobs.forget(flight_id)  # not the cached copy: a new computation
         again = c.get(f"/api/flights/{flight_id}/report")
         assert again.status_code == 200, again.text
         assert again.json() == first.json()
@@ -155,7 +155,7 @@ def test_flights_api_report_made_in_the_analysis_process_which_is_replaced_when_
         assert maps.status_code == 200 and len(maps.json()["eta_p"]) == 50
         # without an analysis process: 503 naming it, not a 500
         gcs.services.analysis.close()
-        gcs.services.reports.clear()
+        gcs.services.report_jobs.forget(flight_id)
         for url in (f"/api/flights/{flight_id}/report", "/api/analysis/maps?n=60"):
             r = c.get(url)
             assert r.status_code == 503 and "analysis worker is closed" in r.text, (url, r.text)

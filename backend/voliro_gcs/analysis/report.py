@@ -75,7 +75,8 @@ def compute_report(
 
     Raises ReportError naming the problem for a missing, truncated or foreign file.
     """
-    s = read_streams(Path(mcap_path), progress)
+    # reading and decoding is most of the work: 0..0.8 of the progress
+    s = read_streams(Path(mcap_path), None if progress is None else lambda f: progress(0.8 * f))
     track = metrics.tracking(s)
     eff = metrics.efficiency(s, model)
     near = metrics.singularity_times(s, model)

@@ -8,8 +8,8 @@ sorted), and the armed/landed and executor flags. Everything after this works on
 
 from __future__ import annotations
 
-import json
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +18,10 @@ from typing import Any
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from msgspec import MsgspecError
 
+from voliro_gcs.analysis import records
+from voliro_gcs.analysis.mcap_index import read_topics
 from voliro_gcs.analysis.models import ReportError
 from voliro_gcs.analysis.timeline import BoolArray, FloatArray, Samples, hold, order
 from voliro_gcs.recorder import schemas
@@ -26,7 +29,6 @@ from voliro_gcs.recorder import schemas
 # A vehicle clock jumping back by more than this is a reboot (as the state tracker has it).
 REBOOT_JUMP_S = 5.0
 EPOCH_OFFSET_S = 1e7
-PROGRESS_EVERY_MESSAGES = 5000
 
 _TOPICS = (
     schemas.TOPIC_POSE,
@@ -155,9 +157,9 @@ def read_streams(path: Path, progress: Callable[[float], None] | None = None) ->
         t_wrench=t_wr,
         wrench_desired_b=wrench,
         flying=_flags(
-            topics[schemas.TOPIC_MODE], t0, lambda r: r["armed"] and r.get("landed") is not True
+            topics[schemas.TOPIC_MODE], t0, lambda r: bool(r.armed) and r.landed is not True
         ),
-        running=_flags(topics[schemas.TOPIC_EXECUTOR], t0, lambda r: r["state"] == "running"),
+        running=_flags(topics[schemas.TOPIC_EXECUTOR], t0, lambda r: r.state == "running"),
         link_gaps=_link_gaps(topics[schemas.TOPIC_LINK], t0, (t_end - t0) * 1e-9),
         end_reason=end_reason,
     )
@@ -171,11 +173,11 @@ def _link_gaps(topic: _Topic, t0_ns: int, end_s: float) -> list[tuple[float, flo
     t = topic.times_s(t0_ns)
     for i in order(t):
         row, ti = topic.rows[i], float(t[i])
-        if row["event"] == "lost" and start is None:
-            start = max(0.0, ti - float(row["silent_s"]))
-        elif row["event"] == "back":
-            if start is None and row.get("gap_s") is not None:
-                start = max(0.0, ti - float(row["gap_s"]))
+        if row.event == "lost" and start is None:
+            start = max(0.0, ti - float(row.silent_s or 0.0))
+        elif row.event == "back":
+            if start is None and row.gap_s is not None:
+                start = max(0.0, ti - float(row.gap_s))
             if start is not None:
                 gaps.append((start, ti, False))
             start = None
@@ -200,7 +202,6 @@ def _read(
                 )
             stats = summary.statistics
             t_start, t_end = stats.message_start_time, stats.message_end_time
-            span = max(1, t_end - t_start)
             flight_id = path.stem
             end_reason: str | None = None
             for meta in reader.iter_metadata():
@@ -208,18 +209,13 @@ def _read(
                     flight_id = meta.metadata["flight_id"]
                 elif meta.name == "flight_end":
                     end_reason = meta.metadata.get("reason")
-            wanted = [c.topic for c in summary.channels.values() if c.topic in topics]
-            loads = json.loads
-            messages = reader.iter_messages(topics=wanted, log_time_order=False)
-            for n, (_schema, channel, message) in enumerate(messages, start=1):
-                topic = topics[channel.topic]
-                topic.t.append(message.log_time)
-                topic.rows.append(loads(message.data))
-                if progress is not None and n % PROGRESS_EVERY_MESSAGES == 0:
-                    progress(min(1.0, (message.log_time - t_start) / span))
+            read = read_topics(f, summary, topics, progress)
+        for name, got in read.items():
+            topics[name].t = got.log_time_ns
+            topics[name].rows = records.decode(name, got.data)
     except ReportError:
         raise
-    except (McapError, OSError, ValueError, KeyError, EOFError) as exc:
+    except (McapError, MsgspecError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
         raise ReportError(
             f"{path}: not a readable MCAP flight recording ({type(exc).__name__}: {exc})"
         ) from exc
@@ -228,16 +224,8 @@ def _read(
     return topics, t_start, t_end, flight_id, end_reason
 
 
-def _nan(v: Any) -> float:
-    return math.nan if v is None else float(v)
-
-
-def _nans(values: list[Any]) -> list[float]:
-    return [math.nan if v is None else float(v) for v in values]
-
-
-def _stamp_s(stamp: Any) -> float:
-    return math.nan if stamp is None else stamp["sec"] + stamp["nsec"] * 1e-9
+def _stamp_s(stamp: records.Stamp | None) -> float:
+    return math.nan if stamp is None else stamp.s
 
 
 def _field(topic: _Topic, t0_ns: int, name: str, width: int) -> tuple[FloatArray, FloatArray]:
@@ -245,10 +233,13 @@ def _field(topic: _Topic, t0_ns: int, name: str, width: int) -> tuple[FloatArray
     t = topic.times_s(t0_ns)
     if not topic.rows:
         return t, np.zeros((0, width)) if width else np.zeros(0)
-    if width:
-        v = np.array([_nans(r[name]) for r in topic.rows], dtype=np.float64)
+    values = [getattr(r, name) for r in topic.rows]
+    if width:  # a row missing (an older recording) is all NaN; numpy reads None as NaN
+        nan_row = [None] * width
+        values = [nan_row if v is None else v for v in values]
+        v = np.array(values, dtype=np.float64).reshape(len(values), width)
     else:
-        v = np.array([_nan(r[name]) for r in topic.rows], dtype=np.float64)
+        v = np.array(values, dtype=np.float64)
     o = order(t)
     return t[o], v[o]
 
@@ -292,16 +283,13 @@ def _pose_samples(topic: _Topic, t0_ns: int) -> tuple[Samples, Samples]:
         empty = Samples(np.zeros(0), np.zeros(0), np.zeros((0, 3)))
         return empty, Samples(np.zeros(0), np.zeros(0), np.zeros((0, 4)))
     rows = topic.rows
-    p = np.array([[r["pose"]["position"][k] for k in "xyz"] for r in rows], dtype=np.float64)
-    q = np.array([[r["pose"]["orientation"][k] for k in "wxyz"] for r in rows], dtype=np.float64)
+    poses = [r.pose for r in rows]
+    p = np.array([(a.position.x, a.position.y, a.position.z) for a in poses], dtype=np.float64)
+    q = np.array([(o.w, o.x, o.y, o.z) for o in (a.orientation for a in poses)], dtype=np.float64)
     # Older recordings have no part times: both parts at the record's timestamp.
-    t_p = np.array(
-        [_stamp_s(r.get("position_timestamp", r.get("timestamp"))) for r in rows],
-        dtype=np.float64,
-    )
+    t_p = np.array([_stamp_s(r.position_timestamp or r.timestamp) for r in rows], dtype=np.float64)
     t_q = np.array(
-        [_stamp_s(r.get("orientation_timestamp", r.get("timestamp"))) for r in rows],
-        dtype=np.float64,
+        [_stamp_s(r.orientation_timestamp or r.timestamp) for r in rows], dtype=np.float64
     )
     o = order(t)
     return _samples(t[o], t_p[o], p[o]), _samples(t[o], t_q[o], q[o])

@@ -35,7 +35,11 @@ if TYPE_CHECKING:
 T = TypeVar("T")
 
 PARENT_POLL_S = 1.0
-PRELOADED_MODULES = ["voliro_gcs.analysis.report", "voliro_core.analysis"]
+PRELOADED_MODULES = [
+    "voliro_gcs.analysis.report",
+    "voliro_gcs.analysis.cache",
+    "voliro_core.analysis",
+]
 
 
 class AnalysisWorkerError(RuntimeError):

@@ -20,6 +20,7 @@ from voliro_core.model import VehicleModel
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import Setpoint
 
+from voliro_gcs.analysis.jobs import ReportJobs
 from voliro_gcs.analysis.worker import AnalysisWorker
 from voliro_gcs.api.telemetry import TelemetryHub
 from voliro_gcs.catalog import FlightCatalog
@@ -72,12 +73,13 @@ class Services:
     maps_cache: dict[int, Any] = field(default_factory=dict)
     maps_lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     background: set[asyncio.Task[None]] = field(default_factory=set)
-    reports: dict[str, Any] = field(default_factory=dict)  # flight id -> FlightReport
+    report_jobs: ReportJobs = field(init=False)  # reports, cached under data_dir/reports
     # The vehicle's parameters as last read, for the recording's metadata (the recorder asks
     # synchronously at the start of a flight; reading them takes a round trip).
     param_cache: dict[str, float | int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        self.report_jobs = ReportJobs(self.analysis, self.settings.data_dir / "reports", self.model)
         self.executor = TrajectoryExecutor(LinkPort(self))
         self.executor.on_start = self._on_trajectory_start
         self.executor.on_status = self._on_executor_status

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import asyncio
 import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Header, HTTPException, Response
 from fastapi.responses import JSONResponse, StreamingResponse
+from pydantic import BaseModel
 
 from voliro_gcs.analysis import FlightReport
 from voliro_gcs.api.deps import Authorized, ServicesDep
@@ -130,31 +130,55 @@ def file_response(path: Path, filename: str, range_header: str | None) -> Respon
     )
 
 
-# Documented, not a response_model: the cached report is sent as it is, not validated again.
-@router.get("/{flight_id}/report", responses={200: {"model": FlightReport}})
-async def flight_report(services: ServicesDep, flight_id: str) -> Any:
+class ReportProgress(BaseModel):
+    """202 of ``GET /api/flights/{id}/report`` with ``Prefer: respond-async``: not ready yet."""
+
+    state: Literal["computing"] = "computing"
+    progress: float  # fraction done, 0..1
+
+
+# Documented, not a response_model: the cached report's JSON is sent as it is.
+@router.get(
+    "/{flight_id}/report",
+    responses={200: {"model": FlightReport}, 202: {"model": ReportProgress}},
+)
+async def flight_report(
+    services: ServicesDep,
+    flight_id: str,
+    prefer: Annotated[str | None, Header()] = None,
+) -> Any:
+    """The flight's report (200). Computed once per recording and cached on disk; without a
+    cached copy the request waits for it, unless it sends ``Prefer: respond-async`` (RFC 7240):
+    then 202 with the progress while it is being computed (poll again, ``Retry-After``)."""
     flight_or_404(services, flight_id)
     if _recording_now(services, flight_id):
         raise HTTPException(status_code=409, detail=f"flight {flight_id} is still recording")
     path = _mcap_path(services, flight_id)
-    cached = services.reports.get(flight_id)
-    if cached is None:
-        # heavy (numpy/mcap): imported on first use
-        from voliro_gcs.analysis import ReportError
-        from voliro_gcs.analysis.worker import AnalysisWorkerError
+    # heavy (numpy/mcap): imported on first use
+    from voliro_gcs.analysis import ReportError
+    from voliro_gcs.analysis.worker import AnalysisWorkerError
 
-        try:
-            cached = await asyncio.to_thread(services.analysis.compute_report, path, services.model)
-        except ReportError as exc:  # a truncated or foreign file: say what is wrong with it
-            raise HTTPException(
-                status_code=422, detail=f"flight {flight_id}: the report cannot be made: {exc}"
-            ) from None
-        except AnalysisWorkerError as exc:
-            raise HTTPException(
-                status_code=503, detail=f"flight {flight_id}: the report was not made: {exc}"
-            ) from None
-        services.reports[flight_id] = cached
-    return cached
+    jobs = services.report_jobs
+    try:
+        if prefer is not None and "respond-async" in prefer.lower():
+            got = await jobs.poll(flight_id, path)
+            if isinstance(got, float):
+                return JSONResponse(
+                    ReportProgress(progress=got).model_dump(),
+                    status_code=202,
+                    headers={"Retry-After": "1"},
+                )
+        else:
+            got = await jobs.get(flight_id, path)
+    except ReportError as exc:  # a truncated or foreign file: say what is wrong with it
+        raise HTTPException(
+            status_code=422, detail=f"flight {flight_id}: the report cannot be made: {exc}"
+        ) from None
+    except AnalysisWorkerError as exc:
+        raise HTTPException(
+            status_code=503, detail=f"flight {flight_id}: the report was not made: {exc}"
+        ) from None
+    return Response(content=got, media_type="application/json")
 
 
 @router.delete("/{flight_id}", status_code=204, dependencies=[Authorized])
@@ -168,5 +192,5 @@ def delete_flight(services: ServicesDep, flight_id: str) -> Response:
         raise HTTPException(status_code=404, detail=f"no flight with id {flight_id!r}") from None
     except ValueError as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
-    services.reports.pop(flight_id, None)
+    services.report_jobs.forget(flight_id)
     return Response(status_code=204)
