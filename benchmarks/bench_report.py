@@ -5,8 +5,13 @@ rates (pose, targets, TILT/WRENCH, 12 ESCs, actuator outputs, battery, heartbeat
 yawing circle with moving arms and varying rotor speeds), written by the ground station's
 ``FlightRecorder`` (raw MAVLink + typed topics, zstd chunks), 10 minutes of 50 Hz telemetry.
 
-Baseline, measured in the same run on the same file: merely iterating every message with the
-mcap reader (``make_reader(f).iter_messages()``, nothing decoded). Target: report <= 2x that.
+Baseline, measured in the same run on the same file: bare Python iteration over every
+message with the mcap reader, decoding each JSON message (``json.loads``; the raw MAVLink
+channels are bytes already). Figures:
+- cold: ``analysis.cache.cached_report`` with an empty cache (the channels through the MCAP
+  index, msgspec decoding, the report, the cache entry written): target <= 2 s and at least 3x
+  faster than the baseline;
+- cached: ``ReportCache.load`` (what the API does first): target <= 100 ms.
 Prints one JSON object per line.
 """
 
@@ -23,7 +28,7 @@ from typing import Any
 from bench_ingest import sim_like_stream
 from mcap.reader import make_reader
 from voliro_core.model import VehicleModel
-from voliro_gcs.analysis import compute_report
+from voliro_gcs.analysis.cache import ReportCache, cached_report
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link.dialect import make_mav
 from voliro_gcs.recorder import FlightRecorder
@@ -58,8 +63,15 @@ def record_flight(model: VehicleModel, tmp: Path) -> Path:
 
 
 def iterate(path: Path) -> int:
+    """Every message through the mcap reader, JSON ones decoded: the bare-Python baseline."""
+    n = 0
+    loads = json.loads
     with open(path, "rb") as f:
-        return sum(1 for _ in make_reader(f).iter_messages())
+        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            if channel.message_encoding == "json":
+                loads(message.data)
+            n += 1
+    return n
 
 
 def main() -> int:
@@ -68,33 +80,45 @@ def main() -> int:
         t0 = time.perf_counter()
         path = record_flight(model, Path(d))
         record_s = time.perf_counter() - t0
+        cache_dir = Path(d) / "reports"
         base_times: list[float] = []
-        report_times: list[float] = []
+        cold_times: list[float] = []
+        hit_times: list[float] = []
         n_messages = 0
         report: Any = None
-        for _ in range(REPEATS):  # alternate, so machine load hits both alike
+        for i in range(REPEATS):  # alternate, so machine load hits both alike
             t0 = time.perf_counter()
             n_messages = iterate(path)
             base_times.append(time.perf_counter() - t0)
+            ReportCache(cache_dir).forget(f"bench{i}")
             t0 = time.perf_counter()
-            report = compute_report(path, model)
-            report_times.append(time.perf_counter() - t0)
+            data = cached_report(cache_dir, f"bench{i}", path, model)
+            cold_times.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            hit = ReportCache(cache_dir).load(f"bench{i}", path, model)
+            hit_times.append(time.perf_counter() - t0)
+            assert hit == data
+            report = json.loads(data)
         base = statistics.median(base_times)
-        rep = statistics.median(report_times)
+        cold = statistics.median(cold_times)
+        cached = statistics.median(hit_times)
         print(
             json.dumps(
                 {
                     "benchmark": "report_10min_flight",
-                    "flight_s": report.duration_s,
+                    "flight_s": report["duration_s"],
                     "messages": n_messages,
                     "file_bytes": path.stat().st_size,
                     "record_s": round(record_s, 2),
-                    "report_s": round(rep, 3),
-                    "baseline_iterate_s": round(base, 3),
-                    "ratio": round(rep / base, 3),
-                    "target_ratio_max": 2.0,
-                    "pass": rep / base <= 2.0,
-                    "pos_err_rms_m": report.metrics.pos_err_rms_m,
+                    "report_cold_s": round(cold, 3),
+                    "report_cached_s": round(cached, 4),
+                    "baseline_iterate_decode_s": round(base, 3),
+                    "speedup_vs_baseline": round(base / cold, 2),
+                    "target_cold_s_max": 2.0,
+                    "target_speedup_min": 3.0,
+                    "target_cached_s_max": 0.1,
+                    "pass": cold <= 2.0 and base / cold >= 3.0 and cached <= 0.1,
+                    "pos_err_rms_m": report["metrics"]["pos_err_rms_m"],
                 }
             ),
             flush=True,

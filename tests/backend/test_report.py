@@ -260,7 +260,7 @@ def test_report_serialises_to_api_shape(tmp_path: Path, catalog: Any, synthetic_
     )
     assert set(data) == {
         "flight_id", "duration_s", "metrics", "unavailable", "series", "hover_points",
-        "link_gaps", "end_reason",
+        "link_gaps", "end_reason", "explanations",
     }  # fmt: skip
     assert set(data["metrics"]) == {
         "pos_err_rms_m", "pos_err_max_m", "att_err_rms_deg", "att_err_max_deg", "energy_j",

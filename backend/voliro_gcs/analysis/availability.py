@@ -26,8 +26,9 @@ def _any(a: FloatArray) -> bool:
     return bool(a.size) and bool(np.isfinite(a).any())
 
 
-def unavailable(s: Streams, m: ReportMetrics) -> dict[str, str]:
-    """metric name -> "not available, because ..." for every None metric."""
+def unavailable(s: Streams, m: ReportMetrics, eta_undefined: str | None = None) -> dict[str, str]:
+    """metric name -> "not available, because ..." for every None metric; ``eta_undefined``:
+    why eta is not defined for the recorded vehicle (metrics.vehicle_mismatch)."""
     pose = "no vehicle pose (/vehicle/pose)"
     reasons: dict[str, str] = {}
     if m.pos_err_rms_m is None:
@@ -59,6 +60,8 @@ def unavailable(s: Streams, m: ReportMetrics) -> dict[str, str]:
             if not power
             else _NOT_CARRYING
         )
+    if eta_undefined is not None:
+        reasons["eta_p_mean"] = eta_undefined
     if m.eta_f_mean is None:
         thrust = _any(s.rotor_rpm) or _any(s.rotor_output)
         tilt = _any(s.tilt_meas_rad) or _any(s.tilt_cmd_rad)
@@ -66,7 +69,7 @@ def unavailable(s: Streams, m: ReportMetrics) -> dict[str, str]:
             "no rotor speed or output (/vehicle/rotors)" if not thrust
             else "no arm tilt angles (/vehicle/tilt; a ULog's tilt_angles, or a mapped topic)"
             if not tilt
-            else _NOT_CARRYING
+            else eta_undefined or _NOT_CARRYING
         )  # fmt: skip
     wrench = "the vehicle does not report its desired wrench (/vehicle/wrench; PX4 does not)"
     for name in ("time_near_singularity_s", "time_near_rank_loss_s", "time_near_arm_axis_s"):

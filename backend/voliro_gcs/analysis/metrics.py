@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 from voliro_core.allocation.singularity import arm_axis_angles_rad, rank_loss_angle_rad
 from voliro_core.analysis.efficiency import force_efficiency, power_efficiency, rotor_force_b
-from voliro_core.model import VehicleModel
+from voliro_core.model import N_ROTORS, VehicleModel
 from voliro_core.so3 import quat_angle_rad_array
 
 from voliro_gcs.analysis.streams import Streams
@@ -136,6 +136,41 @@ class Efficiency:
     eta_p: FloatArray  # NaN where not airborne or undefined
     eta_f: FloatArray
     airborne: BoolArray  # armed, not landed and the rotors carrying the weight
+    # why eta is undefined for the whole recording (not the configured vehicle), else None
+    undefined: str | None = None
+    power_source: str = "none"  # "esc" (rotors' V * I), "battery" (V * I), "model", "none"
+
+
+def rotor_count(s: Streams) -> int:
+    """The rotors the recording shows: columns of rpm, output or power ever non-zero (an
+    imported log of a vehicle with fewer motors leaves the others null or zero)."""
+    seen = np.zeros(0, dtype=bool)
+    for a in (s.rotor_rpm, s.rotor_output, s.rotor_power_w):
+        if a.size:
+            col = (np.isfinite(a) & (a != 0.0)).any(axis=0)
+            seen = col if not seen.size else seen | col
+    return int(seen.sum())
+
+
+def vehicle_mismatch(s: Streams, model: VehicleModel) -> str | None:
+    """Why eta cannot be computed for this recording's vehicle, None when it can: eta_P and
+    eta_f are defined for the configured vehicle (its hover power, weight and geometry), and
+    whether its rotors carry the weight needs their thrusts."""
+    n = rotor_count(s)
+    if n == 0:
+        return (
+            "the recording has no rotor speeds, outputs or power (/vehicle/rotors; a ULog's "
+            "esc_status or actuator_motors): whether the rotors carry the configured "
+            "vehicle's weight cannot be told"
+        )
+    if n != N_ROTORS:
+        return (
+            f"the recording shows {n} rotors (ESC or motor outputs), the configured vehicle "
+            f"has {N_ROTORS}: "
+            "eta is defined for the configured vehicle's hover power and geometry only "
+            "(import with the logged vehicle's config)"
+        )
+    return None
 
 
 def rotor_thrust(model: VehicleModel, rpm: FloatArray, output: FloatArray) -> FloatArray:
@@ -170,15 +205,24 @@ def efficiency(s: Streams, model: VehicleModel) -> Efficiency:
     t_rot, rotor_power = s.t_rotors, s.rotor_power_w
     thrust = rotor_thrust(model, s.rotor_rpm, s.rotor_output)
     bat_power = s.battery_voltage_v * s.battery_current_a
+    source = "none"
     if len(t_rot) and np.isfinite(rotor_power).all(axis=1).any():
-        t_eff = t_rot
+        t_eff, source = t_rot, "esc"
         power = np.where(np.isfinite(rotor_power).all(axis=1), rotor_power.sum(axis=1), np.nan)
         missing = ~np.isfinite(power)
         power[missing] = hold(s.t_battery, bat_power, t_eff)[missing]
-    else:
+    elif np.isfinite(bat_power).any() or not len(t_rot):
         t_eff = s.t_battery
         power = bat_power
+        source = "battery" if np.isfinite(bat_power).any() else "none"
+    else:  # neither measured: the config's power curve at the rotors' thrusts
+        t_eff, source = t_rot, "model"
+        power = np.asarray(model.rotor_power_w(thrust), dtype=np.float64).sum(axis=1)
+    undefined = vehicle_mismatch(s, model)
     airborne = s.airborne(t_eff) & _carrying_weight(model, t_rot, thrust, t_eff)
+    if undefined is not None:
+        nan = np.full(len(t_eff), np.nan)
+        return Efficiency(t_eff, power, nan, nan.copy(), airborne, undefined, source)
     eta_p = np.where(airborne, power_efficiency(model.hover_power_w, power), np.nan)
     eta_f = np.full(len(t_eff), np.nan)
     if len(t_rot) and len(s.t_tilt):
@@ -194,7 +238,19 @@ def efficiency(s: Streams, model: VehicleModel) -> Efficiency:
         flying_rot = s.airborne(t_rot) & _carrying_weight(model, t_rot, thrust, t_rot)
         ef[~flying_rot] = np.nan
         eta_f = hold(t_rot, ef, t_eff) if t_eff is not t_rot else ef
-    return Efficiency(t_s=t_eff, power_w=power, eta_p=eta_p, eta_f=eta_f, airborne=airborne)
+    return Efficiency(t_eff, power, eta_p, eta_f, airborne, None, source)
+
+
+def modelled_rotor_power_w(s: Streams, model: VehicleModel) -> FloatArray:
+    """Per-rotor power on the rotor timeline: the measured V * I, else the config's power
+    curve (``VehicleModel.rotor_power_w``) at the thrust from the rpm or the rotor output."""
+    measured = s.rotor_power_w
+    if not len(s.t_rotors):
+        return measured
+    thrust = rotor_thrust(model, s.rotor_rpm, s.rotor_output)
+    curve = np.asarray(model.rotor_power_w(np.where(np.isfinite(thrust), thrust, 0.0)))
+    curve = np.where(np.isfinite(thrust), curve, np.nan)
+    return np.asarray(np.where(np.isfinite(measured), measured, curve), dtype=np.float64)
 
 
 def energy_j(s: Streams) -> float | None:

@@ -67,6 +67,9 @@ class FlightReport(BaseModel):
     # metric name -> why it is not available (its inputs are not in the recording), for
     # every metric that is None (analysis/availability.py).
     unavailable: dict[str, str] = {}
+    # metric or series name -> one line saying what it is and how it is computed (thresholds
+    # from the vehicle config), for a hover text (analysis/explanations.py).
+    explanations: dict[str, str] = {}
     series: ReportSeries
     hover_points: HoverPoints
     # Link gaps: no metric is interpolated across one (docs/api.md FlightReport).

@@ -46,6 +46,7 @@ from voliro_core.so3 import quat_to_euler_zyx_array
 
 from voliro_gcs.analysis import metrics
 from voliro_gcs.analysis.availability import unavailable
+from voliro_gcs.analysis.explanations import explain
 from voliro_gcs.analysis.metrics import Efficiency, Tracking
 from voliro_gcs.analysis.models import (
     FlightReport,
@@ -97,8 +98,9 @@ def compute_report(
         flight_id=s.flight_id,
         duration_s=s.duration_s,
         metrics=figures,
-        unavailable=unavailable(s, figures),
-        series=_series(s, track, eff),
+        unavailable=unavailable(s, figures, eff.undefined),
+        explanations=explain(model, eff.power_source, HOVER_SPEED_M_S, HOVER_RATE_RAD_S),
+        series=_series(s, model, track, eff),
         hover_points=_hover_points(s, track, eff),
         link_gaps=[
             LinkGap(start_s=a, duration_s=b - a, until_end=until_end)
@@ -157,13 +159,16 @@ def _hover_points(s: Streams, track: Tracking, eff: Efficiency) -> HoverPoints:
     )
 
 
-def _series(s: Streams, track: Tracking, eff: Efficiency) -> ReportSeries:
+def _series(s: Streams, model: VehicleModel, track: Tracking, eff: Efficiency) -> ReportSeries:
     """Plot series on the pose timeline, downsampled to at most MAX_SERIES_POINTS."""
     tp = track.t_s
     if not len(tp):
         return ReportSeries()
     k = np.unique(np.linspace(0, len(tp) - 1, min(MAX_SERIES_POINTS, len(tp))).astype(int))
     tg = tp[k]
+    rotor_power = (
+        metrics.modelled_rotor_power_w(s, model) if eff.undefined is None else s.rotor_power_w
+    )
     return ReportSeries(
         t_s=tg.tolist(),
         position_m=_opt_list(track.position_m[k]),
@@ -172,7 +177,8 @@ def _series(s: Streams, track: Tracking, eff: Efficiency) -> ReportSeries:
         setpoint_euler_deg=_opt_list(_euler_deg(track.sp_quat_wxyz[k])),
         tilt_meas_rad=_opt_list(hold(s.t_tilt, s.tilt_meas_rad, tg)),
         tilt_cmd_rad=_opt_list(hold(s.t_tilt, s.tilt_cmd_rad, tg)),
-        rotor_power_w=_opt_list(hold(s.t_rotors, s.rotor_power_w, tg)),
+        # measured, else the config's power curve (for the configured vehicle only)
+        rotor_power_w=_opt_list(hold(s.t_rotors, rotor_power, tg)),
         battery_voltage_v=_opt_list(hold(s.t_battery, s.battery_voltage_v, tg)),
         battery_remaining=_opt_list(hold(s.t_battery, s.battery_remaining, tg)),
         eta_p=_opt_list(hold(eff.t_s, eff.eta_p, tg)),

@@ -91,6 +91,13 @@ class Services:
     async def start(self) -> None:
         """Recover interrupted recordings, then record and serve what the link receives."""
         self._loop = asyncio.get_running_loop()
+        from voliro_gcs.imports import recover_imports  # before the recorder's recovery
+
+        undone = await asyncio.to_thread(
+            recover_imports, self.settings.flights_dir, self.catalog
+        )
+        if undone:
+            log.warning("removed %d interrupted ULog import(s): %s", len(undone), undone)
         recovered = await asyncio.to_thread(self.recorder.recover)
         if recovered:
             log.warning("recovered %d interrupted flight(s): %s", len(recovered), recovered)

@@ -5,8 +5,9 @@ problem), parsed with pyulog (only the topics the mapping names), converted to a
 (``imports.convert``) and its report computed by the caller's report function (the analysis
 worker in the API, ``analysis.compute_report`` on the command line: the code path of a
 recorded flight). The MCAP and a copy of the original ULog are written under temporary names
-and renamed at the end, and the catalog row (source "ulog") is added last: a failure at any
-step leaves no file and no row behind.
+and renamed at the end around the catalog row (source "ulog"), the commit: a failure at any
+step leaves no file and no row behind, and ``recover_imports`` at the next start finishes or
+undoes an import a crash interrupted.
 """
 
 from __future__ import annotations
@@ -169,9 +170,10 @@ def import_ulog(
         shutil.copyfile(path, tmp_ulg)
         result = report(tmp_mcap, model)
         m = result.metrics
-        os.replace(tmp_ulg, ulg_path)
+        # Commit protocol (recover_imports): the MCAP gets its name while the ULog is still
+        # ".importing", the catalog row is the commit, the ULog's rename comes after it.
         os.replace(tmp_mcap, mcap_path)
-        return catalog.add(
+        summary = catalog.add(
             flight_id,
             mcap_path,
             started,
@@ -188,6 +190,34 @@ def import_ulog(
     except BaseException:
         _cleanup(tmp_mcap, tmp_ulg, mcap_path, ulg_path)
         raise
+    os.replace(tmp_ulg, ulg_path)
+    return summary
+
+
+def recover_imports(flights_dir: Path, catalog: FlightCatalog) -> list[str]:
+    """Finish or undo imports interrupted by a crash; run at startup, before the recorder's
+    recovery (which would catalogue an uncommitted import's MCAP as a recovered flight).
+
+    ``.<id>.mcap.importing``: never committed, removed. ``.<id>.ulg.importing``: if the
+    catalog has the flight (committed) it becomes ``<id>.ulg``, else it is removed together
+    with an uncatalogued ``<id>.mcap``. Returns the ids of the undone imports."""
+    undone: list[str] = []
+    if not flights_dir.is_dir():
+        return undone
+    for tmp in sorted(flights_dir.glob(f".*.mcap{IMPORTING_SUFFIX}")):
+        _cleanup(tmp)
+        undone.append(tmp.name[1 : -len(f".mcap{IMPORTING_SUFFIX}")])
+    for tmp in sorted(flights_dir.glob(f".*.ulg{IMPORTING_SUFFIX}")):
+        flight_id = tmp.name[1 : -len(f".ulg{IMPORTING_SUFFIX}")]
+        if catalog.get(flight_id) is not None:
+            os.replace(tmp, flights_dir / f"{flight_id}.ulg")
+            continue
+        mcap_path = flights_dir / f"{flight_id}.mcap"
+        if mcap_path.exists() and mcap_path.resolve() not in catalog.known_paths():
+            _cleanup(mcap_path)
+        _cleanup(tmp)
+        undone.append(flight_id)
+    return sorted(set(undone))
 
 
 def original_path(mcap_path: Path) -> Path:

@@ -405,7 +405,12 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Flight Report */
+        /**
+         * Flight Report
+         * @description The flight's report (200). Computed once per recording and cached on disk; without a
+         *     cached copy the request waits for it, unless it sends ``Prefer: respond-async`` (RFC 7240):
+         *     then 202 with the progress while it is being computed (poll again, ``Retry-After``).
+         */
         get: operations["flight_report_api_flights__flight_id__report_get"];
         put?: never;
         post?: never;
@@ -635,6 +640,13 @@ export interface components {
              * @default {}
              */
             unavailable: {
+                [key: string]: string;
+            };
+            /**
+             * Explanations
+             * @default {}
+             */
+            explanations: {
                 [key: string]: string;
             };
             series: components["schemas"]["ReportSeries"];
@@ -975,6 +987,20 @@ export interface components {
             time_near_rank_loss_s?: number | null;
             /** Time Near Arm Axis S */
             time_near_arm_axis_s?: number | null;
+        };
+        /**
+         * ReportProgress
+         * @description 202 of ``GET /api/flights/{id}/report`` with ``Prefer: respond-async``: not ready yet.
+         */
+        ReportProgress: {
+            /**
+             * State
+             * @default computing
+             * @constant
+             */
+            state: "computing";
+            /** Progress */
+            progress: number;
         };
         /** ReportSeries */
         ReportSeries: {
@@ -2039,7 +2065,9 @@ export interface operations {
     flight_report_api_flights__flight_id__report_get: {
         parameters: {
             query?: never;
-            header?: never;
+            header?: {
+                prefer?: string | null;
+            };
             path: {
                 flight_id: string;
             };
@@ -2054,6 +2082,15 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["FlightReport"];
+                };
+            };
+            /** @description Accepted */
+            202: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ReportProgress"];
                 };
             };
             /** @description Validation Error */
