@@ -51,7 +51,7 @@ def test_eta_not_available_for_a_vehicle_that_is_not_the_configured_one(
     assert any(w in report.unavailable["eta_f_mean"] for w in ("tilt", "rotor speed"))
     assert all(v is None for v in report.series.eta_p)
     assert m.energy_j is not None and m.energy_j > 0  # what the log does give is still there
-    assert m.pos_err_rms_m is not None
+    assert m.att_err_rms_deg is not None
 
 
 def test_report_explains_every_metric_with_the_configs_thresholds(tmp_path: Path) -> None:

@@ -118,7 +118,8 @@ def test_report_progress_reaches_one_in_order(
     path = _record(tmp_path, catalog, synthetic_feed, steps=500)
     seen: list[float] = []
     compute_report(path, MODEL, seen.append)
-    assert seen and seen == sorted(seen) and seen[-1] == pytest.approx(0.8)
+    assert seen and seen == sorted(seen) and seen[-1] == 1.0
+    assert any(0.0 < f < 1.0 for f in seen)  # reading reports as it goes
     assert all(0.0 <= f <= 1.0 for f in seen)
 
 

@@ -94,7 +94,7 @@ def compute_report(
         time_near_rank_loss_s=near.rank_loss_s,
         time_near_arm_axis_s=near.arm_axis_s,
     )
-    return FlightReport(
+    report = FlightReport(
         flight_id=s.flight_id,
         duration_s=s.duration_s,
         metrics=figures,
@@ -108,6 +108,9 @@ def compute_report(
         ],
         end_reason=s.end_reason,
     )
+    if progress is not None:
+        progress(1.0)
+    return report
 
 
 def _opt_list(a: FloatArray) -> list[Any]:
