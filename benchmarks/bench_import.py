@@ -5,7 +5,8 @@ The 30-minute log is real PX4 data made long: pyulog's test log ``sample_px4_eve
 (PX4 v1.15 SITL, tests/data/px4) with every topic's samples repeated back to back, timestamps
 shifted by the log's span each time, written with pyulog's own ``write_ulog`` (so the rates,
 topic mix and message sizes are PX4's). Each measurement runs in a fresh process; its peak
-RSS is that process's ``ru_maxrss``.
+RSS is that process's ``ru_maxrss`` (the long log is made in a child too: Linux hands a
+parent's peak to its children).
 
 Baseline: ``pyulog.ULog(path)`` (every topic parsed into numpy arrays, nothing converted).
 Figure: the import (header and framing checks, pyulog parse of the mapped topics, MCAP
@@ -94,8 +95,16 @@ def main() -> int:
         small = measure(SOURCE, tmp, "small")
         print(json.dumps({"benchmark": "ulog_import_test_log", "log": SOURCE.name, **small}))
         long_log = tmp / "long_30min.ulg"
+        # in a child: a parent that held the long log would hand its peak RSS to every later
+        # child (Linux keeps ru_maxrss across fork and exec)
         t0 = time.perf_counter()
-        duration = make_long_log(SOURCE, long_log, TARGET_S)
+        done = subprocess.run(
+            [sys.executable, __file__, "--make", str(long_log)],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        duration = float(done.stdout.split()[-1])
         made_s = time.perf_counter() - t0
         big = measure(long_log, tmp, "long")
         print(
@@ -113,4 +122,7 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--make"]:
+        print(make_long_log(SOURCE, Path(sys.argv[2]), TARGET_S))
+        sys.exit(0)
     sys.exit(main())
