@@ -1,8 +1,10 @@
 """Flight reports from a recording: tracking and efficiency metrics (docs/api.md FlightReport).
 
 ``compute_report(mcap_path, model)`` reads the typed topics of a recording
-(docs/mcap-layout.md) once with the mcap reader (streams.py) and computes, vectorised
-(metrics.py, with voliro_core's attitude-error and efficiency formulas):
+(docs/mcap-layout.md) through the MCAP's message indexes, skipping the raw MAVLink channels
+(mcap_index.py), decodes them with msgspec (records.py, streams.py) and computes, vectorised
+(metrics.py, with voliro_core's attitude-error and efficiency formulas); the API caches the
+result per flight on disk (cache.py, jobs.py):
 
 - Tracking: position error ||p - p_sp|| and attitude error (geodesic angle) against the
   recorded setpoint (the vehicle's reported target). Each part of a pose and of a setpoint
@@ -20,6 +22,8 @@
   sum f_j (Ryll 2016) with the recorded rotor thrusts and the measured (else commanded) tilt
   angles through ``VehicleModel.thrust_directions``; thrust f_j = c_f omega_j^2 from the
   recorded rpm (the rotor output times the full thrust where rpm is not reported). Both
+  None ("not available, because ...") for a vehicle that is not the configured one (its
+  rotor count differs, or no rotor data shows it: metrics.vehicle_mismatch). Both
   only while airborne: armed, not landed, and the rotors carrying at least
   ``AIRBORNE_THRUST_FRACTION`` of the weight (touchdown, spin-down: eta_P would read ~8).
 - Time near singularities: the desired body force within phi_t of the z_b axis or the

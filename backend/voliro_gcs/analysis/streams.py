@@ -1,9 +1,10 @@
 """Reading a flight recording's typed topics (docs/mcap-layout.md) into arrays.
 
-``read_streams(path)`` reads the MCAP once with the mcap reader and decodes the topics a
-report needs: the pose and setpoint parts each with its own vehicle time, the twist, tilt,
-rotor, battery and wrench fields on their log-time timelines (seconds from the first message,
-sorted), and the armed/landed and executor flags. Everything after this works on arrays.
+``read_streams(path)`` reads the topics a report needs through the MCAP's indexes
+(mcap_index.py) and decodes each topic in one msgspec call (records.py): the pose and
+setpoint parts each with its own vehicle time, the twist, tilt, rotor, battery and wrench
+fields on their log-time timelines (seconds from the first message, sorted), and the
+armed/landed and executor flags. Everything after this works on arrays.
 """
 
 from __future__ import annotations
