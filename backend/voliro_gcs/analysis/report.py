@@ -1,8 +1,10 @@
 """Flight reports from a recording: tracking and efficiency metrics (docs/api.md FlightReport).
 
 ``compute_report(mcap_path, model)`` reads the typed topics of a recording
-(docs/mcap-layout.md) once with the mcap reader (streams.py) and computes, vectorised
-(metrics.py, with voliro_core's attitude-error and efficiency formulas):
+(docs/mcap-layout.md) through the MCAP's message indexes, skipping the raw MAVLink channels
+(mcap_index.py), decodes them with msgspec (records.py, streams.py) and computes, vectorised
+(metrics.py, with voliro_core's attitude-error and efficiency formulas); the API caches the
+result per flight on disk (cache.py, jobs.py):
 
 - Tracking: position error ||p - p_sp|| and attitude error (geodesic angle) against the
   recorded setpoint (the vehicle's reported target). Each part of a pose and of a setpoint
@@ -20,6 +22,8 @@
   sum f_j (Ryll 2016) with the recorded rotor thrusts and the measured (else commanded) tilt
   angles through ``VehicleModel.thrust_directions``; thrust f_j = c_f omega_j^2 from the
   recorded rpm (the rotor output times the full thrust where rpm is not reported). Both
+  None ("not available, because ...") for a vehicle that is not the configured one (its
+  rotor count differs, or no rotor data shows it: metrics.vehicle_mismatch). Both
   only while airborne: armed, not landed, and the rotors carrying at least
   ``AIRBORNE_THRUST_FRACTION`` of the weight (touchdown, spin-down: eta_P would read ~8).
 - Time near singularities: the desired body force within phi_t of the z_b axis or the
@@ -46,6 +50,7 @@ from voliro_core.so3 import quat_to_euler_zyx_array
 
 from voliro_gcs.analysis import metrics
 from voliro_gcs.analysis.availability import unavailable
+from voliro_gcs.analysis.explanations import explain
 from voliro_gcs.analysis.metrics import Efficiency, Tracking
 from voliro_gcs.analysis.models import (
     FlightReport,
@@ -75,7 +80,8 @@ def compute_report(
 
     Raises ReportError naming the problem for a missing, truncated or foreign file.
     """
-    s = read_streams(Path(mcap_path), progress)
+    # reading and decoding is most of the work: 0..0.8 of the progress
+    s = read_streams(Path(mcap_path), None if progress is None else lambda f: progress(0.8 * f))
     track = metrics.tracking(s)
     eff = metrics.efficiency(s, model)
     near = metrics.singularity_times(s, model)
@@ -92,12 +98,13 @@ def compute_report(
         time_near_rank_loss_s=near.rank_loss_s,
         time_near_arm_axis_s=near.arm_axis_s,
     )
-    return FlightReport(
+    report = FlightReport(
         flight_id=s.flight_id,
         duration_s=s.duration_s,
         metrics=figures,
-        unavailable=unavailable(s, figures),
-        series=_series(s, track, eff),
+        unavailable=unavailable(s, figures, eff.undefined),
+        explanations=explain(model, eff.power_source, HOVER_SPEED_M_S, HOVER_RATE_RAD_S),
+        series=_series(s, model, track, eff),
         hover_points=_hover_points(s, track, eff),
         link_gaps=[
             LinkGap(start_s=a, duration_s=b - a, until_end=until_end)
@@ -105,6 +112,9 @@ def compute_report(
         ],
         end_reason=s.end_reason,
     )
+    if progress is not None:
+        progress(1.0)
+    return report
 
 
 def _opt_list(a: FloatArray) -> list[Any]:
@@ -156,13 +166,16 @@ def _hover_points(s: Streams, track: Tracking, eff: Efficiency) -> HoverPoints:
     )
 
 
-def _series(s: Streams, track: Tracking, eff: Efficiency) -> ReportSeries:
+def _series(s: Streams, model: VehicleModel, track: Tracking, eff: Efficiency) -> ReportSeries:
     """Plot series on the pose timeline, downsampled to at most MAX_SERIES_POINTS."""
     tp = track.t_s
     if not len(tp):
         return ReportSeries()
     k = np.unique(np.linspace(0, len(tp) - 1, min(MAX_SERIES_POINTS, len(tp))).astype(int))
     tg = tp[k]
+    rotor_power = (
+        metrics.modelled_rotor_power_w(s, model) if eff.undefined is None else s.rotor_power_w
+    )
     return ReportSeries(
         t_s=tg.tolist(),
         position_m=_opt_list(track.position_m[k]),
@@ -171,7 +184,8 @@ def _series(s: Streams, track: Tracking, eff: Efficiency) -> ReportSeries:
         setpoint_euler_deg=_opt_list(_euler_deg(track.sp_quat_wxyz[k])),
         tilt_meas_rad=_opt_list(hold(s.t_tilt, s.tilt_meas_rad, tg)),
         tilt_cmd_rad=_opt_list(hold(s.t_tilt, s.tilt_cmd_rad, tg)),
-        rotor_power_w=_opt_list(hold(s.t_rotors, s.rotor_power_w, tg)),
+        # measured, else the config's power curve (for the configured vehicle only)
+        rotor_power_w=_opt_list(hold(s.t_rotors, rotor_power, tg)),
         battery_voltage_v=_opt_list(hold(s.t_battery, s.battery_voltage_v, tg)),
         battery_remaining=_opt_list(hold(s.t_battery, s.battery_remaining, tg)),
         eta_p=_opt_list(hold(eff.t_s, eff.eta_p, tg)),
