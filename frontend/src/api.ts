@@ -2,7 +2,7 @@
 // message is a sentence a person can act on; trajectory validation issues are kept as data.
 
 import type {
-  AnalysisMaps, CommandResponse, ExecutorStatus, FlightReport, FlightSummary, Health, LinkComponents, LogDownload,
+  AnalysisMaps, CommandResponse, ExecutorStatus, FlightReport, FlightReview, FlightSummary, Health, LinkComponents, LogDownload,
   OnboardLog, Param, TrajectoryIssue, TrajectoryPreview, TrajectorySummary, VehicleState,
 } from "./types";
 
@@ -226,6 +226,32 @@ export class ApiClient {
   flights() { return this.request<FlightSummary[]>("GET", "/api/flights", "Listing the flights"); }
   flight(id: string) { return this.request<FlightSummary>("GET", `/api/flights/${encodeURIComponent(id)}`, "Reading the flight"); }
   report(id: string) { return this.request<FlightReport>("GET", `/api/flights/${encodeURIComponent(id)}/report`, "Loading the flight report"); }
+  review(id: string) { return this.request<FlightReview>("GET", `/api/flights/${encodeURIComponent(id)}/review`, "Loading the flight review"); }
+  /** Upload a ULog to POST /api/flights/import; ``onProgress(sent, total)`` as the bytes go
+   * (XMLHttpRequest: fetch reports no upload progress). Resolves with the new flight. */
+  importFlight(file: File | Blob, filename: string, onProgress?: (sent: number, total: number) => void,
+    makeXhr: () => XMLHttpRequest = () => new XMLHttpRequest()): Promise<FlightSummary> {
+    const action = `Importing ${filename}`;
+    return new Promise((resolve, reject) => {
+      const xhr = makeXhr();
+      xhr.open("POST", this.url("/api/flights/import"));
+      xhr.setRequestHeader("Accept", "application/json");
+      const token = this.tokens.get();
+      if (token) xhr.setRequestHeader("Authorization", `Bearer ${token}`);
+      xhr.upload.onprogress = (e) => { if (e.lengthComputable) onProgress?.(e.loaded, e.total); };
+      xhr.onerror = () => reject(networkError(action, new Error("the upload was interrupted")));
+      xhr.onload = () => {
+        let parsed: unknown = null;
+        try { parsed = xhr.responseText ? JSON.parse(xhr.responseText) : null; } catch { parsed = xhr.responseText; }
+        if (xhr.status >= 200 && xhr.status < 300) resolve(parsed as FlightSummary);
+        else if (xhr.status === 413) reject(new ApiError(413, `${action} failed: ${detailText((parsed as { detail?: unknown } | null)?.detail) ?? "the file is too large"}.`));
+        else reject(errorFromResponse(xhr.status, parsed, action));
+      };
+      const form = new FormData();
+      form.append("file", file, filename);
+      xhr.send(form);
+    });
+  }
   deleteFlight(id: string) { return this.request<void>("DELETE", `/api/flights/${encodeURIComponent(id)}`, "Deleting the flight"); }
   mcapUrl(id: string) { return this.url(`/api/flights/${encodeURIComponent(id)}/mcap`); }
 

@@ -31,17 +31,26 @@ export function setInitialPlotWidth(px: number): void {
   if (Number.isFinite(px) && px > 100) initialPlotWidth = Math.floor(px);
 }
 
-export function timePlot(title: string, yLabel: string, series: SeriesSpec[], height = 200, rightLabel?: string): TimePlot {
+export interface PlotExtras {
+  /** uPlot plugins (the report's mode shading). */
+  plugins?: uPlot.Plugin[];
+  /** x-axis label; "time (s)" by default. */
+  xLabel?: string;
+}
+
+export function timePlot(title: string, yLabel: string, series: SeriesSpec[], height = 200, rightLabel?: string,
+  extras: PlotExtras = {}): TimePlot {
   const el = h("figure", { class: "plot", "aria-label": `${title} plot` });
   const opts: uPlot.Options = {
     title,
     width: initialPlotWidth,
     height,
+    plugins: extras.plugins,
     scales: { x: { time: false } },
     legend: { live: false },
     cursor: { drag: { x: true, y: false } },
     axes: [
-      { label: "time (s)", size: 40 },
+      { label: extras.xLabel ?? "time (s)", size: 40 },
       { label: yLabel, size: 60, scale: "y" },
       ...(rightLabel ? [{ label: rightLabel, size: 60, scale: "r", side: 1 as const, grid: { show: false } }] : []),
     ],
@@ -60,6 +69,9 @@ export function timePlot(title: string, yLabel: string, series: SeriesSpec[], he
   };
   const empty: uPlot.AlignedData = [[], ...series.map(() => [])] as unknown as uPlot.AlignedData;
   const plot = new uPlot(opts, empty, el);
+  // an accessible name on uPlot's canvas (a screen reader otherwise meets an unnamed canvas)
+  plot.ctx.canvas.setAttribute("role", "img");
+  plot.ctx.canvas.setAttribute("aria-label", `${title}: ${series.map((x) => x.label).join(", ")} over ${extras.xLabel ?? "time (s)"}`);
   let ro: ResizeObserver | null = null;
   if (typeof ResizeObserver !== "undefined") {
     ro = new ResizeObserver((entries) => {
@@ -251,9 +263,15 @@ export function sphereMap(spec: MapSpec, nearest: Int32Array, gridW: number, gri
     }
     ctx.fillStyle = "#222";
     const lbl = (v: number) => (Math.abs(v) >= 100 ? v.toFixed(0) : Math.abs(v) >= 1 ? v.toFixed(2) : v.toFixed(3));
-    ctx.fillText(lbl(hi), bx + 15, top + 8);
-    ctx.fillText(lbl(lo), bx + 15, top + H);
-    ctx.fillText(spec.unit, bx + 15, top + H / 2);
+    // five ticks along the bar (log-spaced on a log scale): the values the colours stand for
+    for (let k = 0; k <= 4; k++) {
+      const f = k / 4;
+      const v = spec.log ? 10 ** (Math.log10(lo) + f * (Math.log10(hi) - Math.log10(lo))) : lo + f * (hi - lo);
+      const y = top + (1 - f) * H;
+      ctx.fillRect(bx + 12, y - 0.5, 3, 1);
+      ctx.fillText(`${k === 4 ? "≥" : k === 0 ? "≤" : ""}${lbl(v)}`, bx + 17, Math.min(top + H, Math.max(top + 8, y + 4)));
+    }
+    if (spec.unit) ctx.fillText(spec.unit, bx, top - 6);
     if (spec.points) {
       ctx.strokeStyle = "#fff";
       ctx.fillStyle = "#e4002b";

@@ -1,10 +1,11 @@
-// Hash routes: #/live (default), #/trajectories, #/flights, #/flights/<id>.
+// Hash routes: #/live (default), #/trajectories, #/flights, #/flights/<id>, #/flights/<id>/<plot>
+// (the report scrolled to one plot: a shareable URL per plot).
 
 export type Route =
   | { page: "live" }
   | { page: "trajectories" }
   | { page: "flights" }
-  | { page: "report"; flightId: string }
+  | { page: "report"; flightId: string; plot?: string }
   | { page: "notfound"; path: string };
 
 export function parseHash(hash: string): Route {
@@ -16,6 +17,7 @@ export function parseHash(hash: string): Route {
   if (parts.length === 1 && parts[0] === "trajectories") return { page: "trajectories" };
   if (parts.length === 1 && parts[0] === "flights") return { page: "flights" };
   if (parts.length === 2 && parts[0] === "flights") return { page: "report", flightId: parts[1] };
+  if (parts.length === 3 && parts[0] === "flights") return { page: "report", flightId: parts[1], plot: parts[2] };
   return { page: "notfound", path: `/${path}` };
 }
 
@@ -24,7 +26,7 @@ export function hrefOf(route: Route): string {
     case "live": return "#/live";
     case "trajectories": return "#/trajectories";
     case "flights": return "#/flights";
-    case "report": return `#/flights/${encodeURIComponent(route.flightId)}`;
+    case "report": return `#/flights/${encodeURIComponent(route.flightId)}${route.plot ? `/${encodeURIComponent(route.plot)}` : ""}`;
     case "notfound": return `#${route.path}`;
   }
 }

@@ -28,6 +28,7 @@ export type FlightReport = Schemas["FlightReport"];
 export type OnboardLog = Schemas["OnboardLog"];
 export type LogDownload = Schemas["LogDownloadStatus"];
 export type AnalysisMaps = Schemas["AnalysisMaps"];
+export type FlightReview = Schemas["FlightReview"];
 export type LinkComponents = Schemas["LinkComponents"];
 export type LinkComponent = Schemas["LinkComponent"];
 

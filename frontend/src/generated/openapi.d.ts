@@ -346,6 +346,23 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/flights/{flight_id}/review": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Flight Review */
+        get: operations["flight_review_api_flights__flight_id__review_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/flights": {
         parameters: {
             query?: never;
@@ -559,6 +576,20 @@ export interface components {
              */
             file: string;
         };
+        /** ChangedParameter */
+        ChangedParameter: {
+            /** Name */
+            name: string;
+            /** Value */
+            value: number;
+            /** Default */
+            default: number;
+            /**
+             * Description
+             * @default
+             */
+            description: string;
+        };
         /** CommandBody */
         CommandBody: {
             /**
@@ -646,6 +677,72 @@ export interface components {
             link_gaps: components["schemas"]["LinkGap"][];
             /** End Reason */
             end_reason?: string | null;
+        };
+        /** FlightReview */
+        FlightReview: {
+            /** Flight Id */
+            flight_id: string;
+            /** Duration S */
+            duration_s: number;
+            /**
+             * Modes
+             * @default []
+             */
+            modes: components["schemas"]["ModeInterval"][];
+            /**
+             * Events
+             * @default []
+             */
+            events: components["schemas"]["ReviewEvent"][];
+            /**
+             * Messages
+             * @default []
+             */
+            messages: components["schemas"]["LogMessage"][];
+            /**
+             * @default {
+             *       "defaults_source": "",
+             *       "changed": [],
+             *       "compared": 0,
+             *       "without_default": 0,
+             *       "changed_in_flight": []
+             *     }
+             */
+            parameters: components["schemas"]["Parameters"];
+            /**
+             * @default {
+             *       "t_s": [],
+             *       "position_m": [],
+             *       "quat_wxyz": []
+             *     }
+             */
+            path: components["schemas"]["PathSamples"];
+            /**
+             * @default {
+             *       "source": "",
+             *       "unit": "",
+             *       "t_s": [],
+             *       "values": []
+             *     }
+             */
+            vibration: components["schemas"]["Vibration"];
+            /**
+             * @default {
+             *       "source": "",
+             *       "sample_rate_hz": 0,
+             *       "freq_hz": [],
+             *       "amplitude_rad_s": [],
+             *       "mean_start_hz": 40
+             *     }
+             */
+            rates_fft: components["schemas"]["Spectrum"];
+            /**
+             * Unavailable
+             * @default {}
+             */
+            unavailable: {
+                [key: string]: string;
+            };
         };
         /**
          * FlightSummary
@@ -875,6 +972,38 @@ export interface components {
              */
             message: string;
         };
+        /**
+         * LogMessage
+         * @description One of the vehicle's messages (STATUSTEXT, ULog logged message): foxglove.Log level
+         *     1 debug, 2 info, 3 warning, 4 error, 5 fatal (MAV_SEVERITY mapped as the recorder does).
+         */
+        LogMessage: {
+            /** T S */
+            t_s: number;
+            /** Level */
+            level: number;
+            /**
+             * Severity
+             * @enum {string}
+             */
+            severity: "debug" | "info" | "warning" | "error" | "fatal" | "unknown";
+            /** Text */
+            text: string;
+        };
+        /**
+         * ModeInterval
+         * @description The vehicle in one flight mode (PX4 name) from ``start_s`` to ``end_s``.
+         */
+        ModeInterval: {
+            /** Start S */
+            start_s: number;
+            /** End S */
+            end_s: number;
+            /** Mode */
+            mode: string;
+            /** Armed */
+            armed: boolean;
+        };
         /** OnboardLog */
         OnboardLog: {
             /** Id */
@@ -900,6 +1029,71 @@ export interface components {
         ParamUpdate: {
             /** Value */
             value: number;
+        };
+        /**
+         * ParameterChange
+         * @description A parameter set during the flight (ULog changed_parameters).
+         */
+        ParameterChange: {
+            /** T S */
+            t_s: number;
+            /** Name */
+            name: string;
+            /** Value */
+            value: number;
+        };
+        /**
+         * Parameters
+         * @description The recording's parameter snapshot against defaults (RC* and CAL_* left out, as
+         *     Flight Review does: calibration differs on every vehicle).
+         */
+        Parameters: {
+            /**
+             * Defaults Source
+             * @default
+             */
+            defaults_source: string;
+            /**
+             * Changed
+             * @default []
+             */
+            changed: components["schemas"]["ChangedParameter"][];
+            /**
+             * Compared
+             * @default 0
+             */
+            compared: number;
+            /**
+             * Without Default
+             * @default 0
+             */
+            without_default: number;
+            /**
+             * Changed In Flight
+             * @default []
+             */
+            changed_in_flight: components["schemas"]["ParameterChange"][];
+        };
+        /**
+         * PathSamples
+         * @description The pose downsampled: position (world ENU, m) and attitude (wxyz, body -> world).
+         */
+        PathSamples: {
+            /**
+             * T S
+             * @default []
+             */
+            t_s: number[];
+            /**
+             * Position M
+             * @default []
+             */
+            position_m: number[][];
+            /**
+             * Quat Wxyz
+             * @default []
+             */
+            quat_wxyz: number[][];
         };
         /**
          * RecordingState
@@ -1049,6 +1243,18 @@ export interface components {
              */
             att_err_deg: (number | null)[];
         };
+        /** ReviewEvent */
+        ReviewEvent: {
+            /** T S */
+            t_s: number;
+            /**
+             * Kind
+             * @enum {string}
+             */
+            kind: "arm" | "disarm" | "mode" | "takeoff" | "landing" | "failsafe";
+            /** Text */
+            text: string;
+        };
         /** RotorState */
         RotorState: {
             /**
@@ -1073,6 +1279,40 @@ export interface components {
             quat_wxyz: number[];
             /** Velocity M S */
             velocity_m_s: number[];
+        };
+        /**
+         * Spectrum
+         * @description Amplitude spectrum of the body rates x/y/z: 2/N |FFT|, as Flight Review's
+         *     "Angular Velocity FFT"; ``mean_above_hz``: its mean above ``mean_start_hz`` per axis.
+         */
+        Spectrum: {
+            /**
+             * Source
+             * @default
+             */
+            source: string;
+            /**
+             * Sample Rate Hz
+             * @default 0
+             */
+            sample_rate_hz: number;
+            /**
+             * Freq Hz
+             * @default []
+             */
+            freq_hz: number[];
+            /**
+             * Amplitude Rad S
+             * @default []
+             */
+            amplitude_rad_s: number[][];
+            /**
+             * Mean Start Hz
+             * @default 40
+             */
+            mean_start_hz: number;
+            /** Mean Above Hz */
+            mean_above_hz?: number[] | null;
         };
         /** TrackingState */
         TrackingState: {
@@ -1206,6 +1446,32 @@ export interface components {
             rejected_messages?: {
                 [key: string]: number;
             };
+        };
+        /**
+         * Vibration
+         * @description Per-window vibration level, x/y/z (``source`` says which quantity).
+         */
+        Vibration: {
+            /**
+             * Source
+             * @default
+             */
+            source: string;
+            /**
+             * Unit
+             * @default
+             */
+            unit: string;
+            /**
+             * T S
+             * @default []
+             */
+            t_s: number[];
+            /**
+             * Values
+             * @default []
+             */
+            values: number[][];
         };
         /** WrenchState */
         WrenchState: {
@@ -1897,6 +2163,37 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content?: never;
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    flight_review_api_flights__flight_id__review_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                flight_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FlightReview"];
+                };
             };
             /** @description Validation Error */
             422: {

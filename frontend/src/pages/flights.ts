@@ -60,6 +60,40 @@ export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
     }
   }
 
+  // --- ULog import ---
+  const fileInput = h("input", { type: "file", accept: ".ulg", class: "sr-only", "aria-label": "ULog file to import",
+    "data-testid": "import-file" }) as HTMLInputElement;
+  const importBtn = h("button", { type: "button", class: "btn", "data-testid": "import-btn", onclick: () => fileInput.click() }, "Import ULog…");
+  const importBar = h("progress", { max: "1", value: "0", hidden: true, "aria-label": "ULog upload progress", "data-testid": "import-progress" }) as HTMLProgressElement;
+  const importMsg = h("div", { "aria-live": "polite", "data-testid": "import-msg" });
+  fileInput.addEventListener("change", () => {
+    const file = fileInput.files?.[0];
+    fileInput.value = "";
+    if (file) void importFile(file);
+  });
+  async function importFile(file: File): Promise<void> {
+    importBtn.disabled = true;
+    importBar.hidden = false;
+    importBar.max = Math.max(file.size, 1);
+    importBar.value = 0;
+    importMsg.replaceChildren(message("info", `Uploading ${file.name} (${fmtBytes(file.size)})...`));
+    try {
+      const f = await ctx.api.importFlight(file, file.name, (sent, total) => {
+        importBar.max = Math.max(total, 1);
+        importBar.value = sent;
+        if (sent >= total) importMsg.replaceChildren(message("info", `Uploaded ${file.name}; converting it and computing its report...`));
+      });
+      importMsg.replaceChildren(message("ok", `Imported ${file.name}: `),
+        h("a", { href: hrefOf({ page: "report", flightId: f.id }), "data-testid": "import-report" }, "open its report"));
+      await load();
+    } catch (e) {
+      importMsg.replaceChildren(message("error", errorText(e)));
+    } finally {
+      importBtn.disabled = false;
+      importBar.hidden = true;
+    }
+  }
+
   // --- onboard logs ---
   const logBody = h("tbody");
   const logMsg = h("div", { "aria-live": "polite" });
@@ -108,7 +142,9 @@ export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
 
   root.append(
     h("h1", {}, "Flights"),
-    h("section", { class: "card", "aria-labelledby": "fl-h" }, h("h2", { id: "fl-h" }, "Recorded flights"), listMsg,
+    h("section", { class: "card", "aria-labelledby": "fl-h" }, h("h2", { id: "fl-h" }, "Recorded flights"),
+      h("div", { class: "import-row" }, importBtn, fileInput, importBar,
+        h("span", {}, "a PX4 flight log (.ulg) becomes a flight with its report")), importMsg, listMsg,
       h("div", { class: "scroll" }, h("table", { class: "list", "data-testid": "flights" },
         h("thead", {}, h("tr", {}, ...["date", "duration", "trajectory", "energy", "max pos. error", "max att. error",
           "mean η_P / η_f", "size", "status", "actions"].map((c) => h("th", { scope: "col" }, c)))), body))),
