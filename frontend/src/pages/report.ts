@@ -56,6 +56,7 @@ export function reportPlots(r: FlightReport, review: FlightReview | null = null)
   const plots: TimePlot[] = [];
   const add = (p: TimePlot, cols: (number | null)[][], key = "") => {
     plots.push(p); p.setData([t, ...cols]);
+    if (review) p.el.dataset.modeBands = String(modeBands(review.modes).length);
     return anchorPlot(p.el, r.flight_id, p.plot.root.querySelector(".u-title")?.textContent ?? "plot", explain(key, r));
   };
   const x = shading(review);
@@ -94,6 +95,7 @@ export function reviewPlots(review: FlightReview, r: FlightReport | null): { el:
   if (vib.t_s.length) {
     const p = timePlot("Vibration", vib.unit, ["x", "y", "z"].map((n, i) => ({ label: n, color: PALETTE[i] })), 200, undefined, shading(review));
     p.setData([vib.t_s, ...[0, 1, 2].map((c) => column(vib.values, c))]);
+    p.el.dataset.modeBands = String(modeBands(review.modes).length);
     plots.push(p);
     figs.push(anchorPlot(p.el, id, "Vibration", `${explain("vibration", r)} Source: ${vib.source}.`));
   } else figs.push(h("p", {}, `Vibration: not available, because ${review.unavailable.vibration ?? "no acceleration was logged"}.`));
