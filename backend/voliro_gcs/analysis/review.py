@@ -62,6 +62,10 @@ def compute_review(mcap_path: str | Path) -> FlightReview:
     modes, events = mode_timeline(rows[schemas.TOPIC_MODE], duration_s)
     messages = log_messages(rows[schemas.TOPIC_LOG])
     events += failsafe_events_from_messages(messages)
+    # a recording ends at the disarm, before a disarmed HEARTBEAT is written
+    ended = meta.get("flight_end", {}).get("reason")
+    if ended == "disarm" and modes and modes[-1].armed:
+        events.append(ReviewEvent(t_s=duration_s, kind="disarm", text="disarmed (recording end)"))
     review = FlightReview(
         flight_id=flight.get("flight_id") or path.stem,
         duration_s=duration_s,
@@ -133,6 +137,8 @@ def mode_timeline(rows: Rows, duration_s: float) -> tuple[list[ModeInterval], li
             if intervals:
                 intervals[-1].end_s = t
             intervals.append(ModeInterval(start_s=t, end_s=t, mode=state[0], armed=state[1]))
+            if prev is None and state[1]:  # a recording starts at the arming (mcap-layout.md)
+                events.append(ReviewEvent(t_s=t, kind="arm", text=f"armed in {state[0]}"))
             if prev is not None and state[1] != prev[1]:
                 kind: EventKind = "arm" if state[1] else "disarm"
                 events.append(ReviewEvent(t_s=t, kind=kind, text=f"{kind}ed in {state[0]}"))

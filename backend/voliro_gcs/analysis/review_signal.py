@@ -29,8 +29,11 @@ def rate_spectrum(t_s: FloatArray, rates: FloatArray, source: str) -> Spectrum:
     if not dt > 0:
         return Spectrum(source=source)
     n = len(t)
-    freqs = np.fft.rfftfreq(n, dt)
-    amp = 2.0 / n * np.abs(np.fft.rfft(x, axis=0))  # (F, 3)
+    # the non-negative frequencies of the full FFT (numpy's fftfreq, as Flight Review takes
+    # them): for an even N the Nyquist bin is labelled negative there, so it is left out
+    keep = (n - 1) // 2 + 1
+    freqs = np.fft.rfftfreq(n, dt)[:keep]
+    amp = 2.0 / n * np.abs(np.fft.rfft(x, axis=0))[:keep]  # (F, 3)
     above = freqs >= MEAN_START_HZ
     mean_above = [float(v) for v in amp[above].mean(axis=0)] if above.any() else None
     step = max(1, int(np.ceil(len(freqs) / MAX_SPECTRUM_POINTS)))
