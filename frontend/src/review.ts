@@ -80,14 +80,15 @@ export function triad(q: ArrayLike<number>): [Vec3, Vec3, Vec3] {
   ];
 }
 
-/** Orthographic view of world ENU: rotate by azimuth about z, then tilt by elevation; returns
- * screen (right, up) and depth (towards the viewer). */
+/** Orthographic view of world ENU from a camera at azimuth (about z; 0: looking north) and
+ * elevation above the horizon; returns screen (right, up) and depth (towards the viewer). */
 export function project(p: ArrayLike<number>, azimuthRad: number, elevationRad: number): Vec3 {
   const ca = Math.cos(azimuthRad), sa = Math.sin(azimuthRad);
   const ce = Math.cos(elevationRad), se = Math.sin(elevationRad);
   const right = ca * p[0] + sa * p[1];
   const fwd = -sa * p[0] + ca * p[1];
-  return [right, ce * p[2] - se * fwd, se * p[2] + ce * fwd];
+  // seen from above at elevation > 0: farther points (larger fwd) sit higher on the screen
+  return [right, ce * p[2] + se * fwd, se * p[2] - ce * fwd];
 }
 
 /** Indices of `count` evenly spaced samples of `n` (the attitude triads along the path). */
