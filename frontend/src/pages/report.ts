@@ -124,10 +124,15 @@ export function reportMaps(m: AnalysisMaps, r: FlightReport | null): HTMLElement
   const nearest = nearestGrid(m.directions, GRID_W, GRID_H);
   const pts = r?.hover_points.force_dir_b;
   type Extra = { log?: boolean; clipMax?: number; points?: boolean; range?: [number, number] };
-  const map = (title: string, unit: string, values: (number | null)[], extra: Extra = {}) =>
-    sphereMap({ title, unit, values, log: extra.log, clipMax: extra.clipMax, range: extra.range,
+  const key = (title: string) => (title.startsWith("Hover") ? "hover_power" : title.startsWith("η_P") ? "eta_p"
+    : title.startsWith("η_f") ? "eta_f" : title.startsWith("Force") ? "force_envelope" : "condition_number");
+  const map = (title: string, unit: string, values: (number | null)[], extra: Extra = {}) => {
+    const fig = sphereMap({ title, unit, values, log: extra.log, clipMax: extra.clipMax, range: extra.range,
       points: extra.points ? pts : undefined }, nearest, GRID_W, GRID_H);
-  // pairs share one colour scale so they can be compared by eye
+    fig.title = explain(key(title), r);
+    return fig;
+  };
+  // pairs share one colour scale so they can be compared by eye;
   // colour ranges from the 2nd to the 98th percentile: a few extreme directions (a singular
   // one) would otherwise take the whole scale and leave the rest of the map one colour
   const envRange = quantileRange([...m.force_envelope_n, ...m.force_envelope_physical_n]);
