@@ -47,8 +47,11 @@ export function modeLegend(review: FlightReview): HTMLElement {
   const seen = [...new Set(review.modes.filter((m) => m.armed).map((m) => m.mode))];
   return h("div", { class: "mode-legend", "data-testid": "mode-legend" },
     h("span", {}, "Flight modes (shaded while armed): "),
-    ...seen.map((m) => h("span", { class: "mode-chip", "data-mode": m },
-      h("span", { class: "swatch", style: `background:${modeColor(m)}` }), m)),
+    ...seen.map((m) => {
+      const swatch = h("span", { class: "swatch" });
+      swatch.style.backgroundColor = modeColor(m); // CSSOM: the page's CSP refuses inline style attributes
+      return h("span", { class: "mode-chip", "data-mode": m }, swatch, m);
+    }),
     h("span", {}, " · dashed lines: events (arm, disarm, mode change, take-off, landing, failsafe)"));
 }
 
@@ -60,12 +63,20 @@ export function eventsTable(review: FlightReview): HTMLElement {
       h("td", {}, fmtNum(e.t_s, 1)), h("td", {}, e.kind), h("td", {}, e.text)))));
 }
 
+// PX4 colours some console messages with ANSI escapes ("\x1b[32mReady for takeoff!\x1b[0m")
+const ANSI_ESCAPE = new RegExp("\u001b\\[[0-9;]*[A-Za-z]", "g");
+
+/** A vehicle message without its terminal colour codes. */
+export function plainText(text: string): string {
+  return text.replace(ANSI_ESCAPE, "");
+}
+
 export function messagesTable(review: FlightReview): HTMLElement {
   if (!review.messages.length) return h("p", {}, review.unavailable.messages ?? "No messages.");
   return h("div", { class: "scroll log-scroll" }, h("table", { class: "list", "data-testid": "message-log" },
     h("thead", {}, h("tr", {}, ...["time (s)", "severity", "message"].map((c) => h("th", { scope: "col" }, c)))),
     h("tbody", {}, ...review.messages.map((m) => h("tr", { class: severityClass(m.severity), "data-severity": m.severity },
-      h("td", {}, fmtNum(m.t_s, 2)), h("td", {}, m.severity), h("td", {}, m.text))))));
+      h("td", {}, fmtNum(m.t_s, 2)), h("td", {}, m.severity), h("td", {}, plainText(m.text)))))));
 }
 
 export function paramsTable(review: FlightReview): HTMLElement {

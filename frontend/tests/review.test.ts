@@ -127,3 +127,11 @@ describe("importFlight", () => {
     await expect(p).rejects.toThrow(/cannot be reached/);
   });
 });
+
+describe("plainText", () => {
+  it("test_plain_text_drops_px4_ansi_colour_codes", async () => {
+    const { plainText } = await import("../src/reviewplots");
+    expect(plainText("[commander] \u001b[32mReady for takeoff!\u001b[0m")).toBe("[commander] Ready for takeoff!");
+    expect(plainText("no codes")).toBe("no codes");
+  });
+});

@@ -102,10 +102,11 @@ export function reviewPlots(review: FlightReview, r: FlightReport | null): { el:
   const fft = review.rates_fft;
   if (fft.freq_hz.length) {
     const mean = fft.mean_above_hz;
-    const labels = ["x", "y", "z"].map((n, i) => (mean ? `${n} (mean above ${fft.mean_start_hz} Hz: ${mean[i].toExponential(2)})` : n));
+    const labels = ["x", "y", "z"].map((n, i) => (mean ? `${n} (mean above ${fft.mean_start_hz} Hz: ${(mean[i] * 1000).toFixed(3)} mrad/s)` : n));
     const title = "Angular rate FFT";
-    const p = timePlot(title, "amplitude (rad/s)", labels.map((label, i) => ({ label, color: PALETTE[i] })), 220, undefined, { xLabel: "frequency (Hz)" });
-    p.setData([fft.freq_hz, ...fft.amplitude_rad_s]);
+    // in mrad/s: the amplitudes are a few thousandths of a rad/s, which the axis would round away
+    const p = timePlot(title, "amplitude (mrad/s)", labels.map((label, i) => ({ label, color: PALETTE[i] })), 220, undefined, { xLabel: "frequency (Hz)" });
+    p.setData([fft.freq_hz, ...fft.amplitude_rad_s.map((a) => a.map((v) => v * 1000))]);
     plots.push(p);
     figs.push(anchorPlot(p.el, id, title, `${explain("rates_fft", r)} Source: ${fft.source}, sampled at ${fft.sample_rate_hz.toFixed(1)} Hz.`));
   } else figs.push(h("p", {}, `Angular rate FFT: not available, because ${review.unavailable.rates_fft ?? "no body rates were logged"}.`));
