@@ -51,6 +51,18 @@ def test_closed_worker_refuses_and_its_child_is_gone() -> None:
     wait_for(lambda: not _alive(child), 5.0, "the closed worker's child to exit")
 
 
+def test_a_call_racing_close_gets_the_worker_error() -> None:
+    """A thread that got the pool just before close() shut it down (a summary at shutdown):
+    the worker's own error, not the pool's RuntimeError (a traceback in the shutdown log)."""
+    worker = AnalysisWorker()
+    worker.run(os.getpid)
+    pool = worker._executor()
+    worker.close()
+    worker._executor = lambda: pool  # type: ignore[method-assign]  # handed out before close()
+    with pytest.raises(AnalysisWorkerError, match="closed"):
+        worker.run(os.getpid)
+
+
 def _alive(pid: int) -> bool:
     """Running (a zombie waiting to be reaped by the fork server counts as gone)."""
     try:

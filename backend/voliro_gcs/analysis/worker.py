@@ -84,12 +84,18 @@ class AnalysisWorker:
         for attempt in (1, 2):
             pool = self._executor()
             try:
-                return pool.submit(fn, *args).result()
+                future = pool.submit(fn, *args)
+            except RuntimeError:  # shut down since _executor(): closed, or replaced meanwhile
+                if self._closed:
+                    raise AnalysisWorkerError("the analysis worker is closed") from None
+                continue
+            try:
+                return future.result()
             except BrokenProcessPool:
                 self._discard(pool)
                 if attempt == 2:
                     raise AnalysisWorkerError("the analysis process died twice") from None
-        raise AssertionError("unreachable")
+        raise AnalysisWorkerError("the analysis process was replaced twice during one call")
 
     async def run_async(self, fn: Callable[..., T], *args: Any) -> T:
         """``fn(*args)`` in the child, awaited without blocking the event loop."""

@@ -368,8 +368,11 @@ class FlightRecorder:
                 report = compute_report(path, self.model)
             else:
                 report = self._report(path, self.model)
-        except Exception:
-            log.exception("summary of flight %s failed", flight_id)
+        except Exception as exc:
+            if self._closed:  # shutting down: the analysis process may be gone already
+                log.warning("summary of flight %s not computed at shutdown: %s", flight_id, exc)
+            else:
+                log.exception("summary of flight %s failed", flight_id)
         else:
             m = report.metrics
             fields.update(
