@@ -234,7 +234,30 @@ export class ApiClient {
 
   flights() { return this.request<FlightSummary[]>("GET", "/api/flights", "Listing the flights"); }
   flight(id: string) { return this.request<FlightSummary>("GET", `/api/flights/${encodeURIComponent(id)}`, "Reading the flight"); }
-  report(id: string) { return this.request<FlightReport>("GET", `/api/flights/${encodeURIComponent(id)}/report`, "Loading the flight report"); }
+  /** The report, polled with `Prefer: respond-async` (docs/api.md "Report cache and progress"):
+   * ``onProgress(0..1)`` while the ground station computes it, resolved with it when ready. */
+  async reportWithProgress(id: string, onProgress: (fraction: number) => void,
+    wait: (ms: number) => Promise<void> = (ms) => new Promise((r) => setTimeout(r, ms))): Promise<FlightReport> {
+    const action = "Loading the flight report";
+    const path = `/api/flights/${encodeURIComponent(id)}/report`;
+    for (;;) {
+      let res: Response;
+      try {
+        res = await this.fetchFn(this.url(path), { headers: { Accept: "application/json", Prefer: "respond-async" } });
+      } catch (e) {
+        throw networkError(action, e);
+      }
+      const parsed: unknown = await res.json().catch(() => null);
+      if (res.status !== 202) {
+        if (!res.ok) throw errorFromResponse(res.status, parsed, action);
+        return parsed as FlightReport;
+      }
+      const progress = (parsed as { progress?: unknown } | null)?.progress;
+      onProgress(typeof progress === "number" && Number.isFinite(progress) ? Math.min(1, Math.max(0, progress)) : 0);
+      const retryS = Number(res.headers.get("Retry-After"));
+      await wait(1000 * (Number.isFinite(retryS) && retryS > 0 ? Math.min(retryS, 5) : 1));
+    }
+  }
   review(id: string) { return this.request<FlightReview>("GET", `/api/flights/${encodeURIComponent(id)}/review`, "Loading the flight review"); }
   /** Upload a ULog to POST /api/flights/import; ``onProgress(sent, total)`` as the bytes go
    * (XMLHttpRequest: fetch reports no upload progress). Resolves with the new flight. */

@@ -84,8 +84,36 @@ describe("ApiClient", () => {
   });
   it("test_client_ids_are_url_encoded", async () => {
     const seen: { url?: string } = {};
-    await new ApiClient("", memTokens(), fakeFetch(200, {}, seen)).report("a b/c");
+    await new ApiClient("", memTokens(), fakeFetch(200, {}, seen)).reportWithProgress("a b/c", () => {});
     expect(seen.url).toBe("/api/flights/a%20b%2Fc/report");
+  });
+  it("test_report_polls_progress_until_ready", async () => {
+    const answers = [
+      new Response(JSON.stringify({ state: "computing", progress: 0 }), { status: 202, headers: { "Retry-After": "1" } }),
+      new Response(JSON.stringify({ state: "computing", progress: 0.5 }), { status: 202, headers: { "Retry-After": "2" } }),
+      new Response(JSON.stringify({ flight_id: "f1" }), { status: 200 }),
+    ];
+    const prefer: (string | null)[] = [];
+    const fetchFn = async (_url: string, init?: RequestInit) => {
+      prefer.push(new Headers(init?.headers).get("Prefer"));
+      return answers.shift() as Response;
+    };
+    const progress: number[] = [];
+    const waits: number[] = [];
+    const api = new ApiClient("", memTokens(), fetchFn);
+    const report = await api.reportWithProgress("f1", (f) => progress.push(f), async (ms) => { waits.push(ms); });
+    expect(report.flight_id).toBe("f1");
+    expect(progress).toEqual([0, 0.5]);
+    expect(waits).toEqual([1000, 2000]); // as Retry-After says
+    expect(prefer).toEqual(["respond-async", "respond-async", "respond-async"]);
+  });
+  it("test_report_error_after_polling_names_the_problem", async () => {
+    const answers = [
+      new Response(JSON.stringify({ progress: 0.2 }), { status: 202 }),
+      new Response(JSON.stringify({ detail: "flight f1: not an MCAP file" }), { status: 422 }),
+    ];
+    const api = new ApiClient("", memTokens(), async () => answers.shift() as Response);
+    await expect(api.reportWithProgress("f1", () => {}, async () => {})).rejects.toThrow(/not an MCAP/);
   });
 });
 

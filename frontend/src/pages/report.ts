@@ -174,7 +174,10 @@ export const reportPage: Page = (ctx: AppContext, root: HTMLElement) => {
     card("Maps", "Efficiency, envelope and conditioning over force directions",
       h("p", {}, "Each map shows one quantity for hovering with the desired body force pointing in a direction (azimuth, elevation in the body frame). Colour scales run from the 2nd to the 98th percentile of the map (the labelled ticks), so its structure shows. Red dots: where this flight hovered."), mapsBox));
 
-  const reportP = ctx.api.report(flightId);
+  // a progress bar while the ground station computes the report (cached afterwards)
+  const progressBar = h("progress", { max: "1", value: "0", "aria-label": "Report computation progress", "data-testid": "report-progress" });
+  summary.append(progressBar);
+  const reportP = ctx.api.reportWithProgress(flightId, (f) => { progressBar.value = f; });
   const reviewP = ctx.api.review(flightId);
   mapsCache ??= ctx.api.maps(2000);
   const mapsP = mapsCache;
