@@ -81,21 +81,22 @@ class AnalysisWorker:
 
     def run(self, fn: Callable[..., T], *args: Any) -> T:
         """``fn(*args)`` in the child, blocking the calling thread until it returns."""
-        for attempt in (1, 2):
+        for _attempt in (1, 2):
             pool = self._executor()
             try:
                 future = pool.submit(fn, *args)
+            except BrokenProcessPool:  # the child died before this call: replace it
+                self._discard(pool)
+                continue
             except RuntimeError:  # shut down since _executor(): closed, or replaced meanwhile
                 if self._closed:
                     raise AnalysisWorkerError("the analysis worker is closed") from None
                 continue
             try:
-                return future.result()
-            except BrokenProcessPool:
+                return future.result()  # fn's own exceptions come out as raised
+            except BrokenProcessPool:  # the child died during the call: replace it, try again
                 self._discard(pool)
-                if attempt == 2:
-                    raise AnalysisWorkerError("the analysis process died twice") from None
-        raise AnalysisWorkerError("the analysis process was replaced twice during one call")
+        raise AnalysisWorkerError("the analysis process died twice")
 
     async def run_async(self, fn: Callable[..., T], *args: Any) -> T:
         """``fn(*args)`` in the child, awaited without blocking the event loop."""
