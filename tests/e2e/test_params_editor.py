@@ -144,7 +144,11 @@ def test_params_refused_value_shown_once_in_the_vehicles_words(
     page.locator('tr[data-param="VX_KP"]').get_by_role("button", name="Set").click()
     result = page.locator("#param-VX_KP-msg")
     expect(result).to_have_text(REFUSAL)
-    expect(page.get_by_text(REFUSAL)).to_have_count(1)  # once, not nested in other words
+    # once in the editor, not nested in other words; the console lists it too, as the
+    # vehicle's own message (STATUSTEXT)
+    editor = page.locator('section[aria-labelledby="param-h"]')
+    expect(editor.get_by_text(REFUSAL)).to_have_count(1)
+    expect(page.get_by_test_id("msg-list").get_by_text(REFUSAL)).to_have_count(1)
     assert _get(served, "VX_KP") == 49.0
 
 
