@@ -12,6 +12,8 @@ import importlib.util
 import sys
 
 COMMANDS: dict[str, str] = {
+    "campaign": "run a campaign of headless flights over model errors, disturbances and "
+                "parameters (or `campaign report DIR`)",
     "envelope": "force/torque envelopes, condition-number maps and hover efficiency",
     "fly": "fly a built-in or file trajectory headless and print tracking/efficiency metrics",
     "run": "run the simulated vehicle with its PX4-like MAVLink endpoint",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,7 +26,7 @@ from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.flight.modes import FlightMode
 from voliro_sim.flight.simulator import SimSnapshot, Simulator
-from voliro_sim.physics import SimConfig
+from voliro_sim.physics import PhysicsEngine, SimConfig
 from voliro_sim.physics.layout import (
     H_POS,
     H_QUAT,
@@ -184,10 +185,21 @@ def fly_trajectory(
     config: SimConfig | None = None,
     seed: int = 0,
     geofence: Geofence | None = None,
+    *,
+    params: Mapping[str, float | int] | None = None,
+    true_model: VehicleModel | None = None,
 ) -> FlightResult:
-    """Fly ``trajectory`` headless as fast as possible and measure it."""
+    """Fly ``trajectory`` headless as fast as possible and measure it.
+
+    ``params`` are set in the flight software's ParameterStore before arming (a refused value
+    fails the flight with the store's reason). ``true_model`` is the simulated vehicle when it
+    differs from the controller's ``model`` (model errors beyond SimConfig's mass and CoM:
+    inertia, rotor constants, servo bandwidth); the controller keeps ``model``.
+    """
     fence = geofence if geofence is not None else Geofence()
-    sim = Simulator(model, config, seed=seed)
+    cfg = (config if config is not None else SimConfig()).validated()
+    engine = PhysicsEngine(true_model, cfg) if true_model is not None else None
+    sim = Simulator(model, cfg, seed=seed, engine=engine)
     metrics = TrackingMetrics(hover_power_w=model.hover_power_w)
     texts: list[tuple[int, str]] = []
     wall0 = time.perf_counter()
@@ -219,6 +231,11 @@ def fly_trajectory(
                 return True
         return False
 
+    for name, value in (params or {}).items():
+        refused = sim.params.set(name, value)
+        if refused is not None:
+            failure = f"parameter refused: {refused}"
+            return finish()
     sim.run_for(0.1)  # a first estimate and control period
     res = sim.arm()
     if not res.accepted:

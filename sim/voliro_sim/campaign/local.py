@@ -1,0 +1,68 @@
+"""Run a campaign's flights on local worker processes.
+
+Each worker is its own one-process ``ProcessPoolExecutor`` (spawn context: a fresh
+interpreter, no forked locks or JIT state). A worker that dies breaks only its own executor,
+so exactly its flight is known to be lost: that flight is retried once on a new worker and
+marked ``worker_died`` if it dies again; every other flight goes on. The driver writes each
+row as it arrives (ResultStore.write), so an interrupted campaign keeps every finished flight.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from voliro_sim.campaign.flight import run_flight
+
+RETRIES = 1  # a flight whose worker dies is flown once more (Ray: max_retries)
+Row = dict[str, Any]
+
+
+def _executor() -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+
+
+def run_local(portable_json: str, todo: list[int], workers: int,
+              on_row: Callable[[Row], None], on_tick: Callable[[int], None],
+              died_row: Callable[[int, int, str], Row]) -> None:
+    """Fly ``todo`` on ``workers`` processes; ``on_row`` gets every finished row (also the
+    ``died_row(index, attempts, reason)`` of a flight lost twice), ``on_tick(running)`` is
+    called about once a second and after every row."""
+    pending = deque(todo)
+    slots = [_executor() for _ in range(max(1, min(workers, len(todo))))]
+    idle = list(range(len(slots)))
+    running: dict[Future[Row], tuple[int, int]] = {}  # future -> (slot, flight index)
+    deaths: dict[int, int] = {}
+    try:
+        while pending or running:
+            while idle and pending:
+                slot, index = idle.pop(), pending.popleft()
+                running[slots[slot].submit(run_flight, portable_json, index)] = (slot, index)
+            finished, _ = wait(list(running), timeout=1.0, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                slot, index = running.pop(fut)
+                idle.append(slot)
+                try:
+                    row = fut.result()
+                except BrokenProcessPool:
+                    # The worker process died (killed, out of memory, a crash in native
+                    # code): a fresh one takes this slot.
+                    slots[slot].shutdown(wait=False, cancel_futures=True)
+                    slots[slot] = _executor()
+                    deaths[index] = deaths.get(index, 0) + 1
+                    if deaths[index] <= RETRIES:
+                        pending.appendleft(index)
+                        continue
+                    row = died_row(index, deaths[index], "the worker process died "
+                                   f"{deaths[index]} times flying this flight")
+                else:
+                    row["attempts"] = deaths.get(index, 0) + 1
+                on_row(row)
+            on_tick(len(running))
+    finally:
+        for ex in slots:
+            ex.shutdown(wait=False, cancel_futures=True)
