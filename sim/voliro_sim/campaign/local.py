@@ -41,7 +41,12 @@ def run_local(portable_json: str, todo: list[int], workers: int,
         while pending or running:
             while idle and pending:
                 slot, index = idle.pop(), pending.popleft()
-                running[slots[slot].submit(run_flight, portable_json, index)] = (slot, index)
+                try:
+                    fut = slots[slot].submit(run_flight, portable_json, index)
+                except BrokenProcessPool:  # its worker died while idle: no flight lost
+                    slots[slot] = _executor()
+                    fut = slots[slot].submit(run_flight, portable_json, index)
+                running[fut] = (slot, index)
             finished, _ = wait(list(running), timeout=1.0, return_when=FIRST_COMPLETED)
             for fut in finished:
                 slot, index = running.pop(fut)
