@@ -68,6 +68,9 @@ def run_local(portable_json: str, todo: list[int], workers: int,
                     row["attempts"] = deaths.get(index, 0) + 1
                 on_row(row)
             on_tick(len(running))
-    finally:
+    except BaseException:
         for ex in slots:
             ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    for ex in slots:
+        ex.shutdown(wait=True)  # all flights done: reap the workers
