@@ -14,7 +14,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import uuid
 from pathlib import Path
 
@@ -27,11 +26,14 @@ BIN = Path(sys.executable).parent
 RAY_MEMORY = ["--num-cpus", "1", "--object-store-memory", "100000000"]
 RAY_START_TIMEOUT_S = 180.0  # `ray start` takes tens of seconds on a loaded machine
 CAMPAIGN_TIMEOUT_S = 600.0
+# A Ray worker process must register within 60 s by default; on a loaded machine importing
+# the simulator in a fresh interpreter can take longer.
+RAY_ENV = ["RAY_AUTH_MODE=disabled", "RAY_worker_register_timeout_seconds=300"]
 
 
 def _netns(name: str, *cmd: str, timeout: float = RAY_START_TIMEOUT_S
            ) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(["ip", "netns", "exec", name, "env", "RAY_AUTH_MODE=disabled", *cmd],
+    return subprocess.run(["ip", "netns", "exec", name, "env", *RAY_ENV, *cmd],
                           capture_output=True, text=True, timeout=timeout, check=False)
 
 
@@ -49,8 +51,9 @@ def _ray_start(ns: str, *args: str) -> None:
     pytest.fail(f"ray start {' '.join(args)} failed 3 times: {errors}")
 
 
-def _raylets(temp_dir: str) -> dict[int, bool]:
-    """pid -> is the head node, of the raylets of this test's cluster."""
+def _raylets(ns: str) -> dict[int, bool]:
+    """pid -> is the head node, of the raylets in the network namespace ``ns``."""
+    ns_inode = os.stat(f"/run/netns/{ns}").st_ino
     out = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -59,7 +62,11 @@ def _raylets(temp_dir: str) -> dict[int, bool]:
             args = (entry / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if args and args[0].endswith(b"/raylet") and any(temp_dir.encode() in a for a in args):
+        try:
+            in_ns = os.stat(entry / "ns" / "net").st_ino == ns_inode
+        except OSError:
+            continue
+        if args and args[0].endswith(b"/raylet") and in_ns:
             out[int(entry.name)] = any(b"node:__internal_head__" in a for a in args)
     return out
 
@@ -73,21 +80,18 @@ def test_campaign_on_ray_survives_a_killed_worker_node_and_matches_a_local_run(
                            check=False)
     if added.returncode != 0:
         pytest.skip(f"`ip netns add` is not permitted here: {added.stderr.strip()}")
-    # Short: Ray's Unix socket paths live under it (AF_UNIX paths are <= 107 bytes).
-    temp_dir = tempfile.mkdtemp(prefix="vxray", dir="/tmp")
     try:
         assert _netns(ns, "ip", "link", "set", "lo", "up").returncode == 0
-        _ray_start(ns, "--head", "--port=6379", "--include-dashboard=false",
-                   f"--temp-dir={temp_dir}")
+        _ray_start(ns, "--head", "--port=6379", "--include-dashboard=false")
         _ray_start(ns, "--address=127.0.0.1:6379")
-        raylets = wait_for(lambda: len(r := _raylets(temp_dir)) == 2 and r, 60.0,
+        raylets = wait_for(lambda: len(r := _raylets(ns)) == 2 and r, 60.0,
                            "the head's and the worker node's raylets")
         worker_raylet = next(pid for pid, is_head in raylets.items() if not is_head)
 
         spec = _spec(tmp_path, samples=3, hold_s=3.0)  # 6 flights
         out = tmp_path / "ray"
         proc = subprocess.Popen(
-            ["ip", "netns", "exec", ns, "env", "RAY_AUTH_MODE=disabled",
+            ["ip", "netns", "exec", ns, "env", *RAY_ENV,
              *_cmd(str(spec), "--ray-address", "127.0.0.1:6379", "--out", str(out))],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
@@ -96,20 +100,19 @@ def test_campaign_on_ray_survives_a_killed_worker_node_and_matches_a_local_run(
                          f"the campaign exited early: {proc.stderr.read() if proc.stderr else ''}"))
             os.kill(worker_raylet, signal.SIGKILL)
             finished_at_kill = len(_parts(out))
-            _, err = proc.communicate(timeout=CAMPAIGN_TIMEOUT_S)
+            proc.communicate(timeout=CAMPAIGN_TIMEOUT_S)
         finally:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait(timeout=30)
-        assert finished_at_kill < 6
-        assert proc.returncode == 0, err
         ray_rows = _rows(out)
+        assert proc.returncode == 0, [(r["index"], r["status"], r["failure"]) for r in ray_rows]
+        assert finished_at_kill < 6
         assert [r["index"] for r in ray_rows] == list(range(6))
         assert {r["status"] for r in ray_rows} == {"ok"}
     finally:
         _netns(ns, str(BIN / "ray"), "stop", "--force")
         subprocess.run(["ip", "netns", "del", ns], check=False)
-        shutil.rmtree(temp_dir, ignore_errors=True)
 
     local = tmp_path / "local"
     proc2 = _run(str(spec), "--workers", "2", "--out", str(local))
