@@ -115,6 +115,8 @@ class FakeVehicle:
         self.armed = False
         self.custom_mode = HOLD_CUSTOM_MODE
         self.refuse_arm_reason: str | None = None
+        # PARAM_SET refusals as PX4 words long ones: chunked STATUSTEXT, value kept.
+        self.refuse_params: dict[str, str] = {}
         self.ack_commands = True
         self.paused = threading.Event()
         self.received: list[Any] = []
@@ -291,7 +293,9 @@ class FakeVehicle:
         elif kind == "PARAM_SET":
             names = sorted(self.params.values)
             if m.param_id in self.params.values:
-                if m.param_id == "MPC_XY_VEL_MAX" and m.param_value > 20.0:
+                if m.param_id in self.refuse_params:
+                    self.send_statustext_chunks(self.refuse_params[m.param_id], 3, text_id=7)
+                elif m.param_id == "MPC_XY_VEL_MAX" and m.param_value > 20.0:
                     self._statustext("MPC_XY_VEL_MAX: value out of range [0, 20]")
                 else:
                     self.params.values[m.param_id] = (m.param_value, m.param_type)

@@ -129,6 +129,18 @@ async def test_link_params_list_get_set_and_refusal(link: MavlinkLink) -> None:
         await link.param_get("NO_SUCH_PARAM", timeout_s=0.1, retries=1)
 
 
+async def test_link_param_refusal_in_whole_chunks_is_given_verbatim(
+    link: MavlinkLink, fake_vehicle: Any
+) -> None:
+    # 100 bytes: PX4 sends two full chunks and no closing one (MavlinkStreamStatustext).
+    reason = "VX_TRAJ: value -5 refused, the trajectory index must be between 0 and 4 (PX4)."
+    reason = reason.ljust(100, "!")
+    fake_vehicle.refuse_params["VX_TRAJ"] = reason
+    with pytest.raises(ParamError) as refused:
+        await link.param_set("VX_TRAJ", -5)
+    assert str(refused.value) == reason
+
+
 async def test_link_log_download_recovers_dropped_chunks(
     gcs_port: int, tmp_path: Path, vehicle_factory: Any
 ) -> None:

@@ -17,12 +17,12 @@ from voliro_core.mavlink.params import (
 
 from voliro_gcs.link.errors import LinkTimeoutError, ParamError, ParamUnknownError
 from voliro_gcs.link.transport import MavlinkTransport, mavlink
+from voliro_gcs.state.messages import StatusTextAssembler, text_bytes
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_PARAM_TYPE_REAL32 = 9
 # How long a refused value waits for its reason (a STATUSTEXT just after the echo).
 LATE_REASON_WAIT_S = 0.2
-STATUSTEXT_LEN = 50  # STATUSTEXT.text
 
 
 @dataclass(frozen=True)
@@ -155,33 +155,27 @@ class Parameters:
 
 
 class _StatusTexts:
-    """STATUSTEXTs as received, chunked ones (MAVLink 2 id + chunk_seq) joined in order."""
+    """The STATUSTEXTs received while a PARAM_SET waits, reassembled by the console's
+    assembler (one implementation of the chunk rules), kept as whole texts."""
 
     def __init__(self) -> None:
+        self._assembler = StatusTextAssembler()
         self._done: list[str] = []
-        self._chunks: dict[int, dict[int, str]] = {}
 
     def add(self, m: Any) -> None:
-        text = str(m.text)
-        text_id = int(getattr(m, "id", 0) or 0)
-        if not text_id:
-            self._done.append(text)
-            return
-        parts = self._chunks.setdefault(text_id, {})
-        parts[int(m.chunk_seq)] = text
-        # The last chunk is short (the spec: a NUL ends the text; pymavlink strips it).
-        if len(text.encode()) < STATUSTEXT_LEN:
-            self._done.append("".join(parts[i] for i in sorted(parts)))
-            del self._chunks[text_id]
+        component = int(m.get_srcComponent()) if hasattr(m, "get_srcComponent") else 0
+        text_id, chunk_seq = int(getattr(m, "id", 0) or 0), int(getattr(m, "chunk_seq", 0) or 0)
+        done = self._assembler.feed(
+            component, int(m.severity), text_bytes(m), text_id, chunk_seq, time.monotonic()
+        )
+        self._done += [a.text for a in done]
 
     def flush(self) -> None:
         """Keep incomplete chunked texts too (a last chunk of exactly 50 bytes has no end)."""
-        for parts in self._chunks.values():
-            self._done.append("".join(parts[i] for i in sorted(parts)))
-        self._chunks.clear()
+        self._done += [a.text for a in self._assembler.end_all()]
 
     def pending(self) -> bool:
-        return bool(self._chunks)
+        return self._assembler.pending
 
     def about(self, name: str) -> str:
         """The texts that name the parameter, joined by a space (usually one)."""

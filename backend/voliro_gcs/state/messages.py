@@ -111,6 +111,12 @@ class StatusTextAssembler:
         old = [c for c, p in self._pending.items() if now_s - p.started_s >= self.timeout_s]
         return [self._emit(c, complete=False) for c in old]
 
+    def end_all(self) -> list[Assembled]:
+        """Every pending message as if its end had come: PX4 sends a text of whole chunks
+        without a closing one (MavlinkStreamStatustext), so a caller that knows no more is
+        coming takes what it has as whole (gaps are still marked)."""
+        return [self._emit(c, complete=True) for c in list(self._pending)]
+
     def _emit(self, component: int, complete: bool) -> Assembled:
         pend = self._pending.pop(component)
         end = max(pend.chunks) + 1
