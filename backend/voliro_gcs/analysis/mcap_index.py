@@ -16,18 +16,23 @@ from __future__ import annotations
 
 import io
 import struct
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import IO
 
 import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
-from mcap.reader import make_reader
+from mcap.exceptions import McapError
+from mcap.reader import McapReader, make_reader
 from mcap.records import Chunk, ChunkIndex
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.summary import Summary
+from msgspec import MsgspecError
 
+from voliro_gcs.analysis.models import ReportError
 from voliro_gcs.analysis.timeline import FloatArray
 
 # Record framing (MCAP spec): opcode u8, length u64; a Message's body: channel_id u16,
@@ -36,6 +41,29 @@ _RECORD_HEAD = 1 + 8
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 _U64 = struct.Struct("<Q")
 _MESSAGE_INDEX_HEAD = struct.Struct("<HI")  # channel_id, records length (bytes)
+
+
+@contextmanager
+def open_recording(path: Path) -> Iterator[tuple[IO[bytes], McapReader, Summary]]:
+    """A flight recording opened with its summary; every way it can be unreadable (inside
+    the caller's block too: a bad chunk, a bad record) is a ReportError naming the file."""
+    if not path.is_file():
+        raise ReportError(f"{path}: no such file")
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                raise ReportError(
+                    f"{path}: MCAP without summary (an interrupted recording? recover it first)"
+                )
+            yield f, reader, summary
+    except ReportError:
+        raise
+    except (McapError, MsgspecError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
+        raise ReportError(
+            f"{path}: not a readable MCAP flight recording ({type(exc).__name__}: {exc})"
+        ) from exc
 
 
 @dataclass

@@ -27,11 +27,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
 from voliro_core.mavlink import px4
 
-from voliro_gcs.analysis.models import ReportError
+from voliro_gcs.analysis.mcap_index import open_recording
 from voliro_gcs.analysis.review_models import (
     EventKind,
     FlightReview,
@@ -87,32 +85,18 @@ def compute_review(mcap_path: str | Path) -> FlightReview:
 
 
 def _read(path: Path) -> tuple[dict[str, Rows], dict[str, dict[str, str]], int, float]:
-    if not path.is_file():
-        raise ReportError(f"{path}: no such file")
     rows: dict[str, Rows] = {t: [] for t in _TOPICS}
     meta: dict[str, dict[str, str]] = {}
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None or summary.statistics is None:
-                raise ReportError(
-                    f"{path}: MCAP without summary (an interrupted recording? recover it first)"
-                )
-            t0 = summary.statistics.message_start_time
-            duration_s = max(0.0, (summary.statistics.message_end_time - t0) * 1e-9)
-            for m in reader.iter_metadata():
-                meta[m.name] = dict(m.metadata)
-            wanted = [c.topic for c in summary.channels.values() if c.topic in rows]
-            for _s, channel, message in reader.iter_messages(topics=wanted):
-                t_s = (message.log_time - t0) * 1e-9
-                rows[channel.topic].append((t_s, json.loads(message.data)))
-    except ReportError:
-        raise
-    except (McapError, OSError, ValueError, KeyError, EOFError) as exc:
-        raise ReportError(
-            f"{path}: not a readable MCAP flight recording ({type(exc).__name__}: {exc})"
-        ) from exc
+    with open_recording(path) as (_f, reader, summary):
+        assert summary.statistics is not None  # open_recording checked it
+        t0 = summary.statistics.message_start_time
+        duration_s = max(0.0, (summary.statistics.message_end_time - t0) * 1e-9)
+        for m in reader.iter_metadata():
+            meta[m.name] = dict(m.metadata)
+        wanted = [c.topic for c in summary.channels.values() if c.topic in rows]
+        for _s, channel, message in reader.iter_messages(topics=wanted):
+            t_s = (message.log_time - t0) * 1e-9
+            rows[channel.topic].append((t_s, json.loads(message.data)))
     return rows, meta, t0, duration_s
 
 

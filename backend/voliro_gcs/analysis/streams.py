@@ -10,20 +10,15 @@ armed/landed and executor flags. Everything after this works on arrays.
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from msgspec import MsgspecError
 
 from voliro_gcs.analysis import records
-from voliro_gcs.analysis.mcap_index import read_topics
-from voliro_gcs.analysis.models import ReportError
+from voliro_gcs.analysis.mcap_index import open_recording, read_topics
 from voliro_gcs.analysis.timeline import BoolArray, FloatArray, Samples, hold, order
 from voliro_gcs.recorder import schemas
 
@@ -191,35 +186,21 @@ def _read(
     path: Path, progress: Callable[[float], None] | None
 ) -> tuple[dict[str, _Topic], int, int, str, str | None]:
     topics = {name: _Topic() for name in _TOPICS}
-    if not path.is_file():
-        raise ReportError(f"{path}: no such file")
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None or summary.statistics is None:
-                raise ReportError(
-                    f"{path}: MCAP without summary (an interrupted recording? recover it first)"
-                )
-            stats = summary.statistics
-            t_start, t_end = stats.message_start_time, stats.message_end_time
-            flight_id = path.stem
-            end_reason: str | None = None
-            for meta in reader.iter_metadata():
-                if meta.name == "flight" and meta.metadata.get("flight_id"):
-                    flight_id = meta.metadata["flight_id"]
-                elif meta.name == "flight_end":
-                    end_reason = meta.metadata.get("reason")
-            read = read_topics(f, summary, topics, progress)
+    with open_recording(path) as (f, reader, summary):
+        stats = summary.statistics
+        assert stats is not None  # open_recording checked it
+        t_start, t_end = stats.message_start_time, stats.message_end_time
+        flight_id = path.stem
+        end_reason: str | None = None
+        for meta in reader.iter_metadata():
+            if meta.name == "flight" and meta.metadata.get("flight_id"):
+                flight_id = meta.metadata["flight_id"]
+            elif meta.name == "flight_end":
+                end_reason = meta.metadata.get("reason")
+        read = read_topics(f, summary, topics, progress)
         for name, got in read.items():
             topics[name].t = got.log_time_ns
-            topics[name].rows = records.decode(name, got.data)
-    except ReportError:
-        raise
-    except (McapError, MsgspecError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
-        raise ReportError(
-            f"{path}: not a readable MCAP flight recording ({type(exc).__name__}: {exc})"
-        ) from exc
+            topics[name].rows = records.decode(name, got.data)  # a bad record: ReportError
     if progress is not None:
         progress(1.0)
     return topics, t_start, t_end, flight_id, end_reason
