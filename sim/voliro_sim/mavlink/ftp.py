@@ -23,19 +23,17 @@ import os
 import stat
 import struct
 import time
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from enum import IntEnum
 from pathlib import Path
 from typing import Any
+
+from voliro_core.mavlink.crc import mavlink_crc32
+from voliro_core.mavlink.ftp import MAX_DATA, PAYLOAD_LEN, NakCode, Opcode, Payload
 
 from voliro_sim.mavlink.ftp_fs import FtpFileSystem, PathProtectedError
 from voliro_sim.mavlink.link import Address, Handler, UdpLink, addressed_to_us
 
-PAYLOAD_LEN = 251  # FILE_TRANSFER_PROTOCOL.payload
-_HEADER = struct.Struct("<HBBBBBBI")
-MAX_DATA = PAYLOAD_LEN - _HEADER.size  # 239, PX4's kMaxDataLength
 MAX_SESSIONS = 3  # PX4's kMaxSessions (per MAVLink instance)
 SESSION_IDLE_S = 30.0  # PX4 closes every session after 30 s without a request
 BURST_CHUNK_BYTES = 35_000  # PX4: "perform transfers in 35K chunks"
@@ -46,93 +44,15 @@ BURST_MAX_PACKETS = 32
 _WIRE_BYTES = PAYLOAD_LEN + 3 + 12  # what one reply costs the link (targets, v2 framing)
 
 
-class Opcode(IntEnum):
-    NONE = 0
-    TERMINATE_SESSION = 1
-    RESET_SESSIONS = 2
-    LIST_DIRECTORY = 3
-    OPEN_FILE_RO = 4
-    READ_FILE = 5
-    CREATE_FILE = 6
-    WRITE_FILE = 7
-    REMOVE_FILE = 8
-    CREATE_DIRECTORY = 9
-    REMOVE_DIRECTORY = 10
-    OPEN_FILE_WO = 11
-    TRUNCATE_FILE = 12
-    RENAME = 13
-    CALC_FILE_CRC32 = 14
-    BURST_READ_FILE = 15
-    LIST_DIRECTORY_WITH_TIME = 16
-    ACK = 128
-    NAK = 129
-
-
-class FtpError(IntEnum):
-    """NAK codes (data[0]), PX4's ErrorCode and MAVLink's MAV_FTP_ERR."""
-
-    NONE = 0
-    FAIL = 1
-    FAIL_ERRNO = 2
-    INVALID_DATA_SIZE = 3
-    INVALID_SESSION = 4
-    NO_SESSIONS_AVAILABLE = 5
-    EOF = 6
-    UNKNOWN_COMMAND = 7
-    FILE_EXISTS = 8
-    FILE_PROTECTED = 9
-    FILE_NOT_FOUND = 10
-
-
-@dataclass
-class Payload:
-    seq_number: int = 0
-    session: int = 0
-    opcode: int = 0
-    size: int = 0
-    req_opcode: int = 0
-    burst_complete: int = 0
-    offset: int = 0
-    data: bytes = b""
-
-    @classmethod
-    def unpack(cls, raw: bytes) -> Payload:
-        raw = raw.ljust(PAYLOAD_LEN, b"\0")[:PAYLOAD_LEN]
-        seq, session, opcode, size, req, burst, _pad, offset = _HEADER.unpack_from(raw)
-        return cls(seq, session, opcode, size, req, burst, offset, raw[_HEADER.size :])
-
-    def pack(self) -> list[int]:
-        """The 251 payload bytes; data past ``size`` zeroed (PX4 trims its replies so)."""
-        head = _HEADER.pack(
-            self.seq_number & 0xFFFF, self.session, self.opcode, self.size, self.req_opcode,
-            self.burst_complete, 0, self.offset & 0xFFFFFFFF,
-        )  # fmt: skip
-        return list((head + self.data[: self.size]).ljust(PAYLOAD_LEN, b"\0"))
-
-    def text(self) -> str:
-        """The data as PX4's ``_data_as_cstring``: up to ``size`` bytes, up to a NUL."""
-        raw = self.data[: self.size if self.size < MAX_DATA else MAX_DATA - 1]
-        return raw.split(b"\0", 1)[0].decode("utf-8", "surrogateescape")
-
-
-def crc32_px4(data_chunks: Sequence[bytes]) -> int:
-    """PX4's ``crc32part`` from 0 (the reflected 0xEDB88320 table without zlib's pre- and
-    post-inversion), which MAVSDK's ``are_files_identical`` computes too."""
-    state = 0xFFFFFFFF  # zlib.crc32(x, ~c) == ~raw(x, c)
-    for chunk in data_chunks:
-        state = zlib.crc32(chunk, state)
-    return state ^ 0xFFFFFFFF
-
-
 class _NakError(Exception):
-    def __init__(self, code: FtpError, err: int = 0) -> None:
+    def __init__(self, code: NakCode, err: int = 0) -> None:
         super().__init__(code.name)
         self.code = code
         self.err = err
 
 
 def _os_nak(exc: OSError) -> _NakError:
-    return _NakError(FtpError.FAIL_ERRNO, exc.errno or errno.EIO)
+    return _NakError(NakCode.FAIL_ERRNO, exc.errno or errno.EIO)
 
 
 @dataclass
@@ -221,9 +141,9 @@ class FtpService:
         owner = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
         req = Payload.unpack(bytes(msg.payload))
         reply = replace(req)
-        code, err = FtpError.NONE, 0
+        code, err = NakCode.NONE, 0
         if req.size > MAX_DATA:
-            code = FtpError.INVALID_DATA_SIZE
+            code = NakCode.INVALID_DATA_SIZE
         else:
             last = server.last_reply
             if (
@@ -237,31 +157,31 @@ class FtpService:
                 return
             work = self._work.get(req.opcode)
             if work is None:
-                code = FtpError.UNKNOWN_COMMAND
+                code = NakCode.UNKNOWN_COMMAND
             else:
                 try:
                     work(server, reply, owner, addr)
                 except _NakError as nak:
                     code, err = nak.code, nak.err
                 except PathProtectedError:
-                    code = FtpError.FILE_PROTECTED
+                    code = NakCode.FILE_PROTECTED
                 except OSError as exc:
-                    code, err = FtpError.FAIL_ERRNO, exc.errno or errno.EIO
+                    code, err = NakCode.FAIL_ERRNO, exc.errno or errno.EIO
         reply.seq_number = (req.seq_number + 1) & 0xFFFF
         reply.req_opcode = req.opcode
-        if code == FtpError.NONE:
+        if code == NakCode.NONE:
             reply.opcode = Opcode.ACK
         else:
             reply.opcode = Opcode.NAK
-            if code == FtpError.FAIL_ERRNO and err == errno.EEXIST:
-                code = FtpError.FILE_EXISTS
-            elif code == FtpError.FAIL_ERRNO and err == errno.ENOENT:
-                code = FtpError.FILE_NOT_FOUND
-            reply.data = bytes([code, err & 0xFF]) if code == FtpError.FAIL_ERRNO else bytes([code])
+            if code == NakCode.FAIL_ERRNO and err == errno.EEXIST:
+                code = NakCode.FILE_EXISTS
+            elif code == NakCode.FAIL_ERRNO and err == errno.ENOENT:
+                code = NakCode.FILE_NOT_FOUND
+            reply.data = bytes([code, err & 0xFF]) if code == NakCode.FAIL_ERRNO else bytes([code])
             reply.size = len(reply.data)
         server.last_reply = None
         # A started burst answers with its stream, unless it was refused.
-        if req.opcode != Opcode.BURST_READ_FILE or code != FtpError.NONE:
+        if req.opcode != Opcode.BURST_READ_FILE or code != NakCode.NONE:
             self._reply(server, link, reply, owner, addr, req.session)
 
     def _reply(
@@ -276,7 +196,7 @@ class FtpService:
         reply.data = bytes(reply.data[: reply.size])
         # PX4 keeps short replies to resend; not a NoSessionsAvailable NAK (a retry may succeed).
         if reply.size <= 4 and not (
-            reply.opcode == Opcode.NAK and reply.data[:1] == bytes([FtpError.NO_SESSIONS_AVAILABLE])
+            reply.opcode == Opcode.NAK and reply.data[:1] == bytes([NakCode.NO_SESSIONS_AVAILABLE])
         ):
             server.last_reply = _LastReply(reply, owner, request_session)
         self._send(link, reply, owner, to)
@@ -292,7 +212,7 @@ class FtpService:
         for s in server.sessions:
             if s.id == req.session and s.owner == owner:
                 return s
-        raise _NakError(FtpError.INVALID_SESSION)
+        raise _NakError(NakCode.INVALID_SESSION)
 
     def _close(self, server: _Server, session: _Session) -> None:
         server.sessions.remove(session)
@@ -327,7 +247,7 @@ class FtpService:
                 _set_u32(p, s.file_size)
                 return
         if len(server.sessions) >= MAX_SESSIONS:
-            raise _NakError(FtpError.NO_SESSIONS_AVAILABLE)
+            raise _NakError(NakCode.NO_SESSIONS_AVAILABLE)
         try:
             file_size = os.stat(host).st_size
         except OSError:
@@ -349,7 +269,7 @@ class FtpService:
         session = self._find(server, p, owner)
         data = _read_session(session, p.offset, p.size or MAX_DATA)
         if not data:
-            raise _NakError(FtpError.EOF)
+            raise _NakError(NakCode.EOF)
         p.data, p.size = data, len(data)
 
     def _burst(self, server: _Server, p: Payload, owner: tuple[int, int], to: Address) -> None:
@@ -373,7 +293,7 @@ class FtpService:
         try:
             names = os.listdir(host)
         except OSError as exc:
-            raise _NakError(FtpError.FILE_NOT_FOUND) from exc  # PX4: opendir failed
+            raise _NakError(NakCode.FILE_NOT_FOUND) from exc  # PX4: opendir failed
         # readdir's entries, "." and ".." included: clients count every entry (skips too).
         entries = [".", "..", *sorted(names)][p.offset :]
         out = bytearray()
@@ -383,7 +303,7 @@ class FtpService:
                 break
             out += line + b"\0"
         if not out:
-            raise _NakError(FtpError.EOF)
+            raise _NakError(NakCode.EOF)
         p.data, p.size = bytes(out), len(out)
 
     def _remove_file(self, server: _Server, p: Payload, _o: tuple[int, int], _a: Address) -> None:
@@ -398,7 +318,7 @@ class FtpService:
         raw = bytes(p.data[: p.size])
         old, _, rest = raw.partition(b"\0")
         if len(old) + 2 > p.size:  # no new path
-            raise _NakError(FtpError.FAIL_ERRNO, errno.EINVAL)
+            raise _NakError(NakCode.FAIL_ERRNO, errno.EINVAL)
         new = rest.split(b"\0", 1)[0]
         # Both ends must be writable (PX4 checks the new one only: its /etc is a read-only ROMFS).
         src = self.fs.resolve(old.decode("utf-8", "surrogateescape"), write=True)
@@ -420,7 +340,9 @@ class FtpService:
 
     def _crc32(self, server: _Server, p: Payload, _o: tuple[int, int], _a: Address) -> None:
         with open(self.fs.resolve(p.text()), "rb") as f:
-            crc = crc32_px4(iter(lambda: f.read(65536), b""))  # type: ignore[arg-type]
+            crc = 0
+            for chunk in iter(lambda: f.read(65536), b""):
+                crc = mavlink_crc32(chunk, crc)
         _set_u32(p, crc)
 
     # ------------------------------------------------------------------ bursts
@@ -469,7 +391,7 @@ class FtpService:
             if not data:
                 # The burst ends with the file: NAK EOF, marked complete (as PX4 and ArduPilot).
                 p.opcode, p.burst_complete, s.streaming = Opcode.NAK, 1, False
-                p.data, p.size = bytes([FtpError.EOF]), 1
+                p.data, p.size = bytes([NakCode.EOF]), 1
             else:
                 p.data, p.size = data, len(data)
                 s.stream_offset += len(data)
