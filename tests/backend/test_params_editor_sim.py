@@ -16,7 +16,7 @@ from _support.gcs_server import AUTH, GcsServer, make_settings
 from _support.ports import free_udp_port
 from _support.sim_run import SimRun
 from _support.waiting import wait_for
-from voliro_gcs.params import qgc_file
+from voliro_core.mavlink import qgc_params
 
 pytestmark = pytest.mark.slow
 pytest.importorskip("voliro_sim", reason="voliro_sim is not installed (ground station only)")
@@ -98,14 +98,14 @@ def test_params_file_download_edit_and_diff_names_each_change(client: httpx.Clie
     text = r.text
     assert text.startswith("# Onboard parameters for Vehicle 1\n")
     assert "\n# Vehicle-Id Component-Id Name Value Type\n" in text
-    rows = {p.name: p for p in qgc_file.parse(text)}
-    assert rows["VX_TRAJ"].param_type == qgc_file.MAV_PARAM_TYPE_INT32
-    assert rows["VX_KP"].param_type == qgc_file.MAV_PARAM_TYPE_REAL32
+    rows = {p.name: p for p in qgc_params.parse(text)}
+    assert rows["VX_TRAJ"].param_type == qgc_params.MAV_PARAM_TYPE_INT32
+    assert rows["VX_KP"].param_type == qgc_params.MAV_PARAM_TYPE_REAL32
     # Our own file, unedited, changes nothing.
     same = _diff(client, text)
     assert same["changes"] == [] and same["unknown"] == [] and same["unchanged"] == len(rows)
     edited = text.replace(
-        f"\tVX_KP\t{qgc_file.format_value(rows['VX_KP'].value, 9)}\t", "\tVX_KP\t60\t"
+        f"\tVX_KP\t{qgc_params.format_value(rows['VX_KP'].value, 9)}\t", "\tVX_KP\t60\t"
     ).replace(f"\tVX_TRAJ\t{rows['VX_TRAJ'].value}\t", "\tVX_TRAJ\t3\t")
     edited += "1\t1\tNO_SUCH_PARAM\t1\t6\n"
     diff = _diff(client, edited)

@@ -15,10 +15,10 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Path, UploadFile
 from fastapi.responses import PlainTextResponse
 from pydantic import BaseModel, ConfigDict, StrictFloat, StrictInt
+from voliro_core.mavlink import qgc_params
 
 from voliro_gcs.api.deps import Authorized, ConnectedLinkDep, ServicesDep, connected_link
 from voliro_gcs.link import MetadataError, ParamValue
-from voliro_gcs.params import qgc_file
 from voliro_gcs.params.metadata import (
     MetadataSchemaError,
     ParamMetadata,
@@ -91,7 +91,7 @@ async def download_params_file(link: ConnectedLinkDep) -> PlainTextResponse:
     """All parameters as a QGroundControl .params file."""
     values = await link.params.get_all()
     sysid, compid = link.target()
-    text = qgc_file.serialise(
+    text = qgc_params.serialise(
         ((p.name, p.value, _mav_type(p)) for p in values), system_id=sysid, component_id=compid
     )
     return PlainTextResponse(
@@ -108,10 +108,10 @@ async def diff_params_file(file: UploadFile, services: ServicesDep) -> ParamsFil
     if len(data) > limit:
         raise HTTPException(status_code=413, detail=f"file is larger than {limit} bytes")
     try:
-        rows = qgc_file.parse(data.decode("utf-8"))
+        rows = qgc_params.parse(data.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise HTTPException(status_code=422, detail=f"not a text file: {exc}") from None
-    except qgc_file.ParamsFileError as exc:
+    except qgc_params.ParamsFileError as exc:
         raise HTTPException(status_code=422, detail=str(exc)) from None
     link = connected_link(services)  # after the file's check: 422 whatever the link's state
     current = {p.name: p for p in await link.params.get_all()}
@@ -134,14 +134,15 @@ async def diff_params_file(file: UploadFile, services: ServicesDep) -> ParamsFil
 
 
 def _mav_type(p: ParamValue) -> int:
-    return qgc_file.MAV_PARAM_TYPE_INT32 if p.type == "int32" else qgc_file.MAV_PARAM_TYPE_REAL32
+    int32 = p.type == "int32"
+    return qgc_params.MAV_PARAM_TYPE_INT32 if int32 else qgc_params.MAV_PARAM_TYPE_REAL32
 
 
 def _differs(cur: ParamValue, value: float | int) -> bool:
     if cur.type == "int32":
         return int(cur.value) != value
     # Both at float32: the vehicle holds float32, the file may carry more digits.
-    return qgc_file.format_value(cur.value, 9) != qgc_file.format_value(value, 9)
+    return qgc_params.format_value(cur.value, 9) != qgc_params.format_value(value, 9)
 
 
 @router.get("")

@@ -1,4 +1,4 @@
-"""QGroundControl's .params format (voliro_gcs.params.qgc_file) against a file QGC wrote
+"""QGroundControl's .params format (voliro_core.mavlink.qgc_params) against a file QGC wrote
 (tests/data/qgc, from PX4 1.12.3 SITL): read as QGC reads it, each line written back byte for
 byte as QGC writes it, and malformed lines refused with their number."""
 
@@ -7,13 +7,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from voliro_gcs.params import qgc_file
+from voliro_core.mavlink import qgc_params
 
 QGC_FILE = Path(__file__).parents[1] / "data" / "qgc" / "SITL_RC_MANUAL_SYSID_BASELINE.params"
 
 
 def test_params_file_reads_a_file_qgc_wrote() -> None:
-    rows = qgc_file.parse(QGC_FILE.read_text())
+    rows = qgc_params.parse(QGC_FILE.read_text())
     assert len(rows) == 34
     by_name = {r.name: r for r in rows}
     assert by_name["BAT_N_CELLS"].value == 4 and by_name["BAT_N_CELLS"].param_type == 6
@@ -26,22 +26,22 @@ def test_params_file_reads_a_file_qgc_wrote() -> None:
 
 def test_params_file_writes_every_line_as_qgc_does() -> None:
     lines = QGC_FILE.read_text().splitlines()
-    for r in qgc_file.parse(QGC_FILE.read_text()):
-        ours = qgc_file.serialise([(r.name, r.value, r.param_type)], system_id=1, component_id=1)
+    for r in qgc_params.parse(QGC_FILE.read_text()):
+        ours = qgc_params.serialise([(r.name, r.value, r.param_type)], system_id=1, component_id=1)
         assert ours.splitlines()[-1] == lines[r.line - 1]
     # QGC's header lines as QGC writes them (ParameterManager::writeParametersToStream)
-    text = qgc_file.serialise([("VX_KP", 49.0, 9)], system_id=3, component_id=1)
+    text = qgc_params.serialise([("VX_KP", 49.0, 9)], system_id=3, component_id=1)
     assert text.splitlines()[0] == "# Onboard parameters for Vehicle 3"
-    assert qgc_file.HEADER_COLUMNS in text.splitlines()
+    assert qgc_params.HEADER_COLUMNS in text.splitlines()
     assert text.endswith("3\t1\tVX_KP\t49.000000000000000000\t9\n")
 
 
 def test_params_file_round_trip_keeps_float32_values() -> None:
     values = [("A_FLOAT", 0.07, 9), ("B_INT", -3, 6), ("C_BIG", 123456.789, 9)]
-    back = qgc_file.parse(qgc_file.serialise(values, system_id=1, component_id=1))
+    back = qgc_params.parse(qgc_params.serialise(values, system_id=1, component_id=1))
     assert [(r.name, r.param_type) for r in back] == [(n, t) for n, _, t in values]
     assert back[1].value == -3
-    assert qgc_file.format_value(back[0].value, 9) == qgc_file.format_value(0.07, 9)
+    assert qgc_params.format_value(back[0].value, 9) == qgc_params.format_value(0.07, 9)
 
 
 @pytest.mark.parametrize(
@@ -59,6 +59,6 @@ def test_params_file_round_trip_keeps_float32_values() -> None:
 )
 def test_params_file_malformed_line_named(line: str, error: str) -> None:
     text = f"# Vehicle-Id Component-Id Name Value Type\n1\t1\tVX_KD\t2\t9\n{line}\n"
-    with pytest.raises(qgc_file.ParamsFileError) as exc:
-        qgc_file.parse(text)
+    with pytest.raises(qgc_params.ParamsFileError) as exc:
+        qgc_params.parse(text)
     assert str(exc.value).startswith(error)
