@@ -26,18 +26,33 @@ def _executor() -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
 
 
-def run_local(portable_json: str, todo: list[int], workers: int,
-              on_row: Callable[[Row], None], on_tick: Callable[[int], None],
-              died_row: Callable[[int, int, str], Row]) -> None:
-    """Fly ``todo`` on ``workers`` processes; ``on_row`` gets every finished row (also the
-    ``died_row(index, attempts, reason)`` of a flight lost twice), ``on_tick(running)`` is
-    called about once a second and after every row."""
-    pending = deque(todo)
-    slots = [_executor() for _ in range(max(1, min(workers, len(todo))))]
-    idle = list(range(len(slots)))
-    running: dict[Future[Row], tuple[int, int]] = {}  # future -> (slot, flight index)
-    deaths: dict[int, int] = {}
-    try:
+class LocalWorkers:
+    """``workers`` one-process executors, kept for several campaigns (a tuning's trials) so
+    that each worker starts (and loads the compiled kernels) once."""
+
+    def __init__(self, workers: int) -> None:
+        self.slots = [_executor() for _ in range(max(1, workers))]
+
+    def __enter__(self) -> LocalWorkers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close(wait=exc[0] is None)
+
+    def close(self, wait: bool = True) -> None:
+        for ex in self.slots:
+            ex.shutdown(wait=wait, cancel_futures=not wait)
+
+    def run(self, portable_json: str, todo: list[int], on_row: Callable[[Row], None],
+            on_tick: Callable[[int], None], died_row: Callable[[int, int, str], Row]) -> None:
+        """Fly ``todo``; ``on_row`` gets every finished row (also the ``died_row(index,
+        attempts, reason)`` of a flight lost twice), ``on_tick(running)`` is called about
+        once a second and after every row."""
+        slots = self.slots
+        pending = deque(todo)
+        idle = list(range(min(len(slots), len(todo))))
+        running: dict[Future[Row], tuple[int, int]] = {}  # future -> (slot, flight index)
+        deaths: dict[int, int] = {}
         while pending or running:
             while idle and pending:
                 slot, index = idle.pop(), pending.popleft()
@@ -68,9 +83,11 @@ def run_local(portable_json: str, todo: list[int], workers: int,
                     row["attempts"] = deaths.get(index, 0) + 1
                 on_row(row)
             on_tick(len(running))
-    except BaseException:
-        for ex in slots:
-            ex.shutdown(wait=False, cancel_futures=True)
-        raise
-    for ex in slots:
-        ex.shutdown(wait=True)  # all flights done: reap the workers
+
+
+def run_local(portable_json: str, todo: list[int], workers: int,
+              on_row: Callable[[Row], None], on_tick: Callable[[int], None],
+              died_row: Callable[[int, int, str], Row]) -> None:
+    """Fly ``todo`` on ``workers`` new processes (LocalWorkers.run), reaped at the end."""
+    with LocalWorkers(min(workers, len(todo))) as pool:
+        pool.run(portable_json, todo, on_row, on_tick, died_row)

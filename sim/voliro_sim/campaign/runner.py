@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from voliro_sim.campaign.local import LocalWorkers
 from voliro_sim.campaign.sampling import flight_count, flight_inputs
 from voliro_sim.campaign.spec import LoadedSpec
 from voliro_sim.campaign.store import ResultStore
@@ -58,8 +59,12 @@ class Progress:
 
 
 def run_campaign(loaded: LoadedSpec, out_dir: Path, workers: int = 1,
-                 ray_address: str | None = None, stream: TextIO | None = None) -> Progress:
-    """Fly every flight that ``out_dir`` does not have yet; the final progress counts."""
+                 ray_address: str | None = None, stream: TextIO | None = None,
+                 pool: LocalWorkers | None = None) -> Progress:
+    """Fly every flight that ``out_dir`` does not have yet; the final progress counts.
+    ``pool``: local workers kept by the caller (else new ones, or Ray's)."""
+    if loaded.spec.tune is not None:
+        raise ValueError("a spec with a tune section is a study: campaign.tuning.run_tuning")
     store = ResultStore(out_dir, loaded)
     store.open()
     total = flight_count(loaded)
@@ -82,6 +87,8 @@ def run_campaign(loaded: LoadedSpec, out_dir: Path, workers: int = 1,
         if ray_address:
             from voliro_sim.campaign.ray_exec import run_ray
             run_ray(ray_address, portable, todo, on_row, progress.tick, died_row)
+        elif pool is not None:
+            pool.run(portable, todo, on_row, progress.tick, died_row)
         else:
             from voliro_sim.campaign.local import run_local
             run_local(portable, todo, workers, on_row, progress.tick, died_row)

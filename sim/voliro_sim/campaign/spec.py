@@ -22,7 +22,15 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 from voliro_core.model import ConfigError, VehicleModel
 from voliro_core.trajectory import (
     BUILTIN_TRAJECTORIES,
@@ -186,6 +194,20 @@ class Flights(_Strict):
     params: dict[str, Dist] = {}
 
 
+def _searchable(d: Dist) -> Dist:
+    if d.uniform is None and d.grid is None:
+        raise ValueError("a tuned parameter needs a uniform range or a grid")
+    return d
+
+
+class Tune(_Strict):
+    """Tuning mode: an Optuna study over ``params`` (each a ``uniform`` range or a ``grid`` of
+    choices); every trial is the campaign's flights with those values (docs/campaigns.md)."""
+
+    trials: int = Field(ge=1, le=10_000)
+    params: dict[str, Annotated[Dist, AfterValidator(_searchable)]] = Field(min_length=1)
+
+
 class CampaignSpec(_Strict):
     name: str = Field(min_length=1, max_length=100)
     vehicle: str | None = None  # vehicle TOML, relative to the spec file; None: VoliroX
@@ -196,6 +218,7 @@ class CampaignSpec(_Strict):
     geofence_m: float = Field(default=20.0, gt=0.0, allow_inf_nan=False)
     flights: Flights = Flights()
     objectives: list[str] = ["pos_err_rms_m", "energy_J"]
+    tune: Tune | None = None
 
     @field_validator("objectives")
     @classmethod
@@ -220,8 +243,12 @@ def _format_errors(exc: ValidationError, source: str) -> str:
 def _check_params(spec: CampaignSpec, model: VehicleModel, source: str) -> None:
     store = ParameterStore(model)
     problems = []
-    for name, dist in spec.flights.params.items():
-        where = f"flights.params.{name}"
+    tuned = spec.tune.params if spec.tune is not None else {}
+    checked = [(f"flights.params.{n}", n, d) for n, d in spec.flights.params.items()]
+    checked += [(f"tune.params.{n}", n, d) for n, d in tuned.items()]
+    for name in sorted(set(tuned) & set(spec.flights.params)):
+        problems.append(f"tune.params.{name}: also set in flights.params (tune it or vary it)")
+    for where, name, dist in checked:
         try:
             p = store.spec(name)
         except KeyError:
@@ -287,6 +314,14 @@ class LoadedSpec:
             if path is not None:
                 h.update(hashlib.sha256(path.read_bytes()).digest())
         return h.hexdigest()
+
+    def with_params(self, values: dict[str, float]) -> LoadedSpec:
+        """This campaign without its tuning, ``values`` set in every flight (a tuning trial)."""
+        flights = self.spec.flights
+        params = {**flights.params, **{k: Dist(value=v) for k, v in values.items()}}
+        spec = self.spec.model_copy(
+            update={"tune": None, "flights": flights.model_copy(update={"params": params})})
+        return LoadedSpec(spec, self.base_dir, self.source)
 
     def to_portable(self) -> dict[str, Any]:
         """What a worker needs to rebuild this spec: plain data, absolute paths."""

@@ -52,6 +52,9 @@ class ResultStore:
     def open(self) -> None:
         """Create the directory, or check that it holds this same campaign (resume)."""
         manifest = self.out_dir / MANIFEST
+        if (self.out_dir / "tuning.json").exists():  # campaign.tuning.MANIFEST
+            raise StoreError(f"{self.out_dir} holds a tuning, not a campaign: choose another "
+                             "--out directory")
         if manifest.exists():
             try:
                 existing = json.loads(manifest.read_text(encoding="utf-8"))
@@ -68,7 +71,7 @@ class ResultStore:
                     "flights": flight_count(self.loaded), "source": self.loaded.source,
                     "objectives": self.loaded.spec.objectives,
                     "spec": self.loaded.spec.model_dump(mode="json")}
-            _atomic_write(manifest, json.dumps(data, indent=2).encode())
+            atomic_write(manifest, json.dumps(data, indent=2).encode())
 
     def part_path(self, index: int) -> Path:
         return self.parts / f"flight-{index:06d}.parquet"
@@ -96,7 +99,7 @@ class ResultStore:
         os.replace(tmp, path)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def atomic_write(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(data)
     os.replace(tmp, path)

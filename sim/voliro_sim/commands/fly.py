@@ -43,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="mean wind, world ENU, m/s")
     d.add_argument("--gust-std", type=float, default=None, metavar="M_S",
                    help="gust standard deviation, m/s")
+    parser.add_argument("--params", metavar="FILE.params",
+                        help="set the flight software's parameters from a QGroundControl "
+                             ".params file first (e.g. a campaign tuning's best.params)")
     parser.add_argument("--geofence-m", type=float, default=20.0, metavar="M",
                         help="horizontal radius and altitude of the geofence (default 20 m)")
 
@@ -69,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     from voliro_sim.flight.headless import Geofence, fly_trajectory
+    from voliro_sim.flight.params_file import ParamsFileError, read_params_file
     from voliro_sim.physics import SimConfig, SimConfigError
 
     as_json: bool = args.json
@@ -76,6 +80,12 @@ def run(args: argparse.Namespace) -> int:
         model = VehicleModel.from_file(args.config) if args.config else VehicleModel.default()
     except ConfigError as exc:
         return _fail(str(exc), as_json, EXIT_BAD_INPUT)
+    params: dict[str, float | int] = {}
+    if args.params is not None:
+        try:
+            params = read_params_file(Path(args.params), model)
+        except ParamsFileError as exc:
+            return _fail(str(exc), as_json, EXIT_BAD_INPUT)
 
     name: str = args.trajectory
     if name in BUILTIN_TRAJECTORIES:
@@ -121,9 +131,10 @@ def run(args: argparse.Namespace) -> int:
         return _fail("--geofence-m must be a positive number", as_json, EXIT_BAD_INPUT)
 
     result = fly_trajectory(model, traj, cfg, seed=args.seed,
-                            geofence=Geofence(args.geofence_m, args.geofence_m))
+                            geofence=Geofence(args.geofence_m, args.geofence_m), params=params)
     out = result.to_json()
     out["seed"] = args.seed
+    out["params"] = params
     out["config"] = {
         "coaxial_interference": cfg.coaxial_interference,
         "airflow_interference": cfg.airflow_interference,

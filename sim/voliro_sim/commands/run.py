@@ -143,6 +143,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "/fs/microsd/log (default: <fs-root>/fs/microsd/log)",
     )
     sim.add_argument("--no-logs", action="store_true", help="write no onboard logs")
+    sim.add_argument(
+        "--params",
+        type=Path,
+        metavar="FILE.params",
+        help="start with the parameters of a QGroundControl .params file (e.g. a campaign "
+        "tuning's best.params); a name or value the flight software refuses stops the start",
+    )
 
 
 def _port(value: int, name: str, allow_zero: bool) -> str | None:
@@ -191,6 +198,7 @@ def run(args: argparse.Namespace) -> int:
     from voliro_core.model import ConfigError, VehicleModel
 
     from voliro_sim.flight import Runner, Simulator
+    from voliro_sim.flight.params_file import ParamsFileError, apply_params_file
     from voliro_sim.flight.warmup import warm_up
     from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
     from voliro_sim.mavlink.telemetry import Home
@@ -213,6 +221,8 @@ def run(args: argparse.Namespace) -> int:
 
         def make_sim() -> Simulator:
             made = Simulator(model, sim_config, seed=args.seed)
+            if args.params is not None:
+                apply_params_file(args.params, model, made.params)
             if args.external_force is not None or args.external_torque is not None:
                 made.add_external_wrench(
                     args.external_force or (0.0, 0.0, 0.0),
@@ -223,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
         # Before the links open: a kernel compiled in the loop would stop the telemetry.
         warm = warm_up(make_sim)
         sim = make_sim()
-    except (ConfigError, SimConfigError, OSError, ValueError) as exc:
+    except (ConfigError, SimConfigError, ParamsFileError, OSError, ValueError) as exc:
         print(f"voliro-sim run: {exc}", file=sys.stderr)
         return 2
 
