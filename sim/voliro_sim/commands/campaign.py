@@ -57,6 +57,15 @@ def run(args: argparse.Namespace) -> int:
         return _fail(str(exc))
     out = args.out if args.out is not None else Path("campaigns") / loaded.spec.name
     try:
+        if loaded.spec.tune is not None:
+            from voliro_sim.campaign.tuning import BEST_FILE, run_tuning
+
+            results = run_tuning(loaded, out, workers=workers, ray_address=args.ray_address)
+            best = out / BEST_FILE
+            print(f"voliro-sim campaign: study in {out}" + (
+                f", best parameters in {best}" if best.exists() else
+                ", no trial had every flight ok: no best parameters"), file=sys.stderr)
+            return EXIT_OK if any(r.values is not None for r in results) else EXIT_FLIGHTS_FAILED
         progress = run_campaign(loaded, out, workers=workers, ray_address=args.ray_address)
     except (StoreError, RayUnavailableError) as exc:
         return _fail(str(exc))
@@ -67,15 +76,17 @@ def run(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from voliro_sim.campaign.report import format_summary, summarise
     from voliro_sim.campaign.store import StoreError
+    from voliro_sim.campaign.tuning import MANIFEST, format_tuning, summarise_tuning
 
     if args.dir is None:
         return _fail("report needs the results DIR")
+    tuning = (Path(args.dir) / MANIFEST).exists()
     try:
-        summary = summarise(Path(args.dir))
+        summary = summarise_tuning(Path(args.dir)) if tuning else summarise(Path(args.dir))
     except StoreError as exc:
         return _fail(str(exc))
     if args.json:
         print(json.dumps(summary, default=str))
     else:
-        print(format_summary(summary))
+        print(format_tuning(summary) if tuning else format_summary(summary))
     return EXIT_OK
