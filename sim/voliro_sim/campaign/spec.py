@@ -9,8 +9,9 @@ The inputs map onto what the simulator has and nothing else: model errors onto S
 (mass, CoM) or onto the simulated vehicle's config (inertia, rotor constants, servo
 bandwidth, rotor time constants) while the controller keeps the nominal model; disturbances
 onto SimConfig's wind and gusts; sensors onto its motion-capture noise; ``params`` onto the
-flight software's ParameterStore (gains VX_KP.., singularity handling VX_PHIT.., any PX4
-parameter it defines). An input the simulator cannot vary is an unknown key, refused.
+flight software's ParameterStore (gains VX_KP.., singularity handling VX_PHIT.., the allocator
+VX_ALLOC, any PX4 parameter it defines). An input the simulator cannot vary is an unknown key,
+refused.
 """
 
 from __future__ import annotations
@@ -231,6 +232,19 @@ def _check_params(spec: CampaignSpec, model: VehicleModel, source: str) -> None:
         if lo < p.min or hi > p.max:
             problems.append(f"{where}: must stay within [{p.min:g}, {p.max:g}] {p.unit}; "
                             f"this input reaches [{lo:g}, {hi:g}]")
+            continue
+        if p.type == "int32":
+            # An integer parameter (VX_ALLOC, the allocator) takes a number or a grid only.
+            values = ([dist.value] if dist.value is not None else dist.grid) or []
+            if not values or any(v != int(v) for v in values):
+                problems.append(f"{where}: an integer parameter takes an integer or a grid "
+                                "of integers")
+                continue
+            for v in values:
+                refused = store.set(name, int(v))
+                if refused is not None:
+                    problems.append(f"{where}: {refused}")
+                    break
     if problems:
         raise SpecError(f"{source}: invalid campaign spec:\n  " + "\n  ".join(problems))
 

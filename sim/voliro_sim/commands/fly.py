@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--config", metavar="PATH", help="vehicle TOML (default: VoliroX)")
     parser.add_argument("--seed", type=int, default=0, help="noise/gust seed (default 0)")
+    parser.add_argument("--allocator", default="paper", choices=("paper", "lookahead", "qp"),
+                        help="control allocator (VX_ALLOC): the paper's singularity handling "
+                             "(default), the look-ahead one or the constrained QP")
     g = parser.add_argument_group("model errors and unmodelled effects (robustness case)")
     g.add_argument("--robustness", action="store_true",
                    help="the issue's robustness case: coaxial interference, +5%% mass, "
@@ -68,10 +71,15 @@ def run(args: argparse.Namespace) -> int:
         validate_trajectory,
     )
 
+    from voliro_sim.flight.allocator_choice import allocator_kind
     from voliro_sim.flight.headless import Geofence, fly_trajectory
     from voliro_sim.physics import SimConfig, SimConfigError
 
     as_json: bool = args.json
+    try:
+        alloc_kind = allocator_kind(args.allocator)
+    except ValueError as exc:
+        return _fail(str(exc), as_json, EXIT_BAD_INPUT)
     try:
         model = VehicleModel.from_file(args.config) if args.config else VehicleModel.default()
     except ConfigError as exc:
@@ -121,9 +129,11 @@ def run(args: argparse.Namespace) -> int:
         return _fail("--geofence-m must be a positive number", as_json, EXIT_BAD_INPUT)
 
     result = fly_trajectory(model, traj, cfg, seed=args.seed,
-                            geofence=Geofence(args.geofence_m, args.geofence_m))
+                            geofence=Geofence(args.geofence_m, args.geofence_m),
+                            allocator=alloc_kind)
     out = result.to_json()
     out["seed"] = args.seed
+    out["allocator"] = args.allocator
     out["config"] = {
         "coaxial_interference": cfg.coaxial_interference,
         "airflow_interference": cfg.airflow_interference,
@@ -175,7 +185,8 @@ def _print_text(out: dict[str, Any]) -> None:
             return f"{v * scale:.{digits}f}{unit}"
         return str(v)
 
-    print(f"trajectory      {out['trajectory']}  (seed {out['seed']})")
+    print(f"trajectory      {out['trajectory']}  (seed {out['seed']}, "
+          f"allocator {out['allocator']})")
     print(f"position error  max {fmt(out['pos_err_max_m'], 100, ' cm', 2)}   "
           f"rms {fmt(out['pos_err_rms_m'], 100, ' cm', 2)}")
     print(f"attitude error  max {fmt(out['att_err_max_deg'], 1, ' deg', 2)}  "

@@ -143,6 +143,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "/fs/microsd/log (default: <fs-root>/fs/microsd/log)",
     )
     sim.add_argument("--no-logs", action="store_true", help="write no onboard logs")
+    sim.add_argument("--allocator", default="paper", choices=("paper", "lookahead", "qp"),
+                     help="control allocator at start (VX_ALLOC; changeable while disarmed "
+                     "over PARAM_SET): the paper's (default), look-ahead or the constrained QP")
 
 
 def _port(value: int, name: str, allow_zero: bool) -> str | None:
@@ -191,6 +194,7 @@ def run(args: argparse.Namespace) -> int:
     from voliro_core.model import ConfigError, VehicleModel
 
     from voliro_sim.flight import Runner, Simulator
+    from voliro_sim.flight.allocator_choice import allocator_kind
     from voliro_sim.flight.warmup import warm_up
     from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
     from voliro_sim.mavlink.telemetry import Home
@@ -211,8 +215,13 @@ def run(args: argparse.Namespace) -> int:
             sim_config = replace(sim_config, wind_gust_tau_s=args.gust_tau)
         sim_config = sim_config.validated()
 
+        alloc_kind = allocator_kind(args.allocator)
+
         def make_sim() -> Simulator:
             made = Simulator(model, sim_config, seed=args.seed)
+            refused = made.params.set("VX_ALLOC", alloc_kind)
+            if refused is not None:
+                raise ValueError(refused)
             if args.external_force is not None or args.external_torque is not None:
                 made.add_external_wrench(
                     args.external_force or (0.0, 0.0, 0.0),

@@ -20,17 +20,19 @@ conditionally while the allocation saturates (``flight.antiwindup``).
 Two paths with the same arithmetic: the compiled one (``flight.fastctrl``: controller,
 integrators and the allocator's own kernel fused into one call, the default) and the plain one
 (controller object + ``allocator.allocate``), selected by ``use_compiled``; tests assert both
-agree. Gains and allocator limits follow the parameters (``ParameterStore`` listener).
+agree. Only the paper's projection allocators have a kernel to fuse: any other allocator (the
+QP, VX_ALLOC 2) runs on the plain path whatever ``use_compiled`` says. Gains and allocator
+limits follow the parameters (``ParameterStore`` listener); a change of VX_ALLOC (refused while
+armed, ``FlightSoftware``) builds the new allocator (``flight.allocator_choice``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
-from voliro_core.allocation import AllocationResult, SingularityHandlingAllocator
+from voliro_core.allocation import PseudoInverseAllocator, SingularityHandlingAllocator
 from voliro_core.allocation import _kernels as alloc_kern
 from voliro_core.model import VehicleModel
 from voliro_core.model.params import ControllerParams, SingularityParams
@@ -38,26 +40,10 @@ from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.control import GeometricController
 from voliro_sim.flight import fastctrl as fc
+from voliro_sim.flight.allocator_choice import FlightAllocator, make_allocator
 from voliro_sim.flight.antiwindup import integral_limits
 from voliro_sim.flight.params import ParameterStore
 from voliro_sim.physics.layout import FloatArray
-
-
-class ProjectionAllocator(Protocol):
-    """What the flight software needs of its allocator: the paper's projection step (plain and
-    as kernel arrays for the compiled path) with run-time limits and singularity parameters.
-    ``SingularityHandlingAllocator`` (the default) and ``PseudoInverseAllocator`` are ones."""
-
-    tilt_rate_limit_rad_s: float
-    omega_sq_max: float
-    singularity: SingularityParams
-
-    def allocate(
-        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float,
-        alpha_meas: FloatArray | None = None,
-    ) -> AllocationResult: ...
-
-    def kernel_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]: ...
 
 
 @dataclass
@@ -86,15 +72,15 @@ class ControlLaw:
         model: VehicleModel,
         params: ParameterStore,
         dt_s: float,
-        allocator: ProjectionAllocator | None = None,
+        allocator: FlightAllocator | None = None,
     ) -> None:
         self.model = model
         self.params = params
         self.dt_s = dt_s
         self.controller = GeometricController(model, angular_feedforward=True)
-        self.allocator = allocator if allocator is not None else SingularityHandlingAllocator(model)
-        # The kernel's arrays are live: parameter changes below update them in place.
-        self._kernel = self.allocator.kernel_arrays()
+        if allocator is None:
+            allocator = make_allocator(int(params.get("VX_ALLOC")), model, params)
+        self.allocator = allocator
         # Integrated e_p (m s) and e_R (rad s) and the last allocation's saturation flag,
         # shared by the compiled and the plain path.
         self._integ = np.zeros(7)
@@ -117,6 +103,24 @@ class ControlLaw:
         for name in ("VX_KP", "VX_PHI0", "VX_TILT_RATE", "VX_ROTOR_LIM"):
             self._on_param(name, params.get(name))
 
+    @property
+    def allocator(self) -> FlightAllocator:
+        return self._allocator
+
+    @allocator.setter
+    def allocator(self, value: FlightAllocator) -> None:
+        self._allocator = value
+        # The paper's kernel arrays (live: parameter changes update them in place), or None
+        # for an allocator the compiled period cannot fuse.
+        self._kernel = value.kernel_arrays() if isinstance(
+            value, SingularityHandlingAllocator | PseudoInverseAllocator) else None
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the next period runs the compiled path (``use_compiled`` and a paper
+        allocator)."""
+        return self.use_compiled and self._kernel is not None
+
     # ------------------------------------------------------------------ parameters
     def _on_param(self, name: str, _value: float | int) -> None:
         p = self.params
@@ -126,8 +130,13 @@ class ControlLaw:
                 k_p=float(p.get("VX_KP")), k_v=float(p.get("VX_KV")),
                 k_R=float(p.get("VX_KR")), k_omega=float(p.get("VX_KW")),
             )
+        elif name == "VX_ALLOC":
+            self.allocator = make_allocator(int(p.get(name)), self.model, p)
         elif name in ("VX_PHI0", "VX_PHID", "VX_PHIT", "VX_CT", "VX_OMEGA_U"):
-            self.allocator.singularity = SingularityParams(
+            alloc = self.allocator
+            if not isinstance(alloc, SingularityHandlingAllocator | PseudoInverseAllocator):
+                return  # the QP allocator has no singularity handling to tune
+            alloc.singularity = SingularityParams(
                 phi_0_deg=float(p.get("VX_PHI0")), phi_d_deg=float(p.get("VX_PHID")),
                 phi_t_deg=float(p.get("VX_PHIT")), c_t_deg=float(p.get("VX_CT")),
                 omega_u_rad_s=float(p.get("VX_OMEGA_U")),
@@ -178,7 +187,7 @@ class ControlLaw:
             self._seed_alpha = False
         else:
             self._bound_lead(alpha_meas_rad)
-        if self.use_compiled:
+        if self.use_compiled and self._kernel is not None:
             pinv, arm_axes, bias, acfg = self._kernel
             k_t = fc.control_step(
                 self._est_buf, fc.pack_setpoint(sp, self._sp_buf), self._cp,

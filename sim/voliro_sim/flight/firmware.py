@@ -6,8 +6,9 @@ state estimate and the measured tilt angles and returns the actuator commands:
     failsafes -> mode logic -> setpoint -> leash -> control law (``flight.control_law``:
     controller (eq. f_d) + integral action -> allocation) -> rotor speeds and tilt commands
 
-The allocator is the control law's, injected through the constructor (the paper's
-``SingularityHandlingAllocator`` by default).
+The allocator is the control law's, injected through the constructor or chosen by VX_ALLOC
+(the paper's ``SingularityHandlingAllocator`` by default); VX_ALLOC changes are refused while
+armed (an allocator swapped mid-flight would restart from a different tilt plan).
 
 Failsafes, as PX4: offboard setpoints older than COM_OF_LOSS_T -> hold, and after
 VX_OBL_HOLD_T -> land; battery below BAT_LOW_THR -> warning, below BAT_CRIT_THR -> land; a
@@ -26,8 +27,9 @@ from voliro_core.so3 import quat_to_rot, rotation_angle_rad
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
+from voliro_sim.flight.allocator_choice import FlightAllocator
 from voliro_sim.flight.auto_modes import AutoModes
-from voliro_sim.flight.control_law import ActuatorCommand, ControlLaw, ProjectionAllocator
+from voliro_sim.flight.control_law import ActuatorCommand, ControlLaw
 from voliro_sim.flight.modes import (
     ACCEPTED,
     SEVERITY_CRITICAL,
@@ -90,11 +92,12 @@ class FlightSoftware:
 
     def __init__(self, model: VehicleModel, params: ParameterStore, control_dt_s: float,
                  builtin_trajectory: Callable[[int], Trajectory] | None = None, *,
-                 allocator: ProjectionAllocator | None = None) -> None:
+                 allocator: FlightAllocator | None = None) -> None:
         self.model = model
         self.params = params
         self.dt_s = control_dt_s
         self.control = ControlLaw(model, params, control_dt_s, allocator)
+        params.add_guard(self._param_guard)
         self._builtin = builtin_trajectory
         self.armed = False
         self.mode = FlightMode.IDLE
@@ -121,6 +124,11 @@ class FlightSoftware:
         self.auto = AutoModes(self)
         self.nav = self.auto.nav
         self._omega_idle = math.sqrt(IDLE_THRUST_FRACTION * model.omega_sq_full)
+
+    def _param_guard(self, name: str, _value: float | int) -> str | None:
+        if name == "VX_ALLOC" and self.armed:
+            return "VX_ALLOC can only be changed while disarmed"
+        return None
 
     # ------------------------------------------------------------------ status texts
     def say(self, severity: int, text: str) -> None:

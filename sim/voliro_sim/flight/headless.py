@@ -192,13 +192,15 @@ def fly_trajectory(
     *,
     params: Mapping[str, float | int] | None = None,
     true_model: VehicleModel | None = None,
+    allocator: int | None = None,
 ) -> FlightResult:
     """Fly ``trajectory`` headless as fast as possible and measure it.
 
     ``params`` are set in the flight software's ParameterStore before arming (a refused value
     fails the flight with the store's reason). ``true_model`` is the simulated vehicle when it
     differs from the controller's ``model`` (model errors beyond SimConfig's mass and CoM:
-    inertia, rotor constants, servo bandwidth); the controller keeps ``model``.
+    inertia, rotor constants, servo bandwidth); the controller keeps ``model``. ``allocator``
+    is a VX_ALLOC value (flight.allocator_choice), set before ``params``; None keeps the default.
     """
     fence = geofence if geofence is not None else Geofence()
     cfg = (config if config is not None else SimConfig()).validated()
@@ -235,7 +237,9 @@ def fly_trajectory(
                 return True
         return False
 
-    for name, value in (params or {}).items():
+    settings: dict[str, float | int] = {} if allocator is None else {"VX_ALLOC": allocator}
+    settings.update(params or {})
+    for name, value in settings.items():
         refused = sim.params.set(name, value)
         if refused is not None:
             failure = f"parameter refused: {refused}"

@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 from voliro_core.model import VehicleModel
 
+from voliro_sim.flight.allocator_choice import ALLOCATOR_VALUES, allocator_refusal
 from voliro_sim.flight.param_spec import FLOAT_MAX, ParamSpec, ParamType
 from voliro_sim.flight.px4_params import px4_specs
 
@@ -59,6 +60,13 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
                   "built-in trajectory flown in PLAYBACK (index into BUILTIN_TRAJECTORIES)"),
         ParamSpec("VX_OBL_HOLD_T", "float", 5.0, 0.0, 600.0, "s",
                   "hold time after offboard loss before landing"),
+        # The allocator (flight.allocator_choice); changed only while disarmed (FlightSoftware).
+        ParamSpec("VX_ALLOC", "int32", 0, 0, len(ALLOCATOR_VALUES) - 1, "",
+                  "control allocator (0 paper, 1 look-ahead, 2 QP)",
+                  long_desc="0: the paper's allocator with singularity handling; 1: the "
+                  "tilt-rate-aware look-ahead allocator; 2: the constrained QP allocator "
+                  "(rotor and tilt-rate bounds, minimum power, torque before force). "
+                  "Changeable while disarmed only.", values=ALLOCATOR_VALUES),
         # PX4 parameters the flight software acts on, as PX4 defines them (each with its
         # source file; commit in px4_params.toml's header); defaults PX4's, except
         # MIS_TAKEOFF_ALT (the built-ins' hover height) and the battery thresholds (the
@@ -179,6 +187,8 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
 
 
 Listener = Callable[[str, float | int], None]
+# A guard refuses a change in the present state (e.g. armed): the reason, or None.
+Guard = Callable[[str, float | int], str | None]
 
 
 class ParameterStore:
@@ -193,6 +203,7 @@ class ParameterStore:
             assert len(name) <= 16, name  # MAVLink param_id is 16 chars
         self._values: dict[str, float | int] = {n: s.default for n, s in self._specs.items()}
         self._listeners: list[Listener] = []
+        self._guards: list[Guard] = []
 
     def names(self) -> list[str]:
         return list(self._specs)
@@ -222,6 +233,10 @@ class ParameterStore:
     def add_listener(self, listener: Listener) -> None:
         self._listeners.append(listener)
 
+    def add_guard(self, guard: Guard) -> None:
+        """Consulted before every accepted value (after the range and cross-field checks)."""
+        self._guards.append(guard)
+
     def set(self, name: str, value: float | int) -> str | None:
         """Validate and apply; None when accepted, else the reason it was refused."""
         spec = self._specs.get(name)
@@ -244,6 +259,10 @@ class ParameterStore:
         reason = self._cross_check(name, value)
         if reason is not None:
             return reason
+        for guard in self._guards:
+            reason = guard(name, value)
+            if reason is not None:
+                return reason
         self._values[name] = value
         for listener in self._listeners:
             listener(name, value)
@@ -256,4 +275,6 @@ class ParameterStore:
             return "VX_PHI0 must be below VX_PHID"
         if v["BAT_CRIT_THR"] > v["BAT_LOW_THR"]:
             return "BAT_CRIT_THR must not exceed BAT_LOW_THR"
+        if name == "VX_ALLOC":
+            return allocator_refusal(int(value))
         return None

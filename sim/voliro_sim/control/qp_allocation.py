@@ -1,0 +1,276 @@
+"""Constrained allocation: a QP over the 24 virtual force components with rotor-thrust and
+tilt-rate bounds, minimum power, and prioritised desaturation (torque before force).
+
+Formulation (docs/allocation.md, "QP allocator"). The paper's A is linear in the virtual
+components u_j = Omega_j (sin alpha_i, cos alpha_i) of rotor j on arm i. Each step the tilt is
+linearised around the previous tilt command a0 (the paper's alpha_prev): u_j is written in the
+frame of e(a0) = (sin a0, cos a0) and e'(a0) = (cos a0, -sin a0) as u_j = r_j e(a0) + t_j e'(a0),
+so r_j is the thrust along the present direction and t_j ~ Omega_j d alpha the first-order tilt.
+Then every bound is linear:
+    rotor thrust   0 <= r_j <= Omega_max cos(theta)   (so |u_j| <= Omega_max inside the cone)
+    tilt rate      tan(theta_lo,i) r_j <= t_j <= tan(theta_hi,i) r_j, theta in
+                   [-rate dt, +rate dt] from a0, shrunk on the side past the cable limit
+                   (tilt.cable_limit_deg), i.e. the arm turns at most rate * dt this step;
+    wrench         [A_alpha(a0), dA_alpha/dalpha(a0)] [r; t] = A u = w.
+Cost: |u|^2 = sum_j Omega_j^2, i.e. sum of squared thrusts: a quadratic surrogate for the
+vehicle's power curve P ~ f^1.5 (both convex and increasing in f, so both spread thrust over the
+rotors; the square weights large thrusts a little more). Without the rate bound the optimum is
+exactly the paper's u = A^+ w, so where the arms have reached their targets the QP and the
+paper's allocator agree (no k_t bias: the QP does not need it, it sees the tilt directly).
+
+Desaturation, lexicographic as MOMAV (Brunner et al. 2022) orders it: stage 0 solves with
+A u = w as an equality; if that is infeasible, stage 1 minimises the torque residual alone
+(attitude first), stage 2 minimises the force residual with the torque fixed at what stage 1
+reached. Stages 1 and 2 have semi-definite Hessians (3 residual rows, 24 variables): DAQP's
+automatic proximal regularisation solves them exactly (torque residual at round-off where it
+is reachable), with no Tikhonov term biasing the result.
+
+Output: the arm's command alpha_i = a0_i + atan2(t_up + t_lo, r_up + r_lo) (the paper's pair sum,
+inside the rate cone because the cone is convex), and Omega_j = u_j . e(alpha) projected onto the
+measured (or the new) angle, clipped to [0, Omega_max], as the paper's step 7.
+
+Solver: DAQP (Arnström, Bemporad, Axehill 2022), a dual active-set solver for small dense QPs;
+one ``daqp.Model`` workspace per stage, updated each step so the previous active set warm-starts
+the next solve. It lives in the simulator, not in voliro_core, so the ground station (which
+installs voliro_core for its analysis) does not install the solver.
+"""
+
+from __future__ import annotations
+
+import math
+
+import daqp
+import numpy as np
+from voliro_core.allocation.result import (
+    AllocationResult,
+    FloatArray,
+    checked_omega_sq_max,
+    checked_tilt_rate_limit,
+)
+from voliro_core.model import ARM_OF_ROTOR, N_ARMS, N_ROTORS, VehicleModel
+
+# The largest tilt step per period the linearised cone admits (tan stays well conditioned;
+# 100 rad/s x 4 ms = 0.4 rad is VX_TILT_RATE's maximum at 250 Hz).
+MAX_STEP_RAD = math.pi / 4.0
+# An arm whose rotors' QP thrust sums below this fraction of one rotor's limit is idle.
+IDLE_FRACTION = 1e-3
+_EQ, _FREE = 5, 0  # DAQP sense flags: equality, inequality
+_N = 2 * N_ROTORS  # variables z = [r (12), t (12)] / Omega_max
+_INF = 1e30
+DAQP_OPTIMAL = 1
+
+
+class QPAllocator:
+    """Constrained allocation (module docstring); the ``Allocator`` protocol plus ``alpha_meas``.
+
+    ``tilt_rate_limit_rad_s`` and ``omega_sq_max`` are reassignable at run time. Counters
+    ``desaturated`` (steps that needed stages 1-2) and ``solver_failures`` (steps where the
+    solver failed and the command held the previous tilt with the projected A^+ w) are kept for
+    tests and logs.
+    """
+
+    def __init__(self, model: VehicleModel) -> None:
+        self.model = model
+        self._A: FloatArray = np.ascontiguousarray(model.allocation_matrix())
+        self._pinv: FloatArray = np.ascontiguousarray(model.allocation_pinv())
+        self._cable_rad = math.radians(model.params.tilt.cable_limit_deg)
+        self.tilt_rate_limit_rad_s = model.tilt_rate_limit_rad_s
+        self.omega_sq_max = model.omega_sq_limit
+        self.desaturated = 0
+        self.solver_failures = 0
+        self.last_stage = 0  # 0: wrench met exactly; 2: desaturated; -1: solver failure
+        self._setup = False
+
+    @property
+    def tilt_rate_limit_rad_s(self) -> float:
+        return self._rate
+
+    @tilt_rate_limit_rad_s.setter
+    def tilt_rate_limit_rad_s(self, value: float) -> None:
+        self._rate = checked_tilt_rate_limit(value)
+
+    @property
+    def omega_sq_max(self) -> float:
+        return self._omega_max
+
+    @omega_sq_max.setter
+    def omega_sq_max(self, value: float) -> None:
+        self._omega_max = checked_omega_sq_max(value)
+
+    def reset(self) -> None:
+        """Forget the solvers' active sets (the next step solves from scratch)."""
+        self._setup = False
+
+    # ------------------------------------------------------------------ problem data
+    def _linearised(self, a0: FloatArray) -> FloatArray:
+        """A_s (6x24) = Omega_max [A_alpha(a0), dA_alpha/dalpha(a0)]: wrench of z = [r, t]."""
+        a = a0[ARM_OF_ROTOR]
+        s, c = np.sin(a), np.cos(a)
+        A_sin, A_cos = self._A[:, 0::2], self._A[:, 1::2]
+        out: FloatArray = np.empty((6, _N))
+        out[:, :N_ROTORS] = s * A_sin + c * A_cos
+        out[:, N_ROTORS:] = c * A_sin - s * A_cos
+        out *= self._omega_max
+        return out
+
+    def _cone(self, a0: FloatArray, dt_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Per arm, the lowest and highest tilt step of this period (rad), and per rotor the
+        thrust bound r_max (scaled)."""
+        step = min(self._rate * dt_s, MAX_STEP_RAD)
+        lo = np.maximum(-step, -self._cable_rad - a0)
+        hi = np.minimum(step, self._cable_rad - a0)
+        hi = np.maximum(hi, lo)  # an arm past the cable's end (seeded there) may not go further
+        r_max = np.cos(np.maximum(np.abs(lo), np.abs(hi)))
+        return lo, hi, r_max[ARM_OF_ROTOR]
+
+    @staticmethod
+    def _cone_rows(tan_lo: FloatArray, tan_hi: FloatArray) -> FloatArray:
+        """24 rows: t_j - tan_hi r_j <= 0 (first 12), t_j - tan_lo r_j >= 0 (last 12)."""
+        rows = np.zeros((_N, _N))
+        idx = np.arange(N_ROTORS)
+        rows[idx, idx] = -tan_hi
+        rows[idx, N_ROTORS + idx] = 1.0
+        rows[N_ROTORS + idx, idx] = -tan_lo
+        rows[N_ROTORS + idx, N_ROTORS + idx] = 1.0
+        return rows
+
+    # ------------------------------------------------------------------ the step
+    def allocate(
+        self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float,
+        alpha_meas: FloatArray | None = None,
+    ) -> AllocationResult:
+        """One constrained step toward wrench_d (6,) from the previous command alpha_prev (6,).
+
+        alpha_meas: (6,) the measured angles the rotor speeds are projected onto (None: the new
+        command). Raises ValueError for a non-finite wrench, wrong shapes or dt_s <= 0.
+        """
+        if not dt_s > 0.0:
+            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
+        w = np.asarray(wrench_d, dtype=np.float64)
+        a0 = np.asarray(alpha_prev, dtype=np.float64)
+        if w.shape != (6,) or a0.shape != (N_ARMS,):
+            raise ValueError(
+                f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a0.shape}"
+            )
+        if not np.all(np.isfinite(w)):
+            raise ValueError(f"desired wrench is not finite: {w.tolist()}")
+        a_meas = a0 if alpha_meas is None else np.asarray(alpha_meas, dtype=np.float64)
+        if a_meas.shape != (N_ARMS,):
+            raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
+        As = self._linearised(a0)
+        step_lo, step_hi, r_max = self._cone(a0, dt_s)
+        cone = self._cone_rows(np.tan(step_lo)[ARM_OF_ROTOR], np.tan(step_hi)[ARM_OF_ROTOR])
+        z = self._solve(As, cone, r_max, w)
+        if z is None:
+            self.solver_failures += 1
+            self.last_stage = -1
+            return self._hold(w, a0, a_meas)
+        return self._commands(z, w, a0, a_meas, alpha_meas is None, step_lo, step_hi)
+
+    def _solve(self, As: FloatArray, cone: FloatArray, r_max: FloatArray,
+               w: FloatArray) -> FloatArray | None:
+        """Stage 0, else stages 1 and 2; the scaled solution z, or None if the solver failed."""
+        bu_box, bl_box = r_max, np.zeros(N_ROTORS)
+        bu_cone = np.concatenate([np.zeros(N_ROTORS), np.full(N_ROTORS, _INF)])
+        bl_cone = np.concatenate([np.full(N_ROTORS, -_INF), np.zeros(N_ROTORS)])
+        A0 = np.vstack([As, cone])
+        bu0 = np.concatenate([bu_box, w, bu_cone])
+        bl0 = np.concatenate([bl_box, w, bl_cone])
+        if not self._setup:
+            self._build(A0, bu0, bl0, As, cone, bu_box, bl_box, bu_cone, bl_cone, w)
+        self._m0.update(A=A0, bupper=bu0, blower=bl0)
+        x, _, flag, _ = self._m0.solve()
+        if flag == DAQP_OPTIMAL:
+            self.last_stage = 0
+            return np.asarray(x, dtype=np.float64)
+        # Infeasible: reset stage 0's working set (a failed solve leaves it arbitrary).
+        self._m0.update(sense=self._sense0)
+        self.desaturated += 1
+        self.last_stage = 2
+        # Stage 1: the torque residual alone (attitude first).
+        At = As[3:]
+        H1 = At.T @ At
+        A1 = cone
+        self._m1.update(H=H1, f=-(At.T @ w[3:]), A=A1,
+                        bupper=np.concatenate([bu_box, bu_cone]),
+                        blower=np.concatenate([bl_box, bl_cone]))
+        x1, _, flag1, _ = self._m1.solve()
+        if flag1 != DAQP_OPTIMAL:
+            self._m1.update(sense=self._sense1)
+            return None
+        z1 = np.asarray(x1, dtype=np.float64)
+        tau_a = At @ z1
+        # Stage 2: the force residual with the torque held at what stage 1 reached.
+        Af = As[:3]
+        H2 = Af.T @ Af
+        self._m2.update(H=H2, f=-(Af.T @ w[:3]), A=np.vstack([At, cone]),
+                        bupper=np.concatenate([bu_box, tau_a, bu_cone]),
+                        blower=np.concatenate([bl_box, tau_a, bl_cone]))
+        x2, _, flag2, _ = self._m2.solve()
+        if flag2 != DAQP_OPTIMAL:
+            self._m2.update(sense=self._sense2)
+            return z1  # the torque-first solution is still a bounded, admissible command
+        return np.asarray(x2, dtype=np.float64)
+
+    def _build(self, A0: FloatArray, bu0: FloatArray, bl0: FloatArray, As: FloatArray,
+               cone: FloatArray, bu_box: FloatArray, bl_box: FloatArray,
+               bu_cone: FloatArray, bl_cone: FloatArray, w: FloatArray) -> None:
+        """One DAQP workspace per stage, set up once (later steps update them in place)."""
+        n_box = N_ROTORS
+        self._sense0 = np.array([_FREE] * n_box + [_EQ] * 6 + [_FREE] * _N, dtype=np.int32)
+        self._sense1 = np.zeros(n_box + _N, dtype=np.int32)
+        self._sense2 = np.array([_FREE] * n_box + [_EQ] * 3 + [_FREE] * _N, dtype=np.int32)
+        self._m0 = daqp.Model()
+        self._m0.setup(np.eye(_N), np.zeros(_N), A0, bu0, bl0, self._sense0)
+        eye = np.eye(_N)
+        self._m1 = daqp.Model()
+        self._m1.setup(eye.copy(), np.zeros(_N), cone, np.concatenate([bu_box, bu_cone]),
+                       np.concatenate([bl_box, bl_cone]), self._sense1)
+        self._m2 = daqp.Model()
+        self._m2.setup(eye.copy(), np.zeros(_N), np.vstack([As[3:], cone]),
+                       np.concatenate([bu_box, w[3:], bu_cone]),
+                       np.concatenate([bl_box, w[3:], bl_cone]), self._sense2)
+        self._setup = True
+
+    def _target_step(self, w: FloatArray, a0: FloatArray) -> FloatArray:
+        """Signed shortest turn from a0 to the angle of A^+ w's pair sums, the other way round
+        where the shortest would wind the cable past its limit."""
+        u = self._pinv @ w
+        u_sin, u_cos = u[0::2], u[1::2]
+        target = np.arctan2(u_sin[:N_ARMS] + u_sin[N_ARMS:], u_cos[:N_ARMS] + u_cos[N_ARMS:])
+        d = (target - a0 + math.pi) % (2.0 * math.pi) - math.pi
+        past = np.abs(a0 + d) > self._cable_rad
+        return np.where(past, d - np.copysign(2.0 * math.pi, d), d)
+
+    def _commands(self, z: FloatArray, w: FloatArray, a0: FloatArray, a_meas: FloatArray,
+                  project_new: bool, step_lo: FloatArray, step_hi: FloatArray) -> AllocationResult:
+        r, t = z[:N_ROTORS], z[N_ROTORS:]
+        up, lo = slice(0, N_ARMS), slice(N_ARMS, N_ROTORS)
+        r_sum, t_sum = r[up] + r[lo], t[up] + t[lo]
+        # Inside the cone by construction; the clip covers the solver's feasibility tolerance.
+        step = np.clip(np.arctan2(t_sum, r_sum), step_lo, step_hi)
+        # An arm the QP gives (almost) no thrust has no say in its own tilt (the cone closes
+        # at r = 0, and atan2 of round-off is arbitrary): it turns toward the minimum-norm
+        # target, A^+ w's pair sum (the paper's step 3 without bias), at the rate limit, so an
+        # arm facing away from where it is needed is brought round instead of left idle.
+        idle = r_sum < IDLE_FRACTION * 2.0
+        if np.any(idle):
+            step = np.where(idle, np.clip(self._target_step(w, a0), step_lo, step_hi), step)
+        alpha = a0 + step
+        a = a0[ARM_OF_ROTOR]
+        s0, c0 = np.sin(a), np.cos(a)
+        scale = self._omega_max
+        u = np.empty(_N)
+        u[0::2] = (r * s0 + t * c0) * scale  # sin component: r sin a0 + t cos a0
+        u[1::2] = (r * c0 - t * s0) * scale  # cos component: r cos a0 - t sin a0
+        proj = (alpha if project_new else a_meas)[ARM_OF_ROTOR]
+        omega_sq = np.clip(np.sin(proj) * u[0::2] + np.cos(proj) * u[1::2], 0.0, scale)
+        return AllocationResult(alpha, omega_sq, u, 0.0, np.zeros(N_ARMS))
+
+    def _hold(self, w: FloatArray, a0: FloatArray, a_meas: FloatArray) -> AllocationResult:
+        """Solver failure: keep the tilt, project A^+ w onto the measured angles (bounded)."""
+        u = self._pinv @ w
+        proj = a_meas[ARM_OF_ROTOR]
+        omega_sq = np.clip(np.sin(proj) * u[0::2] + np.cos(proj) * u[1::2], 0.0,
+                           self._omega_max)
+        return AllocationResult(a0.copy(), omega_sq, u, 0.0, np.zeros(N_ARMS))
