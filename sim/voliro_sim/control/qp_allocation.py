@@ -64,9 +64,9 @@ class QPAllocator:
     """Constrained allocation (module docstring); the ``Allocator`` protocol plus ``alpha_meas``.
 
     ``tilt_rate_limit_rad_s`` and ``omega_sq_max`` are reassignable at run time. Counters
-    ``desaturated`` (steps that needed stages 1-2) and ``solver_failures`` (steps where the
-    solver failed and the command held the previous tilt with the projected A^+ w) are kept for
-    tests and logs.
+    ``steps`` (allocations made), ``desaturated`` (steps that needed stages 1-2) and
+    ``solver_failures`` (steps where the solver failed and the command held the previous tilt
+    with the projected A^+ w) are kept for tests and logs.
     """
 
     def __init__(self, model: VehicleModel) -> None:
@@ -76,6 +76,7 @@ class QPAllocator:
         self._cable_rad = math.radians(model.params.tilt.cable_limit_deg)
         self.tilt_rate_limit_rad_s = model.tilt_rate_limit_rad_s
         self.omega_sq_max = model.omega_sq_limit
+        self.steps = 0
         self.desaturated = 0
         self.solver_failures = 0
         self.last_stage = 0  # 0: wrench met exactly; 2: desaturated; -1: solver failure
@@ -157,6 +158,7 @@ class QPAllocator:
         a_meas = a0 if alpha_meas is None else np.asarray(alpha_meas, dtype=np.float64)
         if a_meas.shape != (N_ARMS,):
             raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
+        self.steps += 1
         As = self._linearised(a0)
         step_lo, step_hi, r_max = self._cone(a0, dt_s)
         cone = self._cone_rows(np.tan(step_lo)[ARM_OF_ROTOR], np.tan(step_hi)[ARM_OF_ROTOR])

@@ -1,0 +1,172 @@
+"""Run-time allocator selection (VX_ALLOC, flight.allocator_choice): the default is the paper's
+allocator on the compiled path; 2 flies the QP allocator on the plain path; 1 (look-ahead) is
+refused as not available; changes are refused while armed, over PARAM_SET with a STATUSTEXT;
+`fly --allocator`, headless flights and campaigns fly the chosen allocator."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mavlink_vehicle import WAIT_S, Vehicle
+from voliro_core.allocation import SingularityHandlingAllocator
+from voliro_core.mavlink.dialect import voliro as mavlink
+from voliro_core.mavlink.params import MAV_PARAM_TYPE_INT32, encode_param_value
+from voliro_core.model import VehicleModel
+from voliro_sim.campaign import SpecError, parse_spec
+from voliro_sim.campaign.flight import fly_one
+from voliro_sim.cli import main
+from voliro_sim.control.qp_allocation import QPAllocator
+from voliro_sim.flight import Simulator
+from voliro_sim.flight.allocator_choice import ALLOCATOR_NAMES, make_allocator
+from voliro_sim.flight.modes import FlightMode
+from voliro_sim.flight.params import ParameterStore
+
+MODEL = VehicleModel.default()
+# The paper's hard bounds (max position / attitude error over a built-in experiment).
+PAPER_POS_MAX_M = 0.05
+PAPER_ATT_MAX_DEG = 4.0
+HOVER_ALT_M = 1.0
+
+
+def _hover(sim: Simulator) -> None:
+    assert sim.arm().accepted
+    assert sim.takeoff(HOVER_ALT_M).accepted
+    for _ in range(30 * 250):
+        sim.step_control_period()
+        if sim.mode == FlightMode.HOLD:
+            break
+    assert sim.mode == FlightMode.HOLD
+    sim.run_for(1.0)
+
+
+def test_vx_alloc_default_is_the_paper_allocator_on_the_compiled_path() -> None:
+    sim = Simulator(MODEL)
+    assert sim.params.get("VX_ALLOC") == 0
+    assert isinstance(sim.fsw.control.allocator, SingularityHandlingAllocator)
+    assert sim.fsw.control.compiled
+    assert ALLOCATOR_NAMES[0] == "paper" and ALLOCATOR_NAMES[2] == "qp"
+
+
+def test_vx_alloc_2_hovers_on_the_qp_allocator_without_the_paper_tilt_bias() -> None:
+    """The QP allocator is the one flying (its step counter runs, the control law is on the
+    plain path) and its allocation differs visibly from the paper's: in hover (the rank-4 case)
+    the paper biases the arms by +-c_t, the QP keeps them upright."""
+    paper, qp = Simulator(MODEL), Simulator(MODEL)
+    assert qp.params.set("VX_ALLOC", 2) is None
+    alloc = qp.fsw.control.allocator
+    assert isinstance(alloc, QPAllocator) and not qp.fsw.control.compiled
+    for sim in (paper, qp):
+        _hover(sim)
+    assert alloc.steps > 250 and alloc.solver_failures == 0
+    c_t = math.radians(float(paper.params.get("VX_CT")))
+    assert np.all(np.abs(paper.fsw.control.alpha_cmd_rad) > 0.5 * c_t)  # k_t bias ~ +-c_t
+    assert np.max(np.abs(qp.fsw.control.alpha_cmd_rad)) < 0.3 * c_t  # only the regulation
+    assert abs(qp.estimate.position_m[2] - HOVER_ALT_M) < 0.02
+    assert qp.params.set("VX_ALLOC", 0) is not None  # armed: refused, the QP keeps flying
+    assert qp.fsw.control.allocator is alloc
+
+
+def test_vx_alloc_lookahead_is_refused_as_not_available_and_keeps_the_allocator() -> None:
+    params = ParameterStore(MODEL)
+    reason = params.set("VX_ALLOC", 1)
+    assert reason is not None and "not available" in reason
+    assert params.get("VX_ALLOC") == 0
+    with pytest.raises(ValueError, match="not available"):
+        make_allocator(1, MODEL, params)
+
+
+def test_vx_alloc_change_is_refused_while_armed() -> None:
+    sim = Simulator(MODEL)
+    sim.run_for(0.1)
+    assert sim.arm().accepted
+    reason = sim.params.set("VX_ALLOC", 2)
+    assert reason is not None and "disarmed" in reason
+    assert isinstance(sim.fsw.control.allocator, SingularityHandlingAllocator)
+
+
+def test_vx_alloc_new_allocator_takes_the_present_limits() -> None:
+    params = ParameterStore(MODEL)
+    assert params.set("VX_TILT_RATE", 2.5) is None
+    assert params.set("VX_ROTOR_LIM", 0.6) is None
+    alloc = make_allocator(2, MODEL, params)
+    assert alloc.tilt_rate_limit_rad_s == 2.5
+    assert alloc.omega_sq_max == pytest.approx(0.6 * MODEL.omega_sq_full)
+
+
+def _param_set_int(vehicle: Vehicle, name: str, value: int) -> tuple[int, str]:
+    c = vehicle.gcs
+    c.drain()
+    c.send(c.mav.param_set_encode(1, 1, name.encode(), encode_param_value(value,
+                                  MAV_PARAM_TYPE_INT32), mavlink.MAV_PARAM_TYPE_INT32))
+    texts: list[str] = []
+    for m in c.messages(WAIT_S):
+        if m.get_type() == "STATUSTEXT":
+            texts.append(m.text)
+        if m.get_type() == "PARAM_VALUE" and m.param_id == name:
+            raw = np.float32(m.param_value).tobytes()
+            return int(np.frombuffer(raw, dtype="<i4")[0]), "".join(texts)
+    raise AssertionError(f"no PARAM_VALUE echo for {name}")
+
+
+def test_vx_alloc_over_param_set_switches_disarmed_and_is_refused_armed(
+    vehicle: Vehicle,
+) -> None:
+    echo, texts = _param_set_int(vehicle, "VX_ALLOC", 1)
+    assert echo == 0 and "not available" in texts
+    echo, _ = _param_set_int(vehicle, "VX_ALLOC", 2)
+    assert echo == 2
+    assert isinstance(vehicle.sim.fsw.control.allocator, QPAllocator)
+    ack, texts = vehicle.gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED, texts
+    echo, texts = _param_set_int(vehicle, "VX_ALLOC", 0)
+    assert echo == 2 and "disarmed" in texts
+    assert isinstance(vehicle.sim.fsw.control.allocator, QPAllocator)
+
+
+def test_fly_cli_lookahead_allocator_is_refused_with_exit_2(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["fly", "hover", "--allocator", "lookahead"]) == 2
+    assert "not available" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_campaign_flies_each_allocator_of_a_vx_alloc_grid(tmp_path: Path) -> None:
+    """A campaign's VX_ALLOC grid flies both allocators: the QP's hover, without the paper's
+    tilt bias, needs less power (eta_P nearer 1)."""
+    loaded = parse_spec({"name": "alloc", "trajectories": ["hover"],
+                         "flights": {"params": {"VX_ALLOC": {"grid": [0, 2]}}}}, tmp_path)
+    rows = {int(r["VX_ALLOC"]): r for r in (fly_one(loaded, i) for i in range(2))}
+    assert rows[0]["status"] == "ok" and rows[2]["status"] == "ok", rows
+    assert rows[2]["eta_P_mean"] > rows[0]["eta_P_mean"]
+    assert rows[2]["pos_err_max_m"] < PAPER_POS_MAX_M
+
+
+def test_campaign_spec_refuses_a_non_integer_or_unavailable_allocator(tmp_path: Path) -> None:
+    for dist, words in (({"uniform": [0, 2]}, "integer"), (1, "not available")):
+        with pytest.raises(SpecError, match=words):
+            parse_spec({"name": "x", "trajectories": ["hover"],
+                        "flights": {"params": {"VX_ALLOC": dist}}}, tmp_path)
+
+
+@pytest.mark.slow
+def test_fly_cli_qp_allocator_flies_the_paper_flip_within_the_paper_bounds(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """`fly --allocator qp` flies the paper's flip inside the hardware bounds, and its flight
+    differs from the paper allocator's (tests/sim/data/headless_reference.json, same seed)."""
+    assert main(["fly", "paper-flip", "--allocator", "qp", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["allocator"] == "qp" and out["crashed"] is False
+    assert out["pos_err_max_m"] < PAPER_POS_MAX_M
+    assert out["att_err_max_deg"] < PAPER_ATT_MAX_DEG
+    reference = json.loads((Path(__file__).parent / "data" / "headless_reference.json")
+                           .read_text(encoding="utf-8"))
+    paper = next(f for f in reference["flights"]
+                 if f["trajectory"] == "paper-flip" and f["config"] == "nominal")
+    assert paper["seed"] == 0
+    assert not math.isclose(out["energy_J"], paper["metrics"]["energy_J"], rel_tol=1e-3)
