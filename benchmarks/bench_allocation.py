@@ -10,10 +10,18 @@ Measured at two levels:
 * "kernel": the compiled step functions called from a compiled loop: the arithmetic alone,
   the figure that matters on a flight controller.
 Kernels are also timed on a smooth "cruise" sequence, where the tilt reaches its target every
-step and the paper's step needs no sin/cos. Baselines: the bare product A^+ @ w (numpy call;
-and compiled), and DLS in two forms, our compiled derivative-level step (hand-written
-Cholesky) and the textbook numpy form (J built with numpy, np.linalg.solve of the 6x6 system
-every step).
+step and the paper's step needs no sin/cos.
+
+Per call, every allocator the flight software can select (``flight.allocator_choice``: the
+paper's, the QP, the look-ahead once it is there) plus the pseudo-inverse and DLS, each call
+timed on its own (p50/p99/max) against the bare A^+ @ w call in the same run, on both
+sequences: "allocation_call_latency" lines. Wall-clock tails on a shared machine include
+preemption by other processes, so the thread's CPU time (``time.thread_time_ns``) is reported
+beside it; "qp_target" states the QP's p99 against the 1 ms budget (the 250 Hz period is 4 ms).
+
+Baselines: the bare product A^+ @ w (numpy call; and compiled), and DLS in two forms, our
+compiled derivative-level step (hand-written Cholesky) and the textbook numpy form (J built
+with numpy, np.linalg.solve of the 6x6 system every step).
 """
 
 from __future__ import annotations
@@ -32,11 +40,16 @@ from voliro_core.allocation import (
 )
 from voliro_core.allocation import _kernels as kern
 from voliro_core.model import ARM_OF_ROTOR, VehicleModel
+from voliro_sim.flight.allocator_choice import ALLOCATOR_NAMES, ALLOCATOR_VALUES, make_allocator
+from voliro_sim.flight.params import ParameterStore
 
 DT_S = 1.0 / 250.0
 N_STEPS = 1000
 # Many short interleaved repeats, minimum taken: robust to other processes on shared cores.
 REPEATS = 30
+# Per-call latency: rounds over each sequence (every call of every round is a sample).
+LATENCY_ROUNDS = 5
+QP_P99_TARGET_US = 1000.0  # issue 13: the QP allocator fits the 250 Hz period with margin
 
 
 def wrench_sequence(model: VehicleModel, n: int, seed: int = 0) -> np.ndarray:
@@ -212,6 +225,78 @@ def main() -> None:
     ratios["target_5x_cheaper_than_dls_compiled_kernel"] = ratios["dls_over_handled_kernel"] >= 5.0
     ratios["target_within_10x_of_bare_call"] = ratios["handled_over_bare_call"] <= 10.0
     print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in ratios.items()}))
+    latency(model, {"sweep": W, "cruise": W_smooth})
+
+
+def _percentiles(ns: list[int]) -> dict[str, float]:
+    a = np.array(ns, dtype=np.float64) / 1e3
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max())}
+
+
+def latency(model: VehicleModel, sequences: dict[str, np.ndarray]) -> None:
+    """Each call timed on its own, wall clock and thread CPU time (module docstring)."""
+    params = ParameterStore(model)
+    pinv = model.allocation_pinv()
+    makers: dict[str, Callable[[], object]] = {
+        f"{name}_call": (lambda kind=kind: make_allocator(kind, model, params))
+        for kind, name in ALLOCATOR_NAMES.items()
+    }
+    makers["plain_call"] = lambda: PseudoInverseAllocator(model)
+    makers["dls_call"] = lambda: DampedLeastSquaresAllocator(model)
+    for kind, label in ALLOCATOR_VALUES:
+        if kind not in ALLOCATOR_NAMES:  # a slot the build does not fill yet
+            print(json.dumps({"benchmark": "allocation_call_latency",
+                              "method": f"{label.split(':')[0]}_call", "available": False}))
+    qp_p99: dict[str, float] = {}
+    for seq_name, W in sequences.items():
+        rows = list(W)
+        wall: dict[str, list[int]] = {"bare_pinv_product_call": []}
+        cpu: dict[str, list[int]] = {"bare_pinv_product_call": []}
+        allocators = {name: make() for name, make in makers.items()}
+        for name in allocators:
+            wall[name], cpu[name] = [], []
+        for _ in range(LATENCY_ROUNDS):
+            for name, alloc in allocators.items():  # taking turns, as best_of_interleaved
+                alpha = np.zeros(6)
+                reset = getattr(alloc, "reset", None)
+                if reset is not None:
+                    reset()
+                step = alloc.allocate  # type: ignore[attr-defined]
+                w_ns, c_ns = wall[name], cpu[name]
+                for w in rows:
+                    c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+                    alpha = step(w, alpha, DT_S).alpha_rad
+                    t1, c1 = time.perf_counter_ns(), time.thread_time_ns()
+                    w_ns.append(t1 - t0)
+                    c_ns.append(c1 - c0)
+            for w in rows:
+                c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+                pinv @ w
+                t1, c1 = time.perf_counter_ns(), time.thread_time_ns()
+                wall["bare_pinv_product_call"].append(t1 - t0)
+                cpu["bare_pinv_product_call"].append(c1 - c0)
+        bare = _percentiles(wall["bare_pinv_product_call"])["p50"]
+        for name in wall:
+            pw, pc = _percentiles(wall[name]), _percentiles(cpu[name])
+            print(json.dumps({
+                "benchmark": "allocation_call_latency", "method": name, "sequence": seq_name,
+                "calls": len(wall[name]), "p50_us": round(pw["p50"], 2),
+                "p99_us": round(pw["p99"], 2), "max_us": round(pw["max"], 2),
+                "cpu_p50_us": round(pc["p50"], 2), "cpu_p99_us": round(pc["p99"], 2),
+                "p50_over_bare": round(pw["p50"] / bare, 1),
+            }))
+            if name == "qp_call":
+                qp_p99[seq_name] = pw["p99"]
+                qp_p99[f"{seq_name}_cpu"] = pc["p99"]
+    if qp_p99:
+        worst = max(v for k, v in qp_p99.items() if not k.endswith("_cpu"))
+        worst_cpu = max(v for k, v in qp_p99.items() if k.endswith("_cpu"))
+        print(json.dumps({"benchmark": "qp_target", "target_p99_us": QP_P99_TARGET_US,
+                          "p99_us_worst_sequence": round(worst, 2),
+                          "cpu_p99_us_worst_sequence": round(worst_cpu, 2),
+                          "met_wall": worst < QP_P99_TARGET_US,
+                          "met_cpu": worst_cpu < QP_P99_TARGET_US}))
 
 
 if __name__ == "__main__":

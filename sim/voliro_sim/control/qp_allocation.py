@@ -80,6 +80,7 @@ class QPAllocator:
         self.desaturated = 0
         self.solver_failures = 0
         self.last_stage = 0  # 0: wrench met exactly; 2: desaturated; -1: solver failure
+        self._buffers()
         self._setup = False
 
     @property
@@ -103,37 +104,54 @@ class QPAllocator:
         self._setup = False
 
     # ------------------------------------------------------------------ problem data
-    def _linearised(self, a0: FloatArray) -> FloatArray:
-        """A_s (6x24) = Omega_max [A_alpha(a0), dA_alpha/dalpha(a0)]: wrench of z = [r, t]."""
+    def _buffers(self) -> None:
+        """The stages' constraint matrices and bounds, preallocated with their fixed parts.
+
+        z = [r (12), t (12)]; bounds: 12 simple bounds 0 <= r_j <= r_max, then the rows.
+        Stage 0 rows: A_s z = w (6, equality), t_j - tan_hi r_j <= 0 (12), t_j - tan_lo r_j >= 0
+        (12). Stage 1: the 24 cone rows. Stage 2: the torque rows (3, equality) + cone rows."""
+        idx = np.arange(N_ROTORS)
+        self._idx = idx
+        A0 = np.zeros((6 + _N, _N))
+        A0[6 + idx, N_ROTORS + idx] = 1.0
+        A0[6 + N_ROTORS + idx, N_ROTORS + idx] = 1.0
+        self._A0 = A0
+        self._cone = A0[6:]  # a view: filled with A0
+        self._A2 = np.zeros((3 + _N, _N))
+        cone_u = np.concatenate([np.zeros(N_ROTORS), np.full(N_ROTORS, _INF)])
+        cone_l = np.concatenate([np.full(N_ROTORS, -_INF), np.zeros(N_ROTORS)])
+        box_l = np.zeros(N_ROTORS)
+        self._bu0 = np.concatenate([box_l, np.zeros(6), cone_u])
+        self._bl0 = np.concatenate([box_l, np.zeros(6), cone_l])
+        self._bu1 = np.concatenate([box_l, cone_u])
+        self._bl1 = np.concatenate([box_l, cone_l])
+        self._bu2 = np.concatenate([box_l, np.zeros(3), cone_u])
+        self._bl2 = np.concatenate([box_l, np.zeros(3), cone_l])
+
+    def _fill(self, a0: FloatArray, w: FloatArray, dt_s: float) -> tuple[FloatArray, FloatArray]:
+        """Stage 0's data for this step, in place; the per-arm tilt window (lo, hi), rad.
+
+        A_s = Omega_max [A_alpha(a0), dA_alpha/dalpha(a0)] (the wrench of z). The window is
+        [-rate dt, +rate dt] shrunk on the side past the cable's end; an arm already past it
+        (seeded there) may not go further. r_max = cos(widest side) keeps |u_j| <= Omega_max."""
         a = a0[ARM_OF_ROTOR]
         s, c = np.sin(a), np.cos(a)
         A_sin, A_cos = self._A[:, 0::2], self._A[:, 1::2]
-        out: FloatArray = np.empty((6, _N))
-        out[:, :N_ROTORS] = s * A_sin + c * A_cos
-        out[:, N_ROTORS:] = c * A_sin - s * A_cos
-        out *= self._omega_max
-        return out
-
-    def _cone(self, a0: FloatArray, dt_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Per arm, the lowest and highest tilt step of this period (rad), and per rotor the
-        thrust bound r_max (scaled)."""
+        A0, om = self._A0, self._omega_max
+        A0[:6, :N_ROTORS] = (s * A_sin + c * A_cos) * om
+        A0[:6, N_ROTORS:] = (c * A_sin - s * A_cos) * om
         step = min(self._rate * dt_s, MAX_STEP_RAD)
         lo = np.maximum(-step, -self._cable_rad - a0)
-        hi = np.minimum(step, self._cable_rad - a0)
-        hi = np.maximum(hi, lo)  # an arm past the cable's end (seeded there) may not go further
-        r_max = np.cos(np.maximum(np.abs(lo), np.abs(hi)))
-        return lo, hi, r_max[ARM_OF_ROTOR]
-
-    @staticmethod
-    def _cone_rows(tan_lo: FloatArray, tan_hi: FloatArray) -> FloatArray:
-        """24 rows: t_j - tan_hi r_j <= 0 (first 12), t_j - tan_lo r_j >= 0 (last 12)."""
-        rows = np.zeros((_N, _N))
-        idx = np.arange(N_ROTORS)
-        rows[idx, idx] = -tan_hi
-        rows[idx, N_ROTORS + idx] = 1.0
-        rows[N_ROTORS + idx, idx] = -tan_lo
-        rows[N_ROTORS + idx, N_ROTORS + idx] = 1.0
-        return rows
+        hi = np.maximum(np.minimum(step, self._cable_rad - a0), lo)
+        idx = self._idx
+        A0[6 + idx, idx] = -np.tan(hi)[ARM_OF_ROTOR]
+        A0[6 + N_ROTORS + idx, idx] = -np.tan(lo)[ARM_OF_ROTOR]
+        r_max = np.cos(np.maximum(-lo, hi))[ARM_OF_ROTOR]
+        for b in (self._bu0, self._bu1, self._bu2):
+            b[:N_ROTORS] = r_max
+        self._bu0[N_ROTORS : N_ROTORS + 6] = w
+        self._bl0[N_ROTORS : N_ROTORS + 6] = w
+        return lo, hi
 
     # ------------------------------------------------------------------ the step
     def allocate(
@@ -153,34 +171,25 @@ class QPAllocator:
             raise ValueError(
                 f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a0.shape}"
             )
-        if not np.all(np.isfinite(w)):
+        if not np.isfinite(w).all():
             raise ValueError(f"desired wrench is not finite: {w.tolist()}")
         a_meas = a0 if alpha_meas is None else np.asarray(alpha_meas, dtype=np.float64)
         if a_meas.shape != (N_ARMS,):
             raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
         self.steps += 1
-        As = self._linearised(a0)
-        step_lo, step_hi, r_max = self._cone(a0, dt_s)
-        cone = self._cone_rows(np.tan(step_lo)[ARM_OF_ROTOR], np.tan(step_hi)[ARM_OF_ROTOR])
-        z = self._solve(As, cone, r_max, w)
+        step_lo, step_hi = self._fill(a0, w, dt_s)
+        z = self._solve(w)
         if z is None:
             self.solver_failures += 1
             self.last_stage = -1
             return self._hold(w, a0, a_meas)
         return self._commands(z, w, a0, a_meas, alpha_meas is None, step_lo, step_hi)
 
-    def _solve(self, As: FloatArray, cone: FloatArray, r_max: FloatArray,
-               w: FloatArray) -> FloatArray | None:
+    def _solve(self, w: FloatArray) -> FloatArray | None:
         """Stage 0, else stages 1 and 2; the scaled solution z, or None if the solver failed."""
-        bu_box, bl_box = r_max, np.zeros(N_ROTORS)
-        bu_cone = np.concatenate([np.zeros(N_ROTORS), np.full(N_ROTORS, _INF)])
-        bl_cone = np.concatenate([np.full(N_ROTORS, -_INF), np.zeros(N_ROTORS)])
-        A0 = np.vstack([As, cone])
-        bu0 = np.concatenate([bu_box, w, bu_cone])
-        bl0 = np.concatenate([bl_box, w, bl_cone])
         if not self._setup:
-            self._build(A0, bu0, bl0, As, cone, bu_box, bl_box, bu_cone, bl_cone, w)
-        self._m0.update(A=A0, bupper=bu0, blower=bl0)
+            self._build()
+        self._m0.update(A=self._A0, bupper=self._bu0, blower=self._bl0)
         x, _, flag, _ = self._m0.solve()
         if flag == DAQP_OPTIMAL:
             self.last_stage = 0
@@ -190,48 +199,43 @@ class QPAllocator:
         self.desaturated += 1
         self.last_stage = 2
         # Stage 1: the torque residual alone (attitude first).
-        At = As[3:]
-        H1 = At.T @ At
-        A1 = cone
-        self._m1.update(H=H1, f=-(At.T @ w[3:]), A=A1,
-                        bupper=np.concatenate([bu_box, bu_cone]),
-                        blower=np.concatenate([bl_box, bl_cone]))
+        At = self._A0[3:6]
+        self._m1.update(H=At.T @ At, f=-(At.T @ w[3:]), A=self._cone, bupper=self._bu1,
+                        blower=self._bl1)
         x1, _, flag1, _ = self._m1.solve()
         if flag1 != DAQP_OPTIMAL:
             self._m1.update(sense=self._sense1)
             return None
         z1 = np.asarray(x1, dtype=np.float64)
-        tau_a = At @ z1
         # Stage 2: the force residual with the torque held at what stage 1 reached.
-        Af = As[:3]
-        H2 = Af.T @ Af
-        self._m2.update(H=H2, f=-(Af.T @ w[:3]), A=np.vstack([At, cone]),
-                        bupper=np.concatenate([bu_box, tau_a, bu_cone]),
-                        blower=np.concatenate([bl_box, tau_a, bl_cone]))
+        tau_a = At @ z1
+        Af = self._A0[:3]
+        A2 = self._A2
+        A2[:3] = At
+        A2[3:] = self._cone
+        self._bu2[N_ROTORS : N_ROTORS + 3] = tau_a
+        self._bl2[N_ROTORS : N_ROTORS + 3] = tau_a
+        self._m2.update(H=Af.T @ Af, f=-(Af.T @ w[:3]), A=A2, bupper=self._bu2,
+                        blower=self._bl2)
         x2, _, flag2, _ = self._m2.solve()
         if flag2 != DAQP_OPTIMAL:
             self._m2.update(sense=self._sense2)
             return z1  # the torque-first solution is still a bounded, admissible command
         return np.asarray(x2, dtype=np.float64)
 
-    def _build(self, A0: FloatArray, bu0: FloatArray, bl0: FloatArray, As: FloatArray,
-               cone: FloatArray, bu_box: FloatArray, bl_box: FloatArray,
-               bu_cone: FloatArray, bl_cone: FloatArray, w: FloatArray) -> None:
+    def _build(self) -> None:
         """One DAQP workspace per stage, set up once (later steps update them in place)."""
         n_box = N_ROTORS
         self._sense0 = np.array([_FREE] * n_box + [_EQ] * 6 + [_FREE] * _N, dtype=np.int32)
         self._sense1 = np.zeros(n_box + _N, dtype=np.int32)
         self._sense2 = np.array([_FREE] * n_box + [_EQ] * 3 + [_FREE] * _N, dtype=np.int32)
+        eye, zero = np.eye(_N), np.zeros(_N)
         self._m0 = daqp.Model()
-        self._m0.setup(np.eye(_N), np.zeros(_N), A0, bu0, bl0, self._sense0)
-        eye = np.eye(_N)
+        self._m0.setup(eye, zero, self._A0, self._bu0, self._bl0, self._sense0)
         self._m1 = daqp.Model()
-        self._m1.setup(eye.copy(), np.zeros(_N), cone, np.concatenate([bu_box, bu_cone]),
-                       np.concatenate([bl_box, bl_cone]), self._sense1)
+        self._m1.setup(eye, zero, self._cone, self._bu1, self._bl1, self._sense1)
         self._m2 = daqp.Model()
-        self._m2.setup(eye.copy(), np.zeros(_N), np.vstack([As[3:], cone]),
-                       np.concatenate([bu_box, w[3:], bu_cone]),
-                       np.concatenate([bl_box, w[3:], bl_cone]), self._sense2)
+        self._m2.setup(eye, zero, self._A2, self._bu2, self._bl2, self._sense2)
         self._setup = True
 
     def _target_step(self, w: FloatArray, a0: FloatArray) -> FloatArray:
