@@ -226,3 +226,31 @@ def test_qp_refuses_bad_input(model: VehicleModel) -> None:
         qp.allocate(np.zeros(6), np.zeros(6), 0.0)
     with pytest.raises(ValueError, match="tilt_rate_limit"):
         qp.tilt_rate_limit_rad_s = -1.0
+
+
+def test_qp_compiled_kernels_match_their_plain_python_source(model: VehicleModel) -> None:
+    """The compiled fill/commands (control._qp_kernels) against the same source uncompiled."""
+    from voliro_sim.control import _qp_kernels as kern
+
+    if not hasattr(kern.fill, "py_func"):
+        pytest.skip("numba not installed: the kernels already run as plain Python")
+    rng = np.random.default_rng(SEED)
+    A, pinv = model.allocation_matrix(), model.allocation_pinv()
+    cable = math.radians(model.params.tilt.cable_limit_deg)
+    om = model.omega_sq_limit
+    for _ in range(50):
+        a0 = rng.uniform(-cable - 0.01, cable + 0.01, 6)
+        w = rng.normal(0.0, 20.0, 6)
+        bufs = [(np.zeros((30, 24)), *(np.zeros(n) for n in (42, 42, 36, 39, 6, 6)))
+                for _ in range(2)]
+        for fn, b in zip((kern.fill, kern.fill.py_func), bufs, strict=True):
+            fn(A, a0, w, om, 0.016, cable, *b)
+        for x, y in zip(*bufs, strict=True):
+            np.testing.assert_array_equal(x, y)
+        z = rng.uniform(-0.01, 1.0, 24) * (rng.uniform(size=24) > 0.2)
+        lo, hi = bufs[0][5], bufs[0][6]
+        outs = [(np.zeros(6), np.zeros(12), np.zeros(24)) for _ in range(2)]
+        for fn, o in zip((kern.commands, kern.commands.py_func), outs, strict=True):
+            fn(z, w, a0, a0 + 0.01, False, lo, hi, pinv, cable, om, 2e-3, *o)
+        for x, y in zip(*outs, strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-14, atol=1e-9)

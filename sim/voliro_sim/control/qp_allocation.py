@@ -49,6 +49,8 @@ from voliro_core.allocation.result import (
 )
 from voliro_core.model import ARM_OF_ROTOR, N_ARMS, N_ROTORS, VehicleModel
 
+from voliro_sim.control import _qp_kernels as kern
+
 # The largest tilt step per period the linearised cone admits (tan stays well conditioned;
 # 100 rad/s x 4 ms = 0.4 rad is VX_TILT_RATE's maximum at 250 Hz).
 MAX_STEP_RAD = math.pi / 4.0
@@ -129,28 +131,12 @@ class QPAllocator:
         self._bl2 = np.concatenate([box_l, np.zeros(3), cone_l])
 
     def _fill(self, a0: FloatArray, w: FloatArray, dt_s: float) -> tuple[FloatArray, FloatArray]:
-        """Stage 0's data for this step, in place; the per-arm tilt window (lo, hi), rad.
-
-        A_s = Omega_max [A_alpha(a0), dA_alpha/dalpha(a0)] (the wrench of z). The window is
-        [-rate dt, +rate dt] shrunk on the side past the cable's end; an arm already past it
-        (seeded there) may not go further. r_max = cos(widest side) keeps |u_j| <= Omega_max."""
-        a = a0[ARM_OF_ROTOR]
-        s, c = np.sin(a), np.cos(a)
-        A_sin, A_cos = self._A[:, 0::2], self._A[:, 1::2]
-        A0, om = self._A0, self._omega_max
-        A0[:6, :N_ROTORS] = (s * A_sin + c * A_cos) * om
-        A0[:6, N_ROTORS:] = (c * A_sin - s * A_cos) * om
+        """Stage 0's data for this step, in place (``_qp_kernels.fill``); the per-arm tilt
+        window (lo, hi), rad: [-rate dt, +rate dt] shrunk on the side past the cable's end."""
+        lo, hi = np.empty(N_ARMS), np.empty(N_ARMS)
         step = min(self._rate * dt_s, MAX_STEP_RAD)
-        lo = np.maximum(-step, -self._cable_rad - a0)
-        hi = np.maximum(np.minimum(step, self._cable_rad - a0), lo)
-        idx = self._idx
-        A0[6 + idx, idx] = -np.tan(hi)[ARM_OF_ROTOR]
-        A0[6 + N_ROTORS + idx, idx] = -np.tan(lo)[ARM_OF_ROTOR]
-        r_max = np.cos(np.maximum(-lo, hi))[ARM_OF_ROTOR]
-        for b in (self._bu0, self._bu1, self._bu2):
-            b[:N_ROTORS] = r_max
-        self._bu0[N_ROTORS : N_ROTORS + 6] = w
-        self._bl0[N_ROTORS : N_ROTORS + 6] = w
+        kern.fill(self._A, a0, w, self._omega_max, step, self._cable_rad, self._A0, self._bu0,
+                  self._bl0, self._bu1, self._bu2, lo, hi)
         return lo, hi
 
     # ------------------------------------------------------------------ the step
@@ -238,39 +224,16 @@ class QPAllocator:
         self._m2.setup(eye, zero, self._A2, self._bu2, self._bl2, self._sense2)
         self._setup = True
 
-    def _target_step(self, w: FloatArray, a0: FloatArray) -> FloatArray:
-        """Signed shortest turn from a0 to the angle of A^+ w's pair sums, the other way round
-        where the shortest would wind the cable past its limit."""
-        u = self._pinv @ w
-        u_sin, u_cos = u[0::2], u[1::2]
-        target = np.arctan2(u_sin[:N_ARMS] + u_sin[N_ARMS:], u_cos[:N_ARMS] + u_cos[N_ARMS:])
-        d = (target - a0 + math.pi) % (2.0 * math.pi) - math.pi
-        past = np.abs(a0 + d) > self._cable_rad
-        return np.where(past, d - np.copysign(2.0 * math.pi, d), d)
-
     def _commands(self, z: FloatArray, w: FloatArray, a0: FloatArray, a_meas: FloatArray,
                   project_new: bool, step_lo: FloatArray, step_hi: FloatArray) -> AllocationResult:
-        r, t = z[:N_ROTORS], z[N_ROTORS:]
-        up, lo = slice(0, N_ARMS), slice(N_ARMS, N_ROTORS)
-        r_sum, t_sum = r[up] + r[lo], t[up] + t[lo]
-        # Inside the cone by construction; the clip covers the solver's feasibility tolerance.
-        step = np.clip(np.arctan2(t_sum, r_sum), step_lo, step_hi)
-        # An arm the QP gives (almost) no thrust has no say in its own tilt (the cone closes
-        # at r = 0, and atan2 of round-off is arbitrary): it turns toward the minimum-norm
-        # target, A^+ w's pair sum (the paper's step 3 without bias), at the rate limit, so an
-        # arm facing away from where it is needed is brought round instead of left idle.
-        idle = r_sum < IDLE_FRACTION * 2.0
-        if np.any(idle):
-            step = np.where(idle, np.clip(self._target_step(w, a0), step_lo, step_hi), step)
-        alpha = a0 + step
-        a = a0[ARM_OF_ROTOR]
-        s0, c0 = np.sin(a), np.cos(a)
-        scale = self._omega_max
-        u = np.empty(_N)
-        u[0::2] = (r * s0 + t * c0) * scale  # sin component: r sin a0 + t cos a0
-        u[1::2] = (r * c0 - t * s0) * scale  # cos component: r cos a0 - t sin a0
-        proj = (alpha if project_new else a_meas)[ARM_OF_ROTOR]
-        omega_sq = np.clip(np.sin(proj) * u[0::2] + np.cos(proj) * u[1::2], 0.0, scale)
+        """Tilt and rotor commands from the solution (``_qp_kernels.commands``): the arm's step
+        is its pair sum's angle inside the cone (clipped to it against the solver's tolerance);
+        an arm the QP leaves idle (its rotors below IDLE_FRACTION of one rotor's limit) has no
+        say in its tilt (the cone closes at r = 0) and turns toward A^+ w's pair-sum angle at
+        the rate limit, as the paper's arm would, instead of being left facing away."""
+        alpha, omega_sq, u = np.empty(N_ARMS), np.empty(N_ROTORS), np.empty(_N)
+        kern.commands(z, w, a0, a_meas, project_new, step_lo, step_hi, self._pinv,
+                      self._cable_rad, self._omega_max, 2.0 * IDLE_FRACTION, alpha, omega_sq, u)
         return AllocationResult(alpha, omega_sq, u, 0.0, np.zeros(N_ARMS))
 
     def _hold(self, w: FloatArray, a0: FloatArray, a_meas: FloatArray) -> AllocationResult:
