@@ -120,8 +120,8 @@ def test_vx_alloc_over_param_set_switches_disarmed_and_is_refused_armed(
     echo, _ = _param_set_int(vehicle, "VX_ALLOC", 2)
     assert echo == 2
     assert isinstance(vehicle.sim.fsw.control.allocator, QPAllocator)
-    ack, texts = vehicle.gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-    assert ack.result == mavlink.MAV_RESULT_ACCEPTED, texts
+    ack, arm_texts = vehicle.gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED, arm_texts
     echo, texts = _param_set_int(vehicle, "VX_ALLOC", 0)
     assert echo == 2 and "disarmed" in texts
     assert isinstance(vehicle.sim.fsw.control.allocator, QPAllocator)
@@ -170,3 +170,28 @@ def test_fly_cli_qp_allocator_flies_the_paper_flip_within_the_paper_bounds(
                  if f["trajectory"] == "paper-flip" and f["config"] == "nominal")
     assert paper["seed"] == 0
     assert not math.isclose(out["energy_J"], paper["metrics"]["energy_J"], rel_tol=1e-3)
+
+
+@pytest.mark.slow
+def test_run_cli_allocator_qp_starts_with_vx_alloc_2_over_the_real_link() -> None:
+    """`voliro-sim run --allocator qp` (the real process) reports VX_ALLOC = 2 over MAVLink."""
+    from test_run_cli import _read_banner, _recv, _start, _udp_socket
+
+    gcs, api = _udp_socket(), _udp_socket()
+    proc = _start(["--gcs-port", str(gcs.getsockname()[1]), "--api-port",
+                   str(api.getsockname()[1]), "--gcs2-port", "0", "--gcs-bind-port", "0",
+                   "--api-bind-port", "0", "--no-logs", "--allocator", "qp"])
+    try:
+        links = _read_banner(proc)
+        mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        _recv(gcs, mav, "HEARTBEAT")
+        gcs.sendto(mav.param_request_read_encode(1, 1, b"VX_ALLOC", -1).pack(mav), links["GCS"])
+        value = _recv(gcs, mav, "PARAM_VALUE")
+        assert value.param_id == "VX_ALLOC"  # type: ignore[attr-defined]
+        raw = np.float32(value.param_value).tobytes()  # type: ignore[attr-defined]
+        assert int(np.frombuffer(raw, dtype="<i4")[0]) == 2
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30.0)
+        gcs.close()
+        api.close()
