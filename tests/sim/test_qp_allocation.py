@@ -30,7 +30,7 @@ def model() -> VehicleModel:
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
+    return np.asarray(v / np.linalg.norm(v), dtype=np.float64)
 
 
 def _step_bound(qp: QPAllocator) -> float:
@@ -232,7 +232,9 @@ def test_qp_compiled_kernels_match_their_plain_python_source(model: VehicleModel
     """The compiled fill/commands (control._qp_kernels) against the same source uncompiled."""
     from voliro_sim.control import _qp_kernels as kern
 
-    if not hasattr(kern.fill, "py_func"):
+    plain_fill = getattr(kern.fill, "py_func", None)
+    plain_commands = getattr(kern.commands, "py_func", None)
+    if plain_fill is None or plain_commands is None:
         pytest.skip("numba not installed: the kernels already run as plain Python")
     rng = np.random.default_rng(SEED)
     A, pinv = model.allocation_matrix(), model.allocation_pinv()
@@ -243,14 +245,14 @@ def test_qp_compiled_kernels_match_their_plain_python_source(model: VehicleModel
         w = rng.normal(0.0, 20.0, 6)
         bufs = [(np.zeros((30, 24)), *(np.zeros(n) for n in (42, 42, 36, 39, 6, 6)))
                 for _ in range(2)]
-        for fn, b in zip((kern.fill, kern.fill.py_func), bufs, strict=True):
+        for fn, b in zip((kern.fill, plain_fill), bufs, strict=True):
             fn(A, a0, w, om, 0.016, cable, *b)
         for x, y in zip(*bufs, strict=True):
             np.testing.assert_array_equal(x, y)
         z = rng.uniform(-0.01, 1.0, 24) * (rng.uniform(size=24) > 0.2)
         lo, hi = bufs[0][5], bufs[0][6]
         outs = [(np.zeros(6), np.zeros(12), np.zeros(24)) for _ in range(2)]
-        for fn, o in zip((kern.commands, kern.commands.py_func), outs, strict=True):
+        for fn, o in zip((kern.commands, plain_commands), outs, strict=True):
             fn(z, w, a0, a0 + 0.01, False, lo, hi, pinv, cable, om, 2e-3, *o)
         for x, y in zip(*outs, strict=True):
             np.testing.assert_allclose(x, y, rtol=1e-14, atol=1e-9)
