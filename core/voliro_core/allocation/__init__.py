@@ -2,10 +2,13 @@
 
 ``SingularityHandlingAllocator`` is the paper's method; ``PseudoInverseAllocator`` the same
 steps without singularity handling; ``DampedLeastSquaresAllocator`` Wampler's damped least
-squares for comparison. Contract: docs/architecture.md; details: docs/allocation.md.
+squares for comparison; ``LookAheadAllocator`` the paper's method with tilts pre-positioned
+from a preview of the trajectory's future wrenches. Contract: docs/architecture.md; details:
+docs/allocation.md.
 """
 
 from voliro_core.allocation.dls import DampedLeastSquaresAllocator
+from voliro_core.allocation.lookahead import LookAheadAllocator, PreviewAllocator
 from voliro_core.allocation.pseudo_inverse import (
     PseudoInverseAllocator,
     SingularityHandlingAllocator,
@@ -26,6 +29,8 @@ __all__ = [
     "AllocationResult",
     "Allocator",
     "DampedLeastSquaresAllocator",
+    "LookAheadAllocator",
+    "PreviewAllocator",
     "PseudoInverseAllocator",
     "SingularityHandlingAllocator",
     "SteadyAllocation",

@@ -22,6 +22,7 @@ from voliro_core.trajectory.formats import (
     trajectory_to_text,
 )
 from voliro_core.trajectory.issues import MAX_ISSUES_PER_KIND, TrajectoryError, TrajectoryIssue
+from voliro_core.trajectory.stress import STRESS_TRAJECTORIES
 from voliro_core.trajectory.validation import TrajectoryLimits, validate_trajectory
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "MAX_ISSUES_PER_KIND",
     "MAX_KEYFRAME_ROTATION_DEG",
     "QUAT_NORM_TOLERANCE",
+    "STRESS_TRAJECTORIES",
     "Keyframe",
     "Trajectory",
     "TrajectoryError",

@@ -195,11 +195,15 @@ BUILTIN_TRAJECTORIES: tuple[str, ...] = tuple(_BUILTINS)
 
 
 def builtin_trajectory(name: str) -> Trajectory:
-    """A built-in by name (BUILTIN_TRAJECTORIES); ValueError naming the choices otherwise."""
-    try:
-        factory = _BUILTINS[name]
-    except KeyError:
+    """A built-in (BUILTIN_TRAJECTORIES) or stress-set trajectory (``stress``,
+    STRESS_TRAJECTORIES) by name; ValueError naming the choices otherwise."""
+    # Imported here: the stress set builds on this module's _Builder.
+    from voliro_core.trajectory.stress import STRESS_FACTORIES, STRESS_TRAJECTORIES
+
+    factory = _BUILTINS.get(name) or STRESS_FACTORIES.get(name)
+    if factory is None:
         raise ValueError(
-            f"unknown built-in trajectory {name!r}; choose one of {', '.join(BUILTIN_TRAJECTORIES)}"
-        ) from None
+            f"unknown built-in trajectory {name!r}; choose one of "
+            f"{', '.join(BUILTIN_TRAJECTORIES + STRESS_TRAJECTORIES)}"
+        )
     return factory()

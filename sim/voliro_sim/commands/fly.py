@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from voliro_core.model import ConfigError, VehicleModel
     from voliro_core.trajectory import (
         BUILTIN_TRAJECTORIES,
+        STRESS_TRAJECTORIES,
         TrajectoryError,
         builtin_trajectory,
         load_trajectory,
@@ -78,14 +79,14 @@ def run(args: argparse.Namespace) -> int:
         return _fail(str(exc), as_json, EXIT_BAD_INPUT)
 
     name: str = args.trajectory
-    if name in BUILTIN_TRAJECTORIES:
+    if name in BUILTIN_TRAJECTORIES + STRESS_TRAJECTORIES:
         traj = builtin_trajectory(name)
     else:
         path = Path(name)
         if not path.is_file():
-            return _fail(f"{name!r} is neither a built-in trajectory "
-                         f"({', '.join(BUILTIN_TRAJECTORIES)}) nor a file", as_json,
-                         EXIT_BAD_INPUT)
+            named = ", ".join(BUILTIN_TRAJECTORIES + STRESS_TRAJECTORIES)
+            return _fail(f"{name!r} is neither a built-in trajectory ({named}) nor a file",
+                         as_json, EXIT_BAD_INPUT)
         try:
             traj = load_trajectory(path)
         except (TrajectoryError, ValueError, OSError) as exc:

@@ -75,13 +75,14 @@ def table(results: list[tuple[str, str, FlightResult]]) -> str:
     return "\n".join(lines)
 
 
-def write_table(path: Path, text: str) -> None:
-    doc = path.read_text(encoding="utf-8") if path.exists() else f"{BEGIN}\n{END}\n"
-    if BEGIN not in doc or END not in doc:
-        doc = doc.rstrip("\n") + f"\n\n{BEGIN}\n{END}\n"
-    head, rest = doc.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{BEGIN}\n{text}\n{END}{tail}", encoding="utf-8")
+def write_table(path: Path, text: str, begin: str = BEGIN, end: str = END) -> None:
+    """``text`` between the markers ``begin`` and ``end`` of ``path`` (appended if absent)."""
+    doc = path.read_text(encoding="utf-8") if path.exists() else f"{begin}\n{end}\n"
+    if begin not in doc or end not in doc:
+        doc = doc.rstrip("\n") + f"\n\n{begin}\n{end}\n"
+    head, rest = doc.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    path.write_text(f"{head}{begin}\n{text}\n{end}{tail}", encoding="utf-8")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -21,6 +21,13 @@ Two paths with the same arithmetic: the compiled one (``flight.fastctrl``: contr
 integrators and the allocator's own kernel fused into one call, the default) and the plain one
 (controller object + ``allocator.allocate``), selected by ``use_compiled``; tests assert both
 agree. Gains and allocator limits follow the parameters (``ParameterStore`` listener).
+An allocator with its own ``allocate`` (a subclass overriding it, e.g. ``LookAheadAllocator``)
+runs on the plain path: the compiled one fuses the paper's kernel only.
+
+Preview: an allocator that looks ahead (``PreviewAllocator``: ``LookAheadAllocator``) names the
+times ahead it wants (``preview_offsets_s``); the flight software passes the trajectory's
+samples there to ``step`` and the law hands the allocator their feed-forward wrenches
+(``flight.preview``). Without a preview (hold, offboard) nothing is handed over.
 """
 
 from __future__ import annotations
@@ -30,16 +37,23 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from voliro_core.allocation import AllocationResult, SingularityHandlingAllocator
+from voliro_core.allocation import (
+    AllocationResult,
+    PreviewAllocator,
+    SingularityHandlingAllocator,
+)
 from voliro_core.allocation import _kernels as alloc_kern
+from voliro_core.allocation.pseudo_inverse import _ProjectionAllocator
 from voliro_core.model import VehicleModel
 from voliro_core.model.params import ControllerParams, SingularityParams
+from voliro_core.trajectory import TrajectorySamples
 from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.control import GeometricController
 from voliro_sim.flight import fastctrl as fc
 from voliro_sim.flight.antiwindup import integral_limits
 from voliro_sim.flight.params import ParameterStore
+from voliro_sim.flight.preview import feedforward_wrenches
 from voliro_sim.physics.layout import FloatArray
 
 
@@ -58,6 +72,9 @@ class ProjectionAllocator(Protocol):
     ) -> AllocationResult: ...
 
     def kernel_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]: ...
+
+
+_NO_PREVIEW: FloatArray = np.zeros(0)
 
 
 @dataclass
@@ -104,8 +121,9 @@ class ControlLaw:
         # The previous tilt command (the allocator's alpha_prev), seeded from the measurement.
         self._alpha_cmd = np.zeros(6)
         self._seed_alpha = True
-        # The compiled control period (flight.fastctrl) unless switched to the plain path.
-        self.use_compiled = True
+        # The compiled control period (flight.fastctrl) unless switched to the plain path; an
+        # allocator with its own allocate() is not the kernel the compiled path fuses.
+        self.use_compiled = type(self.allocator).allocate is _ProjectionAllocator.allocate
         self._cp = fc.pack_controller(model, self.controller.include_coriolis,
                                       self.controller.angular_feedforward)
         self._est: KinematicState | None = None
@@ -167,9 +185,20 @@ class ControlLaw:
         """The last tilt command (the next period's alpha_prev)."""
         return self._alpha_cmd
 
-    def step(self, sp: Setpoint, alpha_meas_rad: FloatArray, integrate: bool) -> ControlOutput:
+    @property
+    def preview_offsets_s(self) -> FloatArray:
+        """Times ahead (s) at which the allocator wants the trajectory's samples in ``step``'s
+        ``preview``; empty for an allocator without look-ahead."""
+        if isinstance(self.allocator, PreviewAllocator):
+            return self.allocator.preview_offsets_s
+        return _NO_PREVIEW
+
+    def step(self, sp: Setpoint, alpha_meas_rad: FloatArray, integrate: bool,
+             preview: TrajectorySamples | None = None) -> ControlOutput:
         """Control and allocation toward ``sp`` from the loaded estimate; the integrators run
-        when ``integrate`` (airborne). ValueError for a non-finite desired wrench."""
+        when ``integrate`` (airborne). ``preview``: the trajectory sampled at
+        ``preview_offsets_s`` ahead (for a look-ahead allocator; ignored otherwise).
+        ValueError for a non-finite desired wrench."""
         est = self._est
         if est is None:
             raise RuntimeError("control law has no state estimate (call load_estimate first)")
@@ -202,6 +231,9 @@ class ControlLaw:
         ki_R = float(self.params.get("VX_KI_R"))
         wrench[:3] -= self.model.mass_kg * (est.R.T @ (ki_p * self._int_p))
         wrench[3:] -= self.model.inertia_kg_m2 @ (ki_R * self._int_R)
+        if isinstance(self.allocator, PreviewAllocator):
+            self.allocator.set_preview(
+                None if preview is None else feedforward_wrenches(self.controller, preview))
         res = self.allocator.allocate(wrench, self._alpha_cmd, self.dt_s, alpha_meas_rad)
         self._integ[6] = 1.0 if np.any(res.omega_sq >= self.allocator.omega_sq_max) else 0.0
         self._alpha_cmd[:] = res.alpha_rad

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from voliro_core.model import VehicleModel
 from voliro_core.so3 import quat_to_rot, rotation_angle_rad
-from voliro_core.trajectory import Trajectory
+from voliro_core.trajectory import Trajectory, TrajectorySamples
 from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.flight.auto_modes import AutoModes
@@ -369,12 +369,25 @@ class FlightSoftware:
         st = self.status
         st.setpoint = sp
         sp = leash(sp, est.position_m, est.quat_wxyz, LEASH_POS_M, LEASH_ATT_RAD)
-        out = self.control.step(sp, alpha_meas_rad, integrate=self.airborne)
+        out = self.control.step(sp, alpha_meas_rad, integrate=self.airborne,
+                                preview=self._preview())
         st.desired_wrench_b = out.desired_wrench_b
         st.alpha_cmd_rad = out.command.alpha_rad
         st.k_t = out.k_t
         st.k_alpha = out.k_alpha
         return out.command
+
+    def _preview(self) -> TrajectorySamples | None:
+        """The trajectory ahead at the allocator's preview times, in PLAYBACK once the
+        transfer leg is done (flight.preview); None otherwise or for an allocator without
+        look-ahead."""
+        offsets = self.control.preview_offsets_s
+        traj = self._traj
+        if offsets.size == 0 or self.mode != FlightMode.PLAYBACK or traj is None:
+            return None
+        if self._leg is not None and self._time_s < self._leg.end_s:
+            return None
+        return traj.sample_many(self._time_s - self._traj_t0_s + offsets)
 
     def _idle(self, alpha_meas_rad: FloatArray, armed: bool) -> ActuatorCommand:
         self.control.reset_integrators()

@@ -24,7 +24,10 @@ from voliro_core.so3 import quat_angle_rad_array
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
+from voliro_sim.flight.control_law import ProjectionAllocator
+from voliro_sim.flight.firmware import FlightSoftware
 from voliro_sim.flight.modes import FlightMode
+from voliro_sim.flight.params import ParameterStore
 from voliro_sim.flight.simulator import SimSnapshot, Simulator
 from voliro_sim.physics import PhysicsEngine, SimConfig
 from voliro_sim.physics.layout import (
@@ -192,18 +195,23 @@ def fly_trajectory(
     *,
     params: Mapping[str, float | int] | None = None,
     true_model: VehicleModel | None = None,
+    allocator: ProjectionAllocator | None = None,
 ) -> FlightResult:
     """Fly ``trajectory`` headless as fast as possible and measure it.
 
     ``params`` are set in the flight software's ParameterStore before arming (a refused value
     fails the flight with the store's reason). ``true_model`` is the simulated vehicle when it
     differs from the controller's ``model`` (model errors beyond SimConfig's mass and CoM:
-    inertia, rotor constants, servo bandwidth); the controller keeps ``model``.
+    inertia, rotor constants, servo bandwidth); the controller keeps ``model``. ``allocator``
+    replaces the flight software's (the paper's ``SingularityHandlingAllocator`` by default).
     """
     fence = geofence if geofence is not None else Geofence()
     cfg = (config if config is not None else SimConfig()).validated()
     engine = PhysicsEngine(true_model, cfg) if true_model is not None else None
-    sim = Simulator(model, cfg, seed=seed, engine=engine)
+    fsw = (None if allocator is None else
+           FlightSoftware(model, ParameterStore(model), 1.0 / cfg.control_rate_hz,
+                          allocator=allocator))
+    sim = Simulator(model, cfg, seed=seed, engine=engine, fsw=fsw)
     metrics = TrackingMetrics(hover_power_w=model.hover_power_w)
     texts: list[tuple[int, str]] = []
     wall0 = time.perf_counter()
