@@ -82,7 +82,7 @@ class LookAheadAllocator(SingularityHandlingAllocator):
         A = model.allocation_matrix()
         # Damping of the rotor-speed correction, in A's units (N per (rad/s)^2), as DLS.
         sigma_min = float(np.linalg.svd(A, compute_uv=False)[-1])
-        self._lambda_sq = (model.params.allocation.dls_damping_fraction * sigma_min) ** 2
+        self._damping = (model.params.allocation.dls_damping_fraction * sigma_min) ** 2 * np.eye(6)
         # The servo's lag behind a ramp (first-order tracker: rate / bandwidth) comes off the
         # preview time: the arm must be there when the force is, not the command.
         self._lag_s = 2.0 / model.params.tilt.servo_bandwidth_rad_s
@@ -141,33 +141,33 @@ class LookAheadAllocator(SingularityHandlingAllocator):
         """Steps 2-4: the paper's command ``alpha_cmd`` moved toward the band of tilts from
         which the previewed targets stay reachable."""
         sing = self.singularity
-        steady = allocate_steady(self.model, preview, sing)
+        steady = allocate_steady(self.model, preview, sing).alpha_rad  # (k, 6)
         eta = arm_axis_angles_rad(preview[:, :3], self._arm_axes)  # (k, 6)
         usable = (eta >= math.radians(sing.phi_d_deg)) & (
             np.linalg.norm(preview[:, :3], axis=1) >= self._min_force_n)[:, None]
         rate = self.tilt_rate_limit_rad_s
-        h = np.maximum(self.preview_offsets_s[: preview.shape[0]] - self._lag_s, 0.0)
-        cable = self._cfg_cable_rad
-        out = alpha_cmd.copy()
-        step = rate * dt_s
-        for i in range(N_ARMS):
-            ref = float(alpha_prev[i])
-            lo, hi = -math.inf, math.inf
-            for k in range(preview.shape[0]):
-                if not usable[k, i]:
-                    continue
-                a_k = ref + float(wrap_angle_rad(steady.alpha_rad[k, i] - ref))
-                if abs(a_k) > cable:
-                    break  # beyond the cable's end: the paper's "other way round" decides
-                new_lo, new_hi = max(lo, a_k - rate * h[k]), min(hi, a_k + rate * h[k])
-                if new_lo > new_hi:
-                    break  # unreachable together with the nearer samples: nearer ones win
-                lo, hi, ref = new_lo, new_hi, a_k
-            a = float(out[i])
-            if lo <= a <= hi:
-                continue
-            goal = min(max(a, lo), hi)
-            out[i] = alpha_prev[i] + min(max(goal - alpha_prev[i], -step), step)
+        reach = rate * np.maximum(self.preview_offsets_s[: preview.shape[0]] - self._lag_s, 0.0)
+        cable = float(self._cfg[kern.CFG_CABLE])
+        # All arms at once, the samples in time order: chain each target continuously from
+        # the last used one and intersect the bands while they stay non-empty.
+        ref = np.array(alpha_prev, dtype=np.float64)
+        lo, hi = np.full(N_ARMS, -math.inf), np.full(N_ARMS, math.inf)
+        live = np.ones(N_ARMS, dtype=bool)  # no sample dropped yet (then the rest is ignored)
+        for k in range(preview.shape[0]):
+            a_k = ref + wrap_angle_rad(steady[k] - ref)
+            live &= ~(usable[k] & (np.abs(a_k) > cable))  # beyond the cable: the paper decides
+            new_lo, new_hi = np.maximum(lo, a_k - reach[k]), np.minimum(hi, a_k + reach[k])
+            live &= ~(usable[k] & (new_lo > new_hi))  # unreachable with the nearer: they win
+            take = live & usable[k]
+            lo, hi, ref = (np.where(take, x, y) for x, y in ((new_lo, lo), (new_hi, hi),
+                                                             (a_k, ref)))
+        out = np.array(alpha_cmd, dtype=np.float64)
+        outside = (out < lo) | (out > hi)
+        if outside.any():
+            goal = np.clip(out, lo, hi)
+            step = rate * dt_s
+            moved = alpha_prev + np.clip(goal - alpha_prev, -step, step)
+            out = np.where(outside, moved, out)
         return out
 
     def rotor_speeds(self, wrench_d: FloatArray, alpha: FloatArray, u: FloatArray) -> FloatArray:
@@ -176,23 +176,24 @@ class LookAheadAllocator(SingularityHandlingAllocator):
         M = self.model.effectiveness(alpha)  # (6, 12)
         a = alpha[ARM_OF_ROTOR]
         omega = np.clip(np.sin(a) * u[0::2] + np.cos(a) * u[1::2], 0.0, self.omega_sq_max)
-        best, best_err = omega, float(np.linalg.norm(wrench_d - M @ omega))
+        r = wrench_d - M @ omega
+        best, best_err = omega, float(r @ r)
         free = np.ones(12, dtype=bool)
         for _ in range(ROTOR_PASSES):
             Mf = M * free
-            gram = Mf @ Mf.T + self._lambda_sq * np.eye(6)
-            step = omega + Mf.T @ np.linalg.solve(gram, wrench_d - M @ omega)
+            step = omega + Mf.T @ np.linalg.solve(Mf @ Mf.T + self._damping, r)
             cand = np.clip(step, 0.0, self.omega_sq_max)
-            err = float(np.linalg.norm(wrench_d - M @ cand))
+            r = wrench_d - M @ cand
+            err = float(r @ r)
             if err < best_err:
                 best, best_err = cand, err
+            clipped = cand != step
+            if not clipped.any():
+                break  # nothing hit a bound: this pass is the least-squares solution
             # Rotors the clip stopped stay at their bound; the others make up the rest.
-            free &= cand == step
+            free &= ~clipped
             omega = cand
             if not free.any():
                 break
         return best
 
-    @property
-    def _cfg_cable_rad(self) -> float:
-        return float(self._cfg[kern.CFG_CABLE])
