@@ -9,6 +9,7 @@ A_alpha(alpha) Omega against the desired one.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -18,6 +19,7 @@ from voliro_core.allocation import (
     PreviewAllocator,
     SingularityHandlingAllocator,
 )
+from voliro_core.allocation.lookahead import BLEND_S
 from voliro_core.model import VehicleModel
 
 MODEL = VehicleModel.default()
@@ -36,8 +38,14 @@ def _sweep_force_errors(alloc: SingularityHandlingAllocator, rate_rad_s: float,
                         preview: bool) -> np.ndarray:
     """|achieved - desired force| (N) per step of the sweep, from the settled start."""
     alpha = np.zeros(6)
-    for _ in range(100):  # settle at the start wrench
-        alpha = alloc.allocate(_force(0.0, rate_rad_s), alpha, DT_S).alpha_rad
+    start = _force(0.0, rate_rad_s)
+    # Settle at the start wrench, long enough for the look-ahead's rotor-speed correction to
+    # fade in (BLEND_S).
+    for _ in range(int(1.2 * BLEND_S / DT_S)):
+        if preview:
+            assert isinstance(alloc, LookAheadAllocator)
+            alloc.set_preview([start] * alloc.n_preview)
+        alpha = alloc.allocate(start, alpha, DT_S).alpha_rad
     errors = []
     for k in range(int((SWEEP_START_S + math.pi / rate_rad_s + 0.8) / DT_S)):
         t = k * DT_S
@@ -118,6 +126,27 @@ def test_rotor_speeds_at_lagging_tilts_reproduce_the_wrench_better_than_the_proj
     assert err_proj > 1.0
     assert err_solved < 0.05 * err_proj
     assert (solved >= 0.0).all() and (solved <= ahead.omega_sq_max).all()
+
+
+def test_rotor_correction_fades_in_with_a_preview_and_out_without() -> None:
+    paper, ahead = SingularityHandlingAllocator(MODEL), LookAheadAllocator(MODEL)
+    hover = np.r_[0.0, 0.0, MODEL.weight_n, 0.0, 0.0, 0.0]
+    a = np.zeros(6)
+    for _ in range(100):  # to the k_t-biased hover tilts
+        a = paper.allocate(hover, a, DT_S).alpha_rad
+    proj = paper.allocate(hover, a, DT_S).omega_sq
+    errs = []
+    for _ in range(int(BLEND_S / DT_S) + 1):
+        ahead.set_preview([hover] * ahead.n_preview)
+        r = ahead.allocate(hover, a, DT_S)
+        errs.append(float(np.linalg.norm(MODEL.wrench(a, r.omega_sq) - hover)))
+    # The projection at the biased hover tilts is ~3 % short; the correction closes it, gradually.
+    assert errs[0] > 0.9 * float(np.linalg.norm(MODEL.wrench(a, proj) - hover)) > 0.5
+    assert errs[-1] < 1e-6
+    assert all(e1 <= e0 + 1e-12 for e0, e1 in itertools.pairwise(errs))
+    for _ in range(int(BLEND_S / DT_S) + 1):
+        r = ahead.allocate(hover, a, DT_S)
+    assert np.array_equal(r.omega_sq, paper.allocate(hover, a, DT_S).omega_sq)
 
 
 def test_preview_with_a_bad_shape_or_non_finite_values_is_refused() -> None:
