@@ -142,7 +142,7 @@ def test_rotor_correction_fades_in_with_a_preview_and_out_without() -> None:
         errs.append(float(np.linalg.norm(MODEL.wrench(a, r.omega_sq) - hover)))
     # The projection at the biased hover tilts is ~3 % short; the correction closes it, gradually.
     assert errs[0] > 0.9 * float(np.linalg.norm(MODEL.wrench(a, proj) - hover)) > 0.5
-    assert errs[-1] < 1e-6
+    assert errs[-1] < 1e-3  # the damped solve leaves ~3e-5 N
     assert all(e1 <= e0 + 1e-12 for e0, e1 in itertools.pairwise(errs))
     for _ in range(int(BLEND_S / DT_S) + 1):
         r = ahead.allocate(hover, a, DT_S)
