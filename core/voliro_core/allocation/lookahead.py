@@ -21,19 +21,20 @@ This allocator is given a *preview*: the feed-forward body wrenches at a few fut
    preview time less the servo's lag;
 4. if the paper's command lies in the band it stands (the paper's behaviour); otherwise the arm
    steps toward the band at the rate limit (it starts moving early);
-5. the rotor speeds are re-solved at the tilts the arms actually have (the measured angles):
-   the paper's projection, then the least-squares correction of the wrench error over the 12
-   rotor speeds, Omega += M^T (M M^T + lambda^2 I)^-1 (w - M Omega), M = A_alpha(alpha), damped
-   with the config's dls_damping_fraction of sigma_min(A), clipped to [0, omega_sq_max]. This is
-   the freedom left at fixed tilts: pre-positioned (or lagging) arms cost as little force as
-   the other arms can make up. The correction fades in over BLEND_S once a preview arrives
-   and out once it stops (Omega = projection + b (re-solved - projection), b from 0 to 1): the
-   projection at the k_t-biased hover tilts falls ~3 % of the thrust short, which the
-   integrators have absorbed by then, and a step to the exact wrench would kick the vehicle
+5. the rotor speeds are re-solved at the tilts the arms actually have (the measured angles)
+   for the wrench the paper's projection gives with every arm at its target tilt,
+   w_ref = A_alpha(alpha_target) Omega_proj(alpha_target): the projection, then the
+   least-squares correction over the 12 rotor speeds, Omega += M^T (M M^T + lambda^2 I)^-1
+   (w_ref - M Omega), M = A_alpha(alpha), damped with the config's dls_damping_fraction of
+   sigma_min(A), clipped to [0, omega_sq_max]. This is the freedom left at fixed tilts:
+   pre-positioned (or lagging) arms cost as little force as the other arms can make up. With
+   the arms on target it changes nothing (w_ref is what the projection gives), so the preview
+   starting or stopping does not kick the vehicle; aiming at w_d itself would also remove the
+   ~3 % thrust the k_t bias costs at hover, a step the integrators have absorbed by then
    (0.8 cm at the start of every trajectory in an early version).
 
-Without a preview (hold, offboard setpoints, which carry no future) and once the blend has
-faded out, ``allocate`` is the paper's step, bit for bit. The preview is consumed by the next
+Without a preview (hold, offboard setpoints, which carry no future) ``allocate`` is the
+paper's step, bit for bit. The preview is consumed by the next
 ``allocate`` call (one step).
 """
 
@@ -60,9 +61,6 @@ N_PREVIEW = 8
 #: others make up the rest; the best pass by wrench error is kept, never worse than the
 #: projection).
 ROTOR_PASSES = 4
-#: Fade-in and fade-out time of the rotor-speed correction (s): slow against the position
-#: loop's integrator, within the 1-2 s hold that starts every built-in trajectory.
-BLEND_S = 1.0
 #: Forces below this fraction of the weight have no direction worth pre-positioning for.
 MIN_FORCE_FRACTION = 0.05
 
@@ -96,7 +94,6 @@ class LookAheadAllocator(SingularityHandlingAllocator):
         self._lag_s = 2.0 / model.params.tilt.servo_bandwidth_rad_s
         self._min_force_n = MIN_FORCE_FRACTION * model.weight_n
         self._preview: FloatArray | None = None
-        self._blend = 0.0  # weight of the rotor-speed correction, 0..1
 
     @property
     def horizon_s(self) -> float:
@@ -136,26 +133,16 @@ class LookAheadAllocator(SingularityHandlingAllocator):
         re-solved (module docstring). Same contract as ``SingularityHandlingAllocator``."""
         res = super().allocate(wrench_d, alpha_prev, dt_s, alpha_meas)
         preview, self._preview = self._preview, None
-        has_preview = preview is not None and preview.shape[0] > 0
-        self._blend = min(max(self._blend + (dt_s if has_preview else -dt_s) / BLEND_S, 0.0), 1.0)
-        if not has_preview and self._blend == 0.0:
+        if preview is None or preview.shape[0] == 0:
             return res
-        alpha = res.alpha_rad
-        if preview is not None and has_preview:
-            alpha = self.pre_positioned(alpha, np.asarray(alpha_prev, dtype=np.float64),
-                                        preview, dt_s)
+        alpha = self.pre_positioned(res.alpha_rad, np.asarray(alpha_prev, dtype=np.float64),
+                                    preview, dt_s)
         at = alpha if alpha_meas is None else np.asarray(alpha_meas, dtype=np.float64)
-        solved = self.rotor_speeds(np.asarray(wrench_d, dtype=np.float64), at, res.u)
-        if self._blend < 1.0:
-            projected = self.rotor_speeds(np.asarray(wrench_d, dtype=np.float64), at, res.u,
-                                          passes=0)
-            solved = projected + self._blend * (solved - projected)
-        return AllocationResult(alpha, solved, res.u, res.k_t, res.k_alpha)
-
-    def reset(self) -> None:
-        """Forget the preview and fade the rotor-speed correction out at once."""
-        self._preview = None
-        self._blend = 0.0
+        w = np.asarray(wrench_d, dtype=np.float64)
+        on_target = allocate_steady(self.model, w[None], self.singularity, self.omega_sq_max)
+        w_ref = self.model.wrench(on_target.alpha_rad[0], on_target.omega_sq[0])
+        omega_sq = self.rotor_speeds(w_ref, at, res.u)
+        return AllocationResult(alpha, omega_sq, res.u, res.k_t, res.k_alpha)
 
     # ------------------------------------------------------------------ the two additions
     def pre_positioned(self, alpha_cmd: FloatArray, alpha_prev: FloatArray,
@@ -192,18 +179,16 @@ class LookAheadAllocator(SingularityHandlingAllocator):
             out = np.where(outside, moved, out)
         return out
 
-    def rotor_speeds(self, wrench_d: FloatArray, alpha: FloatArray, u: FloatArray,
-                     passes: int = ROTOR_PASSES) -> FloatArray:
-        """Step 5: rotor speeds at tilts ``alpha`` for the wrench: projection of u, then
-        ``passes`` damped least-squares corrections over the rotor speeds, clipped to the rotor
-        range (0 passes: the projection alone)."""
+    def rotor_speeds(self, wrench_d: FloatArray, alpha: FloatArray, u: FloatArray) -> FloatArray:
+        """Step 5: rotor speeds at tilts ``alpha`` for ``wrench_d``: projection of u, then the
+        damped least-squares corrections over the rotor speeds, clipped to the rotor range."""
         M = self.model.effectiveness(alpha)  # (6, 12)
         a = alpha[ARM_OF_ROTOR]
         omega = np.clip(np.sin(a) * u[0::2] + np.cos(a) * u[1::2], 0.0, self.omega_sq_max)
         r = wrench_d - M @ omega
         best, best_err = omega, float(r @ r)
         free = np.ones(12, dtype=bool)
-        for _ in range(passes):
+        for _ in range(ROTOR_PASSES):
             Mf = M * free
             step = omega + Mf.T @ np.linalg.solve(Mf @ Mf.T + self._damping, r)
             cand = np.clip(step, 0.0, self.omega_sq_max)
