@@ -9,7 +9,6 @@ A_alpha(alpha) Omega against the desired one.
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -19,7 +18,6 @@ from voliro_core.allocation import (
     PreviewAllocator,
     SingularityHandlingAllocator,
 )
-from voliro_core.allocation.lookahead import BLEND_S
 from voliro_core.model import VehicleModel
 
 MODEL = VehicleModel.default()
@@ -39,9 +37,7 @@ def _sweep_force_errors(alloc: SingularityHandlingAllocator, rate_rad_s: float,
     """|achieved - desired force| (N) per step of the sweep, from the settled start."""
     alpha = np.zeros(6)
     start = _force(0.0, rate_rad_s)
-    # Settle at the start wrench, long enough for the look-ahead's rotor-speed correction to
-    # fade in (BLEND_S).
-    for _ in range(int(1.2 * BLEND_S / DT_S)):
+    for _ in range(100):  # settle at the start wrench
         if preview:
             assert isinstance(alloc, LookAheadAllocator)
             alloc.set_preview([start] * alloc.n_preview)
@@ -77,13 +73,15 @@ def test_paper_allocator_falls_behind_a_fast_sweep_through_the_arm_axis() -> Non
     err = _sweep_force_errors(SingularityHandlingAllocator(MODEL), 1.0, preview=False)
     # The frozen arm pair swings half a turn after the force passed their axis.
     assert err.max() > 4.0
-    assert (err > 1.0).sum() * DT_S > 0.3
+    assert (err > 2.0).sum() * DT_S > 0.3
 
 
 def test_lookahead_allocator_keeps_up_with_the_same_sweep() -> None:
     err = _sweep_force_errors(LookAheadAllocator(MODEL), 1.0, preview=True)
-    assert err.max() < 0.5
-    assert (err > 1.0).sum() == 0
+    # What is left is the paper's own on-target shortfall: the k_t bias costs ~3 % of the
+    # thrust near the z_b-axis (1.2 N of the weight), which the look-ahead keeps as it is.
+    assert err.max() < 1.5
+    assert (err > 2.0).sum() == 0
 
 
 def test_lookahead_allocator_cuts_the_shortfall_of_a_faster_sweep() -> None:
@@ -128,25 +126,20 @@ def test_rotor_speeds_at_lagging_tilts_reproduce_the_wrench_better_than_the_proj
     assert (solved >= 0.0).all() and (solved <= ahead.omega_sq_max).all()
 
 
-def test_rotor_correction_fades_in_with_a_preview_and_out_without() -> None:
+def test_preview_at_the_hover_tilts_leaves_the_rotor_speeds_as_the_paper_sets_them() -> None:
+    # The preview starting (a trajectory's first period) must not kick the vehicle: with the
+    # arms at their target the re-solve aims at the wrench the projection gives.
     paper, ahead = SingularityHandlingAllocator(MODEL), LookAheadAllocator(MODEL)
     hover = np.r_[0.0, 0.0, MODEL.weight_n, 0.0, 0.0, 0.0]
     a = np.zeros(6)
     for _ in range(100):  # to the k_t-biased hover tilts
         a = paper.allocate(hover, a, DT_S).alpha_rad
-    proj = paper.allocate(hover, a, DT_S).omega_sq
-    errs = []
-    for _ in range(int(BLEND_S / DT_S) + 1):
-        ahead.set_preview([hover] * ahead.n_preview)
-        r = ahead.allocate(hover, a, DT_S)
-        errs.append(float(np.linalg.norm(MODEL.wrench(a, r.omega_sq) - hover)))
-    # The projection at the biased hover tilts is ~3 % short; the correction closes it, gradually.
-    assert errs[0] > 0.9 * float(np.linalg.norm(MODEL.wrench(a, proj) - hover)) > 0.5
-    assert errs[-1] < 1e-3  # the damped solve leaves ~3e-5 N
-    assert all(e1 <= e0 + 1e-12 for e0, e1 in itertools.pairwise(errs))
-    for _ in range(int(BLEND_S / DT_S) + 1):
-        r = ahead.allocate(hover, a, DT_S)
-    assert np.array_equal(r.omega_sq, paper.allocate(hover, a, DT_S).omega_sq)
+    ahead.set_preview([hover] * ahead.n_preview)
+    r = ahead.allocate(hover, a, DT_S, a)
+    p = paper.allocate(hover, a, DT_S, a)
+    np.testing.assert_array_equal(r.alpha_rad, p.alpha_rad)
+    np.testing.assert_allclose(MODEL.wrench(a, r.omega_sq), MODEL.wrench(a, p.omega_sq),
+                               atol=1e-4)
 
 
 def test_preview_with_a_bad_shape_or_non_finite_values_is_refused() -> None:

@@ -100,7 +100,7 @@ def _cell(recs: list[dict[str, Any]]) -> list[str]:
         return ["", "", "", "", "", "", "not flown"]
     failed = [r for r in recs if not r["ok"]]
     if failed:
-        return [failed[0]["why"], "", "", "", "", "", "no"]
+        return [failed[0]["why"], "", "", "", "", "", f"no ({len(recs)})"]
 
     def worst(k: str) -> float:
         return max(float(r[k]) for r in recs)
@@ -112,6 +112,7 @@ def _cell(recs: list[dict[str, Any]]) -> list[str]:
     passed = all(r["paper_bounds"] and r["rms_bounds"] for r in recs)
     only_max = all(r["paper_bounds"] for r in recs)
     verdict = "yes" if passed else ("max only" if only_max else "no")
+    verdict += f" ({len(recs)})"
     return [f"{100 * worst('pos_err_max_m'):.2f}", f"{100 * worst('pos_err_rms_m'):.2f}",
             f"{worst('att_err_max_deg'):.2f}", f"{worst('att_err_rms_deg'):.2f}",
             f"{mean('eta_P_mean'):.3f}", f"{mean('eta_f_mean'):.3f}", verdict]
@@ -139,7 +140,7 @@ def caption(seeds: Iterable[int]) -> str:
     return (f"Seeds {', '.join(str(s) for s in seeds)}, lockstep; errors the worst over the "
             f"seeds, eta the mean; bounds: yes = every seed max < {100 * POS_MAX_M:g} cm, "
             f"< {ATT_MAX_DEG:g} deg and RMS < {100 * POS_RMS_M:g} cm, < {ATT_RMS_DEG:g} deg; "
-            "max only = the paper's max bounds but not the RMS ones.")
+            "max only = the paper's max bounds but not the RMS ones; (n) = the seeds flown.")
 
 
 def write(path: Path, text: str) -> None:
