@@ -378,14 +378,11 @@ class FlightSoftware:
         return out.command
 
     def _preview(self) -> TrajectorySamples | None:
-        """The trajectory ahead at the allocator's preview times, in PLAYBACK once the
-        transfer leg is done (flight.preview); None otherwise or for an allocator without
-        look-ahead."""
-        offsets = self.control.preview_offsets_s
-        traj = self._traj
-        if offsets.size == 0 or self.mode != FlightMode.PLAYBACK or traj is None:
-            return None
-        if self._leg is not None and self._time_s < self._leg.end_s:
+        """The trajectory at the allocator's preview times ahead in PLAYBACK after the transfer
+        leg (flight.preview); else None."""
+        offsets, traj, leg = self.control.preview_offsets_s, self._traj, self._leg
+        if (offsets.size == 0 or self.mode != FlightMode.PLAYBACK or traj is None
+                or (leg is not None and self._time_s < leg.end_s)):
             return None
         return traj.sample_many(self._time_s - self._traj_t0_s + offsets)
 
