@@ -1,6 +1,6 @@
 """Run-time allocator selection (VX_ALLOC, flight.allocator_choice): the default is the paper's
-allocator on the compiled path; 2 flies the QP allocator on the plain path; 1 (look-ahead) is
-refused as not available; changes are refused while armed, over PARAM_SET with a STATUSTEXT;
+allocator on the compiled path; 1 the look-ahead and 2 the QP allocator on the plain path; other
+values are refused; changes are refused while armed, over PARAM_SET with a STATUSTEXT;
 `fly --allocator`, headless flights and campaigns fly the chosen allocator."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mavlink_vehicle import WAIT_S, Vehicle
-from voliro_core.allocation import SingularityHandlingAllocator
+from voliro_core.allocation import LookAheadAllocator, SingularityHandlingAllocator
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.mavlink.params import MAV_PARAM_TYPE_INT32, encode_param_value
 from voliro_core.model import VehicleModel
@@ -70,13 +70,20 @@ def test_vx_alloc_2_hovers_on_the_qp_allocator_without_the_paper_tilt_bias() -> 
     assert qp.fsw.control.allocator is alloc
 
 
-def test_vx_alloc_lookahead_is_refused_as_not_available_and_keeps_the_allocator() -> None:
+def test_vx_alloc_lookahead_is_the_look_ahead_allocator_on_the_plain_path() -> None:
+    sim = Simulator(MODEL)
+    assert sim.params.set("VX_ALLOC", 1) is None
+    alloc = sim.fsw.control.allocator
+    assert isinstance(alloc, LookAheadAllocator) and not sim.fsw.control.compiled
+    assert sim.fsw.control.preview_offsets_s.size > 0
+
+
+def test_vx_alloc_outside_the_allocators_is_refused_and_keeps_the_allocator() -> None:
     params = ParameterStore(MODEL)
-    reason = params.set("VX_ALLOC", 1)
-    assert reason is not None and "not available" in reason
+    assert params.set("VX_ALLOC", 3) is not None
     assert params.get("VX_ALLOC") == 0
-    with pytest.raises(ValueError, match="not available"):
-        make_allocator(1, MODEL, params)
+    with pytest.raises(ValueError, match="not an allocator"):
+        make_allocator(3, MODEL, params)
 
 
 def test_vx_alloc_change_is_refused_while_armed() -> None:
@@ -115,8 +122,8 @@ def _param_set_int(vehicle: Vehicle, name: str, value: int) -> tuple[int, str]:
 def test_vx_alloc_over_param_set_switches_disarmed_and_is_refused_armed(
     vehicle: Vehicle,
 ) -> None:
-    echo, texts = _param_set_int(vehicle, "VX_ALLOC", 1)
-    assert echo == 0 and "not available" in texts
+    echo, texts = _param_set_int(vehicle, "VX_ALLOC", 3)
+    assert echo == 0 and "VX_ALLOC" in texts
     echo, _ = _param_set_int(vehicle, "VX_ALLOC", 2)
     assert echo == 2
     assert isinstance(vehicle.sim.fsw.control.allocator, QPAllocator)
@@ -125,13 +132,6 @@ def test_vx_alloc_over_param_set_switches_disarmed_and_is_refused_armed(
     echo, texts = _param_set_int(vehicle, "VX_ALLOC", 0)
     assert echo == 2 and "disarmed" in texts
     assert isinstance(vehicle.sim.fsw.control.allocator, QPAllocator)
-
-
-def test_fly_cli_lookahead_allocator_is_refused_with_exit_2(
-    capsys: pytest.CaptureFixture[str],
-) -> None:
-    assert main(["fly", "hover", "--allocator", "lookahead"]) == 2
-    assert "not available" in capsys.readouterr().err
 
 
 @pytest.mark.slow
@@ -147,7 +147,7 @@ def test_campaign_flies_each_allocator_of_a_vx_alloc_grid(tmp_path: Path) -> Non
 
 
 def test_campaign_spec_refuses_a_non_integer_or_unavailable_allocator(tmp_path: Path) -> None:
-    for dist, words in (({"uniform": [0, 2]}, "integer"), (1, "not available")):
+    for dist, words in (({"uniform": [0, 2]}, "integer"), (3, "VX_ALLOC")):
         with pytest.raises(SpecError, match=words):
             parse_spec({"name": "x", "trajectories": ["hover"],
                         "flights": {"params": {"VX_ALLOC": dist}}}, tmp_path)

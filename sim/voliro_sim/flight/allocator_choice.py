@@ -2,7 +2,8 @@
 
     0  paper      the paper's singularity-handling allocator (SingularityHandlingAllocator),
                   the default; the only one the compiled control period (flight.fastctrl) fuses
-    1  lookahead  tilt-rate-aware look-ahead allocator (not in this build yet: refused)
+    1  lookahead  the paper's plus tilt pre-positioning along the trajectory's preview
+                  (voliro_core.allocation.LookAheadAllocator)
     2  qp         constrained QP allocation (voliro_sim.control.qp_allocation.QPAllocator)
 
 ``make_allocator`` builds one with the parameters' present limits (VX_TILT_RATE, VX_ROTOR_LIM and,
@@ -13,7 +14,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Protocol
 
-from voliro_core.allocation import AllocationResult, SingularityHandlingAllocator
+from voliro_core.allocation import (
+    AllocationResult,
+    LookAheadAllocator,
+    SingularityHandlingAllocator,
+)
 from voliro_core.model import VehicleModel
 from voliro_core.model.params import SingularityParams
 
@@ -24,9 +29,9 @@ if TYPE_CHECKING:
     from voliro_sim.flight.params import ParameterStore
 
 PAPER, LOOKAHEAD, QP = 0, 1, 2
-#: VX_ALLOC value -> name, for the allocators this build has (``fly --allocator`` takes names).
-ALLOCATOR_NAMES: dict[int, str] = {PAPER: "paper", QP: "qp"}
-#: Every VX_ALLOC value the parameter defines, with the ones not yet built.
+#: VX_ALLOC value -> name (``fly --allocator`` takes names).
+ALLOCATOR_NAMES: dict[int, str] = {PAPER: "paper", LOOKAHEAD: "lookahead", QP: "qp"}
+#: Every VX_ALLOC value with its description (the parameter's metadata).
 ALLOCATOR_VALUES: tuple[tuple[int, str], ...] = (
     (PAPER, "paper: singularity handling (default)"),
     (LOOKAHEAD, "lookahead: tilt-rate-aware look-ahead"),
@@ -48,12 +53,9 @@ class FlightAllocator(Protocol):
 
 
 def allocator_refusal(kind: int) -> str | None:
-    """Why VX_ALLOC = kind cannot be chosen in this build, or None."""
+    """Why VX_ALLOC = kind cannot be chosen, or None."""
     if kind in ALLOCATOR_NAMES:
         return None
-    known = dict(ALLOCATOR_VALUES)
-    if kind in known:
-        return f"VX_ALLOC {kind} ({known[kind].split(':')[0]}) is not available in this build"
     return f"VX_ALLOC {kind} is not an allocator (one of {sorted(ALLOCATOR_NAMES)})"
 
 
@@ -63,9 +65,6 @@ def allocator_kind(name: str) -> int:
     for kind, known in ALLOCATOR_NAMES.items():
         if known == name:
             return kind
-    if name in {v.split(":")[0] for _, v in ALLOCATOR_VALUES}:
-        raise ValueError(f"allocator {name!r} is not available in this build "
-                         f"(available: {', '.join(ALLOCATOR_NAMES.values())})")
     raise ValueError(f"unknown allocator {name!r} (one of {', '.join(ALLOCATOR_NAMES.values())})")
 
 
@@ -75,8 +74,8 @@ def make_allocator(kind: int, model: VehicleModel, params: ParameterStore) -> Fl
     if reason is not None:
         raise ValueError(reason)
     alloc: FlightAllocator
-    if kind == PAPER:
-        paper = SingularityHandlingAllocator(model)
+    if kind in (PAPER, LOOKAHEAD):
+        paper = SingularityHandlingAllocator(model) if kind == PAPER else LookAheadAllocator(model)
         paper.singularity = SingularityParams(
             phi_0_deg=float(params.get("VX_PHI0")), phi_d_deg=float(params.get("VX_PHID")),
             phi_t_deg=float(params.get("VX_PHIT")), c_t_deg=float(params.get("VX_CT")),

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from voliro_core.model import VehicleModel
 from voliro_core.so3 import quat_to_rot, rotation_angle_rad
-from voliro_core.trajectory import Trajectory
+from voliro_core.trajectory import Trajectory, TrajectorySamples
 from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.flight.allocator_choice import FlightAllocator
@@ -377,12 +377,22 @@ class FlightSoftware:
         st = self.status
         st.setpoint = sp
         sp = leash(sp, est.position_m, est.quat_wxyz, LEASH_POS_M, LEASH_ATT_RAD)
-        out = self.control.step(sp, alpha_meas_rad, integrate=self.airborne)
+        out = self.control.step(sp, alpha_meas_rad, integrate=self.airborne,
+                                preview=self._preview())
         st.desired_wrench_b = out.desired_wrench_b
         st.alpha_cmd_rad = out.command.alpha_rad
         st.k_t = out.k_t
         st.k_alpha = out.k_alpha
         return out.command
+
+    def _preview(self) -> TrajectorySamples | None:
+        """The trajectory at the allocator's preview times ahead in PLAYBACK after the transfer
+        leg (flight.preview); else None."""
+        offsets, traj, leg = self.control.preview_offsets_s, self._traj, self._leg
+        if (offsets.size == 0 or self.mode != FlightMode.PLAYBACK or traj is None
+                or (leg is not None and self._time_s < leg.end_s)):
+            return None
+        return traj.sample_many(self._time_s - self._traj_t0_s + offsets)
 
     def _idle(self, alpha_meas_rad: FloatArray, armed: bool) -> ActuatorCommand:
         self.control.reset_integrators()
