@@ -20,9 +20,19 @@ acceleration per axis (the robustness case needs ~1.5, (1.05 / 0.9125 - 1) g) ->
 s = 0.35, tau_min 22.5 N m -> dtau 7.8 N m -> 4.5 N m per axis -> 0.083 rad s (a 1 cm CoM error
 needs 0.4 N m). The old fixed 0.5 m s x 40 = 20 m/s^2 per axis was more than the whole envelope.
 
-Saturation-aware (conditional) integration, as PX4's rate controller does with its allocator's
-saturation flags: while the last allocation had a rotor at its speed limit, an axis integrates
-only if that shrinks its integral (error and integral of opposite signs).
+Saturation-aware integration per wrench direction (PX4's rate controller does the same per axis
+with its allocator's saturation flags). The last allocation's *unmet wrench* is what its rotor
+clamps took away: each rotor at a bound (Omega_j = 0 or Omega_max) lost the difference between
+its unclamped projection Omega~_j = sin(a_i) u_2j + cos(a_i) u_2j+1 (a_i the angle it was
+projected onto) and its command, along its column of the effectiveness:
+
+    dw = sum_j (Omega~_j - Omega_j) (sin(a_i) A[:, 2j] + cos(a_i) A[:, 2j+1])   (body frame)
+
+An integrator step that would ask for more wrench along dw (its force part in the world frame
+for the e_p integrator, its torque part through J for the e_R integrator) loses its component
+along dw; the rest integrates. So a vehicle whose rotors saturate upwards stops winding its
+vertical integral but keeps correcting a lateral or attitude error, and any integral may always
+unwind. Without a clamped rotor dw = 0 and nothing changes.
 """
 
 from __future__ import annotations
@@ -35,7 +45,14 @@ import numpy as np
 from voliro_core.model import VehicleModel
 from voliro_core.model.params import VehicleParams
 
+from voliro_sim.physics.layout import FloatArray
+
 ENVELOPE_DIRECTIONS = 500  # Fibonacci directions: the minima converge to 0.1 % by here
+
+# Layout of the integrator state (ControlLaw and flight.fastctrl share it): the integrated e_p
+# (world, m s) and e_R (body, rad s), then the last allocation's unmet force (world, N) and
+# unmet torque (body, N m).
+I_P, I_R, I_DF, I_DT, I_SIZE = 0, 3, 6, 9, 12
 
 
 @dataclass(frozen=True)
@@ -71,3 +88,36 @@ def integral_limits(model: VehicleModel, ki_p: float, ki_r: float) -> tuple[floa
     lim_p = auth.accel_m_s2 / ki_p if ki_p > 0.0 else 0.0
     lim_r = auth.torque_nm / (j_max * ki_r) if ki_r > 0.0 else 0.0
     return lim_p, lim_r
+
+
+def unmet_wrench(
+    A: FloatArray, u: FloatArray, omega_sq: FloatArray, alpha_proj: FloatArray,
+    omega_sq_max: float,
+) -> FloatArray:
+    """The wrench (body, (6,)) the rotor clamps removed from an allocation (module doc).
+
+    A: (6, 24) allocation matrix; u: (24,) the allocation's A^+ w; omega_sq: (12,) the clamped
+    rotor commands; alpha_proj: (6,) the tilt angles the rotor speeds were projected onto."""
+    dw = np.zeros(6)
+    for j in range(12):
+        if 0.0 < omega_sq[j] < omega_sq_max:
+            continue  # not at a bound: it delivers its whole projection
+        sa, ca = math.sin(alpha_proj[j % 6]), math.cos(alpha_proj[j % 6])
+        lost = sa * u[2 * j] + ca * u[2 * j + 1] - omega_sq[j]
+        dw += lost * (sa * A[:, 2 * j] + ca * A[:, 2 * j + 1])
+    return dw
+
+
+def limit_step(step: FloatArray, unmet: FloatArray, weight: FloatArray) -> FloatArray:
+    """An integrator step without its part that would ask for more of the unmet wrench.
+
+    The integral enters the wrench as -diag(weight) * integral (weight: 1 for the position
+    integrator in the world frame, J's diagonal for the attitude integrator), so the step asks
+    for c = -weight * step more wrench; when c points into ``unmet`` its component along
+    ``unmet`` is removed (in wrench space) and the rest is returned."""
+    n2 = float(unmet @ unmet)
+    c = -weight * step
+    along = float(c @ unmet)
+    if n2 == 0.0 or along <= 0.0:
+        return step
+    return -(c - (along / n2) * unmet) / weight

@@ -14,8 +14,9 @@ them (a servo that cannot follow does not leave the commands running away).
 Integral action is the one addition to the paper's law: PX4-like integrators on the position
 and attitude errors (VX_KI_P, VX_KI_R; 0 turns them off), which remove the steady errors that
 unmodelled losses (coaxial wake), mass and CoM errors leave under a pure PD law. They run only
-while airborne, are clamped to bounds derived from the force/torque envelope and integrate
-conditionally while the allocation saturates (``flight.antiwindup``).
+while airborne, are clamped to bounds derived from the force/torque envelope and stop only in
+the wrench directions the last allocation's rotor clamps could not deliver
+(``flight.antiwindup``).
 
 Two paths with the same arithmetic: the compiled one (``flight.fastctrl``: controller,
 integrators and the allocator's own kernel fused into one call, the default) and the plain one
@@ -38,7 +39,9 @@ from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.control import GeometricController
 from voliro_sim.flight import fastctrl as fc
-from voliro_sim.flight.antiwindup import integral_limits
+from voliro_sim.flight.antiwindup import (
+    I_DF, I_DT, I_P, I_R, I_SIZE, integral_limits, limit_step, unmet_wrench,
+)
 from voliro_sim.flight.params import ParameterStore
 from voliro_sim.physics.layout import FloatArray
 
@@ -95,11 +98,13 @@ class ControlLaw:
         self.allocator = allocator if allocator is not None else SingularityHandlingAllocator(model)
         # The kernel's arrays are live: parameter changes below update them in place.
         self._kernel = self.allocator.kernel_arrays()
-        # Integrated e_p (m s) and e_R (rad s) and the last allocation's saturation flag,
-        # shared by the compiled and the plain path.
-        self._integ = np.zeros(7)
-        self._int_p = self._integ[0:3]
-        self._int_R = self._integ[3:6]
+        # Integrated e_p (m s) and e_R (rad s) and the last allocation's unmet wrench, shared
+        # by the compiled and the plain path (layout: flight.antiwindup).
+        self._integ = np.zeros(I_SIZE)
+        self._int_p = self._integ[I_P : I_P + 3]
+        self._int_R = self._integ[I_R : I_R + 3]
+        self._A = np.ascontiguousarray(model.allocation_matrix())
+        self._J_diag = np.ascontiguousarray(np.diag(model.inertia_kg_m2))
         self.int_limits = (0.0, 0.0)  # clamps of _int_p, _int_R (flight.antiwindup)
         # The previous tilt command (the allocator's alpha_prev), seeded from the measurement.
         self._alpha_cmd = np.zeros(6)
@@ -184,7 +189,7 @@ class ControlLaw:
                 self._est_buf, fc.pack_setpoint(sp, self._sp_buf), self._cp,
                 self._integ, integrate, self.dt_s, pinv, arm_axes, bias, acfg,
                 self._alpha_cmd, np.ascontiguousarray(alpha_meas_rad, dtype=np.float64),
-                self._aout, self._res,
+                self._A, self._aout, self._res,
             )
             if k_t < 0.0:
                 raise ValueError("desired wrench is not finite")
@@ -203,7 +208,9 @@ class ControlLaw:
         wrench[:3] -= self.model.mass_kg * (est.R.T @ (ki_p * self._int_p))
         wrench[3:] -= self.model.inertia_kg_m2 @ (ki_R * self._int_R)
         res = self.allocator.allocate(wrench, self._alpha_cmd, self.dt_s, alpha_meas_rad)
-        self._integ[6] = 1.0 if np.any(res.omega_sq >= self.allocator.omega_sq_max) else 0.0
+        dw = unmet_wrench(self._A, res.u, res.omega_sq, alpha_meas_rad, self.allocator.omega_sq_max)
+        self._integ[I_DF:I_DT] = est.R @ dw[:3]
+        self._integ[I_DT:I_SIZE] = dw[3:]
         self._alpha_cmd[:] = res.alpha_rad
         return ControlOutput(
             ActuatorCommand(res.alpha_rad, np.sqrt(res.omega_sq), armed=True),
@@ -221,10 +228,10 @@ class ControlLaw:
                 out=self._alpha_cmd)
 
     def _integrate(self, e_p: FloatArray, e_R: FloatArray) -> None:
-        """Clamped integration; while the last allocation saturated, an axis integrates only
-        toward zero (flight.antiwindup)."""
-        saturated = self._integ[6] > 0.5
-        for integ, err, lim in ((self._int_p, e_p, self.int_limits[0]),
-                                (self._int_R, e_R, self.int_limits[1])):
-            grow = saturated & (err * integ > 0.0)
-            integ[:] = np.where(grow, integ, np.clip(integ + err * self.dt_s, -lim, lim))
+        """Clamped integration without the part of each step that asks for more of the last
+        allocation's unmet wrench (flight.antiwindup)."""
+        lim_p, lim_r = self.int_limits
+        step_p = limit_step(e_p * self.dt_s, self._integ[I_DF:I_DT], np.ones(3))
+        step_r = limit_step(e_R * self.dt_s, self._integ[I_DT:I_SIZE], self._J_diag)
+        np.clip(self._int_p + step_p, -lim_p, lim_p, out=self._int_p)
+        np.clip(self._int_R + step_r, -lim_r, lim_r, out=self._int_R)

@@ -9,9 +9,10 @@ keeps the plain path (controller object + allocator object) selectable with
 ``use_compiled = False``; tests assert both agree.
 
 Buffers: est (13) = p, v, q (wxyz), omega (body); sp (19) = p, v, a, q, omega, omega_dot as
-``Trajectory.sample`` lays them out; integ (7) = integrated e_p, e_R and the saturation flag of
-the last allocation (``flight.antiwindup``); alpha_cmd (6) = the previous tilt command, from
-which the rate limit steps (updated in place); res (R_SIZE).
+``Trajectory.sample`` lays them out; integ (I_SIZE) = integrated e_p, e_R and the last
+allocation's unmet force (world) and torque (body) in ``flight.antiwindup``'s layout;
+alpha_cmd (6) = the previous tilt command, from which the rate limit steps (updated in place);
+amat (6, 24) = the allocation matrix A (for the unmet wrench); res (R_SIZE).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from voliro_core.allocation import _kernels as alloc_kern
 from voliro_core.model import VehicleModel
 from voliro_core.types import KinematicState, Setpoint
 
+from voliro_sim.flight.antiwindup import I_DF, I_DT, I_P, I_R
 from voliro_sim.physics.layout import FloatArray
 
 # cp: controller constants and gains
@@ -83,10 +85,48 @@ def _rot(q: FloatArray, R: FloatArray) -> None:
 
 
 @nb.njit(cache=True, fastmath=False)
+def _limit_step(step: FloatArray, unmet: FloatArray, j_diag: FloatArray, weighted: bool) -> None:
+    """flight.antiwindup.limit_step in place (weight J's diagonal if ``weighted``, else 1)."""
+    n2 = 0.0
+    along = 0.0
+    for i in range(3):
+        w = j_diag[i] if weighted else 1.0
+        n2 += unmet[i] * unmet[i]
+        along += -w * step[i] * unmet[i]
+    if n2 == 0.0 or along <= 0.0:
+        return
+    k = along / n2
+    for i in range(3):
+        w = j_diag[i] if weighted else 1.0
+        step[i] = -(-w * step[i] - k * unmet[i]) / w
+
+
+@nb.njit(cache=True, fastmath=False)
+def _unmet(amat: FloatArray, aout: FloatArray, alpha_proj: FloatArray, omega_sq_max: float,
+           R: FloatArray, integ: FloatArray) -> None:
+    """flight.antiwindup.unmet_wrench of the allocation in aout, its force rotated to the world
+    frame, into integ[I_DF:I_DF + 6]."""
+    dw = np.zeros(6)
+    for j in range(12):
+        om = aout[alloc_kern.OUT_OMEGA + j]
+        if 0.0 < om < omega_sq_max:
+            continue
+        a = alpha_proj[j % 6]
+        sa, ca = math.sin(a), math.cos(a)
+        lost = sa * aout[alloc_kern.OUT_U + 2 * j] + ca * aout[alloc_kern.OUT_U + 2 * j + 1] - om
+        for r in range(6):
+            dw[r] += lost * (sa * amat[r, 2 * j] + ca * amat[r, 2 * j + 1])
+    for i in range(3):
+        integ[I_DF + i] = R[i, 0] * dw[0] + R[i, 1] * dw[1] + R[i, 2] * dw[2]
+        integ[I_DT + i] = dw[3 + i]
+
+
+@nb.njit(cache=True, fastmath=False)
 def control_step(
     est: FloatArray, sp: FloatArray, cp: FloatArray, integ: FloatArray, integrate: bool,
     dt_s: float, pinv: FloatArray, arm_axes: FloatArray, bias: FloatArray, acfg: FloatArray,
-    alpha_cmd: FloatArray, alpha_meas: FloatArray, aout: FloatArray, res: FloatArray,
+    alpha_cmd: FloatArray, alpha_meas: FloatArray, amat: FloatArray, aout: FloatArray,
+    res: FloatArray,
 ) -> float:
     """Wrench, errors, rotor speeds and tilt commands into res; returns k_t (-1: non-finite)."""
     R = np.empty((3, 3))
@@ -136,34 +176,33 @@ def control_step(
     wrench[3] = jx * a0 + (w1 * Jw2 - w2 * Jw1) + (c1 * fb[2] - c2 * fb[1])
     wrench[4] = jy * a1 + (w2 * Jw0 - w0 * Jw2) + (c2 * fb[0] - c0 * fb[2])
     wrench[5] = jz * a2 + (w0 * Jw1 - w1 * Jw0) + (c0 * fb[1] - c1 * fb[0])
-    # Integral action of the flight software (module doc of flight.control_law), conditional
-    # on the last allocation's saturation (flight.antiwindup).
+    # Integral action of the flight software (module doc of flight.control_law), without the
+    # part of each step that asks for more of the last allocation's unmet wrench
+    # (flight.antiwindup.limit_step).
     if integrate:
         lim_p, lim_r = cp[CP_INT_P_LIM], cp[CP_INT_R_LIM]
-        saturated = integ[6] > 0.5
+        step = np.empty(3)
         for i in range(3):
-            if not (saturated and ep[i] * integ[i] > 0.0):
-                integ[i] = min(max(integ[i] + ep[i] * dt_s, -lim_p), lim_p)
-        er = (eR0, eR1, eR2)
+            step[i] = ep[i] * dt_s
+        _limit_step(step, integ[I_DF : I_DF + 3], cp[CP_J : CP_J + 3], False)
         for i in range(3):
-            if not (saturated and er[i] * integ[3 + i] > 0.0):
-                integ[3 + i] = min(max(integ[3 + i] + er[i] * dt_s, -lim_r), lim_r)
+            integ[I_P + i] = min(max(integ[I_P + i] + step[i], -lim_p), lim_p)
+        step[0], step[1], step[2] = eR0 * dt_s, eR1 * dt_s, eR2 * dt_s
+        _limit_step(step, integ[I_DT : I_DT + 3], cp[CP_J : CP_J + 3], True)
+        for i in range(3):
+            integ[I_R + i] = min(max(integ[I_R + i] + step[i], -lim_r), lim_r)
     ip = np.empty(3)
     for i in range(3):
-        ip[i] = cp[CP_KIP] * integ[i]
+        ip[i] = cp[CP_KIP] * integ[I_P + i]
     ipb = R.T @ ip
     for i in range(3):
         wrench[i] -= m * ipb[i]
-    wrench[3] -= jx * cp[CP_KIR] * integ[3]
-    wrench[4] -= jy * cp[CP_KIR] * integ[4]
-    wrench[5] -= jz * cp[CP_KIR] * integ[5]
+    wrench[3] -= jx * cp[CP_KIR] * integ[I_R]
+    wrench[4] -= jy * cp[CP_KIR] * integ[I_R + 1]
+    wrench[5] -= jz * cp[CP_KIR] * integ[I_R + 2]
     k_t = alloc_kern.paper_step(pinv, arm_axes, bias, acfg, wrench, alpha_cmd, alpha_meas, True,
                                 dt_s, aout)
-    omega_sq_max = acfg[alloc_kern.CFG_OMEGA_MAX]
-    integ[6] = 0.0
-    for j in range(12):
-        if aout[alloc_kern.OUT_OMEGA + j] >= omega_sq_max:
-            integ[6] = 1.0
+    _unmet(amat, aout, alpha_meas, acfg[alloc_kern.CFG_OMEGA_MAX], R, integ)
     for i in range(6):
         alpha_cmd[i] = aout[alloc_kern.OUT_ALPHA + i]
         res[R_WRENCH + i] = wrench[i]
