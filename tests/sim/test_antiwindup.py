@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from voliro_core.analysis import envelope_maps, summarize_maps
 from voliro_core.model import VehicleModel
-from voliro_core.types import KinematicState, Setpoint
 from voliro_core.model.vehicle import u_from
+from voliro_core.types import KinematicState, Setpoint
 from voliro_sim.flight.antiwindup import integral_limits, limit_step, unmet_wrench
 from voliro_sim.flight.control_law import ControlLaw
 from voliro_sim.flight.params import ParameterStore

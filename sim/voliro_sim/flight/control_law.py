@@ -40,7 +40,14 @@ from voliro_core.types import KinematicState, Setpoint
 from voliro_sim.control import GeometricController
 from voliro_sim.flight import fastctrl as fc
 from voliro_sim.flight.antiwindup import (
-    I_DF, I_DT, I_P, I_R, I_SIZE, integral_limits, limit_step, unmet_wrench,
+    I_DF,
+    I_DT,
+    I_P,
+    I_R,
+    I_SIZE,
+    integral_limits,
+    limit_step,
+    unmet_wrench,
 )
 from voliro_sim.flight.params import ParameterStore
 from voliro_sim.physics.layout import FloatArray
