@@ -9,7 +9,7 @@ PORT ?= 8000
 VISER_PORT ?= 8080
 DATA_DIR ?= data
 
-.PHONY: help run test test-fast lint bench screenshots setup uv sync frontend chromium postgres clean
+.PHONY: help run test test-fast lint bench screenshots setup uv sync frontend chromium postgres clean mutation
 
 help:
 	@echo "make run    - start the bundled simulator and the ground station (prints the URL)"
@@ -17,6 +17,7 @@ help:
 	@echo "make lint   - ruff + mypy (strict on voliro_core, voliro_sim) + import contracts"
 	@echo "make bench  - run benchmarks/ (JSON lines)"
 	@echo "make screenshots - refresh docs/screenshots from the browser journey"
+	@echo "make mutation - mutmut over the math core, prints the surviving mutants (slow; docs/mutation.md)"
 
 $(UV):
 	@command -v uv >/dev/null 2>&1 || python3 -m pip install --quiet --user uv || python3 -m pip install --quiet --break-system-packages --user uv
@@ -68,5 +69,9 @@ run: setup
 	$(UV) run python scripts/run_stack.py --host $(HOST) --port $(PORT) \
 	  --viser-port $(VISER_PORT) --data-dir $(DATA_DIR)
 
+# Not part of `make test` (it runs the unit tests once per mutant): scripts/mutation.py.
+mutation: sync
+	$(UV) run python scripts/mutation.py
+
 clean:
-	rm -rf .venv frontend/node_modules frontend/dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf .venv frontend/node_modules frontend/dist .pytest_cache .mypy_cache .ruff_cache .mutation
