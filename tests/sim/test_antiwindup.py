@@ -97,9 +97,9 @@ def test_unmet_wrench_is_what_the_clamps_removed_from_the_model_wrench() -> None
 
 def test_limit_step_removes_only_the_part_asking_for_more_unmet_wrench() -> None:
     """Hand calculation: the integral enters as -weight x integral, so a step s asks for
-    -weight s; with 5 N unmet along +z a step asking for +z force loses its z part only, and a
-    step asking for less +z force (unwinding) is kept whole."""
-    unmet = np.array([0.0, 0.0, 5.0])
+    -weight s; with 0.5 N unmet along +z a step asking for +z force loses its z part only, and
+    a step asking for less +z force (unwinding) is kept whole."""
+    unmet = np.array([0.0, 0.0, 0.5])
     np.testing.assert_allclose(limit_step(np.array([0.1, 0.2, -0.3]), unmet, np.ones(3)),
                                [0.1, 0.2, 0.0], atol=1e-15)
     unwind = np.array([0.1, 0.2, 0.3])
@@ -109,7 +109,7 @@ def test_limit_step_removes_only_the_part_asking_for_more_unmet_wrench() -> None
     # part along (1, 1, 0)/sqrt 2 is (0.5, 0.5, 0); what is left, (0.5, -0.5, 0), is the
     # step (-0.5, 0.25, 0).
     j = np.array([1.0, 2.0, 4.0])
-    np.testing.assert_allclose(limit_step(np.array([-1.0, 0.0, 0.0]), np.array([2.0, 2.0, 0.0]),
+    np.testing.assert_allclose(limit_step(np.array([-1.0, 0.0, 0.0]), np.array([0.2, 0.2, 0.0]),
                                           j), [-0.5, 0.25, 0.0], atol=1e-15)
 
 
