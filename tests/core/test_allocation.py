@@ -360,3 +360,30 @@ def test_a_target_past_the_cable_limit_is_reached_the_other_way_round(
     inside = near_end - 2.0 * math.pi  # its nearest target, 360 deg, is inside
     res = allocator.allocate(hover, inside, DT_S)
     np.testing.assert_allclose(res.alpha_rad - inside, step)
+
+
+def test_k_alpha_ramp_starts_at_phi_0_hand_values() -> None:
+    """Paper: k_alpha = (1 - (eta - phi_0)/(phi_d - phi_0))^2 between phi_0 and phi_d; at a
+    quarter of the band (5 deg + 2.5 deg of 10) that is 0.75^2 = 0.5625."""
+    from voliro_core.allocation.singularity import k_alpha_multiplier
+
+    k = k_alpha_multiplier(np.radians([7.5, 12.5]), math.radians(5.0), math.radians(15.0))
+    np.testing.assert_allclose(k, [0.5625, 0.0625], rtol=1e-12)
+
+
+def test_arm_axis_angles_of_a_batch_of_small_forces_hand_values(model: VehicleModel) -> None:
+    """eta per row of a (N, 3) batch: 0 along an arm axis, 90 deg along z_b (every arm lies in
+    the z_b-plane), 90 deg for a zero force (no direction); forces below 1 N as well."""
+    from voliro_core.allocation.singularity import arm_axis_angles_rad
+
+    axes = np.asarray(model.arm_axes)
+    batch = np.array([0.3 * axes[0], [0.0, 0.0, 0.4], [0.0, 0.0, 0.0], 7.0 * axes[2]])
+    eta = arm_axis_angles_rad(batch, axes)
+    assert eta.shape == (4, 6)
+    assert not np.any(np.isnan(eta))
+    assert eta[0, 0] == pytest.approx(0.0, abs=1e-7)
+    np.testing.assert_allclose(eta[1], 0.5 * math.pi, atol=1e-12)
+    np.testing.assert_allclose(eta[2], 0.5 * math.pi, atol=0.0)
+    assert eta[3, 2] == pytest.approx(0.0, abs=1e-7)
+    for row, f in zip(eta, batch, strict=True):
+        np.testing.assert_allclose(row, arm_axis_angles_rad(f, axes), atol=1e-15)

@@ -102,6 +102,9 @@ def test_limit_step_removes_only_the_part_asking_for_more_unmet_wrench() -> None
     unmet = np.array([0.0, 0.0, 0.5])
     np.testing.assert_allclose(limit_step(np.array([0.1, 0.2, -0.3]), unmet, np.ones(3)),
                                [0.1, 0.2, 0.0], atol=1e-15)
+    # A unit unmet wrench is no special case.
+    np.testing.assert_allclose(limit_step(np.array([0.1, 0.2, -0.3]), np.array([0.0, 0.0, 1.0]),
+                                          np.ones(3)), [0.1, 0.2, 0.0], atol=1e-15)
     unwind = np.array([0.1, 0.2, 0.3])
     np.testing.assert_array_equal(limit_step(unwind, unmet, np.ones(3)), unwind)
     # Weighted (attitude: torque = -J k_i int e_R): projected in torque space. Unmet torque
@@ -131,3 +134,24 @@ def test_vertical_saturation_leaves_the_lateral_integral_running(compiled: bool)
     assert law._int_p[0] == pytest.approx(min(0.01 * DT * n, lim_p), rel=1e-9)
     assert law._int_p[1] == pytest.approx(max(-0.02 * DT * n, -lim_p), rel=1e-9)
     assert law._int_p[2] == pytest.approx(-0.05 * DT, rel=1e-9)  # the first period only
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_unsaturated_integrals_grow_by_error_times_dt_up_to_their_clamps(compiled: bool) -> None:
+    """Hand calculation: constant errors of both signs, nothing saturated: each axis integrates
+    e dt per period until it sits at its clamp (+-lim), position and attitude alike."""
+    law = _law(compiled)
+    axis = np.array([1.0, -1.0, 1.0]) / math.sqrt(3.0)
+    angle = 0.05  # rad: e_R = sin(angle) axis
+    est = KinematicState(position_m=np.array([0.05, -0.05, 0.02]),
+                         quat_wxyz=np.r_[math.cos(angle / 2), math.sin(angle / 2) * axis])
+    law.load_estimate(est)
+    lim_p, lim_r = law.int_limits
+    for n in range(1, 801):
+        law.step(Setpoint(), np.zeros(6), integrate=True)
+        if n == 100:  # below every clamp
+            np.testing.assert_allclose(law._int_p, 100 * DT * est.position_m, rtol=1e-9)
+            np.testing.assert_allclose(law._int_R, 100 * DT * math.sin(angle) * axis, rtol=1e-9)
+    np.testing.assert_allclose(law._int_p, [lim_p, -lim_p, min(800 * DT * 0.02, lim_p)],
+                               rtol=1e-9)
+    np.testing.assert_allclose(law._int_R, lim_r * np.sign(axis), rtol=1e-9)

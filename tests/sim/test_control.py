@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from voliro_core.model import VehicleModel
+from voliro_core.model.params import ControllerParams
 from voliro_core.so3 import (
     hat,
     quat_from_axis_angle,
@@ -216,3 +217,15 @@ def test_closed_loop_converges_exponentially_from_90deg_and_1m(model: VehicleMod
             window_next = err[(k + 1) * per_s : (k + 2) * per_s].max()
             assert window_next < window_now / 5.0 or window_next < ERROR_FLOOR
     assert pos_err[-1] < 1e-5 and att_err[-1] < 1e-5
+
+
+def test_angular_feedforward_subtracts_omega_cross_omega_sp(model: VehicleModel) -> None:
+    """Lee 2010's feed-forward J (R^T R_sp omegadot_sp - omega x R^T R_sp omega_sp), by hand:
+    gains 0, R = R_sp = I, omega = x, omega_sp = y -> -omega x omega_sp = -z, and
+    omega x J omega = 0 for omega along a principal axis: tau = (0, 0, -J_z)."""
+    zero = ControllerParams(k_p=0.0, k_v=0.0, k_R=0.0, k_omega=0.0)
+    ctrl = GeometricController(model, zero, angular_feedforward=True)
+    est = KinematicState(angular_velocity_rad_s=np.array([1.0, 0.0, 0.0]))
+    sp = Setpoint(angular_velocity_rad_s=np.array([0.0, 1.0, 0.0]))
+    tau = ctrl.update(est, sp).wrench_b[3:]
+    np.testing.assert_allclose(tau, [0.0, 0.0, -model.inertia_kg_m2[2, 2]], atol=1e-12)
