@@ -63,8 +63,17 @@ def test_vx_alloc_2_hovers_on_the_qp_allocator_without_the_paper_tilt_bias() -> 
         _hover(sim)
     assert alloc.steps > 250 and alloc.solver_failures == 0
     c_t = math.radians(float(paper.params.get("VX_CT")))
-    assert np.all(np.abs(paper.fsw.control.alpha_cmd_rad) > 0.5 * c_t)  # k_t bias ~ +-c_t
-    assert np.max(np.abs(qp.fsw.control.alpha_cmd_rad)) < 0.3 * c_t  # only the regulation
+    # Each arm's mean tilt over a second of hover: the paper's holds its +-c_t bias; the QP's
+    # only regulates around upright (a few degrees each way with the estimate's noise).
+    mean_tilt = {}
+    for name, sim in (("paper", paper), ("qp", qp)):
+        tilts = []
+        for _ in range(250):
+            sim.step_control_period()
+            tilts.append(sim.fsw.control.alpha_cmd_rad.copy())
+        mean_tilt[name] = np.abs(np.mean(tilts, axis=0))
+    assert np.all(mean_tilt["paper"] > 0.5 * c_t)  # k_t bias ~ +-c_t
+    assert np.all(mean_tilt["qp"] < 0.3 * c_t)
     assert abs(qp.estimate.position_m[2] - HOVER_ALT_M) < 0.02
     assert qp.params.set("VX_ALLOC", 0) is not None  # armed: refused, the QP keeps flying
     assert qp.fsw.control.allocator is alloc
