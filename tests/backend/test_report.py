@@ -67,7 +67,11 @@ def test_report_power_efficiency_and_energy_match_inputs(
     ]  # fmt: skip
     report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
     m = report.metrics
-    assert m.eta_p_mean == pytest.approx(MODEL.hover_power_w / (12 * esc_v * esc_i), rel=1e-4)
+    # all 12 thrusts along z_b: the net force is their sum, eta_P = 12 P(f) / (12 V I)
+    thrust_n = MODEL.c_f * (5000.0 * 2 * math.pi / 60) ** 2
+    assert m.eta_p_mean == pytest.approx(
+        float(MODEL.rotor_power_w(thrust_n)) / (esc_v * esc_i), rel=1e-4
+    )
     assert m.eta_f_mean == pytest.approx(1.0, abs=1e-9)  # all thrust along z_b: nothing wasted
     # battery samples ride with every 10th step: steps 0..240, 4.8 s at constant V * I
     assert m.energy_j == pytest.approx(bat_v * bat_i * 240 / RATE_HZ, rel=1e-6)
@@ -143,7 +147,9 @@ def test_report_efficiency_only_while_rotors_carry_the_weight(
     spin_down = dict(base, pos_enu=(0.0, 0.0, 0.0), rpm=1000.0, esc_v=24.0, esc_i=0.1)
     steps = [flying] * 200 + [spin_down] * 60
     report = compute_report(_record(tmp_path, catalog, steps, synthetic_feed), MODEL)
-    eta_flying = MODEL.hover_power_w / (12 * 24.0 * 1.5)
+    # all thrusts along z_b: eta_P = P_ideal(12 f) / (12 V I) = P(f) / (V I)
+    thrust_n = MODEL.c_f * (6000.0 * 2 * math.pi / 60) ** 2
+    eta_flying = float(MODEL.rotor_power_w(thrust_n)) / (24.0 * 1.5)
     assert report.metrics.eta_p_mean == pytest.approx(eta_flying, rel=1e-4)
     eta_series = [v for v in report.series.eta_p if v is not None]
     assert max(eta_series) == pytest.approx(eta_flying, rel=1e-4)  # no touchdown spike

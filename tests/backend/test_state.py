@@ -6,7 +6,9 @@ import json
 import math
 from typing import Any
 
+import numpy as np
 import pytest
+from voliro_core.analysis.efficiency import rotor_force_b
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.params import MAV_PARAM_TYPE_INT32, encode_param_value
 from voliro_core.model import VehicleModel
@@ -99,7 +101,11 @@ def test_state_sim_stream_fills_everything_in_enu_flu() -> None:
     assert s.tracking is not None and s.tracking.pos_err_m == pytest.approx(0.3, abs=1e-6)
     assert s.tracking.att_err_deg == pytest.approx(math.degrees(0.1), abs=1e-3)
     assert s.efficiency is not None
-    assert s.efficiency.eta_p == pytest.approx(MODEL.hover_power_w / 432.0)
+    # eta_P = P_ideal(||F_b||) / p: the least power for the rotors' net force (12 aligned
+    # rotors sharing it) over the 432 W drawn; F_b from rpm thrust at the measured tilts
+    thrust = [MODEL.c_f * (5000 * 2 * math.pi / 60) ** 2] * 12
+    force_n = float(np.linalg.norm(rotor_force_b(MODEL, [0.1 * (i + 1) for i in range(6)], thrust)))
+    assert s.efficiency.eta_p == pytest.approx(12 * MODEL.rotor_power_w(force_n / 12) / 432.0)
     # eta_f from rpm thrust and the measured tilts: all rotors equal, tilted arms waste force
     assert 0.0 < s.efficiency.eta_f < 1.0
     assert s.not_reported == []
@@ -119,8 +125,13 @@ def test_state_px4_stream_marks_missing_quantities_not_reported() -> None:
     assert all(r.rpm is None and r.power_w is None for r in s.rotors)
     assert {"wrench", "arms.tilt_meas_rad", "rotors.rpm", "rotors.power_w"} <= set(s.not_reported)
     assert s.total_power_w == pytest.approx(24.0 * 20.0)  # battery V * I without ESC telemetry
+    # net force from the rotor outputs x full thrust at the commanded tilts
+    thrust = [0.3 * MODEL.rotor_full_thrust_n] * 12
+    force_n = float(
+        np.linalg.norm(rotor_force_b(MODEL, [math.radians(d) for d in expected_deg], thrust))
+    )
     assert s.efficiency is not None and s.efficiency.eta_p == pytest.approx(
-        MODEL.hover_power_w / 480.0
+        12 * MODEL.rotor_power_w(force_n / 12) / 480.0
     )
     assert s.efficiency.eta_f is not None  # from rotor outputs x full thrust and commanded tilt
 

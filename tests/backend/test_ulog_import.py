@@ -21,6 +21,7 @@ from typing import Any
 
 import httpx
 import jsonschema
+import numpy as np
 import pytest
 from _support.gcs_server import AUTH, GcsServer, make_settings
 from _support.sim_ulog import fly_short_flight
@@ -147,6 +148,30 @@ def test_ulog_import_simulator_log_has_tilt_wrench_and_efficiency(
     report = compute_report(mcap_path, MODEL)
     assert report.metrics.time_near_singularity_s is not None  # the desired wrench is logged
     assert report.unavailable == {}
+
+
+def test_ulog_import_simulator_log_eta_p_within_one_over_the_whole_flight(
+    simulator_ulog: Path, tmp_path: Path
+) -> None:
+    """Take-off, hover, a move, landing: eta_P = P_ideal(||F_b||) / p stays in [0, 1] (the
+    simulator's ESC V * I follows the power curve); the paper's p_h / p read ~2.2 just after
+    take-off and at the start of the landing on this flight (voliro_core.analysis.efficiency)."""
+    from voliro_core.analysis.efficiency import power_efficiency
+    from voliro_gcs.analysis.metrics import efficiency
+    from voliro_gcs.analysis.streams import read_streams
+
+    summary = _import(simulator_ulog, tmp_path)
+    mcap_path = tmp_path / "flights" / f"{summary.id}.mcap"
+    eff = efficiency(read_streams(mcap_path), MODEL)
+    eta = eff.eta_p[np.isfinite(eff.eta_p)]
+    assert eta.size > 100 and eta.min() > 0.5 and eta.max() <= 1.0
+    report = compute_report(mcap_path, MODEL)
+    series = [v for v in report.series.eta_p if v is not None]
+    assert series and max(series) <= 1.0 and summary.eta_p_mean == pytest.approx(
+        float(eta.mean()), rel=1e-9
+    )
+    hover_form = power_efficiency(MODEL, eff.power_w[eff.airborne], None, reference="hover")
+    assert np.nanmax(hover_form) > 1.5  # the old definition's take-off / landing spikes
 
 
 # ---------------------------------------------------------------------- the mapping file

@@ -149,7 +149,7 @@ def _fly_jittered_stream(traj: Trajectory, dated: bool, seed: int = 1) -> dict[s
     late = rng.uniform(0.0, 0.0006, n)
     late[::50] = 0.006
     sent_s = t0 + np.arange(n) * STREAM_PERIOD_S + late
-    metrics = TrackingMetrics(hover_power_w=MODEL.hover_power_w)
+    metrics = TrackingMetrics(model=MODEL)
     j = 0
     while sim.time_s < t0 + traj.duration_s:
         now = sim.time_s

@@ -54,17 +54,21 @@ def unavailable(s: Streams, m: ReportMetrics, eta_undefined: str | None = None) 
             "no battery voltage and current, battery energy counter or rotor power "
             "(/vehicle/battery, /vehicle/rotors; a ULog's battery_status, esc_status)"
         )
+    thrust = _any(s.rotor_rpm) or _any(s.rotor_output)
+    tilt = _any(s.tilt_meas_rad) or _any(s.tilt_cmd_rad)
     if m.eta_p_mean is None:
+        # eta_P = P_ideal(||F_b||) / p needs the rotors' net force too (thrusts and tilts)
         reasons["eta_p_mean"] = (
-            "no rotor or battery power (/vehicle/rotors, /vehicle/battery)"
-            if not power
+            "no rotor or battery power (/vehicle/rotors, /vehicle/battery)" if not power
+            else "no rotor speed or output (/vehicle/rotors) for the rotors' net force"
+            if not thrust
+            else "no arm tilt angles (/vehicle/tilt; a ULog's tilt_angles, or a mapped topic) "
+            "for the rotors' net force" if not tilt
             else _NOT_CARRYING
-        )
+        )  # fmt: skip
     if eta_undefined is not None:
         reasons["eta_p_mean"] = eta_undefined
     if m.eta_f_mean is None:
-        thrust = _any(s.rotor_rpm) or _any(s.rotor_output)
-        tilt = _any(s.tilt_meas_rad) or _any(s.tilt_cmd_rad)
         reasons["eta_f_mean"] = (
             "no rotor speed or output (/vehicle/rotors)" if not thrust
             else "no arm tilt angles (/vehicle/tilt; a ULog's tilt_angles, or a mapped topic)"

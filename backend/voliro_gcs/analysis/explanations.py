@@ -45,8 +45,10 @@ def explain(
         "att_err_max_deg": "largest attitude error over the same samples as the RMS",
         "energy_j": "integral of battery voltage x current over the flight (else the "
         "battery's energy counter, else the rotors' power); link gaps are not integrated",
-        "eta_p_mean": f"power efficiency eta_P = p_h / p: hover power of the ideal level hover "
-        f"(p_h = {model.hover_power_w:.0f} W from the config) over the power drawn, p = "
+        "eta_p_mean": "power efficiency eta_P = P_ideal(|F_b|) / p: the least power that "
+        "produces the rotors' net force F_b (all 12 rotors aligned with it, equal shares; "
+        f"in steady hover the ideal level hover's p_h = {model.hover_power_w:.0f} W from the "
+        "config, the paper's p_h / p) over the power drawn, p = "
         f"{_POWER_SOURCE.get(power_source, power_source)}; {airborne}",
         "eta_f_mean": "force efficiency eta_f = |sum f_j t_j| / sum f_j: the share of the "
         "rotors' thrust that adds up to the net force (1 = none cancels), from the rotor "
@@ -63,5 +65,6 @@ def explain(
         "att_err_deg": "angle between the estimated attitude and the setpoint attitude",
         "hover_points": f"samples at rest (|v| < {hover_speed_m_s:g} m/s, |omega| < "
         f"{hover_rate_rad_s:g} rad/s) and airborne: the hover force's direction in the body "
-        "frame with eta and power there",
+        "frame with eta and power there (at rest the net force is the weight, so eta_P there is "
+        "the paper's hover efficiency p_h / p)",
     }

@@ -22,8 +22,8 @@ from voliro_gcs.analysis.streams import Streams
 from voliro_gcs.analysis.timeline import BoolArray, FloatArray, Gaps, hold, interp
 
 # Efficiency counts only while the rotors carry at least this fraction of the weight (the
-# live state's rule too): drops touchdown and spin-down, where the landed flag lags and
-# p -> idle power sends eta_P = p_h / p to several times 1.
+# live state's rule too): drops touchdown and spin-down, where the landed flag lags and the
+# rotors spin near idle carrying nothing.
 from voliro_gcs.state.tracker import AIRBORNE_THRUST_FRACTION
 
 # Gaps longer than this (link loss) do not count as time near a singularity.
@@ -191,7 +191,7 @@ def _carrying_weight(
     query time (True where no thrust is known: the mode's armed/landed flags decide then).
 
     Between touchdown and the vehicle's landed flag the vehicle is armed and "in air" while
-    the rotors spin down to idle; eta_P = p_h / p would then read several times 1."""
+    the rotors spin down to idle, carrying nothing."""
     if not len(t_rot) or not len(t_query):
         return np.ones(len(t_query), dtype=bool)
     total = thrust.sum(axis=1)
@@ -200,8 +200,9 @@ def _carrying_weight(
 
 
 def efficiency(s: Streams, model: VehicleModel) -> Efficiency:
-    """eta_P from the rotors' V * I (battery V * I where the ESCs do not report), eta_f from
-    the rotor thrusts and the measured (else commanded) tilt angles; both only airborne."""
+    """eta_P = P_ideal(||F_b||) / p with p the rotors' V * I (battery V * I where the ESCs
+    do not report) and F_b the body force of the rotor thrusts at the measured (else
+    commanded) tilt angles; eta_f from the same thrusts and F_b; both only airborne."""
     t_rot, rotor_power = s.t_rotors, s.rotor_power_w
     thrust = rotor_thrust(model, s.rotor_rpm, s.rotor_output)
     bat_power = s.battery_voltage_v * s.battery_current_a
@@ -223,8 +224,8 @@ def efficiency(s: Streams, model: VehicleModel) -> Efficiency:
     if undefined is not None:
         nan = np.full(len(t_eff), np.nan)
         return Efficiency(t_eff, power, nan, nan.copy(), airborne, undefined, source)
-    eta_p = np.where(airborne, power_efficiency(model.hover_power_w, power), np.nan)
     eta_f = np.full(len(t_eff), np.nan)
+    force_n = np.full(len(t_eff), np.nan)  # ||F_b||: eta_P is undefined without it
     if len(t_rot) and len(s.t_tilt):
         alpha = hold(s.t_tilt, s.tilt_meas_rad, t_rot)
         alpha_cmd = hold(s.t_tilt, s.tilt_cmd_rad, t_rot)
@@ -232,12 +233,17 @@ def efficiency(s: Streams, model: VehicleModel) -> Efficiency:
         alpha[use_cmd] = alpha_cmd[use_cmd]
         ok = np.isfinite(alpha).all(axis=1) & np.isfinite(thrust).all(axis=1)
         ef = np.full(len(t_rot), np.nan)
+        fb = np.full(len(t_rot), np.nan)
         if ok.any():
             f = thrust[ok]
-            ef[ok] = force_efficiency(rotor_force_b(model, alpha[ok], f), f.sum(axis=1))
+            force_b = rotor_force_b(model, alpha[ok], f)
+            ef[ok] = force_efficiency(force_b, f.sum(axis=1))
+            fb[ok] = np.linalg.norm(force_b, axis=1)
         flying_rot = s.airborne(t_rot) & _carrying_weight(model, t_rot, thrust, t_rot)
         ef[~flying_rot] = np.nan
         eta_f = hold(t_rot, ef, t_eff) if t_eff is not t_rot else ef
+        force_n = hold(t_rot, fb, t_eff) if t_eff is not t_rot else fb
+    eta_p = np.where(airborne, power_efficiency(model, power, force_n), np.nan)
     return Efficiency(t_eff, power, eta_p, eta_f, airborne, None, source)
 
 

@@ -17,15 +17,18 @@ result per flight on disk (cache.py, jobs.py):
   vehicle is armed and not landed.
 - Energy: integral of battery V * I over the flight (trapezoid); without battery current, the
   battery's own energy counter; without both, the integral of the rotors' V * I.
-- eta_P = p_h / p (NOTES.md note 4) with p_h = ``VehicleModel.hover_power_w`` and p the sum of
-  the rotors' V * I (battery V * I where the ESCs do not report); eta_f = ||sum f_j t_j|| /
+- eta_P = P_ideal(||F_b||) / p (NOTES.md note 4 generalised beyond hover,
+  voliro_core.analysis.efficiency) with P_ideal = ``VehicleModel.ideal_power_w`` (the least
+  power for the rotors' net force F_b = sum f_j t_j; p_h = ``VehicleModel.hover_power_w`` in
+  steady hover, the paper's p_h / p there) and p the sum of the rotors' V * I (battery V * I
+  where the ESCs do not report); eta_f = ||sum f_j t_j|| /
   sum f_j (Ryll 2016) with the recorded rotor thrusts and the measured (else commanded) tilt
   angles through ``VehicleModel.thrust_directions``; thrust f_j = c_f omega_j^2 from the
   recorded rpm (the rotor output times the full thrust where rpm is not reported). Both
   None ("not available, because ...") for a vehicle that is not the configured one (its
   rotor count differs, or no rotor data shows it: metrics.vehicle_mismatch). Both
   only while airborne: armed, not landed, and the rotors carrying at least
-  ``AIRBORNE_THRUST_FRACTION`` of the weight (touchdown, spin-down: eta_P would read ~8).
+  ``AIRBORNE_THRUST_FRACTION`` of the weight (not touchdown or spin-down).
 - Time near singularities: the desired body force within phi_t of the z_b axis or the
   z_b plane (rank loss, ``time_near_rank_loss_s``) or within phi_d of an arm axis
   (``time_near_arm_axis_s``; the config's ``[singularity]``), while airborne;

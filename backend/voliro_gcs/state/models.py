@@ -63,7 +63,9 @@ class WrenchState(BaseModel):
 
 class EfficiencyState(BaseModel):
     eta_p: float | None = Field(
-        default=None, description="p_h / p: hover power over electrical power"
+        default=None,
+        description="P_ideal(||F_b||) / p: least power for the rotors' net force over "
+        "electrical power (p_h / p in hover)",
     )
     eta_f: float | None = Field(default=None, description="||F|| / sum f_i, wasted-force index")
 

@@ -29,8 +29,11 @@ Field decoding (units, "not provided" sentinels) is in ``state.decode``. The veh
 quantities are public attributes that only ``apply`` writes: readers treat them as read-only.
 
 Efficiency (NOTES.md note 4, Ryll 2016; the formulas of ``voliro_core.analysis.efficiency``):
-    eta_P = p_h / p with p_h = ``VehicleModel.hover_power_w`` and p the measured electrical
-            power: sum of V_i I_i over the 12 ESCs, or battery V * I where ESCs do not report.
+    eta_P = P_ideal(||F_b||) / p with P_ideal = ``VehicleModel.ideal_power_w`` (the least
+            power for the body force F_b = sum_j f_j t_arm(j)(alpha) the rotors produce; p_h,
+            ``VehicleModel.hover_power_w``, in steady hover: the paper's p_h / p there) and p
+            the measured electrical power: sum of V_i I_i over the 12 ESCs, or battery V * I
+            where ESCs do not report. Not reported where F_b is not (no thrust or tilt).
     eta_f = ||sum_j f_j t_arm(j)(alpha)|| / sum_j f_j with the rotor thrust from its measured
             speed, f_j = c_f omega_j^2 (c_f = ``VehicleModel.c_f``, omega = rpm * 2 pi / 60), or,
             without rpm, from the rotor output (thrust fraction of full) times
@@ -38,7 +41,7 @@ Efficiency (NOTES.md note 4, Ryll 2016; the formulas of ``voliro_core.analysis.e
             the measured tilt angles (commanded where measured ones are not reported).
 Both are computed only while armed, not landed and with the rotors carrying at least
 ``AIRBORNE_THRUST_FRACTION`` of the weight (on the ground, and between touchdown and the
-landed flag, p is near idle power and eta_P would read several times 1).
+landed flag the rotors spin near idle: nothing is being carried).
 """
 
 from __future__ import annotations
@@ -405,8 +408,7 @@ class VehicleStateTracker:
         if not self.armed or self.landed is True:
             return None
         p = self.total_power_w()
-        eta_p = None if p is None else _finite(power_efficiency(self.model.hover_power_w, p))
-        eta_f = None
+        eta_p = eta_f = None
         thrust = self.rotor_thrust_n()
         if thrust is not None and sum(thrust) < AIRBORNE_THRUST_FRACTION * self.model.weight_n:
             return None  # touchdown / spin-down: not flying, whatever the landed flag says
@@ -418,6 +420,9 @@ class VehicleStateTracker:
         if thrust is not None and all(a is not None for a in alpha):
             force_b = rotor_force_b(self.model, [float(a or 0.0) for a in alpha], thrust)
             eta_f = _finite(force_efficiency(force_b, sum(thrust)))
+            if p is not None:
+                force_n = float(np.linalg.norm(force_b))
+                eta_p = _finite(power_efficiency(self.model, p, force_n))
         if eta_p is None and eta_f is None:
             return None
         return EfficiencyState(eta_p=eta_p, eta_f=eta_f)

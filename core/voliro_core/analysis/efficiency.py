@@ -9,6 +9,21 @@ alternating tilt would cost efficiency in the horizontal hover the figure takes 
     eta_p   = p_h / power_w         (NOTES.md typo 4: the efficiency in [0, 1])
     eta_f   = ||F_b|| / sum_j f_j   (Ryll 2016 wasted-force index)
 
+eta_P in flight (``power_efficiency``): the paper defines eta_P = p_h / p for hover only, p_h
+the best-case power of horizontal hover. Outside hover that ratio is not an efficiency: while
+the rotors spin up on the ground or spin down after touchdown they carry 0.5-0.9 of the weight,
+p is well below p_h and p_h / p reads up to ~2. The ground station and the simulator therefore
+compare the measured power with the least power that produces the net force the rotors
+produce at that moment,
+
+    eta_P = P_ideal(||F_b||) / p,   P_ideal(F) = ``VehicleModel.ideal_power_w(F)``
+            (12 rotors aligned with F, sharing it equally: 12 P(F / 12))
+
+which is in [0, 1] wherever p follows the power curve (p = sum_j P(f_j) >= 12 P(sum f_j / 12)
+>= P_ideal(||F_b||): the curve is convex and increasing, and ||F_b|| <= sum_j f_j), and equals
+the paper's p_h / p in steady hover (||F_b|| = m g, P_ideal(m g) = p_h). The paper's form
+stays available as ``reference="hover"``.
+
 ``power_efficiency``, ``force_efficiency`` and ``rotor_force_b`` are those formulas on their
 own, vectorised: the ground station's live state and flight reports and the simulator's
 flight metrics use them on measured power, thrusts and tilt angles.
@@ -17,6 +32,7 @@ flight metrics use them on measured power, thrusts and tilt angles.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,12 +41,30 @@ from voliro_core.allocation import allocate_steady, effectiveness_batch
 from voliro_core.analysis.sphere import FloatArray, unit_directions
 from voliro_core.model import ARM_OF_ROTOR, VehicleModel
 
+# "net_force": P_ideal(||F_b||) / p (the default, defined in every phase of a flight);
+# "hover": the paper's p_h / p, equal to it in steady hover only.
+EtaPReference = Literal["net_force", "hover"]
 
-def power_efficiency(hover_power_w: float, power_w: ArrayLike) -> FloatArray:
-    """eta_P = p_h / p per sample (NOTES.md note 4), NaN where p <= 0 or missing."""
+
+def power_efficiency(
+    model: VehicleModel,
+    power_w: ArrayLike,
+    force_n: ArrayLike | None,
+    reference: EtaPReference = "net_force",
+) -> FloatArray:
+    """eta_P per sample (module docstring): P_ideal(||F_b||) / p with ``force_n`` the
+    magnitude ||F_b|| (...) N of the rotors' net force (``rotor_force_b``), or with
+    ``reference="hover"`` the paper's p_h / p (``force_n`` unused, may be None). NaN where
+    p <= 0, or p or the force is missing."""
     p = np.asarray(power_w, dtype=np.float64)
+    if reference == "hover":
+        ideal: FloatArray | float = model.hover_power_w
+    else:
+        if force_n is None:
+            raise ValueError('power_efficiency: reference "net_force" needs the net force')
+        ideal = model.ideal_power_w(force_n)  # NaN force -> NaN
     with np.errstate(invalid="ignore", divide="ignore"):
-        eta: FloatArray = np.where(p > 0.0, hover_power_w / p, np.nan)
+        eta: FloatArray = np.where(p > 0.0, ideal / p, np.nan)
     return eta
 
 
@@ -85,7 +119,7 @@ def hover_efficiency(model: VehicleModel, directions_b: ArrayLike) -> HoverEffic
         rotor_thrust_n=thrust_n,
         alpha_rad=steady.alpha_rad,
         power_w=power_w,
-        eta_p=power_efficiency(model.hover_power_w, power_w),
+        eta_p=power_efficiency(model, power_w, None, reference="hover"),
         eta_f=force_efficiency(achieved[:, :3], thrust_n.sum(axis=1)),
         feasible=feasible,
         hover_power_w=model.hover_power_w,

@@ -168,7 +168,14 @@ class VehicleModel:
         f = np.maximum(np.asarray(thrust_n, dtype=np.float64), 0.0)
         return self._power_coef * f**1.5 + self.params.power.idle_power_w
 
+    def ideal_power_w(self, force_n: ArrayLike) -> FloatArray:
+        """Least electrical power (W) that produces a net force of magnitude ``force_n`` (N),
+        vectorised: all rotors aligned with the force and sharing it equally (the power
+        curve is convex, so equal shares are optimal). At the weight this is ``hover_power_w``."""
+        f = np.abs(np.asarray(force_n, dtype=np.float64))
+        return N_ROTORS * self.rotor_power_w(f / N_ROTORS)
+
     @property
     def hover_power_w(self) -> float:
         """p_h: best-case (horizontal hover, alpha = 0, 12 equal thrusts) electrical power."""
-        return float(N_ROTORS * self.rotor_power_w(self.weight_n / N_ROTORS))
+        return float(self.ideal_power_w(self.weight_n))

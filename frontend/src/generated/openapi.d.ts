@@ -730,7 +730,7 @@ export interface components {
         EfficiencyState: {
             /**
              * Eta P
-             * @description p_h / p: hover power over electrical power
+             * @description P_ideal(||F_b||) / p: least power for the rotors' net force over electrical power (p_h / p in hover)
              */
             eta_p?: number | null;
             /**

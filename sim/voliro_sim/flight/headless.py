@@ -3,10 +3,12 @@
 Used by ``voliro-sim fly``, the paper-reproduction table and the slow acceptance tests.
 Tracking errors compare the *true* pose of the body origin (the simulator's ground truth, as
 the paper's VICON) with the setpoint, over the trajectory itself (not the take-off or the
-transfer to its start). Efficiency follows the paper and NOTES.md note 4:
-eta_P = p_h / sum_j P_j (p_h: the model's horizontal-hover power) and the wasted-force index
-eta_f = ||F_b|| / sum_j f_j (Ryll 2016), through the formulas of voliro_core (so3's attitude
-error, analysis.efficiency) that the ground station's live view and reports use too.
+transfer to its start). Efficiency follows the paper and NOTES.md note 4, generalised beyond
+hover (voliro_core.analysis.efficiency): eta_P = P_ideal(||F_b||) / sum_j P_j (P_ideal: the
+least power for the body force F_b the rotors produce; p_h in steady hover) and the
+wasted-force index eta_f = ||F_b|| / sum_j f_j (Ryll 2016), through the formulas of
+voliro_core (so3's attitude error, analysis.efficiency) that the ground station's live view
+and reports use too.
 """
 
 from __future__ import annotations
@@ -73,7 +75,7 @@ class TrackingMetrics:
     per-period cost is a few copies, not the attitude-error math (the lockstep hot path).
     """
 
-    hover_power_w: float
+    model: VehicleModel
     rows: list[list[float]] = field(default_factory=list)
 
     def add(self, s: SimSnapshot) -> None:
@@ -135,8 +137,9 @@ class TrackingMetrics:
 
         pos, att = dist(_POS, _SP_POS), angle_deg(_QUAT, _SP_QUAT)
         est_pos, est_att = dist(_EST_POS, _SP_POS), angle_deg(_EST_QUAT, _SP_QUAT)
-        eta_p = power_efficiency(self.hover_power_w, a[:, _POWER])
-        eta_f = force_efficiency(a[:, _FORCE : _FORCE + 3], a[:, _THRUST])
+        force = a[:, _FORCE : _FORCE + 3]
+        eta_p = power_efficiency(self.model, a[:, _POWER], np.linalg.norm(force, axis=1))
+        eta_f = force_efficiency(force, a[:, _THRUST])
         return {
             "pos_err_max_m": float(np.max(pos)),
             "pos_err_rms_m": rms(pos),
@@ -204,7 +207,7 @@ def fly_trajectory(
     cfg = (config if config is not None else SimConfig()).validated()
     engine = PhysicsEngine(true_model, cfg) if true_model is not None else None
     sim = Simulator(model, cfg, seed=seed, engine=engine)
-    metrics = TrackingMetrics(hover_power_w=model.hover_power_w)
+    metrics = TrackingMetrics(model=model)
     texts: list[tuple[int, str]] = []
     wall0 = time.perf_counter()
     violation: str | None = None
