@@ -9,10 +9,12 @@ RSS is that process's ``ru_maxrss`` (the long log is made in a child too: Linux 
 parent's peak to its children).
 
 Baseline: ``pyulog.ULog(path)`` (every topic parsed into numpy arrays, nothing converted).
-Figure: the import (header and framing checks, pyulog parse of the mapped topics, MCAP
-conversion, the report, the catalog row) in s and as a ratio of the baseline, and peak RSS
-of both (target: the import's peak at most the bare parse's plus a constant, not a multiple
-of the file). Prints one JSON object per line.
+Figure: the import (pyulog parse of the definitions, the streaming reader's two passes over
+the data section with the MCAP conversion, the report, the catalog row) in s and as a ratio
+of the baseline, and peak RSS of both (target: the import's peak bounded, independent of the
+log's size: < 200 MB for the 30-minute log and not growing for the 60-minute one; time within
+~2x the bare parse), plus the importer's reorder-window peak (samples). Prints one JSON
+object per line.
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "tests" / "data" / "px4" / "sample_px4_events.ulg"
-TARGET_S = 30 * 60.0
 
 _PARSE = "import sys\nfrom pyulog import ULog\nULog(sys.argv[1])"
 _IMPORT = """
@@ -40,8 +41,10 @@ from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.imports import import_ulog
 data = Path(sys.argv[2])
 catalog = FlightCatalog(f"sqlite:///{data / 'catalog.sqlite'}", root=data)
+stats = {}
 import_ulog(Path(sys.argv[1]), data / "flights", catalog, VehicleModel.default(),
-            report=compute_report)
+            report=compute_report, stats=stats)
+print(stats["peak_buffered"])
 """
 
 
@@ -62,23 +65,36 @@ def make_long_log(src: Path, dst: Path, target_s: float) -> float:
     return reps * span_us * 1e-6
 
 
+# As under the API: the report in the analysis process (AnalysisWorker), so this process's
+# peak is the conversion's alone.
+_IMPORT_API = _IMPORT.replace(
+    "report=compute_report, stats=stats)",
+    "report=worker.compute_report, stats=stats)\nworker.close()",
+).replace(
+    "data = Path(sys.argv[2])",
+    "data = Path(sys.argv[2])\nfrom voliro_gcs.analysis.worker import AnalysisWorker\n"
+    "worker = AnalysisWorker()",
+)
+
 _PEAK = "\nimport resource\nprint(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
 
 
-def run_measured(code: str, *args: str) -> tuple[float, int]:
-    """(wall s, peak RSS bytes) of ``python -c code args`` in a fresh process (it prints its
-    own ru_maxrss, KiB on Linux, last)."""
+def run_measured(code: str, *args: str) -> tuple[float, int, list[str]]:
+    """(wall s, peak RSS bytes, the other output) of ``python -c code args`` in a fresh
+    process (it prints its own ru_maxrss, KiB on Linux, last)."""
     t0 = time.perf_counter()
     done = subprocess.run(
         [sys.executable, "-c", code + _PEAK, *args], check=True, capture_output=True, text=True
     )
     wall = time.perf_counter() - t0
-    return wall, int(done.stdout.split()[-1]) * 1024
+    out = done.stdout.split()
+    return wall, int(out[-1]) * 1024, out[:-1]
 
 
 def measure(log: Path, tmp: Path, name: str) -> dict[str, object]:
-    parse_s, parse_rss = run_measured(_PARSE, str(log))
-    import_s, import_rss = run_measured(_IMPORT, str(log), str(tmp / name))
+    parse_s, parse_rss, _ = run_measured(_PARSE, str(log))
+    import_s, import_rss, out = run_measured(_IMPORT, str(log), str(tmp / name))
+    api_s, api_rss, _ = run_measured(_IMPORT_API, str(log), str(tmp / f"{name}_api"))
     return {
         "file_bytes": log.stat().st_size,
         "pyulog_parse_s": round(parse_s, 2),
@@ -86,6 +102,10 @@ def measure(log: Path, tmp: Path, name: str) -> dict[str, object]:
         "ratio": round(import_s / parse_s, 2),
         "pyulog_parse_peak_rss_mb": round(parse_rss / 2**20, 1),
         "import_peak_rss_mb": round(import_rss / 2**20, 1),
+        "import_window_peak_samples": int(out[-1]),
+        # the report in the analysis process, as POST /api/flights/import runs it
+        "import_report_in_worker_s": round(api_s, 2),
+        "import_report_in_worker_peak_rss_mb": round(api_rss / 2**20, 1),
     }
 
 
@@ -94,35 +114,29 @@ def main() -> int:
         tmp = Path(d)
         small = measure(SOURCE, tmp, "small")
         print(json.dumps({"benchmark": "ulog_import_test_log", "log": SOURCE.name, **small}))
-        long_log = tmp / "long_30min.ulg"
-        # in a child: a parent that held the long log would hand its peak RSS to every later
-        # child (Linux keeps ru_maxrss across fork and exec)
-        t0 = time.perf_counter()
-        done = subprocess.run(
-            [sys.executable, __file__, "--make", str(long_log)],
-            check=True,
-            capture_output=True,
-            text=True,
-        )
-        duration = float(done.stdout.split()[-1])
-        made_s = time.perf_counter() - t0
-        big = measure(long_log, tmp, "long")
-        print(
-            json.dumps(
-                {
-                    "benchmark": "ulog_import_30min",
-                    "log_s": round(duration, 1),
-                    "make_log_s": round(made_s, 1),
-                    **big,
-                }
-            ),
-            flush=True,
-        )
+        for minutes in (30, 60):  # twice the size: the import's peak RSS must not grow
+            long_log = tmp / f"long_{minutes}min.ulg"
+            # in a child: a parent that held the long log would hand its peak RSS to every
+            # later child (Linux keeps ru_maxrss across fork and exec)
+            t0 = time.perf_counter()
+            done = subprocess.run(
+                [sys.executable, __file__, "--make", str(long_log), str(minutes * 60.0)],
+                check=True,
+                capture_output=True,
+                text=True,
+            )
+            duration = float(done.stdout.split()[-1])
+            made_s = time.perf_counter() - t0
+            big = measure(long_log, tmp, f"long{minutes}")
+            line = {"benchmark": f"ulog_import_{minutes}min", "log_s": round(duration, 1),
+                    "make_log_s": round(made_s, 1), **big}  # fmt: skip
+            print(json.dumps(line), flush=True)
+            long_log.unlink()
     return 0
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--make"]:
-        print(make_long_log(SOURCE, Path(sys.argv[2]), TARGET_S))
+        print(make_long_log(SOURCE, Path(sys.argv[2]), float(sys.argv[3])))
         sys.exit(0)
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""A parsed ULog -> the typed topics of a flight recording (docs/mcap-layout.md), in one MCAP.
+"""A ULog's mapped samples -> the typed topics of a flight recording (docs/mcap-layout.md), in
+one MCAP, as the log is read.
 
 The MCAP is written by the recorder's own ``FlightWriter`` with the recorder's channels and
 schemas (``recorder.schemas``); frames are converted by ``voliro_core.mavlink.frames`` (PX4
@@ -6,30 +7,32 @@ logs NED / FRD, recordings are ENU / FLU). Each output topic is built from a gro
 quantities (``mapping``): a record at every sample time of any of its sources, each quantity
 held at its latest sample (null, or no record where its schema has plain numbers, before the
 first). Times: log and publish time are the vehicle's boot time of the sample (ULog
-``timestamp``, us), which is also what the recorder's ``timestamp`` fields hold.
+``timestamp``, us), which is also what the recorder's ``timestamp`` fields hold. At one time,
+records come in ``GROUPS`` order, then the logged strings.
 
-Memory: pyulog holds the parsed topics; records are produced one at a time from them, merged
-in time order (``heapq.merge``) and handed to the writer, which keeps one chunk (~4 MB).
+Memory: the samples arrive in time order from ``ulog_stream.ReorderBuffer`` (a window of the
+log's lateness); only each quantity's latest sample is kept, and the writer keeps one chunk
+(~4 MB).
 """
 
 from __future__ import annotations
 
-import heapq
 import json
-from collections.abc import Callable, Iterator
+import math
+import struct
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from voliro_core.mavlink import frames, px4
 
 from voliro_gcs.imports.mapping import QUANTITIES, Mapping, Source
+from voliro_gcs.imports.ulog_stream import LOGGED, Item, Subscription
 from voliro_gcs.recorder import schemas
 from voliro_gcs.recorder.topics import LOG_LEVEL_OF_SEVERITY
 from voliro_gcs.recorder.writer import FlightWriter
 
-FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 Record = tuple[int, str, dict[str, Any]]  # (boot time ns, topic, JSON object)
 
 # The output topics and the quantities each is made of (the first is required unless noted).
@@ -70,81 +73,108 @@ MODE_OF_NAV_STATE = _mode_names()
 
 
 @dataclass
-class Series:
-    """One mapped quantity: sample times (ns, sorted) and values (N, width)."""
+class Picked:
+    """A quantity's source in this log: its subscription and where its fields are in the
+    values ``Subscription.reader`` unpacks."""
 
-    t_ns: np.ndarray[Any, np.dtype[np.int64]]
-    values: FloatArray
-
-    def at(self, i_time: int) -> FloatArray | None:
-        """The latest sample at or before ``i_time`` (ns), None before the first."""
-        k = int(np.searchsorted(self.t_ns, i_time, side="right")) - 1
-        return None if k < 0 else self.values[k]
+    source: Source
+    sub: Subscription
+    index: list[int]
 
 
-def _datasets(ulog: Any) -> dict[tuple[str, int], Any]:
-    return {(d.name, int(d.multi_id)): d for d in ulog.data_list}
+@dataclass
+class Plan:
+    """Which subscription feeds which quantity, what each 'D' message is read for."""
+
+    picked: dict[str, Picked]
+    missing: dict[str, str]  # quantity -> why the log does not give it
+    readers: dict[int, tuple[struct.Struct, int]]  # msg_id -> (struct, timestamp index)
+    feeds: dict[int, list[tuple[str, Picked]]]  # msg_id -> the quantities it feeds
 
 
-def _series(data: Any, source: Source) -> Series | None:
-    """The source's fields of a pyulog dataset (None when a field is missing)."""
-    if any(f not in data.data for f in source.fields):
-        return None
-    t = np.asarray(data.data["timestamp"], dtype=np.int64) * 1000
-    v = np.stack([np.asarray(data.data[f], dtype=np.float64) for f in source.fields], axis=1)
-    if source.unknown is not None:
-        v[v == source.unknown] = np.nan
-    if source.equals is not None:
-        v = (v == source.equals).astype(np.float64)
-    elif source.scale != 1.0:
-        v = v * source.scale
-    o = np.argsort(t, kind="stable")
-    return Series(t[o], v[o])
-
-
-def mapped_series(ulog: Any, mapping: Mapping) -> tuple[dict[str, Series], dict[str, str]]:
-    """(quantity -> Series, quantity -> why it is missing) for every known quantity."""
-    sets = _datasets(ulog)
-    found: dict[str, Series] = {}
+def plan(datasets: dict[tuple[str, int], Subscription], mapping: Mapping) -> Plan:
+    """The first source of each quantity whose topic instance has data (``Mapping.pick``);
+    "missing" names why a quantity has none."""
+    picked: dict[str, Picked] = {}
     missing: dict[str, str] = {}
+    wanted: dict[int, set[str]] = {}
     for quantity in QUANTITIES:
-        source = mapping.pick(quantity, lambda topic, inst: (topic, inst) in sets)
+        source = mapping.pick(quantity, lambda topic, inst: (topic, inst) in datasets)
         if source is None:
             names = [s.topic for s in mapping.sources.get(quantity, ())]
             missing[quantity] = (
                 f"the log has none of {', '.join(names)}" if names else "the mapping names no topic"
             )
             continue
-        series = _series(sets[(source.topic, source.instance)], source)
-        if series is None or not len(series.t_ns):
+        sub = datasets[(source.topic, source.instance)]
+        if any(f not in sub.fields for f in source.fields) or "timestamp" not in sub.fields:
             missing[quantity] = f"{source.topic} has no samples of {', '.join(source.fields)}"
             continue
-        found[quantity] = series
-    return found, missing
+        picked[quantity] = Picked(source, sub, [])
+        wanted.setdefault(sub.msg_id, {"timestamp"}).update(source.fields)
+    readers: dict[int, tuple[struct.Struct, int]] = {}
+    feeds: dict[int, list[tuple[str, Picked]]] = {}
+    orders: dict[int, list[str]] = {}
+    for msg_id, fields in wanted.items():
+        sub = next(p.sub for p in picked.values() if p.sub.msg_id == msg_id)
+        reader, order = sub.reader(sorted(fields))
+        readers[msg_id], orders[msg_id] = (reader, order.index("timestamp")), order
+    for quantity, p in picked.items():
+        order = orders[p.sub.msg_id]
+        p.index = [order.index(f) for f in p.source.fields]
+        feeds.setdefault(p.sub.msg_id, []).append((quantity, p))
+    return Plan(picked, missing, readers, feeds)
+
+
+class Hold:
+    """Each quantity's latest sample (values, its time in ns) while the log is read."""
+
+    def __init__(self, present: set[str]) -> None:
+        self.present = present  # the quantities the log has at all
+        self.values: dict[str, tuple[float, ...]] = {}
+        self.times: dict[str, int] = {}
+
+    def at(self, quantity: str) -> tuple[float, ...] | None:
+        return self.values.get(quantity)
+
+    def set(self, quantity: str, source: Source, raw: list[float], t_ns: int) -> None:
+        """The sample in the quantity's units (the source's "unknown", "equals", "scale")."""
+        v = raw
+        if source.unknown is not None:
+            v = [math.nan if x == source.unknown else x for x in v]
+        if source.equals is not None:
+            v = [1.0 if x == source.equals else 0.0 for x in v]
+        elif source.scale != 1.0:
+            v = [x * source.scale for x in v]
+        self.values[quantity] = tuple(v)
+        self.times[quantity] = t_ns
 
 
 def _stamp(t_ns: int) -> dict[str, int]:
     return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
 
 
-def _list(v: FloatArray | None, width: int) -> list[float | None]:
+Values = tuple[float, ...]
+
+
+def _list(v: Values | None, width: int) -> list[float | None]:
     out: list[float | None] = [None] * width
     if v is not None:
-        for i, x in enumerate(v.tolist()[:width]):
-            out[i] = x if x == x and abs(x) != float("inf") else None
+        for i, x in enumerate(v[:width]):
+            out[i] = x if x == x and abs(x) != math.inf else None
     return out
 
 
-def _finite(*parts: Any) -> bool:
-    return all(p is not None and bool(np.isfinite(p).all()) for p in parts)
+def _finite(*parts: Values | None) -> bool:
+    return all(p is not None and all(math.isfinite(x) for x in p) for p in parts)
 
 
-def _pose_part(s: dict[str, Series], p_name: str, q_name: str, t: int) -> dict[str, Any] | None:
-    p, q = s[p_name].at(t), s[q_name].at(t) if q_name in s else None
-    if not _finite(p, q):
+def _pose_part(h: Hold, p_name: str, q_name: str, t: int) -> dict[str, Any] | None:
+    p, q = h.at(p_name), h.at(q_name)
+    if p is None or q is None or not _finite(p, q):
         return None
-    x, y, z = frames.ned_to_enu(p.tolist())  # type: ignore[union-attr]
-    w, qx, qy, qz = frames.quat_ned_frd_to_enu_flu(q.tolist())  # type: ignore[union-attr]
+    x, y, z = frames.ned_to_enu(list(p))
+    w, qx, qy, qz = frames.quat_ned_frd_to_enu_flu(list(q))
     return {
         "timestamp": _stamp(t),
         "frame_id": "world",
@@ -152,52 +182,47 @@ def _pose_part(s: dict[str, Series], p_name: str, q_name: str, t: int) -> dict[s
             "position": {"x": x, "y": y, "z": z},
             "orientation": {"x": qx, "y": qy, "z": qz, "w": w},
         },
-        "position_timestamp": _stamp(_sample_time(s[p_name], t)),
-        "orientation_timestamp": _stamp(_sample_time(s[q_name], t)),
+        "position_timestamp": _stamp(h.times[p_name]),
+        "orientation_timestamp": _stamp(h.times[q_name]),
     }
 
 
-def _sample_time(series: Series, t: int) -> int:
-    return int(series.t_ns[int(np.searchsorted(series.t_ns, t, side="right")) - 1])
+def _scalar(h: Hold, name: str) -> float | None:
+    return _list(h.at(name), 1)[0]
 
 
-def _scalar(s: dict[str, Series], name: str, t: int) -> float | None:
-    v = s[name].at(t) if name in s else None
-    return _list(v, 1)[0]
-
-
-def _record(topic: str, s: dict[str, Series], t: int) -> dict[str, Any] | None:
+def _record(topic: str, h: Hold, t: int) -> dict[str, Any] | None:
     """The output record of ``topic`` at boot time ``t`` ns (None: nothing valid yet)."""
-    at = {q: (s[q].at(t) if q in s else None) for q in GROUPS[topic]}
+    at = {q: h.at(q) for q in GROUPS[topic]}
     if topic == schemas.TOPIC_POSE:
-        return _pose_part(s, "position_ned", "attitude_wxyz", t)
+        return _pose_part(h, "position_ned", "attitude_wxyz", t)
     if topic == schemas.TOPIC_SETPOINT:
-        return _pose_part(s, "setpoint_position_ned", "setpoint_attitude_wxyz", t)
+        return _pose_part(h, "setpoint_position_ned", "setpoint_attitude_wxyz", t)
     if topic == schemas.TOPIC_TWIST:
         v, w = at["velocity_ned"], at["angular_velocity_frd"]
-        if not _finite(v, w):
+        if v is None or w is None or not _finite(v, w):
             return None
         return {
             "timestamp": _stamp(t),
-            "velocity_m_s": list(frames.ned_to_enu(v.tolist())),  # type: ignore[union-attr]
-            "angular_velocity_rad_s": list(frames.frd_to_flu(w.tolist())),  # type: ignore[union-attr]
+            "velocity_m_s": list(frames.ned_to_enu(list(v))),
+            "angular_velocity_rad_s": list(frames.frd_to_flu(list(w))),
         }
     if topic == schemas.TOPIC_WRENCH:
         d, a = at["wrench_desired_frd"], at["wrench_achieved_frd"]
-        if not _finite(d, a):
+        if d is None or a is None or not _finite(d, a):
             return None
         return {
             "timestamp": _stamp(t),
-            "desired_b": list(frames.wrench_frd_to_flu(d.tolist())),  # type: ignore[union-attr]
-            "achieved_b": list(frames.wrench_frd_to_flu(a.tolist())),  # type: ignore[union-attr]
+            "desired_b": list(frames.wrench_frd_to_flu(list(d))),
+            "achieved_b": list(frames.wrench_frd_to_flu(list(a))),
         }
     if topic == schemas.TOPIC_BATTERY:
         return {
             "timestamp": _stamp(t),
-            "voltage_v": _scalar(s, "battery_voltage_v", t),
-            "current_a": _scalar(s, "battery_current_a", t),
-            "remaining": _scalar(s, "battery_remaining", t),
-            "energy_used_j": _scalar(s, "battery_energy_used_j", t),
+            "voltage_v": _scalar(h, "battery_voltage_v"),
+            "current_a": _scalar(h, "battery_current_a"),
+            "remaining": _scalar(h, "battery_remaining"),
+            "energy_used_j": _scalar(h, "battery_energy_used_j"),
         }
     if topic == schemas.TOPIC_TILT:
         return {
@@ -207,10 +232,10 @@ def _record(topic: str, s: dict[str, Series], t: int) -> dict[str, Any] | None:
         }
     if topic == schemas.TOPIC_ROTORS:
         return _rotors(at, t)
-    return _mode(s, t)
+    return _mode(h, t)
 
 
-def _rotors(at: dict[str, FloatArray | None], t: int) -> dict[str, Any]:
+def _rotors(at: dict[str, Values | None], t: int) -> dict[str, Any]:
     volts, amps = _list(at["rotor_voltage_v"], 12), _list(at["rotor_current_a"], 12)
     power = _list(at["rotor_power_w"], 12)
     for i in range(12):  # V * I where the power is not logged (as the recorder's tracker)
@@ -227,12 +252,12 @@ def _rotors(at: dict[str, FloatArray | None], t: int) -> dict[str, Any]:
     }
 
 
-def _mode(s: dict[str, Series], t: int) -> dict[str, Any] | None:
-    armed = _scalar(s, "armed", t)
+def _mode(h: Hold, t: int) -> dict[str, Any] | None:
+    armed = _scalar(h, "armed")
     if armed is None:
         return None
-    landed = _scalar(s, "landed", t)
-    nav = _scalar(s, "nav_state", t)
+    landed = _scalar(h, "landed")
+    nav = _scalar(h, "nav_state")
     name, custom = (None, None) if nav is None else MODE_OF_NAV_STATE.get(int(nav), (None, None))
     return {
         "timestamp": _stamp(t),
@@ -243,46 +268,83 @@ def _mode(s: dict[str, Series], t: int) -> dict[str, Any] | None:
     }
 
 
-def _topic_records(topic: str, s: dict[str, Series]) -> Iterator[Record]:
-    present = [s[q].t_ns for q in GROUPS[topic] if q in s]
-    if not present or (topic not in _NULLABLE and GROUPS[topic][0] not in s):
-        return
-    for t in np.unique(np.concatenate(present)).tolist():
-        record = _record(topic, s, int(t))
-        if record is not None:
-            yield int(t), topic, record
-            if topic == schemas.TOPIC_POSE:
-                pose = record["pose"]
-                yield int(t), schemas.TOPIC_TF, {"transforms": [{
-                    "timestamp": record["timestamp"], "parent_frame_id": "world",
-                    "child_frame_id": "body", "translation": pose["position"],
-                    "rotation": pose["orientation"],
-                }]}  # fmt: skip
+def enabled_topics(present: set[str]) -> list[str]:
+    """The output topics this log gives, in ``GROUPS`` order: some quantity of the group,
+    and the first unless the topic's schema takes nulls."""
+    return [
+        topic for topic, group in GROUPS.items()
+        if any(q in present for q in group) and (topic in _NULLABLE or group[0] in present)
+    ]  # fmt: skip
 
 
-def _log_records(ulog: Any) -> Iterator[Record]:
-    """ULog logged messages as foxglove.Log; the level is an ASCII digit, MAV_SEVERITY's."""
-    for m in sorted(ulog.logged_messages, key=lambda m: m.timestamp):
-        level = int(m.log_level)
-        severity = level - ord("0") if level >= ord("0") else level
-        t = int(m.timestamp) * 1000
-        yield (
-            t,
-            schemas.TOPIC_LOG,
-            {
-                "timestamp": _stamp(t),
-                "level": LOG_LEVEL_OF_SEVERITY.get(severity, 0),
-                "message": str(m.message),
-                "name": "vehicle",
-                "file": "",
-                "line": 0,
-            },
-        )
+def _records_at(t: int, touched: set[str], topics: list[str], h: Hold) -> Iterator[Record]:
+    """The records of the topics a sample at ``t`` touched, in ``GROUPS`` order."""
+    for topic in topics:
+        if topic not in touched:
+            continue
+        record = _record(topic, h, t)
+        if record is None:
+            continue
+        yield t, topic, record
+        if topic == schemas.TOPIC_POSE:
+            pose = record["pose"]
+            yield t, schemas.TOPIC_TF, {"transforms": [{
+                "timestamp": record["timestamp"], "parent_frame_id": "world",
+                "child_frame_id": "body", "translation": pose["position"],
+                "rotation": pose["orientation"],
+            }]}  # fmt: skip
+
+
+def _log_record(t: int, level: int, message: str) -> Record:
+    """A ULog logged string as foxglove.Log; the level is an ASCII digit, MAV_SEVERITY's."""
+    severity = level - ord("0") if level >= ord("0") else level
+    return (
+        t,
+        schemas.TOPIC_LOG,
+        {
+            "timestamp": _stamp(t),
+            "level": LOG_LEVEL_OF_SEVERITY.get(severity, 0),
+            "message": message,
+            "name": "vehicle",
+            "file": "",
+            "line": 0,
+        },
+    )
+
+
+_TOPIC_OF = {q: topic for topic, group in GROUPS.items() for q in group}
+
+
+def records(items: Iterable[Item], p: Plan) -> Iterator[Record]:
+    """The recording's records from the samples in time order (``ReorderBuffer``)."""
+    h = Hold(set(p.picked))
+    topics = enabled_topics(h.present)
+    touched: set[str] = set()
+    logs: list[tuple[int, str]] = []
+    current = -1
+    for t_us, _seq, kind, values in items:
+        t = int(t_us) * 1000
+        if t != current:
+            yield from _records_at(current, touched, topics, h)
+            for level, message in logs:
+                yield _log_record(current, level, message)
+            touched.clear()
+            logs.clear()
+            current = t
+        if kind == LOGGED:
+            logs.append((int(values[0]), str(values[1])))
+            continue
+        for quantity, picked in p.feeds[kind]:
+            h.set(quantity, picked.source, [float(values[i]) for i in picked.index], t)
+            touched.add(_TOPIC_OF[quantity])
+    yield from _records_at(current, touched, topics, h)
+    for level, message in logs:
+        yield _log_record(current, level, message)
 
 
 def write_mcap(
-    ulog: Any,
-    series: dict[str, Series],
+    items: Iterable[Item],
+    p: Plan,
     path: Path,
     metadata: dict[str, dict[str, str]],
     on_record: Callable[[], None] | None = None,
@@ -293,8 +355,7 @@ def write_mcap(
     try:
         for name, data in metadata.items():
             writer.add_metadata(name, data)
-        streams = [_topic_records(topic, series) for topic in GROUPS]
-        for t, topic, record in heapq.merge(*streams, _log_records(ulog), key=lambda r: r[0]):
+        for t, topic, record in records(items, p):
             writer.write_text(topic, json.dumps(record, separators=(",", ":")), t, t)
             counts[topic] = counts.get(topic, 0) + 1
             if on_record is not None:

@@ -1,8 +1,9 @@
 """Import a PX4 ULog as a catalogued flight: ``import_ulog(path, flights_dir, catalog, ...)``.
 
 The ULog is checked (empty, not a ULog, broken or truncated: ``UlogImportError`` naming the
-problem), parsed with pyulog (only the topics the mapping names), converted to a flight MCAP
-(``imports.convert``) and its report computed by the caller's report function (the analysis
+problem), its definitions parsed with pyulog and its data streamed in a bounded window
+(``imports.ulog_stream``: only the topics the mapping names), converted to a flight MCAP as it
+is read (``imports.convert``) and its report computed by the caller's report function (the analysis
 worker in the API, ``analysis.compute_report`` on the command line: the code path of a
 recorded flight). The MCAP and a copy of the original ULog are written under temporary names
 and renamed at the end around the catalog row (source "ulog"), the commit: a failure at any
@@ -14,31 +15,42 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
-import mmap
+import logging
 import os
 import shutil
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from voliro_core.model import VehicleModel
 
 from voliro_gcs.catalog import FlightCatalog, FlightSummary
-from voliro_gcs.imports.convert import mapped_series, write_mcap
+from voliro_gcs.imports.convert import Plan, plan, write_mcap
 from voliro_gcs.imports.mapping import Mapping, load_mapping
+from voliro_gcs.imports.ulog_stream import (
+    MAX_BUFFERED_SAMPLES,
+    Item,
+    ReorderBuffer,
+    Scan,
+    UlogFormatError,
+    framing_error,
+    read_samples,
+    scan,
+)
 from voliro_gcs.recorder.recorder import new_flight_id, software_version
 
 # ULog file header: "ULog" 0x01 0x12 0x35, version byte, uint64 timestamp (PX4 dev guide,
 # "ULog File Format").
 ULOG_MAGIC = b"ULog\x01\x12\x35"
 HEADER_BYTES = 16
-_MESSAGE_HEADER = struct.Struct("<HB")  # every message after the header: size, type
 IMPORTING_SUFFIX = ".importing"
 # Topics read for the flight's wall-clock start (GPS UTC time), beside the mapped ones.
 _TIME_TOPICS = ("vehicle_gps_position", "sensor_gps")
 
 ReportFn = Callable[[Path, VehicleModel], Any]
+_log = logging.getLogger(__name__)
 
 
 class UlogImportError(ValueError):
@@ -63,36 +75,44 @@ def check_header(path: Path) -> None:
         raise UlogImportError(f"{path.name}: truncated ULog: the file ends inside its header")
 
 
-def check_framing(path: Path) -> None:
-    """UlogImportError when the file does not end on a message boundary (truncated: a copy
-    cut short, an upload interrupted). Walks the 3-byte message headers (uint16 size, uint8
-    type), skipping the bodies: a few hundred ms for a 100 MB log, in bounded memory."""
-    size = path.stat().st_size
-    with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
-        offset, unpack = HEADER_BYTES, _MESSAGE_HEADER.unpack_from
-        end = size - _MESSAGE_HEADER.size
-        while offset <= end:
-            offset += _MESSAGE_HEADER.size + unpack(data, offset)[0]
-    if offset != size:
-        raise UlogImportError(
-            f"{path.name}: truncated ULog: it ends inside a message "
-            f"({size} bytes, the last message needs {offset - size} more)"
-        )
+@dataclass
+class ParsedLog:
+    """A ULog's definitions (pyulog, header only) and pass 1 over its data section."""
+
+    path: Path
+    start_timestamp: int
+    msg_info_dict: dict[str, Any]
+    initial_parameters: dict[str, Any]
+    scan: Scan
 
 
-def parse(path: Path, mapping: Mapping) -> Any:
-    """The pyulog ULog of the mapped topics; UlogImportError for a broken or truncated log."""
+def parse(path: Path, mapping: Mapping) -> ParsedLog:
+    """The definitions and the data section's scan; UlogImportError for a broken or
+    truncated log."""
     from pyulog import ULog  # heavy: imported on use
 
     check_header(path)
-    check_framing(path)
     try:
-        ulog = ULog(str(path), [*mapping.topics(), *_TIME_TOPICS], disable_str_exceptions=True)
+        ulog = ULog(str(path), disable_str_exceptions=True, parse_header_only=True)
     except (struct.error, IndexError, ValueError, KeyError, UnicodeDecodeError, EOFError) as exc:
+        cut = framing_error(path)
+        if cut is not None:
+            raise UlogImportError(f"{path.name}: truncated ULog: {cut}") from None
         raise UlogImportError(
             f"{path.name}: broken ULog, pyulog cannot parse it ({type(exc).__name__}: {exc})"
         ) from None
-    if not ulog.message_formats:
+    formats = ulog.message_formats
+    try:
+        scanned = scan(path, formats, {*mapping.topics(), *_TIME_TOPICS}, set(_TIME_TOPICS))
+    except UlogFormatError as exc:
+        what = "truncated" if "ends inside" in str(exc) else "corrupt"
+        raise UlogImportError(f"{path.name}: {what} ULog: {exc}") from None
+    except (KeyError, IndexError, struct.error) as exc:
+        raise UlogImportError(
+            f"{path.name}: broken ULog, a subscription cannot be read "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+    if not formats:
         raise UlogImportError(
             f"{path.name}: truncated ULog: it ends before its message definitions"
         )
@@ -100,23 +120,28 @@ def parse(path: Path, mapping: Mapping) -> Any:
         raise UlogImportError(
             f"{path.name}: corrupt ULog: pyulog found damaged data (a bad message header)"
         )
-    return ulog
+    info = {**ulog.msg_info_dict, **scanned.info}
+    return ParsedLog(path, int(ulog.start_timestamp), info, ulog.initial_parameters, scanned)
 
 
-def started_at(ulog: Any) -> dt.datetime | None:
+def started_at(log: ParsedLog) -> dt.datetime | None:
     """Wall-clock time of the log's start from the GPS UTC time, None without a GPS fix."""
-    for data in ulog.data_list:
-        if data.name in _TIME_TOPICS and "time_utc_usec" in data.data:
-            utc, boot = data.data["time_utc_usec"], data.data["timestamp"]
-            for u, b in zip(utc.tolist(), boot.tolist(), strict=True):
-                if u > 0:
-                    start_us = int(u) - (int(b) - int(ulog.start_timestamp))
-                    return dt.datetime.fromtimestamp(start_us * 1e-6, tz=dt.UTC)
+    for key in sorted(log.scan.first_utc):
+        utc, boot = log.scan.first_utc[key]
+        start_us = int(utc) - (int(boot) - log.start_timestamp)
+        return dt.datetime.fromtimestamp(start_us * 1e-6, tz=dt.UTC)
     return None
 
 
+def samples(log: ParsedLog, p: Plan, buffer: ReorderBuffer) -> Iterator[Item]:
+    """The plan's samples and the logged strings in time order, through ``buffer``."""
+    for item in read_samples(log.path, log.scan.data_offset, p.readers):
+        yield from buffer.push(item)
+    yield from buffer.drain()
+
+
 def _metadata(
-    ulog: Any, flight_id: str, started: dt.datetime, original: str, missing: dict[str, str]
+    ulog: ParsedLog, flight_id: str, started: dt.datetime, original: str, missing: dict[str, str]
 ) -> dict[str, dict[str, str]]:
     info = {k: str(v) for k, v in ulog.msg_info_dict.items() if isinstance(v, str | int | float)}
     return {
@@ -148,25 +173,38 @@ def import_ulog(
     report: ReportFn,
     mapping: Mapping | None = None,
     original_name: str | None = None,
+    window_samples: int = MAX_BUFFERED_SAMPLES,
+    stats: dict[str, int] | None = None,
 ) -> FlightSummary:
     """Import the ULog at ``path``; the new flight's summary. UlogImportError when the file is
-    not an importable ULog, OSError when the flight cannot be written."""
+    not an importable ULog, OSError when the flight cannot be written. The data is read in
+    a window of at most ``window_samples`` samples (``ulog_stream.ReorderBuffer``);
+    ``stats``, if given, receives its peak, the samples dropped as too late for it, the
+    log's lateness (us) and its message count."""
     mapping = mapping or load_mapping()
     name = original_name or path.name
-    ulog = parse(path, mapping)
-    series, missing = mapped_series(ulog, mapping)
-    if "position_ned" not in series or "attitude_wxyz" not in series:
+    log = parse(path, mapping)
+    p = plan(log.scan.datasets(), mapping)
+    missing = p.missing
+    if "position_ned" not in p.picked or "attitude_wxyz" not in p.picked:
         why = missing.get("position_ned") or missing.get("attitude_wxyz")
         raise UlogImportError(f"{name}: no vehicle position and attitude to import ({why})")
-    started = started_at(ulog) or dt.datetime.now(dt.UTC)
+    started = started_at(log) or dt.datetime.now(dt.UTC)
     flight_id = new_flight_id(started)
     flights_dir.mkdir(parents=True, exist_ok=True)
     mcap_path, ulg_path = flights_dir / f"{flight_id}.mcap", flights_dir / f"{flight_id}.ulg"
     tmp_mcap = flights_dir / f".{flight_id}.mcap{IMPORTING_SUFFIX}"
     tmp_ulg = flights_dir / f".{flight_id}.ulg{IMPORTING_SUFFIX}"
+    buffer = ReorderBuffer(log.scan.lateness_us, window_samples)
     try:
-        write_mcap(ulog, series, tmp_mcap, _metadata(ulog, flight_id, started, name, missing))
-        del ulog, series  # the parse is not needed for the report
+        meta = _metadata(log, flight_id, started, name, missing)
+        write_mcap(samples(log, p, buffer), p, tmp_mcap, meta)
+        if buffer.late:
+            _log.warning("%s: %d samples later than the import window (%d samples) dropped",
+                         name, buffer.late, window_samples)
+        if stats is not None:
+            stats.update(peak_buffered=buffer.peak, late_dropped=buffer.late,
+                         lateness_us=log.scan.lateness_us, messages=log.scan.messages)
         shutil.copyfile(path, tmp_ulg)
         result = report(tmp_mcap, model)
         m = result.metrics
