@@ -4,16 +4,20 @@ is killed mid-campaign and every flight still arrives, with the metrics of a loc
 Ray replaces 127.0.0.1 with the machine's interface address and traffic here must stay on
 loopback, so the cluster and the driver run inside a loopback-only network namespace the test
 creates (there Ray uses 127.0.0.1) and deletes afterwards. RAY_AUTH_MODE=disabled: Ray 2.60+
-otherwise wants a token for `ray start`.
+otherwise wants a token for `ray start`. Every process the test starts lives in that
+namespace, so it is stopped by pid (`ip netns pids`), never by `ray stop` (which would stop
+any Ray on the machine).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import uuid
 from pathlib import Path
 
@@ -21,61 +25,81 @@ import pytest
 from _support.waiting import wait_for
 from test_campaign import DETERMINISTIC, _cmd, _parts, _rows, _run, _spec
 
-pytestmark = [
-    pytest.mark.slow, pytest.mark.timeout(1500),
-    # Known failure (2026-12-17): inside the test's namespace no Ray task finished within
-    # 600 s (once "Failed to startup worker after retrying 5 times"), although the same
-    # cluster set up by hand ran the campaign with the local metrics. Not run until fixed.
-    pytest.mark.xfail(run=False, reason="Ray workers do not start inside the test's "
-                      "network namespace yet (see the comment above)"),
-]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
 BIN = Path(sys.executable).parent
-RAY_MEMORY = ["--num-cpus", "1", "--object-store-memory", "100000000"]
+PORT = 6379  # the GCS port; the namespace is fresh, so nothing else holds it
+NODE = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats",
+        "--object-store-memory=100000000"]  # 100 MB: a flight's row is a few kB
 RAY_START_TIMEOUT_S = 180.0  # `ray start` takes tens of seconds on a loaded machine
 CAMPAIGN_TIMEOUT_S = 600.0
-# A Ray worker process must register within 60 s by default; on a loaded machine importing
-# the simulator in a fresh interpreter can take longer.
-RAY_ENV = ["RAY_AUTH_MODE=disabled", "RAY_worker_register_timeout_seconds=300"]
+FLIGHTS = 6
+RAY_ENV = [
+    "RAY_AUTH_MODE=disabled",
+    # A Ray worker process must register within 60 s by default; on a loaded machine
+    # importing the simulator in a fresh interpreter can take longer.
+    "RAY_worker_register_timeout_seconds=300",
+    # The raylet's memory monitor reads the machine's (shared, gVisor) memory use and
+    # kills workers above 95 %: another process's memory must not decide this test.
+    "RAY_memory_monitor_refresh_ms=0",
+]
 
 
-def _netns(name: str, *cmd: str, timeout: float = RAY_START_TIMEOUT_S
-           ) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(["ip", "netns", "exec", name, "env", *RAY_ENV, *cmd],
-                          capture_output=True, text=True, timeout=timeout, check=False)
+def _netns(ns: str, *cmd: str, log: Path | None = None,
+           timeout: float = RAY_START_TIMEOUT_S) -> subprocess.CompletedProcess[str]:
+    """``cmd`` in the namespace; output to ``log`` (`ray start`'s daemons inherit it, so a
+    pipe would stay open after `ray start` returns)."""
+    if log is None:
+        return subprocess.run(["ip", "netns", "exec", ns, "env", *RAY_ENV, *cmd],
+                              capture_output=True, text=True, timeout=timeout, check=False)
+    with log.open("a") as out:
+        return subprocess.run(["ip", "netns", "exec", ns, "env", *RAY_ENV, *cmd],
+                              stdout=out, stderr=subprocess.STDOUT, text=True,
+                              timeout=timeout, check=False)
 
 
-def _ray_start(ns: str, *args: str) -> None:
-    """`ray start` in the namespace, retried: Ray gives a node a fixed 30 s to register with
-    the GCS (ray/_private/node.py), which a loaded machine can miss."""
-    errors = []
-    for _ in range(3):
-        proc = _netns(ns, str(BIN / "ray"), "start", "--disable-usage-stats", *RAY_MEMORY, *args)
-        if proc.returncode == 0:
-            return
-        errors.append(proc.stderr.strip().splitlines()[-1:])
-        if "--head" in args:
-            _netns(ns, str(BIN / "ray"), "stop", "--force")
-    pytest.fail(f"ray start {' '.join(args)} failed 3 times: {errors}")
+def _ray_start(ns: str, log: Path, *args: str) -> None:
+    proc = _netns(ns, str(BIN / "ray"), "start", *NODE, *args, log=log)
+    if proc.returncode != 0:
+        pytest.fail(f"ray start {' '.join(args)} failed: {log.read_text()[-3000:]}")
+
+
+def _ns_pids(ns: str) -> list[int]:
+    out = subprocess.run(["ip", "netns", "pids", ns], capture_output=True, text=True,
+                         check=False).stdout
+    return [int(p) for p in out.split()]
+
+
+def _kill_all(ns: str) -> None:
+    """SIGKILL every process in the namespace (all started by this test), until none is left."""
+    def gone() -> bool:
+        for pid in _ns_pids(ns):
+            with contextlib.suppress(ProcessLookupError):  # exited meanwhile
+                os.kill(pid, signal.SIGKILL)
+        return not _ns_pids(ns)
+    wait_for(gone, 60.0, f"the processes in namespace {ns} to exit")
 
 
 def _raylets(ns: str) -> dict[int, bool]:
     """pid -> is the head node, of the raylets in the network namespace ``ns``."""
-    ns_inode = os.stat(f"/run/netns/{ns}").st_ino
     out = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
+    for pid in _ns_pids(ns):
         try:
-            args = (entry / "cmdline").read_bytes().split(b"\0")
+            args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        try:
-            in_ns = os.stat(entry / "ns" / "net").st_ino == ns_inode
-        except OSError:
-            continue
-        if args and args[0].endswith(b"/raylet") and in_ns:
-            out[int(entry.name)] = any(b"node:__internal_head__" in a for a in args)
+        if args and args[0].endswith(b"/raylet"):
+            out[pid] = any(b"node:__internal_head__" in a for a in args)
     return out
+
+
+def _session_logs(temp: Path) -> str:
+    """The tail of the raylets' and workers' logs, for a failure message."""
+    text = []
+    for pattern in ("raylet*.out", "worker-*.err", "gcs_server.out"):
+        for f in sorted(temp.glob(f"session_*/logs/{pattern}"))[:6]:
+            text.append(f"--- {f.name}\n" + "\n".join(f.read_text(errors="replace")
+                                                        .splitlines()[-8:]))
+    return "\n".join(text)[-6000:]
 
 
 def test_campaign_on_ray_survives_a_killed_worker_node_and_matches_a_local_run(
@@ -87,39 +111,50 @@ def test_campaign_on_ray_survives_a_killed_worker_node_and_matches_a_local_run(
                            check=False)
     if added.returncode != 0:
         pytest.skip(f"`ip netns add` is not permitted here: {added.stderr.strip()}")
+    # Ray's Unix socket paths must stay under 108 bytes: a short directory, not tmp_path.
+    temp = Path(tempfile.mkdtemp(prefix="vxray", dir="/tmp"))
+    log = tmp_path / "ray-start.log"
+    spec = _spec(tmp_path, samples=FLIGHTS // 2, hold_s=3.0)
+    out = tmp_path / "ray"
     try:
         assert _netns(ns, "ip", "link", "set", "lo", "up").returncode == 0
-        _ray_start(ns, "--head", "--port=6379", "--include-dashboard=false")
-        _ray_start(ns, "--address=127.0.0.1:6379")
+        _ray_start(ns, log, "--head", f"--port={PORT}", f"--temp-dir={temp}",
+                   "--include-dashboard=false")
+        _ray_start(ns, log, f"--address=127.0.0.1:{PORT}", f"--temp-dir={temp}")
         raylets = wait_for(lambda: len(r := _raylets(ns)) == 2 and r, 60.0,
                            "the head's and the worker node's raylets")
         worker_raylet = next(pid for pid, is_head in raylets.items() if not is_head)
 
-        spec = _spec(tmp_path, samples=3, hold_s=3.0)  # 6 flights
-        out = tmp_path / "ray"
         proc = subprocess.Popen(
             ["ip", "netns", "exec", ns, "env", *RAY_ENV,
-             *_cmd(str(spec), "--ray-address", "127.0.0.1:6379", "--out", str(out))],
+             *_cmd(str(spec), "--ray-address", f"127.0.0.1:{PORT}", "--out", str(out))],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
             wait_for(lambda: _parts(out), CAMPAIGN_TIMEOUT_S, "a first finished flight",
+                     detail=lambda: _session_logs(temp),
                      check=lambda: None if proc.poll() is None else pytest.fail(
-                         f"the campaign exited early: {proc.stderr.read() if proc.stderr else ''}"))
-            os.kill(worker_raylet, signal.SIGKILL)
+                         f"the campaign exited early: {proc.stderr.read() if proc.stderr else ''}"
+                         f"\n{_session_logs(temp)}"))
+            os.kill(worker_raylet, signal.SIGKILL)  # the worker node dies with its flight
             finished_at_kill = len(_parts(out))
-            proc.communicate(timeout=CAMPAIGN_TIMEOUT_S)
+            try:
+                _, err = proc.communicate(timeout=CAMPAIGN_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                pytest.fail(f"the campaign did not finish: {_session_logs(temp)}")
         finally:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait(timeout=30)
         ray_rows = _rows(out)
-        assert proc.returncode == 0, [(r["index"], r["status"], r["failure"]) for r in ray_rows]
-        assert finished_at_kill < 6
-        assert [r["index"] for r in ray_rows] == list(range(6))
+        assert proc.returncode == 0, (err[-2000:], [(r["index"], r["status"], r["failure"])
+                                                    for r in ray_rows])
+        assert finished_at_kill < FLIGHTS
+        assert [r["index"] for r in ray_rows] == list(range(FLIGHTS))
         assert {r["status"] for r in ray_rows} == {"ok"}
     finally:
-        _netns(ns, str(BIN / "ray"), "stop", "--force")
+        _kill_all(ns)
         subprocess.run(["ip", "netns", "del", ns], check=False)
+        shutil.rmtree(temp, ignore_errors=True)
 
     local = tmp_path / "local"
     proc2 = _run(str(spec), "--workers", "2", "--out", str(local))

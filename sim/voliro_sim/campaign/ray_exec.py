@@ -4,11 +4,20 @@ One task per flight, the same worker function as the local pool (flight.run_flig
 each, ``max_retries`` = local.RETRIES: Ray reruns a task whose worker process or node died,
 and a flight lost past that becomes a ``worker_died`` row. The driver writes rows as they
 arrive, so resume works as locally. Ray is an optional dependency (``voliro-sim[ray]``).
+
+The cluster's nodes run the voliro-sim installed with their Ray (the interpreter that ran
+``ray start``). Ray's ``uv run`` hook is switched off for this driver: when any ancestor of
+the driver is ``uv run`` (``uv run pytest``, ``uv run voliro-sim``), Ray would otherwise ship
+the current directory as working_dir and start every worker through ``uv run`` in a copy of
+it, building a fresh virtual environment per worker; on a loaded machine no worker then
+registered in time ("Failed to startup worker after retrying 5 times") and no flight ran.
+Set RAY_ENABLE_UV_RUN_RUNTIME_ENV=1 to ask for that behaviour anyway.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -25,6 +34,8 @@ class RayUnavailableError(RuntimeError):
 def run_ray(address: str, portable_json: str, todo: list[int],
             on_row: Callable[[Row], None], on_tick: Callable[[int], None],
             died_row: Callable[[int, int, str], Row]) -> None:
+    # Read by ray._private.ray_constants at import time (see the module docstring).
+    os.environ.setdefault("RAY_ENABLE_UV_RUN_RUNTIME_ENV", "0")
     try:
         import ray
         from ray.exceptions import RayError
