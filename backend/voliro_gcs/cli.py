@@ -16,6 +16,7 @@ COMMANDS: dict[str, str] = {
     "report": "print the tracking and efficiency report of a recorded flight (MCAP)",
     "openapi": "print the API's OpenAPI document (JSON) without starting the server",
     "import": "import a PX4 ULog flight log into the flight catalog, with its report",
+    "campaigns": "register simulation campaigns' results in the flight catalog, list them",
 }
 # Commands whose module is not named after them ("import" is a Python keyword).
 MODULES: dict[str, str] = {"import": "import_ulog"}

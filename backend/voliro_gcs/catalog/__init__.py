@@ -1,5 +1,12 @@
 """SQLAlchemy flight catalog (SQLite by default, any SQLAlchemy URL)."""
 
+from voliro_gcs.catalog.campaign_files import CampaignFileError, read_campaign
+from voliro_gcs.catalog.campaigns import (
+    CampaignCatalog,
+    CampaignDetail,
+    CampaignNotFoundError,
+    CampaignSummary,
+)
 from voliro_gcs.catalog.catalog import (
     FlightCatalog,
     FlightNotFoundError,
@@ -7,4 +14,15 @@ from voliro_gcs.catalog.catalog import (
     FlightSummary,
 )
 
-__all__ = ["FlightCatalog", "FlightNotFoundError", "FlightStatus", "FlightSummary"]
+__all__ = [
+    "CampaignCatalog",
+    "CampaignDetail",
+    "CampaignFileError",
+    "CampaignNotFoundError",
+    "CampaignSummary",
+    "FlightCatalog",
+    "FlightNotFoundError",
+    "FlightStatus",
+    "FlightSummary",
+    "read_campaign",
+]

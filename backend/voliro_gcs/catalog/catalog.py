@@ -134,6 +134,9 @@ class FlightCatalog:
         self._engine: Engine = _make_engine(url)
         Base.metadata.create_all(self._engine)
         _upgrade_schema(self._engine)
+        from voliro_gcs.catalog.campaigns import CampaignCatalog  # its tables use this Base
+
+        self.campaigns = CampaignCatalog(self._engine)  # simulation campaigns, same database
 
     def _stored(self, path: str | Path) -> str:
         full = Path(path).resolve()

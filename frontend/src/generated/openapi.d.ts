@@ -587,6 +587,41 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/campaigns": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Campaigns */
+        get: operations["list_campaigns_api_campaigns_get"];
+        put?: never;
+        /** Register Campaign */
+        post: operations["register_campaign_api_campaigns_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Get Campaign */
+        get: operations["get_campaign_api_campaigns__campaign_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -669,6 +704,108 @@ export interface components {
              * Format: binary
              */
             file: string;
+        };
+        /** CampaignDetail */
+        CampaignDetail: {
+            /** Id */
+            id: string;
+            /** Name */
+            name: string;
+            /** Path */
+            path: string;
+            /**
+             * Registered At
+             * Format: date-time
+             */
+            registered_at: string;
+            /** Flights Planned */
+            flights_planned: number;
+            /** Flights Done */
+            flights_done: number;
+            /** Status Counts */
+            status_counts: {
+                [key: string]: number;
+            };
+            /** Objectives */
+            objectives: string[];
+            /** Inputs */
+            inputs: string[];
+            /** Metrics */
+            metrics: string[];
+            /** Summary */
+            summary: {
+                [key: string]: components["schemas"]["MetricSummary"];
+            };
+            /** Spec */
+            spec: {
+                [key: string]: unknown;
+            };
+            /** Flights */
+            flights: components["schemas"]["CampaignFlight"][];
+        };
+        /** CampaignFlight */
+        CampaignFlight: {
+            /** Index */
+            index: number;
+            /** Trajectory */
+            trajectory: string;
+            /** Seed */
+            seed: number;
+            /** Status */
+            status: string;
+            /** Failure */
+            failure?: string | null;
+            /** Inputs */
+            inputs: {
+                [key: string]: number | null;
+            };
+            /** Metrics */
+            metrics: {
+                [key: string]: number | null;
+            };
+        };
+        /** CampaignRegister */
+        CampaignRegister: {
+            /**
+             * Path
+             * @description the campaign's results directory (`voliro-sim campaign --out DIR`) on the ground station's machine
+             */
+            path: string;
+        };
+        /**
+         * CampaignSummary
+         * @description docs/api.md CampaignSummary.
+         */
+        CampaignSummary: {
+            /** Id */
+            id: string;
+            /** Name */
+            name: string;
+            /** Path */
+            path: string;
+            /**
+             * Registered At
+             * Format: date-time
+             */
+            registered_at: string;
+            /** Flights Planned */
+            flights_planned: number;
+            /** Flights Done */
+            flights_done: number;
+            /** Status Counts */
+            status_counts: {
+                [key: string]: number;
+            };
+            /** Objectives */
+            objectives: string[];
+            /** Inputs */
+            inputs: string[];
+            /** Metrics */
+            metrics: string[];
+            /** Summary */
+            summary: {
+                [key: string]: components["schemas"]["MetricSummary"];
+            };
         };
         /** ChangedParameter */
         ChangedParameter: {
@@ -1115,6 +1252,22 @@ export interface components {
             severity: "debug" | "info" | "warning" | "error" | "fatal" | "unknown";
             /** Text */
             text: string;
+        };
+        /**
+         * MetricSummary
+         * @description Over the flights that have the metric (finite, and not ``error``/``worker_died``).
+         */
+        MetricSummary: {
+            /** N */
+            n: number;
+            /** Mean */
+            mean?: number | null;
+            /** Min */
+            min?: number | null;
+            /** P50 */
+            p50?: number | null;
+            /** Max */
+            max?: number | null;
         };
         /**
          * ModeInterval
@@ -2937,6 +3090,97 @@ export interface operations {
                 content: {
                     "application/json": components["schemas"]["VehicleMessage"][];
                 };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    list_campaigns_api_campaigns_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignSummary"][];
+                };
+            };
+        };
+    };
+    register_campaign_api_campaigns_post: {
+        parameters: {
+            query?: never;
+            header?: {
+                authorization?: string | null;
+            };
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["CampaignRegister"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignSummary"];
+                };
+            };
+            /** @description not a campaign results directory (the reason) */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+        };
+    };
+    get_campaign_api_campaigns__campaign_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignDetail"];
+                };
+            };
+            /** @description no such campaign */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
             };
             /** @description Validation Error */
             422: {

@@ -62,13 +62,20 @@ class ResultStore:
                     f"{self.out_dir} holds campaign {existing.get('name')!r} with another spec "
                     f"(hash {str(existing.get('spec_hash'))[:12]}, this one "
                     f"{self.loaded.hash[:12]}): choose another --out directory")
+        # (Re)written on every run: the same campaign gives the same manifest, and one written
+        # by an older version gains the column lists.
         self.parts.mkdir(parents=True, exist_ok=True)
-        if not manifest.exists():
-            data = {"name": self.loaded.spec.name, "spec_hash": self.loaded.hash,
-                    "flights": flight_count(self.loaded), "source": self.loaded.source,
-                    "objectives": self.loaded.spec.objectives,
-                    "spec": self.loaded.spec.model_dump(mode="json")}
-            _atomic_write(manifest, json.dumps(data, indent=2).encode())
+        _atomic_write(manifest, json.dumps(self.manifest(), indent=2).encode())
+
+    def manifest(self) -> dict[str, Any]:
+        """campaign.json: what a reader (the ground station's catalog) needs without the
+        simulator: which columns are inputs and which are metrics."""
+        return {"name": self.loaded.spec.name, "spec_hash": self.loaded.hash,
+                "flights": flight_count(self.loaded), "source": self.loaded.source,
+                "objectives": self.loaded.spec.objectives,
+                "inputs": [col for _, col, _ in inputs_of(self.loaded)],
+                "metrics": list(METRICS),
+                "spec": self.loaded.spec.model_dump(mode="json")}
 
     def part_path(self, index: int) -> Path:
         return self.parts / f"flight-{index:06d}.parquet"

@@ -4,6 +4,7 @@ from fastapi import APIRouter
 
 from voliro_gcs.api.routes import (
     analysis,
+    campaigns,
     commands,
     executor,
     flight_import,
@@ -34,4 +35,5 @@ ROUTERS: tuple[APIRouter, ...] = (
     vehicle_logs.router,
     analysis.router,
     messages.router,
+    campaigns.router,
 )
