@@ -12,6 +12,7 @@ any Ray on the machine).
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import shutil
 import signal
@@ -19,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -33,6 +35,7 @@ NODE = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats",
 RAY_START_TIMEOUT_S = 180.0  # `ray start` takes tens of seconds on a loaded machine
 CAMPAIGN_TIMEOUT_S = 600.0
 FLIGHTS = 6
+START_ATTEMPTS = 3
 RAY_ENV = [
     "RAY_AUTH_MODE=disabled",
     # A Ray worker process must register within 60 s by default; on a loaded machine
@@ -58,9 +61,16 @@ def _netns(ns: str, *cmd: str, log: Path | None = None,
 
 
 def _ray_start(ns: str, log: Path, *args: str) -> None:
-    proc = _netns(ns, str(BIN / "ray"), "start", *NODE, *args, log=log)
-    if proc.returncode != 0:
-        pytest.fail(f"ray start {' '.join(args)} failed: {log.read_text()[-3000:]}")
+    """`ray start` in the namespace, retried: Ray gives a node a fixed 30 s to register with
+    the GCS (ray/_private/node.py, raylet_start_wait_time_s), which a loaded machine can
+    miss; the processes a failed attempt left behind are stopped before the next."""
+    for _ in range(START_ATTEMPTS):
+        before = set(_ns_pids(ns))
+        if _netns(ns, str(BIN / "ray"), "start", *NODE, *args, log=log).returncode == 0:
+            return
+        _kill(functools.partial(_new_pids, ns, before), f"what `ray start {args[0]}` left")
+    pytest.fail(f"ray start {' '.join(args)} failed {START_ATTEMPTS} times: "
+                f"{log.read_text()[-3000:]}")
 
 
 def _ns_pids(ns: str) -> list[int]:
@@ -69,14 +79,18 @@ def _ns_pids(ns: str) -> list[int]:
     return [int(p) for p in out.split()]
 
 
-def _kill_all(ns: str) -> None:
-    """SIGKILL every process in the namespace (all started by this test), until none is left."""
+def _new_pids(ns: str, before: set[int]) -> set[int]:
+    return set(_ns_pids(ns)) - before
+
+
+def _kill(pids: Callable[[], set[int]], what: str) -> None:
+    """SIGKILL ``pids()`` (processes this test started) until none is left."""
     def gone() -> bool:
-        for pid in _ns_pids(ns):
+        for pid in pids():
             with contextlib.suppress(ProcessLookupError):  # exited meanwhile
                 os.kill(pid, signal.SIGKILL)
-        return not _ns_pids(ns)
-    wait_for(gone, 60.0, f"the processes in namespace {ns} to exit")
+        return not pids()
+    wait_for(gone, 60.0, f"{what} to exit")
 
 
 def _raylets(ns: str) -> dict[int, bool]:
@@ -152,7 +166,7 @@ def test_campaign_on_ray_survives_a_killed_worker_node_and_matches_a_local_run(
         assert [r["index"] for r in ray_rows] == list(range(FLIGHTS))
         assert {r["status"] for r in ray_rows} == {"ok"}
     finally:
-        _kill_all(ns)
+        _kill(lambda: set(_ns_pids(ns)), f"the processes in namespace {ns}")
         subprocess.run(["ip", "netns", "del", ns], check=False)
         shutil.rmtree(temp, ignore_errors=True)
 
