@@ -36,6 +36,7 @@ RAY_START_TIMEOUT_S = 180.0  # `ray start` takes tens of seconds on a loaded mac
 CAMPAIGN_TIMEOUT_S = 600.0
 FLIGHTS = 6
 START_ATTEMPTS = 3
+RAY_NODE_TIMEOUT = "The current node timed out during startup"
 RAY_ENV = [
     "RAY_AUTH_MODE=disabled",
     # A Ray worker process must register within 60 s by default; on a loaded machine
@@ -61,16 +62,43 @@ def _netns(ns: str, *cmd: str, log: Path | None = None,
 
 
 def _ray_start(ns: str, log: Path, *args: str) -> None:
-    """`ray start` in the namespace, retried: Ray gives a node a fixed 30 s to register with
-    the GCS (ray/_private/node.py, raylet_start_wait_time_s), which a loaded machine can
-    miss; the processes a failed attempt left behind are stopped before the next."""
+    """`ray start` in the namespace. Ray gives a node a fixed 30 s to register with the GCS
+    (ray/_private/node.py, raylet_start_wait_time_s), which a loaded machine misses: then
+    `ray start` fails although its raylet goes on and registers later, so a raylet left
+    running counts as started (the test waits for a flight on it before it relies on it).
+    Any other failure is retried after stopping what the failed attempt left."""
     for _ in range(START_ATTEMPTS):
         before = set(_ns_pids(ns))
+        logged = log.stat().st_size if log.exists() else 0
         if _netns(ns, str(BIN / "ray"), "start", *NODE, *args, log=log).returncode == 0:
+            return
+        if RAY_NODE_TIMEOUT.encode() in log.read_bytes()[logged:] and any(
+                _cmdline(pid).split(b"\0")[0].endswith(b"/raylet")
+                for pid in _new_pids(ns, before)):
             return
         _kill(functools.partial(_new_pids, ns, before), f"what `ray start {args[0]}` left")
     pytest.fail(f"ray start {' '.join(args)} failed {START_ATTEMPTS} times: "
                 f"{log.read_text()[-3000:]}")
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:  # exited
+        return b""
+
+
+def _parent(pid: int) -> int | None:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _flight_running_under(ns: str, raylet: int) -> bool:
+    """A worker process of ``raylet`` is executing a flight (Ray titles it ray::<task>)."""
+    return any(_parent(pid) == raylet and _cmdline(pid).startswith(b"ray::run_flight")
+               for pid in _ns_pids(ns))
 
 
 def _ns_pids(ns: str) -> list[int]:
@@ -97,11 +125,8 @@ def _raylets(ns: str) -> dict[int, bool]:
     """pid -> is the head node, of the raylets in the network namespace ``ns``."""
     out = {}
     for pid in _ns_pids(ns):
-        try:
-            args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if args and args[0].endswith(b"/raylet"):
+        args = _cmdline(pid).split(b"\0")
+        if args[0].endswith(b"/raylet"):
             out[pid] = any(b"node:__internal_head__" in a for a in args)
     return out
 
@@ -144,12 +169,14 @@ def test_campaign_on_ray_survives_a_killed_worker_node_and_matches_a_local_run(
              *_cmd(str(spec), "--ray-address", f"127.0.0.1:{PORT}", "--out", str(out))],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
-            wait_for(lambda: _parts(out), CAMPAIGN_TIMEOUT_S, "a first finished flight",
+            # The worker node dies in the middle of one of its flights.
+            wait_for(lambda: _flight_running_under(ns, worker_raylet), CAMPAIGN_TIMEOUT_S,
+                     "a flight running on the worker node",
                      detail=lambda: _session_logs(temp),
                      check=lambda: None if proc.poll() is None else pytest.fail(
                          f"the campaign exited early: {proc.stderr.read() if proc.stderr else ''}"
                          f"\n{_session_logs(temp)}"))
-            os.kill(worker_raylet, signal.SIGKILL)  # the worker node dies with its flight
+            os.kill(worker_raylet, signal.SIGKILL)
             finished_at_kill = len(_parts(out))
             try:
                 _, err = proc.communicate(timeout=CAMPAIGN_TIMEOUT_S)
