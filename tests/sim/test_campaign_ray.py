@@ -36,7 +36,7 @@ RAY_START_TIMEOUT_S = 180.0  # `ray start` takes tens of seconds on a loaded mac
 CAMPAIGN_TIMEOUT_S = 600.0
 FLIGHTS = 6
 START_ATTEMPTS = 3
-RAY_NODE_TIMEOUT = "The current node timed out during startup"
+AGENT_PORT_FILES = ("metrics_agent_port", "metrics_export_port", "dashboard_agent_listen_port")
 RAY_ENV = [
     "RAY_AUTH_MODE=disabled",
     # A Ray worker process must register within 60 s by default; on a loaded machine
@@ -48,37 +48,67 @@ RAY_ENV = [
 ]
 
 
-def _netns(ns: str, *cmd: str, log: Path | None = None,
-           timeout: float = RAY_START_TIMEOUT_S) -> subprocess.CompletedProcess[str]:
-    """``cmd`` in the namespace; output to ``log`` (`ray start`'s daemons inherit it, so a
-    pipe would stay open after `ray start` returns)."""
-    if log is None:
-        return subprocess.run(["ip", "netns", "exec", ns, "env", *RAY_ENV, *cmd],
-                              capture_output=True, text=True, timeout=timeout, check=False)
-    with log.open("a") as out:
-        return subprocess.run(["ip", "netns", "exec", ns, "env", *RAY_ENV, *cmd],
-                              stdout=out, stderr=subprocess.STDOUT, text=True,
-                              timeout=timeout, check=False)
+def _netns(ns: str, *cmd: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(["ip", "netns", "exec", ns, *cmd], capture_output=True, text=True,
+                          timeout=60, check=False)
 
 
 def _ray_start(ns: str, log: Path, *args: str) -> None:
-    """`ray start` in the namespace. Ray gives a node a fixed 30 s to register with the GCS
-    (ray/_private/node.py, raylet_start_wait_time_s), which a loaded machine misses: then
-    `ray start` fails although its raylet goes on and registers later, so a raylet left
-    running counts as started (the test waits for a flight on it before it relies on it).
-    Any other failure is retried after stopping what the failed attempt left."""
+    """`ray start` in the namespace, retried (stopping what a failed attempt left): Ray gives
+    a node a fixed 30 s to register with the GCS (ray/_private/node.py), which a loaded
+    machine can miss."""
     for _ in range(START_ATTEMPTS):
         before = set(_ns_pids(ns))
-        logged = log.stat().st_size if log.exists() else 0
-        if _netns(ns, str(BIN / "ray"), "start", *NODE, *args, log=log).returncode == 0:
-            return
-        if RAY_NODE_TIMEOUT.encode() in log.read_bytes()[logged:] and any(
-                _cmdline(pid).split(b"\0")[0].endswith(b"/raylet")
-                for pid in _new_pids(ns, before)):
+        if _ray_start_once(ns, log, before, args) == 0:
             return
         _kill(functools.partial(_new_pids, ns, before), f"what `ray start {args[0]}` left")
     pytest.fail(f"ray start {' '.join(args)} failed {START_ATTEMPTS} times: "
                 f"{log.read_text()[-3000:]}")
+
+
+def _ray_start_once(ns: str, log: Path, before: set[int], args: tuple[str, ...]) -> int:
+    """One `ray start`; while it runs, the new raylet's agent port files are written
+    (_preseed_agent_ports). Output to ``log``: its daemons inherit it, so a pipe would stay
+    open after `ray start` returns."""
+    with log.open("a") as out:
+        proc = subprocess.Popen(
+            ["ip", "netns", "exec", ns, "env", *RAY_ENV, str(BIN / "ray"), "start", *NODE,
+             *args], stdout=out, stderr=subprocess.STDOUT)
+    try:
+        wait_for(lambda: proc.poll() is not None or _preseed_agent_ports(ns, before),
+                 RAY_START_TIMEOUT_S, "the new node's raylet")
+        return proc.wait(timeout=RAY_START_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _preseed_agent_ports(ns: str, before: set[int]) -> bool:
+    """Write the port files the new raylet waits for, as its dashboard agent would.
+
+    The raylet waits at most 15 s (node_manager.cc, WaitForDashboardAgentPorts) for the
+    dashboard agent, a Python process, to write ``<session_dir>/<port name>_<node id>``, and
+    aborts otherwise; on a loaded machine the agent's imports take longer. `ray start
+    --dashboard-agent-listen-port` does not help: Ray passes it to the agent but not to the
+    raylet (services.start_raylet). This Ray has no dashboard extras, so its agent serves
+    none of these ports and writes -1 in each: that is written here first (never over a
+    file the agent wrote). The runtime-env agent's port is given on the command line."""
+    for pid in _new_pids(ns, before):
+        args = _cmdline(pid).split(b"\0")
+        if not args[0].endswith(b"/raylet"):
+            continue
+        flags = dict(a.decode().split("=", 1) for a in args[1:] if a.startswith(b"--")
+                     and b"=" in a)
+        session, node = Path(flags["--session_dir"]), flags["--node_id"]
+        for name in AGENT_PORT_FILES:
+            target = session / f"{name}_{node}"
+            if not target.exists():
+                tmp = target.with_name(f".{target.name}.tmp")
+                tmp.write_text("-1")
+                os.replace(tmp, target)
+        return True
+    return False
 
 
 def _cmdline(pid: int) -> bytes:
@@ -158,8 +188,9 @@ def test_campaign_on_ray_survives_a_killed_worker_node_and_matches_a_local_run(
     try:
         assert _netns(ns, "ip", "link", "set", "lo", "up").returncode == 0
         _ray_start(ns, log, "--head", f"--port={PORT}", f"--temp-dir={temp}",
-                   "--include-dashboard=false")
-        _ray_start(ns, log, f"--address=127.0.0.1:{PORT}", f"--temp-dir={temp}")
+                   "--include-dashboard=false", f"--runtime-env-agent-port={PORT + 1}")
+        _ray_start(ns, log, f"--address=127.0.0.1:{PORT}", f"--temp-dir={temp}",
+                   f"--runtime-env-agent-port={PORT + 2}")
         raylets = wait_for(lambda: len(r := _raylets(ns)) == 2 and r, 60.0,
                            "the head's and the worker node's raylets")
         worker_raylet = next(pid for pid, is_head in raylets.items() if not is_head)
