@@ -63,3 +63,11 @@ export function fmtDate(iso: string | null | undefined): string {
   const pad = (n: number) => String(n).padStart(2, "0");
   return `${d.getFullYear()}-${pad(d.getMonth() + 1)}-${pad(d.getDate())} ${pad(d.getHours())}:${pad(d.getMinutes())}:${pad(d.getSeconds())}`;
 }
+
+/** A number with at most `maxDecimals` decimals and no trailing zeros or float noise:
+ * 2.7560000000000002 -> "2.756", 1.5 -> "1.5", 10 -> "10". */
+export function fmtTrim(v: number | null | undefined, maxDecimals = 3): string {
+  if (v == null || !Number.isFinite(v)) return NOT_REPORTED;
+  const n = Number(v.toFixed(maxDecimals));
+  return String(Object.is(n, -0) ? 0 : n);
+}

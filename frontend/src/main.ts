@@ -1,6 +1,8 @@
 // App shell: header (navigation, vehicle status, token), lost-link banner, routed page.
 
 import "./style.css";
+import "./theme.css";
+import "./responsive.css";
 import { ApiClient } from "./api";
 import { AppContext, type Page } from "./app";
 import { clear, h, setText } from "./dom";
@@ -14,6 +16,9 @@ import { reportPage } from "./pages/report";
 import { perf } from "./perf";
 import { recordingPill } from "./recording";
 import { clockWarning, flightTimeText, headerStale } from "./status";
+import { initTheme, themeControl } from "./theme";
+
+initTheme(); // before anything is drawn: plots take the theme's ink
 
 const params = new URLSearchParams(location.search);
 const rateHz = Math.min(100, Math.max(1, Number(params.get("rate_hz") ?? 20) || 20));
@@ -70,6 +75,7 @@ const header = h("header", { class: "top" },
   h("form", { class: "token", onsubmit: (e: Event) => { e.preventDefault(); void saveToken(); } },
     h("input", { type: "text", name: "username", autocomplete: "username", value: "operator", hidden: true }),
     h("label", { for: "token" }, "Token"), tokenInput, tokenSave, tokenClear, tokenMsg),
+  themeControl(),
 );
 const main = h("main", { id: "page", tabindex: "-1" });
 document.body.append(header, banner, clockBanner, main);

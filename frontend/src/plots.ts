@@ -4,6 +4,8 @@
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import { h } from "./dom";
+import { onThemeChange, plotInk } from "./theme";
+import { niceTicks } from "./ticks";
 
 export const PALETTE = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
   "#e377c2", "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939"];
@@ -36,6 +38,30 @@ export interface PlotExtras {
   plugins?: uPlot.Plugin[];
   /** x-axis label; "time (s)" by default. */
   xLabel?: string;
+  /** Left axis from 0 (a magnitude such as speed): a constant or tiny series still gets ticks. */
+  yFromZero?: boolean;
+}
+
+// Axes, grid and labels take the theme's ink when drawn; a theme change redraws every plot.
+const livePlots = new Set<uPlot>();
+const axisInk = { stroke: () => plotInk().axis, grid: { stroke: () => plotInk().grid }, ticks: { stroke: () => plotInk().grid } };
+
+/** Canvases drawn once (paths, maps) redraw themselves on a theme change while on the page. */
+interface Repaint { canvas: HTMLCanvasElement; draw: () => void; bornMs: number }
+const repaints = new Set<Repaint>();
+const REPAINT_GRACE_MS = 10_000; // a canvas not yet attached may be about to be
+
+export function repaintOnThemeChange(canvas: HTMLCanvasElement, draw: () => void): void {
+  const now = performance.now();
+  for (const r of repaints) if (!r.canvas.isConnected && now - r.bornMs > REPAINT_GRACE_MS) repaints.delete(r);
+  repaints.add({ canvas, draw, bornMs: now });
+}
+
+if (typeof document !== "undefined") {
+  onThemeChange(() => {
+    for (const p of livePlots) p.redraw(false, false);
+    for (const r of repaints) r.draw();
+  });
 }
 
 export function timePlot(title: string, yLabel: string, series: SeriesSpec[], height = 200, rightLabel?: string,
@@ -46,13 +72,14 @@ export function timePlot(title: string, yLabel: string, series: SeriesSpec[], he
     width: initialPlotWidth,
     height,
     plugins: extras.plugins,
-    scales: { x: { time: false } },
+    scales: { x: { time: false },
+      ...(extras.yFromZero ? { y: { range: (_u: uPlot, _min: number, max: number): uPlot.Range.MinMax => [0, max > 0 ? max * 1.1 : 1] } } : {}) },
     legend: { live: false },
     cursor: { drag: { x: true, y: false } },
     axes: [
-      { label: extras.xLabel ?? "time (s)", size: 40 },
-      { label: yLabel, size: 60, scale: "y" },
-      ...(rightLabel ? [{ label: rightLabel, size: 60, scale: "r", side: 1 as const, grid: { show: false } }] : []),
+      { label: extras.xLabel ?? "time (s)", size: 40, ...axisInk },
+      { label: yLabel, size: 60, scale: "y", ...axisInk },
+      ...(rightLabel ? [{ label: rightLabel, size: 60, scale: "r", side: 1 as const, ...axisInk, grid: { show: false } }] : []),
     ],
     series: [
       { label: "t (s)" },
@@ -69,6 +96,7 @@ export function timePlot(title: string, yLabel: string, series: SeriesSpec[], he
   };
   const empty: uPlot.AlignedData = [[], ...series.map(() => [])] as unknown as uPlot.AlignedData;
   const plot = new uPlot(opts, empty, el);
+  livePlots.add(plot);
   // an accessible name on uPlot's canvas (a screen reader otherwise meets an unnamed canvas)
   plot.ctx.canvas.setAttribute("role", "img");
   plot.ctx.canvas.setAttribute("aria-label", `${title}: ${series.map((x) => x.label).join(", ")} over ${extras.xLabel ?? "time (s)"}`);
@@ -87,7 +115,7 @@ export function timePlot(title: string, yLabel: string, series: SeriesSpec[], he
       plot.setData(cols as unknown as uPlot.AlignedData);
       el.dataset.points = String(cols[0]?.length ?? 0);
     },
-    destroy: () => { ro?.disconnect(); plot.destroy(); },
+    destroy: () => { ro?.disconnect(); livePlots.delete(plot); plot.destroy(); },
   };
 }
 
@@ -103,50 +131,77 @@ export function column(rows: ArrayLike<ArrayLike<number | null> | null>, c: numb
 
 // --- path projections -----------------------------------------------------------------------
 
-/** Top (x-y) and side (x-z) views of a 3D path, equal axes, start green, end red. */
+/** Top (x-y) and side (x-z) views of a 3D path, equal axes with ticks in metres, start green,
+ * end red; redrawn in the theme's ink when the theme changes. */
 export function pathPlot(points: ArrayLike<ArrayLike<number>>, widthPx = 520, heightPx = 240): HTMLCanvasElement {
   const canvas = h("canvas", { class: "path", width: widthPx, height: heightPx, role: "img",
-    "aria-label": "Trajectory path: top view (x-y) and side view (x-z)" });
+    "aria-label": "Trajectory path: top view (x east, y north, m) and side view (x east, z up, m); start green, end red" });
   const ctx = canvas.getContext("2d");
   if (!ctx || points.length === 0) return canvas;
   const half = widthPx / 2;
-  const views: [number, number, string][] = [[0, 1, "top view: x east / y north (m)"], [0, 2, "side view: x east / z up (m)"]];
-  views.forEach(([a, b, label], v) => {
-    const x0 = v * half;
-    let minA = Infinity, maxA = -Infinity, minB = Infinity, maxB = -Infinity;
-    for (let i = 0; i < points.length; i++) {
-      minA = Math.min(minA, points[i][a]); maxA = Math.max(maxA, points[i][a]);
-      minB = Math.min(minB, points[i][b]); maxB = Math.max(maxB, points[i][b]);
-    }
-    const span = Math.max(maxA - minA, maxB - minB, 0.5) * 1.15;
-    const cA = (minA + maxA) / 2, cB = (minB + maxB) / 2;
-    const pad = 24;
-    const scale = Math.min(half - 2 * pad, heightPx - 2 * pad) / span;
-    const px = (p: ArrayLike<number>) => x0 + half / 2 + (p[a] - cA) * scale;
-    const py = (p: ArrayLike<number>) => heightPx / 2 - (p[b] - cB) * scale;
-    ctx.strokeStyle = "#bbb";
-    ctx.strokeRect(x0 + pad / 2, pad / 2, half - pad, heightPx - pad);
-    ctx.fillStyle = "#333";
-    ctx.font = "12px system-ui, sans-serif";
-    ctx.fillText(label, x0 + pad / 2 + 4, heightPx - 4);
-    ctx.fillText(`${span.toFixed(2)} m across`, x0 + pad / 2 + 4, pad / 2 + 14);
-    ctx.strokeStyle = PALETTE[0];
-    ctx.lineWidth = 2;
-    ctx.beginPath();
-    for (let i = 0; i < points.length; i++) {
-      if (i === 0) ctx.moveTo(px(points[i]), py(points[i]));
-      else ctx.lineTo(px(points[i]), py(points[i]));
-    }
-    ctx.stroke();
-    const dot = (p: ArrayLike<number>, color: string) => {
-      ctx.fillStyle = color;
+  const views: [number, number, string, string][] = [[0, 1, "top view: x east (m)", "y north"], [0, 2, "side view: x east (m)", "z up"]];
+  // room for the tick labels: left of the frame (vertical axis), under it (horizontal axis)
+  const left = 40, right = 8, top = 18, bottom = 34;
+  const draw = () => {
+    const ink = plotInk();
+    ctx.clearRect(0, 0, widthPx, heightPx);
+    ctx.font = "11px system-ui, sans-serif";
+    views.forEach(([a, b, xLabel, yLabel], v) => {
+      const x0 = v * half;
+      let minA = Infinity, maxA = -Infinity, minB = Infinity, maxB = -Infinity;
+      for (let i = 0; i < points.length; i++) {
+        minA = Math.min(minA, points[i][a]); maxA = Math.max(maxA, points[i][a]);
+        minB = Math.min(minB, points[i][b]); maxB = Math.max(maxB, points[i][b]);
+      }
+      const fw = half - left - right, fh = heightPx - top - bottom; // the frame
+      const scale = Math.min(fw, fh) / (Math.max(maxA - minA, maxB - minB, 0.5) * 1.15);
+      const cA = (minA + maxA) / 2, cB = (minB + maxB) / 2;
+      const fx = x0 + left, fy = top;
+      const px = (va: number) => fx + fw / 2 + (va - cA) * scale;
+      const py = (vb: number) => fy + fh / 2 - (vb - cB) * scale;
+      ctx.strokeStyle = ink.frame;
+      ctx.lineWidth = 1;
+      ctx.strokeRect(fx, fy, fw, fh);
+      ctx.fillStyle = ink.text;
+      // horizontal axis: ticks over the frame's whole width, labelled under it
+      ctx.textAlign = "center";
+      for (const tv of niceTicks(cA - fw / 2 / scale, cA + fw / 2 / scale, 5)) {
+        const x = px(tv);
+        ctx.strokeStyle = ink.grid;
+        ctx.beginPath(); ctx.moveTo(x, fy); ctx.lineTo(x, fy + fh); ctx.stroke();
+        ctx.fillText(String(tv), x, fy + fh + 12);
+      }
+      ctx.fillText(xLabel, fx + fw / 2, heightPx - 6);
+      // vertical axis
+      ctx.textAlign = "right";
+      for (const tv of niceTicks(cB - fh / 2 / scale, cB + fh / 2 / scale, 5)) {
+        const y = py(tv);
+        ctx.strokeStyle = ink.grid;
+        ctx.beginPath(); ctx.moveTo(fx, y); ctx.lineTo(fx + fw, y); ctx.stroke();
+        ctx.fillText(String(tv), fx - 4, y + 4);
+      }
+      ctx.textAlign = "left";
+      ctx.fillText(`${yLabel} (m)`, fx, top - 5);
+      ctx.strokeStyle = PALETTE[0];
+      ctx.lineWidth = 2;
       ctx.beginPath();
-      ctx.arc(px(p), py(p), 4, 0, 2 * Math.PI);
-      ctx.fill();
-    };
-    dot(points[0], "#2ca02c");
-    dot(points[points.length - 1], "#d62728");
-  });
+      for (let i = 0; i < points.length; i++) {
+        if (i === 0) ctx.moveTo(px(points[i][a]), py(points[i][b]));
+        else ctx.lineTo(px(points[i][a]), py(points[i][b]));
+      }
+      ctx.stroke();
+      const dot = (p: ArrayLike<number>, color: string) => {
+        ctx.fillStyle = color;
+        ctx.beginPath();
+        ctx.arc(px(p[a]), py(p[b]), 4, 0, 2 * Math.PI);
+        ctx.fill();
+      };
+      dot(points[0], "#2ca02c");
+      dot(points[points.length - 1], "#d62728");
+    });
+  };
+  draw();
+  repaintOnThemeChange(canvas, draw);
   return canvas;
 }
 
@@ -233,7 +288,10 @@ export function sphereMap(spec: MapSpec, nearest: Int32Array, gridW: number, gri
     const c = Math.min(spec.clipMax ?? Infinity, v);
     return spec.log ? (Math.log10(Math.max(c, lo)) - Math.log10(lo)) / (Math.log10(hi) - Math.log10(lo) || 1) : (c - lo) / (hi - lo);
   };
-  if (ctx) {
+  const draw = () => {
+    if (!ctx) return;
+    const ink = plotInk();
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
     const small = document.createElement("canvas");
     small.width = gridW; small.height = gridH;
     const sctx = small.getContext("2d");
@@ -241,14 +299,14 @@ export function sphereMap(spec: MapSpec, nearest: Int32Array, gridW: number, gri
       const img = sctx.createImageData(gridW, gridH);
       for (let i = 0; i < nearest.length; i++) {
         const f = norm(spec.values[nearest[i]]);
-        const [r, g, b] = Number.isNaN(f) ? [200, 200, 200] : colormap(f);
+        const [r, g, b] = Number.isNaN(f) ? ink.missing : colormap(f);
         img.data[4 * i] = r; img.data[4 * i + 1] = g; img.data[4 * i + 2] = b; img.data[4 * i + 3] = 255;
       }
       sctx.putImageData(img, 0, 0);
       ctx.imageSmoothingEnabled = true;
       ctx.drawImage(small, left, top, W, H);
     }
-    ctx.fillStyle = "#222";
+    ctx.fillStyle = ink.text;
     ctx.font = "12px system-ui, sans-serif";
     ctx.fillText(spec.title, left, 14);
     ctx.font = "10px system-ui, sans-serif";
@@ -261,7 +319,7 @@ export function sphereMap(spec: MapSpec, nearest: Int32Array, gridW: number, gri
       ctx.fillStyle = `rgb(${r | 0},${g | 0},${b | 0})`;
       ctx.fillRect(bx, top + y, 12, 1);
     }
-    ctx.fillStyle = "#222";
+    ctx.fillStyle = ink.text;
     const lbl = (v: number) => (Math.abs(v) >= 100 ? v.toFixed(0) : Math.abs(v) >= 1 ? v.toFixed(2) : v.toFixed(3));
     // five ticks along the bar (log-spaced on a log scale): the values the colours stand for
     for (let k = 0; k <= 4; k++) {
@@ -284,7 +342,9 @@ export function sphereMap(spec: MapSpec, nearest: Int32Array, gridW: number, gri
         ctx.stroke();
       }
     }
-  }
+  };
+  draw();
+  repaintOnThemeChange(canvas, draw);
   return h("figure", { class: "map" }, canvas,
     h("figcaption", {}, `${spec.title}: azimuth (x) / elevation (y) of the desired body force${spec.log ? ", log colour scale" : ""}${spec.points ? "; red dots: this flight" : ""}.`));
 }

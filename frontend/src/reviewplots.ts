@@ -4,7 +4,8 @@
 import type uPlot from "uplot";
 import { h } from "./dom";
 import { fmtNum } from "./format";
-import { PALETTE } from "./plots";
+import { PALETTE, repaintOnThemeChange } from "./plots";
+import { plotInk } from "./theme";
 import { type Band, evenIndices, type Mark, modeColor, project, severityClass, triad } from "./review";
 import type { FlightReview } from "./types";
 
@@ -121,7 +122,7 @@ export function path3d(path: FlightReview["path"], widthPx = 520, heightPx = 360
       return [widthPx / 2 + r * scale, heightPx / 2 - u * scale];
     };
     // ground grid at the lowest point
-    ctx.strokeStyle = "#e2e2e2";
+    ctx.strokeStyle = plotInk().grid;
     ctx.lineWidth = 1;
     const zg = Math.min(...pts.map((p) => p[2]));
     for (let k = -2; k <= 2; k++) {
@@ -150,7 +151,7 @@ export function path3d(path: FlightReview["path"], widthPx = 520, heightPx = 360
     const dot = (p: ArrayLike<number>, color: string) => { ctx.fillStyle = color; ctx.beginPath(); ctx.arc(...scr(p), 4, 0, 2 * Math.PI); ctx.fill(); };
     dot(pts[0], "#2ca02c");
     dot(pts[pts.length - 1], "#d62728");
-    ctx.fillStyle = "#333";
+    ctx.fillStyle = plotInk().text;
     ctx.font = "12px system-ui, sans-serif";
     ctx.fillText(`${span.toFixed(2)} m across · view az ${Math.round((az * 180) / Math.PI)}°, el ${Math.round((el * 180) / Math.PI)}°`, 8, heightPx - 8);
   };
@@ -173,5 +174,6 @@ export function path3d(path: FlightReview["path"], widthPx = 520, heightPx = 360
     draw();
   });
   draw();
+  repaintOnThemeChange(canvas, draw);
   return canvas;
 }

@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { fmtBytes, fmtDeg, fmtDuration, fmtEnergy, fmtNum, fmtPercent, fmtPower, NOT_REPORTED } from "../src/format";
+import { fmtBytes, fmtDeg, fmtDuration, fmtEnergy, fmtNum, fmtPercent, fmtPower, fmtTrim, NOT_REPORTED } from "../src/format";
 import { checkParamInput } from "../src/params";
 
 describe("units formatting", () => {
@@ -7,6 +7,15 @@ describe("units formatting", () => {
     expect(fmtNum(null)).toBe(NOT_REPORTED);
     expect(fmtNum(Number.NaN)).toBe(NOT_REPORTED);
     expect(fmtNum(1.234, 1, "m")).toBe("1.2 m");
+  });
+  it("test_trim_drops_float_noise_and_trailing_zeros", () => {
+    expect(fmtTrim(2.7560000000000002)).toBe("2.756");
+    expect(fmtTrim(1.5)).toBe("1.5");
+    expect(fmtTrim(10)).toBe("10");
+    expect(fmtTrim(0.1 + 0.2)).toBe("0.3");
+    expect(fmtTrim(-0.0001)).toBe("0");
+    expect(fmtTrim(1.23456, 2)).toBe("1.23");
+    expect(fmtTrim(null)).toBe(NOT_REPORTED);
   });
   it("test_num_negative_zero_has_no_sign", () => {
     expect(fmtNum(-0.0001, 2)).toBe("0.00");

@@ -8,6 +8,13 @@ import type { FlightSummary, OnboardLog } from "../types";
 
 const errorText = (e: unknown) => (e instanceof Error ? e.message : String(e));
 const POLL_MS = 500;
+const COLUMNS = ["date", "duration", "trajectory", "energy", "max pos. error", "max att. error", "mean η_P / η_f", "size", "status", "actions"];
+
+/** Each cell names its column (data-label), shown when a phone stacks the rows (style). */
+function labelCells(row: HTMLElement): HTMLElement {
+  row.querySelectorAll(":scope > td").forEach((td, i) => { if (COLUMNS[i]) td.setAttribute("data-label", COLUMNS[i]); });
+  return row;
+}
 
 export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
   const timers = new Set<ReturnType<typeof setTimeout>>();
@@ -20,7 +27,7 @@ export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
       body.replaceChildren(h("tr", {}, h("td", { colspan: "10" }, "No flights recorded yet: a flight is recorded from arming to disarming.")));
       return;
     }
-    body.replaceChildren(...flights.map((f) => h("tr", { "data-flight": f.id },
+    body.replaceChildren(...flights.map((f) => labelCells(h("tr", { "data-flight": f.id },
       h("td", {}, h("a", { href: hrefOf({ page: "report", flightId: f.id }) }, fmtDate(f.started_at))),
       h("td", {}, fmtDuration(f.duration_s)),
       h("td", {}, f.trajectory ?? "manual"),
@@ -30,11 +37,11 @@ export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
       h("td", {}, `${fmtNum(f.eta_p_mean, 3)} / ${fmtNum(f.eta_f_mean, 3)}`),
       h("td", {}, fmtBytes(f.size_bytes)),
       h("td", {}, f.status),
-      h("td", { class: "row" },
+      h("td", { class: "row wrap" },
         h("a", { class: "btn", href: hrefOf({ page: "report", flightId: f.id }) }, "Report"),
         h("a", { class: "btn", href: ctx.api.mcapUrl(f.id), download: `${f.id}.mcap`, "data-testid": `mcap-${f.id}` }, "MCAP"),
         h("button", { type: "button", class: "btn btn-danger", disabled: f.status === "recording",
-          onclick: () => void remove(f) }, "Delete")))));
+          onclick: () => void remove(f) }, "Delete"))))));
   }
   let shown = "";
   async function load(): Promise<void> {
@@ -145,9 +152,8 @@ export const flightsPage: Page = (ctx: AppContext, root: HTMLElement) => {
     h("section", { class: "card", "aria-labelledby": "fl-h" }, h("h2", { id: "fl-h" }, "Recorded flights"),
       h("div", { class: "import-row" }, importBtn, fileInput, importBar,
         h("span", {}, "a PX4 flight log (.ulg) becomes a flight with its report")), importMsg, listMsg,
-      h("div", { class: "scroll" }, h("table", { class: "list", "data-testid": "flights" },
-        h("thead", {}, h("tr", {}, ...["date", "duration", "trajectory", "energy", "max pos. error", "max att. error",
-          "mean η_P / η_f", "size", "status", "actions"].map((c) => h("th", { scope: "col" }, c)))), body))),
+      h("div", { class: "scroll" }, h("table", { class: "list stack", "data-testid": "flights" },
+        h("thead", {}, h("tr", {}, ...COLUMNS.map((c) => h("th", { scope: "col" }, c)))), body))),
     h("section", { class: "card", "aria-labelledby": "ol-h" }, h("h2", { id: "ol-h" }, "Onboard logs (ULog, from the vehicle)"),
       h("p", {}, "Fetched over the MAVLink log protocol; slow links take a while."),
       h("button", { type: "button", class: "btn", onclick: () => void listLogs() }, "List onboard logs"), logMsg,

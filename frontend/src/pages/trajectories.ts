@@ -7,7 +7,7 @@ import { fmtDuration, fmtNum } from "../format";
 import { column, pathPlot, PALETTE, timePlot } from "../plots";
 import type { ExecutorStatus, TrajectorySummary } from "../types";
 import { ScopedMessage } from "../status";
-import { checkUploadFile, groupIssues, summarizeIssues } from "../validation";
+import { checkUploadFile, groupIssuesByKind, kindSummary, summarizeIssues } from "../validation";
 
 const errorText = (e: unknown) => (e instanceof Error ? e.message : String(e));
 
@@ -50,10 +50,14 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
       void select(t.id);
     } catch (e) {
       if (e instanceof ApiError && e.issues.length) {
-        const groups = groupIssues(e.issues);
+        // one expandable line per kind with its count, not one line per sample and arm
+        const kinds = groupIssuesByKind(e.issues);
         uploadMsg.replaceChildren(
           message("error", `${file.name} was rejected: ${summarizeIssues(e.issues)}.`),
-          h("ul", { class: "issues", "data-testid": "issues" }, ...groups.flatMap((g) => g.lines.map((l) => h("li", {}, l)))));
+          h("ul", { class: "issue-kinds", "data-testid": "issues" }, ...kinds.map((k) => h("li", { class: "issue-kind", "data-kind": k.field, "data-count": String(k.count) },
+            h("details", { open: kinds.length === 1 && k.lines.length <= 3 },
+              h("summary", { "data-testid": "issue-kind" }, kindSummary(k)),
+              h("ul", { class: "issues" }, ...k.lines.map((l) => h("li", { "data-testid": "issue-line" }, l))))))));
       } else {
         uploadMsg.replaceChildren(message("error", errorText(e)));
       }
@@ -67,8 +71,9 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
   let trajectories: TrajectorySummary[] = [];
   function renderList(): void {
     listBody.replaceChildren(...trajectories.map((t) => h("tr", { "data-traj": t.id, class: t.id === selected ? "selected" : "" },
-      h("td", {}, t.name), h("td", {}, t.builtin ? "built-in" : "uploaded"), h("td", {}, fmtDuration(t.duration_s ?? null)),
-      h("td", { class: "row" },
+      h("td", { "data-label": "name" }, t.name), h("td", { "data-label": "source" }, t.builtin ? "built-in" : "uploaded"),
+      h("td", { "data-label": "duration" }, fmtDuration(t.duration_s ?? null)),
+      h("td", { class: "row wrap", "data-label": "actions" },
         h("button", { type: "button", class: "btn", onclick: () => void select(t.id) }, "Preview"),
         h("button", { type: "button", class: "btn btn-primary", "data-testid": `exec-${t.id}`, onclick: () => void execute(t) }, "Fly"),
         t.builtin ? null : h("button", { type: "button", class: "btn btn-danger", onclick: () => void remove(t) }, "Delete")))));
@@ -122,7 +127,7 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
       const t = p.t_s;
       const pos = timePlot("Position", "m", [{ label: "x" }, { label: "y" }, { label: "z" }], 180);
       const att = timePlot("Attitude", "°", [{ label: "roll" }, { label: "pitch" }, { label: "yaw" }], 180);
-      const spd = timePlot("Speed", "m/s", [{ label: "speed", color: PALETTE[4] }], 120);
+      const spd = timePlot("Speed", "m/s", [{ label: "speed", color: PALETTE[4] }], 180, undefined, { yFromZero: true });
       previewPlots = [pos, att, spd];
       const name = trajectories.find((x) => x.id === id)?.name ?? id;
       const inView = message("info", ctx.api.hasToken ? "Drawing the path in the 3D view..." : "Enter a token to draw the path in the 3D view (Live page).");
@@ -199,7 +204,7 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
         h("p", {}, "State: ", exState), exBar, h("p", {}, exText), abortBtn, abortMsg)),
     h("section", { class: "card", "aria-labelledby": "list-h" }, h("h2", { id: "list-h" }, "Trajectories on the ground station"),
       listMsg, actionMsg,
-      h("table", { class: "list" }, h("thead", {}, h("tr", {}, h("th", {}, "name"), h("th", {}, "source"), h("th", {}, "duration"), h("th", {}, "actions"))), listBody)),
+      h("table", { class: "list stack" }, h("thead", {}, h("tr", {}, h("th", {}, "name"), h("th", {}, "source"), h("th", {}, "duration"), h("th", {}, "actions"))), listBody)),
     h("section", { class: "card", "aria-label": "Preview" }, previewBox));
   void loadList();
   return () => { disposers.forEach((d) => d()); previewPlots.forEach((p) => p.destroy()); };
