@@ -49,7 +49,7 @@ test: setup chromium postgres
 	@if [ -f frontend/package.json ]; then cd frontend && npm test; fi
 
 screenshots: setup chromium
-	VOLIRO_REQUIRE_BROWSER=1 VOLIRO_UPDATE_SCREENSHOTS=1 $(UV) run pytest tests/e2e/test_journey.py
+	VOLIRO_REQUIRE_BROWSER=1 VOLIRO_UPDATE_SCREENSHOTS=1 $(UV) run pytest tests/e2e/test_journey.py tests/e2e/test_journey_failsafe.py tests/e2e/test_screens.py
 
 test-fast: sync
 	$(UV) run pytest tests -m "not slow and not browser"

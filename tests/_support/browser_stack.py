@@ -154,8 +154,9 @@ def wait_for(
     )
 
 
-def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
-    """Simulator + ground station on free ports; returns once the link is connected."""
+def start_stack(workdir: Path, speed: float = 1.0, sim_args: tuple[str, ...] = ()) -> Stack:
+    """Simulator + ground station on free ports; returns once the link is connected.
+    ``sim_args``: more options of `voliro-sim run` (a vehicle ``--config``, say)."""
     gcs_udp = free_udp_port()
     sim_api_udp = free_udp_port()
     api_port = free_tcp_port()
@@ -206,6 +207,7 @@ def start_stack(workdir: Path, speed: float = 1.0) -> Stack:
             str(workdir / "sim-logs"),
             "--speed",
             str(speed),
+            *sim_args,
         ],
     }
     try:

@@ -160,7 +160,7 @@ def shot_with_3d_view(page: Any, name: str) -> None:
         view.close()
 
 
-def test_invalid_trajectory_lists_issues_per_sample(page: Any, stack: Stack) -> None:
+def test_invalid_trajectory_lists_issues_by_kind_then_per_sample(page: Any, stack: Stack) -> None:
     expect = _expect()
     open_app(page, stack, "trajectories", token=True)
     # dropped on the drop zone, as a person drags a file from the desktop
@@ -175,9 +175,17 @@ def test_invalid_trajectory_lists_issues_per_sample(page: Any, stack: Stack) -> 
     page.dispatch_event("[data-testid=dropzone]", "drop", {"dataTransfer": dt})
     result = page.get_by_test_id("upload-result")
     expect(result).to_have_text(re.compile("e2e_bad.csv was rejected"))
-    items = page.get_by_test_id("issues").locator("li")
-    expect(items.first).to_have_text(re.compile(r"^Sample \d+"))
-    texts = items.all_inner_texts()
+    # one heading per kind of problem with its count; opened, its lines name the samples
+    kinds = page.get_by_test_id("issues").locator("li.issue-kind")
+    expect(kinds.first).to_be_visible()
+    for heading in page.get_by_test_id("issue-kind").all_inner_texts():
+        assert re.search(r" × \d+", heading), heading
+    for details in page.get_by_test_id("issues").locator("details").all():
+        if details.get_attribute("open") is None:
+            details.locator("summary").click()
+    lines = page.get_by_test_id("issue-line")
+    expect(lines.first).to_have_text(re.compile(r"^(Sample \d+|File)"))
+    texts = lines.all_inner_texts()
     assert any(t.startswith("Sample 1") for t in texts), texts
     assert any("limit:" in t for t in texts), texts
     shot(page, "trajectories-invalid")

@@ -71,12 +71,17 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[GcsServer
         _say(peer, 6, "Takeoff detected")
         _say(peer, 4, "Battery 1 at 35 %: plan the landing")
         with server.client() as c, PX4_LOG.open("rb") as f:
-            r = c.post("/api/flights/import", headers=AUTH, timeout=REPORT_TIMEOUT_MS / 1000,
-                       files={"file": (PX4_LOG.name, f, "application/octet-stream")})  # fmt: skip
+            r = c.post(
+                "/api/flights/import",
+                headers=AUTH,
+                timeout=REPORT_TIMEOUT_MS / 1000,
+                files={"file": (PX4_LOG.name, f, "application/octet-stream")},
+            )
             assert r.status_code == 201, r.text
             flight_id = str(r.json()["id"])
-            up = c.post("/api/trajectories", headers=AUTH,
-                        files={"file": (f"{UPLOADED}.csv", valid_csv())})  # fmt: skip
+            up = c.post(
+                "/api/trajectories", headers=AUTH, files={"file": (f"{UPLOADED}.csv", valid_csv())}
+            )
             assert up.status_code == 201, up.text
         yield server, flight_id
     finally:
@@ -101,7 +106,9 @@ def page(browser: Any) -> Iterator[Any]:
     p.add_init_script(
         f"""localStorage.setItem('voliro.token', {json.dumps(TOKEN)});
         if (!sessionStorage.getItem('screens.fresh')) {{
-            localStorage.removeItem('voliro.theme'); sessionStorage.setItem('screens.fresh', '1'); }}"""
+            localStorage.removeItem('voliro.theme');
+            sessionStorage.setItem('screens.fresh', '1');
+        }}"""
     )
     try:
         yield p
@@ -113,8 +120,13 @@ def _route(name: str, flight_id: str) -> str:
     return f"flights/{flight_id}" if name == "report" else name
 
 
-def open_page(page: Any, served: tuple[GcsServer, str], name: str, viewport: str = "desktop",
-              scheme: str = "light") -> Any:  # fmt: skip
+def open_page(
+    page: Any,
+    served: tuple[GcsServer, str],
+    name: str,
+    viewport: str = "desktop",
+    scheme: str = "light",
+) -> Any:
     """The page at a viewport and colour scheme, once its content is drawn (no 3D view)."""
     from playwright.sync_api import expect
 
@@ -128,13 +140,16 @@ def open_page(page: Any, served: tuple[GcsServer, str], name: str, viewport: str
         expect(page.get_by_test_id("hdr-link")).to_have_text(re.compile("connected"))
         expect(page.get_by_test_id("msg-list").locator("li")).to_have_count(2)
         expect(page.get_by_test_id("param-source")).not_to_be_empty()
-        expect(page.locator("figure.plot").first).to_have_attribute("data-points", re.compile(r"[1-9]"))
+        expect(page.locator("figure.plot").first).to_have_attribute(
+            "data-points", re.compile(r"[1-9]")
+        )
     elif name == "trajectories":
         row = page.locator("tr[data-traj]", has_text=UPLOADED)
         row.get_by_role("button", name="Preview").click()
         expect(page.get_by_test_id("preview").locator("figure.plot")).to_have_count(3)
         expect(page.get_by_test_id("preview").locator("figure.plot").nth(2)).to_have_attribute(
-            "data-points", re.compile(r"[1-9]"))  # fmt: skip
+            "data-points", re.compile(r"[1-9]")
+        )
     elif name == "flights":
         expect(page.locator(f"tr[data-flight='{flight_id}']")).to_be_visible()
     else:
@@ -148,18 +163,24 @@ def open_page(page: Any, served: tuple[GcsServer, str], name: str, viewport: str
 
 # every visible control, scrolled into view: inside the window sideways and not covered
 REACHABLE_JS = """() => {
-  const sel = 'button, a.btn, select, input:not([type=file]):not([hidden]), [data-testid=token-status]';
+  const sel = 'button, a.btn, select, input:not([type=file]):not([hidden]), '
+    + '[data-testid=token-status]';
   const bad = [];
   for (const el of document.querySelectorAll(sel)) {
     if (!el.checkVisibility({ checkOpacity: true }) || el.closest('.sr-only')) continue;
     el.scrollIntoView({ block: 'center', inline: 'center' });
     const r = el.getBoundingClientRect();
     if (r.width === 0 || r.height === 0) continue;
-    const label = (el.textContent || el.getAttribute('aria-label') || el.id || el.tagName).trim().slice(0, 40);
-    if (r.left < -0.5 || r.right > innerWidth + 0.5) { bad.push(`${label}: x ${r.left}..${r.right}`); continue; }
+    const label = (el.textContent || el.getAttribute('aria-label') || el.id || el.tagName)
+      .trim().slice(0, 40);
+    if (r.left < -0.5 || r.right > innerWidth + 0.5) {
+      bad.push(`${label}: x ${r.left}..${r.right}`);
+      continue;
+    }
     const hit = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);
-    if (!hit || !(el === hit || el.contains(hit) || hit.contains(el) || el.labels?.[0]?.contains(hit)))
-      bad.push(`${label}: covered by ${hit ? hit.tagName + '.' + hit.className : 'nothing'}`);
+    const mine = hit && (el === hit || el.contains(hit) || hit.contains(el)
+      || el.labels?.[0]?.contains(hit));
+    if (!mine) bad.push(`${label}: covered by ${hit ? hit.tagName + '.' + hit.className : '-'}`);
     if (el.scrollWidth > el.clientWidth + 1 && getComputedStyle(el).overflowX === 'hidden')
       bad.push(`${label}: clipped`);
   }
@@ -174,7 +195,9 @@ def test_screens_page_fits_without_horizontal_scroll_and_every_control_reachable
 ) -> None:
     open_page(page, served, name, viewport)
     width = page.evaluate("() => [document.scrollingElement.scrollWidth, innerWidth]")
-    assert width[0] <= width[1], f"{name} at {viewport} is {width[0]} px wide in a {width[1]} px window"
+    assert width[0] <= width[1], (
+        f"{name} at {viewport} is {width[0]} px wide in a {width[1]} px window"
+    )
     assert page.evaluate(REACHABLE_JS) == []
     assert page.evaluate("() => document.scrollingElement.scrollWidth <= innerWidth")  # still
 
@@ -186,7 +209,9 @@ def _background_luminance(page: Any, selector: str) -> float:
               .slice(0, 3).map(Number)""",
         selector,
     )
-    lin = [(c / 255) / 12.92 if c / 255 <= 0.04045 else ((c / 255 + 0.055) / 1.055) ** 2.4 for c in rgb]
+    lin = [
+        (c / 255) / 12.92 if c / 255 <= 0.04045 else ((c / 255 + 0.055) / 1.055) ** 2.4 for c in rgb
+    ]
     return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
 
 
@@ -264,13 +289,18 @@ def test_screens_every_plot_canvas_has_an_accessible_name(
     assert page.evaluate(UNNAMED_JS) == []
     # the names as the browser's accessibility tree computes them: the plot and its quantities
     expected = {
-        "live": ["Position vs setpoint: x, y, z, x sp, y sp, z sp over time (s)",
-                 "Arm 6 tilt: commanded, measured over time (s)"],
+        "live": [
+            "Position vs setpoint: x, y, z, x sp, y sp, z sp over time (s)",
+            "Arm 6 tilt: commanded, measured over time (s)",
+        ],
         "trajectories": ["Speed: speed over time (s)", re.compile(r"^Trajectory path: top view")],
         "flights": [],
-        "report": ["Battery: voltage (V), remaining (%) over time (s)",
-                   re.compile(r"^Hover power over force directions"), re.compile(r"^3D flight path")],
-    }[name]  # fmt: skip
+        "report": [
+            "Battery: voltage (V), remaining (%) over time (s)",
+            re.compile(r"^Hover power over force directions"),
+            re.compile(r"^3D flight path"),
+        ],
+    }[name]
     if name != "flights":  # the list has no plots: nothing unnamed either
         assert page.locator("canvas").count() > 0
     for label in expected:
@@ -307,7 +337,9 @@ def test_screens_validation_issues_grouped_by_kind_with_the_servers_counts(
     first_t = min(i["t_s"] for i in issues if i["field"] == "tilt_rate")
     first = f"{first_t:.3f}".rstrip("0").rstrip(".")  # at most 3 decimals, as src/format.ts
     expect(heading).to_have_text(
-        re.compile(rf"^tilt rate exceeded × {want['tilt_rate']} — first at t = {re.escape(first)} s")
+        re.compile(
+            rf"^tilt rate exceeded × {want['tilt_rate']} — first at t = {re.escape(first)} s"
+        )
     )
     lines = tilt.get_by_test_id("issue-line")
     expect(lines.first).to_be_hidden()  # collapsed: one line per kind, not a flood
