@@ -125,6 +125,8 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
       const p = await ctx.api.preview(id, 300);
       if (selected !== id) return;
       const t = p.t_s;
+      // drawn at the width it gets on a phone (320..520 px), not shrunk: its labels stay legible
+      const pathWidth = Math.max(320, Math.min(520, Math.floor(previewBox.clientWidth) || 520));
       const pos = timePlot("Position", "m", [{ label: "x" }, { label: "y" }, { label: "z" }], 180);
       const att = timePlot("Attitude", "°", [{ label: "roll" }, { label: "pitch" }, { label: "yaw" }], 180);
       const spd = timePlot("Speed", "m/s", [{ label: "speed", color: PALETTE[4] }], 180, undefined, { yFromZero: true });
@@ -132,7 +134,7 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
       const name = trajectories.find((x) => x.id === id)?.name ?? id;
       const inView = message("info", ctx.api.hasToken ? "Drawing the path in the 3D view..." : "Enter a token to draw the path in the 3D view (Live page).");
       inView.dataset.testid = "preview-3d";
-      previewBox.replaceChildren(h("h3", {}, `Preview: ${name}`), h("div", { class: "two" }, pos.el, att.el), h("div", { class: "two" }, spd.el, pathPlot(p.position_m)), inView);
+      previewBox.replaceChildren(h("h3", {}, `Preview: ${name}`), h("div", { class: "two" }, pos.el, att.el), h("div", { class: "two" }, spd.el, pathPlot(p.position_m, pathWidth)), inView);
       if (ctx.api.hasToken) {
         const shown = (kind: "ok" | "error", text: string) => {
           const m = message(kind, text);
