@@ -33,7 +33,54 @@ POWER_COLOURS: tuple[tuple[int, int, int], ...] = (
     (240, 220, 40),
     (230, 40, 30),
 )
+# Colour ramp for an arm's tilt error |commanded - measured|, 0 -> TILT_ERROR_FULL_SCALE_RAD:
+# green, yellow, red. A display scale, not a limit: 10 deg is where a tilt servo is plainly
+# behind its command (the vehicle's servo speed is model.params' servo_max_speed_rad_s).
+TILT_ERROR_COLOURS: tuple[tuple[int, int, int], ...] = (
+    (40, 190, 80),
+    (240, 210, 40),
+    (225, 40, 30),
+)
+TILT_ERROR_FULL_SCALE_RAD = math.radians(10.0)
 GREY = (150, 150, 150)
+Colour = tuple[int, int, int]
+
+
+def ramp_colour(frac: float | None, stops: tuple[Colour, ...]) -> Colour:
+    """The colour at ``frac`` (0..1, clipped) of a piecewise-linear ramp; grey for None."""
+    if frac is None or not math.isfinite(frac):
+        return GREY
+    x = min(max(frac, 0.0), 1.0) * (len(stops) - 1)
+    k = min(int(x), len(stops) - 2)
+    f = x - k
+    a, b = stops[k], stops[k + 1]
+    return (
+        round(a[0] + f * (b[0] - a[0])),
+        round(a[1] + f * (b[1] - a[1])),
+        round(a[2] + f * (b[2] - a[2])),
+    )
+
+
+def ramp_image(stops: tuple[Colour, ...], width: int = 256, height: int = 14) -> NDArray[np.uint8]:
+    """(height, width, 3) RGB picture of a ramp, left = 0, right = 1 (the legend's colour bar)."""
+    row = np.array([ramp_colour(k / (width - 1), stops) for k in range(width)], dtype=np.uint8)
+    return np.repeat(row[np.newaxis, :, :], height, axis=0)
+
+
+def tilt_error_rad(cmd_rad: float | None, meas_rad: float | None) -> float | None:
+    """|commanded - measured| tilt of one arm, None unless both are reported."""
+    if cmd_rad is None or meas_rad is None:
+        return None
+    if not (math.isfinite(cmd_rad) and math.isfinite(meas_rad)):
+        return None
+    return abs(cmd_rad - meas_rad)
+
+
+def tilt_error_colour(error_rad: float | None) -> Colour:
+    """An arm's colour: green (on its command) to red (TILT_ERROR_FULL_SCALE_RAD or more off)."""
+    return ramp_colour(
+        None if error_rad is None else error_rad / TILT_ERROR_FULL_SCALE_RAD, TILT_ERROR_COLOURS
+    )
 
 
 @dataclass
@@ -43,6 +90,7 @@ class SceneInput:
     position_m: FloatArray = field(default_factory=lambda: np.zeros(3))
     quat_wxyz: FloatArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     tilt_meas_rad: list[float | None] = field(default_factory=lambda: [None] * N_ARMS)
+    tilt_cmd_rad: list[float | None] = field(default_factory=lambda: [None] * N_ARMS)
     rotor_rpm: list[float | None] = field(default_factory=lambda: [None] * N_ROTORS)
     rotor_power_w: list[float | None] = field(default_factory=lambda: [None] * N_ROTORS)
     setpoint_position_m: FloatArray | None = None
@@ -100,6 +148,7 @@ def scene_input_from_state(state: Any) -> SceneInput:
         i = int(arm.index) - 1
         if 0 <= i < N_ARMS:
             inp.tilt_meas_rad[i] = _num(arm.tilt_meas_rad)
+            inp.tilt_cmd_rad[i] = _num(arm.tilt_cmd_rad)
     for rotor in state.rotors or []:
         j = int(rotor.index) - 1
         if 0 <= j < N_ROTORS:
@@ -171,19 +220,16 @@ class VehicleGeometry:
             ROTOR_MIN_RADIUS_FRACTION + (1.0 - ROTOR_MIN_RADIUS_FRACTION) * frac
         )
 
-    def rotor_colour(self, power_w: float | None) -> tuple[int, int, int]:
-        frac = self.power_fraction(power_w)
-        if frac is None:
-            return GREY
-        x = frac * (len(POWER_COLOURS) - 1)
-        k = min(int(x), len(POWER_COLOURS) - 2)
-        f = x - k
-        a, b = POWER_COLOURS[k], POWER_COLOURS[k + 1]
-        return (
-            round(a[0] + f * (b[0] - a[0])),
-            round(a[1] + f * (b[1] - a[1])),
-            round(a[2] + f * (b[2] - a[2])),
-        )
+    def rotor_colour(self, power_w: float | None) -> Colour:
+        """Rotor disc colour for its power: blue (idle) .. red (max), grey if not reported."""
+        return ramp_colour(self.power_fraction(power_w), POWER_COLOURS)
+
+    def arm_colours(self, inp: SceneInput) -> list[Colour]:
+        """Each arm's colour from its tilt error (grey where cmd or measured is missing)."""
+        return [
+            tilt_error_colour(tilt_error_rad(inp.tilt_cmd_rad[i], inp.tilt_meas_rad[i]))
+            for i in range(N_ARMS)
+        ]
 
     def rotor_arrows_b(self, inp: SceneInput) -> FloatArray:
         """(12, 2, 3) thrust arrows in the body frame: from each rotor along its thrust axis.

@@ -27,8 +27,18 @@ import viser
 from voliro_core.model import VehicleModel
 from voliro_core.model.vehicle import ARM_OF_ROTOR, N_ARMS, N_ROTORS
 
+from voliro_gcs.scene.camera import ViewerCameras
 from voliro_gcs.scene.gate import ViewAccess, ViewGate
-from voliro_gcs.scene.geometry import FloatArray, SceneInput, VehicleGeometry
+from voliro_gcs.scene.geometry import (
+    GREY,
+    POWER_COLOURS,
+    TILT_ERROR_COLOURS,
+    TILT_ERROR_FULL_SCALE_RAD,
+    FloatArray,
+    SceneInput,
+    VehicleGeometry,
+    ramp_image,
+)
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +48,6 @@ TRAIL_LENGTH = 600  # trail points kept (60 s at TRAIL_HZ)
 TRAIL_HZ = 10.0
 TRAIL_MIN_STEP_M = 0.01  # a new trail point only after moving this far
 BODY_COLOUR = (60, 60, 70)
-ARM_COLOUR = (120, 120, 130)
 TILT_COLOUR = (200, 120, 40)
 GHOST_COLOUR = (80, 200, 255)
 PLAN_COLOUR = (80, 200, 255)
@@ -46,6 +55,9 @@ TRAIL_COLOUR = (255, 120, 40)
 DESIRED_FORCE_COLOUR = (30, 220, 80)
 ACHIEVED_FORCE_COLOUR = (230, 40, 200)
 THRUST_COLOUR = (250, 200, 40)
+# Trail and plan: lines of a fixed width on screen (px), whatever the zoom; a width in world
+# units (viser's default) drew them metres wide, hiding the vehicle.
+LINE_WIDTH_PX = 2.0
 STATUS_LABELS = (
     ("mode", "Mode"), ("link", "Link"), ("battery", "Battery"), ("power", "Total power"),
 )  # fmt: skip
@@ -109,6 +121,8 @@ class VehicleScene:
         self._h: dict[str, Any] = {}
         self._status: viser.GuiMarkdownHandle | None = None
         self.status_text: dict[str, str] = {key: "-" for key, _ in STATUS_LABELS}
+        g = self.geometry
+        self.cameras = ViewerCameras(2.0 * (g.arm_length_m + g.propeller_radius_m))
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -201,15 +215,18 @@ class VehicleScene:
         )
         body_r = 0.35 * g.arm_length_m
         h["body"] = scene.add_cylinder(
-            "/vehicle/body", radius=body_r, height=0.4 * body_r, color=BODY_COLOUR,
+            "/vehicle/body",
+            radius=body_r,
+            height=0.4 * body_r,
+            color=BODY_COLOUR,
             radial_segments=6,
         )
         for i in range(N_ARMS):
-            scene.add_cylinder(
+            h[f"arm{i}"] = scene.add_cylinder(
                 f"/vehicle/arm{i + 1}",
-                radius=0.012,
+                radius=0.018,  # thick enough to read its tilt-error colour
                 height=g.arm_length_m,
-                color=ARM_COLOUR,
+                color=GREY,  # not reported until the tilts arrive
                 wxyz=g.arm_tube_quat(i),
                 position=0.5 * g.arm_positions_m[i],
             )
@@ -237,34 +254,68 @@ class VehicleScene:
             )
         zero_arrows = np.zeros((N_ROTORS, 2, 3), dtype=np.float32)
         h["thrust"] = scene.add_arrows(
-            "/vehicle/thrust", points=zero_arrows, colors=THRUST_COLOUR,
-            shaft_radius=0.006, head_radius=0.015, head_length=0.03,
+            "/vehicle/thrust",
+            points=zero_arrows,
+            colors=THRUST_COLOUR,
+            shaft_radius=0.006,
+            head_radius=0.015,
+            head_length=0.03,
         )
         force_colours = np.array([DESIRED_FORCE_COLOUR, ACHIEVED_FORCE_COLOUR], dtype=np.uint8)
         h["force"] = scene.add_arrows(
-            "/vehicle/force", points=np.zeros((2, 2, 3), dtype=np.float32), colors=force_colours,
-            shaft_radius=0.012, head_radius=0.03, head_length=0.06,
+            "/vehicle/force",
+            points=np.zeros((2, 2, 3), dtype=np.float32),
+            colors=force_colours,
+            shaft_radius=0.012,
+            head_radius=0.03,
+            head_length=0.06,
         )
         # Setpoint ghost: a translucent body with axes, hidden while there is no setpoint.
         h["ghost"] = scene.add_frame(
             "/setpoint", show_axes=True, axes_length=0.2, axes_radius=0.005, visible=False
         )
         scene.add_cylinder(
-            "/setpoint/body", radius=g.arm_length_m, height=0.03, color=GHOST_COLOUR,
-            opacity=0.25, radial_segments=6,
+            "/setpoint/body",
+            radius=g.arm_length_m,
+            height=0.03,
+            color=GHOST_COLOUR,
+            opacity=0.25,
+            radial_segments=6,
         )
         empty_segments = np.zeros((1, 2, 3), dtype=np.float32)
-        h["plan"] = scene.add_line_segments(
-            "/plan", points=empty_segments, colors=PLAN_COLOUR, thickness=2.0, visible=False
-        )
-        h["trail"] = scene.add_line_segments(
-            "/trail", points=empty_segments, colors=TRAIL_COLOUR, thickness=2.0, visible=False
-        )
+        for name, colour in (("plan", PLAN_COLOUR), ("trail", TRAIL_COLOUR)):
+            h[name] = scene.add_line_segments(
+                f"/{name}",
+                points=empty_segments,
+                colors=colour,
+                thickness=LINE_WIDTH_PX,
+                thickness_units="screen",
+                visible=False,
+            )
         self._status = gui.add_markdown(self._status_markdown())
-        gui.add_markdown(
-            "Rotors: colour and size = power (blue idle -> red max); yellow arrows = thrust. "
-            "Green = desired force, magenta = achieved. Ghost = setpoint."
-        )
+        self._build_legend(gui)
+        self.cameras.attach(self.server)
+
+    def _build_legend(self, gui: viser.GuiApi) -> None:
+        """The colours of the view with their scales (the ramps drawn as images)."""
+        g = self.geometry
+        tilt_full_deg = np.degrees(TILT_ERROR_FULL_SCALE_RAD)
+        with gui.add_folder("Legend"):
+            gui.add_markdown(
+                f"**Rotor power** (disc colour and size): idle {g.power_idle_w:.0f} W (blue) "
+                f"to max {g.power_max_w:.0f} W (red); grey = not reported"
+            )
+            gui.add_image(ramp_image(POWER_COLOURS), label="rotor power", format="png")
+            gui.add_markdown(
+                f"**Arm tilt error** |commanded - measured|: 0 deg (green) to "
+                f"{tilt_full_deg:.0f} deg or more (red); grey = not reported"
+            )
+            gui.add_image(ramp_image(TILT_ERROR_COLOURS), label="arm tilt error", format="png")
+            gui.add_markdown(
+                "**Lines**: orange = flown trail, light blue = planned path; light blue ghost = "
+                "setpoint. **Arrows**: yellow = rotor thrust, green = desired force, "
+                "magenta = achieved force."
+            )
 
     # ------------------------------------------------------------------ per frame
     def update(self, inp: SceneInput) -> None:
@@ -278,8 +329,12 @@ class VehicleScene:
         with self._lock, server.atomic():
             h["vehicle"].position = inp.position_m
             h["vehicle"].wxyz = inp.quat_wxyz
+            arm_colours = g.arm_colours(inp)
             for i in range(N_ARMS):
                 h[f"tilt{i}"].wxyz = g.tilt_quat(i, inp.tilt_meas_rad[i])
+                arm = h[f"arm{i}"]
+                if tuple(arm.color) != arm_colours[i]:
+                    arm.color = arm_colours[i]
             for j in range(N_ROTORS):
                 rotor = h[f"rotor{j}"]
                 colour = g.rotor_colour(inp.rotor_power_w[j])
@@ -300,6 +355,7 @@ class VehicleScene:
                 ghost.visible = False
             self._update_trail(inp)
             self._update_gui(inp)
+        self.cameras.update(inp.position_m)
         self.update_count += 1
         self.last_update_ns = time.monotonic_ns()
         self.last_state_time_s = inp.time_s
