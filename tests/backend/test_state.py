@@ -200,7 +200,8 @@ def test_state_json_matches_api_shape() -> None:
     data = json.loads(tr.snapshot().model_dump_json())
     assert set(data) == {
         "time_s", "boot_time_ms", "link", "mode", "armed", "landed", "position_m", "velocity_m_s",
-        "quat_wxyz", "euler_deg", "angular_velocity_rad_s", "battery", "rotors", "arms",
+        "global_position", "quat_wxyz", "euler_deg", "angular_velocity_rad_s", "battery",
+        "rotors", "arms",
         "total_power_w", "setpoint", "wrench", "efficiency", "tracking", "recording", "executor",
         "not_reported", "stale", "rejected_messages", "armed_since_unix_s", "flight_time_s",
         "clock", "messages_seq", "messages",

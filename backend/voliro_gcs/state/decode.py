@@ -50,6 +50,19 @@ class HomePosition(NamedTuple):
     z_ned_m: float
 
 
+class GlobalPosition(NamedTuple):
+    """GLOBAL_POSITION_INT: the vehicle's fused global position (PX4 sends it only while the
+    estimator has one: GNSS outdoors)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+
+
+def global_position(m: Any) -> GlobalPosition:
+    return GlobalPosition(m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3)
+
+
 def heartbeat(m: Any) -> Heartbeat:
     custom_mode = int(m.custom_mode)
     return Heartbeat(
@@ -129,6 +142,7 @@ STALE_FIELDS: dict[str, tuple[str, ...]] = {
     "DEBUG_FLOAT_ARRAY WRENCH": ("wrench",),
     "ESC_STATUS": ("rotors", "total_power_w"),
     "HOME_POSITION": (),  # not in the state: kept for the report's geodetic origin
+    "GLOBAL_POSITION_INT": ("global_position",),
     "PARAM_VALUE": (),  # output mapping and tilt limits (arms.tilt_cmd_rad through them)
 }
 
@@ -216,6 +230,13 @@ def _home_position(m: Any) -> str | None:
     return _bounded("local position", (m.x, m.y, m.z), POSITION_LIMIT_M)
 
 
+def _global_position(m: Any) -> str | None:
+    # integers on the wire (degE7, mm): never NaN, but a lat/lon off the globe is a fault
+    if abs(m.lat) > 90 * 10**7 or abs(m.lon) > 180 * 10**7:
+        return f"lat/lon {m.lat * 1e-7:g}, {m.lon * 1e-7:g} deg is off the globe"
+    return None
+
+
 def _param_value(m: Any) -> str | None:
     # INT32 parameters travel bytewise in the float, where any bit pattern is a valid integer
     if int(m.param_type) == MAV_PARAM_TYPE_REAL32 and not math.isfinite(m.param_value):
@@ -232,6 +253,7 @@ _CHECKS: dict[str, Callable[[Any], str | None]] = {
     "DEBUG_FLOAT_ARRAY": _debug_float_array,
     "ESC_STATUS": _esc_status,
     "HOME_POSITION": _home_position,
+    "GLOBAL_POSITION_INT": _global_position,
     "PARAM_VALUE": _param_value,
 }
 

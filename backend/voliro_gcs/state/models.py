@@ -56,6 +56,21 @@ class SetpointState(BaseModel):
     velocity_m_s: list[float]
 
 
+class GlobalPositionState(BaseModel):
+    """GLOBAL_POSITION_INT (GNSS outdoors), and where it is from home (HOME_POSITION)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    home_lat_deg: float | None = Field(default=None, description="None until HOME_POSITION")
+    home_lon_deg: float | None = None
+    home_alt_amsl_m: float | None = None
+    east_m: float | None = Field(
+        default=None, description="metres east of home (PX4's map projection), None without home"
+    )
+    north_m: float | None = Field(default=None, description="metres north of home")
+
+
 class WrenchState(BaseModel):
     desired_b: list[float] = Field(description="[Fx, Fy, Fz, Mx, My, Mz] body FLU, N and N m")
     achieved_b: list[float]
@@ -106,6 +121,9 @@ class VehicleState(BaseModel):
     landed: bool | None = None
     position_m: list[float] | None = None
     velocity_m_s: list[float] | None = None
+    global_position: GlobalPositionState | None = Field(
+        default=None, description="None while the vehicle reports no global position (no GPS)"
+    )
     quat_wxyz: list[float] | None = None
     euler_deg: list[float] | None = Field(default=None, description="[roll, pitch, yaw] z-y'-x''")
     angular_velocity_rad_s: list[float] | None = None

@@ -19,6 +19,7 @@ Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
     battery         BATTERY_STATUS (SYS_STATUS as fallback)
     mode, armed     HEARTBEAT (PX4 custom mode), landed from EXTENDED_SYS_STATE
     home            HOME_POSITION (global origin of the local frame)
+    global position GLOBAL_POSITION_INT (GNSS), east/north of home for the Live page's map
     boot time       time_boot_ms of the timed messages (and SYSTEM_TIME)
 Vehicle restart: the boot clock going back by more than REBOOT_JUMP_MS, or (after the link
 was lost) the first timed message older than the last one by more than REORDER_MARGIN_MS.
@@ -64,6 +65,7 @@ from voliro_gcs.state.models import (
     BatteryState,
     EfficiencyState,
     ExecutorStatus,
+    GlobalPositionState,
     LinkInfo,
     LinkStateName,
     RecordingState,
@@ -89,7 +91,6 @@ AIRBORNE_THRUST_FRACTION = 0.5
 # The latest vehicle messages in every state frame (the rest: GET /api/messages?since=).
 FRAME_MESSAGES = 5
 log = logging.getLogger(__name__)
-
 
 
 class VehicleStateTracker:
@@ -140,6 +141,7 @@ class VehicleStateTracker:
             self.sp_position_time_ms: int | None = None
             self.sp_attitude_time_ms: int | None = None
             self.home: decode.HomePosition | None = None
+            self.global_position: decode.GlobalPosition | None = None
             self.battery_voltage_v: float | None = None
             self.battery_current_a: float | None = None
             self.battery_remaining: float | None = None
@@ -272,6 +274,27 @@ class VehicleStateTracker:
 
     def _home_position(self, m: Any) -> None:
         self.home = decode.home_position(m)
+
+    def _global_position(self, m: Any) -> None:
+        self._time_ms(m.time_boot_ms)
+        self.global_position = decode.global_position(m)
+
+    def _global_position_state(self) -> GlobalPositionState | None:
+        gp, home = self.global_position, self.home
+        if gp is None:
+            return None
+        state = GlobalPositionState(
+            lat_deg=gp.lat_deg, lon_deg=gp.lon_deg, alt_amsl_m=gp.alt_amsl_m
+        )
+        if home is not None:
+            north, east, _ = frames.global_to_local_ned(
+                gp.lat_deg, gp.lon_deg, gp.alt_amsl_m,
+                home.lat_deg, home.lon_deg, home.alt_amsl_m,
+            )  # fmt: skip
+            state.home_lat_deg, state.home_lon_deg = home.lat_deg, home.lon_deg
+            state.home_alt_amsl_m = home.alt_amsl_m
+            state.east_m, state.north_m = east, north
+        return state
 
     def _local_position(self, m: Any) -> None:
         self._time_ms(m.time_boot_ms)
@@ -520,6 +543,7 @@ class VehicleStateTracker:
             landed=self.landed,
             position_m=list(self.position_m) if self.position_m else None,
             velocity_m_s=list(self.velocity_m_s) if self.velocity_m_s else None,
+            global_position=self._global_position_state(),
             quat_wxyz=list(self.quat_wxyz) if self.quat_wxyz else None,
             euler_deg=[math.degrees(a) for a in quat_to_euler_zyx(self.quat_wxyz)]
             if self.quat_wxyz
@@ -563,6 +587,7 @@ _HANDLERS: dict[str, Any] = {
     "HEARTBEAT": VehicleStateTracker._heartbeat,
     "HOME_POSITION": VehicleStateTracker._home_position,
     "LOCAL_POSITION_NED": VehicleStateTracker._local_position,
+    "GLOBAL_POSITION_INT": VehicleStateTracker._global_position,
     "ATTITUDE_QUATERNION": VehicleStateTracker._attitude_quaternion,
     "ATTITUDE": VehicleStateTracker._attitude,
     "POSITION_TARGET_LOCAL_NED": VehicleStateTracker._position_target,
