@@ -914,6 +914,37 @@ export interface components {
              */
             source: "recorded" | "ulog";
         };
+        /**
+         * GlobalPositionState
+         * @description GLOBAL_POSITION_INT (GNSS outdoors), and where it is from home (HOME_POSITION).
+         */
+        GlobalPositionState: {
+            /** Lat Deg */
+            lat_deg: number;
+            /** Lon Deg */
+            lon_deg: number;
+            /** Alt Amsl M */
+            alt_amsl_m: number;
+            /**
+             * Home Lat Deg
+             * @description None until HOME_POSITION
+             */
+            home_lat_deg?: number | null;
+            /** Home Lon Deg */
+            home_lon_deg?: number | null;
+            /** Home Alt Amsl M */
+            home_alt_amsl_m?: number | null;
+            /**
+             * East M
+             * @description metres east of home (PX4's map projection), None without home
+             */
+            east_m?: number | null;
+            /**
+             * North M
+             * @description metres north of home
+             */
+            north_m?: number | null;
+        };
         /** HTTPValidationError */
         HTTPValidationError: {
             /** Detail */
@@ -1710,6 +1741,8 @@ export interface components {
             position_m?: number[] | null;
             /** Velocity M S */
             velocity_m_s?: number[] | null;
+            /** @description None while the vehicle reports no global position (no GPS) */
+            global_position?: components["schemas"]["GlobalPositionState"] | null;
             /** Quat Wxyz */
             quat_wxyz?: number[] | null;
             /**

@@ -14,6 +14,7 @@ import { linkComponentsCard } from "./linkpanel";
 import { rejectedLine, staleMark, staleTiles, type LiveTile } from "../stale";
 import { notReportedLine } from "../status";
 import { messageConsole } from "./console";
+import { attitudeIndicator, localMap } from "./instruments";
 
 const WINDOW_S = 30;
 const N_ARMS = 6;
@@ -182,7 +183,14 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     });
   }
   disposers.push(ctx.telemetry.onFrame(onFrame));
-  if (ctx.telemetry.latest) onFrame(ctx.telemetry.latest);
+
+  // --- instruments: attitude indicator and local map, redrawn at most once per screen frame ---
+  const hud = attitudeIndicator();
+  const map = localMap();
+  let latest: VehicleState | null = null;
+  const instrumentThrottle = new FrameThrottle(() => { if (latest) { hud.update(latest); map.update(latest); } });
+  disposers.push(ctx.telemetry.onFrame((s) => { latest = s; instrumentThrottle.request(); }));
+  if (ctx.telemetry.latest) { onFrame(ctx.telemetry.latest); hud.update(ctx.telemetry.latest); map.update(ctx.telemetry.latest); }
 
   // --- commands ---
   const cmdMsg = h("div", { class: "cmd-msg", "data-testid": "cmd-msg" });
@@ -227,7 +235,9 @@ export const livePage: Page = (ctx: AppContext, root: HTMLElement) => {
     h("h1", { class: "sr-only" }, "Live"),
     messages.banner,
     h("div", { class: "live-grid" },
-      h("section", { class: "card viewer-card", "aria-label": "3D view" }, viewBox, h("div", { class: "row" }, viewToggle)),
+      h("div", { class: "live-left" },
+        h("section", { class: "card viewer-card", "aria-label": "3D view", "data-testid": "viewer-card" }, viewBox, h("div", { class: "row" }, viewToggle)),
+        h("div", { class: "instruments" }, hud.el, map.el)),
       h("div", {}, h("section", { class: "card", "aria-labelledby": "pose-h" }, h("h2", { id: "pose-h" }, "Pose and tracking"), numbers, notReported, rejected),
         commands),
       messages.el,
