@@ -1,0 +1,236 @@
+"""The Live page's instruments in Debian's headless Chromium: the attitude indicator's numbers,
+the local map (a PX4-like peer without GPS: hidden with the reason; the real simulator with its
+simulated GNSS: home, vehicle and track), the 3D card as tall as its content, and the 3D view's
+follow toggle moving that browser's camera (read on the server: viser's copy of the browser's
+camera, ``ClientHandle.camera``, not pixels).
+
+Only the follow test loads the (slow, software-rendered) 3D view; the others open ``?view3d=0``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from _support.browser_stack import CHROMIUM, FRONTEND_DIST, Stack, browser_context, wait_for
+from _support.gcs_server import GcsServer, make_settings
+from _support.ports import free_udp_port
+from _support.px4_peers import FakeVehicle
+from journey_setup import UI_TIMEOUT_MS
+from voliro_core.mavlink import frames
+from voliro_core.so3 import quat_from_euler_zyx
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+VIEWER_WAIT_S = 90.0  # software WebGL: viser's client may take a while to connect
+CARD_PADDING_MAX_PX = 20  # the card's own padding and border (0.8 rem at 14 px = 11.2 px)
+
+
+class SetpointVehicle(FakeVehicle):
+    """The PX4-like peer, its ATTITUDE_TARGET carrying ``sp_q_ned_frd`` instead of its attitude."""
+
+    sp_q_ned_frd: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+
+    def send(self, msg: Any) -> None:
+        if msg.get_type() == "ATTITUDE_TARGET":
+            msg.q = list(self.sp_q_ned_frd)
+        super().send(msg)
+
+
+def _need_browser() -> None:
+    missing = [str(p) for p in (CHROMIUM, FRONTEND_DIST / "index.html") if not p.exists()]
+    if missing:
+        why = f"the instrument tests need {', '.join(missing)} (`make chromium`, `make frontend`)"
+        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
+            pytest.fail(why)
+        pytest.skip(why)
+
+
+def _serve(tmp_path: Path, viser: bool) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
+    _need_browser()
+    port = free_udp_port()
+    settings = make_settings(tmp_path, port, frontend_dir=FRONTEND_DIST, viser_enabled=viser)
+    server = GcsServer(settings).start()
+    peer = SetpointVehicle(port).start()
+    try:
+        server.wait_vehicle(peer, timeout_s=30.0)
+        yield server, peer
+    finally:
+        peer.stop()
+        server.stop()
+
+
+@pytest.fixture
+def served(tmp_path: Path) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
+    yield from _serve(tmp_path, viser=False)
+
+
+@pytest.fixture
+def served_3d(tmp_path: Path) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
+    yield from _serve(tmp_path, viser=True)
+
+
+@pytest.fixture
+def page(tmp_path: Path) -> Iterator[Any]:
+    from playwright.sync_api import expect, sync_playwright
+
+    expect.set_options(timeout=UI_TIMEOUT_MS)
+    with sync_playwright() as pw, browser_context(pw, tmp_path / "chromium-profile") as ctx:
+        p = ctx.new_page()
+        p.set_default_timeout(UI_TIMEOUT_MS)
+        yield p
+
+
+def _assert_card_fits(page: Any) -> None:
+    """The 3D card ends right below its last child: no empty band."""
+    card = page.get_by_test_id("viewer-card").bounding_box()
+    toggle = page.get_by_test_id("view3d-toggle").bounding_box()
+    assert card is not None and toggle is not None
+    band = card["y"] + card["height"] - (toggle["y"] + toggle["height"])
+    assert 0 <= band <= CARD_PADDING_MAX_PX, f"{band:.0f} px below the toggle"
+
+
+def _q_ned(roll_deg: float, pitch_deg: float, yaw_deg: float) -> tuple[float, float, float, float]:
+    w, x, y, z = quat_from_euler_zyx(
+        math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_deg)
+    )
+    return float(w), float(x), float(y), float(z)
+
+
+def test_hud_shows_vehicle_attitude_and_setpoint_numbers_map_hidden_without_gps(
+    page: Any, served: tuple[GcsServer, SetpointVehicle]
+) -> None:
+    from playwright.sync_api import expect
+
+    server, peer = served
+    # MAVLink ATTITUDE's angles (NED/FRD), what a pilot's instrument reads
+    peer.q_ned_frd = _q_ned(12.0, -7.5, 250.0)
+    peer.sp_q_ned_frd = _q_ned(0.0, 3.0, 270.0)
+    page.goto(f"{server.url}/?view3d=0#/live")
+    expect(page.get_by_test_id("hud-roll")).to_have_text("12.0 °")
+    expect(page.get_by_test_id("hud-pitch")).to_have_text("-7.5 °")
+    expect(page.get_by_test_id("hud-heading")).to_have_text("250.0 °")
+    expect(page.get_by_test_id("hud-sp-roll")).to_have_text("0.0 °")
+    expect(page.get_by_test_id("hud-sp-pitch")).to_have_text("3.0 °")
+    expect(page.get_by_test_id("hud-sp-heading")).to_have_text("270.0 °")
+    hud = page.get_by_role("img", name=re.compile(r"^Attitude indicator: roll 12\.0 °"))
+    expect(hud).to_be_visible()
+    expect(hud).to_have_attribute("aria-label", re.compile(r"setpoint roll 0\.0 °, pitch 3\.0 °"))
+    # the peer reports no global position: no map, and why
+    expect(page.get_by_test_id("map-none")).to_contain_text("no global position")
+    expect(page.get_by_test_id("map")).to_be_hidden()
+    # 3D view hidden: its card collapses to the note and the toggle
+    _assert_card_fits(page)
+    assert page.get_by_test_id("viewer-card").bounding_box()["height"] < 140
+
+
+def test_map_shows_simulated_gnss_position_east_north_of_home(
+    stack: Stack, on_ground: None, browser: Any
+) -> None:
+    from playwright.sync_api import expect
+
+    def located() -> bool:
+        gp = stack.state()["global_position"]
+        return gp is not None and gp["east_m"] is not None
+
+    wait_for(located, 60.0, "the simulator's GNSS position and home", stack)
+    gp = stack.state()["global_position"]
+    # the simulator's GNSS is around its home: the API's east/north is the local position
+    n, e, _ = frames.global_to_local_ned(
+        gp["lat_deg"], gp["lon_deg"], gp["alt_amsl_m"],
+        gp["home_lat_deg"], gp["home_lon_deg"], gp["home_alt_amsl_m"],
+    )  # fmt: skip
+    assert (gp["east_m"], gp["north_m"]) == pytest.approx((e, n), abs=1e-6)
+    page = browser.new_page()
+    try:
+        page.goto(f"{stack.api_url}/?view3d=0#/live")
+        expect(page.get_by_test_id("map")).to_be_visible()
+        expect(page.get_by_test_id("map-none")).to_be_hidden()
+        expect(page.get_by_test_id("map-position")).to_have_text(
+            re.compile(r"^-?\d+\.\d m E, -?\d+\.\d m N$")
+        )
+        text = page.get_by_test_id("map-position").text_content()
+        east, north = (float(v) for v in re.findall(r"-?\d+\.\d", text))
+        now = stack.state()["global_position"]
+        assert (east, north) == pytest.approx((now["east_m"], now["north_m"]), abs=0.2)
+        label = page.get_by_test_id("map").get_attribute("aria-label")
+        assert re.search(r"m east, .* m north of home, .* scale bar \d+ (m|cm)", label), label
+        expect(page.get_by_test_id("map-global")).to_contain_text(f"{gp['lat_deg']:.4f}")
+    finally:
+        page.close()
+
+
+def test_follow_toggle_moves_this_browsers_camera_with_the_vehicle(
+    tmp_path: Path, served_3d: tuple[GcsServer, SetpointVehicle]
+) -> None:
+    from playwright.sync_api import expect, sync_playwright
+
+    server, peer = served_3d
+    scene = server.services.scene
+    assert scene is not None and scene.server is not None
+    cameras = scene.cameras
+
+    def viewer_id() -> int | None:
+        ids = [c for c in scene.server.get_clients() if cameras.following(c) is not None]
+        return ids[0] if ids else None
+
+    def look_at() -> np.ndarray:
+        cid = viewer_id()
+        assert cid is not None
+        return np.asarray(scene.server.get_clients()[cid].camera.look_at)
+
+    def vehicle_enu() -> np.ndarray:
+        return np.asarray(frames.ned_to_enu(peer.pos_ned))
+
+    expect.set_options(timeout=UI_TIMEOUT_MS)
+    with (
+        sync_playwright() as pw,
+        browser_context(pw, tmp_path / "profile", [scene.url()[:-1]]) as ctx,
+    ):
+        page = ctx.new_page()
+        page.set_default_timeout(UI_TIMEOUT_MS)
+        page.goto(f"{server.url}/?view3d=1#/live")
+        expect(page.get_by_test_id("viser")).to_be_visible()
+        wait_for(lambda: viewer_id() is not None, VIEWER_WAIT_S, "the 3D view to connect")
+        _assert_card_fits(page)
+        # framed on the vehicle, following it (the default)
+        wait_for(
+            lambda: np.allclose(look_at(), vehicle_enu(), atol=1e-3),
+            VIEWER_WAIT_S,
+            "the camera to look at the vehicle",
+        )
+        cid = viewer_id()
+        assert cid is not None and cameras.following(cid) is True
+        view = page.frame_locator("[data-testid=viser]")
+        expect(view.get_by_text("following the vehicle")).to_be_visible(timeout=90_000)
+        peer.pos_ned = (4.0, -3.0, -2.0)
+        wait_for(
+            lambda: np.allclose(look_at(), vehicle_enu(), atol=1e-3),
+            60.0,
+            "the camera to follow the vehicle",
+        )
+        # follow off in this browser's 3D view: the vehicle moves on, the camera stays
+        view.get_by_label("Follow vehicle").click()
+        wait_for(lambda: cameras.following(cid) is False, 60.0, "follow mode off")
+        expect(view.get_by_text("free (not following)")).to_be_visible()
+        held = look_at()
+        peer.pos_ned = (6.0, 1.0, -2.5)
+        wait_for(
+            lambda: np.allclose(scene._h["vehicle"].position, vehicle_enu(), atol=1e-3),
+            60.0,
+            "the 3D view to show the vehicle moved",
+        )
+        np.testing.assert_allclose(look_at(), held, atol=1e-6)
+        # on again: the camera comes back to the vehicle
+        view.get_by_label("Follow vehicle").click()
+        wait_for(
+            lambda: np.allclose(look_at(), vehicle_enu(), atol=1e-3),
+            60.0,
+            "the camera to follow again",
+        )
