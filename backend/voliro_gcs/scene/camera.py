@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 # viser's own default vertical field of view (InitialCameraConfig.fov, 75 deg).
 VIEW_FOV_RAD = math.radians(75.0)
 # The vehicle's span takes this fraction of the view's height at the default framing.
-VIEW_FILL = 0.35
+VIEW_FILL = 0.45
 # Where the default camera looks from: behind (south-west of) and above the vehicle.
 VIEW_DIRECTION = np.array([-0.62, -0.62, 0.48])
 FOLLOW_MIN_STEP_M = 1e-3  # smaller vehicle moves do not move the camera
@@ -108,13 +108,15 @@ class ViewerCameras:
     # ------------------------------------------------------------------ browsers
     def _connect(self, client: viser.ClientHandle) -> None:
         # viser calls this once the browser sent its first camera, so the camera can be set.
+        # negative orders: above the shared status and legend, at the top of the panel
         follow = client.gui.add_checkbox(
             "Follow vehicle",
             initial_value=self.follow_default,
             hint="Keep the camera on the vehicle (your orbit and zoom are kept)",
+            order=-3.0,
         )
-        frame = client.gui.add_button("Frame vehicle", hint="Back to the default view")
-        text = client.gui.add_markdown("**Camera**: -")
+        frame = client.gui.add_button("Frame vehicle", hint="Back to the default view", order=-2.0)
+        text = client.gui.add_markdown("**Camera**: -", order=-1.0)
         viewer = _Viewer(client, follow, text)
         follow.on_update(lambda _e: self._write_text(viewer, force=True))
         frame.on_click(lambda _e: self._frame(viewer))

@@ -205,7 +205,10 @@ class VehicleScene:
         assert self.server is not None
         g = self.geometry
         scene, gui = self.server.scene, self.server.gui
-        gui.configure_theme(show_share_button=False)
+        gui.configure_theme(show_share_button=False, control_width="small")
+        # docked beside the canvas, not floating over it: the vehicle, framed in the middle of
+        # the canvas, is never behind the panel
+        gui.main_panel.dock_right()
         scene.set_up_direction("+z")
         scene.add_grid("/ground", width=10.0, height=10.0, cell_size=0.5, plane="xy")
         scene.world_axes.visible = True

@@ -45,7 +45,7 @@ export function attitudeIndicator(): Instrument {
     s("rect", { class: "hud-ground", x: -400, y: 0, width: 800, height: 400 }),
     s("line", { class: "hud-horizon", x1: -400, y1: 0, x2: 400, y2: 0 }),
     pitchLadder());
-  // where the horizon would be at the setpoint attitude: on the real one when it is tracked
+  // the horizon as it would be at the setpoint attitude (drawn in the vehicle's frame)
   const spHorizon = s("g", { class: "hud-sp", visibility: "hidden" },
     s("line", { x1: -R, y1: 0, x2: R, y2: 0 }));
   const aircraft = s("g", { class: "hud-aircraft" },
@@ -105,9 +105,8 @@ export function attitudeIndicator(): Instrument {
       drawTape(a.headingDeg);
       let label = `Attitude indicator: roll ${deg(a.rollDeg)}, pitch ${deg(a.pitchDeg)}, heading ${deg(a.headingDeg)}`;
       if (sp) {
-        // the setpoint's horizon seen from the vehicle: relative roll and pitch
-        const rel: HudAngles = { rollDeg: a.rollDeg - sp.rollDeg, pitchDeg: a.pitchDeg - sp.pitchDeg, headingDeg: 0 };
-        spHorizon.setAttribute("transform", horizonTransform(rel, PX_PER_DEG));
+        // where the horizon would be at the setpoint attitude: on the real one when tracked
+        spHorizon.setAttribute("transform", horizonTransform(sp, PX_PER_DEG));
         spHorizon.setAttribute("visibility", "visible");
         const dx = Math.max(-R + 6, Math.min(R - 6, headingDiff(a.headingDeg, sp.headingDeg) * TAPE_PX_PER_DEG));
         spBug.setAttribute("transform", `translate(${dx.toFixed(2)} 0)`);
