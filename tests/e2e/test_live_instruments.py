@@ -29,6 +29,7 @@ from voliro_core.so3 import quat_from_euler_zyx
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 VIEWER_WAIT_S = 90.0  # software WebGL: viser's client may take a while to connect
+LAYOUT_WAIT_MS = 120_000
 CARD_PADDING_MAX_PX = 20  # the card's own padding and border (0.8 rem at 14 px = 11.2 px)
 
 
@@ -89,8 +90,9 @@ def page(tmp_path: Path) -> Iterator[Any]:
 
 def _assert_card_fits(page: Any) -> None:
     """The 3D card ends right below its last child: no empty band."""
-    card = page.get_by_test_id("viewer-card").bounding_box()
-    toggle = page.get_by_test_id("view3d-toggle").bounding_box()
+    # generous waits: software WebGL in the iframe can starve the page for a while
+    card = page.get_by_test_id("viewer-card").bounding_box(timeout=LAYOUT_WAIT_MS)
+    toggle = page.get_by_test_id("view3d-toggle").bounding_box(timeout=LAYOUT_WAIT_MS)
     assert card is not None and toggle is not None
     band = card["y"] + card["height"] - (toggle["y"] + toggle["height"])
     assert 0 <= band <= CARD_PADDING_MAX_PX, f"{band:.0f} px below the toggle"
@@ -127,9 +129,11 @@ def test_hud_shows_vehicle_attitude_and_setpoint_numbers_map_hidden_without_gps(
     expect(page.get_by_test_id("map")).to_be_hidden()
     # 3D view hidden: its card collapses to the note and the toggle
     _assert_card_fits(page)
-    assert page.get_by_test_id("viewer-card").bounding_box()["height"] < 140
+    card = page.get_by_test_id("viewer-card").bounding_box(timeout=LAYOUT_WAIT_MS)
+    assert card is not None and card["height"] < 140
 
 
+@pytest.mark.timeout(900)  # the simulator stack's start on a loaded machine
 def test_map_shows_simulated_gnss_position_east_north_of_home(
     stack: Stack, on_ground: None, browser: Any
 ) -> None:
@@ -166,6 +170,7 @@ def test_map_shows_simulated_gnss_position_east_north_of_home(
         page.close()
 
 
+@pytest.mark.timeout(900)  # software WebGL on a loaded machine
 def test_follow_toggle_moves_this_browsers_camera_with_the_vehicle(
     tmp_path: Path, served_3d: tuple[GcsServer, SetpointVehicle]
 ) -> None:
