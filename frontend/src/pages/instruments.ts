@@ -169,6 +169,8 @@ export function localMap(): Instrument {
       return;
     }
     none.hidden = true; body.hidden = false;
+    const stale = (st.stale ?? []).includes("global_position"); // last good position shown
+    svg.classList.toggle("stale", stale);
     track.push(here);
     const view = mapView([...track.points, here]);
     trackLine.setAttribute("points", track.points.map((p) => { const q = toPx(p, view, MAP_PX); return `${q.x.toFixed(1)},${q.y.toFixed(1)}`; }).join(" "));
@@ -185,7 +187,7 @@ export function localMap(): Instrument {
     setText(pos, `${fmtNum(here.e, 1)} m E, ${fmtNum(here.n, 1)} m N`);
     setText(dist, fmtNum(d, 1, "m"));
     setText(gps, `${gp.lat_deg.toFixed(7)}°, ${gp.lon_deg.toFixed(7)}°, ${fmtNum(gp.alt_amsl_m, 1, "m AMSL")}`);
-    svg.setAttribute("aria-label", `Local map: vehicle ${fmtNum(here.e, 1)} m east, ${fmtNum(here.n, 1)} m north of home, ${fmtNum(d, 1)} m away; scale bar ${fmtMetres(bar)}`);
+    svg.setAttribute("aria-label", `Local map: vehicle ${fmtNum(here.e, 1)} m east, ${fmtNum(here.n, 1)} m north of home, ${fmtNum(d, 1)} m away; scale bar ${fmtMetres(bar)}${stale ? " (stale)" : ""}`);
   }
   return { el, update };
 }
