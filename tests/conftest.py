@@ -15,6 +15,8 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     args = [Path(a.split("::")[0]).resolve() for a in session.config.args]
     if args != [TESTS_DIR]:
         return
+    if session.config.option.markexpr or session.config.option.keyword:
+        return  # a selection (make test-fast: no browser tests) may leave a suite empty
     counts = {s: 0 for s in SUITES}
     for item in session.items:
         rel = Path(str(item.path)).resolve().relative_to(TESTS_DIR)
