@@ -13,7 +13,7 @@ Kernels are also timed on a smooth "cruise" sequence, where the tilt reaches its
 step and the paper's step needs no sin/cos.
 
 Per call, every allocator the flight software can select (``flight.allocator_choice``: the
-paper's, the QP, the look-ahead once it is there) plus the pseudo-inverse and DLS, each call
+paper's, the look-ahead (with its preview), the QP) plus the pseudo-inverse and DLS, each call
 timed on its own (p50/p99/max) against the bare A^+ @ w call in the same run, on both
 sequences: "allocation_call_latency" lines. Wall-clock tails on a shared machine include
 preemption by other processes, so the thread's CPU time (``time.thread_time_ns``) is reported
@@ -35,12 +35,14 @@ import numba
 import numpy as np
 from voliro_core.allocation import (
     DampedLeastSquaresAllocator,
+    LookAheadAllocator,
+    PreviewAllocator,
     PseudoInverseAllocator,
     SingularityHandlingAllocator,
 )
 from voliro_core.allocation import _kernels as kern
 from voliro_core.model import ARM_OF_ROTOR, VehicleModel
-from voliro_sim.flight.allocator_choice import ALLOCATOR_NAMES, ALLOCATOR_VALUES, make_allocator
+from voliro_sim.flight.allocator_choice import ALLOCATOR_NAMES, make_allocator
 from voliro_sim.flight.params import ParameterStore
 
 DT_S = 1.0 / 250.0
@@ -244,10 +246,6 @@ def latency(model: VehicleModel, sequences: dict[str, np.ndarray]) -> None:
     }
     makers["plain_call"] = lambda: PseudoInverseAllocator(model)
     makers["dls_call"] = lambda: DampedLeastSquaresAllocator(model)
-    for kind, label in ALLOCATOR_VALUES:
-        if kind not in ALLOCATOR_NAMES:  # a slot the build does not fill yet
-            print(json.dumps({"benchmark": "allocation_call_latency",
-                              "method": f"{label.split(':')[0]}_call", "available": False}))
     qp_p99: dict[str, float] = {}
     for seq_name, W in sequences.items():
         rows = list(W)
@@ -263,9 +261,16 @@ def latency(model: VehicleModel, sequences: dict[str, np.ndarray]) -> None:
                 if reset is not None:
                     reset()
                 step = alloc.allocate  # type: ignore[attr-defined]
+                # The look-ahead is timed with its preview (the next rows of the sequence at
+                # its preview times), set inside the timed call as the control law does.
+                preview = alloc.set_preview if isinstance(alloc, PreviewAllocator) else None
+                n_ahead = alloc.n_preview if isinstance(alloc, LookAheadAllocator) else 0
                 w_ns, c_ns = wall[name], cpu[name]
-                for w in rows:
+                for i, w in enumerate(rows):
+                    ahead = W[i + 1 : i + 1 + n_ahead] if preview is not None else None
                     c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+                    if preview is not None:
+                        preview(ahead if len(ahead) else None)
                     alpha = step(w, alpha, DT_S).alpha_rad
                     t1, c1 = time.perf_counter_ns(), time.thread_time_ns()
                     w_ns.append(t1 - t0)
