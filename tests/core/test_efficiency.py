@@ -1,4 +1,5 @@
-"""The efficiency formulas every part uses: eta_P = p_h / p, eta_f = ||F_b|| / sum f_j."""
+"""The efficiency formulas every part uses: eta_P = P_ideal(||F_b||) / p (p_h / p in hover),
+eta_f = ||F_b|| / sum f_j."""
 
 from __future__ import annotations
 
@@ -18,10 +19,28 @@ def model() -> VehicleModel:
     return VehicleModel.default()
 
 
-def test_power_efficiency_is_hover_power_over_power_nan_without_power() -> None:
-    got = power_efficiency(400.0, [400.0, 800.0, 0.0, -5.0, np.nan])
+def test_power_efficiency_hover_form_is_hover_power_over_power_nan_without_power(
+    model: VehicleModel,
+) -> None:
+    p_h = model.hover_power_w
+    got = power_efficiency(model, [p_h, 2 * p_h, 0.0, -5.0, np.nan], None, reference="hover")
     np.testing.assert_allclose(got[:2], [1.0, 0.5])
     assert np.isnan(got[2:]).all()
+
+
+def test_power_efficiency_in_flight_is_ideal_power_for_the_net_force(
+    model: VehicleModel,
+) -> None:
+    # At the weight it is the paper's p_h / p; at 0.7 of it the ideal power is less (the
+    # take-off and landing segments where p_h / p read above 1, issue 14).
+    p_h, weight = model.hover_power_w, model.weight_n
+    got = power_efficiency(model, [p_h, p_h, p_h, 0.0], [weight, 0.7 * weight, np.nan, weight])
+    assert got[0] == pytest.approx(1.0)
+    assert 0.0 < got[1] < 1.0
+    assert got[1] == pytest.approx(12 * model.rotor_power_w(0.7 * weight / 12) / p_h)
+    assert np.isnan(got[2:]).all()
+    with pytest.raises(ValueError, match="needs the net force"):
+        power_efficiency(model, [p_h], None)
 
 
 def test_force_efficiency_is_force_over_thrust_nan_without_thrust() -> None:
