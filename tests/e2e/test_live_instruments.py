@@ -1,10 +1,10 @@
 """The Live page's instruments in Debian's headless Chromium: the attitude indicator's numbers,
 the local map (a PX4-like peer without GPS: hidden with the reason; the real simulator with its
 simulated GNSS: home, vehicle and track), the 3D card as tall as its content, and the 3D view's
-follow toggle moving that browser's camera (read on the server: viser's copy of the browser's
-camera, ``ClientHandle.camera``, not pixels).
+follow toggle in test_live_follow.py (its own module: it starts its own Playwright, which cannot
+run beside this module's module-scoped browser).
 
-Only the follow test loads the (slow, software-rendered) 3D view; the others open ``?view3d=0``.
+These tests open ``?view3d=0``: the (slow, software-rendered) 3D view is not loaded.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 from _support.browser_stack import CHROMIUM, FRONTEND_DIST, Stack, browser_context, wait_for
 from _support.gcs_server import GcsServer, make_settings
@@ -70,11 +69,6 @@ def _serve(tmp_path: Path, viser: bool) -> Iterator[tuple[GcsServer, SetpointVeh
 @pytest.fixture
 def served(tmp_path: Path) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
     yield from _serve(tmp_path, viser=False)
-
-
-@pytest.fixture
-def served_3d(tmp_path: Path) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
-    yield from _serve(tmp_path, viser=True)
 
 
 @pytest.fixture
@@ -168,74 +162,3 @@ def test_map_shows_simulated_gnss_position_east_north_of_home(
         expect(page.get_by_test_id("map-global")).to_contain_text(f"{gp['lat_deg']:.4f}")
     finally:
         page.close()
-
-
-@pytest.mark.timeout(900)  # software WebGL on a loaded machine
-def test_follow_toggle_moves_this_browsers_camera_with_the_vehicle(
-    tmp_path: Path, served_3d: tuple[GcsServer, SetpointVehicle]
-) -> None:
-    from playwright.sync_api import expect, sync_playwright
-
-    server, peer = served_3d
-    scene = server.services.scene
-    assert scene is not None and scene.server is not None
-    cameras = scene.cameras
-
-    def viewer_id() -> int | None:
-        ids = [c for c in scene.server.get_clients() if cameras.following(c) is not None]
-        return ids[0] if ids else None
-
-    def look_at() -> np.ndarray:
-        cid = viewer_id()
-        assert cid is not None
-        return np.asarray(scene.server.get_clients()[cid].camera.look_at)
-
-    def vehicle_enu() -> np.ndarray:
-        return np.asarray(frames.ned_to_enu(peer.pos_ned))
-
-    expect.set_options(timeout=UI_TIMEOUT_MS)
-    with (
-        sync_playwright() as pw,
-        browser_context(pw, tmp_path / "profile", [scene.url()[:-1]]) as ctx,
-    ):
-        page = ctx.new_page()
-        page.set_default_timeout(UI_TIMEOUT_MS)
-        page.goto(f"{server.url}/?view3d=1#/live")
-        expect(page.get_by_test_id("viser")).to_be_visible()
-        wait_for(lambda: viewer_id() is not None, VIEWER_WAIT_S, "the 3D view to connect")
-        _assert_card_fits(page)
-        # framed on the vehicle, following it (the default)
-        wait_for(
-            lambda: np.allclose(look_at(), vehicle_enu(), atol=1e-3),
-            VIEWER_WAIT_S,
-            "the camera to look at the vehicle",
-        )
-        cid = viewer_id()
-        assert cid is not None and cameras.following(cid) is True
-        view = page.frame_locator("[data-testid=viser]")
-        expect(view.get_by_text("following the vehicle")).to_be_visible(timeout=90_000)
-        peer.pos_ned = (4.0, -3.0, -2.0)
-        wait_for(
-            lambda: np.allclose(look_at(), vehicle_enu(), atol=1e-3),
-            60.0,
-            "the camera to follow the vehicle",
-        )
-        # follow off in this browser's 3D view: the vehicle moves on, the camera stays
-        view.get_by_label("Follow vehicle").click()
-        wait_for(lambda: cameras.following(cid) is False, 60.0, "follow mode off")
-        expect(view.get_by_text("free (not following)")).to_be_visible()
-        held = look_at()
-        peer.pos_ned = (6.0, 1.0, -2.5)
-        wait_for(
-            lambda: np.allclose(scene._h["vehicle"].position, vehicle_enu(), atol=1e-3),
-            60.0,
-            "the 3D view to show the vehicle moved",
-        )
-        np.testing.assert_allclose(look_at(), held, atol=1e-6)
-        # on again: the camera comes back to the vehicle
-        view.get_by_label("Follow vehicle").click()
-        wait_for(
-            lambda: np.allclose(look_at(), vehicle_enu(), atol=1e-3),
-            60.0,
-            "the camera to follow again",
-        )
