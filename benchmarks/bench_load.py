@@ -10,12 +10,16 @@ Figures (one JSON line each, the loaded case with the same run's baseline):
 - ``/api/state`` latency p99 (target < 50 ms);
 - the slowest WebSocket client's frames per second (target >= 19);
 - the gaps between setpoints arriving at the vehicle, p99 (target <= 8 ms; the stream is
-  250 Hz, a gap of 4 ms).
-``VOLIRO_LOAD_S`` shortens the loaded window (default 30 s).
+  250 Hz, a gap of 4 ms), with the sender's own record of the same setpoints (the ground
+  station's ``setpoint_trace_path``: gaps between its sends, and how late each send was
+  against its deadline), so the figure says whether jitter arises in the sender or on the way.
+``VOLIRO_LOAD_S`` shortens the loaded window (default 30 s); ``VOLIRO_LOAD_STREAM=thread``
+streams from a thread of the ground station instead of its setpoint process (the A/B).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -25,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import numpy as np
 from loadgen import (
     AUTH,
     GcsProcess,
@@ -42,8 +47,10 @@ from loadgen import (
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _support.sim_flight import Sim, command, take_off, upload
 from _support.waiting import wait_for
+from voliro_gcs.link.setpoint_trace import read_trace
 
 LOAD_S = float(os.environ.get("VOLIRO_LOAD_S", "30"))
+STREAM = os.environ.get("VOLIRO_LOAD_STREAM", "process")
 WS_RATE_HZ = 20.0
 BASELINE = {"ws_clients": 1, "rest_per_s": 5.0}
 LOADED = {"ws_clients": 50, "rest_per_s": 50.0}
@@ -73,6 +80,26 @@ def loop_csv(duration_s: float) -> str:
     return "\n".join(rows) + "\n"
 
 
+def sender_side(trace: Path, start: float, end: float) -> dict[str, Any]:
+    """The sender's record inside the window: gaps between its sends, lateness, ms."""
+    sent, late_s = (np.asarray(v) for v in read_trace(trace))
+    inside = (sent >= start) & (sent <= end)
+    return {
+        "send_gap": summary_ms(np.diff(np.sort(sent[inside])) * 1000.0),
+        "send_late": summary_ms(late_s[inside] * 1000.0),
+    }
+
+
+def stream_pid(gcs_pid: int) -> int | None:
+    """The ground station's setpoint stream process (its one multiprocessing spawn child)."""
+    children = Path(f"/proc/{gcs_pid}/task/{gcs_pid}/children").read_text().split()
+    for pid in children:
+        with contextlib.suppress(OSError):
+            if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                return int(pid)
+    return None
+
+
 def fly_under(
     c: httpx.Client,
     gcs: GcsProcess,
@@ -83,6 +110,8 @@ def fly_under(
 ) -> tuple[LoadResult, list[float], dict[str, Any]]:
     """Execute the trajectory; once it flies, run the load: its result, the setpoint gaps and
     the CPU share (cores) of each process in ``pids`` and of the load generator."""
+    if not c.get("/api/state").json()["armed"]:  # the last run's abort landed it (failsafe)
+        take_off(c)
     r = c.post(f"/api/trajectories/{traj_id}/execute", headers=AUTH)
     assert r.status_code == 200, r.text
     wait_for(
@@ -93,6 +122,9 @@ def fly_under(
     )
     relay.take()
     spec = LoadSpec(gcs.url, load["ws_clients"], WS_RATE_HZ, load["rest_per_s"], LOAD_S)
+    child = stream_pid(gcs.pid)  # spawned with the first trajectory
+    if child is not None:
+        pids = {**pids, "stream": child}
     cpu0 = {name: cpu_s(pid) for name, pid in pids.items()}
     t0 = time.monotonic()
     result = LoadProcess(spec).result()
@@ -113,7 +145,11 @@ def fly_under(
 
 def main() -> int:
     workdir = Path(tempfile.mkdtemp(prefix="bench-load-"))
-    gcs = GcsProcess(workdir / "gcs")
+    trace = workdir / "setpoint-trace.bin"
+    gcs = GcsProcess(workdir / "gcs", extra_env={
+        "VOLIRO_GCS_SETPOINT_TRACE_PATH": str(trace),
+        "VOLIRO_GCS_SETPOINT_PROCESS": "false" if STREAM == "thread" else "true",
+    })  # fmt: skip
     relay = SetpointRelay(gcs.link_port)
     sim = Sim(relay.port, workdir / "sim-logs").start()
     try:
@@ -132,6 +168,7 @@ def main() -> int:
         gcs.stop()
         relay.stop()
     common = {
+        "stream": STREAM,
         "cpu_cores": loaded_cpu, "baseline_cpu_cores": base_cpu,
         "load_s": LOAD_S, "ws_rate_hz": WS_RATE_HZ, "loaded": LOADED, "light": BASELINE,
     }  # fmt: skip
@@ -158,6 +195,8 @@ def main() -> int:
     emit({
         "benchmark": "load_setpoint_gap",
         **gaps, "baseline": gaps_base,
+        "sender": sender_side(trace, loaded.window_start, loaded.window_end),
+        "baseline_sender": sender_side(trace, base.window_start, base.window_end),
         "setpoints_per_s": round((gaps["n"] + 1) / (loaded.window_end - loaded.window_start), 1),
         "target_p99_ms_max": TARGET_GAP_P99_MS,
         "pass": gaps["p99_ms"] <= TARGET_GAP_P99_MS,

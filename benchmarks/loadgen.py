@@ -86,7 +86,12 @@ def cpu_s(pid: int) -> float:
 class GcsProcess:
     """`voliro-gcs serve` on free loopback ports; ``url`` once started."""
 
-    def __init__(self, data_dir: Path | None = None, viser: bool = True) -> None:
+    def __init__(
+        self,
+        data_dir: Path | None = None,
+        viser: bool = True,
+        extra_env: dict[str, str] | None = None,
+    ) -> None:
         self.link_port = free_udp_port()
         self.api_port = free_tcp_port()
         self.url = f"http://127.0.0.1:{self.api_port}"
@@ -96,6 +101,7 @@ class GcsProcess:
             VOLIRO_GCS_TOKEN=TOKEN,
             VOLIRO_GCS_VISER_ENABLED="true" if viser else "false",
             VOLIRO_GCS_VISER_PORT=str(free_tcp_port()),
+            **(extra_env or {}),
         )
         self.proc = subprocess.Popen(
             [

@@ -71,6 +71,14 @@ class Settings(BaseSettings):
         None,
         description="MAVLink 2 signing: 64 hex chars (the secret) or a passphrase (SHA-256)",
     )
+    setpoint_process: bool = Field(
+        True,
+        description="stream offboard setpoints from a process of their own (UDP links), away "
+        "from the API's, WebSocket's and 3D view's GIL",
+    )
+    setpoint_trace_path: Path | None = Field(
+        None, description="benchmarks: append the sender's time of every setpoint to this file"
+    )
     link_lost_after_s: float = Field(
         1.5, gt=0, description="silence after which the link reads 'lost', s"
     )

@@ -19,13 +19,13 @@ import asyncio
 import concurrent.futures
 import multiprocessing
 import os
-import select
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
+
+from voliro_gcs.lifetime import exit_with_parent
 
 if TYPE_CHECKING:
     from voliro_core.model import VehicleModel
@@ -34,7 +34,6 @@ if TYPE_CHECKING:
 
 T = TypeVar("T")
 
-PARENT_POLL_S = 1.0
 PRELOADED_MODULES = [
     "voliro_gcs.analysis.report",
     "voliro_gcs.analysis.cache",
@@ -127,26 +126,8 @@ class AnalysisWorker:
 
 
 def _exit_with_parent(parent_pid: int) -> None:
-    """Child initializer: exit once the ground station is gone. After a ``kill -9`` no one
-    stops the child, and its own ends of the task queue keep it waiting for ever (and its
-    fork server with it)."""
-
-    def watch() -> None:
-        try:
-            pidfd = os.pidfd_open(parent_pid)  # Linux >= 5.3: readable when the parent exits
-        except (AttributeError, OSError):
-            pidfd = None
-        if pidfd is not None:
-            select.select([pidfd], [], [])
-            os._exit(0)
-        while True:  # elsewhere: poll
-            time.sleep(PARENT_POLL_S)
-            try:
-                os.kill(parent_pid, 0)
-            except (ProcessLookupError, PermissionError):  # gone, or the id reused by another user
-                os._exit(0)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    """Child initializer: exit once the ground station is gone (``lifetime``)."""
+    exit_with_parent(parent_pid)
 
 
 def _processes(pool: concurrent.futures.ProcessPoolExecutor | None) -> dict[int, Any]:

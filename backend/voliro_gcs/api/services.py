@@ -25,10 +25,14 @@ from voliro_gcs.analysis.worker import AnalysisWorker
 from voliro_gcs.api.telemetry import TelemetryHub
 from voliro_gcs.catalog import FlightCatalog
 from voliro_gcs.link import LinkError, MavlinkLink
+from voliro_gcs.link.setpoint_process import SetpointStreamProcess
+from voliro_gcs.link.sockets import parse_link_url
+from voliro_gcs.offboard.trace import SendTrace
 from voliro_gcs.recorder import FlightRecorder
 from voliro_gcs.settings import Settings
 from voliro_gcs.state.models import ExecutorStatus, VehicleState
 from voliro_gcs.trajectories import ModeResult, TrajectoryExecutor, TrajectoryStore
+from voliro_gcs.trajectories.executor import DEFAULT_RATE_HZ
 
 if TYPE_CHECKING:
     from voliro_gcs.scene import VehicleScene
@@ -67,6 +71,8 @@ class Services:
     store: TrajectoryStore
     analysis: AnalysisWorker  # reports and maps, in a process of their own
     executor: TrajectoryExecutor = field(init=False)
+    # the executor's setpoints from a process of their own (UDP links; None: from a thread)
+    setpoint_stream: SetpointStreamProcess | None = field(init=False)
     notifier: StateNotifier = field(init=False)
     telemetry: TelemetryHub = field(init=False)  # /api/state and the WebSocket frames
     scene: VehicleScene | None = None
@@ -80,13 +86,23 @@ class Services:
 
     def __post_init__(self) -> None:
         self.report_jobs = ReportJobs(self.analysis, self.settings.data_dir / "reports", self.model)
-        self.executor = TrajectoryExecutor(LinkPort(self))
+        self.setpoint_stream = self._setpoint_stream()
+        self.executor = TrajectoryExecutor(LinkPort(self), stream=self.setpoint_stream)
         self.executor.on_start = self._on_trajectory_start
         self.executor.on_status = self._on_executor_status
         self.notifier = StateNotifier()
         self.telemetry = TelemetryHub(self.vehicle_state, self.notifier.subscribe())
         self.recorder.params_provider = lambda: dict(self.param_cache)
         self._loop: asyncio.AbstractEventLoop | None = None
+
+    def _setpoint_stream(self) -> SetpointStreamProcess | None:
+        trace_path = self.settings.setpoint_trace_path
+        if trace_path is not None:  # the thread's sends (a byte-stream link, or process off)
+            self.link.setpoints.trace = SendTrace(trace_path)
+        if not (self.settings.setpoint_process and parse_link_url(self.link.url).is_udp):
+            return None
+        # spawned on the first trajectory (link.setpoint_process), not with every app
+        return SetpointStreamProcess(self.link, DEFAULT_RATE_HZ, trace_path)
 
     async def start(self) -> None:
         """Recover interrupted recordings, then record and serve what the link receives."""
@@ -124,6 +140,8 @@ class Services:
         await asyncio.gather(*self.background, return_exceptions=True)
         await asyncio.to_thread(self.recorder.close)  # waits for running summaries
         self.analysis.close()
+        if self.setpoint_stream is not None:
+            self.setpoint_stream.close()  # ends the child: at most a few seconds
         await self.link.stop()
         await asyncio.to_thread(self.catalog.close)
 
@@ -192,6 +210,8 @@ class Services:
     async def command(self, name: str, altitude_m: float | None = None) -> CommandOutcome:
         commands = self.link.commands
         if name == "arm":
+            if self.setpoint_stream is not None:  # its start-up takes seconds: not at execute
+                self.setpoint_stream.prestart()
             ack = await commands.arm()
         elif name == "disarm":
             ack = await commands.disarm()

@@ -148,6 +148,7 @@ class MavlinkTransport:
         self._vehicle: ComponentKey | None = None
         self._mav: Any = make_mav(None, source_system, source_component)
         self.signing_enabled = signing_key is not None
+        self.signing_key = signing_key  # the setpoint stream process signs with it too
         self.signing_counters: SigningCounters | None = (
             enable_signing(self._mav, signing_key) if signing_key is not None else None
         )
@@ -440,6 +441,16 @@ class MavlinkTransport:
             self._remote = resolve(self._url.host, self._url.port)
         except OSError as exc:
             log.warning("link %s: %s; trying again", self.url, exc)
+
+    def destination(self) -> Address | None:
+        """Where our messages go now (None: nowhere yet, or a byte stream's one peer)."""
+        return self._destination() if self._url.is_udp else None
+
+    def udp_socket(self) -> Any:
+        """The UDP socket we send from (None on TCP and serial, or before ``start``): the
+        setpoint stream process sends from it too, so the vehicle sees one source address."""
+        port = self._port
+        return port.sock if isinstance(port, UdpPort) else None
 
     def _write(self, buf: bytes) -> None:
         port = self._port

@@ -11,6 +11,12 @@ Sequence (what PX4 demands of an offboard client):
 5. at the end switch to HOLD (AUTO.LOITER), which holds the last pose.
 Abort switches to HOLD at once. A lost link or a vehicle that leaves OFFBOARD (pilot, failsafe)
 stops the stream; the vehicle's own setpoint-loss failsafe (COM_OF_LOSS_T) then takes over.
+
+Where the stream runs: with a ``stream`` (``SetpointStreamPort``: the ground station's
+``link.setpoint_process``, a child process), the child samples and sends, and this side only
+tells it what to stream, supervises at ``CHECK_HZ`` (abort, link, mode, the phase's end) and
+renews its lease; without one (a TCP or serial link, the unit tests' ports) a thread of this
+process sends through ``VehiclePort.send_setpoint``.
 """
 
 from __future__ import annotations
@@ -47,6 +53,22 @@ APPROACH_TIMEOUT_S = 15.0
 STATUS_REPORT_S = 0.2  # period of on_status progress reports while flying
 APPROACH_SKIP_M = 0.3  # closer than this at the start: no approach phase needed
 OFFBOARD_WAIT_S = 3.0  # the vehicle must report OFFBOARD within this after the command
+CHECK_HZ = 100.0  # supervision of a stream that runs in a process of its own
+RENEW_S = 0.1  # that process's lease renewed this often (it stops by itself after 1 s)
+
+
+@dataclass(frozen=True)
+class Program:
+    """What a stream phase sends: one setpoint held, or a trajectory sampled from its start."""
+
+    hold: Setpoint | None = None
+    trajectory: Trajectory | None = None
+
+    def at(self, t: float) -> Setpoint:
+        if self.hold is not None:
+            return self.hold
+        assert self.trajectory is not None
+        return self.trajectory.sample(t)
 
 
 @dataclass
@@ -66,6 +88,18 @@ class VehiclePort(Protocol):
     async def request_hold(self) -> ModeResult: ...
 
 
+class SetpointStreamPort(Protocol):
+    """A setpoint stream that runs by itself (``link.setpoint_process.SetpointStreamProcess``);
+    each call replaces what streamed; LinkError when it cannot stream."""
+
+    def hold(self, setpoint: Setpoint) -> None: ...
+    def fly(self, trajectory: Trajectory) -> None: ...
+    def renew(self) -> None: ...
+    def stop(self) -> None: ...
+    def alive(self) -> bool: ...
+    def sent_count(self) -> int: ...
+
+
 class ExecutorBusyError(RuntimeError):
     pass
 
@@ -79,6 +113,7 @@ class TrajectoryExecutor:
         rate_hz: float = DEFAULT_RATE_HZ,
         prestream_s: float = PRESTREAM_S,
         approach_timeout_s: float = APPROACH_TIMEOUT_S,
+        stream: SetpointStreamPort | None = None,
     ) -> None:
         if rate_hz < MIN_RATE_HZ:
             raise ValueError(f"setpoint rate {rate_hz} Hz is below the required 50 Hz")
@@ -86,6 +121,8 @@ class TrajectoryExecutor:
         self.rate_hz = rate_hz
         self.prestream_s = prestream_s
         self.approach_timeout_s = approach_timeout_s
+        self.stream = stream
+        self._sent_base = 0  # the stream process's count when this trajectory started
         self.status = ExecutorStatus()
         self.setpoints_sent = 0
         self._task: asyncio.Task[None] | None = None
@@ -116,6 +153,8 @@ class TrajectoryExecutor:
         self._abort = threading.Event()
         self._t0 = 0.0
         self.setpoints_sent = 0
+        if self.stream is not None:
+            self._sent_base = self.stream.sent_count()
         self.status = ExecutorStatus(
             state="running",
             trajectory_id=trajectory_id,
@@ -156,6 +195,8 @@ class TrajectoryExecutor:
 
     async def stop(self) -> None:
         """Service shutdown: end the task without commanding the vehicle."""
+        if self.stream is not None:
+            self.stream.stop()
         if self._task is not None and not self._task.done():
             self._abort.set()
             self._task.cancel()
@@ -163,6 +204,8 @@ class TrajectoryExecutor:
 
     # ------------------------------------------------------------------ the flight
     def _finish(self, state: ExecutorState, message: str) -> None:
+        if self.stream is not None:  # every ending stops the stream (done: after HOLD)
+            self.stream.stop()
         if self.status.state != "running":
             return
         self.status.state = state
@@ -193,13 +236,18 @@ class TrajectoryExecutor:
             log.exception("executor status hook failed")
 
     async def _stream(
-        self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
+        self,
+        program: Program,
+        until: Callable[[float], bool],
+        on_tick: Callable[[float], None] | None = None,
     ) -> str | None:
-        """Stream setpoints until ``until(t)``; returns a stop reason (None = until was met).
+        """Stream ``program`` until ``until(t)``; returns a stop reason (None = until was met).
+        ``on_tick(t)`` is called at each step, before ``until``.
 
         The loop runs in a thread of its own (not the loop's shared pool, where other
         blocking work could hold back its start), so API requests, WebSocket frames and the
-        rest of the event loop never delay a setpoint.
+        rest of the event loop never delay a setpoint (nor the supervision of the stream
+        process).
         """
         loop = asyncio.get_running_loop()
         result: asyncio.Future[str | None] = loop.create_future()
@@ -216,7 +264,10 @@ class TrajectoryExecutor:
             value: str | None = None
             error: BaseException | None = None
             try:
-                value = self._stream_blocking(setpoint_at, until)
+                if self.stream is not None:
+                    value = self._supervise_blocking(self.stream, program, until, on_tick)
+                else:
+                    value = self._stream_blocking(program, until, on_tick)
             except Exception as exc:  # delivered to the awaiting task, which reports it
                 error = exc
             with contextlib.suppress(RuntimeError):  # the loop closed at shutdown
@@ -225,8 +276,53 @@ class TrajectoryExecutor:
         threading.Thread(target=run, name="setpoint-stream", daemon=True).start()
         return await result
 
+    def _supervise_blocking(
+        self,
+        stream: SetpointStreamPort,
+        program: Program,
+        until: Callable[[float], bool],
+        on_tick: Callable[[float], None] | None,
+    ) -> str | None:
+        """The stream runs in its process; this checks at ``CHECK_HZ`` (absolute deadlines)
+        and stops it at once on abort or link loss. At the phase's end it keeps streaming:
+        the next phase replaces it, and ``_finish`` stops it."""
+        if program.trajectory is not None:
+            stream.fly(program.trajectory)
+        else:
+            assert program.hold is not None
+            stream.hold(program.hold)
+        period_s = 1.0 / CHECK_HZ
+        start = next_renew = time.monotonic()
+        tick = 0
+        while True:
+            self.setpoints_sent = stream.sent_count() - self._sent_base
+            if self._abort.is_set():
+                stream.stop()
+                return "aborted"
+            if not self.port.link_connected():
+                stream.stop()
+                return "link lost: stopped streaming setpoints"
+            if not stream.alive():
+                return "the setpoint stream process died: stopped streaming setpoints"
+            t = time.monotonic() - start
+            if on_tick is not None:
+                on_tick(t)
+            if until(t):
+                return None
+            if time.monotonic() >= next_renew:
+                stream.renew()
+                next_renew += RENEW_S
+            tick += 1
+            late_s = time.monotonic() - (start + tick * period_s)
+            if late_s > period_s:
+                tick += int(late_s / period_s)
+            self._abort.wait(max(0.0, start + tick * period_s - time.monotonic()))
+
     def _stream_blocking(
-        self, setpoint_at: Callable[[float], Setpoint], until: Callable[[float], bool]
+        self,
+        program: Program,
+        until: Callable[[float], bool],
+        on_tick: Callable[[float], None] | None,
     ) -> str | None:
         """The stream on absolute deadlines ``start + k / rate_hz``; setpoint k is the
         trajectory at its deadline, computed while waiting for it, so at the deadline only
@@ -235,7 +331,9 @@ class TrajectoryExecutor:
         period_s = 1.0 / self.rate_hz
         start = time.monotonic()
         tick = 0
-        setpoint = setpoint_at(0.0)
+        setpoint = program.at(0.0)
+        if on_tick is not None:
+            on_tick(0.0)
         while True:
             if self._abort.is_set():
                 return "aborted"
@@ -252,7 +350,9 @@ class TrajectoryExecutor:
             late_s = time.monotonic() - (start + tick * period_s)
             if late_s > period_s:  # stalled for more than a period: resync instead of bursting
                 tick += int(late_s / period_s)
-            setpoint = setpoint_at(tick * period_s)
+            setpoint = program.at(tick * period_s)
+            if on_tick is not None:
+                on_tick(tick * period_s)
             delay = start + tick * period_s - time.monotonic()
             self._abort.wait(max(0.0, delay))  # sleeps until the deadline, wakes at once on abort
 
@@ -268,15 +368,16 @@ class TrajectoryExecutor:
 
     async def _fly_inner(self, traj: Trajectory) -> None:
         first = traj.sample(0.0)
+        at_start = Program(hold=first)
 
-        reason = await self._stream(lambda _t: first, lambda t: t >= self.prestream_s)
+        reason = await self._stream(at_start, lambda t: t >= self.prestream_s)
         if reason is not None:
             self._finish("aborted" if reason == "aborted" else "failed", reason)
             return
 
         # keep the stream alive while the mode request waits for its COMMAND_ACK
         done = threading.Event()
-        stream = asyncio.ensure_future(self._stream(lambda _t: first, lambda _t: done.is_set()))
+        stream = asyncio.ensure_future(self._stream(at_start, lambda _t: done.is_set()))
         try:
             result = await self.port.request_offboard()
         finally:
@@ -289,7 +390,7 @@ class TrajectoryExecutor:
             self._finish("failed", f"vehicle refused OFFBOARD: {result.message or 'no reason'}")
             return
         reason = await self._stream(
-            lambda _t: first, lambda t: self.port.in_offboard() or t >= OFFBOARD_WAIT_S
+            at_start, lambda t: self.port.in_offboard() or t >= OFFBOARD_WAIT_S
         )
         if reason is None and not self.port.in_offboard():
             reason = f"vehicle did not enter OFFBOARD within {OFFBOARD_WAIT_S:.0f} s"
@@ -300,7 +401,7 @@ class TrajectoryExecutor:
         if not self._near(first, APPROACH_SKIP_M):
             self.status.message = "approaching the start pose"
             reason = await self._stream(
-                lambda _t: first,
+                at_start,
                 lambda t: self._near(first, APPROACH_TOLERANCE_M) or t >= self.approach_timeout_s,
             )
             if reason is None and not self._near(first, APPROACH_TOLERANCE_M):
@@ -313,22 +414,20 @@ class TrajectoryExecutor:
         self._t0 = time.monotonic()
         self._report()
         duration_s = float(traj.duration_s)
-        ticks = 0
-        report_every = max(1, round(STATUS_REPORT_S * self.rate_hz))
+        next_report = STATUS_REPORT_S
 
-        def at(t: float) -> Setpoint:
-            nonlocal ticks
+        def progress(t: float) -> None:
+            nonlocal next_report
             self.status.progress = min(1.0, t / duration_s) if duration_s > 0 else 1.0
             self.status.elapsed_s = t
-            ticks += 1
-            if ticks % report_every == 0:
+            if t >= next_report:
+                next_report += STATUS_REPORT_S
                 self._report()
-            return traj.sample(t)
 
         def until(t: float) -> bool:
             return t >= duration_s or not self.port.in_offboard()
 
-        reason = await self._stream(at, until)
+        reason = await self._stream(Program(trajectory=traj), until, progress)
         if reason is None and not self.port.in_offboard():
             reason = "vehicle left OFFBOARD mode (pilot or failsafe)"
             self._finish("aborted", reason)
