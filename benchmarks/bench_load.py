@@ -47,7 +47,7 @@ from loadgen import (
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _support.sim_flight import Sim, command, take_off, upload
 from _support.waiting import wait_for
-from voliro_gcs.link.setpoint_trace import read_trace
+from voliro_gcs.offboard.trace import read_trace
 
 LOAD_S = float(os.environ.get("VOLIRO_LOAD_S", "30"))
 STREAM = os.environ.get("VOLIRO_LOAD_STREAM", "process")
