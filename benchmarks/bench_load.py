@@ -91,11 +91,11 @@ def sender_side(trace: Path, start: float, end: float) -> dict[str, Any]:
 
 
 def stream_pid(gcs_pid: int) -> int | None:
-    """The ground station's setpoint stream process (its one multiprocessing spawn child)."""
+    """The ground station's setpoint stream process (`python -m voliro_gcs.offboard.child`)."""
     children = Path(f"/proc/{gcs_pid}/task/{gcs_pid}/children").read_text().split()
     for pid in children:
         with contextlib.suppress(OSError):
-            if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+            if b"voliro_gcs.offboard.child" in Path(f"/proc/{pid}/cmdline").read_bytes():
                 return int(pid)
     return None
 
