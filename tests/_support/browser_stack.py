@@ -3,7 +3,8 @@
 Starts `voliro-sim run` and `voliro-gcs serve` as subprocesses on free loopback ports, waits for
 the ground station to see the vehicle, and launches Debian's Chromium through Playwright.
 `missing_piece()` names what is not there yet (command, browser, built frontend), so callers
-can skip with that precise reason instead of failing obscurely.
+can skip with that precise reason instead of failing obscurely; ``running_stack`` is the
+module fixtures' start and stop, skipping or failing (``refuse_missing``) with that reason.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -237,6 +239,30 @@ def start_stack(workdir: Path, speed: float = 1.0, sim_args: tuple[str, ...] = (
         stack.stop_all()
         raise
     return stack
+
+
+def refuse_missing(why: str) -> None:
+    """Fail with ``why`` under VOLIRO_REQUIRE_BROWSER=1 (`make test` installs everything, so
+    there a missing piece is a failure), else skip with it."""
+    import pytest  # here: benchmarks/bench_frontend.py imports this module without pytest
+
+    if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
+        pytest.fail(why)
+    pytest.skip(why)
+
+
+@contextlib.contextmanager
+def running_stack(workdir: Path, who: str, sim_args: tuple[str, ...] = ()) -> Iterator[Stack]:
+    """``start_stack`` at real time for ``who`` (a test's words), stopped on exit; fails or skips
+    (``refuse_missing``) when a piece is missing."""
+    why = missing_piece()
+    if why:
+        refuse_missing(f"{who} needs the real services: {why}")
+    stack = start_stack(workdir, speed=1.0, sim_args=sim_args)
+    try:
+        yield stack
+    finally:
+        stack.stop_all()
 
 
 @contextlib.contextmanager

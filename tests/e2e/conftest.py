@@ -4,16 +4,23 @@ test, and the vehicle preconditions a test needs, set up through the API when no
 One stack and one browser serve the module (starting them takes a while), but no test relies
 on what an earlier one did: each gets its own page and asks for the vehicle state it needs
 (``on_ground``, ``hovering``, ``flown_in_air``, ``complete_flight``), so one failure stays one.
+
+Tests that need no simulator take ``served`` (the in-process ground station linked to a PX4-like
+``FakeVehicle``; a module wanting another peer or options overrides it with
+``_support.served_browser.served_with_peer``) and ``tab`` (a Chromium of the test's own).
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
-from _support.browser_stack import Stack, browser_context, missing_piece, start_stack, wait_for
+from _support.browser_stack import Stack, browser_context, running_stack, wait_for
+from _support.gcs_server import GcsServer
+from _support.px4_peers import FakeVehicle
+from _support.served_browser import require_browser, served_with_peer, solo_page
 from journey_setup import (
     FLY_TIMEOUT_S,
     LAND_TIMEOUT_S,
@@ -27,17 +34,8 @@ from journey_setup import (
 
 @pytest.fixture(scope="module")  # module: sync Playwright holds a running loop until torn down
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
-    why = missing_piece()
-    if why:
-        # `make test` installs everything, so there a missing piece is a failure, not a skip.
-        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
-            pytest.fail(f"browser journey needs the real services: {why}")
-        pytest.skip(f"browser journey needs the real services: {why}")
-    s = start_stack(tmp_path_factory.mktemp("stack"), speed=1.0)
-    try:
+    with running_stack(tmp_path_factory.mktemp("stack"), "the browser journey") as s:
         yield s
-    finally:
-        s.stop_all()
 
 
 @pytest.fixture(scope="module")  # module: sync Playwright holds a running loop until torn down
@@ -62,6 +60,22 @@ def page(browser: Any) -> Iterator[Any]:
         yield p
     finally:
         p.close()
+
+
+@pytest.fixture
+def served(tmp_path: Path) -> Iterator[tuple[GcsServer, FakeVehicle]]:
+    """The ground station serving frontend/dist, its link connected to a ``FakeVehicle``."""
+    require_browser("the browser tests with a PX4-like peer")
+    with served_with_peer(tmp_path) as pair:
+        yield pair
+
+
+@pytest.fixture
+def tab(tmp_path: Path) -> Iterator[Any]:
+    """A tab in a Chromium of this test's own (no module-scoped ``stack`` or ``browser``)."""
+    require_browser("the browser tests")
+    with solo_page(tmp_path / "chromium-profile", UI_TIMEOUT_MS) as p:
+        yield p
 
 
 # ---------------------------------------------------------------- vehicle preconditions (API)

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from _support.browser_stack import Stack, missing_piece, shot, start_stack, wait_for
+from _support.browser_stack import Stack, running_stack, shot, wait_for
 from journey_setup import LAND_TIMEOUT_S, TAKEOFF_TIMEOUT_S, open_app
 from voliro_core.model import DEFAULT_CONFIG_PATH
 
@@ -42,19 +42,10 @@ def small_battery_config(workdir: Path) -> Path:
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
     """This module's own simulator (the small battery) and ground station."""
-    why = missing_piece()
-    if why:
-        import os
-
-        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
-            pytest.fail(f"the failsafe journey needs the real services: {why}")
-        pytest.skip(f"the failsafe journey needs the real services: {why}")
     work = tmp_path_factory.mktemp("failsafe-stack")
-    s = start_stack(work, speed=1.0, sim_args=("--config", str(small_battery_config(work))))
-    try:
+    sim_args = ("--config", str(small_battery_config(work)))
+    with running_stack(work, "the failsafe journey", sim_args) as s:
         yield s
-    finally:
-        s.stop_all()
 
 
 def _expect() -> Any:

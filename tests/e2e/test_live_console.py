@@ -7,19 +7,16 @@ half speed. Each test starts its own ground station and peer."""
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from _support.browser_stack import CHROMIUM, FRONTEND_DIST, browser_context
-from _support.gcs_server import AUTH, GcsServer, make_settings
-from _support.ports import free_udp_port
+from _support.gcs_server import AUTH, GcsServer
 from _support.px4_peers import FakeVehicle
+from _support.served_browser import require_browser, served_with_peer
 from _support.waiting import wait_for
-from journey_setup import UI_TIMEOUT_MS
 from voliro_gcs.link.dialect import make_mav
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -32,54 +29,20 @@ PX4_LOW = "Low battery level! Return advised"
 PX4_CRITICAL_LAND = "Critical battery level!, landing"
 
 
-def _served(tmp_path: Path, **peer_options: Any) -> Iterator[tuple[GcsServer, FakeVehicle]]:
-    missing = [str(p) for p in (CHROMIUM, FRONTEND_DIST / "index.html") if not p.exists()]
-    if missing:
-        why = f"the console tests need {', '.join(missing)} (`make chromium`, `make frontend`)"
-        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
-            pytest.fail(why)
-        pytest.skip(why)
-    port = free_udp_port()
-    server = GcsServer(make_settings(tmp_path, port, frontend_dir=FRONTEND_DIST)).start()
-    peer = FakeVehicle(port, **peer_options).start()
-    try:
-        server.wait_vehicle(peer, timeout_s=30.0)
-        yield server, peer
-    finally:
-        peer.stop()
-        server.stop()
-
-
-@pytest.fixture
-def served(tmp_path: Path) -> Iterator[tuple[GcsServer, FakeVehicle]]:
-    yield from _served(tmp_path)
-
-
-@pytest.fixture
-def page(tmp_path: Path) -> Iterator[Any]:
-    from playwright.sync_api import expect, sync_playwright
-
-    expect.set_options(timeout=UI_TIMEOUT_MS)
-    with sync_playwright() as pw, browser_context(pw, tmp_path / "chromium-profile") as ctx:
-        p = ctx.new_page()
-        p.set_default_timeout(UI_TIMEOUT_MS)
-        yield p
-
-
 def say(peer: FakeVehicle, severity: int, text: str) -> None:
     peer.send(make_mav(None, 1, 1).statustext_encode(severity, text.encode()))
 
 
 def test_console_battery_failsafe_announced_with_banner_until_dismissed(
-    page: Any, served: tuple[GcsServer, FakeVehicle]
+    tab: Any, served: tuple[GcsServer, FakeVehicle]
 ) -> None:
     from playwright.sync_api import expect
 
     server, peer = served
-    page.goto(f"{server.url}/?view3d=0#/live")  # no 3D view: not needed here
-    console = page.get_by_test_id("msg-console")
-    expect(page.get_by_test_id("msg-empty")).to_be_visible()
-    banner = page.get_by_test_id("msg-banner")
+    tab.goto(f"{server.url}/?view3d=0#/live")  # no 3D view: not needed here
+    console = tab.get_by_test_id("msg-console")
+    expect(tab.get_by_test_id("msg-empty")).to_be_visible()
+    banner = tab.get_by_test_id("msg-banner")
     expect(banner).to_be_hidden()
 
     say(peer, MAV_SEVERITY_CRITICAL, PX4_LOW)
@@ -99,24 +62,24 @@ def test_console_battery_failsafe_announced_with_banner_until_dismissed(
     expect(banner).to_contain_text(f"{PX4_CRITICAL_LAND} (+1 more)")
 
     # filters: severity and text
-    page.get_by_test_id("msg-severity").select_option("4")  # warnings and up
+    tab.get_by_test_id("msg-severity").select_option("4")  # warnings and up
     expect(rows).to_have_count(2)
-    page.get_by_test_id("msg-severity").select_option("7")
-    page.get_by_test_id("msg-search").fill("return advised")
+    tab.get_by_test_id("msg-severity").select_option("7")
+    tab.get_by_test_id("msg-search").fill("return advised")
     expect(rows).to_have_count(1)
     expect(rows.nth(0)).to_contain_text(PX4_LOW)
-    page.get_by_test_id("msg-search").fill("")
+    tab.get_by_test_id("msg-search").fill("")
 
     # dismissed: gone, and not back after a reload (the history is still listed)
-    page.get_by_test_id("msg-banner-dismiss").click()
+    tab.get_by_test_id("msg-banner-dismiss").click()
     expect(banner).to_be_hidden()
-    page.reload()
+    tab.reload()
     expect(console.locator("li.msg-row")).to_have_count(3)
-    expect(page.get_by_test_id("msg-banner")).to_be_hidden()
+    expect(tab.get_by_test_id("msg-banner")).to_be_hidden()
     # a new critical message raises it again
     say(peer, MAV_SEVERITY_CRITICAL, "Battery 1 disconnected")
-    expect(page.get_by_test_id("msg-banner")).to_contain_text("Battery 1 disconnected")
-    expect(page.get_by_test_id("msg-banner")).not_to_contain_text("more")
+    expect(tab.get_by_test_id("msg-banner")).to_contain_text("Battery 1 disconnected")
+    expect(tab.get_by_test_id("msg-banner")).not_to_contain_text("more")
 
 
 def flight_seconds(text: str) -> int:
@@ -126,20 +89,20 @@ def flight_seconds(text: str) -> int:
 
 
 def test_header_flight_time_from_the_arm_survives_a_reload(
-    page: Any, served: tuple[GcsServer, FakeVehicle]
+    tab: Any, served: tuple[GcsServer, FakeVehicle]
 ) -> None:
     from playwright.sync_api import expect
 
     server, _ = served
-    page.goto(f"{server.url}/?view3d=0#/live")
-    flight = page.get_by_test_id("hdr-flight-time")
+    tab.goto(f"{server.url}/?view3d=0#/live")
+    flight = tab.get_by_test_id("hdr-flight-time")
     expect(flight).to_have_text("flight time: —")
     with server.client() as c:
         assert c.post("/api/commands/arm", headers=AUTH).json()["accepted"]
-    expect(page.get_by_test_id("hdr-armed")).to_have_text("ARMED")
+    expect(tab.get_by_test_id("hdr-armed")).to_have_text("ARMED")
     expect(flight).to_have_text(re.compile(r"flight time: 0:0[3-9]|flight time: 0:[1-5]\d"))
     before = flight_seconds(flight.inner_text())
-    page.reload()
+    tab.reload()
     # the first frame after the reload already counts from the arm, not from the page load
     expect(flight).to_have_text(re.compile(r"flight time: \d+:\d\d"))
     assert flight_seconds(flight.inner_text()) >= before
@@ -149,18 +112,18 @@ def test_header_flight_time_from_the_arm_survives_a_reload(
 
 
 def test_header_values_marked_stale_while_the_link_is_lost(
-    page: Any, served: tuple[GcsServer, FakeVehicle]
+    tab: Any, served: tuple[GcsServer, FakeVehicle]
 ) -> None:
     from playwright.sync_api import expect
 
     server, peer = served
-    page.goto(f"{server.url}/?view3d=0#/live")
-    pills = [page.get_by_test_id(t) for t in ("hdr-mode", "hdr-armed", "hdr-battery")]
+    tab.goto(f"{server.url}/?view3d=0#/live")
+    pills = [tab.get_by_test_id(t) for t in ("hdr-mode", "hdr-armed", "hdr-battery")]
     expect(pills[0]).to_have_text("mode: HOLD")
     for pill in pills:
         expect(pill).not_to_have_class(re.compile(r"\bstale\b"))
     peer.pause()  # the vehicle goes silent: the ground station declares the link lost
-    expect(page.get_by_test_id("link-banner")).to_contain_text("Vehicle link lost")
+    expect(tab.get_by_test_id("link-banner")).to_contain_text("Vehicle link lost")
     for pill in pills:
         expect(pill).to_have_class(re.compile(r"\bstale\b"))
         expect(pill).to_have_attribute("title", re.compile(r"last known value.*the link is down"))
@@ -172,19 +135,22 @@ def test_header_values_marked_stale_while_the_link_is_lost(
 
 @pytest.fixture
 def slow_clock(tmp_path: Path) -> Iterator[tuple[GcsServer, FakeVehicle]]:
-    yield from _served(tmp_path, clock_rate=0.5)
+    """As ``served`` (tests/e2e/conftest.py), the peer's clock at half speed."""
+    require_browser("the clock warning test")
+    with served_with_peer(tmp_path, clock_rate=0.5) as served:
+        yield served
 
 
 def test_clock_at_half_speed_warned_in_the_app(
-    page: Any, slow_clock: tuple[GcsServer, FakeVehicle]
+    tab: Any, slow_clock: tuple[GcsServer, FakeVehicle]
 ) -> None:
     from playwright.sync_api import expect
 
     server, _ = slow_clock
     with server.client() as c:
         wait_for(lambda: c.get("/api/state").json()["clock"]["rate"] is not None, 60.0, "a rate")
-    page.goto(f"{server.url}/?view3d=0#/live")
-    warning = page.get_by_test_id("clock-warning")
+    tab.goto(f"{server.url}/?view3d=0#/live")
+    warning = tab.get_by_test_id("clock-warning")
     expect(warning).to_be_visible()
     expect(warning).to_contain_text(re.compile(r"Vehicle clock at 0\.[3-6]\d× real time"))
     expect(warning).to_contain_text("falling behind")

@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from _support.browser_stack import browser_context, wait_for
 from _support.gcs_server import GcsServer
+from _support.served_browser import require_browser, served_with_peer
 from journey_setup import UI_TIMEOUT_MS
-from test_live_instruments import VIEWER_WAIT_S, SetpointVehicle, _assert_card_fits, _serve
+from test_live_instruments import VIEWER_WAIT_S, SetpointVehicle, _assert_card_fits
 from voliro_core.mavlink import frames
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -25,7 +26,10 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 @pytest.fixture
 def served_3d(tmp_path: Path) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
-    yield from _serve(tmp_path, viser=True)
+    """As ``served`` (tests/e2e/conftest.py), the peer a ``SetpointVehicle``, viser's scene on."""
+    require_browser("the follow test")
+    with served_with_peer(tmp_path, SetpointVehicle, viser=True) as served:
+        yield served
 
 
 @pytest.mark.timeout(900)  # software WebGL on a loaded machine

@@ -10,18 +10,16 @@ These tests open ``?view3d=0``: the (slow, software-rendered) 3D view is not loa
 from __future__ import annotations
 
 import math
-import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from _support.browser_stack import CHROMIUM, FRONTEND_DIST, Stack, browser_context, wait_for
-from _support.gcs_server import GcsServer, make_settings
-from _support.ports import free_udp_port
+from _support.browser_stack import Stack, wait_for
+from _support.gcs_server import GcsServer
 from _support.px4_peers import FakeVehicle
-from journey_setup import UI_TIMEOUT_MS
+from _support.served_browser import require_browser, served_with_peer
 from voliro_core.mavlink import frames
 from voliro_core.so3 import quat_from_euler_zyx
 
@@ -43,43 +41,12 @@ class SetpointVehicle(FakeVehicle):
         super().send(msg)
 
 
-def _need_browser() -> None:
-    missing = [str(p) for p in (CHROMIUM, FRONTEND_DIST / "index.html") if not p.exists()]
-    if missing:
-        why = f"the instrument tests need {', '.join(missing)} (`make chromium`, `make frontend`)"
-        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
-            pytest.fail(why)
-        pytest.skip(why)
-
-
-def _serve(tmp_path: Path, viser: bool) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
-    _need_browser()
-    port = free_udp_port()
-    settings = make_settings(tmp_path, port, frontend_dir=FRONTEND_DIST, viser_enabled=viser)
-    server = GcsServer(settings).start()
-    peer = SetpointVehicle(port).start()
-    try:
-        server.wait_vehicle(peer, timeout_s=30.0)
-        yield server, peer
-    finally:
-        peer.stop()
-        server.stop()
-
-
 @pytest.fixture
 def served(tmp_path: Path) -> Iterator[tuple[GcsServer, SetpointVehicle]]:
-    yield from _serve(tmp_path, viser=False)
-
-
-@pytest.fixture
-def page(tmp_path: Path) -> Iterator[Any]:
-    from playwright.sync_api import expect, sync_playwright
-
-    expect.set_options(timeout=UI_TIMEOUT_MS)
-    with sync_playwright() as pw, browser_context(pw, tmp_path / "chromium-profile") as ctx:
-        p = ctx.new_page()
-        p.set_default_timeout(UI_TIMEOUT_MS)
-        yield p
+    """As ``served`` (tests/e2e/conftest.py), the peer a ``SetpointVehicle``."""
+    require_browser("the instrument tests")
+    with served_with_peer(tmp_path, SetpointVehicle) as served:
+        yield served
 
 
 def _assert_card_fits(page: Any) -> None:
@@ -100,7 +67,7 @@ def _q_ned(roll_deg: float, pitch_deg: float, yaw_deg: float) -> tuple[float, fl
 
 
 def test_hud_shows_vehicle_attitude_and_setpoint_numbers_map_hidden_without_gps(
-    page: Any, served: tuple[GcsServer, SetpointVehicle]
+    tab: Any, served: tuple[GcsServer, SetpointVehicle]
 ) -> None:
     from playwright.sync_api import expect
 
@@ -108,22 +75,22 @@ def test_hud_shows_vehicle_attitude_and_setpoint_numbers_map_hidden_without_gps(
     # MAVLink ATTITUDE's angles (NED/FRD), what a pilot's instrument reads
     peer.q_ned_frd = _q_ned(12.0, -7.5, 250.0)
     peer.sp_q_ned_frd = _q_ned(0.0, 3.0, 270.0)
-    page.goto(f"{server.url}/?view3d=0#/live")
-    expect(page.get_by_test_id("hud-roll")).to_have_text("12.0 °")
-    expect(page.get_by_test_id("hud-pitch")).to_have_text("-7.5 °")
-    expect(page.get_by_test_id("hud-heading")).to_have_text("250.0 °")
-    expect(page.get_by_test_id("hud-sp-roll")).to_have_text("0.0 °")
-    expect(page.get_by_test_id("hud-sp-pitch")).to_have_text("3.0 °")
-    expect(page.get_by_test_id("hud-sp-heading")).to_have_text("270.0 °")
-    hud = page.get_by_role("img", name=re.compile(r"^Attitude indicator: roll 12\.0 °"))
+    tab.goto(f"{server.url}/?view3d=0#/live")
+    expect(tab.get_by_test_id("hud-roll")).to_have_text("12.0 °")
+    expect(tab.get_by_test_id("hud-pitch")).to_have_text("-7.5 °")
+    expect(tab.get_by_test_id("hud-heading")).to_have_text("250.0 °")
+    expect(tab.get_by_test_id("hud-sp-roll")).to_have_text("0.0 °")
+    expect(tab.get_by_test_id("hud-sp-pitch")).to_have_text("3.0 °")
+    expect(tab.get_by_test_id("hud-sp-heading")).to_have_text("270.0 °")
+    hud = tab.get_by_role("img", name=re.compile(r"^Attitude indicator: roll 12\.0 °"))
     expect(hud).to_be_visible()
     expect(hud).to_have_attribute("aria-label", re.compile(r"setpoint roll 0\.0 °, pitch 3\.0 °"))
     # the peer reports no global position: no map, and why
-    expect(page.get_by_test_id("map-none")).to_contain_text("no global position")
-    expect(page.get_by_test_id("map")).to_be_hidden()
+    expect(tab.get_by_test_id("map-none")).to_contain_text("no global position")
+    expect(tab.get_by_test_id("map")).to_be_hidden()
     # 3D view hidden: its card collapses to the note and the toggle
-    _assert_card_fits(page)
-    card = page.get_by_test_id("viewer-card").bounding_box(timeout=LAYOUT_WAIT_MS)
+    _assert_card_fits(tab)
+    card = tab.get_by_test_id("viewer-card").bounding_box(timeout=LAYOUT_WAIT_MS)
     assert card is not None and card["height"] < 140
 
 

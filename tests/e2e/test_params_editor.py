@@ -7,7 +7,6 @@ are applied. Each test sets its parameters' starting values through the API."""
 from __future__ import annotations
 
 import json
-import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,9 +14,10 @@ from typing import Any
 
 import httpx
 import pytest
-from _support.browser_stack import CHROMIUM, FRONTEND_DIST, browser_context
+from _support.browser_stack import FRONTEND_DIST, browser_context
 from _support.gcs_server import AUTH, TOKEN, GcsServer, make_settings
 from _support.ports import free_udp_port
+from _support.served_browser import require_browser
 from _support.sim_run import SimRun
 from _support.waiting import wait_for
 from journey_setup import UI_TIMEOUT_MS
@@ -28,12 +28,7 @@ REFUSAL = "param VX_KP refused: VX_KP = -5 is out of range [0, 1000]"
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[GcsServer]:
-    missing = [str(p) for p in (CHROMIUM, FRONTEND_DIST / "index.html") if not p.exists()]
-    if missing:
-        why = f"the parameter test needs {', '.join(missing)} (`make chromium`, `make frontend`)"
-        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
-            pytest.fail(why)
-        pytest.skip(why)
+    require_browser("the parameter test")
     pytest.importorskip("voliro_sim", reason="flies the simulator")
     port = free_udp_port()
     fs_root = tmp_path_factory.mktemp("sim-fs")

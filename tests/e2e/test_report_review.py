@@ -7,16 +7,16 @@ vehicle is needed (an imported flight has no live link)."""
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from _support.browser_stack import CHROMIUM, FRONTEND_DIST, browser_context
+from _support.browser_stack import FRONTEND_DIST
 from _support.gcs_server import TOKEN, GcsServer, make_settings
 from _support.ports import free_udp_port
+from _support.served_browser import require_browser, solo_page
 from journey_setup import UI_TIMEOUT_MS
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -27,12 +27,7 @@ IMPORT_TIMEOUT_MS = 180_000  # conversion and report of the upload (the analysis
 
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[GcsServer]:
-    missing = [str(p) for p in (CHROMIUM, FRONTEND_DIST / "index.html") if not p.exists()]
-    if missing:
-        why = f"the review test needs {', '.join(missing)} (`make chromium`, `make frontend`)"
-        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
-            pytest.fail(why)
-        pytest.skip(why)
+    require_browser("the review test")
     s = GcsServer(make_settings(tmp_path, free_udp_port(), frontend_dir=FRONTEND_DIST)).start()
     try:
         yield s
@@ -42,12 +37,7 @@ def server(tmp_path: Path) -> Iterator[GcsServer]:
 
 @pytest.fixture
 def page(tmp_path: Path, server: GcsServer) -> Iterator[Any]:
-    from playwright.sync_api import expect, sync_playwright
-
-    expect.set_options(timeout=UI_TIMEOUT_MS)
-    with sync_playwright() as pw, browser_context(pw, tmp_path / "chromium-profile") as ctx:
-        p = ctx.new_page()
-        p.set_default_timeout(UI_TIMEOUT_MS)
+    with solo_page(tmp_path / "chromium-profile", UI_TIMEOUT_MS) as p:
         p.add_init_script(f"localStorage.setItem('voliro.token', {TOKEN!r})")
         yield p
 

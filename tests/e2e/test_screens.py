@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from collections import Counter
 from collections.abc import Iterator
@@ -21,10 +20,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from _support.browser_stack import CHROMIUM, FRONTEND_DIST, browser_context, shot
+from _support.browser_stack import FRONTEND_DIST, browser_context, shot
 from _support.gcs_server import AUTH, TOKEN, GcsServer, make_settings
 from _support.ports import free_udp_port
 from _support.px4_peers import FakeVehicle
+from _support.served_browser import require_browser
 from journey_setup import UI_TIMEOUT_MS, valid_csv
 from voliro_gcs.link.dialect import make_mav
 
@@ -56,12 +56,7 @@ def _say(peer: FakeVehicle, severity: int, text: str) -> None:
 @pytest.fixture(scope="module")
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[GcsServer, str]]:
     """The ground station with a vehicle, an imported flight (its id) and an uploaded trajectory."""
-    missing = [str(p) for p in (CHROMIUM, FRONTEND_DIST / "index.html") if not p.exists()]
-    if missing:
-        why = f"the screen tests need {', '.join(missing)} (`make chromium`, `make frontend`)"
-        if os.environ.get("VOLIRO_REQUIRE_BROWSER") == "1":
-            pytest.fail(why)
-        pytest.skip(why)
+    require_browser("the screen tests")
     port = free_udp_port()
     settings = make_settings(tmp_path_factory.mktemp("gcs"), port, frontend_dir=FRONTEND_DIST)
     server = GcsServer(settings).start()
