@@ -32,7 +32,9 @@ from voliro_core.allocation.result import (
     AllocationResult,
     FloatArray,
     checked_omega_sq_max,
+    checked_step,
     checked_tilt_rate_limit,
+    wrench_not_finite,
 )
 from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
 
@@ -108,14 +110,7 @@ class DampedLeastSquaresAllocator:
         self, wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float
     ) -> AllocationResult:
         """One damped step toward wrench_d (6,) from alpha_prev (6,) and the last Omega."""
-        if not dt_s > 0.0:
-            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
-        w = np.ascontiguousarray(wrench_d, dtype=np.float64)
-        a_prev = np.ascontiguousarray(alpha_prev, dtype=np.float64)
-        if w.shape != (6,) or a_prev.shape != (N_ARMS,):
-            raise ValueError(
-                f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a_prev.shape}"
-            )
+        w, a_prev, _ = checked_step(wrench_d, alpha_prev, dt_s)
         if self._omega_prev is None:
             self._plain.omega_sq_max = self.omega_sq_max
             self._plain.tilt_rate_limit_rad_s = 0.0  # project onto alpha_prev itself
@@ -126,7 +121,7 @@ class DampedLeastSquaresAllocator:
             self._err, out,
         )  # fmt: skip
         if not ok:
-            raise ValueError(f"desired wrench is not finite: {w.tolist()}")
+            raise wrench_not_finite(w)
         omega_sq = out[kern.OUT_OMEGA : kern.OUT_U]
         self._omega_prev = omega_sq
         return AllocationResult(

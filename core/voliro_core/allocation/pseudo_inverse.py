@@ -32,10 +32,12 @@ from voliro_core.allocation.result import (
     AllocationResult,
     FloatArray,
     checked_omega_sq_max,
+    checked_step,
     checked_tilt_rate_limit,
+    wrench_not_finite,
 )
 from voliro_core.allocation.singularity import TILT_BIAS_SIGNS
-from voliro_core.model import N_ARMS, VehicleModel
+from voliro_core.model import VehicleModel
 from voliro_core.model.params import SingularityParams
 
 
@@ -118,22 +120,12 @@ class _ProjectionAllocator:
         are projected onto; None projects onto the new command (the paper's ideal servo).
         Raises ValueError for a non-finite wrench, wrong shapes or a non-positive dt_s.
         """
-        if not dt_s > 0.0:
-            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
-        w = np.ascontiguousarray(wrench_d, dtype=np.float64)
-        a_prev = np.ascontiguousarray(alpha_prev, dtype=np.float64)
-        if w.shape != (6,) or a_prev.shape != (N_ARMS,):
-            raise ValueError(
-                f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a_prev.shape}"
-            )
-        a_meas = a_prev if alpha_meas is None else np.ascontiguousarray(alpha_meas, np.float64)
-        if a_meas.shape != (N_ARMS,):
-            raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
+        w, a_prev, a_meas = checked_step(wrench_d, alpha_prev, dt_s, alpha_meas)
         out = np.empty(kern.OUT_SIZE)
         k_t = paper_step(self._pinv, self._arm_axes, self._bias, self._cfg, w, a_prev, a_meas,
                          alpha_meas is not None, dt_s, out)
         if k_t < 0.0:
-            raise ValueError(f"desired wrench is not finite: {w.tolist()}")
+            raise wrench_not_finite(w)
         return AllocationResult(
             out[kern.OUT_ALPHA : kern.OUT_OMEGA],
             out[kern.OUT_OMEGA : kern.OUT_U],

@@ -9,6 +9,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from voliro_core.model import N_ARMS
+
 FloatArray = NDArray[np.float64]
 
 
@@ -53,3 +55,30 @@ def checked_omega_sq_max(value: float) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"omega_sq_max must be finite and > 0, got {value!r}")
     return float(value)
+
+
+def checked_step(
+    wrench_d: FloatArray, alpha_prev: FloatArray, dt_s: float, alpha_meas: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """One ``allocate`` step's arguments checked, every allocator's way: (wrench, alpha_prev,
+    alpha_meas) as contiguous float64 arrays, alpha_meas = alpha_prev when None (a placeholder
+    of the right shape: the caller projects onto the new command then). ValueError for
+    dt_s <= 0 or a shape other than (6,). The wrench's finiteness is each step's own check:
+    the compiled kernels test it as they read it, the QP allocator before its solve."""
+    if not dt_s > 0.0:
+        raise ValueError(f"dt_s must be positive, got {dt_s!r}")
+    w = np.ascontiguousarray(wrench_d, dtype=np.float64)
+    a_prev = np.ascontiguousarray(alpha_prev, dtype=np.float64)
+    if w.shape != (6,) or a_prev.shape != (N_ARMS,):
+        raise ValueError(
+            f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a_prev.shape}"
+        )
+    a_meas = a_prev if alpha_meas is None else np.ascontiguousarray(alpha_meas, np.float64)
+    if a_meas.shape != (N_ARMS,):
+        raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
+    return w, a_prev, a_meas
+
+
+def wrench_not_finite(wrench: FloatArray) -> ValueError:
+    """The refusal of a desired wrench with a NaN or an infinity (every allocator's words)."""
+    return ValueError(f"desired wrench is not finite: {wrench.tolist()}")

@@ -45,7 +45,9 @@ from voliro_core.allocation.result import (
     AllocationResult,
     FloatArray,
     checked_omega_sq_max,
+    checked_step,
     checked_tilt_rate_limit,
+    wrench_not_finite,
 )
 from voliro_core.model import ARM_OF_ROTOR, N_ARMS, N_ROTORS, VehicleModel
 
@@ -149,19 +151,9 @@ class QPAllocator:
         alpha_meas: (6,) the measured angles the rotor speeds are projected onto (None: the new
         command). Raises ValueError for a non-finite wrench, wrong shapes or dt_s <= 0.
         """
-        if not dt_s > 0.0:
-            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
-        w = np.asarray(wrench_d, dtype=np.float64)
-        a0 = np.asarray(alpha_prev, dtype=np.float64)
-        if w.shape != (6,) or a0.shape != (N_ARMS,):
-            raise ValueError(
-                f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a0.shape}"
-            )
+        w, a0, a_meas = checked_step(wrench_d, alpha_prev, dt_s, alpha_meas)
         if not np.isfinite(w).all():
-            raise ValueError(f"desired wrench is not finite: {w.tolist()}")
-        a_meas = a0 if alpha_meas is None else np.asarray(alpha_meas, dtype=np.float64)
-        if a_meas.shape != (N_ARMS,):
-            raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
+            raise wrench_not_finite(w)
         self.steps += 1
         step_lo, step_hi = self._fill(a0, w, dt_s)
         z = self._solve(w)
