@@ -42,7 +42,7 @@ from voliro_core.allocation import (
 )
 from voliro_core.allocation import _kernels as kern
 from voliro_core.model import ARM_OF_ROTOR, VehicleModel
-from voliro_sim.flight.allocator_choice import ALLOCATOR_NAMES, make_allocator
+from voliro_sim.flight.allocator_choice import ALLOCATOR_CHOICES, make_allocator
 from voliro_sim.flight.params import ParameterStore
 
 DT_S = 1.0 / 250.0
@@ -241,8 +241,8 @@ def latency(model: VehicleModel, sequences: dict[str, np.ndarray]) -> None:
     params = ParameterStore(model)
     pinv = model.allocation_pinv()
     makers: dict[str, Callable[[], object]] = {
-        f"{name}_call": (lambda kind=kind: make_allocator(kind, model, params))
-        for kind, name in ALLOCATOR_NAMES.items()
+        f"{choice.name}_call": (lambda kind=kind: make_allocator(kind, model, params))
+        for kind, choice in ALLOCATOR_CHOICES.items()
     }
     makers["plain_call"] = lambda: PseudoInverseAllocator(model)
     makers["dls_call"] = lambda: DampedLeastSquaresAllocator(model)

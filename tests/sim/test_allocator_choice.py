@@ -21,7 +21,7 @@ from voliro_sim.campaign.flight import fly_one
 from voliro_sim.cli import main
 from voliro_sim.control.qp_allocation import QPAllocator
 from voliro_sim.flight import Simulator
-from voliro_sim.flight.allocator_choice import ALLOCATOR_NAMES, make_allocator
+from voliro_sim.flight.allocator_choice import ALLOCATOR_CHOICES, make_allocator
 from voliro_sim.flight.modes import FlightMode
 from voliro_sim.flight.params import ParameterStore
 
@@ -48,7 +48,7 @@ def test_vx_alloc_default_is_the_paper_allocator_on_the_compiled_path() -> None:
     assert sim.params.get("VX_ALLOC") == 0
     assert isinstance(sim.fsw.control.allocator, SingularityHandlingAllocator)
     assert sim.fsw.control.compiled
-    assert ALLOCATOR_NAMES[0] == "paper" and ALLOCATOR_NAMES[2] == "qp"
+    assert ALLOCATOR_CHOICES[0].name == "paper" and ALLOCATOR_CHOICES[2].name == "qp"
 
 
 def test_vx_alloc_2_hovers_on_the_qp_allocator_without_the_paper_tilt_bias() -> None:

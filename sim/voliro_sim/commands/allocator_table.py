@@ -44,10 +44,10 @@ from voliro_sim.commands.paper_table import (
     within_bounds,
     write_table,
 )
-from voliro_sim.flight.allocator_choice import ALLOCATOR_NAMES, allocator_kind
+from voliro_sim.flight.allocator_choice import ALLOCATOR_CHOICES, allocator_kind
 from voliro_sim.flight.headless import fly_trajectory
 
-ALLOCATORS: tuple[str, ...] = tuple(ALLOCATOR_NAMES.values())
+ALLOCATORS: tuple[str, ...] = tuple(c.name for c in ALLOCATOR_CHOICES.values())
 TRAJECTORIES: tuple[str, ...] = EXPERIMENTS + STRESS_TRAJECTORIES
 SEEDS: tuple[int, ...] = (0, 1, 2)
 BEGIN = "<!-- allocator-table:begin -->"

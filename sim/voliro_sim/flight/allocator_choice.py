@@ -12,7 +12,7 @@ for the paper's, the singularity handling), so a switch takes effect with the va
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from voliro_core.allocation import (
     AllocationResult,
@@ -28,15 +28,25 @@ from voliro_sim.physics.layout import FloatArray
 if TYPE_CHECKING:
     from voliro_sim.flight.params import ParameterStore
 
+class AllocatorChoice(NamedTuple):
+    """One VX_ALLOC value: ``name`` as ``fly --allocator`` takes it, ``what`` it is in words."""
+
+    name: str
+    what: str
+
+
 PAPER, LOOKAHEAD, QP = 0, 1, 2
-#: VX_ALLOC value -> name (``fly --allocator`` takes names).
-ALLOCATOR_NAMES: dict[int, str] = {PAPER: "paper", LOOKAHEAD: "lookahead", QP: "qp"}
-#: Every VX_ALLOC value with its description (the parameter's metadata).
-ALLOCATOR_VALUES: tuple[tuple[int, str], ...] = (
-    (PAPER, "paper: singularity handling (default)"),
-    (LOOKAHEAD, "lookahead: tilt-rate-aware look-ahead"),
-    (QP, "qp: constrained QP, torque before force"),
-)
+#: Every VX_ALLOC value, the one list of them (names, refusals, the parameter's metadata).
+ALLOCATOR_CHOICES: dict[int, AllocatorChoice] = {
+    PAPER: AllocatorChoice("paper", "singularity handling (default)"),
+    LOOKAHEAD: AllocatorChoice("lookahead", "tilt-rate-aware look-ahead"),
+    QP: AllocatorChoice("qp", "constrained QP, torque before force"),
+}
+
+
+def allocator_values() -> tuple[tuple[int, str], ...]:
+    """VX_ALLOC's value labels for its metadata (QGroundControl's list): ``name: what``."""
+    return tuple((kind, f"{c.name}: {c.what}") for kind, c in ALLOCATOR_CHOICES.items())
 
 
 class FlightAllocator(Protocol):
@@ -54,18 +64,19 @@ class FlightAllocator(Protocol):
 
 def allocator_refusal(kind: int) -> str | None:
     """Why VX_ALLOC = kind cannot be chosen, or None."""
-    if kind in ALLOCATOR_NAMES:
+    if kind in ALLOCATOR_CHOICES:
         return None
-    return f"VX_ALLOC {kind} is not an allocator (one of {sorted(ALLOCATOR_NAMES)})"
+    return f"VX_ALLOC {kind} is not an allocator (one of {sorted(ALLOCATOR_CHOICES)})"
 
 
 def allocator_kind(name: str) -> int:
     """VX_ALLOC value of an allocator name (``paper``, ``qp``, ...); ValueError naming the
     choices otherwise."""
-    for kind, known in ALLOCATOR_NAMES.items():
-        if known == name:
+    for kind, choice in ALLOCATOR_CHOICES.items():
+        if choice.name == name:
             return kind
-    raise ValueError(f"unknown allocator {name!r} (one of {', '.join(ALLOCATOR_NAMES.values())})")
+    names = ", ".join(c.name for c in ALLOCATOR_CHOICES.values())
+    raise ValueError(f"unknown allocator {name!r} (one of {names})")
 
 
 def make_allocator(kind: int, model: VehicleModel, params: ParameterStore) -> FlightAllocator:

@@ -14,7 +14,11 @@ from collections.abc import Callable
 
 from voliro_core.model import VehicleModel
 
-from voliro_sim.flight.allocator_choice import ALLOCATOR_VALUES, allocator_refusal
+from voliro_sim.flight.allocator_choice import (
+    ALLOCATOR_CHOICES,
+    allocator_refusal,
+    allocator_values,
+)
 from voliro_sim.flight.param_spec import FLOAT_MAX, ParamSpec, ParamType
 from voliro_sim.flight.px4_params import px4_specs
 
@@ -61,12 +65,12 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
         ParamSpec("VX_OBL_HOLD_T", "float", 5.0, 0.0, 600.0, "s",
                   "hold time after offboard loss before landing"),
         # The allocator (flight.allocator_choice); changed only while disarmed (FlightSoftware).
-        ParamSpec("VX_ALLOC", "int32", 0, 0, len(ALLOCATOR_VALUES) - 1, "",
+        ParamSpec("VX_ALLOC", "int32", 0, 0, len(ALLOCATOR_CHOICES) - 1, "",
                   "control allocator (0 paper, 1 look-ahead, 2 QP)",
                   long_desc="0: the paper's allocator with singularity handling; 1: the "
                   "tilt-rate-aware look-ahead allocator; 2: the constrained QP allocator "
                   "(rotor and tilt-rate bounds, minimum power, torque before force). "
-                  "Changeable while disarmed only.", values=ALLOCATOR_VALUES),
+                  "Changeable while disarmed only.", values=allocator_values()),
         # PX4 parameters the flight software acts on, as PX4 defines them (each with its
         # source file; commit in px4_params.toml's header); defaults PX4's, except
         # MIS_TAKEOFF_ALT (the built-ins' hover height) and the battery thresholds (the
