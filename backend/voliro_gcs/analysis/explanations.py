@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from voliro_core.model import VehicleModel
 
-from voliro_gcs.state.tracker import AIRBORNE_THRUST_FRACTION
+from voliro_gcs.state.derived import AIRBORNE_THRUST_FRACTION
 
 _POWER_SOURCE = {
     "esc": "the sum of the rotors' ESC voltage x current (battery V x I where they do not report)",

@@ -24,7 +24,7 @@ from voliro_gcs.analysis.timeline import BoolArray, FloatArray, Gaps, hold, inte
 # Efficiency counts only while the rotors carry at least this fraction of the weight (the
 # live state's rule too): drops touchdown and spin-down, where the landed flag lags and the
 # rotors spin near idle carrying nothing.
-from voliro_gcs.state.tracker import AIRBORNE_THRUST_FRACTION
+from voliro_gcs.state.derived import AIRBORNE_THRUST_FRACTION
 
 # Gaps longer than this (link loss) do not count as time near a singularity.
 MAX_SAMPLE_GAP_S = 0.2

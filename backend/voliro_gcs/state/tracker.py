@@ -4,7 +4,7 @@ The link calls ``apply(msg)`` from its receive thread for every message of the v
 ``snapshot()`` builds the typed ``VehicleState`` (pydantic) on demand for the API, the
 WebSocket and the 3D view. ``apply`` only stores numbers (converted NED/FRD -> ENU/FLU by
 ``voliro_core.mavlink.frames``); the derived quantities (efficiency, tracking error, Euler angles)
-are computed in ``snapshot``, at the rate someone reads them, not at the message rate.
+are computed for ``snapshot``, at the rate someone reads them, not at the message rate.
 
 Sources (docs/mavlink.md, docs/architecture.md "The MAVLink contract"):
     pose            LOCAL_POSITION_NED, ATTITUDE_QUATERNION (ATTITUDE if no quaternion)
@@ -29,70 +29,36 @@ tracking error on a landed vehicle) and the restart listeners are called
 Field decoding (units, "not provided" sentinels) is in ``state.decode``. The vehicle's
 quantities are public attributes that only ``apply`` writes: readers treat them as read-only.
 
-Efficiency (NOTES.md note 4, Ryll 2016; the formulas of ``voliro_core.analysis.efficiency``):
-    eta_P = P_ideal(||F_b||) / p with P_ideal = ``VehicleModel.ideal_power_w`` (the least
-            power for the body force F_b = sum_j f_j t_arm(j)(alpha) the rotors produce; p_h,
-            ``VehicleModel.hover_power_w``, in steady hover: the paper's p_h / p there) and p
-            the measured electrical power: sum of V_i I_i over the 12 ESCs, or battery V * I
-            where ESCs do not report. Not reported where F_b is not (no thrust or tilt).
-    eta_f = ||sum_j f_j t_arm(j)(alpha)|| / sum_j f_j with the rotor thrust from its measured
-            speed, f_j = c_f omega_j^2 (c_f = ``VehicleModel.c_f``, omega = rpm * 2 pi / 60), or,
-            without rpm, from the rotor output (thrust fraction of full) times
-            ``VehicleModel.rotor_full_thrust_n``; t_i from ``VehicleModel.thrust_directions`` at
-            the measured tilt angles (commanded where measured ones are not reported).
-Both are computed only while armed, not landed and with the rotors carrying at least
-``AIRBORNE_THRUST_FRACTION`` of the weight (on the ground, and between touchdown and the
-landed flag the rotors spin near idle: nothing is being carried).
+The typed view is built by ``state.snapshot``, the derived values (power, thrust, the live
+efficiency eta_P and eta_f) by ``state.derived``.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import threading
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-from voliro_core.analysis.efficiency import force_efficiency, power_efficiency, rotor_force_b
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.params import decode_param_value
 from voliro_core.model import N_ARMS, N_ROTORS, VehicleModel
-from voliro_core.so3 import quat_angle_rad, quat_from_euler_zyx, quat_to_euler_zyx
+from voliro_core.so3 import quat_from_euler_zyx
 
-from voliro_gcs.state import decode
+from voliro_gcs.state import decode, derived
 from voliro_gcs.state.clock import VehicleClock
 from voliro_gcs.state.messages import VehicleMessages
-from voliro_gcs.state.models import (
-    ArmState,
-    BatteryState,
-    EfficiencyState,
-    ExecutorStatus,
-    GlobalPositionState,
-    LinkInfo,
-    LinkStateName,
-    RecordingState,
-    RotorState,
-    SetpointState,
-    TrackingState,
-    VehicleState,
-    WrenchState,
-)
+from voliro_gcs.state.models import ExecutorStatus, LinkStateName, RecordingState, VehicleState
 from voliro_gcs.state.px4_outputs import Px4OutputMap
+from voliro_gcs.state.snapshot import build_snapshot
 
 MAV_LANDED_STATE_ON_GROUND = 1
 TILT_ARRAY = ("TILT", 1)
 WRENCH_ARRAY = ("WRENCH", 2)
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 REBOOT_JUMP_MS = 5000
 # After a link loss: a reordered datagram is older by milliseconds, a restarted vehicle's clock
 # by at least its time to boot.
 REORDER_MARGIN_MS = 500
-# H9 (issue 4, defect 3): efficiency only while the rotors carry at least this fraction of
-# the weight; an analysis threshold shared with voliro_gcs.analysis.report (which imports it).
-AIRBORNE_THRUST_FRACTION = 0.5
-# The latest vehicle messages in every state frame (the rest: GET /api/messages?since=).
-FRAME_MESSAGES = 5
 log = logging.getLogger(__name__)
 
 
@@ -282,23 +248,6 @@ class VehicleStateTracker:
         self._time_ms(m.time_boot_ms)
         self.global_position = decode.global_position(m)
 
-    def _global_position_state(self) -> GlobalPositionState | None:
-        gp, home = self.global_position, self.home
-        if gp is None:
-            return None
-        state = GlobalPositionState(
-            lat_deg=gp.lat_deg, lon_deg=gp.lon_deg, alt_amsl_m=gp.alt_amsl_m
-        )
-        if home is not None:
-            north, east, _ = frames.global_to_local_ned(
-                gp.lat_deg, gp.lon_deg, gp.alt_amsl_m,
-                home.lat_deg, home.lon_deg, home.alt_amsl_m,
-            )  # fmt: skip
-            state.home_lat_deg, state.home_lon_deg = home.lat_deg, home.lon_deg
-            state.home_alt_amsl_m = home.alt_amsl_m
-            state.east_m, state.north_m = east, north
-        return state
-
     def _local_position(self, m: Any) -> None:
         self._time_ms(m.time_boot_ms)
         self.position_time_ms = int(m.time_boot_ms)
@@ -404,188 +353,27 @@ class VehicleStateTracker:
 
     # ------------------------------------------------------------------ derived values
     def rotor_power_w(self) -> list[float | None]:
-        return [
-            v * i if v is not None and i is not None else None
-            for v, i in zip(self.rotor_voltage_v, self.rotor_current_a, strict=True)
-        ]
+        """Each rotor's V * I (``state.derived``)."""
+        return derived.rotor_power_w(self)
 
     def total_power_w(self) -> float | None:
-        powers = self.rotor_power_w()
-        if all(p is not None for p in powers):
-            return float(sum(p for p in powers if p is not None))
-        if self.battery_voltage_v is not None and self.battery_current_a is not None:
-            return self.battery_voltage_v * self.battery_current_a
-        return None
+        """The rotors' summed power, else the battery's (``state.derived``)."""
+        return derived.total_power_w(self)
 
     def rotor_thrust_n(self) -> list[float] | None:
-        """Per-rotor thrust from measured speed (or rotor output where rpm is missing)."""
-        if all(r is not None for r in self.rotor_rpm):
-            c_f = self.model.c_f
-            return [c_f * (float(r or 0.0) * RPM_TO_RAD_S) ** 2 for r in self.rotor_rpm]
-        if all(o is not None for o in self.rotor_output):
-            full = self.model.rotor_full_thrust_n
-            return [float(o or 0.0) * full for o in self.rotor_output]
-        return None
-
-    def _efficiency(self) -> EfficiencyState | None:
-        if not self.armed or self.landed is True:
-            return None
-        p = self.total_power_w()
-        eta_p = eta_f = None
-        thrust = self.rotor_thrust_n()
-        if thrust is not None and sum(thrust) < AIRBORNE_THRUST_FRACTION * self.model.weight_n:
-            return None  # touchdown / spin-down: not flying, whatever the landed flag says
-        alpha = (
-            self.tilt_meas_rad
-            if all(a is not None for a in self.tilt_meas_rad)
-            else self.tilt_cmd_rad
-        )
-        if thrust is not None and all(a is not None for a in alpha):
-            force_b = rotor_force_b(self.model, [float(a or 0.0) for a in alpha], thrust)
-            eta_f = _finite(force_efficiency(force_b, sum(thrust)))
-            if p is not None:
-                force_n = float(np.linalg.norm(force_b))
-                eta_p = _finite(power_efficiency(self.model, p, force_n))
-        if eta_p is None and eta_f is None:
-            return None
-        return EfficiencyState(eta_p=eta_p, eta_f=eta_f)
+        """Per-rotor thrust from rpm or rotor output (``state.derived``)."""
+        return derived.rotor_thrust_n(self)
 
     # ------------------------------------------------------------------ typed view
     def snapshot(self, now_monotonic_s: float | None = None) -> VehicleState:
         """The current ``VehicleState``; ``now_monotonic_s`` for the heartbeat age."""
         with self._lock:
-            return self._snapshot(now_monotonic_s)
+            return build_snapshot(self, now_monotonic_s)
 
-    def _snapshot(self, now_s: float | None) -> VehicleState:
-        missing: list[str] = []
-
-        def check(name: str, value: object) -> None:
-            if value is None:
-                missing.append(name)
-
-        hb_age = None
-        if now_s is not None and self.last_heartbeat_monotonic_s is not None:
-            hb_age = max(0.0, now_s - self.last_heartbeat_monotonic_s)
-        power = self.rotor_power_w()
-        rotors = [
-            RotorState(
-                index=j + 1,
-                rpm=self.rotor_rpm[j],
-                voltage_v=self.rotor_voltage_v[j],
-                current_a=self.rotor_current_a[j],
-                power_w=power[j],
-            )
-            for j in range(N_ROTORS)
-        ]
-        arms = [
-            ArmState(
-                index=i + 1, tilt_cmd_rad=self.tilt_cmd_rad[i], tilt_meas_rad=self.tilt_meas_rad[i]
-            )
-            for i in range(N_ARMS)
-        ]
-        for field, values in (
-            ("rotors.rpm", self.rotor_rpm),
-            ("rotors.voltage_v", self.rotor_voltage_v),
-            ("rotors.current_a", self.rotor_current_a),
-            ("rotors.power_w", power),
-            ("arms.tilt_cmd_rad", self.tilt_cmd_rad),
-            ("arms.tilt_meas_rad", self.tilt_meas_rad),
-        ):
-            if any(v is None for v in values):
-                missing.append(field)
-        for name, value in (
-            ("mode", self.mode),
-            ("landed", self.landed),
-            ("position_m", self.position_m),
-            ("velocity_m_s", self.velocity_m_s),
-            ("quat_wxyz", self.quat_wxyz),
-            ("angular_velocity_rad_s", self.angular_velocity_rad_s),
-            ("battery.voltage_v", self.battery_voltage_v),
-            ("battery.current_a", self.battery_current_a),
-            ("battery.remaining", self.battery_remaining),
-            ("battery.energy_used_j", self.battery_energy_used_j),
-        ):
-            check(name, value)
-        total_power = self.total_power_w()
-        check("total_power_w", total_power)
-        setpoint = None
-        if self.sp_position_m is not None and self.sp_quat_wxyz is not None:
-            setpoint = SetpointState(
-                position_m=list(self.sp_position_m),
-                quat_wxyz=list(self.sp_quat_wxyz),
-                velocity_m_s=list(self.sp_velocity_m_s or (0.0, 0.0, 0.0)),
-            )
-        check("setpoint", setpoint)
-        wrench = None
-        if self.wrench_desired_b is not None and self.wrench_achieved_b is not None:
-            wrench = WrenchState(
-                desired_b=list(self.wrench_desired_b), achieved_b=list(self.wrench_achieved_b)
-            )
-        check("wrench", wrench)
-        efficiency = self._efficiency()
-        if efficiency is None or efficiency.eta_p is None:
-            missing.append("efficiency.eta_p")
-        if efficiency is None or efficiency.eta_f is None:
-            missing.append("efficiency.eta_f")
-        tracking = None
-        if setpoint is not None and self.position_m is not None and self.quat_wxyz is not None:
-            tracking = TrackingState(
-                pos_err_m=math.dist(self.position_m, setpoint.position_m),
-                att_err_deg=math.degrees(quat_angle_rad(self.quat_wxyz, setpoint.quat_wxyz)),
-            )
-        check("tracking", tracking)
-        return VehicleState(
-            time_s=self.boot_time_ms / 1000.0,
-            boot_time_ms=self.boot_time_ms,
-            link=LinkInfo(
-                state=self.link_state,
-                url=self.link_url,
-                last_heartbeat_s=hb_age,
-                autopilot=self.autopilot,
-            ),
-            mode=self.mode,
-            armed=self.armed,
-            landed=self.landed,
-            position_m=list(self.position_m) if self.position_m else None,
-            velocity_m_s=list(self.velocity_m_s) if self.velocity_m_s else None,
-            global_position=self._global_position_state(),
-            quat_wxyz=list(self.quat_wxyz) if self.quat_wxyz else None,
-            euler_deg=[math.degrees(a) for a in quat_to_euler_zyx(self.quat_wxyz)]
-            if self.quat_wxyz
-            else None,
-            angular_velocity_rad_s=list(self.angular_velocity_rad_s)
-            if self.angular_velocity_rad_s
-            else None,
-            battery=BatteryState(
-                voltage_v=self.battery_voltage_v,
-                current_a=self.battery_current_a,
-                remaining=self.battery_remaining,
-                energy_used_j=self.battery_energy_used_j,
-            ),
-            rotors=rotors,
-            arms=arms,
-            total_power_w=total_power,
-            setpoint=setpoint,
-            wrench=wrench,
-            efficiency=efficiency,
-            tracking=tracking,
-            recording=self.recording.model_copy(),
-            executor=self.executor.model_copy(),
-            not_reported=missing,
-            stale=sorted({f for k in self._stale_streams for f in decode.STALE_FIELDS[k]}),
-            rejected_messages=dict(self.rejected_messages),
-            armed_since_unix_s=self.clock.armed_at_unix_s,
-            flight_time_s=self.clock.flight_time_s(self.boot_time_ms),
-            clock=self.clock.state(),
-            messages_seq=self.messages.latest_seq,
-            messages=self.messages.since(0, limit=FRAME_MESSAGES),
-        )
-
-
-def _finite(value: np.ndarray[Any, Any]) -> float | None:
-    """A core efficiency figure (NaN where undefined) as the state's optional float."""
-    v = float(value)
-    return v if math.isfinite(v) else None
+    @property
+    def stale_streams(self) -> frozenset[str]:
+        """The streams (``decode.stream_of``) whose last message was rejected."""
+        return frozenset(self._stale_streams)
 
 
 _HANDLERS: dict[str, Any] = {
