@@ -44,13 +44,15 @@ export function plotSlug(title: string): string {
   return title.normalize("NFKD").toLowerCase().replace(/[^a-z0-9]+/g, "-").replace(/^-+|-+$/g, "") || "plot";
 }
 
-/** One line per derived quantity, shown on hover. The report's own `explanations` (when the
- * backend sends them) take precedence over this table. */
+/** One line per derived quantity, shown on hover. The report's own `explanations` (with the
+ * vehicle config's numbers) take precedence over this table; it covers the keys the report does
+ * not explain and reports cached before it did (the same definitions: docs/api.md,
+ * voliro_core/analysis/efficiency.py). */
 export const EXPLANATIONS: Record<string, string> = {
   energy_j: "Energy drawn from the battery: the integral of battery voltage × current over the flight.",
   pos_err: "Position error: distance between the vehicle's position and its setpoint, paired by vehicle time.",
   att_err: "Attitude error: the rotation angle between the vehicle's attitude and its setpoint attitude.",
-  eta_p: "η_P = hover power of the ideal vehicle / electrical power drawn: how efficiently power becomes lift (airborne only).",
+  eta_p: "η_P = P_ideal(|F_b|) / p: the least power that produces the rotors' net force F_b over the electrical power drawn (in steady hover the paper's p_h / p; airborne only).",
   eta_f: "η_f = |Σ thrust vectors| / Σ thrust magnitudes: the share of rotor thrust not cancelled by tilting (airborne only).",
   time_near_singularity_s: "Time the desired body force was within the config's angles of an allocation singularity (rank loss or an arm axis), airborne.",
   link_gaps: "Stretches where the ground station heard nothing from the vehicle; nothing is interpolated across them.",

@@ -39,6 +39,11 @@ describe("review", () => {
     expect(explain("eta_p", r)).toBe("from the server");
     expect(explain("nothing")).toBe("");
   });
+  it("test_explain_eta_p_fallback_is_issue_14s_metric_not_the_hover_ratio", () => {
+    // a report cached before the server explained it: eta_P = P_ideal(|F_b|) / p (issue 14)
+    expect(explain("eta_p", { explanations: {} } as unknown as FlightReport)).toMatch(/^η_P = P_ideal\(\|F_b\|\) \/ p:/);
+    expect(explain("eta_p")).not.toMatch(/hover power of the ideal vehicle/);
+  });
   it("test_triad_of_yaw_90_turns_body_x_to_world_y", () => {
     const h = Math.SQRT1_2;
     const [x, y, z] = triad([h, 0, 0, h]);
