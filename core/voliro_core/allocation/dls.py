@@ -31,6 +31,7 @@ from voliro_core.allocation.pseudo_inverse import PseudoInverseAllocator
 from voliro_core.allocation.result import (
     AllocationResult,
     FloatArray,
+    PackedLimit,
     checked_omega_sq_max,
     checked_step,
     checked_tilt_rate_limit,
@@ -62,21 +63,12 @@ class DampedLeastSquaresAllocator:
         # The starting point (first step, after reset) is the plain projection.
         self._plain = PseudoInverseAllocator(model)
 
-    @property
-    def tilt_rate_limit_rad_s(self) -> float:
-        return float(self._cfg[kern.DLS_RATE])
-
-    @tilt_rate_limit_rad_s.setter
-    def tilt_rate_limit_rad_s(self, value: float) -> None:
-        self._cfg[kern.DLS_RATE] = checked_tilt_rate_limit(value)
-
-    @property
-    def omega_sq_max(self) -> float:
-        return float(self._cfg[kern.DLS_OMEGA_MAX])
-
-    @omega_sq_max.setter
-    def omega_sq_max(self, value: float) -> None:
-        self._cfg[kern.DLS_OMEGA_MAX] = checked_omega_sq_max(value)
+    tilt_rate_limit_rad_s = PackedLimit(
+        kern.DLS_RATE, checked_tilt_rate_limit, "alpha_dot_max (rad/s) of the tilt step."
+    )
+    omega_sq_max = PackedLimit(
+        kern.DLS_OMEGA_MAX, checked_omega_sq_max, "Rotor clamp, Omega = omega^2 in (rad/s)^2."
+    )
 
     @property
     def damping_fraction(self) -> float:

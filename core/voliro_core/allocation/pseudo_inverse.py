@@ -31,6 +31,7 @@ from voliro_core.allocation._kernels import paper_step
 from voliro_core.allocation.result import (
     AllocationResult,
     FloatArray,
+    PackedLimit,
     checked_omega_sq_max,
     checked_step,
     checked_tilt_rate_limit,
@@ -64,23 +65,13 @@ class _ProjectionAllocator:
         self.omega_sq_max = model.omega_sq_limit
         self.singularity = singularity if singularity is not None else model.params.singularity
 
-    @property
-    def tilt_rate_limit_rad_s(self) -> float:
-        """alpha_dot_max (rad/s) of step 6."""
-        return float(self._cfg[kern.CFG_RATE])
-
-    @tilt_rate_limit_rad_s.setter
-    def tilt_rate_limit_rad_s(self, value: float) -> None:
-        self._cfg[kern.CFG_RATE] = checked_tilt_rate_limit(value)
-
-    @property
-    def omega_sq_max(self) -> float:
-        """Rotor clamp of step 7, Omega = omega^2 in (rad/s)^2."""
-        return float(self._cfg[kern.CFG_OMEGA_MAX])
-
-    @omega_sq_max.setter
-    def omega_sq_max(self, value: float) -> None:
-        self._cfg[kern.CFG_OMEGA_MAX] = checked_omega_sq_max(value)
+    tilt_rate_limit_rad_s = PackedLimit(
+        kern.CFG_RATE, checked_tilt_rate_limit, "alpha_dot_max (rad/s) of step 6."
+    )
+    omega_sq_max = PackedLimit(
+        kern.CFG_OMEGA_MAX, checked_omega_sq_max,
+        "Rotor clamp of step 7, Omega = omega^2 in (rad/s)^2.",
+    )
 
     @property
     def singularity(self) -> SingularityParams:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +56,29 @@ def checked_omega_sq_max(value: float) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"omega_sq_max must be finite and > 0, got {value!r}")
     return float(value)
+
+
+class PackedLimit:
+    """A run-time limit (``tilt_rate_limit_rad_s``, ``omega_sq_max``) kept in the allocator's
+    packed parameter array ``_cfg`` at ``index``, the array its compiled kernel reads; every
+    assignment checked by ``check`` (``checked_tilt_rate_limit``, ``checked_omega_sq_max``)."""
+
+    def __init__(self, index: int, check: Callable[[float], float], doc: str) -> None:
+        self.index = index
+        self.check = check
+        self.__doc__ = doc
+
+    @overload
+    def __get__(self, obj: None, owner: type | None = None) -> PackedLimit: ...
+    @overload
+    def __get__(self, obj: object, owner: type | None = None) -> float: ...
+    def __get__(self, obj: Any, owner: type | None = None) -> PackedLimit | float:
+        if obj is None:  # the class's own attribute: the descriptor (its __doc__ for help())
+            return self
+        return float(obj._cfg[self.index])
+
+    def __set__(self, obj: Any, value: float) -> None:
+        obj._cfg[self.index] = self.check(value)
 
 
 def checked_step(
