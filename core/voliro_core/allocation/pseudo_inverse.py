@@ -31,11 +31,14 @@ from voliro_core.allocation._kernels import paper_step
 from voliro_core.allocation.result import (
     AllocationResult,
     FloatArray,
+    PackedLimit,
     checked_omega_sq_max,
+    checked_step,
     checked_tilt_rate_limit,
+    wrench_not_finite,
 )
 from voliro_core.allocation.singularity import TILT_BIAS_SIGNS
-from voliro_core.model import N_ARMS, VehicleModel
+from voliro_core.model import VehicleModel
 from voliro_core.model.params import SingularityParams
 
 
@@ -62,23 +65,13 @@ class _ProjectionAllocator:
         self.omega_sq_max = model.omega_sq_limit
         self.singularity = singularity if singularity is not None else model.params.singularity
 
-    @property
-    def tilt_rate_limit_rad_s(self) -> float:
-        """alpha_dot_max (rad/s) of step 6."""
-        return float(self._cfg[kern.CFG_RATE])
-
-    @tilt_rate_limit_rad_s.setter
-    def tilt_rate_limit_rad_s(self, value: float) -> None:
-        self._cfg[kern.CFG_RATE] = checked_tilt_rate_limit(value)
-
-    @property
-    def omega_sq_max(self) -> float:
-        """Rotor clamp of step 7, Omega = omega^2 in (rad/s)^2."""
-        return float(self._cfg[kern.CFG_OMEGA_MAX])
-
-    @omega_sq_max.setter
-    def omega_sq_max(self, value: float) -> None:
-        self._cfg[kern.CFG_OMEGA_MAX] = checked_omega_sq_max(value)
+    tilt_rate_limit_rad_s = PackedLimit(
+        kern.CFG_RATE, checked_tilt_rate_limit, "alpha_dot_max (rad/s) of step 6."
+    )
+    omega_sq_max = PackedLimit(
+        kern.CFG_OMEGA_MAX, checked_omega_sq_max,
+        "Rotor clamp of step 7, Omega = omega^2 in (rad/s)^2.",
+    )
 
     @property
     def singularity(self) -> SingularityParams:
@@ -118,22 +111,12 @@ class _ProjectionAllocator:
         are projected onto; None projects onto the new command (the paper's ideal servo).
         Raises ValueError for a non-finite wrench, wrong shapes or a non-positive dt_s.
         """
-        if not dt_s > 0.0:
-            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
-        w = np.ascontiguousarray(wrench_d, dtype=np.float64)
-        a_prev = np.ascontiguousarray(alpha_prev, dtype=np.float64)
-        if w.shape != (6,) or a_prev.shape != (N_ARMS,):
-            raise ValueError(
-                f"wrench_d must have shape (6,) and alpha_prev (6,), got {w.shape}, {a_prev.shape}"
-            )
-        a_meas = a_prev if alpha_meas is None else np.ascontiguousarray(alpha_meas, np.float64)
-        if a_meas.shape != (N_ARMS,):
-            raise ValueError(f"alpha_meas must have shape (6,), got {a_meas.shape}")
+        w, a_prev, a_meas = checked_step(wrench_d, alpha_prev, dt_s, alpha_meas)
         out = np.empty(kern.OUT_SIZE)
         k_t = paper_step(self._pinv, self._arm_axes, self._bias, self._cfg, w, a_prev, a_meas,
                          alpha_meas is not None, dt_s, out)
         if k_t < 0.0:
-            raise ValueError(f"desired wrench is not finite: {w.tolist()}")
+            raise wrench_not_finite(w)
         return AllocationResult(
             out[kern.OUT_ALPHA : kern.OUT_OMEGA],
             out[kern.OUT_OMEGA : kern.OUT_U],
