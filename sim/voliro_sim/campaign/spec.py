@@ -29,6 +29,7 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -43,6 +44,8 @@ from voliro_core.trajectory import (
 )
 
 from voliro_sim.flight.params import ParameterStore
+from voliro_sim.flight.world_params import WORLD_PARAM_NAMES
+from voliro_sim.physics.world import INPUT_RANGES, SEED_RANGE
 
 # Metrics of voliro_sim.flight.headless.TrackingMetrics / FlightResult a spec may optimise or
 # rank by; eta_* are maximised, the rest minimised (crashed as 0/1).
@@ -112,11 +115,16 @@ class Dist(_Strict):
         return lo, hi
 
 
-def _check_range(d: Dist, lo: float, hi: float, what: str) -> Dist:
+def _world_range(d: Dist | None, info: ValidationInfo) -> Dist | None:
+    """The input's admissible range (physics.world.INPUT_RANGES, also its SIM_ parameter's)."""
+    if d is None:
+        return None
+    assert info.field_name is not None
+    lo, hi = INPUT_RANGES[info.field_name]
     s_lo, s_hi = d.support()
     if s_lo < lo or s_hi > hi:
-        raise ValueError(f"{what} must stay within [{lo:g}, {hi:g}] (bound a normal with "
-                         f"min/max); this input reaches [{s_lo:g}, {s_hi:g}]")
+        raise ValueError(f"{info.field_name} must stay within [{lo:g}, {hi:g}] (bound a normal "
+                         f"with min/max); this input reaches [{s_lo:g}, {s_hi:g}]")
     return d
 
 
@@ -134,16 +142,10 @@ class ModelErrors(_Strict):
     rotor_time_constant_scale: Dist | None = None  # rotor.time_constant_up_s / _down_s
     servo_bandwidth_scale: Dist | None = None  # tilt.servo_bandwidth_rad_s
 
-    @field_validator("mass")
+    @field_validator("*")
     @classmethod
-    def _mass(cls, d: Dist | None) -> Dist | None:
-        return None if d is None else _check_range(d, -0.9, 10.0, "a mass error fraction")
-
-    @field_validator("inertia_scale", "thrust_coef_scale", "drag_ratio_scale",
-                     "rotor_time_constant_scale", "servo_bandwidth_scale")
-    @classmethod
-    def _scale(cls, d: Dist | None) -> Dist | None:
-        return None if d is None else _check_range(d, 0.05, 20.0, "a scale")
+    def _in_range(cls, d: Dist | None, info: ValidationInfo) -> Dist | None:
+        return _world_range(d, info)
 
 
 class Disturbances(_Strict):
@@ -155,15 +157,10 @@ class Disturbances(_Strict):
     gust_std_m_s: Dist | None = None
     gust_tau_s: Dist | None = None
 
-    @field_validator("gust_std_m_s")
+    @field_validator("*")
     @classmethod
-    def _std(cls, d: Dist | None) -> Dist | None:
-        return None if d is None else _check_range(d, 0.0, math.inf, "a gust std")
-
-    @field_validator("gust_tau_s")
-    @classmethod
-    def _tau(cls, d: Dist | None) -> Dist | None:
-        return None if d is None else _check_range(d, 1e-3, math.inf, "a gust time constant")
+    def _in_range(cls, d: Dist | None, info: ValidationInfo) -> Dist | None:
+        return _world_range(d, info)
 
 
 class Sensors(_Strict):
@@ -176,8 +173,8 @@ class Sensors(_Strict):
 
     @field_validator("*")
     @classmethod
-    def _non_negative(cls, d: Dist | None) -> Dist | None:
-        return None if d is None else _check_range(d, 0.0, math.inf, "a noise or latency")
+    def _in_range(cls, d: Dist | None, info: ValidationInfo) -> Dist | None:
+        return _world_range(d, info)
 
 
 class Effects(_Strict):
@@ -215,7 +212,8 @@ class CampaignSpec(_Strict):
     trajectories: list[str] = Field(min_length=1)
     samples: int = Field(default=1, ge=1)  # Monte-Carlo draws per grid point
     seed: int = Field(default=0, ge=0)  # the campaign's base seed
-    seeds: list[Annotated[int, Field(ge=0)]] | None = None  # a grid of sim seeds
+    # a grid of sim seeds, int32 as the live simulator's SIM_SEED
+    seeds: list[Annotated[int, Field(ge=SEED_RANGE[0], le=SEED_RANGE[1])]] | None = None
     geofence_m: float = Field(default=20.0, gt=0.0, allow_inf_nan=False)
     flights: Flights = Flights()
     objectives: list[str] = ["pos_err_rms_m", "energy_J"]
@@ -254,6 +252,10 @@ def _check_params(spec: CampaignSpec, model: VehicleModel, source: str) -> None:
             p = store.spec(name)
         except KeyError:
             problems.append(f"{where}: the flight software has no parameter {name!r}")
+            continue
+        if name in WORLD_PARAM_NAMES:
+            problems.append(f"{where}: {name} is the simulated world's; set it in "
+                            "flights.model_errors, disturbances, sensors, effects or seeds")
             continue
         lo, hi = dist.support()
         if lo < p.min or hi > p.max:

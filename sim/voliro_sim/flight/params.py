@@ -17,6 +17,7 @@ from voliro_core.model import VehicleModel
 from voliro_sim.flight.allocator_choice import ALLOCATOR_VALUES, allocator_refusal
 from voliro_sim.flight.param_spec import FLOAT_MAX, ParamSpec, ParamType
 from voliro_sim.flight.px4_params import px4_specs
+from voliro_sim.flight.world_params import world_param_specs
 
 __all__ = ["ParamSpec", "ParamType", "ParameterStore"]
 N_BUILTIN_TRAJECTORIES = 6  # len(voliro_core.trajectory.BUILTIN_TRAJECTORIES)
@@ -182,8 +183,9 @@ def _specs(model: VehicleModel) -> list[ParamSpec]:
             specs.append(ParamSpec(f"CA_SV_TL{i}_{suffix}", "float", value, -180.0, 180.0, "deg",
                                    f"tilt servo {i + 1} angle at output {suffix[:3].lower()}",
                                    read_only=True))
-    # PX4's standard parameters (flight/px4_params.toml), after ours.
-    return specs + px4_specs(model)
+    # PX4's standard parameters (flight/px4_params.toml), after ours; then the simulated
+    # world's SIM_ parameters (flight/world_params.py).
+    return specs + px4_specs(model) + world_param_specs()
 
 
 Listener = Callable[[str, float | int], None]

@@ -29,6 +29,7 @@ from voliro_sim.flight.geofence import Fence
 from voliro_sim.flight.modes import CommandResult, FlightMode
 from voliro_sim.flight.navigator import NavItem
 from voliro_sim.flight.params import ParameterStore
+from voliro_sim.flight.world_params import WORLD_PARAM_NAMES, WorldParams, world_param_values
 from voliro_sim.physics import MocapEstimator, PhysicsEngine, SimConfig, WindModel, true_state
 from voliro_sim.physics.layout import (
     C_WIND,
@@ -44,6 +45,7 @@ from voliro_sim.physics.layout import (
     X_ROTOR,
     FloatArray,
 )
+from voliro_sim.physics.world import SimWorld, nominal_inputs
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,12 @@ class MissionProgress:
     current: int
     reached: int
     finished: bool
+
+
+def _fixed_world(name: str, value: float | int) -> str | None:
+    if name in WORLD_PARAM_NAMES:
+        return f"{name}: this simulator's world is fixed (injected engine, estimator or wind)"
+    return None
 
 
 def _builtin_by_index(index: int) -> Trajectory:
@@ -133,6 +141,10 @@ class Simulator:
         self.estimator = estimator if estimator is not None else MocapEstimator(self.config,
                                                                                 rng_est)
         self.wind = wind if wind is not None else WindModel(self.config, rng_wind)
+        # The physics world the SIM_ parameters set (flight.world_params); only a simulator
+        # that built its own engine, estimator and wind can rebuild them.
+        self.world = SimWorld(self.config, None, seed)
+        self._own_world = engine is None and estimator is None and wind is None
         if fsw is None:
             fsw = FlightSoftware(model, ParameterStore(model), control_dt_s, _builtin_by_index)
         elif fsw.dt_s != control_dt_s:
@@ -142,6 +154,7 @@ class Simulator:
             )
         self.fsw = fsw
         self.params = fsw.params
+        self._world_params = self._bind_world_params()
         self._divider = self.config.control_divider
         self._dt_s = self.config.dt_s
         self._steps = 0
@@ -153,6 +166,40 @@ class Simulator:
         self._encoder_step_rad = 2.0 * math.pi / counts if counts > 0 else 0.0
         self._estimate = self.estimator.estimate(self.engine.hist, self.engine.newest)
         self.fsw.update(0.0, self._estimate, self.alpha_meas_rad, False, 1.0)
+
+    # ------------------------------------------------------------------ the world
+    def _bind_world_params(self) -> WorldParams:
+        """Set the SIM_ parameters to this simulator's world and keep the world on them."""
+        store = self.params
+        init = world_param_values(nominal_inputs(self.config), {
+            "coaxial_interference": self.config.coaxial_interference,
+            "airflow_interference": self.config.airflow_interference}, self.seed)
+        for name, value in init.items():
+            refused = store.set(name, value)
+            if refused is not None:
+                raise ValueError(f"the simulator's world has no SIM_ parameters: {refused}")
+        bound = WorldParams(self.model, self.config, store.as_dict, self.set_world,
+                            lambda: not self.fsw.armed and self.engine.landed, self.fsw.say)
+        store.add_guard(bound.refusal if self._own_world else _fixed_world)
+        store.add_listener(bound.changed)
+        return bound
+
+    def set_world(self, world: SimWorld) -> None:
+        """Run ``world`` from now on (a new physics engine in the present state, the
+        estimator's and the gusts' draws restarted from its seed); the flight software keeps
+        the nominal model. Called by the SIM_ parameters while disarmed on the ground."""
+        if not self._own_world:
+            raise ValueError("an injected engine, estimator or wind has a fixed world")
+        cfg = world.config.validated()
+        if cfg.control_divider != self._divider or cfg.dt_s != self._dt_s:
+            raise ValueError("a new world must keep the physics and control rates")
+        self.engine = self.engine.with_world(world.true_model or self.model, cfg)
+        rng_est, rng_wind = (np.random.default_rng(s)
+                             for s in np.random.SeedSequence(world.seed).spawn(2))
+        self.estimator = MocapEstimator(cfg, rng_est)
+        self.wind = WindModel(cfg, rng_wind)
+        self.config, self.seed, self.world = cfg, world.seed, world
+        self._disturbance_dirty = True
 
     # ------------------------------------------------------------------ time
     @property
@@ -193,6 +240,8 @@ class Simulator:
                 self.step()
 
     def _control(self) -> None:
+        if self._world_params.pending:
+            self._world_params.apply_pending()
         t = self.time_s
         if t >= self._ext_until_s:
             self.clear_external_wrench()
@@ -274,6 +323,7 @@ class Simulator:
 
     # ------------------------------------------------------------------ commands
     def arm(self) -> CommandResult:
+        self._world_params.apply_pending()  # the stored world before the motors start
         return self.fsw.arm(self.battery_remaining)
 
     def disarm(self, force: bool = False) -> CommandResult:

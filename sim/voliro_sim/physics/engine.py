@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_to_rot
 
 from voliro_sim.physics.config import SimConfig
 from voliro_sim.physics.layout import (
@@ -23,10 +24,15 @@ from voliro_sim.physics.layout import (
     NCMD,
     NH,
     NOUT,
+    P_COM,
     X_ALPHA,
     X_CRASHED,
     X_HIST_IDX,
     X_LANDED,
+    X_OMEGA,
+    X_POS,
+    X_QUAT,
+    X_VEL,
     FloatArray,
     history_length,
     initial_state,
@@ -60,6 +66,32 @@ class PhysicsEngine:
         tmp = np.zeros(3)
         for _ in range(self.hist.shape[0]):  # the estimator's past starts at the initial state
             record_history(self.x, self.prm, self.hist, tmp)
+
+    def with_world(self, model: VehicleModel, config: SimConfig) -> PhysicsEngine:
+        """A new engine for another simulated vehicle and settings (physics.world) in this
+        engine's state: the body origin's pose and velocity, rotor speeds, tilt angles,
+        battery, contact flags and commands carry over; the CoM moves with the new CoM offset
+        and the estimator's latency ring restarts at the present state (as at construction).
+        The step size must stay (the flight software's control period depends on it)."""
+        if config.validated().dt_s != self.config.dt_s:
+            raise ValueError("a new world must keep the physics step")
+        new = PhysicsEngine(model, config, use_reference=self.use_reference)
+        x = self.x.copy()
+        rot = quat_to_rot(x[X_QUAT : X_QUAT + 4])
+        omega_w = rot @ x[X_OMEGA : X_OMEGA + 3]
+        c_old = rot @ self.prm[P_COM : P_COM + 3]
+        c_new = rot @ new.prm[P_COM : P_COM + 3]
+        # origin = CoM - R c and v_origin = v_CoM - omega_w x R c, kept across the change
+        x[X_POS : X_POS + 3] += c_new - c_old
+        x[X_VEL : X_VEL + 3] += np.cross(omega_w, c_new) - np.cross(omega_w, c_old)
+        x[X_HIST_IDX] = 0.0
+        new.x[:] = x
+        new.cmd[:] = self.cmd
+        new.out[:] = self.out
+        tmp = np.zeros(3)
+        for _ in range(new.hist.shape[0]):
+            record_history(new.x, new.prm, new.hist, tmp)
+        return new
 
     # ------------------------------------------------------------------ inputs
     def command(self, alpha_rad: ArrayLike, omega_rad_s: ArrayLike, armed: bool) -> None:
