@@ -81,7 +81,7 @@ class ResultStore:
                 "spec": self.loaded.spec.model_dump(mode="json")}
 
     def part_path(self, index: int) -> Path:
-        return self.parts / f"flight-{index:06d}.parquet"
+        return part_path(self.out_dir, index)
 
     def done(self) -> set[int]:
         """Indices with a complete part file (temporary files are ignored)."""
@@ -104,6 +104,11 @@ class ResultStore:
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         pq.write_table(table, tmp)
         os.replace(tmp, path)
+
+
+def part_path(out_dir: Path, index: int) -> Path:
+    """Flight ``index``'s part file in the results directory ``out_dir``."""
+    return out_dir / PARTS / f"flight-{index:06d}.parquet"
 
 
 def atomic_write(path: Path, data: bytes) -> None:

@@ -1,5 +1,7 @@
 """`voliro-sim campaign SPEC.yaml` runs a campaign; `voliro-sim campaign report DIR` summarises
-one (docs/campaigns.md).
+one; `voliro-sim campaign params DIR INDEX [--out FILE]` writes flight INDEX's configuration
+(parameters and SIM_ world) as a QGC .params file for `voliro-sim run --params`
+(docs/campaigns.md).
 
 Exit codes: 0 every flight has a result (crashes are results), 1 some flights failed to
 produce one (error, worker_died), 2 bad input (invalid spec, another campaign in --out, no
@@ -20,9 +22,13 @@ EXIT_BAD_INPUT = 2
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("spec", metavar="SPEC.yaml|report",
-                        help="the campaign spec to run, or `report` followed by a results DIR")
-    parser.add_argument("dir", nargs="?", metavar="DIR", help="(report) the results directory")
+    parser.add_argument("spec", metavar="SPEC.yaml|report|params",
+                        help="the campaign spec to run, or `report` followed by a results DIR, "
+                             "or `params` followed by a results DIR and a flight INDEX")
+    parser.add_argument("dir", nargs="?", metavar="DIR",
+                        help="(report, params) the results directory")
+    parser.add_argument("index", nargs="?", type=int, metavar="INDEX",
+                        help="(params) the flight whose configuration to write")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="local worker processes (default: the CPUs available)")
     parser.add_argument("--ray-address", metavar="ADDR",
@@ -30,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(e.g. 127.0.0.1:6379 or auto)")
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="results directory (default: campaigns/<name>); rerunning into "
-                             "it resumes")
+                             "it resumes; (params) the .params file to write (default: stdout)")
     parser.add_argument("--json", action="store_true", help="(report) print one JSON object")
 
 
@@ -42,6 +48,8 @@ def _fail(message: str) -> int:
 def run(args: argparse.Namespace) -> int:
     if args.spec == "report":
         return _report(args)
+    if args.spec == "params":
+        return _params(args)
     if args.dir is not None:
         return _fail(f"unexpected argument {args.dir!r} (only `report` takes a DIR)")
     from voliro_sim.campaign import SpecError, load_spec, run_campaign
@@ -80,6 +88,8 @@ def _report(args: argparse.Namespace) -> int:
 
     if args.dir is None:
         return _fail("report needs the results DIR")
+    if args.index is not None:
+        return _fail(f"unexpected argument {args.index!r} (only `params` takes an INDEX)")
     tuning = (Path(args.dir) / MANIFEST).exists()
     try:
         summary = summarise_tuning(Path(args.dir)) if tuning else summarise(Path(args.dir))
@@ -89,4 +99,37 @@ def _report(args: argparse.Namespace) -> int:
         print(json.dumps(summary, default=str))
     else:
         print(format_tuning(summary) if tuning else format_summary(summary))
+    return EXIT_OK
+
+
+def _params(args: argparse.Namespace) -> int:
+    from voliro_core.model import VehicleModel
+
+    from voliro_sim.campaign.configuration import (
+        configuration_text,
+        flight_configuration,
+        read_flight,
+    )
+    from voliro_sim.campaign.store import StoreError
+
+    if args.dir is None or args.index is None:
+        return _fail("params needs the results DIR and a flight INDEX")
+    try:
+        spec, row = read_flight(Path(args.dir), args.index)
+    except StoreError as exc:
+        return _fail(str(exc))
+    # The file's types are the flight software's (the same for every vehicle file).
+    text = configuration_text(flight_configuration(spec, row), VehicleModel.default())
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        try:
+            args.out.write_text(text, encoding="utf-8")
+        except OSError as exc:
+            return _fail(f"cannot write {args.out}: {exc.strerror}")
+    vehicle = f" --config {spec.vehicle} (relative to the spec)" if spec.vehicle else ""
+    print(f"voliro-sim campaign: flight {args.index} ({row['status']}): trajectory "
+          f"{row['trajectory']!r}, seed {row['seed']}; start the simulator with "
+          f"`voliro-sim run --params {args.out or 'FILE'}{vehicle}` and fly that trajectory",
+          file=sys.stderr)
     return EXIT_OK

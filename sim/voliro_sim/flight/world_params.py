@@ -69,8 +69,9 @@ _EFFECT_DESCRIPTIONS = {
     "airflow_interference": "airflow interference between arms",
 }
 _LONG = ("The simulated world's (a campaign input, docs/campaigns.md); the controller keeps "
-         "the nominal model. Applied at once while disarmed on the ground, else at the next "
-         "arming. Modelled on PX4's simulation-in-hardware parameters ({sih}" + SIH_SOURCE
+         "the nominal model. Applied at once while disarmed on the ground, else as soon as "
+         "the vehicle is disarmed on the ground (at the latest before the next arming). "
+         "Modelled on PX4's simulation-in-hardware parameters ({sih}" + SIH_SOURCE
          + ").")
 _OFF_ON = ((0, "Disabled"), (1, "Enabled"))
 
@@ -167,8 +168,8 @@ class WorldParams:
             self._apply()
             return
         if not self.pending:
-            self._say(5, f"{name} stored: the simulated world changes at the next arming "
-                      "(disarmed on the ground)")
+            # (one STATUSTEXT chunk: 50 characters)
+            self._say(5, f"{name} stored: applied when disarmed, landed")
         self.pending = True
 
     def apply_pending(self) -> None:
@@ -176,7 +177,7 @@ class WorldParams:
         calls this every control period while pending, and before an arm command)."""
         if self.pending and self._can_apply():
             self._apply()
-            self._say(6, "Simulated world updated from the stored SIM_ parameters")
+            self._say(6, "Simulated world updated (stored SIM_ values)")
 
     def _apply(self) -> None:
         self.pending = False
