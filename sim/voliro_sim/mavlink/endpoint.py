@@ -259,6 +259,7 @@ class MavlinkEndpoint:
         if t + _TIME_EPS_S < self._next_poll_s:
             return
         self._next_poll_s = t + self.config.poll_period_s
+        self._ctx.sim_config = sim.config  # SIM_ parameters may have rebuilt the world
         self.poll()
 
     def poll(self) -> None:
