@@ -11,6 +11,10 @@ parameters, which is how the ground station tells it apart.
 
 Names fit PX4's 16-character parameter ids. Values are in the campaign's units (docs/campaigns.md):
 fractions and scales are dimensionless (true = (1 + fraction) x nominal; true = scale x nominal).
+
+The simulator defines them in voliro_sim.flight.world_params (ranges: the campaign spec's;
+defaults: the nominal world) and applies them at once while the vehicle is disarmed on the
+ground, otherwise once it is (docs/simulator.md "The world as parameters").
 """
 
 from __future__ import annotations
