@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from voliro_core.analysis.pareto import pareto_front
 from voliro_sim.campaign import SpecError, flight_count, flight_inputs, load_spec, parse_spec
-from voliro_sim.campaign.report import pareto_front
 from voliro_sim.cli import main
 
 BASE: dict[str, Any] = {"name": "t", "trajectories": ["hover"]}

@@ -134,13 +134,17 @@ class CampaignCatalog:
         tables = [CampaignRow.__table__, CampaignFlightRow.__table__]
         Base.metadata.create_all(engine, tables=tables)  # type: ignore[arg-type]
 
-    def register(self, data: CampaignData) -> CampaignSummary:
+    def register(self, data: CampaignData, *, registered_at: dt.datetime | None = None
+                 ) -> CampaignSummary:
+        """Store the campaign (replacing its rows); ``registered_at`` keeps a refreshed
+        campaign's first registration time (the list's order), else now."""
         counts: dict[str, int] = {}
         for f in data.flights:
             counts[f.status] = counts.get(f.status, 0) + 1
         row = CampaignRow(
             id=data.spec_hash, name=data.name, path=str(data.path),
-            registered_at=dt.datetime.now(dt.UTC), flights_planned=data.flights_planned,
+            registered_at=registered_at or dt.datetime.now(dt.UTC),
+            flights_planned=data.flights_planned,
             flights_done=len(data.flights), status_counts=counts, objectives=data.objectives,
             inputs=data.inputs, metrics=data.metrics,
             summary={m: metric_summary(data.flights, m).model_dump() for m in data.metrics},
@@ -163,6 +167,13 @@ class CampaignCatalog:
             query = select(CampaignRow).order_by(CampaignRow.registered_at.desc(),
                                                   CampaignRow.id)
             return [_summary(r) for r in s.scalars(query)]
+
+    def get_summary(self, campaign_id: str) -> CampaignSummary:
+        with Session(self._engine) as s:
+            row = s.get(CampaignRow, campaign_id)
+            if row is None:
+                raise CampaignNotFoundError(campaign_id)
+            return _summary(row)
 
     def get(self, campaign_id: str) -> CampaignDetail:
         with Session(self._engine) as s:

@@ -12,27 +12,12 @@ import math
 from pathlib import Path
 from typing import Any
 
+from voliro_core.analysis.pareto import OBJECTIVES, pareto_axes, pareto_front
+
 from voliro_sim.campaign.flight import METRICS
-from voliro_sim.campaign.spec import OBJECTIVES
 from voliro_sim.campaign.store import MANIFEST, PARTS, StoreError
 
 SUMMARY_METRICS = tuple(m for m in METRICS if m != "wall_time_s")
-DEFAULT_PARETO = ("pos_err_rms_m", "energy_J")
-
-
-def pareto_front(points: list[tuple[int, float, float]], senses: tuple[str, str]
-                 ) -> list[tuple[int, float, float]]:
-    """The non-dominated (index, a, b) points, sorted by a; senses 'min'/'max' per axis."""
-    sign = tuple(1.0 if s == "min" else -1.0 for s in senses)
-    pts = sorted(((i, a, b) for i, a, b in points if math.isfinite(a) and math.isfinite(b)),
-                 key=lambda p: (sign[0] * p[1], sign[1] * p[2]))
-    front: list[tuple[int, float, float]] = []
-    best_b = math.inf
-    for p in pts:
-        if sign[1] * p[2] < best_b:
-            front.append(p)
-            best_b = sign[1] * p[2]
-    return front
 
 
 def summarise(out_dir: Path) -> dict[str, Any]:
@@ -68,8 +53,7 @@ def summarise(out_dir: Path) -> dict[str, Any]:
         assert row is not None
         keys = ("n", "mean", "std", "p5", "p50", "p95", "min", "max")
         summary["metrics"][m] = dict(zip(keys, row, strict=True))
-    objectives = manifest.get("objectives") or list(DEFAULT_PARETO)
-    a, b = objectives if len(objectives) == 2 else DEFAULT_PARETO
+    a, b = pareto_axes(manifest.get("objectives") or [])
     pts = [(int(i), float(x), float(y)) for i, x, y in con.execute(
         f'SELECT "index", CAST("{a}" AS DOUBLE), CAST("{b}" AS DOUBLE) FROM f '
         f'WHERE status = \'ok\' AND "{a}" IS NOT NULL AND "{b}" IS NOT NULL').fetchall()]

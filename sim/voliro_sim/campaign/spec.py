@@ -20,7 +20,7 @@ import hashlib
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import yaml
 from pydantic import (
@@ -32,6 +32,7 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from voliro_core.analysis.pareto import OBJECTIVES
 from voliro_core.model import ConfigError, VehicleModel
 from voliro_core.trajectory import (
     BUILTIN_TRAJECTORIES,
@@ -44,13 +45,6 @@ from voliro_core.trajectory import (
 
 from voliro_sim.flight.params import ParameterStore
 
-# Metrics of voliro_sim.flight.headless.TrackingMetrics / FlightResult a spec may optimise or
-# rank by; eta_* are maximised, the rest minimised (crashed as 0/1).
-OBJECTIVES: dict[str, Literal["min", "max"]] = {
-    "pos_err_rms_m": "min", "pos_err_max_m": "min", "att_err_rms_deg": "min",
-    "att_err_max_deg": "min", "energy_J": "min", "power_mean_W": "min",
-    "eta_P_mean": "max", "eta_f_mean": "max", "crashed": "min",
-}
 MAX_FLIGHTS = 1_000_000
 
 

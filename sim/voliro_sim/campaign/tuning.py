@@ -31,10 +31,11 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import pyarrow.parquet as pq
+from voliro_core.analysis.pareto import OBJECTIVES
 
 from voliro_sim.campaign.local import LocalWorkers
 from voliro_sim.campaign.runner import FAILED, run_campaign
-from voliro_sim.campaign.spec import OBJECTIVES, Dist, LoadedSpec
+from voliro_sim.campaign.spec import Dist, LoadedSpec
 from voliro_sim.campaign.store import MANIFEST as CAMPAIGN_MANIFEST
 from voliro_sim.campaign.store import PARTS, StoreError, atomic_write
 from voliro_sim.flight.params import ParameterStore
