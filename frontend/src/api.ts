@@ -2,6 +2,7 @@
 // message is a sentence a person can act on; trajectory validation issues are kept as data.
 
 import type {
+  CampaignAnalysis, CampaignDetail, CampaignFlyResult, CampaignSummary,
   AnalysisMaps, CommandResponse, ExecutorStatus, FlightReport, FlightReview, FlightSummary, Health, LinkComponents, LogDownload,
   OnboardLog, Param, ParamMetadata, ParamsFileDiff, TrajectoryIssue, TrajectoryPreview, TrajectorySummary, VehicleState,
 } from "./types";
@@ -297,4 +298,18 @@ export class ApiClient {
   logFileUrl(id: OnboardLog["id"]) { return this.url(`/api/vehicle/logs/${id}/file`); }
 
   maps(n = 2000) { return this.request<AnalysisMaps>("GET", `/api/analysis/maps?n=${n}`, "Loading the analysis maps"); }
+
+  campaigns() { return this.request<CampaignSummary[]>("GET", "/api/campaigns", "Listing the campaigns"); }
+  campaign(id: string) { return this.request<CampaignDetail>("GET", `/api/campaigns/${encodeURIComponent(id)}`, "Reading the campaign"); }
+  campaignAnalysis(id: string) {
+    return this.request<CampaignAnalysis>("GET", `/api/campaigns/${encodeURIComponent(id)}/analysis`, "Loading the campaign's analysis");
+  }
+  registerCampaign(path: string) { return this.request<CampaignSummary>("POST", "/api/campaigns", "Registering the campaign", { path }); }
+  refreshCampaign(id: string) {
+    return this.request<CampaignSummary>("POST", `/api/campaigns/${encodeURIComponent(id)}/refresh`, "Re-reading the campaign");
+  }
+  flyCampaignFlight(id: string, index: number) {
+    return this.request<CampaignFlyResult>("POST", `/api/campaigns/${encodeURIComponent(id)}/flights/${index}/fly`,
+      `Flying campaign flight ${index} in the simulator`);
+  }
 }

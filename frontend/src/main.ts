@@ -13,6 +13,7 @@ import { livePage } from "./pages/live";
 import { trajectoriesPage } from "./pages/trajectories";
 import { flightsPage } from "./pages/flights";
 import { reportPage } from "./pages/report";
+import { campaignsPage } from "./pages/campaigns";
 import { perf } from "./perf";
 import { recordingPill } from "./recording";
 import { clockWarning, flightTimeText, headerStale } from "./status";
@@ -29,6 +30,7 @@ const navLinks = {
   live: h("a", { href: "#/live" }, "Live"),
   trajectories: h("a", { href: "#/trajectories" }, "Trajectories"),
   flights: h("a", { href: "#/flights" }, "Flights"),
+  campaigns: h("a", { href: "#/campaigns" }, "Campaigns"),
 };
 const st = {
   link: h("span", { class: "pill", "data-testid": "hdr-link" }, "link: ..."),
@@ -70,7 +72,7 @@ const banner = h("div", { class: "banner", role: "alert", "data-testid": "link-b
 const clockBanner = h("p", { class: "clock-warn", role: "status", "data-testid": "clock-warning", hidden: true });
 const header = h("header", { class: "top" },
   h("div", { class: "brand" }, "VoliroX GCS"),
-  h("nav", { "aria-label": "Pages" }, navLinks.live, navLinks.trajectories, navLinks.flights),
+  h("nav", { "aria-label": "Pages" }, navLinks.live, navLinks.trajectories, navLinks.flights, navLinks.campaigns),
   h("div", { class: "status", "aria-live": "off" }, st.link, st.mode, st.armed, st.battery, st.flight, st.rec),
   h("form", { class: "token", onsubmit: (e: Event) => { e.preventDefault(); void saveToken(); } },
     h("input", { type: "text", name: "username", autocomplete: "username", value: "operator", hidden: true }),
@@ -136,6 +138,7 @@ const pages: Record<Exclude<Route["page"], "notfound">, Page> = {
   trajectories: trajectoriesPage,
   flights: flightsPage,
   report: reportPage,
+  campaigns: campaignsPage,
 };
 let cleanup: (() => void) | null = null;
 

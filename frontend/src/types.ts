@@ -49,3 +49,12 @@ export interface TrajectoryIssue {
 
 export type VehicleMessage = Schemas["VehicleMessage"];
 export type ClockState = Schemas["ClockState"];
+
+export type CampaignSummary = Schemas["CampaignSummary"];
+export type CampaignDetail = Schemas["CampaignDetail"];
+export type CampaignFlight = Schemas["CampaignFlight"];
+export type CampaignAnalysis = Schemas["CampaignAnalysis"];
+export type CampaignHistogram = Schemas["Histogram"];
+export type CampaignSensitivity = Schemas["Sensitivity"];
+export type CampaignPareto = Schemas["ParetoFront"];
+export type CampaignFlyResult = Schemas["CampaignFlyResult"];

@@ -594,7 +594,11 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** List Campaigns */
+        /**
+         * List Campaigns
+         * @description All campaigns, the latest registered first; unfinished ones re-read when they gained
+         *     flights.
+         */
         get: operations["list_campaigns_api_campaigns_get"];
         put?: never;
         /** Register Campaign */
@@ -616,6 +620,67 @@ export interface paths {
         get: operations["get_campaign_api_campaigns__campaign_id__get"];
         put?: never;
         post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}/analysis": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Campaign Analysis
+         * @description Per-metric histograms, the inputs x metrics Spearman matrix, the Pareto front.
+         */
+        get: operations["get_campaign_analysis_api_campaigns__campaign_id__analysis_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}/refresh": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Refresh Campaign
+         * @description Re-read the campaign's results directory now.
+         */
+        post: operations["refresh_campaign_api_campaigns__campaign_id__refresh_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}/flights/{index}/fly": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Fly Campaign Flight
+         * @description Put the connected simulator into flight ``index``'s configuration (its SIM_ world
+         *     parameters, its flight-software parameters, its seed) and store its trajectory.
+         */
+        post: operations["fly_campaign_flight_api_campaigns__campaign_id__flights__index__fly_post"];
         delete?: never;
         options?: never;
         head?: never;
@@ -705,6 +770,27 @@ export interface components {
              */
             file: string;
         };
+        /**
+         * CampaignAnalysis
+         * @description docs/api.md CampaignAnalysis.
+         */
+        CampaignAnalysis: {
+            /** Campaign Id */
+            campaign_id: string;
+            /** Flights Done */
+            flights_done: number;
+            /** Flights Planned */
+            flights_planned: number;
+            /** Inputs */
+            inputs: string[];
+            /** Metrics */
+            metrics: string[];
+            /** Histograms */
+            histograms: components["schemas"]["Histogram"][];
+            /** Sensitivity */
+            sensitivity: components["schemas"]["Sensitivity"][];
+            pareto: components["schemas"]["ParetoFront"];
+        };
         /** CampaignDetail */
         CampaignDetail: {
             /** Id */
@@ -763,6 +849,27 @@ export interface components {
             metrics: {
                 [key: string]: number | null;
             };
+        };
+        /**
+         * CampaignFlyResult
+         * @description docs/api.md CampaignFlyResult.
+         */
+        CampaignFlyResult: {
+            /** Campaign Id */
+            campaign_id: string;
+            /** Index */
+            index: number;
+            /** Trajectory Id */
+            trajectory_id: string;
+            /** Trajectory Name */
+            trajectory_name: string;
+            /** Params */
+            params: components["schemas"]["SetParam"][];
+            /**
+             * Not Reset
+             * @description SIM_ parameters left as they were: the vehicle's metadata gives no default
+             */
+            not_reset: string[];
         };
         /** CampaignRegister */
         CampaignRegister: {
@@ -1107,6 +1214,28 @@ export interface components {
              * @default []
              */
             unrecognised_flight_files: string[];
+        };
+        /** Histogram */
+        Histogram: {
+            /** Metric */
+            metric: string;
+            /**
+             * Edges
+             * @description bin edges, len(counts) + 1; empty when n is 0
+             */
+            edges: number[];
+            /** Counts */
+            counts: number[];
+            /**
+             * N
+             * @description flights binned (a finite value)
+             */
+            n: number;
+            /**
+             * Missing
+             * @description finished flights without a value (NaN, or failed)
+             */
+            missing: number;
         };
         /** HoverPoints */
         HoverPoints: {
@@ -1503,6 +1632,46 @@ export interface components {
             /** Other Vehicle */
             other_vehicle: number | null;
         };
+        /** ParetoFront */
+        ParetoFront: {
+            /** X */
+            x: string;
+            /** Y */
+            y: string;
+            /**
+             * X Sense
+             * @enum {string}
+             */
+            x_sense: "min" | "max";
+            /**
+             * Y Sense
+             * @enum {string}
+             */
+            y_sense: "min" | "max";
+            /**
+             * Points
+             * @description every ok flight with both objectives
+             */
+            points: components["schemas"]["ParetoPoint"][];
+            /**
+             * Front
+             * @description the non-dominated flights' indices, sorted by x
+             */
+            front: number[];
+            /** Note */
+            note?: string | null;
+        };
+        /** ParetoPoint */
+        ParetoPoint: {
+            /** Index */
+            index: number;
+            /** X */
+            x: number;
+            /** Y */
+            y: number;
+            /** Front */
+            front: boolean;
+        };
         /**
          * PathSamples
          * @description The pose downsampled: position (world ENU, m) and attitude (wxyz, body -> world).
@@ -1713,6 +1882,42 @@ export interface components {
             current_a?: number | null;
             /** Power W */
             power_w?: number | null;
+        };
+        /**
+         * Sensitivity
+         * @description Spearman's rho of one metric against one input over the flights that have both.
+         */
+        Sensitivity: {
+            /** Input */
+            input: string;
+            /** Metric */
+            metric: string;
+            /** N */
+            n: number;
+            /** Rho */
+            rho?: number | null;
+            /** P Value */
+            p_value?: number | null;
+            /**
+             * Note
+             * @description why rho is absent, when it is
+             */
+            note?: string | null;
+        };
+        /** SetParam */
+        SetParam: {
+            /** Name */
+            name: string;
+            /**
+             * Value
+             * @description the value the vehicle echoed (PARAM_VALUE)
+             */
+            value: number;
+            /**
+             * Source
+             * @description the campaign column, effects.<name>, seed, or default
+             */
+            source: string;
         };
         /** SetpointState */
         SetpointState: {
@@ -3223,6 +3428,135 @@ export interface operations {
                 content: {
                     "application/json": components["schemas"]["HTTPValidationError"];
                 };
+            };
+        };
+    };
+    get_campaign_analysis_api_campaigns__campaign_id__analysis_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignAnalysis"];
+                };
+            };
+            /** @description no such campaign */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    refresh_campaign_api_campaigns__campaign_id__refresh_post: {
+        parameters: {
+            query?: never;
+            header?: {
+                authorization?: string | null;
+            };
+            path: {
+                campaign_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignSummary"];
+                };
+            };
+            /** @description no such campaign */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description the directory is gone or changed campaign */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+        };
+    };
+    fly_campaign_flight_api_campaigns__campaign_id__flights__index__fly_post: {
+        parameters: {
+            query?: never;
+            header?: {
+                authorization?: string | null;
+            };
+            path: {
+                campaign_id: string;
+                index: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignFlyResult"];
+                };
+            };
+            /** @description no such campaign or finished flight */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description no vehicle, armed, or not a VoliroX simulator */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description the trajectory file is missing/invalid, or a value was refused */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description the vehicle did not confirm a parameter */
+            504: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
             };
         };
     };

@@ -3,6 +3,7 @@
 import type { AppContext, Page } from "../app";
 import { ApiError } from "../api";
 import { confirmDialog, h, message, setText } from "../dom";
+import { parseHash } from "../router";
 import { fmtDuration, fmtNum } from "../format";
 import { column, pathPlot, PALETTE, timePlot } from "../plots";
 import type { ExecutorStatus, TrajectorySummary } from "../types";
@@ -208,6 +209,9 @@ export const trajectoriesPage: Page = (ctx: AppContext, root: HTMLElement) => {
       listMsg, actionMsg,
       h("table", { class: "list stack" }, h("thead", {}, h("tr", {}, h("th", {}, "name"), h("th", {}, "source"), h("th", {}, "duration"), h("th", {}, "actions"))), listBody)),
     h("section", { class: "card", "aria-label": "Preview" }, previewBox));
-  void loadList();
+  // #/trajectories/<id> (e.g. from the Campaigns page's "Fly in simulator"): that one selected
+  const route = parseHash(location.hash);
+  const wanted = route.page === "trajectories" ? route.trajectoryId : undefined;
+  void loadList().then(() => { if (wanted) void select(wanted); });
   return () => { disposers.forEach((d) => d()); previewPlots.forEach((p) => p.destroy()); };
 };
