@@ -136,20 +136,45 @@ async def _defaults(link: MavlinkLink, names: list[str]
     return found, [n for n in names if n not in found]
 
 
+def _done_text(done: list[SetParam]) -> str:
+    return ", ".join(p.name for p in done) or "none"
+
+
 async def _set(link: MavlinkLink, name: str, value: float | int, done: list[SetParam]) -> Any:
-    done_text = ", ".join(p.name for p in done) or "none"
+    """Set one value as the vehicle types it; ParamError (refused) passes through."""
     try:
         current = await link.params.get(name)
         typed: float | int = round(value) if current.type == "int32" else float(value)
         return await link.params.set(name, typed)
     except ParamUnknownError:
         raise HTTPException(409, f"the vehicle has no parameter {name}, which this campaign "
-                                 f"flight sets (set before: {done_text})") from None
-    except ParamError as exc:
-        raise HTTPException(422, f"the vehicle refused {name} = {value!r}: {exc} "
-                                 f"(set before: {done_text})") from None
+                                 f"flight sets (set before: {_done_text(done)})") from None
     except LinkTimeoutError as exc:
-        raise HTTPException(504, f"{exc} (set before: {done_text})") from None
+        raise HTTPException(504, f"{exc} (set before: {_done_text(done)})") from None
+
+
+async def _set_all(link: MavlinkLink, steps: list[tuple[str, float | int, str]]
+                   ) -> list[SetParam]:
+    """Set every value, a refused one again after the others: the vehicle checks some pairs
+    against each other (VX_PHI0 above VX_PHID), so one order can fail where another works."""
+    done: list[SetParam] = []
+    pending = list(steps)
+    while pending:
+        refused: list[tuple[tuple[str, float | int, str], ParamError]] = []
+        for step in pending:
+            name, value, source = step
+            try:
+                got = await _set(link, name, value, done)
+            except ParamError as exc:  # unknown ones are a 409 from _set
+                refused.append((step, exc))
+                continue
+            done.append(SetParam(name=got.name, value=got.value, source=source))
+        if len(refused) == len(pending):  # no progress: the vehicle refuses these for good
+            (name, value, _), reason = refused[0]
+            raise HTTPException(422, f"the vehicle refused {name} = {value!r}: {reason} "
+                                     f"(set before: {_done_text(done)})")
+        pending = [step for step, _ in refused]
+    return done
 
 
 async def fly_flight(services: Services, campaign_id: str, index: int) -> CampaignFlyResult:
@@ -173,10 +198,7 @@ async def fly_flight(services: Services, campaign_id: str, index: int) -> Campai
     unset = [p for p in SIM_INPUT_PARAMS.values() if p not in varied]
     defaults, not_reset = await _defaults(link, unset)
     steps += [(name, value, "default") for name, value in defaults.items()]
-    done: list[SetParam] = []
-    for name, value, source in steps:
-        got = await _set(link, name, value, done)
-        done.append(SetParam(name=got.name, value=got.value, source=source))
+    done = await _set_all(link, steps)
     return CampaignFlyResult(campaign_id=detail.id, index=index, trajectory_id=trajectory.id,
                              trajectory_name=trajectory.name, params=done, not_reset=not_reset)
 
