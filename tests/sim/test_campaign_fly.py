@@ -82,9 +82,9 @@ def _read(conn: Any, name: str) -> float | int:
 def test_campaign_fly_sets_the_simulator_to_the_flights_world_and_stores_its_trajectory(
         stack: tuple[GcsServer, Any], campaign_dir: Path) -> None:
     server, reader = stack
-    row = dict(zip(*(lambda r: (r.columns, r.fetchone()))(duckdb.sql(
-        f"SELECT * FROM read_parquet('{campaign_dir}/flights/*.parquet') "
-        f"WHERE index = {FLY_INDEX}")), strict=True))
+    rel = duckdb.sql(f"SELECT * FROM read_parquet('{campaign_dir}/flights/*.parquet') "
+                     f"WHERE index = {FLY_INDEX}")
+    row = dict(zip(rel.columns, rel.fetchall()[0], strict=True))
     with server.client() as c:
         cid = c.post("/api/campaigns", json={"path": str(campaign_dir)}, headers=AUTH).json()["id"]
         reply = c.post(f"/api/campaigns/{cid}/flights/{FLY_INDEX}/fly", headers=AUTH)
