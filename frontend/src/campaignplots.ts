@@ -76,8 +76,8 @@ export function paretoFigure(p: CampaignPareto, selected: number | null, onPick:
     `${p.front.length} on the front (flights ${p.front.join(", ") || "none"})`;
   const svg = frame(label, `${p.x} (${p.x_sense})`, `${p.y} (${p.y_sense})`);
   const b = PLOT_BOX;
-  for (const t of xTicks) svg.append(s("text", { x: t.px, y: b.height - b.bottom + 12, "text-anchor": "middle", class: "tick" }, fmtNum(t.v, 3)));
-  for (const t of yTicks) svg.append(s("text", { x: b.left - 3, y: t.py + 3, "text-anchor": "end", class: "tick" }, fmtNum(t.v, 3)));
+  for (const t of xTicks) svg.append(s("text", { x: t.px, y: b.height - b.bottom + 12, "text-anchor": "middle", class: "tick" }, t.label));
+  for (const t of yTicks) svg.append(s("text", { x: b.left - 3, y: t.py + 3, "text-anchor": "end", class: "tick" }, t.label));
   const path = frontPath(dots);
   if (path) svg.append(s("path", { d: path, class: "front-line" }));
   const dot = (d: Dot) => {

@@ -2,7 +2,7 @@
 // scatter geometry, the sensitivity heatmap's colours and cell labels (docs/frontend.md).
 
 import { fmtNum } from "./format";
-import { niceTicks } from "./ticks";
+import { niceStep, niceTicks } from "./ticks";
 
 export interface ProgressLike { flights_done: number; flights_planned: number; status_counts: Record<string, number> }
 
@@ -48,11 +48,17 @@ export function histogramBars(edges: number[], counts: number[], box: Box = PLOT
   });
 }
 
+/** A tick's label at the decimals its step needs ("0.0005" for a step of 0.0005, "10000"). */
+export function tickLabel(v: number, step: number): string {
+  // niceStep's steps are 1, 2 or 5 x 10^k: the step's leading digit is the last one needed
+  return v.toFixed(Math.min(12, Math.max(0, -Math.floor(Math.log10(step) + 1e-9))));
+}
+
 export interface Dot { index: number; px: number; py: number; x: number; y: number; front: boolean }
 
 /** Scatter points in SVG units of `box`, the axes padded 5 % so no point sits on a frame. */
 export function scatterDots(points: { index: number; x: number; y: number; front: boolean }[], box: Box = PLOT_BOX):
-  { dots: Dot[]; xTicks: { v: number; px: number }[]; yTicks: { v: number; py: number }[] } {
+  { dots: Dot[]; xTicks: { v: number; px: number; label: string }[]; yTicks: { v: number; py: number; label: string }[] } {
   if (!points.length) return { dots: [], xTicks: [], yTicks: [] };
   const pad = (lo: number, hi: number): [number, number] => {
     const d = hi - lo || Math.abs(hi) || 1;
@@ -64,8 +70,8 @@ export function scatterDots(points: { index: number; x: number; y: number; front
   const sy = linear(y0, y1, box.height - box.bottom, box.top);
   return {
     dots: points.map((p) => ({ index: p.index, x: p.x, y: p.y, front: p.front, px: sx(p.x), py: sy(p.y) })),
-    xTicks: niceTicks(x0, x1, 4).filter((v) => v >= x0 && v <= x1).map((v) => ({ v, px: sx(v) })),
-    yTicks: niceTicks(y0, y1, 4).filter((v) => v >= y0 && v <= y1).map((v) => ({ v, py: sy(v) })),
+    xTicks: niceTicks(x0, x1, 4).filter((v) => v >= x0 && v <= x1).map((v) => ({ v, px: sx(v), label: tickLabel(v, niceStep(x0, x1, 4)) })),
+    yTicks: niceTicks(y0, y1, 4).filter((v) => v >= y0 && v <= y1).map((v) => ({ v, py: sy(v), label: tickLabel(v, niceStep(y0, y1, 4)) })),
   };
 }
 

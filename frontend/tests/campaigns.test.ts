@@ -89,3 +89,13 @@ describe("campaign routes", () => {
     expect(hrefOf({ page: "trajectories", trajectoryId: "x y" })).toBe("#/trajectories/x%20y");
   });
 });
+
+describe("tick labels", () => {
+  it("test_tick_label_has_the_decimals_of_its_step", async () => {
+    const { tickLabel } = await import("../src/campaigns");
+    expect(tickLabel(0.0005, 0.0005)).toBe("0.0005");
+    expect(tickLabel(0.001, 0.0005)).toBe("0.0010");
+    expect(tickLabel(10000, 5000)).toBe("10000");
+    expect(tickLabel(0.2, 0.2)).toBe("0.2");
+  });
+});
