@@ -116,7 +116,7 @@ class ControlLaw:
         self.int_limits = (0.0, 0.0)  # clamps of _int_p, _int_R (flight.antiwindup)
         # The previous tilt command (the allocator's alpha_prev), seeded from the measurement.
         self._alpha_cmd = np.zeros(6)
-        self._seed_alpha = True
+        self.seed_pending = True
         # The compiled control period (flight.fastctrl) unless switched to the plain path.
         self.use_compiled = True
         self._cp = fc.pack_controller(model, self.controller.include_coriolis,
@@ -143,6 +143,17 @@ class ControlLaw:
         if (isinstance(value, SingularityHandlingAllocator | PseudoInverseAllocator)
                 and type(value).allocate is _ProjectionAllocator.allocate):
             self._kernel = value.kernel_arrays()
+        # Checked once here: an isinstance of the runtime Protocol costs tens of microseconds,
+        # too much for every period.
+        self._previews = isinstance(value, PreviewAllocator)
+
+    @property
+    def kernel_arrays(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The paper allocator's kernel arrays (pinv, arm axes, bias, config) the compiled
+        period steps with; RuntimeError for an allocator without them (see ``compiled``)."""
+        if self._kernel is None:
+            raise RuntimeError("the allocator has no compiled kernel (VX_ALLOC 1 or 2)")
+        return self._kernel
 
     @property
     def compiled(self) -> bool:
@@ -198,7 +209,7 @@ class ControlLaw:
     def reset_integrators(self) -> None:
         """Zero the integrators and re-seed the tilt command from the next measurement."""
         self._integ[:] = 0.0
-        self._seed_alpha = True
+        self.seed_pending = True
 
     @property
     def alpha_cmd_rad(self) -> FloatArray:
@@ -209,8 +220,9 @@ class ControlLaw:
     def preview_offsets_s(self) -> FloatArray:
         """Times ahead (s) at which the allocator wants the trajectory's samples in ``step``'s
         ``preview``; empty for an allocator without look-ahead."""
-        if isinstance(self.allocator, PreviewAllocator):
-            return self.allocator.preview_offsets_s
+        alloc = self.allocator
+        if self._previews and isinstance(alloc, PreviewAllocator):
+            return alloc.preview_offsets_s
         return _NO_PREVIEW
 
     def step(self, sp: Setpoint, alpha_meas_rad: FloatArray, integrate: bool,
@@ -222,9 +234,9 @@ class ControlLaw:
         est = self._est
         if est is None:
             raise RuntimeError("control law has no state estimate (call load_estimate first)")
-        if self._seed_alpha:
+        if self.seed_pending:
             self._alpha_cmd[:] = alpha_meas_rad
-            self._seed_alpha = False
+            self.seed_pending = False
         else:
             self._bound_lead(alpha_meas_rad)
         if self.use_compiled and self._kernel is not None:
@@ -269,10 +281,14 @@ class ControlLaw:
         servo that cannot follow (a rate limit above its speed, an arm at the cable's end)
         does not leave the commands running away: the lag of a first-order loop on a ramp,
         rate / bandwidth, twice, plus one period's step."""
-        rate = self.allocator.tilt_rate_limit_rad_s
-        lead = rate * (2.0 / self.model.params.tilt.servo_bandwidth_rad_s + self.dt_s)
+        lead = self.lead_bound_rad()
         np.clip(self._alpha_cmd, alpha_meas_rad - lead, alpha_meas_rad + lead,
                 out=self._alpha_cmd)
+
+    def lead_bound_rad(self) -> float:
+        """How far the previous tilt command may lead the measurement (``_bound_lead``)."""
+        rate = self.allocator.tilt_rate_limit_rad_s
+        return rate * (2.0 / self.model.params.tilt.servo_bandwidth_rad_s + self.dt_s)
 
     def _integrate(self, e_p: FloatArray, e_R: FloatArray) -> None:
         """Clamped integration without the part of each step that asks for more of the last

@@ -26,6 +26,7 @@ from voliro_core.so3 import quat_angle_rad_array
 from voliro_core.trajectory import Trajectory
 from voliro_core.types import KinematicState, Setpoint
 
+from voliro_sim.flight.fastloop import BLOCK, FastPeriods
 from voliro_sim.flight.modes import FlightMode
 from voliro_sim.flight.simulator import SimSnapshot, Simulator
 from voliro_sim.physics import PhysicsEngine, SimConfig
@@ -98,6 +99,10 @@ class TrackingMetrics:
                   float(e.x[X_ENERGY]), float(add(out[O_POWER : O_POWER + 12])),
                   float(add(out[O_THRUST : O_THRUST + 12])), out[O_WRENCH : O_WRENCH + 3],
                   sim.estimate)
+
+    def add_rows(self, rows: FloatArray) -> None:
+        """Rows made by the compiled periods (flight.fastloop: this class's layout)."""
+        self.rows.extend(rows.tolist())
 
     def _add(self, t_s: float, pos: FloatArray, quat: FloatArray, sp: Setpoint, energy_j: float,
              p_total: float, f_total: float, force_b: FloatArray, est: KinematicState) -> None:
@@ -186,6 +191,17 @@ class FlightResult:
         }
 
 
+def run_for(sim: Simulator, fast: FastPeriods, duration_s: float) -> None:
+    """``sim.run_for(duration_s)`` with its whole control periods in compiled blocks where
+    ``fast`` can (the same steps: ``Simulator.run_for``'s order)."""
+    target = sim.steps + round(duration_s / sim.dt_s)
+    div = sim.config.control_divider
+    while target - sim.steps >= div and sim.steps % div == 0:
+        if not fast.run((target - sim.steps) // div):
+            sim.step_control_period()
+    sim.run_for((target - sim.steps) * sim.dt_s)
+
+
 def fly_trajectory(
     model: VehicleModel,
     trajectory: Trajectory,
@@ -210,6 +226,8 @@ def fly_trajectory(
     engine = PhysicsEngine(true_model, cfg) if true_model is not None else None
     sim = Simulator(model, cfg, seed=seed, engine=engine)
     metrics = TrackingMetrics(model=model)
+    fast = FastPeriods(sim)
+    fence_m = (fence.max_horizontal_m, fence.max_altitude_m)
     texts: list[tuple[int, str]] = []
     wall0 = time.perf_counter()
     violation: str | None = None
@@ -228,9 +246,16 @@ def fly_trajectory(
         t_end = sim.time_s + timeout_s
         e = sim.engine
         while sim.time_s < t_end:
-            sim.step_control_period()
-            if record and sim.fsw.status.trajectory_progress > 0.0:
-                metrics.add_sim(sim)
+            # Compiled blocks of periods where nothing changes (flight.fastloop), else one
+            # Python period; the checks below are the same after either (a block stops after
+            # a crash or leaving the fence, and no mode changes inside one).
+            if fast.run(BLOCK, t_end, record, fence_m):
+                if record:
+                    metrics.add_rows(fast.rows)
+            else:
+                sim.step_control_period()
+                if record and sim.fsw.status.trajectory_progress > 0.0:
+                    metrics.add_sim(sim)
             if e.crashed:
                 return False
             violation = fence.violation(e.hist[e.newest, H_POS : H_POS + 3])
@@ -247,7 +272,7 @@ def fly_trajectory(
         if refused is not None:
             failure = f"parameter refused: {refused}"
             return finish()
-    sim.run_for(0.1)  # a first estimate and control period
+    run_for(sim, fast, 0.1)  # a first estimate and control period
     res = sim.arm()
     if not res.accepted:
         failure = res.reason
@@ -262,7 +287,7 @@ def fly_trajectory(
     if not advance_until(lambda s: s.mode == FlightMode.HOLD, climb_s):
         failure = failure or "take-off did not complete"
         return finish()
-    sim.run_for(SETTLE_S)
+    run_for(sim, fast, SETTLE_S)
     res = sim.start_playback(trajectory)
     if not res.accepted:
         failure = res.reason

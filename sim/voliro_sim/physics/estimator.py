@@ -37,15 +37,37 @@ class MocapEstimator:
         n = hist.shape[0]
         noise = self._rng.standard_normal(12)
         out = np.empty(13)
-        _estimate_kernel(hist, newest, (newest + 1) % n, noise, self._stds, out)
+        estimate_into(hist, newest, (newest + 1) % n, noise, self._stds, out)
         return KinematicState(
             position_m=out[0:3], velocity_m_s=out[3:6], quat_wxyz=out[6:10],
             angular_velocity_rad_s=out[10:13],
         )
 
+    @property
+    def noise_stds(self) -> FloatArray:
+        """The stds ``estimate_into`` takes: position (m), attitude (rad), velocity (m/s), gyro
+        (rad/s)."""
+        return self._stds
+
+    def draw_noise(self, n: int) -> FloatArray:
+        """The noise of the next n estimates, (n, 12), the same values n ``estimate`` calls
+        would draw (one Generator call fills them in order); ``keep_noise`` then says how many
+        were used, so the generator continues exactly after them."""
+        self._saved_state = self._rng.bit_generator.state
+        self._drawn = n
+        return self._rng.standard_normal((n, 12))
+
+    def keep_noise(self, used: int) -> None:
+        """Rewind the generator to just after the first ``used`` rows of ``draw_noise``."""
+        if used < self._drawn:
+            self._rng.bit_generator.state = self._saved_state
+            if used > 0:
+                self._rng.standard_normal((used, 12))
+        self._drawn = 0
+
 
 @nb.njit(cache=True, fastmath=False)
-def _estimate_kernel(hist: FloatArray, newest: int, oldest: int, noise: FloatArray,
+def estimate_into(hist: FloatArray, newest: int, oldest: int, noise: FloatArray,
                      stds: FloatArray, out: FloatArray) -> None:
     """Delayed pose and velocity plus noise, current gyro rates plus noise (see module doc)."""
     for i in range(3):

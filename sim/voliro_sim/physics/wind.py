@@ -32,3 +32,18 @@ class WindModel:
             self._gust = a * self._gust + self.gust_std_m_s * math.sqrt(1.0 - a * a) * noise
             return self.mean_m_s + self._gust
         return self.mean_m_s
+
+    def plan(self, n: int, dt_s: float) -> FloatArray:
+        """The winds of the next n ``update(dt_s)`` calls, (n, 3), made by those calls;
+        ``keep`` then says how many were used, so the gusts continue exactly after them."""
+        self._saved = (self._rng.bit_generator.state, self._gust.copy(), n, dt_s)
+        return np.array([self.update(dt_s) for _ in range(n)]).reshape(n, 3)
+
+    def keep(self, used: int) -> None:
+        """Rewind to just after the first ``used`` updates of ``plan``."""
+        state, gust, n, dt_s = self._saved
+        if used < n:
+            self._rng.bit_generator.state = state
+            self._gust = gust
+            for _ in range(used):
+                self.update(dt_s)
