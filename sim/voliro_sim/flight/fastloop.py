@@ -45,8 +45,9 @@ BLOCK = 250
 class FastPeriods:
     """Runs a Simulator's control periods in compiled blocks where it can (module doc)."""
 
-    def __init__(self, sim: Simulator) -> None:
+    def __init__(self, sim: Simulator, enabled: bool = True) -> None:
         self.sim = sim
+        self.enabled = enabled  # False: every period on the Python path (``run`` returns 0)
         self._est = np.zeros(13)
         self._est_done = np.zeros(13)
         self._state = np.zeros(fk.S_SIZE)
@@ -116,7 +117,8 @@ class FastPeriods:
             self._python_next = False
             return 0
         div = sim.config.control_divider
-        if max_periods <= 0 or sim.steps % div != 0 or not self._eligible():
+        if (not self.enabled or max_periods <= 0 or sim.steps % div != 0
+                or not self._eligible()):
             return 0
         t = (sim.steps + div * np.arange(min(BLOCK, max_periods))) * sim.dt_s
         t = t[: int(np.searchsorted(t, t_end_s, side="left"))]  # the periods with t < t_end_s

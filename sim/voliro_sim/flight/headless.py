@@ -77,7 +77,8 @@ class TrackingMetrics:
     """
 
     model: VehicleModel
-    rows: list[list[float]] = field(default_factory=list)
+    rows: list[list[float]] = field(default_factory=list)  # the rows since the last block
+    blocks: list[FloatArray] = field(default_factory=list)  # earlier rows, in order
 
     def add(self, s: SimSnapshot) -> None:
         if s.setpoint is None:
@@ -101,8 +102,13 @@ class TrackingMetrics:
                   sim.estimate)
 
     def add_rows(self, rows: FloatArray) -> None:
-        """Rows made by the compiled periods (flight.fastloop: this class's layout)."""
-        self.rows.extend(rows.tolist())
+        """Rows made by the compiled periods (flight.fastloop: this class's layout), copied."""
+        if not rows.shape[0]:
+            return
+        if self.rows:
+            self.blocks.append(np.array(self.rows, dtype=np.float64))
+            self.rows = []
+        self.blocks.append(rows.copy())
 
     def _add(self, t_s: float, pos: FloatArray, quat: FloatArray, sp: Setpoint, energy_j: float,
              p_total: float, f_total: float, force_b: FloatArray, est: KinematicState) -> None:
@@ -115,13 +121,14 @@ class TrackingMetrics:
 
     def result(self) -> dict[str, float]:
         nan = float("nan")
-        if not self.rows:
+        blocks = self.blocks + ([np.array(self.rows, dtype=np.float64)] if self.rows else [])
+        if not blocks:
             keys = ("pos_err_max_m", "pos_err_rms_m", "att_err_max_deg", "att_err_rms_deg",
                     "estimate_pos_err_max_m", "estimate_pos_err_rms_m",
                     "estimate_att_err_max_deg", "estimate_att_err_rms_deg", "power_mean_W",
                     "eta_P_mean", "eta_f_mean")
             return {**dict.fromkeys(keys, nan), "energy_J": 0.0, "flown_s": 0.0}
-        a = np.array(self.rows, dtype=np.float64)
+        a = np.concatenate(blocks)
 
         def dist(i: int, j: int) -> FloatArray:
             d = a[:, i : i + 3] - a[:, j : j + 3]
@@ -212,6 +219,7 @@ def fly_trajectory(
     params: Mapping[str, float | int] | None = None,
     true_model: VehicleModel | None = None,
     allocator: int | None = None,
+    compiled_blocks: bool = True,
 ) -> FlightResult:
     """Fly ``trajectory`` headless as fast as possible and measure it.
 
@@ -220,13 +228,15 @@ def fly_trajectory(
     differs from the controller's ``model`` (model errors beyond SimConfig's mass and CoM:
     inertia, rotor constants, servo bandwidth); the controller keeps ``model``. ``allocator``
     is a VX_ALLOC value (flight.allocator_choice), set before ``params``; None keeps the default.
+    ``compiled_blocks=False`` flies every control period on the Python path (the reference the
+    compiled blocks of flight.fastloop are tested against; the same flight, slower).
     """
     fence = geofence if geofence is not None else Geofence()
     cfg = (config if config is not None else SimConfig()).validated()
     engine = PhysicsEngine(true_model, cfg) if true_model is not None else None
     sim = Simulator(model, cfg, seed=seed, engine=engine)
     metrics = TrackingMetrics(model=model)
-    fast = FastPeriods(sim)
+    fast = FastPeriods(sim, enabled=compiled_blocks)
     fence_m = (fence.max_horizontal_m, fence.max_altitude_m)
     texts: list[tuple[int, str]] = []
     wall0 = time.perf_counter()

@@ -31,6 +31,8 @@ class MocapEstimator:
         self._stds: FloatArray = np.array(
             [self._pos_std, self._att_std, self._vel_std, self._gyro_std]
         )
+        self._saved_state: dict[str, object] = {}  # draw_noise's rewind point
+        self._drawn = 0
 
     def estimate(self, hist: FloatArray, newest: int) -> KinematicState:
         """The estimate now; hist[newest] is the current state, the oldest row the delayed one."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 
 from voliro_sim.physics.config import SimConfig
@@ -23,6 +24,8 @@ class WindModel:
         self.gust_tau_s = config.wind_gust_tau_s
         self._rng = rng
         self._gust: FloatArray = np.zeros(3)
+        # plan()'s rewind point: generator state, gust, updates planned, dt
+        self._saved: tuple[dict[str, object], FloatArray, int, float] = ({}, self._gust, 0, 0.0)
 
     def update(self, dt_s: float) -> FloatArray:
         """Advance the gust process by dt_s; returns the wind velocity (world, m/s)."""
@@ -34,10 +37,11 @@ class WindModel:
         return self.mean_m_s
 
     def plan(self, n: int, dt_s: float) -> FloatArray:
-        """The winds of the next n ``update(dt_s)`` calls, (n, 3), made by those calls;
-        ``keep`` then says how many were used, so the gusts continue exactly after them."""
+        """The winds of the next n ``update(dt_s)`` calls, (n, 3), bit-equal to theirs (one
+        Generator call draws the same noise in order; ``gust_block`` is update's recursion
+        compiled); ``keep`` then says how many were used, so the gusts continue after them."""
         self._saved = (self._rng.bit_generator.state, self._gust.copy(), n, dt_s)
-        return np.array([self.update(dt_s) for _ in range(n)]).reshape(n, 3)
+        return self._advance(n, dt_s)
 
     def keep(self, used: int) -> None:
         """Rewind to just after the first ``used`` updates of ``plan``."""
@@ -45,5 +49,27 @@ class WindModel:
         if used < n:
             self._rng.bit_generator.state = state
             self._gust = gust
-            for _ in range(used):
-                self.update(dt_s)
+            if used > 0:
+                self._advance(used, dt_s)
+
+    def _advance(self, n: int, dt_s: float) -> FloatArray:
+        out = np.empty((n, 3))
+        if self.gust_std_m_s > 0.0:
+            a = math.exp(-dt_s / self.gust_tau_s)
+            noise = self._rng.standard_normal((n, 3))
+            gust_block(self._gust, a, self.gust_std_m_s * math.sqrt(1.0 - a * a), noise,
+                       self.mean_m_s, out)
+        else:
+            out[:] = self.mean_m_s
+        return out
+
+
+@nb.njit(cache=True, fastmath=False)
+def gust_block(gust: FloatArray, a: float, c: float, noise: FloatArray, mean: FloatArray,
+               out: FloatArray) -> None:
+    """``WindModel.update``'s recursion over the rows of noise, gust in place: row k of out is
+    the wind of the k-th update (the same operations in the same order)."""
+    for k in range(noise.shape[0]):
+        for i in range(3):
+            gust[i] = a * gust[i] + c * noise[k, i]
+            out[k, i] = mean[i] + gust[i]
