@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 from voliro_core.types import KinematicState, Setpoint
@@ -120,7 +121,7 @@ class FastPeriods:
         if (not self.enabled or max_periods <= 0 or sim.steps % div != 0
                 or not self._eligible()):
             return 0
-        t = (sim.steps + div * np.arange(min(BLOCK, max_periods))) * sim.dt_s
+        t = cast(FloatArray, (sim.steps + div * np.arange(min(BLOCK, max_periods))) * sim.dt_s)
         t = t[: int(np.searchsorted(t, t_end_s, side="left"))]  # the periods with t < t_end_s
         sps, progress = self._plan(t)
         n = sps.shape[0]

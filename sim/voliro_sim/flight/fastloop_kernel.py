@@ -78,11 +78,11 @@ def pairwise_sum(a: FloatArray, i0: int, n: int) -> float:
         for j in range(8):
             r[j] += a[i0 + i + j]
         i += 8
-    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    total: float = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
     while i < n:
-        res += a[i0 + i]
+        total += a[i0 + i]
         i += 1
-    return res
+    return total
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -98,7 +98,8 @@ def quat_angle(a: FloatArray, b: FloatArray) -> float:
     b0, b1, b2, b3 = b0 / nb_, b1 / nb_, b2 / nb_, b3 / nb_
     minus = (a0 - b0) ** 2 + (a1 - b1) ** 2 + (a2 - b2) ** 2 + (a3 - b3) ** 2
     plus = (a0 + b0) ** 2 + (a1 + b1) ** 2 + (a2 + b2) ** 2 + (a3 + b3) ** 2
-    return 4.0 * math.asin(min(1.0, 0.5 * math.sqrt(min(minus, plus))))
+    angle: float = 4.0 * math.asin(min(1.0, 0.5 * math.sqrt(min(minus, plus))))
+    return angle
 
 
 @nb.njit(cache=True, fastmath=False)

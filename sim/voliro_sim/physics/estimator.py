@@ -10,6 +10,8 @@ reproducible.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -31,7 +33,7 @@ class MocapEstimator:
         self._stds: FloatArray = np.array(
             [self._pos_std, self._att_std, self._vel_std, self._gyro_std]
         )
-        self._saved_state: dict[str, object] = {}  # draw_noise's rewind point
+        self._saved_state: Mapping[str, Any] = {}  # draw_noise's rewind point
         self._drawn = 0
 
     def estimate(self, hist: FloatArray, newest: int) -> KinematicState:

@@ -9,6 +9,8 @@ physics steps in between.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -25,7 +27,7 @@ class WindModel:
         self._rng = rng
         self._gust: FloatArray = np.zeros(3)
         # plan()'s rewind point: generator state, gust, updates planned, dt
-        self._saved: tuple[dict[str, object], FloatArray, int, float] = ({}, self._gust, 0, 0.0)
+        self._saved: tuple[Mapping[str, Any], FloatArray, int, float] = ({}, self._gust, 0, 0.0)
 
     def update(self, dt_s: float) -> FloatArray:
         """Advance the gust process by dt_s; returns the wind velocity (world, m/s)."""
