@@ -5,9 +5,11 @@
 2. full loop in lockstep (1 kHz physics, 250 Hz estimator + controller + allocation), hovering:
    real-time factor with the compiled physics against the same loop on the numpy step.
 3. headless flight (``voliro-sim fly``'s loop, ``fly_trajectory``): take-off, settle and the
-   paper's flip, real-time factor on one core (CPU time) against the physics kernel alone in
-   the same run (its steps/s over the physics rate: the bound with a free control period).
-   The issue-16 target is >= 400x.
+   paper's flip (and its singular translation), real-time factor on one core (CPU time, best
+   of 3) against the physics kernel alone in the same run (its steps/s over the physics rate:
+   the bound with a free control period), and the same flight with every control period on
+   the Python path (``compiled_blocks=False``). The issue-16 target is >= 400x
+   (``meets_target``), with the machine's 1-minute load average.
 4. real-time mode at 1x: lateness of each control period against its wall-clock due time
    (p50/p99/max, ms); the issue's target is p99 < 1 ms.
 
@@ -20,14 +22,25 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
+from typing import Any
 
 import numpy as np
 from voliro_core.model import VehicleModel
-from voliro_core.trajectory import builtin_trajectory
+from voliro_core.trajectory import Trajectory, builtin_trajectory
 from voliro_sim.flight import Runner, SimConfig, Simulator
 from voliro_sim.flight.headless import fly_trajectory
 from voliro_sim.physics import PhysicsEngine, warm_up_jit
+
+
+# Issue 16: headless flights at >= 400x real time on one core (CPU time).
+TARGET_HEADLESS_RTF = 400.0
+HEADLESS_TRAJECTORIES = ("paper-flip", "paper-singular-translation")
+
+
+def load_1min() -> float:
+    return round(os.getloadavg()[0], 2)
 
 
 def emit(**fields: object) -> None:
@@ -51,34 +64,50 @@ def bench_physics_step(model: VehicleModel, n_fast: int, n_ref: int) -> float:
                         use_reference=True)
     for e in (fast, ref):
         e.command(np.zeros(6), omega, armed=True)
-    t0 = time.perf_counter()
-    for _ in range(n_fast // 4):
-        fast.advance(4)
-    fast_s = (time.perf_counter() - t0) / n_fast
-    t0 = time.perf_counter()
+    # CPU time, best of 3 rounds (the one-core cost on a shared machine), as the flights below.
+    fast_s = float("inf")
+    for _ in range(3):
+        c0 = time.process_time()
+        for _ in range(n_fast // 4):
+            fast.advance(4)
+        fast_s = min(fast_s, (time.process_time() - c0) / n_fast)
+    c0 = time.process_time()
     ref.advance(n_ref)
-    ref_s = (time.perf_counter() - t0) / n_ref
-    emit(benchmark="physics_step", steps_per_s=1.0 / fast_s, baseline="plain numpy step",
-         baseline_steps_per_s=1.0 / ref_s, speedup=ref_s / fast_s)
+    ref_s = (time.process_time() - c0) / n_ref
+    emit(benchmark="physics_step", steps_per_s=1.0 / fast_s, clock="CPU time, best of 3",
+         baseline="plain numpy step", baseline_steps_per_s=1.0 / ref_s, speedup=ref_s / fast_s,
+         load_1min=load_1min())
     return 1.0 / fast_s
 
 
-def bench_headless_fly(model: VehicleModel, kernel_steps_per_s: float, repeats: int) -> None:
-    # Best of a few flights (a shared machine's other load only ever slows one down).
-    trajectory = builtin_trajectory("paper-flip")
+def best_fly_rtf(model: VehicleModel, trajectory: Trajectory, repeats: int,
+                 **kwargs: Any) -> tuple[float, float, float]:
+    """Best real-time factor in CPU time and wall clock over a few flights (a shared machine's
+    other load only ever slows one down), and the flight's simulated seconds."""
     best_cpu, best_wall, sim_s = 0.0, 0.0, 0.0
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
-        result = fly_trajectory(model, trajectory)
+        result = fly_trajectory(model, trajectory, **kwargs)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         sim_s = result.sim_time_s
         best_cpu, best_wall = max(best_cpu, sim_s / cpu), max(best_wall, sim_s / wall)
+    return best_cpu, best_wall, sim_s
+
+
+def bench_headless_fly(model: VehicleModel, kernel_steps_per_s: float, repeats: int) -> None:
     physics_hz = SimConfig().physics_rate_hz
-    emit(benchmark="headless_fly", trajectory=trajectory.name, sim_s=sim_s,
-         real_time_factor_cpu=best_cpu, real_time_factor=best_wall, repeats=repeats,
-         baseline="physics kernel alone (steps/s / physics rate)",
-         baseline_real_time_factor=kernel_steps_per_s / physics_hz,
-         target_real_time_factor=400.0)
+    for name in HEADLESS_TRAJECTORIES:
+        trajectory = builtin_trajectory(name)
+        rtf_cpu, rtf_wall, sim_s = best_fly_rtf(model, trajectory, repeats)
+        # The same flight with every period on the Python path (flight.fastloop's reference).
+        py_cpu, _, _ = best_fly_rtf(model, trajectory, 1, compiled_blocks=False)
+        emit(benchmark="headless_fly", trajectory=trajectory.name, sim_s=sim_s,
+             real_time_factor_cpu=rtf_cpu, real_time_factor=rtf_wall, repeats=repeats,
+             baseline="physics kernel alone (steps/s / physics rate), same run",
+             baseline_real_time_factor=kernel_steps_per_s / physics_hz,
+             python_periods_real_time_factor_cpu=py_cpu,
+             target_real_time_factor=TARGET_HEADLESS_RTF,
+             meets_target=rtf_cpu >= TARGET_HEADLESS_RTF, load_1min=load_1min())
 
 
 def bench_full_loop(model: VehicleModel, sim_s: float, ref_sim_s: float) -> None:

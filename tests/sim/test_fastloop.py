@@ -13,9 +13,11 @@ from voliro_core.model import VehicleModel, VehicleParams
 from voliro_core.so3 import quat_angle_rad
 from voliro_core.trajectory import builtin_trajectory
 from voliro_sim.flight import SimConfig, Simulator
+from voliro_sim.flight import fastctrl as fc
 from voliro_sim.flight.fastloop import FastPeriods
 from voliro_sim.flight.fastloop_kernel import pairwise_sum, quat_angle
 from voliro_sim.flight.headless import FlightResult, Geofence, fly_trajectory
+from voliro_sim.flight.profiles import PoseLeg
 from voliro_sim.physics import MocapEstimator, WindModel
 
 MODEL = VehicleModel.default()
@@ -120,3 +122,13 @@ def test_compiled_quat_angle_is_so3s() -> None:
         qa, qb = rng.standard_normal(4), rng.standard_normal(4)
         assert quat_angle(qa, qb) == quat_angle_rad(qa, qb)
     assert math.isnan(quat_angle(np.zeros(4), np.array([1.0, 0, 0, 0])))
+
+
+def test_pose_leg_rows_are_its_samples() -> None:
+    q1 = np.array([math.cos(0.6), math.sin(0.6) * 0.6, 0.0, math.sin(0.6) * 0.8])
+    leg = PoseLeg(1.0, np.zeros(3), np.array([1.0, 0, 0, 0]), np.array([0.4, -0.2, 1.5]), q1,
+                  0.5, 0.5)
+    times = [0.9 + 0.004 * k for k in range(int(leg.duration_s / 0.004) + 60)]
+    rows = leg.sample_rows(times)
+    for t, row in zip(times, rows, strict=True):
+        assert np.array_equal(row, fc.pack_setpoint(leg.sample(t), np.empty(19))), t

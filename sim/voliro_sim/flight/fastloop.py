@@ -20,7 +20,6 @@ compare (tests/sim/test_fastloop.py), and tests/sim/test_headless_reference.py p
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import cast
 
 import numpy as np
@@ -83,7 +82,7 @@ class FastPeriods:
         if mode == FlightMode.TAKEOFF:
             assert leg is not None
             m = int(np.searchsorted(t, leg.end_s, side="left"))  # periods with t < end
-            return _leg_rows(leg.sample, t[:m]), None
+            return leg.sample_rows(t[:m].tolist()), None
         traj = fsw._traj
         if mode != FlightMode.PLAYBACK or traj is None:
             return np.zeros((0, 19)), None
@@ -95,7 +94,7 @@ class FastPeriods:
         sps = np.empty((m, 19))
         if in_leg.any():
             assert leg is not None
-            sps[in_leg] = _leg_rows(leg.sample, t[:m][in_leg])
+            sps[in_leg] = leg.sample_rows(t[:m][in_leg].tolist())
         if not in_leg.all():
             s = traj.sample_many(tau[~in_leg])
             sps[~in_leg] = np.hstack([s.position_m, s.velocity_m_s, s.acceleration_m_s2,
@@ -216,10 +215,3 @@ class FastPeriods:
             st.trajectory_progress = progress
         st.trajectory_name = fsw._traj.name if fsw._traj is not None else None
 
-
-def _leg_rows(sample: Callable[[float], Setpoint], times: FloatArray) -> FloatArray:
-    """A leg's setpoints at times, packed (fastctrl.pack_setpoint's layout)."""
-    out = np.empty((times.size, 19))
-    for i, t in enumerate(times.tolist()):
-        fc.pack_setpoint(sample(t), out[i])
-    return out

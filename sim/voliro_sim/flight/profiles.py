@@ -97,6 +97,33 @@ class PoseLeg:
             angular_acceleration_rad_s2=dds / (T * T) * self.angle_rad * self.axis_b,
         )
 
+    def sample_rows(self, times_s: list[float]) -> FloatArray:
+        """``sample`` at each of times_s as rows (n, 19) of p, v, a, q, omega, omega_dot, with
+        the same operations in the same order, vectorised over the times (flight.fastloop's
+        blocks; tests compare both)."""
+        T = self.duration_s
+        prof = np.array([_min_jerk((t - self.t0_s) / T) for t in times_s]).reshape(-1, 3)
+        s, ds, dds = prof[:, 0:1], prof[:, 1:2], prof[:, 2:3]
+        d = self.p1 - self.p0
+        ax = self.axis_b / np.linalg.norm(self.axis_b)  # quat_from_axis_angle's normalisation
+        h = 0.5 * (s * self.angle_rad)
+        w2, v2 = np.cos(h), np.sin(h) * ax
+        x2, y2, z2 = v2[:, 0:1], v2[:, 1:2], v2[:, 2:3]
+        w1, x1, y1, z1 = self.q0.tolist()
+        out = np.empty((len(times_s), 19))
+        out[:, 0:3] = self.p0 + s * d
+        out[:, 3:6] = ds / T * d
+        out[:, 6:9] = dds / (T * T) * d
+        out[:, 9:13] = np.hstack([  # quat_mul(q0, q), as so3.quat_mul
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ])
+        out[:, 13:16] = ds / T * self.angle_rad * self.axis_b
+        out[:, 16:19] = dds / (T * T) * self.angle_rad * self.axis_b
+        return out
+
 
 class BrakeLeg:
     """A stop from a moving setpoint: per axis the quintic from (p0, v0, 0) to rest at
