@@ -33,7 +33,6 @@ from voliro_sim.flight import Runner, SimConfig, Simulator
 from voliro_sim.flight.headless import fly_trajectory
 from voliro_sim.physics import PhysicsEngine, warm_up_jit
 
-
 # Issue 16: headless flights at >= 400x real time on one core (CPU time).
 TARGET_HEADLESS_RTF = 400.0
 HEADLESS_TRAJECTORIES = ("paper-flip", "paper-singular-translation")
