@@ -165,8 +165,9 @@ class FastPeriods:
         self.rows = self._rows[: int(st[fk.S_ROWS])]
         if why == fk.EV_NONFINITE:
             raise ValueError("desired wrench is not finite")
-        if why == fk.EV_EVENT:
-            self._python_next = True
+        # Stopped before an event after some periods: the caller's next period is Python's
+        # (with none run, the caller runs it now).
+        self._python_next = why == fk.EV_EVENT and done > 0
         return done
 
     def _fill_limits(self, fence_m: tuple[float, float]) -> None:
