@@ -14,10 +14,12 @@ from __future__ import annotations
 import json
 import math
 import re
+import subprocess
+import sys
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import pytest
 from _support.browser_stack import FRONTEND_DIST, browser_context, shot
@@ -33,8 +35,16 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 PX4_LOG = Path(__file__).parents[1] / "data" / "px4" / "sample_px4_events.ulg"
 REPORT_TIMEOUT_MS = 180_000  # the import's conversion and report (the analysis process)
 VIEWPORTS = {"desktop": (1366, 860), "tablet": (768, 1024), "phone": (390, 844)}
-PAGES = ("live", "trajectories", "flights", "report")
+PAGES = ("live", "trajectories", "flights", "report", "campaign")
 UPLOADED = "screens_square"
+CAMPAIGN_TIMEOUT_S = 300.0
+CAMPAIGN_FLIGHTS = 4
+
+
+class Served(NamedTuple):
+    server: GcsServer
+    flight_id: str  # the imported PX4 flight's
+    campaign_id: str  # the registered campaign's
 
 
 def _roll_csv(peak_deg: float) -> str:
@@ -53,10 +63,29 @@ def _say(peer: FakeVehicle, severity: int, text: str) -> None:
     peer.send(make_mav(None, 1, 1).statustext_encode(severity, text.encode()))
 
 
+def _campaign(folder: Path) -> Path:
+    """A small real campaign (4 short hover flights: a mass error and two gains), its results."""
+    (folder / "hover.csv").write_text(
+        "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1,0,0,1.5,1,0,0,0\n")
+    (folder / "spec.yaml").write_text(
+        "name: screens-campaign\ntrajectories: [hover.csv]\nsamples: 2\n"
+        "flights:\n  model_errors:\n    mass: {uniform: [-0.05, 0.05]}\n"
+        "  params:\n    VX_KR: {grid: [150, 250]}\n")
+    out = folder / "results"
+    proc = subprocess.run(
+        [sys.executable, "-m", "voliro_sim.cli", "campaign", str(folder / "spec.yaml"),
+         "--workers", "1", "--out", str(out)],
+        capture_output=True, text=True, timeout=CAMPAIGN_TIMEOUT_S, check=False)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
 @pytest.fixture(scope="module")
-def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[GcsServer, str]]:
-    """The ground station with a vehicle, an imported flight (its id) and an uploaded trajectory."""
+def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
+    """The ground station with a vehicle, an imported flight (its id), an uploaded trajectory
+    and a registered campaign."""
     require_browser("the screen tests")
+    campaign = _campaign(tmp_path_factory.mktemp("campaign"))
     port = free_udp_port()
     settings = make_settings(tmp_path_factory.mktemp("gcs"), port, frontend_dir=FRONTEND_DIST)
     server = GcsServer(settings).start()
@@ -78,7 +107,10 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[GcsServer
                 "/api/trajectories", headers=AUTH, files={"file": (f"{UPLOADED}.csv", valid_csv())}
             )
             assert up.status_code == 201, up.text
-        yield server, flight_id
+            reg = c.post("/api/campaigns", headers=AUTH, json={"path": str(campaign)})
+            assert reg.status_code == 201, reg.text
+            campaign_id = str(reg.json()["id"])
+        yield Served(server, flight_id, campaign_id)
     finally:
         peer.stop()
         server.stop()
@@ -111,13 +143,17 @@ def page(browser: Any) -> Iterator[Any]:
         p.close()
 
 
-def _route(name: str, flight_id: str) -> str:
-    return f"flights/{flight_id}" if name == "report" else name
+def _route(name: str, served: Served) -> str:
+    if name == "report":
+        return f"flights/{served.flight_id}"
+    if name == "campaign":
+        return f"campaigns/{served.campaign_id}"
+    return name
 
 
 def open_page(
     page: Any,
-    served: tuple[GcsServer, str],
+    served: Served,
     name: str,
     viewport: str = "desktop",
     scheme: str = "light",
@@ -125,11 +161,11 @@ def open_page(
     """The page at a viewport and colour scheme, once its content is drawn (no 3D view)."""
     from playwright.sync_api import expect
 
-    server, flight_id = served
+    server, flight_id, _ = served
     w, h = VIEWPORTS[viewport]
     page.set_viewport_size({"width": w, "height": h})
     page.emulate_media(color_scheme=scheme)
-    page.goto(f"{server.url}/?view3d=0#/{_route(name, flight_id)}")
+    page.goto(f"{server.url}/?view3d=0#/{_route(name, served)}")
     expect(page.get_by_test_id("token-status")).to_have_text("Control enabled")
     if name == "live":
         expect(page.get_by_test_id("hdr-link")).to_have_text(re.compile("connected"))
@@ -147,6 +183,12 @@ def open_page(
         )
     elif name == "flights":
         expect(page.locator(f"tr[data-flight='{flight_id}']")).to_be_visible()
+    elif name == "campaign":
+        expect(page.get_by_test_id("campaign-progress")).to_contain_text(
+            f"{CAMPAIGN_FLIGHTS} / {CAMPAIGN_FLIGHTS} flights")
+        expect(page.get_by_test_id("hist-pos_err_rms_m")).to_have_attribute(
+            "data-n", str(CAMPAIGN_FLIGHTS))
+        expect(page.locator('[data-testid="pareto"] circle')).to_have_count(CAMPAIGN_FLIGHTS)
     else:
         plots = page.get_by_test_id("report-plots").locator("figure.plot")
         expect(plots).to_have_count(7, timeout=REPORT_TIMEOUT_MS)
@@ -186,7 +228,7 @@ REACHABLE_JS = """() => {
 @pytest.mark.parametrize("viewport", ["phone", "tablet"])
 @pytest.mark.parametrize("name", PAGES)
 def test_screens_page_fits_without_horizontal_scroll_and_every_control_reachable(
-    page: Any, served: tuple[GcsServer, str], name: str, viewport: str
+    page: Any, served: Served, name: str, viewport: str
 ) -> None:
     open_page(page, served, name, viewport)
     width = page.evaluate("() => [document.scrollingElement.scrollWidth, innerWidth]")
@@ -233,7 +275,7 @@ def _ink(page: Any) -> dict[str, list[int]]:
 
 
 def test_screens_dark_scheme_followed_and_the_picker_overrides_it_remembered(
-    page: Any, served: tuple[GcsServer, str]
+    page: Any, served: Served
 ) -> None:
     from playwright.sync_api import expect
 
@@ -276,7 +318,7 @@ UNNAMED_JS = """() => [...document.querySelectorAll('canvas, svg')].filter((el) 
 
 @pytest.mark.parametrize("name", PAGES)
 def test_screens_every_plot_canvas_has_an_accessible_name(
-    page: Any, served: tuple[GcsServer, str], name: str
+    page: Any, served: Served, name: str
 ) -> None:
     from playwright.sync_api import expect
 
@@ -295,19 +337,20 @@ def test_screens_every_plot_canvas_has_an_accessible_name(
             re.compile(r"^Hover power over force directions"),
             re.compile(r"^3D flight path"),
         ],
+        "campaign": [re.compile(r"^Pareto front of pos_err_rms_m \(min\) against energy_J")],
     }[name]
-    if name != "flights":  # the list has no plots: nothing unnamed either
+    if name not in ("flights", "campaign"):  # the list has no plots; the campaign's are SVG
         assert page.locator("canvas").count() > 0
     for label in expected:
         expect(page.get_by_role("img", name=label)).to_have_count(1)
 
 
 def test_screens_validation_issues_grouped_by_kind_with_the_servers_counts(
-    page: Any, served: tuple[GcsServer, str]
+    page: Any, served: Served
 ) -> None:
     from playwright.sync_api import expect
 
-    server, _ = served
+    server = served.server
     with server.client() as c:  # what the server finds in the file, as data
         r = c.post("/api/trajectories", headers=AUTH, files={"file": ("rolls.csv", FAST_ROLLS)})
     assert r.status_code == 422, r.text
@@ -348,7 +391,7 @@ def test_screens_validation_issues_grouped_by_kind_with_the_servers_counts(
 @pytest.mark.parametrize("scheme", ["light", "dark"])
 @pytest.mark.parametrize("viewport", list(VIEWPORTS))
 def test_screens_screenshot_of_each_page(
-    page: Any, served: tuple[GcsServer, str], viewport: str, scheme: str
+    page: Any, served: Served, viewport: str, scheme: str
 ) -> None:
     for name in PAGES:
         open_page(page, served, name, viewport, scheme)
