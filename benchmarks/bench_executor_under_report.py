@@ -54,6 +54,9 @@ class TimingPort:
     def in_offboard(self) -> bool:
         return True
 
+    def mode(self) -> str | None:
+        return "OFFBOARD"
+
     def pose(self) -> Any:
         return None
 

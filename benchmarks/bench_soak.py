@@ -7,6 +7,18 @@ while a load generator in a process of its own keeps ``WS_CLIENTS`` telemetry cl
 and ``REST_PER_S`` ``/api/state`` requests per second. The ground station's resident set size
 is sampled from /proc every ``SAMPLE_S``. At the end the vehicle lands and disarms, and the
 flight's MCAP is read back.
+
+The run lasts until the *vehicle's* clock has advanced ``SIM_S`` (the simulator paces itself
+at up to 10x and falls behind when the machine cannot keep up: 7.6x on an idle machine in
+the 2026-12-18 run, ~1.6x under other work), at most ``WALL_MAX_S`` of wall time; the JSON
+says how far it got and at what speed. The hour cannot be flown on the VoliroX's own battery
+(2 x 3800 mAh: BAT_LOW_THR after ~1,070 s of these loops, BAT_CRIT_THR's failsafe landing
+after ~1,160 s, which ended the 2026-12-18 run's flying after 9 loops), so the simulator flies
+``soak_vehicle_toml``: the same vehicle with ``BATTERY_SCALE`` x the capacity per pack (PX4's
+SITL battery never empties for the same reason: SIM_BAT_MIN_PCT, 50 %, battery_simulator).
+Failsafes that still happen (a starved simulator's link loss, an offboard-loss hold) are
+recovered from as an operator would (``recover``: hold if airborne outside HOLD, take off
+again once landed), each recovery counted in the JSON.
 Figures (JSON lines):
 - RSS growth from the end of the warm-up (the first ``WARMUP_FRACTION`` of the run) to the end,
   % (target < 10 %); the series' first and peak values too;
@@ -15,12 +27,14 @@ Figures (JSON lines):
   a file was recording that is missing from its ``/mavlink/raw`` is lost. (The simulator's
   sequence numbers cannot tell: its two links share one counter, so the frames sent on the
   API link only are gaps on ours.)
-``VOLIRO_SOAK_SIM_S`` sets the simulated duration (default 3600 s: 6 min of wall time).
+``VOLIRO_SOAK_SIM_S`` sets the simulated duration (default 3600 s: 6 min of wall time at 10x).
 """
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import sys
 import tempfile
 import threading
@@ -44,12 +58,14 @@ from loadgen import (
 from mcap.reader import make_reader
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from _support.sim_flight import Sim, command, take_off, upload
+from _support.sim_flight import Sim, command, state, take_off, upload
 from _support.waiting import wait_for
+from voliro_core.model.params import DEFAULT_CONFIG_PATH
 
 SPEED = 10.0
 SIM_S = float(os.environ.get("VOLIRO_SOAK_SIM_S", "3600"))
-WALL_S = SIM_S / SPEED
+WALL_S = SIM_S / SPEED  # at the nominal speed
+WALL_MAX_S = float(os.environ.get("VOLIRO_SOAK_WALL_MAX_S", str(2.5 * WALL_S)))
 WS_CLIENTS = 5
 WS_RATE_HZ = 20.0
 REST_PER_S = 5.0
@@ -62,6 +78,29 @@ TARGET_RSS_GROWTH_PCT = 10.0
 # sparser to the vehicle, and its default 1 s would be 100 ms of wall time (one CPU hiccup
 # of a busy machine, then failsafe, landing, disarm: the soak's flight over). 1 s of wall time.
 OFFBOARD_LOSS_S = SPEED * 1.0
+# Hover-and-loops endurance of the VoliroX battery to BAT_LOW_THR, s of vehicle time: ~1,070 s
+# measured (2026-12-18 run), rounded down; tests/sim/test_soak_vehicle.py checks the scaled
+# battery against the simulator's own drain.
+ENDURANCE_TO_LOW_S = 1000.0
+RECOVERY_WAIT_S = 60.0  # a failsafe landing to the ground and its auto-disarm, wall time
+
+
+def battery_scale(sim_s: float) -> int:
+    """Battery capacity factor for ``sim_s`` of vehicle time with a quarter to spare."""
+    return max(1, math.ceil(1.25 * sim_s / ENDURANCE_TO_LOW_S))
+
+
+BATTERY_SCALE = battery_scale(SIM_S)
+
+
+def soak_vehicle_toml(scale: int, base: Path = DEFAULT_CONFIG_PATH) -> str:
+    """The VoliroX config with ``scale`` x its battery capacity per pack (nothing else)."""
+    text = base.read_text(encoding="utf-8")
+    pattern = re.compile(r"^(capacity_mah_per_pack\s*=\s*)([0-9.]+)", re.MULTILINE)
+    match = pattern.search(text)
+    if match is None:
+        raise RuntimeError(f"{base}: no capacity_mah_per_pack to scale")
+    return pattern.sub(f"\\g<1>{float(match.group(2)) * scale!r}", text, count=1)
 
 
 def lost_messages(paths: list[Path], relayed: list[int]) -> dict[str, Any]:
@@ -118,13 +157,62 @@ class RssSampler:
             self._thread.join(10.0)
 
 
-def fly_loops(c: httpx.Client, traj_id: str, until_s: float) -> Counter[str]:
-    """Execute the trajectory again and again until ``until_s`` (monotonic); outcomes."""
+def vehicle_time_s(c: httpx.Client) -> float:
+    return float(state(c)["time_s"])
+
+
+def ready_to_fly(s: dict[str, Any]) -> bool:
+    return bool(s["armed"] and s["landed"] is False and s["mode"] == "HOLD")
+
+
+def recover(c: httpx.Client, recoveries: Counter[str]) -> None:
+    """What an operator does after a failsafe, until the vehicle hovers in HOLD again: wait for
+    the link, HOLD if airborne in another mode (a failsafe's LAND), else wait for the landing
+    and its auto-disarm (disarm if it does not come) and take off again."""
+    wait_for(
+        lambda: c.get("/api/health").json()["link"]["state"] == "connected",
+        RECOVERY_WAIT_S, "the link back",
+    )  # fmt: skip
+    s = state(c)
+    if ready_to_fly(s):
+        return
+    if s["armed"] and s["landed"] is False:
+        if command(c, "hold").status_code == 200:
+            recoveries["hold"] += 1
+            try:
+                wait_for(lambda: ready_to_fly(state(c)), 10.0, "HOLD")
+                return
+            except TimeoutError:
+                pass
+        wait_for(lambda: state(c)["landed"] is True, RECOVERY_WAIT_S, "the failsafe landing")
+    if state(c)["armed"]:
+        try:
+            wait_for(lambda: not state(c)["armed"], RECOVERY_WAIT_S, "the auto-disarm")
+        except TimeoutError:
+            command(c, "disarm", retry_s=10.0)
+    take_off(c)
+    recoveries["take-off again"] += 1
+
+
+def fly_loops(
+    c: httpx.Client, traj_id: str, vehicle_until_s: float, wall_until_s: float
+) -> tuple[Counter[str], Counter[str]]:
+    """Execute the trajectory again and again until the vehicle's clock reaches
+    ``vehicle_until_s`` or the wall clock (monotonic) ``wall_until_s``; the outcomes of the
+    runs and the recoveries from failsafes."""
     outcomes: Counter[str] = Counter()  # "state: message" of each run
-    while time.monotonic() < until_s:
+    recoveries: Counter[str] = Counter()
+    while time.monotonic() < wall_until_s and vehicle_time_s(c) < vehicle_until_s:
+        try:
+            recover(c, recoveries)
+        except (AssertionError, TimeoutError) as exc:  # counted; tried again next round
+            recoveries[f"failed: {str(exc)[:80]}"] += 1
+            time.sleep(1.0)
+            continue
         r = c.post(f"/api/trajectories/{traj_id}/execute", headers=AUTH)
         if r.status_code != 200:
-            outcomes[f"refused {r.status_code}"] += 1
+            detail = str(r.json().get("detail", ""))[:60] if r.content else ""
+            outcomes[f"refused {r.status_code}: {detail}"] += 1
             time.sleep(1.0)
             continue
         wait_for(
@@ -134,7 +222,7 @@ def fly_loops(c: httpx.Client, traj_id: str, until_s: float) -> Counter[str]:
         )
         status = c.get("/api/executor").json()
         outcomes[f"{status['state']}: {status['message']}"] += 1
-    return outcomes
+    return outcomes, recoveries
 
 
 def main() -> int:
@@ -143,6 +231,9 @@ def main() -> int:
     relay = SetpointRelay(gcs.link_port)  # here for its count of the frames it passes on
     sim = Sim(relay.port, workdir / "sim-logs")
     sim.cmd[sim.cmd.index("--speed") + 1] = f"{SPEED:g}"
+    vehicle = workdir / "soak-vehicle.toml"
+    vehicle.write_text(soak_vehicle_toml(BATTERY_SCALE), encoding="utf-8")
+    sim.cmd += ["--config", str(vehicle)]
     sim.start()
     sampler = RssSampler(gcs.pid)
     try:
@@ -154,11 +245,13 @@ def main() -> int:
             traj_id = upload(c, loop_csv(TRAJECTORY_S), name="soak-loop.csv")
             take_off(c)
             start = time.monotonic()
-            vehicle_t0 = float(c.get("/api/state").json()["time_s"])
-            load = LoadProcess(LoadSpec(gcs.url, WS_CLIENTS, WS_RATE_HZ, REST_PER_S, WALL_S))
+            vehicle_t0 = vehicle_time_s(c)
+            load = LoadProcess(LoadSpec(gcs.url, WS_CLIENTS, WS_RATE_HZ, REST_PER_S, WALL_MAX_S))
             sampler.start()  # after the fork: the load generator is a copy of no thread
-            outcomes = fly_loops(c, traj_id, start + WALL_S)
-            vehicle_s = float(c.get("/api/state").json()["time_s"]) - vehicle_t0
+            outcomes, recoveries = fly_loops(c, traj_id, vehicle_t0 + SIM_S, start + WALL_MAX_S)
+            vehicle_s = vehicle_time_s(c) - vehicle_t0
+            wall_s = time.monotonic() - start
+            load.stop()
             result = load.result()
             sampler.stop()
             command(c, "land")
@@ -175,7 +268,7 @@ def main() -> int:
         gcs.stop()
     relayed = relay.frames().tolist()
     relay.stop()
-    warm = [kib for t, kib in sampler.samples if t >= WARMUP_FRACTION * WALL_S]
+    warm = [kib for t, kib in sampler.samples if t >= WARMUP_FRACTION * wall_s]
     growth = 100.0 * (warm[-1] - warm[0]) / warm[0]
     emit({
         "benchmark": "soak_rss_growth",
@@ -184,12 +277,15 @@ def main() -> int:
         "rss_end_mib": round(warm[-1] / 1024, 1),
         "rss_first_mib": round(sampler.samples[0][1] / 1024, 1),
         "rss_peak_mib": round(max(k for _, k in sampler.samples) / 1024, 1),
-        "sim_s": SIM_S, "speed": SPEED, "wall_s": round(WALL_S, 1),
+        "sim_s": SIM_S, "speed": SPEED, "wall_s": round(wall_s, 1),
         "vehicle_s_flown": round(vehicle_s, 1),  # the vehicle's own clock over the run
+        "speed_achieved": round(vehicle_s / wall_s, 2), "complete": vehicle_s >= SIM_S,
+        "battery_scale": BATTERY_SCALE,
         "ws_clients": WS_CLIENTS, "ws_min_frames_per_s": round(min(result.frames_per_s()), 2),
         "rest_errors": result.rest_errors, "loops": dict(outcomes),
+        "recoveries": dict(recoveries),
         "target_growth_pct_max": TARGET_RSS_GROWTH_PCT,
-        "pass": growth < TARGET_RSS_GROWTH_PCT,
+        "pass": growth < TARGET_RSS_GROWTH_PCT and vehicle_s >= SIM_S,
     })  # fmt: skip
     paths = sorted((workdir / "gcs" / "flights").glob("*.mcap"))
     raw = lost_messages(paths, relayed)

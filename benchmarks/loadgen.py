@@ -343,7 +343,8 @@ async def _rest(client: httpx.AsyncClient, latencies: list[float], errors: list[
     latencies.append((time.perf_counter() - t0) * 1000.0)
 
 
-async def _load(spec: LoadSpec) -> LoadResult:
+async def _load(spec: LoadSpec, stop_early: Connection | None = None) -> LoadResult:
+    """The load for ``spec.duration_s``, or until a message arrives on ``stop_early``."""
     ws_url = spec.url.replace("http://", "ws://") + f"/api/ws/telemetry?rate_hz={spec.ws_rate_hz:g}"
     counts = [0] * spec.ws_clients
     measuring, stop = asyncio.Event(), asyncio.Event()
@@ -367,6 +368,8 @@ async def _load(spec: LoadSpec) -> LoadResult:
         n = 0
         # open loop: requests leave on schedule whether or not earlier ones came back
         while (now := time.monotonic()) < start + spec.duration_s:
+            if stop_early is not None and stop_early.poll():
+                break
             if spec.rest_per_s > 0 and now >= start + n / spec.rest_per_s:
                 requests.append(asyncio.create_task(_rest(client, latencies, rest_errors)))
                 n += 1
@@ -383,7 +386,7 @@ async def _load(spec: LoadSpec) -> LoadResult:
 def _load_main(spec: LoadSpec, conn: Connection) -> None:
     try:
         t0 = time.monotonic()
-        result = asyncio.run(_load(spec))
+        result = asyncio.run(_load(spec, conn))
         usage = resource.getrusage(resource.RUSAGE_SELF)
         result.cpu_s = usage.ru_utime + usage.ru_stime
         result.wall_s = time.monotonic() - t0
@@ -393,13 +396,18 @@ def _load_main(spec: LoadSpec, conn: Connection) -> None:
 
 
 class LoadProcess:
-    """The load generator in its own process; ``result()`` waits for it."""
+    """The load generator in its own process; ``result()`` waits for it (``stop()`` ends it
+    early)."""
 
     def __init__(self, spec: LoadSpec) -> None:
         self.spec = spec
         self._conn, child = _CTX.Pipe()
         self.proc = _CTX.Process(target=_load_main, args=(spec, child), daemon=True)
         self.proc.start()
+
+    def stop(self) -> None:
+        """End the load now, before ``spec.duration_s`` (then ``result()``)."""
+        self._conn.send("stop")
 
     def result(self) -> LoadResult:
         timeout_s = self.spec.duration_s + self.spec.connect_timeout_s + 120.0

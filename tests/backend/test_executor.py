@@ -51,6 +51,9 @@ class RecordingPort:
     def in_offboard(self) -> bool:
         return self.offboard
 
+    def mode(self) -> str | None:
+        return "OFFBOARD" if self.offboard else "HOLD"
+
     def pose(self) -> tuple[np.ndarray, np.ndarray] | None:
         return self.position, self.quat
 

@@ -293,6 +293,10 @@ class LinkPort:
     def in_offboard(self) -> bool:
         return bool(self.services.link.state.mode == MODE_OFFBOARD)
 
+    def mode(self) -> str | None:
+        mode = self.services.link.state.mode
+        return None if mode is None else str(mode)
+
     def pose(self) -> tuple[np.ndarray, np.ndarray] | None:
         tracker = self.services.link.state
         position, quat = tracker.position_m, tracker.quat_wxyz

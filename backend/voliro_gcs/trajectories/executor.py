@@ -83,6 +83,7 @@ class VehiclePort(Protocol):
     def send_setpoint(self, setpoint: Setpoint, sampled_at_s: float) -> None: ...
     def link_connected(self) -> bool: ...
     def in_offboard(self) -> bool: ...
+    def mode(self) -> str | None: ...  # the vehicle's reported mode name (None: not known)
     def pose(self) -> tuple[np.ndarray, np.ndarray] | None: ...  # position_m, quat_wxyz
     async def request_offboard(self) -> ModeResult: ...
     async def request_hold(self) -> ModeResult: ...
@@ -429,7 +430,10 @@ class TrajectoryExecutor:
 
         reason = await self._stream(Program(trajectory=traj), until, progress)
         if reason is None and not self.port.in_offboard():
-            reason = "vehicle left OFFBOARD mode (pilot or failsafe)"
+            # the mode it left for says whose decision it was (LAND: a battery or offboard-loss
+            # failsafe or the operator; HOLD: a pilot or the offboard-loss hold)
+            mode = self.port.mode() or "another mode"
+            reason = f"vehicle left OFFBOARD for {mode} (pilot or failsafe)"
             self._finish("aborted", reason)
             return
         if reason is not None:
