@@ -406,8 +406,10 @@ class LoadProcess:
         self.proc.start()
 
     def stop(self) -> None:
-        """End the load now, before ``spec.duration_s`` (then ``result()``)."""
-        self._conn.send("stop")
+        """End the load now, before ``spec.duration_s`` (then ``result()``); a load that
+        already ended (its result waiting, its end of the pipe closed) is left as it is."""
+        with contextlib.suppress(OSError):
+            self._conn.send("stop")
 
     def result(self) -> LoadResult:
         timeout_s = self.spec.duration_s + self.spec.connect_timeout_s + 120.0
