@@ -83,6 +83,7 @@ OFFBOARD_LOSS_S = SPEED * 1.0
 # battery against the simulator's own drain.
 ENDURANCE_TO_LOW_S = 1000.0
 RECOVERY_WAIT_S = 60.0  # a failsafe landing to the ground and its auto-disarm, wall time
+MODE_SETTLE_S = 5.0  # a mode change to show in the state (HEARTBEAT at 1 Hz vehicle time)
 
 
 def battery_scale(sim_s: float) -> int:
@@ -173,9 +174,12 @@ def recover(c: httpx.Client, recoveries: Counter[str]) -> None:
         lambda: c.get("/api/health").json()["link"]["state"] == "connected",
         RECOVERY_WAIT_S, "the link back",
     )  # fmt: skip
-    s = state(c)
-    if ready_to_fly(s):
+    try:  # the executor's own HOLD at a loop's end shows with the next HEARTBEAT
+        wait_for(lambda: ready_to_fly(state(c)), MODE_SETTLE_S, "HOLD")
         return
+    except TimeoutError:
+        pass
+    s = state(c)
     if s["armed"] and s["landed"] is False:
         if command(c, "hold").status_code == 200:
             recoveries["hold"] += 1
@@ -211,7 +215,8 @@ def fly_loops(
             continue
         r = c.post(f"/api/trajectories/{traj_id}/execute", headers=AUTH)
         if r.status_code != 200:
-            detail = str(r.json().get("detail", ""))[:60] if r.content else ""
+            detail = str(r.json().get("detail", "")) if r.content else ""
+            detail = re.sub(r"[0-9.]+x", "N x", detail)[:70]  # one key per reason, not per rate
             outcomes[f"refused {r.status_code}: {detail}"] += 1
             time.sleep(1.0)
             continue
