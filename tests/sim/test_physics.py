@@ -17,18 +17,38 @@ from voliro_sim.physics import (
     true_state,
 )
 from voliro_sim.physics.layout import (
+    C_ALPHA,
+    C_ARMED,
+    C_EXT_F,
+    C_ROTOR,
+    NH,
+    NOUT,
     O_BAT_I,
     O_BAT_V,
     O_POWER,
     O_THRUST,
+    P_BAT_CAP,
+    P_BAT_CELLS,
     P_BAT_R,
+    P_CABLE_LIM,
+    P_CELL_EMPTY,
+    P_CELL_FULL,
+    P_OMEGA_MAX,
+    P_POWER_IDLE,
     X_ALPHA,
     X_CHARGE,
+    X_CRASHED,
     X_ENERGY,
+    X_LANDED,
+    X_OMEGA,
     X_POS,
+    X_QUAT,
     X_ROTOR,
     X_VEL,
+    FloatArray,
 )
+from voliro_sim.physics.reference import reference_step
+from voliro_sim.physics.step import new_work, physics_step
 
 MODEL = VehicleModel.default()
 HOVER_OMEGA_RAD_S = math.sqrt(MODEL.weight_n / 12 / MODEL.c_f)
@@ -53,6 +73,105 @@ def test_physics_compiled_step_matches_plain_numpy_reference() -> None:
     np.testing.assert_allclose(fast.x, ref.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.out, ref.out, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.hist, ref.hist, rtol=0, atol=1e-9)
+
+
+# One step of the compiled kernel and of the numpy reference from the same buffers, for states
+# that reach the branches a 400-step flight never does (found by mutation testing, see
+# docs/mutation.md): the reference is the kernel's twin on the whole buffer domain.
+TWIN_CFG = SimConfig(coaxial_interference=True, airflow_interference=True,
+                     com_error_m=(0.01, -0.005, 0.02), mass_error_fraction=0.05)
+
+
+def _twin_buffers(z_m: float = 0.5) -> tuple[FloatArray, FloatArray, FloatArray]:
+    e = engine(TWIN_CFG, z_m=z_m)
+    e.command(np.zeros(6), np.full(12, HOVER_OMEGA_RAD_S), armed=True)
+    e.x[X_ROTOR : X_ROTOR + 12] = HOVER_OMEGA_RAD_S
+    return e.x.copy(), e.cmd.copy(), e.prm.copy()
+
+
+def _assert_twins_agree(x: FloatArray, cmd: FloatArray, prm: FloatArray) -> None:
+    bufs = [(x.copy(), cmd.copy(), prm.copy(), np.zeros(NOUT), np.zeros((3, NH))) for _ in "ab"]
+    physics_step(*bufs[0], new_work())
+    reference_step(*bufs[1])
+    for fast, ref in zip(bufs[0], bufs[1], strict=True):
+        np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
+
+
+def test_physics_twins_agree_with_arm_wakes_hitting_neighbours() -> None:
+    # Arms tilted to about +-90 deg blow on a neighbour (cone 35 deg); pairs of unequal thrust,
+    # one pair below 1 N, so every factor of the loss (depth, thrust ratio, sum per victim) shows.
+    rng = np.random.default_rng(5)
+    x, cmd, prm = _twin_buffers()
+    for _ in range(40):
+        x[X_ALPHA : X_ALPHA + 6] = rng.choice([-1.0, 1.0], 6) * rng.uniform(1.2, 1.95, 6)
+        w = HOVER_OMEGA_RAD_S * rng.uniform(0.3, 1.6, 12)
+        slow = rng.integers(6)
+        w[[slow, slow + 6]] = 40.0  # a pair of about 0.1 N
+        x[X_ROTOR : X_ROTOR + 12] = w
+        cmd[C_ROTOR : C_ROTOR + 12] = w
+        cmd[C_ALPHA : C_ALPHA + 6] = x[X_ALPHA : X_ALPHA + 6]
+        _assert_twins_agree(x, cmd, prm)
+
+
+def test_physics_twins_agree_on_rotor_commands_arming_and_cable_end() -> None:
+    x, cmd, prm = _twin_buffers()
+    cmd[C_ROTOR : C_ROTOR + 12] = np.repeat([-300.0, 2.0 * prm[P_OMEGA_MAX]], 6)  # clipped
+    _assert_twins_agree(x, cmd, prm)
+    disarmed = cmd.copy()
+    disarmed[C_ARMED] = 0.0  # spinning rotors wind down, no power drawn
+    _assert_twins_agree(x, disarmed, prm)
+    crashed = x.copy()
+    crashed[X_CRASHED] = 1.0  # armed but crashed: unpowered
+    _assert_twins_agree(crashed, cmd, prm)
+    at_cable = x.copy()
+    at_cable[X_ALPHA : X_ALPHA + 6] = np.repeat([-1.0, 1.0], 3) * (prm[P_CABLE_LIM] - 1e-3)
+    cable_cmd = cmd.copy()
+    cable_cmd[C_ALPHA : C_ALPHA + 6] = np.repeat([-1.0, 1.0], 3) * (prm[P_CABLE_LIM] + 1.0)
+    _assert_twins_agree(at_cable, cable_cmd, prm)
+
+
+def test_physics_twins_agree_on_battery_resistance_cases() -> None:
+    x, cmd, prm = _twin_buffers()
+    ideal = prm.copy()
+    ideal[P_BAT_R] = 0.0  # no sag: I = P / V_oc
+    _assert_twins_agree(x, cmd, ideal)
+    collapsed = prm.copy()
+    collapsed[P_BAT_R] = 5.0  # the load exceeds V_oc^2 / 4R: current at maximum power
+    _assert_twins_agree(x, cmd, collapsed)
+    # A load just below V_oc^2 / 4R (discriminant 0.25 V^2); rotors stopped, so idle power only.
+    near = prm.copy()
+    stopped_x, stopped_cmd = x.copy(), cmd.copy()
+    stopped_x[X_ROTOR : X_ROTOR + 12] = 0.0
+    stopped_cmd[C_ROTOR : C_ROTOR + 12] = 0.0
+    soc = 1.0 - stopped_x[X_CHARGE] / prm[P_BAT_CAP]
+    v_oc = prm[P_BAT_CELLS] * (prm[P_CELL_EMPTY] + (prm[P_CELL_FULL] - prm[P_CELL_EMPTY]) * soc)
+    near[P_POWER_IDLE] = (v_oc * v_oc - 0.25) / (4.0 * prm[P_BAT_R]) / 12.0
+    _assert_twins_agree(stopped_x, stopped_cmd, near)
+
+
+@pytest.mark.parametrize(
+    ("speed_m_s", "tilt_rad", "landed"),
+    [(3.0, 0.0, 0.0), (1.9, 0.0, 0.0), (0.5, 0.8, 0.0), (3.0, 0.0, 1.0)],
+    ids=["hard-impact", "soft-landing", "tilted-touchdown", "landed-pushed-down"],
+)
+def test_physics_twins_agree_on_ground_contact(speed_m_s: float, tilt_rad: float,
+                                               landed: float) -> None:
+    x, cmd, prm = _twin_buffers(z_m=-0.01)
+    x[X_VEL : X_VEL + 3] = [0.0, 0.0, -speed_m_s]
+    x[X_QUAT : X_QUAT + 4] = [math.cos(tilt_rad / 2), math.sin(tilt_rad / 2), 0.0, 0.0]
+    x[X_LANDED] = landed
+    for thrust_fraction, up_force_fraction in ((0.9, 0.6), (0.5, 0.0), (1.2, 0.0)):
+        # lift = thrust + external force: takes off with the upward push, would not against it
+        x[X_ROTOR : X_ROTOR + 12] = HOVER_OMEGA_RAD_S * math.sqrt(thrust_fraction)
+        cmd[C_ROTOR : C_ROTOR + 12] = x[X_ROTOR : X_ROTOR + 12]
+        cmd[C_EXT_F + 2] = up_force_fraction * MODEL.weight_n
+        _assert_twins_agree(x, cmd, prm)
+
+
+def test_physics_twins_agree_tumbling_fast() -> None:
+    x, cmd, prm = _twin_buffers()
+    x[X_OMEGA : X_OMEGA + 3] = [150.0, -120.0, 90.0]  # rad/s: RK4 leaves |q| off 1 to renormalise
+    _assert_twins_agree(x, cmd, prm)
 
 
 def test_ground_contact_disarmed_vehicle_rests_without_sinking() -> None:
