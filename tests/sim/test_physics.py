@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from voliro_core.model import VehicleModel
+from voliro_core.so3 import quat_mul
 from voliro_sim.physics import (
     MocapEstimator,
     PhysicsEngine,
@@ -138,6 +139,11 @@ def test_physics_twins_agree_on_battery_resistance_cases() -> None:
     collapsed = prm.copy()
     collapsed[P_BAT_R] = 5.0  # the load exceeds V_oc^2 / 4R: current at maximum power
     _assert_twins_agree(x, cmd, collapsed)
+    one_cell = collapsed.copy()  # an empty 1S pack (1.0 V, the lowest accepted) sags below 1 V
+    one_cell[P_BAT_CELLS], one_cell[P_CELL_EMPTY] = 1.0, 1.0
+    empty = x.copy()
+    empty[X_CHARGE] = prm[P_BAT_CAP]
+    _assert_twins_agree(empty, cmd, one_cell)
     # A load just below V_oc^2 / 4R (discriminant 0.25 V^2); rotors stopped, so idle power only.
     near = prm.copy()
     stopped_x, stopped_cmd = x.copy(), cmd.copy()
@@ -151,14 +157,19 @@ def test_physics_twins_agree_on_battery_resistance_cases() -> None:
 
 @pytest.mark.parametrize(
     ("speed_m_s", "tilt_rad", "landed"),
-    [(3.0, 0.0, 0.0), (1.9, 0.0, 0.0), (0.5, 0.8, 0.0), (3.0, 0.0, 1.0)],
+    [(3.0, 0.0, 0.0), (1.9, 0.2, 0.0), (0.5, 0.8, 0.0), (3.0, 0.0, 1.0)],
     ids=["hard-impact", "soft-landing", "tilted-touchdown", "landed-pushed-down"],
 )
 def test_physics_twins_agree_on_ground_contact(speed_m_s: float, tilt_rad: float,
                                                landed: float) -> None:
     x, cmd, prm = _twin_buffers(z_m=-0.01)
+    x[X_POS : X_POS + 2] = [0.3, 0.2]
     x[X_VEL : X_VEL + 3] = [0.0, 0.0, -speed_m_s]
-    x[X_QUAT : X_QUAT + 4] = [math.cos(tilt_rad / 2), math.sin(tilt_rad / 2), 0.0, 0.0]
+    # yawed 0.7 rad and tilted about a skew horizontal axis: landing keeps the yaw only
+    yaw = np.array([math.cos(0.35), 0.0, 0.0, math.sin(0.35)])
+    s_t = math.sin(tilt_rad / 2)
+    tilt = np.array([math.cos(tilt_rad / 2), s_t * math.cos(0.3), s_t * math.sin(0.3), 0.0])
+    x[X_QUAT : X_QUAT + 4] = quat_mul(yaw, tilt)
     x[X_LANDED] = landed
     for thrust_fraction, up_force_fraction in ((0.9, 0.6), (0.5, 0.0), (1.2, 0.0)):
         # lift = thrust + external force: takes off with the upward push, would not against it
