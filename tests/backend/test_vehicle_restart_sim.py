@@ -40,7 +40,13 @@ def test_vehicle_restart_of_real_simulator_clears_setpoint_tracking_and_executor
             15.0,
             "the executor cleared",
         )
-        assert executor["state"] == "idle" and executor["progress"] == 0.0
+        # Either stop path (Executor.reset): the run ended on the link loss and the restart
+        # cleared it to idle, or it was still running when the restart was seen (the setpoint
+        # process streams through the gap; under load the loss is noticed late) and the
+        # restart ended it as aborted.
+        assert executor["state"] in ("idle", "aborted"), executor
+        if executor["state"] == "idle":
+            assert executor["progress"] == 0.0
         after = wait_for(
             lambda: (s := state(c))["armed"] is False and not s["recording"]["active"] and s,
             15.0,
