@@ -17,10 +17,10 @@ from typing import Any
 import duckdb
 import pyarrow.parquet as pq
 import pytest
+from _support.campaigns import run_campaign
 from _support.gcs_server import AUTH, GcsServer, make_settings
 from _support.ports import free_udp_port
 
-CAMPAIGN_TIMEOUT_S = 300.0  # a fresh worker interpreter and two short flights, under load
 FLIGHTS = 2
 METRIC = "pos_err_rms_m"
 
@@ -29,20 +29,12 @@ METRIC = "pos_err_rms_m"
 def campaign_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished two-flight campaign of the real simulator (once per module)."""
     folder = tmp_path_factory.mktemp("campaign")
-    (folder / "short.csv").write_text(
-        "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1,0,0,1.5,1,0,0,0\n")
-    (folder / "spec.yaml").write_text(
+    return run_campaign(
+        folder,
         "name: catalog-test\ntrajectories: [short.csv]\nsamples: 1\n"
         "objectives: [pos_err_rms_m, energy_J]\n"
         "flights:\n  model_errors:\n    mass: {uniform: [-0.05, 0.05]}\n"
         "  params:\n    VX_KR: {grid: [150, 250]}\n")
-    out = folder / "results"
-    proc = subprocess.run(
-        [sys.executable, "-m", "voliro_sim.cli", "campaign", str(folder / "spec.yaml"),
-         "--workers", "1", "--out", str(out)],
-        capture_output=True, text=True, timeout=CAMPAIGN_TIMEOUT_S, check=False)
-    assert proc.returncode == 0, proc.stderr
-    return out
 
 
 @pytest.fixture

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -19,13 +17,13 @@ from typing import Any
 import duckdb
 import numpy as np
 import pytest
+from _support.campaigns import run_campaign
 from _support.gcs_server import AUTH, GcsServer, make_settings
 from _support.ports import free_udp_port
 from _support.px4_peers import FakeVehicle
 from _support.waiting import wait_for
 from scipy.stats import spearmanr
 
-CAMPAIGN_TIMEOUT_S = 300.0  # a fresh worker interpreter (numba compiles) and four short flights
 FLIGHTS = 4
 TRACKING, ENERGY = "pos_err_rms_m", "energy_J"
 
@@ -34,21 +32,13 @@ TRACKING, ENERGY = "pos_err_rms_m", "energy_J"
 def campaign_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished four-flight campaign: two sampled mass errors x a grid of two k_R."""
     folder = tmp_path_factory.mktemp("campaign")
-    (folder / "short.csv").write_text(
-        "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1,0,0,1.5,1,0,0,0\n")
-    (folder / "spec.yaml").write_text(
+    return run_campaign(
+        folder,
         "name: page-test\ntrajectories: [short.csv]\nsamples: 2\n"
         "objectives: [pos_err_rms_m, energy_J]\n"
         "flights:\n  model_errors:\n    mass: {uniform: [-0.05, 0.05]}\n"
         "  disturbances:\n    wind_e_m_s: 0.5\n"
         "  params:\n    VX_KR: {grid: [150, 250]}\n")
-    out = folder / "results"
-    proc = subprocess.run(
-        [sys.executable, "-m", "voliro_sim.cli", "campaign", str(folder / "spec.yaml"),
-         "--workers", "1", "--out", str(out)],
-        capture_output=True, text=True, timeout=CAMPAIGN_TIMEOUT_S, check=False)
-    assert proc.returncode == 0, proc.stderr
-    return out
 
 
 def _server(tmp_path: Path, link_port: int, **overrides: Any) -> GcsServer:

@@ -11,8 +11,6 @@ import json
 import os
 import re
 import shutil
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -21,6 +19,7 @@ import httpx
 import numpy as np
 import pytest
 from _support.browser_stack import CHROMIUM, FRONTEND_DIST, browser_context
+from _support.campaigns import run_campaign
 from _support.gcs_server import TOKEN, GcsServer, make_settings
 from _support.ports import free_udp_port
 from _support.sim_run import SimRun
@@ -28,26 +27,17 @@ from _support.waiting import wait_for
 from journey_setup import UI_TIMEOUT_MS
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
-CAMPAIGN_TIMEOUT_S = 300.0
 FLIGHTS = 4
 
 
 @pytest.fixture(scope="module")
 def campaign_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("campaign")
-    (folder / "short.csv").write_text(
-        "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1,0,0,1.5,1,0,0,0\n")
-    (folder / "spec.yaml").write_text(
+    return run_campaign(
+        folder,
         "name: e2e-campaign\ntrajectories: [short.csv]\nsamples: 2\n"
         "flights:\n  model_errors:\n    mass: {uniform: [-0.05, 0.05]}\n"
         "  params:\n    VX_KR: {grid: [150, 250]}\n")
-    out = folder / "results"
-    proc = subprocess.run(
-        [sys.executable, "-m", "voliro_sim.cli", "campaign", str(folder / "spec.yaml"),
-         "--workers", "1", "--out", str(out)],
-        capture_output=True, text=True, timeout=CAMPAIGN_TIMEOUT_S, check=False)
-    assert proc.returncode == 0, proc.stderr
-    return out
 
 
 @pytest.fixture(scope="module")

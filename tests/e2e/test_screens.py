@@ -14,8 +14,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import subprocess
-import sys
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
@@ -23,6 +21,7 @@ from typing import Any, NamedTuple
 
 import pytest
 from _support.browser_stack import FRONTEND_DIST, browser_context, shot
+from _support.campaigns import run_campaign
 from _support.gcs_server import AUTH, TOKEN, GcsServer, make_settings
 from _support.ports import free_udp_port
 from _support.px4_peers import FakeVehicle
@@ -37,7 +36,6 @@ REPORT_TIMEOUT_MS = 180_000  # the import's conversion and report (the analysis 
 VIEWPORTS = {"desktop": (1366, 860), "tablet": (768, 1024), "phone": (390, 844)}
 PAGES = ("live", "trajectories", "flights", "report", "campaign")
 UPLOADED = "screens_square"
-CAMPAIGN_TIMEOUT_S = 300.0
 CAMPAIGN_FLIGHTS = 4
 
 
@@ -63,29 +61,16 @@ def _say(peer: FakeVehicle, severity: int, text: str) -> None:
     peer.send(make_mav(None, 1, 1).statustext_encode(severity, text.encode()))
 
 
-def _campaign(folder: Path) -> Path:
-    """A small real campaign (4 short hover flights: a mass error and two gains), its results."""
-    (folder / "hover.csv").write_text(
-        "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1,0,0,1.5,1,0,0,0\n")
-    (folder / "spec.yaml").write_text(
-        "name: screens-campaign\ntrajectories: [hover.csv]\nsamples: 2\n"
-        "flights:\n  model_errors:\n    mass: {uniform: [-0.05, 0.05]}\n"
-        "  params:\n    VX_KR: {grid: [150, 250]}\n")
-    out = folder / "results"
-    proc = subprocess.run(
-        [sys.executable, "-m", "voliro_sim.cli", "campaign", str(folder / "spec.yaml"),
-         "--workers", "1", "--out", str(out)],
-        capture_output=True, text=True, timeout=CAMPAIGN_TIMEOUT_S, check=False)
-    assert proc.returncode == 0, proc.stderr
-    return out
-
-
 @pytest.fixture(scope="module")
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
     """The ground station with a vehicle, an imported flight (its id), an uploaded trajectory
     and a registered campaign."""
     require_browser("the screen tests")
-    campaign = _campaign(tmp_path_factory.mktemp("campaign"))
+    campaign = run_campaign(  # 4 short hover flights: a mass error and two gains
+        tmp_path_factory.mktemp("campaign"),
+        "name: screens-campaign\ntrajectories: [short.csv]\nsamples: 2\n"
+        "flights:\n  model_errors:\n    mass: {uniform: [-0.05, 0.05]}\n"
+        "  params:\n    VX_KR: {grid: [150, 250]}\n")
     port = free_udp_port()
     settings = make_settings(tmp_path_factory.mktemp("gcs"), port, frontend_dir=FRONTEND_DIST)
     server = GcsServer(settings).start()

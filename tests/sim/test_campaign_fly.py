@@ -6,8 +6,6 @@ a second client (pymavlink on its API link, not the ground station's code)."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -15,6 +13,7 @@ from typing import Any
 import duckdb
 import numpy as np
 import pytest
+from _support.campaigns import run_campaign
 from _support.gcs_server import AUTH, GcsServer, make_settings
 from _support.ports import free_udp_port
 from _support.sim_run import SimRun
@@ -24,16 +23,14 @@ from voliro_core.mavlink.params import decode_param_value
 from voliro_core.sim_inputs import SIM_EFFECT_PARAMS, SIM_INPUT_PARAMS, SIM_SEED_PARAM
 
 pytestmark = pytest.mark.slow  # a campaign and a real-time simulator start
-CAMPAIGN_TIMEOUT_S = 300.0
 FLY_INDEX = 3
 
 
 @pytest.fixture(scope="module")
 def campaign_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("campaign")
-    (folder / "short.csv").write_text(
-        "t,x,y,z,qw,qx,qy,qz\n0,0,0,1.5,1,0,0,0\n1,0,0,1.5,1,0,0,0\n")
-    (folder / "spec.yaml").write_text(
+    return run_campaign(
+        folder,
         "name: fly-test\ntrajectories: [short.csv]\nsamples: 2\n"
         "flights:\n  model_errors:\n    mass: {uniform: [-0.05, 0.05]}\n"
         "    com_x_m: {uniform: [-0.01, 0.01]}\n"
@@ -41,13 +38,6 @@ def campaign_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "  sensors:\n    mocap_position_noise_m: 0.002\n"
         "  effects:\n    coaxial_interference: true\n"
         "  params:\n    VX_KR: {grid: [150, 250]}\n")
-    out = folder / "results"
-    proc = subprocess.run(
-        [sys.executable, "-m", "voliro_sim.cli", "campaign", str(folder / "spec.yaml"),
-         "--workers", "1", "--out", str(out)],
-        capture_output=True, text=True, timeout=CAMPAIGN_TIMEOUT_S, check=False)
-    assert proc.returncode == 0, proc.stderr
-    return out
 
 
 @pytest.fixture
