@@ -30,6 +30,7 @@ Protocol details, rates and field meanings: docs/mavlink.md.
 
 from __future__ import annotations
 
+import heapq
 import math
 import time
 from collections.abc import Callable
@@ -165,6 +166,7 @@ class MavlinkEndpoint:
         )
         self._next_poll_s = -math.inf
         self._next_stream_s = -math.inf  # earliest simulated time a stream is due
+        self._schedule: list[tuple[float, int, int]] | None = None  # _build_schedule
         self._was_armed = False
         self._recent_texts: dict[str, float] = {}
         # The simulator's version (ULog ver_sw, AUTOPILOT_VERSION middleware_sw_version).
@@ -288,30 +290,50 @@ class MavlinkEndpoint:
                     send_due(link)
             return
         snap = self.sim.snapshot()
+        self._ctx.new_sample()
         # The log first, so that the text of an arming ("Armed") lands in the new file.
         self._update_log(snap)
         for severity, text in texts:
             self._broadcast_status(severity, text, snap.boot_time_us)
-        packed: dict[int, list[bytes]] = {}  # a stream due on both links is built once
-        next_stream_s = math.inf
-        for st in self._streams:
-            link = st.link
-            for mid, period in st.period_s.items():
-                if period <= 0.0:
-                    continue
-                due = st.next_due_s.get(mid, t)
-                if t + _TIME_EPS_S >= due:
-                    # Keep the phase, but never build a backlog after a pause.
-                    due = st.next_due_s[mid] = max(due + period, t)
-                    bufs = packed.get(mid)
-                    if bufs is None:
-                        bufs = packed[mid] = self._build_stream(link, mid, snap)
-                    for buf in bufs:
-                        link.send_packed(buf)
-                next_stream_s = min(next_stream_s, due)
+        self._send_due_streams(t, snap)
+        for link in self.links:
             for send_due in self._services_out:
                 send_due(link)
-        self._next_stream_s = next_stream_s
+
+    def _send_due_streams(self, t: float, snap: Any) -> None:
+        """Every stream due at ``t``, in order of due time; at 10x real time the GCS link's
+        dozen 50 Hz streams make a walk over every table on every poll a cost of its own."""
+        if self._schedule is None:
+            self._schedule = self._build_schedule(t)
+        heap = self._schedule
+        packed: dict[int, list[bytes]] = {}  # a stream due on several links is built once
+        sent: list[tuple[float, int, int]] = []
+        while heap and heap[0][0] <= t + _TIME_EPS_S:
+            due, index, mid = heapq.heappop(heap)
+            st = self._streams[index]
+            # Keep the phase, but never build a backlog after a pause.
+            due = st.next_due_s[mid] = max(due + st.period_s[mid], t)
+            sent.append((due, index, mid))
+            bufs = packed.get(mid)
+            if bufs is None:
+                bufs = packed[mid] = self._build_stream(st.link, mid, snap)
+            for buf in bufs:
+                st.link.send_packed(buf)
+        for entry in sent:  # after the loop: a due time of t must wait for the next poll
+            heapq.heappush(heap, entry)
+        self._next_stream_s = heap[0][0] if heap else math.inf
+
+    def _build_schedule(self, t: float) -> list[tuple[float, int, int]]:
+        """The streams that are on, as a heap of (due time, link index, message id); a stream
+        keeps its phase, a new one is due now."""
+        heap = [
+            (st.next_due_s.get(mid, t), index, mid)
+            for index, st in enumerate(self._streams)
+            for mid, period in st.period_s.items()
+            if period > 0.0
+        ]
+        heapq.heapify(heap)
+        return heap
 
     def _build_stream(self, link: UdpLink, mid: int, snap: Any) -> list[bytes]:
         try:
@@ -336,6 +358,7 @@ class MavlinkEndpoint:
         else:
             st.period_s[mid] = max(interval_us * 1e-6, self.config.poll_period_s)
         st.next_due_s.pop(mid, None)
+        self._schedule = None
         self._next_stream_s = -math.inf
 
     def stream_interval_us(self, link: UdpLink, mid: int) -> int:
@@ -346,6 +369,7 @@ class MavlinkEndpoint:
     def send_stream(self, link: UdpLink, mid: int, to: Address) -> None:
         """One sample of a streamed message, now, to one address (MAV_CMD_REQUEST_MESSAGE)."""
         snap = self.sim.snapshot()
+        self._ctx.new_sample()
         for out in telemetry.STREAMS[mid][0](link.mav, snap, self._ctx):
             link.send(out, to=to)
 

@@ -32,6 +32,7 @@ StatusSink = Callable[[int, str], None]
 # configured remote is never dropped.
 PEER_TIMEOUT_S = 10.0
 MAX_PEERS = 8
+PEERS_REFRESH_S = 0.05
 # Datagrams read per poll, so a flood cannot starve the simulation step.
 MAX_DATAGRAMS_PER_POLL = 256
 SYSTEM_ID = 1
@@ -95,6 +96,8 @@ class UdpLink:
                 raise ValueError(f"{self.name} link: the shared encoder signs with another key")
             self.signing_counters = SigningCounters(self._tx)
         self._peers: dict[Address, _Peer] = {}
+        self._out: list[Address] | None = None  # peers(), valid until _out_until_s
+        self._out_until_s = 0.0
 
     @property
     def mav(self) -> Any:
@@ -134,12 +137,17 @@ class UdpLink:
         return str(host), int(port)
 
     def peers(self) -> list[Address]:
-        """Where telemetry goes: the configured remote plus recently heard senders."""
+        """Where telemetry goes: the configured remote plus recently heard senders. Worked
+        out at most every PEERS_REFRESH_S (a stream of messages asks for every one), and at
+        once when a sender becomes a peer."""
         now = time.monotonic()
+        if self._out is not None and now < self._out_until_s:
+            return self._out
         for addr in [a for a, p in self._peers.items() if now - p.last_seen_s > PEER_TIMEOUT_S]:
             del self._peers[addr]
         out = [self.remote] if self.remote is not None else []
         out.extend(a for a in self._peers if a != self.remote)
+        self._out, self._out_until_s = out, now + PEERS_REFRESH_S
         return out
 
     def receive(self) -> list[tuple[Any, Address, float]]:
@@ -173,6 +181,7 @@ class UdpLink:
             peer.last_seen_s = time.monotonic()
             if addr not in self._peers and len(self._peers) < MAX_PEERS:
                 self._peers[addr] = peer
+                self._out = None
             for msg in msgs:
                 peer.system_id = msg.get_srcSystem()
                 peer.component_id = msg.get_srcComponent()

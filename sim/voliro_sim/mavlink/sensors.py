@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 from voliro_core.mavlink import frames
 from voliro_core.mavlink.dialect import voliro as mavlink
-from voliro_core.so3 import quat_to_euler_zyx
 
 from voliro_sim.mavlink import health
 
@@ -65,11 +64,12 @@ def gps_raw_int(mav: Any, snap: Any, ctx: Any) -> list[Any]:
                 UINT16_MAX, UINT16_MAX, UINT16_MAX, UINT16_MAX, UINT8_MAX,
             )
         ]  # fmt: skip
-    true = snap.true_state
-    ned = frames.enu_to_ned_array(true.position_m)
+    true = ctx.ned(snap.true_state)
     h = ctx.home
-    lat, lon, alt = frames.local_ned_to_global(ned, h.lat_deg, h.lon_deg, h.alt_amsl_m)
-    vn, ve, _ = (float(v) for v in frames.enu_to_ned_array(true.velocity_m_s))
+    lat, lon, alt = frames.local_ned_to_global(
+        true.position_m, h.lat_deg, h.lon_deg, h.alt_amsl_m
+    )
+    vn, ve, _ = true.velocity_m_s
     hdop, vdop, eph_m, epv_m, s_var = _GPS_FIX if gps.fix_type else _GPS_NO_FIX
     cog_rad = math.atan2(ve, vn) % (2.0 * math.pi)
     return [
@@ -114,9 +114,9 @@ def estimator_status(mav: Any, snap: Any, ctx: Any) -> list[Any]:
     vel_err = np.asarray(est.velocity_m_s, dtype=np.float64) - np.asarray(
         true.velocity_m_s, dtype=np.float64
     )
-    yaw_est = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))[2]
-    yaw_true = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(true.quat_wxyz))[2]
-    yaw_rate = float(frames.flu_to_frd_array(true.angular_velocity_rad_s)[2])
+    yaw_est = ctx.ned(est).euler_rad[2]
+    true_ned = ctx.ned(true)
+    yaw_true, yaw_rate = true_ned.euler_rad[2], true_ned.rates_rad_s[2]
     dyaw = (yaw_est - (yaw_true - yaw_rate * lat_s) + math.pi) % (2.0 * math.pi) - math.pi
     pos_sd = cfg.mocap_position_noise_m
     hdg_sd = math.radians(cfg.mocap_attitude_noise_deg)
@@ -142,8 +142,9 @@ def estimator_status(mav: Any, snap: Any, ctx: Any) -> list[Any]:
 
 def vfr_hud(mav: Any, snap: Any, ctx: Any) -> list[Any]:
     est = snap.estimate
-    vn, ve, vd = (float(v) for v in frames.enu_to_ned_array(est.velocity_m_s))
-    yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))[2]
+    ned = ctx.ned(est)
+    vn, ve, vd = ned.velocity_m_s
+    yaw = ned.euler_rad[2]
     heading_deg = round(math.degrees(yaw % (2.0 * math.pi))) % 360
     throttle = 0
     if snap.armed:

@@ -43,6 +43,35 @@ class Home:
     alt_amsl_m: float = DEFAULT_HOME_ALT_M
 
 
+@dataclass(frozen=True)
+class NedView:
+    """A state (estimate, true state or setpoint) in MAVLink's frames, world NED and body FRD,
+    as plain floats (``frames``' scalar path), values as they are: each builder decides what a
+    non-finite one becomes."""
+
+    position_m: frames.Vec3
+    velocity_m_s: frames.Vec3
+    quat_wxyz: frames.Quat  # body FRD -> world NED, w >= 0
+    rates_rad_s: frames.Vec3  # body FRD
+    euler_rad: frames.Vec3  # roll, pitch, yaw of quat_wxyz
+
+
+def ned_view(state: Any) -> NedView:
+    q_ned = frames.quat_enu_flu_to_ned_frd(_seq(state.quat_wxyz))
+    return NedView(
+        position_m=frames.enu_to_ned(_seq(state.position_m)),
+        velocity_m_s=frames.enu_to_ned(_seq(state.velocity_m_s)),
+        quat_wxyz=q_ned,
+        rates_rad_s=frames.flu_to_frd(_seq(state.angular_velocity_rad_s)),
+        euler_rad=quat_to_euler_zyx(q_ned),
+    )
+
+
+def _seq(v: Any) -> Any:
+    """A numpy vector as a list of floats (indexing floats beats indexing an array)."""
+    return v.tolist() if isinstance(v, np.ndarray) else v
+
+
 @dataclass
 class TelemetryContext:
     model: VehicleModel
@@ -50,6 +79,21 @@ class TelemetryContext:
     params: ParameterStore
     sim_config: SimConfig  # the simulated sensors' noise and latency (ESTIMATOR_STATUS)
     failures: health.SensorFailures = field(default_factory=health.SensorFailures)
+    # The NED views of the current sample's states, by identity (``ned``); emptied by
+    # ``new_sample`` before each round of streams, as the states change with every period.
+    _views: dict[int, tuple[Any, NedView]] = field(default_factory=dict, repr=False)
+
+    def ned(self, state: Any) -> NedView:
+        """``ned_view(state)``, converted once per sample for every stream that sends it."""
+        hit = self._views.get(id(state))
+        if hit is not None and hit[0] is state:
+            return hit[1]
+        view = ned_view(state)
+        self._views[id(state)] = (state, view)  # the state is kept: its id stays unique
+        return view
+
+    def new_sample(self) -> None:
+        self._views.clear()
 
 
 Builder = Callable[[Any, Any, TelemetryContext], list[Any]]
@@ -62,6 +106,12 @@ def _f(x: Any) -> float:
 
 def _fl(v: Any) -> list[float]:
     out: list[float] = np.asarray(v, dtype=np.float64).ravel().tolist()
+    return _finite(out)
+
+
+def _finite(values: Any) -> list[float]:
+    """Floats as MAVLink carries them here: a non-finite one becomes 0.0."""
+    out = list(values)
     if all(math.isfinite(x) for x in out):
         return out
     return [x if math.isfinite(x) else 0.0 for x in out]
@@ -90,34 +140,34 @@ def heartbeat(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
 
 
 def attitude(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
-    est = snap.estimate
-    roll, pitch, yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd_array(est.angular_velocity_rad_s))
+    est = ctx.ned(snap.estimate)
+    roll, pitch, yaw = est.euler_rad
+    p, q, r = _finite(est.rates_rad_s)
     return [mav.attitude_encode(time_boot_ms(snap), roll, pitch, yaw, p, q, r)]
 
 
 def attitude_quaternion(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
-    est = snap.estimate
-    qw, qx, qy, qz = _fl(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd_array(est.angular_velocity_rad_s))
+    est = ctx.ned(snap.estimate)
+    qw, qx, qy, qz = _finite(est.quat_wxyz)
+    p, q, r = _finite(est.rates_rad_s)
     return [mav.attitude_quaternion_encode(time_boot_ms(snap), qw, qx, qy, qz, p, q, r, [0.0] * 4)]
 
 
 def local_position_ned(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
-    est = snap.estimate
-    x, y, z = _fl(frames.enu_to_ned_array(est.position_m))
-    vx, vy, vz = _fl(frames.enu_to_ned_array(est.velocity_m_s))
+    est = ctx.ned(snap.estimate)
+    x, y, z = _finite(est.position_m)
+    vx, vy, vz = _finite(est.velocity_m_s)
     return [mav.local_position_ned_encode(time_boot_ms(snap), x, y, z, vx, vy, vz)]
 
 
 def odometry(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     est = snap.estimate
-    q_ned = frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz)
-    x, y, z = _fl(frames.enu_to_ned_array(est.position_m))
+    ned = ctx.ned(est)
+    x, y, z = _finite(ned.position_m)
     # Velocity in the child frame (body FRD), as PX4 sends it.
     v_flu = est.R.T @ np.asarray(est.velocity_m_s, dtype=np.float64)
-    vx, vy, vz = _fl(frames.flu_to_frd_array(v_flu))
-    p, q, r = _fl(frames.flu_to_frd_array(est.angular_velocity_rad_s))
+    vx, vy, vz = _finite(frames.flu_to_frd(_seq(v_flu)))
+    p, q, r = _finite(ned.rates_rad_s)
     nan21 = [math.nan] + [0.0] * 20  # first element NaN: covariance unknown
     return [
         mav.odometry_encode(
@@ -127,7 +177,7 @@ def odometry(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
             x,
             y,
             z,
-            _fl(q_ned),
+            _finite(ned.quat_wxyz),
             vx,
             vy,
             vz,
@@ -144,12 +194,12 @@ def odometry(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
 
 
 def global_position_int(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
-    est = snap.estimate
-    ned = frames.enu_to_ned_array(est.position_m)
+    est = ctx.ned(snap.estimate)
+    ned = est.position_m
     h = ctx.home
     lat, lon, alt = frames.local_ned_to_global(ned, h.lat_deg, h.lon_deg, h.alt_amsl_m)
-    vx, vy, vz = _fl(frames.enu_to_ned_array(est.velocity_m_s))
-    _, _, yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(est.quat_wxyz))
+    vx, vy, vz = _finite(est.velocity_m_s)
+    _, _, yaw = est.euler_rad
     hdg = round(math.degrees(yaw) * 100.0) % 36000
     return [
         mav.global_position_int_encode(
@@ -170,13 +220,14 @@ def hil_state_quaternion(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any
     """Simulation-only ground truth (PX4 SITL streams it from the *_groundtruth topics): the
     TRUE attitude, body rates, position and velocity, not the estimate. Airspeeds and
     accelerations are 0 (not provided: no airspeed sensor, no accelerometer model)."""
-    true = snap.true_state
-    q_ned = _fl(frames.quat_enu_flu_to_ned_frd_array(true.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd_array(true.angular_velocity_rad_s))
-    ned = frames.enu_to_ned_array(true.position_m)
+    true = ctx.ned(snap.true_state)
+    q_ned = _finite(true.quat_wxyz)
+    p, q, r = _finite(true.rates_rad_s)
     h = ctx.home
-    lat, lon, alt = frames.local_ned_to_global(ned, h.lat_deg, h.lon_deg, h.alt_amsl_m)
-    vx, vy, vz = _fl(frames.enu_to_ned_array(true.velocity_m_s))
+    lat, lon, alt = frames.local_ned_to_global(
+        true.position_m, h.lat_deg, h.lon_deg, h.alt_amsl_m
+    )
+    vx, vy, vz = _finite(true.velocity_m_s)
     return [
         mav.hil_state_quaternion_encode(
             int(snap.boot_time_us),
@@ -222,8 +273,9 @@ def attitude_target(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     sp = snap.setpoint
     if sp is None:
         return []
-    qw, qx, qy, qz = _fl(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz))
-    p, q, r = _fl(frames.flu_to_frd_array(sp.angular_velocity_rad_s))
+    ned = ctx.ned(sp)
+    qw, qx, qy, qz = _finite(ned.quat_wxyz)
+    p, q, r = _finite(ned.rates_rad_s)
     # Collective thrust: the desired body force over the 12 rotors' full thrust (0..1).
     full_n = len(snap.rotor_thrust_n) * ctx.model.rotor_full_thrust_n
     thrust = _f(np.linalg.norm(np.asarray(snap.desired_wrench_b[0:3])) / full_n)
@@ -234,11 +286,12 @@ def position_target_local_ned(mav: Any, snap: Any, ctx: TelemetryContext) -> lis
     sp = snap.setpoint
     if sp is None:
         return []
-    x, y, z = _fl(frames.enu_to_ned_array(sp.position_m))
-    vx, vy, vz = _fl(frames.enu_to_ned_array(sp.velocity_m_s))
-    ax, ay, az = _fl(frames.enu_to_ned_array(sp.acceleration_m_s2))
-    _, _, yaw = quat_to_euler_zyx(frames.quat_enu_flu_to_ned_frd_array(sp.quat_wxyz))
-    yaw_rate = _f(frames.flu_to_frd_array(sp.angular_velocity_rad_s)[2])
+    ned = ctx.ned(sp)
+    x, y, z = _finite(ned.position_m)
+    vx, vy, vz = _finite(ned.velocity_m_s)
+    ax, ay, az = _finite(frames.enu_to_ned(_seq(sp.acceleration_m_s2)))
+    _, _, yaw = ned.euler_rad
+    yaw_rate = _f(ned.rates_rad_s[2])
     return [
         mav.position_target_local_ned_encode(
             time_boot_ms(snap),
