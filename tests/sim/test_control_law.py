@@ -274,3 +274,27 @@ def test_non_finite_setpoint_is_refused_on_the_compiled_path() -> None:
     with pytest.raises(ValueError) as err:
         law.step(bad, np.zeros(6), integrate=False)
     assert str(err.value) == "desired wrench is not finite"
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_reset_zeroes_the_integrators_and_reseeds_from_the_next_measurement(
+        compiled: bool) -> None:
+    """What the flight software does on the ground and when disarmed: the integrals (and the
+    last unmet wrench) restart from zero and the next command steps from the measured angles."""
+    law = ControlLaw(MODEL, ParameterStore(MODEL), DT_S)
+    law.use_compiled = compiled
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        est, sp = _moving_case(rng)
+        assert law.load_estimate(est)
+        law.step(sp, np.zeros(6), integrate=True)
+    assert np.any(law._integ != 0.0)
+    law.reset_integrators()
+    np.testing.assert_array_equal(law._integ, np.zeros_like(law._integ))
+    assert law.seed_pending is True
+    alpha_meas = np.full(6, 0.7)
+    alloc = copy.deepcopy(law.allocator)
+    assert law.load_estimate(KinematicState())
+    out = law.step(HOVER, alpha_meas, integrate=False)
+    want = alloc.allocate(out.desired_wrench_b, alpha_meas, DT_S, alpha_meas)
+    np.testing.assert_allclose(out.command.alpha_rad, want.alpha_rad, atol=1e-12)
