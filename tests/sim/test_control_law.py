@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -21,6 +22,9 @@ from voliro_sim.flight.params import ParameterStore
 
 MODEL = VehicleModel.default()
 DT_S = 1.0 / 250.0
+# The vehicle config with the paper's printed Coriolis term (off in the default config).
+PAPER_CORIOLIS = VehicleModel(
+    replace(MODEL.params, controller=replace(MODEL.params.controller, coriolis="paper")))
 HOVER = Setpoint.hold(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
 
 
@@ -28,9 +32,9 @@ def _set(store: ParameterStore, name: str, value: float) -> None:
     assert store.set(name, value) is None, name
 
 
-def _twins(store: ParameterStore) -> tuple[ControlLaw, ControlLaw]:
+def _twins(store: ParameterStore, model: VehicleModel = MODEL) -> tuple[ControlLaw, ControlLaw]:
     """A compiled and a plain law listening to the same parameters."""
-    compiled, plain = ControlLaw(MODEL, store, DT_S), ControlLaw(MODEL, store, DT_S)
+    compiled, plain = ControlLaw(model, store, DT_S), ControlLaw(model, store, DT_S)
     plain.use_compiled = False
     assert compiled.compiled and not plain.compiled
     return compiled, plain
@@ -188,10 +192,14 @@ def test_default_law_is_compiled_with_lee_angular_feedforward() -> None:
                                    -MODEL.inertia_kg_m2 @ np.cross(w, w_sp), atol=1e-9)
 
 
-def test_compiled_and_plain_paths_agree_on_every_output_in_moving_flight() -> None:
+@pytest.mark.parametrize("model", [MODEL, PAPER_CORIOLIS], ids=["coriolis_off", "paper"])
+def test_compiled_and_plain_paths_agree_on_every_output_in_moving_flight(
+        model: VehicleModel) -> None:
     """Tilted, moving, rotating states with the integrators running: alpha, omega, wrench, k_t
-    and k_alpha equal, including the attitude integral's torque and singular configurations."""
-    laws = _twins(ParameterStore(MODEL))
+    and k_alpha equal, including the attitude integral's torque and singular configurations,
+    with the Coriolis term off (the default config) and on (the paper's)."""
+    laws = _twins(ParameterStore(model), model)
+    assert laws[1].controller.include_coriolis is (model is PAPER_CORIOLIS)
     rng = np.random.default_rng(7)
     alpha_meas = np.zeros(6)
     k_t_seen = 0.0
@@ -205,7 +213,7 @@ def test_compiled_and_plain_paths_agree_on_every_output_in_moving_flight() -> No
     assert np.any(laws[1]._int_R != 0.0)  # the attitude integral's torque was compared
     # A force along the arm axis (eta = 0): the singularity handling's k_t is 1 there.
     sing = _step_both(laws, KinematicState(), Setpoint(acceleration_m_s2=np.array(
-        [0.0, 25.0, -MODEL.gravity_m_s2])), np.zeros(6), integrate=False)
+        [0.0, 25.0, -model.gravity_m_s2])), np.zeros(6), integrate=False)
     _assert_same_output(*sing)
     assert max(k_t_seen, sing[0].k_t) > 0.0
 
