@@ -10,6 +10,7 @@ import math
 import threading
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -227,7 +228,35 @@ def test_scene_serves_web_client_and_several_browsers(scene: VehicleScene) -> No
     assert all(n >= 0.8 * n_updates for n in updates), updates
 
 
-def test_scene_update_thread_follows_source(scene: VehicleScene) -> None:
+class Browser:
+    """A viewer of the scene: a websocket client of viser's protocol, reading until closed."""
+
+    def __init__(self, scene: VehicleScene) -> None:
+        self.url = scene.url().replace("http://", "ws://")
+        self.messages = 0
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+
+    def __enter__(self) -> Browser:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._done.set()
+        self._thread.join(timeout=10.0)
+
+    def _read(self) -> None:
+        protocol = Subprotocol(f"viser-v{viser.__version__}")  # what the web client sends
+        with ws_client.connect(self.url, open_timeout=10, subprotocols=[protocol]) as ws:
+            while not self._done.is_set():
+                try:
+                    ws.recv(timeout=0.2)
+                    self.messages += 1
+                except TimeoutError:
+                    pass
+
+
+def test_scene_update_thread_follows_source_while_watched() -> None:
     calls = []
 
     def source() -> SceneInput:
@@ -237,7 +266,33 @@ def test_scene_update_thread_follows_source(scene: VehicleScene) -> None:
     s = VehicleScene(MODEL, "127.0.0.1", 0, update_hz=30.0)
     s.start(source)
     try:
-        wait_for(lambda: s.update_count >= 5, 5.0, "five scene updates")
+        with Browser(s):
+            wait_for(lambda: s.update_count >= 5, 30.0, "five scene updates")
     finally:
         s.stop()
     assert len(calls) >= s.update_count
+
+
+def test_scene_unwatched_samples_only_the_trail_and_a_viewer_gets_it() -> None:
+    """Nobody connected: no scene updates (no viser traffic), but the trail keeps its points;
+    the first viewer wakes the thread and is sent the trail sampled before it came."""
+    position = [np.array([0.0, 0.0, 1.0])]
+
+    def source() -> SceneInput:
+        position[0] = position[0] + np.array([0.2, 0.0, 0.0])  # a move per sample
+        return replace(busy_input(), position_m=position[0])
+
+    s = VehicleScene(MODEL, "127.0.0.1", 0, update_hz=30.0)
+    s.start(source)
+    try:
+        wait_for(lambda: len(s._trail) >= 4, 30.0, "trail points while unwatched")
+        assert s.update_count == 0
+        assert not s._h["trail"].visible
+        unwatched_points = len(s._trail)
+        with Browser(s):
+            wait_for(lambda: s.update_count >= 1, 30.0, "an update once watched")
+            trail = s._h["trail"]
+            assert trail.visible
+            assert len(trail.points) >= unwatched_points - 1  # segments between the points
+    finally:
+        s.stop()

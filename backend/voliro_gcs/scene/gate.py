@@ -21,7 +21,7 @@ import contextlib
 import logging
 import socket
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
@@ -152,6 +152,8 @@ class ViewGate:
         }
         self.extra_headers = "".join(f"{k}: {v}\r\n" for k, v in headers.items()).encode()
         self.refused = 0  # requests refused (bad Host, Origin or head), for tests and logs
+        self.viewers = 0  # WebSocket connections relayed now: the browsers showing the view
+        self.on_viewer: Callable[[], None] | None = None  # called when one connects
         self._sock: socket.socket | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
@@ -210,6 +212,7 @@ class ViewGate:
     # ------------------------------------------------------------------ one connection
     async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         upstream: asyncio.StreamWriter | None = None
+        viewer = False
         try:
             try:
                 raw = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), HEAD_TIMEOUT_S)
@@ -234,12 +237,19 @@ class ViewGate:
             if head.headers.get("upgrade", "").lower() != "websocket":
                 response = await asyncio.wait_for(up_reader.readuntil(b"\r\n\r\n"), HEAD_TIMEOUT_S)
                 writer.write(response[:-2] + self.extra_headers + b"\r\n")
+            else:
+                viewer = True
+                self.viewers += 1
+                if self.on_viewer is not None:
+                    self.on_viewer()
             await _relay(reader, writer, up_reader, upstream)
         except (ConnectionError, TimeoutError, asyncio.IncompleteReadError, OSError) as exc:
             log.debug("3D view connection ended: %s", exc)
         except asyncio.LimitOverrunError:
             log.warning("viser sent a response head over %d bytes", MAX_HEAD_BYTES)
         finally:
+            if viewer:
+                self.viewers -= 1
             for w in (writer, upstream):
                 if w is not None:
                     w.close()

@@ -114,6 +114,8 @@ class VehicleScene:
         self._source: Callable[[], SceneInput | None] | None = None
         self._stop = threading.Event()
         self._fresh = threading.Event()
+        self._joined = threading.Event()  # a browser connected (wakes an unwatched thread)
+        self._trail_drawn = True  # the trail handle shows every point of _trail
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
         self._trail: deque[FloatArray] = deque(maxlen=TRAIL_LENGTH)
@@ -157,6 +159,7 @@ class VehicleScene:
                 "set viser_port to a free port",
             ) from exc
         self._build()
+        self.gate.on_viewer = self._joined.set
         self._source = source
         if source is not None:
             self._stop.clear()
@@ -166,6 +169,7 @@ class VehicleScene:
     def stop(self) -> None:
         self._stop.set()
         self._fresh.set()
+        self._joined.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
@@ -180,25 +184,41 @@ class VehicleScene:
         """New vehicle data (any thread): update now instead of at the next period."""
         self._fresh.set()
 
+    def watched(self) -> bool:
+        """Whether a browser has the view open (a WebSocket through the gate)."""
+        return self.gate is not None and self.gate.viewers > 0
+
     def _run(self) -> None:
         # Update on fresh data (``notify``), at most MAX_UPDATE_HZ, and at least update_hz
-        # without it, so the view follows the pose stream with little lag.
+        # without it, so the view follows the pose stream with little lag. While nobody
+        # watches, only the trail is sampled (at TRAIL_HZ), so that a viewer who comes finds
+        # the last minute drawn: the scene's updates cost a third of the ground station's CPU
+        # at 60 Hz. A connection wakes the thread at once.
         period_s = 1.0 / self.update_hz
         min_interval_s = 1.0 / max(self.update_hz, MAX_UPDATE_HZ)
         last = 0.0
         while not self._stop.is_set():
+            if not self.watched():
+                self._joined.wait(1.0 / TRAIL_HZ)
+                self._joined.clear()
+                if not self.watched():
+                    self._step(self._sample_trail)
+                    continue
             wait_s = last + min_interval_s - time.monotonic()
             if wait_s > 0 and self._stop.wait(wait_s):
                 return
             self._fresh.wait(max(0.0, last + period_s - time.monotonic()))
             self._fresh.clear()
             last = time.monotonic()
-            try:
-                inp = self._source() if self._source is not None else None
-                if inp is not None:
-                    self.update(inp)
-            except Exception:  # the view must never take the service down
-                log.exception("scene update failed")
+            self._step(self.update)
+
+    def _step(self, apply: Callable[[SceneInput], object]) -> None:
+        try:
+            inp = self._source() if self._source is not None else None
+            if inp is not None:
+                apply(inp)
+        except Exception:  # the view must never take the service down
+            log.exception("scene update failed")
 
     # ------------------------------------------------------------------ build once
     def _build(self) -> None:
@@ -365,7 +385,8 @@ class VehicleScene:
         if self.on_update is not None:
             self.on_update(inp, self.last_update_ns)
 
-    def _update_trail(self, inp: SceneInput) -> None:
+    def _sample_trail(self, inp: SceneInput) -> None:
+        """A trail point, at most TRAIL_HZ and only after a move of TRAIL_MIN_STEP_M."""
         now = time.monotonic_ns()
         if now - self._last_trail_ns < 1e9 / TRAIL_HZ:
             return
@@ -374,6 +395,13 @@ class VehicleScene:
             return
         self._last_trail_ns = now
         self._trail.append(p.copy())
+        self._trail_drawn = False
+
+    def _update_trail(self, inp: SceneInput) -> None:
+        self._sample_trail(inp)
+        if self._trail_drawn:
+            return
+        self._trail_drawn = True
         if len(self._trail) >= 2:
             pts = np.asarray(self._trail, dtype=np.float32)
             trail = self._h["trail"]
