@@ -5,6 +5,9 @@
    factor, against the same loop without the endpoint measured in the same run.
 2. the same at 1x real time: p99 lateness of the control periods with telemetry, against the
    loop without the endpoint (the issue's target is p99 < 1 ms).
+3. the soak's vehicle (bench_soak.py): lockstep with voliro-gcs's stream rates on the GCS link
+   (DEFAULT_STREAM_RATES_HZ) and the onboard log written: CPU ms per simulated second (so the
+   speed factor one core allows), against the loop without the endpoint, best of three.
 Run: uv run python benchmarks/bench_sim_mavlink.py [--quick]
 """
 
@@ -13,10 +16,15 @@ from __future__ import annotations
 import argparse
 import json
 import socket
+import tempfile
 import time
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
+from voliro_gcs.link.link import DEFAULT_STREAM_RATES_HZ
 from voliro_sim.flight import Runner, SimConfig, Simulator
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 from voliro_sim.physics import warm_up_jit
@@ -107,6 +115,37 @@ def bench_real_time(model: VehicleModel, sim_s: float, sinks: Sinks) -> None:
     )
 
 
+def _cpu_ms_per_sim_s(sim: Simulator, sim_s: float, on_tick: object) -> float:
+    runner = Runner(sim, speed=None, on_tick=on_tick)  # type: ignore[arg-type]
+    t0 = time.process_time()
+    runner.run(sim_s)
+    return 1e3 * (time.process_time() - t0) / sim_s
+
+
+def bench_ground_station_rates(model: VehicleModel, sim_s: float, sinks: Sinks) -> None:
+    base = min(_cpu_ms_per_sim_s(hovering_sim(model), sim_s, None) for _ in range(3))
+    costs = []
+    for _ in range(3):
+        sim = hovering_sim(model)
+        with tempfile.TemporaryDirectory(prefix="bench-ulog-") as log_dir:
+            endpoint = MavlinkEndpoint(sim, replace(sinks.config(), log_dir=Path(log_dir)))
+            endpoint.start()
+            for name, hz in DEFAULT_STREAM_RATES_HZ.items():
+                mid = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+                endpoint.set_stream_interval(endpoint.gcs, mid, 1e6 / hz)
+            endpoint.on_tick(sim)  # the log opens (the vehicle is armed): not counted
+            costs.append(_cpu_ms_per_sim_s(sim, sim_s, endpoint.on_tick))
+            endpoint.stop()
+    cost = min(costs)
+    emit(
+        benchmark="lockstep_ground_station_rates_and_onboard_log",
+        cpu_ms_per_sim_s=cost,
+        speed_factor_per_core=1e3 / cost,
+        baseline="same loop without the endpoint",
+        baseline_cpu_ms_per_sim_s=base,
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs")
@@ -119,6 +158,7 @@ def main() -> None:
     try:
         bench_lockstep(model, sim_s=20.0 * k, sinks=sinks)
         bench_real_time(model, sim_s=10.0 * k, sinks=sinks)
+        bench_ground_station_rates(model, sim_s=8.0 * k, sinks=sinks)
     finally:
         sinks.close()
 
