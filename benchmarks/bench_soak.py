@@ -238,6 +238,9 @@ def main() -> int:
     sim.cmd[sim.cmd.index("--speed") + 1] = f"{SPEED:g}"
     vehicle = workdir / "soak-vehicle.toml"
     vehicle.write_text(soak_vehicle_toml(BATTERY_SCALE), encoding="utf-8")
+    # Only the ground station is attached: the API link gets no fixed remote (MAVSDK's 14540),
+    # so it streams to nobody instead of a third of the simulator's messages to a closed port.
+    sim.cmd[sim.cmd.index("--api-port") + 1] = "0"
     sim.cmd += ["--config", str(vehicle)]
     sim.start()
     sampler = RssSampler(gcs.pid)

@@ -342,6 +342,39 @@ def test_mavlink_replies_to_whoever_sends(vehicle: Vehicle) -> None:
         vehicle.gcs.wait_type("ATTITUDE")
 
 
+def test_mavlink_api_link_without_remote_streams_only_to_a_client_that_talks() -> None:
+    """``api_port=None`` (`run --api-port 0`): nothing is sent on the API link while nobody
+    talks to it; a client that sends to its bind port (MAVSDK udpout) then gets the streams."""
+    sim = Simulator(VehicleModel.default(), seed=2)
+    with udp_socket() as gcs_sink, udp_socket() as client:
+        config = EndpointConfig(
+            gcs_port=gcs_sink.getsockname()[1], api_port=None, gcs_bind_port=0,
+            api_bind_port=0, log_dir=None,
+        )  # fmt: skip
+        with MavlinkEndpoint(sim, config) as endpoint:
+            for _ in range(300):  # 1.2 s of simulated time: every default stream comes due
+                sim.step_control_period()
+                endpoint.on_tick(sim)
+            assert endpoint.api.stats.sent == 0
+            assert endpoint.gcs.stats.sent > 100
+            mav = mavlink.MAVLink(None, srcSystem=245, srcComponent=190)
+            hb = mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            client.sendto(hb.pack(mav), endpoint.api_address)
+            client.settimeout(0.0)
+            types: set[str] = set()
+            parser = mavlink.MAVLink(None)
+            for _ in range(300):
+                sim.step_control_period()
+                endpoint.on_tick(sim)
+                try:
+                    while True:
+                        data = client.recv(65535)
+                        types.update(m.get_type() for m in parser.parse_buffer(data) or [])
+                except BlockingIOError:
+                    pass
+        assert {"HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED"} <= types
+
+
 def test_mavlink_non_finite_state_skips_samples_loop_survives(tmp_path: Path) -> None:
     import dataclasses
 

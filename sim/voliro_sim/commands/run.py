@@ -40,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--api-port",
         type=int,
         default=14540,
-        help="API/MAVSDK port the vehicle sends to (default 14540)",
+        help="API/MAVSDK port the vehicle sends to (default 14540; 0 = no fixed remote: "
+        "telemetry only to whoever talks to the link's bind port)",
     )
     net.add_argument(
         "--gcs2-port",
@@ -167,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
         e
         for e in (
             _port(args.gcs_port, "--gcs-port", False),
-            _port(args.api_port, "--api-port", False),
+            _port(args.api_port, "--api-port", True),
             _port(args.gcs2_port, "--gcs2-port", True),
             _port(args.gcs_bind_port, "--gcs-bind-port", True),
             _port(args.api_bind_port, "--api-bind-port", True),
@@ -254,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
     config = EndpointConfig(
         host=args.host,
         gcs_port=args.gcs_port,
-        api_port=args.api_port,
+        api_port=args.api_port or None,
         bind_host=args.bind_host,
         gcs_bind_port=args.gcs_bind_port,
         api_bind_port=args.api_bind_port,
@@ -285,10 +286,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"voliro-sim: VoliroX (MAVLink system 1, component 1) at {speed}, seed {args.seed}")
     print(f"  {warm.describe()}, before the links opened")
     print(f"  GCS link: udp {gh}:{gp} -> {args.host}:{args.gcs_port}  (QGroundControl)")
-    print(
-        f"  API link: udp {ah}:{ap} -> {args.host}:{args.api_port}  "
-        f"(MAVSDK: udpin://0.0.0.0:{args.api_port})"
-    )
+    if args.api_port:
+        print(
+            f"  API link: udp {ah}:{ap} -> {args.host}:{args.api_port}  "
+            f"(MAVSDK: udpin://0.0.0.0:{args.api_port})"
+        )
+    else:
+        print(f"  API link: udp {ah}:{ap}, no fixed remote  (MAVSDK: udpout://{ah}:{ap})")
     if endpoint.gcs2_address is not None:
         g2h, g2p = endpoint.gcs2_address
         print(

@@ -83,7 +83,9 @@ class EndpointConfig:
 
     host: str = "127.0.0.1"  # where the vehicle sends its telemetry
     gcs_port: int = 14550  # the ground station (QGroundControl) listens here
-    api_port: int = 14540  # MAVSDK listens here (udpin://0.0.0.0:14540)
+    # MAVSDK listens here (udpin://0.0.0.0:14540); None: no fixed remote, the link sends only
+    # to the peers that talk to it (a simulator with no API client streams nothing there).
+    api_port: int | None = 14540
     bind_host: str = "127.0.0.1"
     gcs_bind_port: int = 18570  # PX4 SITL's local ports of these two links
     api_bind_port: int = 14580
@@ -136,7 +138,8 @@ class MavlinkEndpoint:
             signing_key=c.signing_key,
         )
         self.api = UdpLink(
-            "api", c.bind_host, c.api_bind_port, (c.host, c.api_port), encoder,
+            "api", c.bind_host, c.api_bind_port,
+            (c.host, c.api_port) if c.api_port is not None else None, encoder,
             signing_key=c.signing_key,
         )  # fmt: skip
         self.gcs2: UdpLink | None = None
@@ -314,6 +317,8 @@ class MavlinkEndpoint:
             # Keep the phase, but never build a backlog after a pause.
             due = st.next_due_s[mid] = max(due + st.period_s[mid], t)
             sent.append((due, index, mid))
+            if not st.link.peers():
+                continue  # a link without a remote that nobody talks to: nothing to build
             bufs = packed.get(mid)
             if bufs is None:
                 bufs = packed[mid] = self._build_stream(st.link, mid, snap)
