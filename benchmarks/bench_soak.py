@@ -83,6 +83,9 @@ OFFBOARD_LOSS_S = SPEED * 1.0
 # battery against the simulator's own drain.
 ENDURANCE_TO_LOW_S = 1000.0
 RECOVERY_WAIT_S = 60.0  # a failsafe landing to the ground and its auto-disarm, wall time
+# The benchmark's own look at a running loop: at wait_for's default 50 ms it would be 20
+# requests a second, four times the load generator's REST load, on the measured process.
+LOOP_POLL_S = 0.5
 MODE_SETTLE_S = 5.0  # a mode change to show in the state (HEARTBEAT at 1 Hz vehicle time)
 
 
@@ -224,6 +227,7 @@ def fly_loops(
             lambda: c.get("/api/executor").json()["state"] != "running",
             TRAJECTORY_S + 60.0,
             "a loop's end",
+            poll_s=LOOP_POLL_S,
         )
         status = c.get("/api/executor").json()
         outcomes[f"{status['state']}: {status['message']}"] += 1

@@ -64,14 +64,25 @@ class Setpoint:
             quat_wxyz=np.array(quat_wxyz, dtype=np.float64),
         )
 
+    def _translated(self, dt_s: float) -> tuple[FloatArray, FloatArray]:
+        """Position and velocity ``dt_s`` ahead at constant acceleration."""
+        v, a = self.velocity_m_s, self.acceleration_m_s2
+        return self.position_m + (v + 0.5 * dt_s * a) * dt_s, v + dt_s * a
+
+    def _rotated(self, dt_s: float) -> tuple[FloatArray, FloatArray]:
+        """Attitude and body rates ``dt_s`` ahead at constant body angular acceleration."""
+        w, alpha = self.angular_velocity_rad_s, self.angular_acceleration_rad_s2
+        q = quat_mul(self.quat_wxyz, quat_from_rotvec((w + 0.5 * dt_s * alpha) * dt_s))
+        return q / float(np.sqrt(q @ q)), w + dt_s * alpha
+
     def translation_advanced(self, dt_s: float) -> Setpoint:
         """Position and velocity carried ``dt_s`` forward at constant acceleration; the
         rotational part unchanged."""
-        v, a = self.velocity_m_s, self.acceleration_m_s2
+        position, velocity = self._translated(dt_s)
         return Setpoint(
-            position_m=self.position_m + (v + 0.5 * dt_s * a) * dt_s,
-            velocity_m_s=v + dt_s * a,
-            acceleration_m_s2=a.copy(),
+            position_m=position,
+            velocity_m_s=velocity,
+            acceleration_m_s2=self.acceleration_m_s2.copy(),
             quat_wxyz=self.quat_wxyz.copy(),
             angular_velocity_rad_s=self.angular_velocity_rad_s.copy(),
             angular_acceleration_rad_s2=self.angular_acceleration_rad_s2.copy(),
@@ -82,17 +93,27 @@ class Setpoint:
         acceleration (R_sp' = R_sp hat(omega_d): the rotation is about the setpoint's own body
         axes); the translational part unchanged. Exact for a fixed rotation axis, second
         order otherwise."""
-        w, alpha = self.angular_velocity_rad_s, self.angular_acceleration_rad_s2
-        q = quat_mul(self.quat_wxyz, quat_from_rotvec((w + 0.5 * dt_s * alpha) * dt_s))
+        quat, rates = self._rotated(dt_s)
         return Setpoint(
             position_m=self.position_m.copy(),
             velocity_m_s=self.velocity_m_s.copy(),
             acceleration_m_s2=self.acceleration_m_s2.copy(),
-            quat_wxyz=q / float(np.sqrt(q @ q)),
-            angular_velocity_rad_s=w + dt_s * alpha,
-            angular_acceleration_rad_s2=alpha.copy(),
+            quat_wxyz=quat,
+            angular_velocity_rad_s=rates,
+            angular_acceleration_rad_s2=self.angular_acceleration_rad_s2.copy(),
         )
 
     def advanced(self, dt_s: float) -> Setpoint:
-        """The whole setpoint carried ``dt_s`` forward by its own derivatives."""
-        return self.translation_advanced(dt_s).rotation_advanced(dt_s)
+        """The whole setpoint carried ``dt_s`` forward by its own derivatives (both of the
+        above in one Setpoint: the flight software advances the offboard setpoint every
+        control period)."""
+        position, velocity = self._translated(dt_s)
+        quat, rates = self._rotated(dt_s)
+        return Setpoint(
+            position_m=position,
+            velocity_m_s=velocity,
+            acceleration_m_s2=self.acceleration_m_s2.copy(),
+            quat_wxyz=quat,
+            angular_velocity_rad_s=rates,
+            angular_acceleration_rad_s2=self.angular_acceleration_rad_s2.copy(),
+        )

@@ -281,6 +281,16 @@ class Simulator:
         return self._estimate
 
     @property
+    def setpoint(self) -> Setpoint | None:
+        """The setpoint the flight software flew in the latest control period."""
+        return self.fsw.status.setpoint
+
+    @property
+    def boot_time_us(self) -> int:
+        """Simulated time since boot in whole microseconds (MAVLink's time_boot, ULog's)."""
+        return self._steps * round(1e6 * self._dt_s)
+
+    @property
     def mode(self) -> FlightMode:
         return self.fsw.mode
 
@@ -290,7 +300,7 @@ class Simulator:
         out = e.out
         return SimSnapshot(
             time_s=self.time_s,
-            boot_time_us=self._steps * round(1e6 * self._dt_s),
+            boot_time_us=self.boot_time_us,
             armed=self.fsw.armed,
             mode=self.fsw.mode,
             landed=e.landed,

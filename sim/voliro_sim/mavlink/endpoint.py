@@ -389,7 +389,7 @@ class MavlinkEndpoint:
         self._recent_texts[text] = now
         if len(self._recent_texts) > 256:
             self._recent_texts = {k: v for k, v in self._recent_texts.items() if now - v < 10.0}
-        self._broadcast_status(severity, text, int(self.sim.snapshot().boot_time_us))
+        self._broadcast_status(severity, text, self.sim.boot_time_us)
 
     def _broadcast_status(self, severity: int, text: str, boot_time_us: int) -> None:
         self.logger.log_text(severity, boot_time_us, text)
@@ -423,10 +423,10 @@ class MavlinkEndpoint:
         """A SET_*_TARGET: combined into the 6-DOF setpoint for the time it was sampled."""
         if not addressed_to_us(msg):
             return
-        snap = self.sim.snapshot()
-        valid_s = self._setpoint_time(msg, addr, snap.time_s)
+        sim = self.sim  # its accessors, not a snapshot: two setpoint messages a wall period
+        valid_s = self._setpoint_time(msg, addr, sim.time_s)
         try:
-            sp = assemble(msg, snap.estimate, snap.setpoint, valid_s)
+            sp = assemble(msg, sim.estimate, sim.setpoint, valid_s)
         except SetpointError as exc:
             self.status(mavlink.MAV_SEVERITY_WARNING, str(exc))
             return
@@ -453,7 +453,7 @@ class MavlinkEndpoint:
     def _on_timesync(self, link: UdpLink, msg: Any, addr: Address) -> None:
         if msg.tc1 != 0:
             return  # a reply to a request of ours; we send none
-        now_ns = int(self.sim.snapshot().boot_time_us) * 1000
+        now_ns = self.sim.boot_time_us * 1000
         link.send(link.mav.timesync_encode(now_ns, msg.ts1), to=addr)
 
     # ------------------------------------------------------------------ onboard logs

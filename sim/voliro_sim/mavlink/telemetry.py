@@ -394,8 +394,8 @@ def battery_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
 
 
 def esc_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
-    rpm = np.asarray(snap.rotor_omega_rad_s, dtype=np.float64) * 60.0 / (2.0 * math.pi)
-    current = np.asarray(snap.rotor_current_a, dtype=np.float64)
+    rpm = (np.asarray(snap.rotor_omega_rad_s, dtype=np.float64) * 60.0 / (2.0 * math.pi)).tolist()
+    current = _fl(snap.rotor_current_a)
     volts = _f(snap.battery_voltage_v)
     out = []
     for first in range(0, len(rpm), N_ESC_PER_MESSAGE):
@@ -406,7 +406,7 @@ def esc_status(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
                 int(snap.boot_time_us),
                 [round(_f(r)) for r in rpm[sl]],
                 [volts] * N_ESC_PER_MESSAGE,
-                _fl(current[sl]),
+                current[sl],
             )
         )
     return out
@@ -465,8 +465,8 @@ def _debug_array(mav: Any, snap: Any, name: bytes, array_id: int, data: list[flo
 
 def debug_float_array(mav: Any, snap: Any, ctx: TelemetryContext) -> list[Any]:
     tilt = _fl(snap.alpha_meas_rad) + _fl(snap.alpha_cmd_rad)
-    wrench = _fl(frames.wrench_flu_to_frd_array(snap.desired_wrench_b)) + _fl(
-        frames.wrench_flu_to_frd_array(snap.achieved_wrench_b)
+    wrench = _finite(frames.wrench_flu_to_frd(_seq(snap.desired_wrench_b))) + _finite(
+        frames.wrench_flu_to_frd(_seq(snap.achieved_wrench_b))
     )
     return [
         _debug_array(mav, snap, b"TILT", TILT_ARRAY_ID, tilt),
