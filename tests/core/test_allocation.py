@@ -14,6 +14,7 @@ from voliro_core.allocation import (
     SingularityHandlingAllocator,
     allocate_steady,
     arm_axis_angles_rad,
+    effectiveness_batch,
     k_alpha_multiplier,
     k_t_multiplier,
     rank_loss_angle_rad,
@@ -387,3 +388,74 @@ def test_arm_axis_angles_of_a_batch_of_small_forces_hand_values(model: VehicleMo
     assert eta[3, 2] == pytest.approx(0.0, abs=1e-7)
     for row, f in zip(eta, batch, strict=True):
         np.testing.assert_allclose(row, arm_axis_angles_rad(f, axes), atol=1e-15)
+
+
+# ------------------------------------------------------------------ steady-state map (static.py)
+def _hover(model: VehicleModel) -> np.ndarray:
+    return np.array([0.0, 0.0, model.weight_n, 0.0, 0.0, 0.0])
+
+
+def test_steady_allocation_refuses_wrenches_not_of_shape_n_by_6(model: VehicleModel) -> None:
+    for bad in (np.zeros((3, 5)), np.zeros((2, 4, 6))):
+        with pytest.raises(ValueError, match=r"wrenches must have shape \(N, 6\)"):
+            allocate_steady(model, bad)
+
+
+def test_plain_steady_allocation_hand_values(model: VehicleModel) -> None:
+    """Hover: every rotor carries weight / 12; the steady map turns every arm upside down
+    (cos alpha = -1) for the same force downward; no wrench, no thrust (Omega = 0, not a
+    floor above it); u solves A u = w (A^+ is a right inverse of the rank-6 A); without
+    handling k_t is 0 for each of the N wrenches."""
+    hover_omega_sq = model.weight_n / 12 / model.c_f
+    wrenches = np.stack([_hover(model), -_hover(model), np.zeros(6),
+                         [20.0, -10.0, 30.0, 0.5, -0.3, 0.2]])
+    s = allocate_steady(model, wrenches)
+    np.testing.assert_allclose(s.omega_sq[:2], hover_omega_sq, rtol=1e-10)
+    np.testing.assert_allclose(np.cos(s.alpha_rad[1]), -1.0, atol=1e-12)
+    np.testing.assert_array_equal(s.omega_sq[2], 0.0)
+    np.testing.assert_allclose(s.u @ model.allocation_matrix().T, wrenches, atol=1e-9)
+    np.testing.assert_array_equal(s.k_t, np.zeros(4))
+    # A rotor clamp below the hover value caps every hover rotor at the clamp.
+    clamp = 0.5 * hover_omega_sq
+    clamped = allocate_steady(model, wrenches, omega_sq_max=clamp)
+    np.testing.assert_array_equal(clamped.omega_sq[0], clamp)
+    np.testing.assert_array_equal(clamped.omega_sq[3], np.minimum(s.omega_sq[3], clamp))
+
+
+def test_handled_steady_allocation_reports_k_t_per_wrench(model: VehicleModel) -> None:
+    """k_t = (1 - phi/phi_t)^2 per row: 1 at hover (phi = 0), 0.25 at phi = phi_t / 2, 0 at
+    phi = 2 phi_t (phi_t = 10 deg in the VoliroX config)."""
+    phi_t = math.radians(model.params.singularity.phi_t_deg)
+    forces = [30.0 * np.array([0.0, math.sin(p), math.cos(p)]) for p in (0.0, 0.5 * phi_t,
+                                                                         2.0 * phi_t)]
+    wrenches = np.concatenate([np.array(forces), np.zeros((3, 3))], axis=1)
+    s = allocate_steady(model, wrenches, model.params.singularity)
+    np.testing.assert_allclose(s.k_t, [1.0, 0.25, 0.0], atol=1e-12)
+
+
+def test_singularity_parameters_given_to_the_allocator_replace_the_vehicle_config(
+    model: VehicleModel,
+) -> None:
+    """The constructor's table (public API, also LookAheadAllocator's) wins over the config's:
+    with c_t = 0 hover needs no tilt bias (the config's c_t = 10 deg biases alternate arms)."""
+    no_bias = replace(model.params.singularity, c_t_deg=0.0)
+    allocator = SingularityHandlingAllocator(model, no_bias)
+    assert allocator.singularity == no_bias
+    alpha, _ = _settle(allocator, _hover(model), np.zeros(6))
+    np.testing.assert_allclose(alpha, 0.0, atol=1e-12)
+
+
+def test_effectiveness_batch_of_float32_angles_is_computed_in_double_precision(
+    model: VehicleModel,
+) -> None:
+    """Angles from a float32 source (ULog stores float32): the batch still evaluates sin and cos
+    in float64, row for row model.effectiveness of the same angles (float32 sin/cos would be
+    off by ~1e-7 relative)."""
+    alpha = np.random.default_rng(RNG_SEED + 4).uniform(-math.pi, math.pi, (5, 6))
+    alpha32 = alpha.astype(np.float32)
+    batch = effectiveness_batch(model, alpha32)
+    assert batch.dtype == np.float64 and batch.shape == (5, 6, 12)
+    scale = np.abs(model.allocation_matrix()).max()
+    for A, a in zip(batch, alpha32, strict=True):
+        np.testing.assert_allclose(A, model.effectiveness(a.astype(np.float64)), rtol=0.0,
+                                   atol=1e-14 * scale)

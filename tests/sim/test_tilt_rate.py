@@ -8,11 +8,13 @@ servo's own datasheet speed when the limit is set above it.
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 from voliro_core.model import VehicleModel
 from voliro_sim.cli import main
 from voliro_sim.flight.tilt_rate import TiltRateResult, closed_loop_tilt_rate
+from voliro_sim.physics import SimConfig
 
 MODEL = VehicleModel.default()
 
@@ -49,3 +51,42 @@ def test_envelope_reports_the_closed_loop_rate(capsys: pytest.CaptureFixture[str
     assert s["tilt_rate_closed_loop_rad_s"] == pytest.approx(s["tilt_rate_limit_rad_s"],
                                                               rel=0.01)
     assert s["tilt_servo_max_speed_rad_s"] == MODEL.params.tilt.servo_max_speed_rad_s
+
+
+# The test stand's step asks the arms for atan(2 sin 60 deg) = pi/3 (tilt_rate.STEP_ACCEL_G):
+# the command ramp ends at pi/3 / limit, and the slope window holds the samples taken at the
+# ends of the control periods, k / control_rate_hz, between SETTLE_S = 50 ms after the step and
+# 50 ms before the ramp's end (closed at both ends).
+TARGET_RAD = math.pi / 3.0
+
+
+@pytest.mark.parametrize(
+    ("limit", "config", "window_s"),
+    [
+        (None, SimConfig(), 0.208 - 0.052),  # 4 rad/s: ramp 0.2618 s, samples every 4 ms
+        (0.5, SimConfig(), 2.044 - 0.052),  # a ramp of 2.09 s (longer than pi/3 x limit s)
+        (None, SimConfig(control_rate_hz=200.0), 0.210 - 0.050),  # a sample at 50 ms: kept
+        (4.0 * TARGET_RAD, SimConfig(), 0.200 - 0.052),  # ramp 0.25 s: a sample at its 0.2 s
+        (None, SimConfig(physics_rate_hz=2000.0), 0.208 - 0.052),  # finer physics step
+    ],
+)
+def test_slope_window_spans_the_ramp_between_the_settling_margins(
+    limit: float | None, config: SimConfig, window_s: float
+) -> None:
+    r = closed_loop_tilt_rate(MODEL, limit, config)
+    assert r.window_s == pytest.approx(window_s, abs=1e-9)
+    assert r.dt_s == config.dt_s
+    assert r.rate_rad_s == pytest.approx(r.limit_rad_s, abs=_tolerance(r))
+
+
+def test_a_ramp_shorter_than_the_two_settling_margins_is_refused() -> None:
+    # pi/3 at 100 rad/s is 10 ms, less than the 2 x 50 ms margins: no sample left to measure.
+    with pytest.raises(ValueError, match="too short to measure"):
+        closed_loop_tilt_rate(MODEL, 100.0)
+
+
+def test_two_samples_one_period_apart_are_enough_to_measure() -> None:
+    # A ramp of 0.108 s leaves [50 ms, 58 ms] between the margins: the samples at 52 and 56 ms.
+    r = closed_loop_tilt_rate(MODEL, TARGET_RAD / 0.108)
+    assert r.window_s == pytest.approx(1.0 / 250.0, abs=1e-9)
+    assert math.isfinite(r.rate_rad_s) and r.rate_rad_s > 0.0
