@@ -53,21 +53,26 @@ def test_envelope_reports_the_closed_loop_rate(capsys: pytest.CaptureFixture[str
     assert s["tilt_servo_max_speed_rad_s"] == MODEL.params.tilt.servo_max_speed_rad_s
 
 
-# The test stand's step asks the arms for atan(2 sin 60 deg) = pi/3 (tilt_rate.STEP_ACCEL_G):
-# the command ramp ends at pi/3 / limit, and the slope window holds the samples taken at the
-# ends of the control periods, k / control_rate_hz, between SETTLE_S = 50 ms after the step and
+# The test stand's step, (2 g, 0, g) per unit mass, by hand: A^+ splits the lateral force by
+# sin^2 over the six arms (sum 3), so the arms at 60/120/240/300 deg take 2 g sin 60 / 3 each,
+# and the vertical force evenly, g / 6 each: tan(alpha) = 2 sqrt 3 (73.9 deg).
+TARGET_RAD = math.atan(2.0 * math.sqrt(3.0))
+
+
+def test_the_step_ramps_the_arms_to_the_hand_calculated_tilt() -> None:
+    assert closed_loop_tilt_rate(MODEL).target_rad == pytest.approx(TARGET_RAD, abs=1e-12)
+
+
+# The command ramp ends at TARGET_RAD / limit; the slope window holds the samples taken at the
+# ends of the control periods, k / control_rate_hz, from SETTLE_S = 50 ms after the step to
 # 50 ms before the ramp's end (closed at both ends).
-TARGET_RAD = math.pi / 3.0
-
-
 @pytest.mark.parametrize(
     ("limit", "config", "window_s"),
     [
-        (None, SimConfig(), 0.208 - 0.052),  # 4 rad/s: ramp 0.2618 s, samples every 4 ms
-        (0.5, SimConfig(), 2.044 - 0.052),  # a ramp of 2.09 s (longer than pi/3 x limit s)
-        (None, SimConfig(control_rate_hz=200.0), 0.210 - 0.050),  # a sample at 50 ms: kept
-        (4.0 * TARGET_RAD, SimConfig(), 0.200 - 0.052),  # ramp 0.25 s: a sample at its 0.2 s
-        (None, SimConfig(physics_rate_hz=2000.0), 0.208 - 0.052),  # finer physics step
+        (None, SimConfig(), 0.272 - 0.052),  # 4 rad/s: ramp 0.322 s, samples every 4 ms
+        (0.5, SimConfig(), 2.528 - 0.052),  # ramp 2.58 s (longer than TARGET_RAD x limit s)
+        (None, SimConfig(control_rate_hz=200.0), 0.270 - 0.050),  # a sample at 50 ms: kept
+        (None, SimConfig(physics_rate_hz=2000.0), 0.272 - 0.052),  # finer physics step
     ],
 )
 def test_slope_window_spans_the_ramp_between_the_settling_margins(
@@ -79,8 +84,14 @@ def test_slope_window_spans_the_ramp_between_the_settling_margins(
     assert r.rate_rad_s == pytest.approx(r.limit_rad_s, abs=_tolerance(r))
 
 
+def test_a_sample_on_the_window_s_end_belongs_to_it() -> None:
+    # A limit whose ramp lasts 0.25 s puts the window's end on the 0.2 s sample (50 x 4 ms).
+    limit = closed_loop_tilt_rate(MODEL).target_rad / 0.25
+    assert closed_loop_tilt_rate(MODEL, limit).window_s == pytest.approx(0.200 - 0.052, abs=1e-9)
+
+
 def test_a_ramp_shorter_than_the_two_settling_margins_is_refused() -> None:
-    # pi/3 at 100 rad/s is 10 ms, less than the 2 x 50 ms margins: no sample left to measure.
+    # 73.9 deg at 100 rad/s is 13 ms, less than the 2 x 50 ms margins: nothing left to measure.
     with pytest.raises(ValueError, match="too short to measure"):
         closed_loop_tilt_rate(MODEL, 100.0)
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from voliro_core.allocation import allocate_steady
 from voliro_core.model import VehicleModel
 from voliro_core.types import KinematicState, Setpoint
 
@@ -21,9 +22,11 @@ from voliro_sim.flight.params import ParameterStore
 from voliro_sim.physics import SimConfig
 from voliro_sim.physics.engine import PhysicsEngine
 
-# The force step: (2 g, 0, g) per unit mass in the body frame asks the arms at 60/120/240/300
-# deg for atan(2 sin 60) = 60 deg, away from both singularities (phi 26.6 deg > phi_t, eta 26.6
-# deg > phi_d), so neither the k_t bias nor the k_alpha damping shapes the ramp.
+# The force step: (2 g, 0, g) per unit mass in the body frame, away from both singularities
+# (phi 26.6 deg > phi_t, eta 26.6 deg > phi_d), so neither the k_t bias nor the k_alpha damping
+# shapes the ramp. For the VoliroX arms (every 60 deg) A^+'s minimum-norm split gives the arms
+# at 60/120/240/300 deg 2 g sin 60 / 3 of lateral force each and g / 6 of vertical: a tilt of
+# atan(2 sqrt 3) = 73.9 deg (not atan(2 sin 60) = 60 deg, which an even split would give).
 STEP_ACCEL_G = 2.0
 SETTLE_S = 0.05  # the servo's lag settles in ~5 time constants (5 / 250 rad/s = 20 ms)
 
@@ -31,6 +34,7 @@ SETTLE_S = 0.05  # the servo's lag settles in ~5 time constants (5 / 250 rad/s =
 @dataclass(frozen=True)
 class TiltRateResult:
     rate_rad_s: float  # measured slope of the fastest arm's ramp
+    target_rad: float  # where the fastest arm's ramp ends: the allocator's steady tilt
     limit_rad_s: float  # the allocator's limit that was set (VX_TILT_RATE)
     servo_max_speed_rad_s: float
     lag_rad: float  # command minus measurement in the middle of the ramp
@@ -50,7 +54,11 @@ def closed_loop_tilt_rate(model: VehicleModel, rate_limit_rad_s: float | None = 
     g = model.gravity_m_s2
     sp = Setpoint(acceleration_m_s2=np.array([STEP_ACCEL_G * g, 0.0, 0.0]))
     law.load_estimate(KinematicState())
-    target = float(np.arctan(STEP_ACCEL_G * np.sin(np.pi / 3.0)))
+    # The ramp's end from the allocator's own steady-state map of the step's wrench (the pose
+    # is held level, so the desired body force is m (a_sp + g)).
+    step_wrench = np.array([STEP_ACCEL_G * g, 0.0, g, 0.0, 0.0, 0.0]) * model.mass_kg
+    steady = allocate_steady(model, step_wrench[None], model.params.singularity)
+    target = float(np.max(np.abs(steady.alpha_rad)))
     periods = int(np.ceil((target / limit) * cfg.control_rate_hz)) + 2
     times, alphas, lags = [], [], []
     for k in range(periods):
@@ -68,6 +76,6 @@ def closed_loop_tilt_rate(model: VehicleModel, rate_limit_rad_s: float | None = 
         raise ValueError(f"the tilt ramp ({ramp_end:.3f} s) is too short to measure")
     i0, i1 = np.flatnonzero(inside)[[0, -1]]
     rate = (a[i1] - a[i0]) / (t[i1] - t[i0])
-    return TiltRateResult(float(rate), limit, model.params.tilt.servo_max_speed_rad_s,
+    return TiltRateResult(float(rate), target, limit, model.params.tilt.servo_max_speed_rad_s,
                           float(np.median(np.array(lags)[inside])), float(t[i1] - t[i0]),
                           cfg.dt_s)
