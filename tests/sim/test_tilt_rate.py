@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import pytest
 from voliro_core.model import VehicleModel
@@ -61,6 +62,17 @@ TARGET_RAD = math.atan(2.0 * math.sqrt(3.0))
 
 def test_the_step_ramps_the_arms_to_the_hand_calculated_tilt() -> None:
     assert closed_loop_tilt_rate(MODEL).target_rad == pytest.approx(TARGET_RAD, abs=1e-12)
+
+
+def test_the_ramp_ends_where_the_allocators_tilt_bias_puts_the_arm() -> None:
+    """With phi_t = 30 deg the step's force, phi = atan(1/2) = 26.6 deg from the z_b-plane,
+    gets k_t = (1 - phi / phi_t)^2 (0 with the config's 10 deg); the arms at 60 and 240 deg,
+    whose bias sign b_i is that of their tilt, end k_t c_t further out than TARGET_RAD."""
+    s = replace(MODEL.params.singularity, phi_t_deg=30.0)
+    model = VehicleModel(replace(MODEL.params, singularity=s))
+    k_t = (1.0 - math.atan(0.5) / math.radians(30.0)) ** 2
+    r = closed_loop_tilt_rate(model)
+    assert r.target_rad == pytest.approx(TARGET_RAD + k_t * math.radians(s.c_t_deg), abs=1e-12)
 
 
 # The command ramp ends at TARGET_RAD / limit; the slope window holds the samples taken at the
