@@ -75,6 +75,14 @@ def test_the_ramp_ends_where_the_allocators_tilt_bias_puts_the_arm() -> None:
     assert r.target_rad == pytest.approx(TARGET_RAD + k_t * math.radians(s.c_t_deg), abs=1e-12)
 
 
+@pytest.mark.parametrize("limit", [None, 0.5, 5.5])
+def test_the_run_lasts_until_the_command_reaches_the_steady_tilt(limit: float | None) -> None:
+    # Below the servo's speed only the allocator's rate limit shapes the command (no lead
+    # bound), so two periods after the ramp's end it sits on the static map's tilt.
+    r = closed_loop_tilt_rate(MODEL, limit)
+    assert r.command_end_rad == pytest.approx(r.target_rad, abs=1e-9)
+
+
 # The command ramp ends at TARGET_RAD / limit; the slope window holds the samples taken at the
 # ends of the control periods, k / control_rate_hz, from SETTLE_S = 50 ms after the step to
 # 50 ms before the ramp's end (closed at both ends).

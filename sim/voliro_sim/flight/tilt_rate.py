@@ -35,6 +35,7 @@ SETTLE_S = 0.05  # the servo's lag settles in ~5 time constants (5 / 250 rad/s =
 class TiltRateResult:
     rate_rad_s: float  # measured slope of the fastest arm's ramp
     target_rad: float  # where the fastest arm's ramp ends: the allocator's steady tilt
+    command_end_rad: float  # the fastest arm's last command, two periods after the ramp's end
     limit_rad_s: float  # the allocator's limit that was set (VX_TILT_RATE)
     servo_max_speed_rad_s: float
     lag_rad: float  # command minus measurement in the middle of the ramp
@@ -76,6 +77,8 @@ def closed_loop_tilt_rate(model: VehicleModel, rate_limit_rad_s: float | None = 
         raise ValueError(f"the tilt ramp ({ramp_end:.3f} s) is too short to measure")
     i0, i1 = np.flatnonzero(inside)[[0, -1]]
     rate = (a[i1] - a[i0]) / (t[i1] - t[i0])
-    return TiltRateResult(float(rate), target, limit, model.params.tilt.servo_max_speed_rad_s,
+    command_end = abs(float(out.command.alpha_rad[arm]))
+    return TiltRateResult(float(rate), target, command_end, limit,
+                          model.params.tilt.servo_max_speed_rad_s,
                           float(np.median(np.array(lags)[inside])), float(t[i1] - t[i0]),
                           cfg.dt_s)
