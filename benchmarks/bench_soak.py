@@ -51,6 +51,7 @@ from loadgen import (
     LoadProcess,
     LoadSpec,
     SetpointRelay,
+    cpu_s,
     emit,
     frame_keys,
     rss_kib,
@@ -247,6 +248,8 @@ def main() -> int:
     sim.cmd[sim.cmd.index("--api-port") + 1] = "0"
     sim.cmd += ["--config", str(vehicle)]
     sim.start()
+    assert sim.proc is not None
+    sim_pid = sim.proc.pid
     sampler = RssSampler(gcs.pid)
     try:
         gcs.wait_up()
@@ -258,11 +261,17 @@ def main() -> int:
             take_off(c)
             start = time.monotonic()
             vehicle_t0 = vehicle_time_s(c)
+            cpu0 = {"sim": cpu_s(sim_pid), "gcs": cpu_s(gcs.pid)}
             load = LoadProcess(LoadSpec(gcs.url, WS_CLIENTS, WS_RATE_HZ, REST_PER_S, WALL_MAX_S))
             sampler.start()  # after the fork: the load generator is a copy of no thread
             outcomes, recoveries = fly_loops(c, traj_id, vehicle_t0 + SIM_S, start + WALL_MAX_S)
             vehicle_s = vehicle_time_s(c) - vehicle_t0
             wall_s = time.monotonic() - start
+            # Where the speed goes: each process's CPU per second of vehicle time.
+            cpu_ms = {
+                f"{name}_cpu_ms_per_vehicle_s": round(1e3 * (now - cpu0[name]) / vehicle_s, 1)
+                for name, now in (("sim", cpu_s(sim_pid)), ("gcs", cpu_s(gcs.pid)))
+            }
             load.stop()
             result = load.result()
             sampler.stop()
@@ -292,6 +301,7 @@ def main() -> int:
         "sim_s": SIM_S, "speed": SPEED, "wall_s": round(wall_s, 1),
         "vehicle_s_flown": round(vehicle_s, 1),  # the vehicle's own clock over the run
         "speed_achieved": round(vehicle_s / wall_s, 2), "complete": vehicle_s >= SIM_S,
+        **cpu_ms,
         "battery_scale": BATTERY_SCALE,
         "ws_clients": WS_CLIENTS, "ws_min_frames_per_s": round(min(result.frames_per_s()), 2),
         "rest_errors": result.rest_errors, "loops": dict(outcomes),
