@@ -306,8 +306,10 @@ def main() -> int:
         "ws_clients": WS_CLIENTS, "ws_min_frames_per_s": round(min(result.frames_per_s()), 2),
         "rest_errors": result.rest_errors, "loops": dict(outcomes),
         "recoveries": dict(recoveries),
-        "target_growth_pct_max": TARGET_RSS_GROWTH_PCT,
-        "pass": growth < TARGET_RSS_GROWTH_PCT and vehicle_s >= SIM_S,
+        "target_growth_pct_max": TARGET_RSS_GROWTH_PCT, "target_speed_min": SPEED,
+        # the soak: the hour, at the speed factor, with the memory bound
+        "pass": growth < TARGET_RSS_GROWTH_PCT and vehicle_s >= SIM_S
+        and vehicle_s / wall_s >= SPEED,
     })  # fmt: skip
     paths = sorted((workdir / "gcs" / "flights").glob("*.mcap"))
     raw = lost_messages(paths, relayed)
