@@ -9,9 +9,10 @@ is sampled from /proc every ``SAMPLE_S``. At the end the vehicle lands and disar
 flight's MCAP is read back.
 
 The run lasts until the *vehicle's* clock has advanced ``SIM_S`` (the simulator paces itself
-at up to 10x and falls behind when the machine cannot keep up: 7.6x on an idle machine in
-the 2026-12-18 run, ~1.6x under other work), at most ``WALL_MAX_S`` of wall time; the JSON
-says how far it got and at what speed. The hour cannot be flown on the VoliroX's own battery
+at up to 10x and falls behind when the machine cannot keep up: 6.0x on this idle 2-core
+machine in the 2026-12-18 04:46 full run, ~1.6x under other work), at most ``WALL_MAX_S`` of
+wall time; the JSON says how far it got, at what speed, and each process's CPU per second of
+vehicle time (docs/ground-station.md: where it goes). The hour cannot be flown on the VoliroX's own battery
 (2 x 3800 mAh: BAT_LOW_THR after ~1,070 s of these loops, BAT_CRIT_THR's failsafe landing
 after ~1,160 s, which ended the 2026-12-18 run's flying after 9 loops), so the simulator flies
 ``soak_vehicle_toml``: the same vehicle with ``BATTERY_SCALE`` x the capacity per pack (PX4's
