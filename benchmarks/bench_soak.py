@@ -8,18 +8,18 @@ and ``REST_PER_S`` ``/api/state`` requests per second. The ground station's resi
 is sampled from /proc every ``SAMPLE_S``. At the end the vehicle lands and disarms, and the
 flight's MCAP is read back.
 
-The run lasts until the *vehicle's* clock has advanced ``SIM_S`` (the simulator paces itself
-at up to 10x and falls behind when the machine cannot keep up: 6.0x on this idle 2-core
-machine in the 2026-12-18 04:46 full run, ~1.6x under other work), at most ``WALL_MAX_S`` of
-wall time; the JSON says how far it got, at what speed, and each process's CPU per second of
-vehicle time (docs/ground-station.md: where it goes). The hour cannot be flown on the VoliroX's own battery
-(2 x 3800 mAh: BAT_LOW_THR after ~1,070 s of these loops, BAT_CRIT_THR's failsafe landing
-after ~1,160 s, which ended the 2026-12-18 run's flying after 9 loops), so the simulator flies
+The run lasts until the *vehicle's* clock has advanced ``SIM_S`` (the simulator paces itself at
+up to 10x and falls behind when the machine cannot keep up: 6.0x on this idle 2-core machine in
+the 2026-12-18 04:46 full run, ~1.6x under other work), at most ``WALL_MAX_S`` of wall time;
+the JSON says how far it got, at what speed, and each process's CPU per second of vehicle time
+(docs/ground-station.md: where it goes). The hour cannot be flown on the VoliroX's own battery
+(2 x 3800 mAh: BAT_LOW_THR after ~1,070 s of these loops, BAT_CRIT_THR's failsafe landing after
+~1,160 s, which ended the 2026-12-18 run's flying after 9 loops), so the simulator flies
 ``soak_vehicle_toml``: the same vehicle with ``BATTERY_SCALE`` x the capacity per pack (PX4's
 SITL battery never empties for the same reason: SIM_BAT_MIN_PCT, 50 %, battery_simulator).
 Failsafes that still happen (a starved simulator's link loss, an offboard-loss hold) are
-recovered from as an operator would (``recover``: hold if airborne outside HOLD, take off
-again once landed), each recovery counted in the JSON.
+recovered from as an operator would (``recover``: hold if airborne outside HOLD, take off again
+once landed), each recovery counted in the JSON.
 Figures (JSON lines):
 - RSS growth from the end of the warm-up (the first ``WARMUP_FRACTION`` of the run) to the end,
   % (target < 10 %); the series' first and peak values too;
