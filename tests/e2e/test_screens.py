@@ -234,7 +234,7 @@ def _background_luminance(page: Any, selector: str) -> float:
     lin = [
         (c / 255) / 12.92 if c / 255 <= 0.04045 else ((c / 255 + 0.055) / 1.055) ** 2.4 for c in rgb
     ]
-    return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+    return float(0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2])
 
 
 # opaque ink of a canvas: how many pixels are light and how many dark (the series' mid-tone
@@ -310,7 +310,7 @@ def test_screens_every_plot_canvas_has_an_accessible_name(
     open_page(page, served, name)
     assert page.evaluate(UNNAMED_JS) == []
     # the names as the browser's accessibility tree computes them: the plot and its quantities
-    expected = {
+    by_page: dict[str, list[str | re.Pattern[str]]] = {
         "live": [
             "Position vs setpoint: x, y, z, x sp, y sp, z sp over time (s)",
             "Arm 6 tilt: commanded, measured over time (s)",
@@ -323,7 +323,8 @@ def test_screens_every_plot_canvas_has_an_accessible_name(
             re.compile(r"^3D flight path"),
         ],
         "campaign": [re.compile(r"^Pareto front of pos_err_rms_m \(min\) against energy_J")],
-    }[name]
+    }
+    expected = by_page[name]
     if name not in ("flights", "campaign"):  # the list has no plots; the campaign's are SVG
         assert page.locator("canvas").count() > 0
     for label in expected:
