@@ -5,6 +5,7 @@ ends both programs."""
 
 from __future__ import annotations
 
+import http.client
 import os
 import signal
 import subprocess
@@ -40,8 +41,8 @@ class Launcher:
         ]  # fmt: skip
         env = {k: v for k, v in os.environ.items() if not k.startswith("VOLIRO_GCS_")}
         self.proc = subprocess.Popen(
-            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-            start_new_session=True,
+            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
+            env=env, start_new_session=True,
         )  # fmt: skip
         self.lines: list[str] = []
         self.block_seen = threading.Event()
@@ -68,16 +69,27 @@ class Launcher:
         try:
             return self.proc.wait(STOP_TIMEOUT_S)
         except subprocess.TimeoutExpired:
+            # what each process of the group was doing (state D: blocked in the kernel), and
+            # what they printed, so that a hang says where it is
+            group = subprocess.run(
+                ["ps", "-o", "pid,stat,etime,wchan:20,args", "-g", str(self.proc.pid)],
+                capture_output=True, text=True, check=False,
+            ).stdout  # fmt: skip
             os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait()
-            raise
+            raise AssertionError(
+                f"the launcher did not stop within {STOP_TIMEOUT_S:.0f} s of Ctrl-C:\n{group}\n"
+                f"its output:\n{self.output[-3000:]}"
+            ) from None
 
 
 def answers(url: str) -> bool:
     try:
         with urllib.request.urlopen(url, timeout=5.0) as r:
             return bool(r.status == 200)
-    except OSError:
+    # any failure is an answer of "no": the reader that calls this must go on draining the
+    # launcher's pipe, or the programs block writing their logs to it and Ctrl-C hangs
+    except (OSError, http.client.HTTPException, ValueError):
         return False
 
 
