@@ -161,6 +161,9 @@ def main(argv: list[str] | None = None) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_signal)
+    # Explicitly: started with SIGINT ignored (a background job of a shell without job control
+    # ignores it, and Python then installs no KeyboardInterrupt), Ctrl-C must still stop both.
+    signal.signal(signal.SIGINT, on_signal)
     try:
         health = wait_ready(args, procs)
         if health is None:

@@ -33,8 +33,14 @@ class Launcher:
             "--gcs-port", str(qgc), "--api-port", str(api), "--gcs-bind-port", "0",
             "--api-bind-port", "0", "--gcs2-bind-port", "0", "--no-logs",
         ]  # fmt: skip
+        # Started with SIGINT ignored, as a background job of a shell without job control
+        # starts it (ignored stays ignored across exec): Ctrl-C must stop it all the same.
+        ignoring_sigint = (
+            "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+            "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])"
+        )
         argv = [
-            sys.executable, str(SCRIPT), "--port", str(self.port),
+            sys.executable, "-c", ignoring_sigint, str(SCRIPT), "--port", str(self.port),
             "--viser-port", str(self.viser_port), "--data-dir", str(data_dir),
             "--link-port", str(link), *(f"--sim-arg={a}" for a in sim_args),
             f"--gcs-arg=--frontend-dir={frontend}",
