@@ -23,11 +23,10 @@ once landed), each recovery counted in the JSON.
 Figures (JSON lines):
 - RSS growth from the end of the warm-up (the first ``WARMUP_FRACTION`` of the run) to the end,
   % (target < 10 %); the series' first and peak values too;
-- lost raw MAVLink messages in the MCAP (target 0): the simulator sends through a relay
-  process (loadgen.SetpointRelay) that notes every frame it passes on; a frame passed on while
-  a file was recording that is missing from its ``/mavlink/raw`` is lost. (The simulator's
-  sequence numbers cannot tell: its two links share one counter, so the frames sent on the
-  API link only are gaps on ours.)
+- lost raw MAVLink messages in the MCAP (target 0), counted from the vehicle's sequence
+  numbers as a ground station counts loss (``lost_messages``). The simulator sends straight to
+  the ground station: a relay process that noted every frame (the first version) took a fifth
+  of a core at 7x, on a machine the soak already fills.
 ``VOLIRO_SOAK_SIM_S`` sets the simulated duration (default 3600 s: 6 min of wall time at 10x).
 """
 
@@ -51,13 +50,12 @@ from loadgen import (
     GcsProcess,
     LoadProcess,
     LoadSpec,
-    SetpointRelay,
     cpu_s,
     emit,
-    frame_keys,
     rss_kib,
 )
 from mcap.reader import make_reader
+from voliro_core.mavlink.dialect import voliro as mavlink
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _support.sim_flight import Sim, command, state, take_off, upload
@@ -75,6 +73,10 @@ SAMPLE_S = 2.0
 WARMUP_FRACTION = 0.15
 TRAJECTORY_S = 20.0  # wall time per loop
 RAW_TOPIC = "/mavlink/raw"
+VEHICLE_SYSTEM, VEHICLE_COMPONENT = 1, 1  # the simulator's autopilot
+ATTITUDE_QUATERNION = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+# 256 of the ~620 frames per second of vehicle time the ground station's rates ask for
+MAX_ATTITUDE_GAP_S = 0.2
 TARGET_RSS_GROWTH_PCT = 10.0
 # COM_OF_LOSS_T counts vehicle time: at 10x the wall-clock setpoint stream is ten times
 # sparser to the vehicle, and its default 1 s would be 100 ms of wall time (one CPU hiccup
@@ -109,36 +111,50 @@ def soak_vehicle_toml(scale: int, base: Path = DEFAULT_CONFIG_PATH) -> str:
     return pattern.sub(f"\\g<1>{float(match.group(2)) * scale!r}", text, count=1)
 
 
-def lost_messages(paths: list[Path], relayed: list[int]) -> dict[str, Any]:
-    """Frames the relay passed to the ground station while a file was recording (between its
-    first and last raw frame) that the file lacks. Each file's raw frames are a subsequence
-    of the relayed ones, in order (one loopback socket pair), so a walk over both counts them."""
-    lost = recorded = unmatched = 0
+def vehicle_frames(data: bytes) -> list[tuple[int, int, int]]:
+    """(sequence, message id, time_boot_ms or -1) of each MAVLink 2 frame of the vehicle's
+    autopilot (system 1, component 1) in one raw record; time_boot_ms for ATTITUDE_QUATERNION
+    only (its first field; MAVLink 2 truncates a payload's trailing zero bytes)."""
+    out = []
     i = 0
+    while i + 10 <= len(data) and data[i] == 0xFD:
+        n = data[i + 1]
+        seq, system, component = data[i + 4], data[i + 5], data[i + 6]
+        msgid = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+        if system == VEHICLE_SYSTEM and component == VEHICLE_COMPONENT:
+            ms = -1
+            if msgid == ATTITUDE_QUATERNION:
+                ms = int.from_bytes(data[i + 10 : i + 10 + min(n, 4)].ljust(4, b"\0"), "little")
+            out.append((seq, msgid, ms))
+        i += 12 + n + (13 if data[i + 2] & 1 else 0)
+    return out
+
+
+def lost_messages(paths: list[Path]) -> dict[str, Any]:
+    """Frames of the vehicle missing from the recordings, as a ground station counts MAVLink
+    loss: the gaps in the sequence numbers of consecutive frames of one sender, modulo 256
+    (pymavlink's ``mav_loss``, QGroundControl's link statistics). The simulator has one
+    sequence counter for all its links and only the ground station's carries traffic (the API
+    link has no remote), so its frames follow each other without gaps when none is lost. A
+    loss of a multiple of 256 frames would not show in the numbers: it shows as a gap of more
+    than ``MAX_ATTITUDE_GAP_S`` of vehicle time in the 50 Hz ATTITUDE_QUATERNION stream (256
+    frames are 0.4 s of the ~620 per second sent), counted in ``attitude_gaps``."""
+    lost = recorded = attitude_gaps = 0
     for path in paths:
+        last_seq: int | None = None
+        last_ms: int | None = None
         with path.open("rb") as f:
-            keys = [
-                k
-                for _s, _c, message in make_reader(f).iter_messages(topics=[RAW_TOPIC])
-                for k in frame_keys(message.data)
-            ]
-        recorded += len(keys)
-        if not keys:
-            continue
-        try:
-            i = relayed.index(keys[0], i)
-        except ValueError:
-            unmatched += len(keys)
-            continue
-        for j, key in enumerate(keys):
-            while i < len(relayed) and relayed[i] != key:
-                lost += 1
-                i += 1
-            if i == len(relayed):
-                unmatched += len(keys) - j
-                break
-            i += 1
-    return {"lost": lost, "recorded": recorded, "relayed": len(relayed), "unmatched": unmatched}
+            for _s, _c, message in make_reader(f).iter_messages(topics=[RAW_TOPIC]):
+                for seq, mid, ms in vehicle_frames(message.data):
+                    recorded += 1
+                    if last_seq is not None:
+                        lost += (seq - last_seq - 1) % 256
+                    last_seq = seq
+                    if mid == ATTITUDE_QUATERNION and ms >= 0:
+                        if last_ms is not None and ms - last_ms > 1e3 * MAX_ATTITUDE_GAP_S:
+                            attitude_gaps += 1
+                        last_ms = ms
+    return {"lost": lost, "recorded": recorded, "attitude_gaps": attitude_gaps}
 
 
 class RssSampler:
@@ -239,8 +255,7 @@ def fly_loops(
 def main() -> int:
     workdir = Path(tempfile.mkdtemp(prefix="bench-soak-"))
     gcs = GcsProcess(workdir / "gcs")
-    relay = SetpointRelay(gcs.link_port)  # here for its count of the frames it passes on
-    sim = Sim(relay.port, workdir / "sim-logs")
+    sim = Sim(gcs.link_port, workdir / "sim-logs")
     sim.cmd[sim.cmd.index("--speed") + 1] = f"{SPEED:g}"
     vehicle = workdir / "soak-vehicle.toml"
     vehicle.write_text(soak_vehicle_toml(BATTERY_SCALE), encoding="utf-8")
@@ -288,8 +303,6 @@ def main() -> int:
         sampler.stop()
         sim.stop()
         gcs.stop()
-    relayed = relay.frames().tolist()
-    relay.stop()
     warm = [kib for t, kib in sampler.samples if t >= WARMUP_FRACTION * wall_s]
     growth = 100.0 * (warm[-1] - warm[0]) / warm[0]
     emit({
@@ -313,13 +326,13 @@ def main() -> int:
         and vehicle_s / wall_s >= SPEED,
     })  # fmt: skip
     paths = sorted((workdir / "gcs" / "flights").glob("*.mcap"))
-    raw = lost_messages(paths, relayed)
+    raw = lost_messages(paths)
     emit({
         "benchmark": "soak_lost_raw_mavlink",
         **raw,
         "mcap_files": len(paths), "catalog_flights": len(flights),
         "target_lost": 0,
-        "pass": raw["lost"] == 0 and raw["unmatched"] == 0,
+        "pass": raw["lost"] == 0 and raw["attitude_gaps"] == 0 and raw["recorded"] > 0,
     })  # fmt: skip
     return 0
 

@@ -375,6 +375,49 @@ def test_mavlink_api_link_without_remote_streams_only_to_a_client_that_talks() -
         assert {"HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED"} <= types
 
 
+def test_mavlink_each_link_has_its_own_sequence_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each link is its own MAVLink channel, as each PX4 instance is: pymavlink's mavutil (a
+    ground station's loss count: gaps in one sender's sequence numbers) counts no lost frame
+    on the ground station's link while another client on the API link gets its own stream.
+    With one counter for both links, every frame sent to the API link was a gap on this one."""
+    from pymavlink import mavutil
+
+    sim = Simulator(VehicleModel.default(), seed=2)
+    with udp_socket() as probe:
+        gcs_port = probe.getsockname()[1]
+    before = mavutil.current_dialect
+    monkeypatch.setenv("MAVLINK20", "1")  # MAVLink 2's common set: ESC_STATUS and ESC_INFO
+    gcs = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{gcs_port}", source_system=255, dialect="common"
+    )
+    try:
+        with udp_socket() as api_client:
+            config = EndpointConfig(
+                gcs_port=gcs_port, api_port=api_client.getsockname()[1], gcs_bind_port=0,
+                api_bind_port=0, log_dir=None,
+            )  # fmt: skip
+            with MavlinkEndpoint(sim, config) as endpoint:
+                # pymavlink's common.xml has no ESC_INFO / ESC_STATUS (PX4's has): frames that
+                # mavutil cannot parse would count as lost
+                for mid in (mavlink.MAVLINK_MSG_ID_ESC_INFO, mavlink.MAVLINK_MSG_ID_ESC_STATUS):
+                    endpoint.set_stream_interval(endpoint.gcs, mid, -1)
+                for _ in range(300):  # 1.2 s of simulated time: every default stream is due
+                    sim.step_control_period()
+                    endpoint.on_tick(sim)
+                    endpoint.status(mavlink.MAV_SEVERITY_INFO, "to every link")
+                    while gcs.recv_match(blocking=False) is not None:
+                        pass
+                assert endpoint.api.stats.sent > 100 and endpoint.gcs.stats.sent > 100
+        while gcs.recv_match(blocking=True, timeout=0.2) is not None:
+            pass
+        assert gcs.mav_count == endpoint.gcs.stats.sent
+        assert gcs.mav_loss == 0
+    finally:
+        gcs.close()
+        monkeypatch.delenv("MAVLINK20")
+        mavutil.set_dialect(before)  # a module global of mavutil's
+
+
 def test_mavlink_non_finite_state_skips_samples_loop_survives(tmp_path: Path) -> None:
     import dataclasses
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -48,7 +49,6 @@ from voliro_sim.mavlink.component_metadata import ComponentMetadata, write_compo
 from voliro_sim.mavlink.ftp import FtpService
 from voliro_sim.mavlink.ftp_fs import LOG_DIR, FtpFileSystem
 from voliro_sim.mavlink.link import (
-    COMPONENT_ID,
     MAX_PEERS,
     SYSTEM_ID,
     Address,
@@ -76,6 +76,7 @@ STATUSTEXT_LEN = 50
 STATUSTEXT_REPEAT_S = 1.0
 # Tolerance on simulated time comparisons (sums of the physics step drift by ulps).
 _TIME_EPS_S = 1e-6
+
 
 @dataclass
 class EndpointConfig:
@@ -132,21 +133,22 @@ class MavlinkEndpoint:
         self.sim = sim
         self.config = config or EndpointConfig()
         c = self.config
-        encoder = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        # Each link its own MAVLink channel (sequence counter, signing link id), as PX4's
+        # instances are.
         self.gcs = UdpLink(
-            "gcs", c.bind_host, c.gcs_bind_port, (c.host, c.gcs_port), encoder,
-            signing_key=c.signing_key,
-        )
+            "gcs", c.bind_host, c.gcs_bind_port, (c.host, c.gcs_port),
+            signing_key=c.signing_key, link_id=0,
+        )  # fmt: skip
         self.api = UdpLink(
             "api", c.bind_host, c.api_bind_port,
-            (c.host, c.api_port) if c.api_port is not None else None, encoder,
-            signing_key=c.signing_key,
+            (c.host, c.api_port) if c.api_port is not None else None,
+            signing_key=c.signing_key, link_id=1,
         )  # fmt: skip
         self.gcs2: UdpLink | None = None
         if c.gcs2_port is not None:
             self.gcs2 = UdpLink(
-                "gcs2", c.bind_host, c.gcs2_bind_port, (c.host, c.gcs2_port), encoder,
-                signing_key=c.signing_key,
+                "gcs2", c.bind_host, c.gcs2_bind_port, (c.host, c.gcs2_port),
+                signing_key=c.signing_key, link_id=2,
             )  # fmt: skip
         self.links: tuple[UdpLink, ...] = tuple(
             link for link in (self.gcs, self.api, self.gcs2) if link is not None
@@ -309,7 +311,7 @@ class MavlinkEndpoint:
         if self._schedule is None:
             self._schedule = self._build_schedule(t)
         heap = self._schedule
-        packed: dict[int, list[bytes]] = {}  # a stream due on several links is built once
+        built: dict[int, list[Any]] = {}  # a stream due on several links is built once
         sent: list[tuple[float, int, int]] = []
         while heap and heap[0][0] <= t + _TIME_EPS_S:
             due, index, mid = heapq.heappop(heap)
@@ -319,10 +321,10 @@ class MavlinkEndpoint:
             sent.append((due, index, mid))
             if not st.link.peers():
                 continue  # a link without a remote that nobody talks to: nothing to build
-            bufs = packed.get(mid)
-            if bufs is None:
-                bufs = packed[mid] = self._build_stream(st.link, mid, snap)
-            for buf in bufs:
+            msgs = built.get(mid)
+            if msgs is None:
+                msgs = built[mid] = self._build_stream(st.link, mid, snap)
+            for buf in self._pack_sample(st.link, msgs):
                 st.link.send_packed(buf)
         for entry in sent:  # after the loop: a due time of t must wait for the next poll
             heapq.heappush(heap, entry)
@@ -340,15 +342,25 @@ class MavlinkEndpoint:
         heapq.heapify(heap)
         return heap
 
-    def _build_stream(self, link: UdpLink, mid: int, snap: Any) -> list[bytes]:
+    def _build_stream(self, link: UdpLink, mid: int, snap: Any) -> list[Any]:
         try:
-            msgs = telemetry.STREAMS[mid][0](link.mav, snap, self._ctx)
+            return list(telemetry.STREAMS[mid][0](link.mav, snap, self._ctx))
         except (ValueError, OverflowError):
             # A non-finite state (a diverged or crashed simulation) that a field cannot carry:
             # skip this sample of the stream rather than stop the loop.
             self.stream_errors += 1
             return []
-        return [link.pack(m) for m in msgs]
+
+    def _pack_sample(self, link: UdpLink, msgs: list[Any]) -> list[bytes]:
+        """A stream sample's messages packed on ``link``'s channel (each link has its own
+        sequence numbers); none, and no sequence number used, when a value cannot be packed."""
+        seq = link.mav.seq
+        try:
+            return [link.pack(m) for m in msgs]
+        except (ValueError, OverflowError, struct.error):
+            link.mav.seq = seq
+            self.stream_errors += 1
+            return []
 
     # ------------------------------------------------------------------ stream table
     def set_stream_interval(self, link: UdpLink, mid: int, interval_us: float) -> None:

@@ -76,25 +76,21 @@ class UdpLink:
     bind_host: str
     bind_port: int
     remote: Address | None
-    # The encoder (and so the sequence counter) may be shared between links, so that a
-    # telemetry message is packed once and the same bytes go out on every link.
-    encoder: Any = None
     stats: LinkStats = field(default_factory=LinkStats)
-    # 32-byte MAVLink 2 signing secret; None: no signing. A shared encoder is set up once.
+    # 32-byte MAVLink 2 signing secret; None: no signing.
     signing_key: bytes | None = None
+    # The signature's link id: PX4 signs with its instance's channel number.
+    link_id: int = 0
 
     def __post_init__(self) -> None:
         self._sock: socket.socket | None = None
-        if self.encoder is None:
-            self.encoder = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
-        self._tx = self.encoder
+        # Each link is its own MAVLink channel with its own sequence counter, as each PX4
+        # instance is (mavlink_get_channel_status(chan)->current_tx_seq): a ground station
+        # counting loss from the sequence numbers of one link sees no gaps made by another.
+        self._tx = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
         self.signing_counters: SigningCounters | None = None
         if self.signing_key is not None:
-            if self._tx.signing.secret_key is None:
-                enable_signing(self._tx, self.signing_key)
-            elif self._tx.signing.secret_key != self.signing_key:
-                raise ValueError(f"{self.name} link: the shared encoder signs with another key")
-            self.signing_counters = SigningCounters(self._tx)
+            self.signing_counters = enable_signing(self._tx, self.signing_key, link_id=self.link_id)
         self._peers: dict[Address, _Peer] = {}
         self._out: list[Address] | None = None  # peers(), valid until _out_until_s
         self._out_until_s = 0.0
@@ -226,8 +222,9 @@ class UdpLink:
         return buf
 
     def send(self, msg: Any, to: Address | None = None) -> None:
-        """Send one message to one address, or to every peer when ``to`` is None."""
-        if self._sock is not None:
+        """Send one message to one address, or to every peer when ``to`` is None (a link
+        nobody listens on packs nothing)."""
+        if self._sock is not None and (to is not None or self.peers()):
             self.send_packed(self.pack(msg), to)
 
     def send_packed(self, buf: bytes, to: Address | None = None) -> None:
