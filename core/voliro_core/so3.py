@@ -78,8 +78,9 @@ def rot_to_quat(R: ArrayLike) -> FloatArray:
 
 def quat_mul(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Hamilton product a * b (wxyz): rotation b followed by a."""
-    w1, x1, y1, z1 = np.asarray(a, dtype=np.float64)
-    w2, x2, y2, z2 = np.asarray(b, dtype=np.float64)
+    # Python floats: the same IEEE products and sums as numpy scalars, at half the cost
+    w1, x1, y1, z1 = np.asarray(a, dtype=np.float64).tolist()
+    w2, x2, y2, z2 = np.asarray(b, dtype=np.float64).tolist()
     return np.array(
         [
             w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,

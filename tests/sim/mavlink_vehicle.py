@@ -19,8 +19,8 @@ from typing import Any, Literal
 
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
-from voliro_sim.flight import Runner, Simulator
-from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint, log_root
+from voliro_sim.flight import Simulator
+from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint, endpoint_runner, log_root
 
 SPEED = 4.0  # simulated seconds per wall second
 WAIT_S = 30.0  # wall-time budget for one expected answer (generous: a loaded machine)
@@ -138,7 +138,7 @@ def running_vehicle(
     )
     endpoint = MavlinkEndpoint(sim, config)
     endpoint.start()
-    runner = Runner(sim, speed=SPEED, on_tick=endpoint.on_tick)
+    runner = endpoint_runner(endpoint, SPEED)  # as `voliro-sim run` drives it
     errors: list[BaseException] = []
 
     def _run() -> None:

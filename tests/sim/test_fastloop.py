@@ -10,9 +10,10 @@ import math
 import numpy as np
 import pytest
 from voliro_core.model import VehicleModel, VehicleParams
-from voliro_core.so3 import quat_angle_rad
+from voliro_core.so3 import quat_angle_rad, quat_from_rotvec
 from voliro_core.trajectory import builtin_trajectory
-from voliro_sim.flight import SimConfig, Simulator
+from voliro_core.types import Setpoint
+from voliro_sim.flight import FlightMode, SimConfig, Simulator
 from voliro_sim.flight import fastctrl as fc
 from voliro_sim.flight.fastloop import FastPeriods
 from voliro_sim.flight.fastloop_kernel import pairwise_sum, quat_angle
@@ -132,3 +133,69 @@ def test_pose_leg_rows_are_its_samples() -> None:
     rows = leg.sample_rows(times)
     for t, row in zip(times, rows, strict=True):
         assert np.array_equal(row, fc.pack_setpoint(leg.sample(t), np.empty(19))), t
+
+
+def _streamed_setpoint(k: int, time_s: float) -> Setpoint:
+    """A moving 6-DOF offboard setpoint: a circle with yaw and a roll oscillation."""
+    a = 0.8 * time_s
+    return Setpoint(
+        position_m=np.array([0.3 * math.sin(a), 0.3 * math.cos(a) - 0.3, 1.0 + 0.01 * k % 3]),
+        velocity_m_s=np.array([0.24 * math.cos(a), -0.24 * math.sin(a), 0.0]),
+        acceleration_m_s2=np.array([-0.192 * math.sin(a), -0.192 * math.cos(a), 0.0]),
+        quat_wxyz=quat_from_rotvec([0.1 * math.sin(a), 0.0, 0.2 * a]),
+        angular_velocity_rad_s=np.array([0.08 * math.cos(a), 0.0, 0.16]),
+        angular_acceleration_rad_s2=np.array([-0.064 * math.sin(a), 0.0, 0.0]),
+    )
+
+
+def _fly_offboard(block: int, gusts: bool) -> tuple[Simulator, int]:
+    """Take off, then OFFBOARD with a setpoint streamed every 5 periods (its values 8 ms old,
+    so they are carried forward), then the stream stops until the loss failsafe has held for
+    a while; with ``block`` > 0 the periods between setpoints in compiled blocks of up to
+    ``block``. The simulator and the periods the blocks ran."""
+    cfg = SimConfig(wind_mean_m_s=(0.5, 0.0, 0.0), wind_gust_std_m_s=0.4) if gusts else None
+    sim = Simulator(MODEL, cfg or SimConfig(), seed=5)
+    fast = FastPeriods(sim, enabled=block > 0)
+    sim.run_for(0.1)
+    assert sim.arm().accepted and sim.takeoff(1.0).accepted
+    while sim.mode != FlightMode.HOLD:
+        sim.step_control_period()
+    sim.set_offboard_setpoint(_streamed_setpoint(0, sim.time_s))
+    assert sim.set_mode(FlightMode.OFFBOARD).accepted
+    compiled = 0
+
+    def periods(n: int) -> None:
+        nonlocal compiled
+        while n > 0:
+            done = fast.run(min(block, n)) if block else 0
+            if done == 0:
+                sim.step_control_period()
+                done = 1
+            compiled += done if block else 0
+            n -= done
+
+    for k in range(1, 200):
+        sim.set_offboard_setpoint(_streamed_setpoint(k, sim.time_s), sim.time_s - 0.008)
+        periods(5)
+    periods(int(1.5 * float(sim.params.get("COM_OF_LOSS_T")) * 250))  # lost: failsafe hold
+    return sim, compiled
+
+
+@pytest.mark.parametrize(("block", "gusts"), [(2, False), (5, True), (3, True)])
+def test_fastloop_offboard_stream_and_its_loss_are_bit_equal_to_the_python_path(
+    block: int, gusts: bool
+) -> None:
+    fast, compiled = _fly_offboard(block, gusts)
+    slow, _ = _fly_offboard(0, gusts)
+    # the blocks flew the stream (the loss failsafe and its hold are partly Python's)
+    assert compiled > 800
+    assert fast.steps == slow.steps and fast.mode == slow.mode == FlightMode.HOLD
+    assert fast.pop_status_texts() == slow.pop_status_texts()
+    assert np.array_equal(fast.engine.x, slow.engine.x)
+    a, b = fast.snapshot(), slow.snapshot()
+    for name in ("desired_wrench_b", "alpha_cmd_rad", "rotor_omega_rad_s", "rotor_power_w"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert np.array_equal(a.estimate.position_m, b.estimate.position_m)
+    assert a.setpoint is not None and b.setpoint is not None
+    assert np.array_equal(fc.pack_setpoint(a.setpoint, np.empty(19)),
+                          fc.pack_setpoint(b.setpoint, np.empty(19)))

@@ -19,6 +19,7 @@ from voliro_core.mavlink import px4
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.model import VehicleModel
 from voliro_sim.flight import FlightMode, Simulator
+from voliro_sim.mavlink import telemetry
 from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 
 
@@ -416,6 +417,75 @@ def test_mavlink_each_link_has_its_own_sequence_numbers(monkeypatch: pytest.Monk
         gcs.close()
         monkeypatch.delenv("MAVLINK20")
         mavutil.set_dialect(before)  # a module global of mavutil's
+
+
+def _sample_times(log_dir: Path, blocks: bool) -> tuple[list[int], list[list[int]], int]:
+    """2 s of hover at 10x under ``endpoint_runner`` (``blocks``: with its compiled blocks,
+    else one period per poll): the 50 Hz ATTITUDE_QUATERNION's time_boot_ms, the onboard
+    log's timestamps of a fast and a slow topic, and the periods that ran compiled."""
+    from pyulog import ULog
+    from voliro_sim.mavlink.endpoint import endpoint_runner
+
+    sim = Simulator(VehicleModel.default(), seed=3)
+    sim.run_for(0.1)
+    assert sim.arm().accepted and sim.takeoff(1.0).accepted
+    while sim.mode != FlightMode.HOLD:
+        sim.step_control_period()
+    compiled = 0
+    with udp_socket() as gcs_sink:
+        config = EndpointConfig(
+            gcs_port=gcs_sink.getsockname()[1], api_port=None, gcs_bind_port=0,
+            api_bind_port=0, log_dir=log_dir,
+        )  # fmt: skip
+        with MavlinkEndpoint(sim, config) as endpoint:
+            mid = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+            for other in telemetry.STREAMS:  # only this stream: the sink is read at the end
+                endpoint.set_stream_interval(endpoint.gcs, other, -1)
+            endpoint.set_stream_interval(endpoint.gcs, mid, 20_000)
+            runner = endpoint_runner(endpoint, 10.0)
+            fast = runner.fast
+            assert fast is not None
+            if not blocks:
+                runner.fast = None
+            run = fast.run
+
+            def counted(*args: Any, **kwargs: Any) -> int:
+                nonlocal compiled
+                done = run(*args, **kwargs)
+                compiled += done
+                return done
+
+            fast.run = counted  # type: ignore[method-assign]
+            runner.run(2.0)
+            sim.disarm(force=True)
+            endpoint.on_tick(sim)  # the log closes
+        gcs_sink.settimeout(0.0)
+        parser = mavlink.MAVLink(None)
+        stamps = []
+        try:
+            while True:
+                for m in parser.parse_buffer(gcs_sink.recv(65535)) or []:
+                    if m.get_type() == "ATTITUDE_QUATERNION":
+                        stamps.append(int(m.time_boot_ms))
+        except BlockingIOError:
+            pass
+    (log,) = list(log_dir.rglob("*.ulg"))
+    ulog = ULog(str(log), ["vehicle_angular_velocity", "vehicle_attitude"])
+    logged = [d.data["timestamp"].tolist() for d in sorted(ulog.data_list, key=lambda d: d.name)]
+    return stamps, logged, compiled
+
+
+def test_mavlink_runner_blocks_keep_every_sample_at_its_period(tmp_path: Path) -> None:
+    """At 10x ``endpoint_runner`` flies the control periods in compiled blocks (flight.runner)
+    that end at the endpoint's next stream or log sample: the stream and the onboard log are
+    sampled at exactly the periods of one period per poll, and most periods ran compiled."""
+    stamps, logged, compiled = _sample_times(tmp_path / "blocks", blocks=True)
+    ref_stamps, ref_logged, ref_compiled = _sample_times(tmp_path / "periods", blocks=False)
+    assert ref_compiled == 0 and compiled > 0.5 * 2.0 * 250
+    assert len(stamps) >= 95 and set(np.diff(stamps).tolist()) == {20}
+    assert stamps == ref_stamps
+    assert [len(ts) for ts in logged] == [len(ts) for ts in ref_logged]
+    assert logged == ref_logged
 
 
 def test_mavlink_non_finite_state_skips_samples_loop_survives(tmp_path: Path) -> None:

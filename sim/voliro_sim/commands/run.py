@@ -201,11 +201,11 @@ def run(args: argparse.Namespace) -> int:
 
     from voliro_core.model import ConfigError, VehicleModel
 
-    from voliro_sim.flight import Runner, Simulator
+    from voliro_sim.flight import Simulator
     from voliro_sim.flight.allocator_choice import allocator_kind
     from voliro_sim.flight.params_file import ParamsFileError, apply_params_file
     from voliro_sim.flight.warmup import warm_up
-    from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
+    from voliro_sim.mavlink.endpoint import EndpointConfig, MavlinkEndpoint, endpoint_runner
     from voliro_sim.mavlink.telemetry import Home
     from voliro_sim.physics import SimConfig
     from voliro_sim.physics.config import SimConfigError
@@ -273,8 +273,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"voliro-sim run: cannot bind the MAVLink links: {exc}", file=sys.stderr)
         return 1
-    runner = Runner(sim, speed=args.speed if args.speed > 0 else None, on_tick=endpoint.on_tick)
-    endpoint.sim_time_at = runner.sim_time_at  # date setpoints by their arrival
+    runner = endpoint_runner(endpoint, args.speed if args.speed > 0 else None)
 
     def _stop(signum: int, _frame: FrameType | None) -> None:
         runner.stop()

@@ -3,7 +3,8 @@ needs to look (``flight.fastloop_kernel``), the Python period everywhere else.
 
 ``FastPeriods.run`` plans a block of up to ``BLOCK`` periods when the flight software is in a
 mode whose setpoint follows from time alone -- TAKEOFF (its leg), HOLD (a fixed pose, no
-navigator target, no offboard-loss timer), PLAYBACK (the transfer leg, then the trajectory) --
+navigator target, no offboard-loss timer), PLAYBACK (the transfer leg, then the trajectory),
+OFFBOARD (the streamed setpoint carried forward, up to its loss timeout) --
 and stops the block before the first period with a mode change (a leg's or the trajectory's
 end). The setpoints are sampled up front (the same ``PoseLeg.sample`` and compiled trajectory
 sampler the mode logic calls), the estimator's noise and the gusts drawn up front from the same
@@ -32,6 +33,7 @@ from voliro_sim.flight.firmware import (
     LANDED_SPEED_M_S,
     LEASH_ATT_RAD,
     LEASH_POS_M,
+    OFFBOARD_EXTRAPOLATION_MAX_S,
 )
 from voliro_sim.flight.modes import FlightMode
 from voliro_sim.flight.simulator import Simulator
@@ -79,6 +81,8 @@ class FastPeriods:
                 return np.zeros((0, 19)), None
             row = fc.pack_setpoint(hold, np.empty(19))
             return np.tile(row, (t.size, 1)), None
+        if mode == FlightMode.OFFBOARD:
+            return self._offboard_rows(t), None
         if mode == FlightMode.TAKEOFF:
             assert leg is not None
             m = int(np.searchsorted(t, leg.end_s, side="left"))  # periods with t < end
@@ -102,6 +106,25 @@ class FastPeriods:
                                       s.angular_acceleration_rad_s2])
         progress = np.where(in_leg, 0.0, np.minimum(1.0, np.maximum(0.0, tau / traj.duration_s)))
         return sps, progress
+
+    def _offboard_rows(self, t: FloatArray) -> FloatArray:
+        """OFFBOARD's setpoints at times t while the streamed setpoint is fresh (the periods
+        up to its COM_OF_LOSS_T, whose failsafe is the Python path's): the one stored,
+        carried forward by its own derivatives as FlightSoftware._mode_setpoint does."""
+        fsw = self.sim.fsw
+        sp = fsw._offboard_sp
+        if sp is None:
+            return np.zeros((0, 19))
+        timeout_s = float(fsw.params.get("COM_OF_LOSS_T"))
+        times = t.tolist()
+        m = 0
+        while m < len(times) and times[m] - fsw._offboard_stamp_s <= timeout_s:
+            m += 1
+        rows = np.empty((m, 19))
+        for i in range(m):
+            ahead_s = min(times[i] - fsw._offboard_valid_s, OFFBOARD_EXTRAPOLATION_MAX_S)
+            fc.pack_setpoint(sp.advanced(ahead_s) if ahead_s > 0.0 else sp, rows[i])
+        return rows
 
     # ------------------------------------------------------------------ one block
     def run(self, max_periods: int, t_end_s: float = math.inf, record: bool = False,

@@ -322,7 +322,7 @@ class FlightSoftware:
         values = (setpoint.position_m, setpoint.velocity_m_s, setpoint.acceleration_m_s2,
                   setpoint.quat_wxyz, setpoint.angular_velocity_rad_s,
                   setpoint.angular_acceleration_rad_s2)
-        if not all(np.all(np.isfinite(v)) for v in values):
+        if not np.isfinite(np.concatenate(values)).all():
             return False
         q = np.asarray(setpoint.quat_wxyz, dtype=np.float64)
         n = float(np.linalg.norm(q))

@@ -11,17 +11,31 @@ and the slip is counted in ``overruns``.
 ``sim_time_at(wall_s)`` maps a ``time.perf_counter()`` instant to the simulated time the
 schedule gives it (real-time modes; None in lockstep, where wall time means nothing): the
 MAVLink endpoint dates received setpoints with it.
+
+With ``fast`` (flight.fastloop.FastPeriods) the periods run in compiled blocks where it can:
+a block ends at the first period at or after ``next_due()`` (the simulated time at which
+``on_tick`` has work: the endpoint's next stream or log sample, so every sample is taken at
+the period it was taken at before) and spans at most ``MAX_BLOCK_WALL_S`` of wall time at the
+speed factor, so a received message waits no longer for its poll than one period does at 1x.
+At 1x and in lockstep that is one period per block; at 10x up to ten.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from voliro_sim.flight.simulator import Simulator
 
+if TYPE_CHECKING:
+    from voliro_sim.flight.fastloop import FastPeriods
+
 MAX_CATCH_UP_S = 0.25
+MAX_BLOCK_WALL_S = 0.004  # the 250 Hz poll of 1x, in wall time
+_DUE_EPS_S = 1e-6  # simulated time sums drift by ulps
 
 
 class Runner:
@@ -30,12 +44,17 @@ class Runner:
         sim: Simulator,
         speed: float | None = None,
         on_tick: Callable[[Simulator], None] | None = None,
+        *,
+        fast: FastPeriods | None = None,
+        next_due: Callable[[], float] | None = None,
     ) -> None:
         if speed is not None and not speed > 0.0:
             raise ValueError(f"speed must be > 0 (or None for lockstep), got {speed!r}")
         self.sim = sim
         self.speed = speed
         self.on_tick = on_tick
+        self.fast = fast
+        self.next_due = next_due
         self._stop = threading.Event()
         # Lateness of each control period against its wall-clock due time (s), real-time modes.
         self.lateness_s: list[float] = []
@@ -54,6 +73,20 @@ class Runner:
             return None
         return self._sim0 + (wall_s - self._wall0) * self.speed
 
+    def block_periods(self) -> int:
+        """Control periods the next compiled block may run (module doc): to the first period
+        at or after ``next_due()``, at most ``MAX_BLOCK_WALL_S`` of wall time."""
+        period_s = 1.0 / self.sim.config.control_rate_hz
+        most = 1 if self.speed is None else int(self.speed * MAX_BLOCK_WALL_S / period_s + 1e-9)
+        if most <= 1 or self.next_due is None:
+            return 1
+        ahead_s = self.next_due() - self.sim.time_s  # -inf: due now; inf: nothing due
+        if ahead_s <= period_s:
+            return 1
+        if ahead_s >= most * period_s:
+            return most
+        return math.ceil((ahead_s - _DUE_EPS_S) / period_s)
+
     @property
     def stopped(self) -> bool:
         return self._stop.is_set()
@@ -68,7 +101,12 @@ class Runner:
         while not self._stop.is_set():
             if t_end is not None and sim.time_s >= t_end - 0.5 * sim.dt_s:
                 break
-            sim.step_control_period()
+            done = 0
+            if self.fast is not None:
+                until_s = math.inf if t_end is None else t_end - 0.5 * sim.dt_s
+                done = self.fast.run(self.block_periods(), until_s)
+            if done == 0:
+                sim.step_control_period()
             if self.on_tick is not None:
                 self.on_tick(sim)
             if self.speed is not None:

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import select
 import struct
 import time
 from collections.abc import Callable
@@ -42,7 +43,8 @@ from typing import Any
 from voliro_core.mavlink.dialect import voliro as mavlink
 from voliro_core.types import Setpoint
 
-from voliro_sim.flight import Simulator
+from voliro_sim.flight import Runner, Simulator
+from voliro_sim.flight.fastloop import FastPeriods
 from voliro_sim.mavlink import telemetry
 from voliro_sim.mavlink.commands import CommandService
 from voliro_sim.mavlink.component_metadata import ComponentMetadata, write_component_metadata
@@ -269,10 +271,15 @@ class MavlinkEndpoint:
         self._ctx.sim_config = sim.config  # SIM_ parameters may have rebuilt the world
         self.poll()
 
+    def next_due_s(self) -> float:
+        """The simulated time of the next stream or onboard-log sample: a Runner's compiled
+        block of control periods ends at the period that reaches it (flight.runner)."""
+        return min(self._next_stream_s, self.logger.next_sample_s)
+
     def poll(self) -> None:
         """One round of I/O: receive and handle, then status texts, logs, telemetry, and what
         the services have queued (parameter lists, log data)."""
-        for link in self.links:
+        for link in self._readable_links():
             for msg, addr, arrived_perf_s in link.receive():
                 self._arrived_perf_s = arrived_perf_s
                 try:
@@ -304,6 +311,15 @@ class MavlinkEndpoint:
         for link in self.links:
             for send_due in self._services_out:
                 send_due(link)
+
+    def _readable_links(self) -> list[UdpLink]:
+        """The links with datagrams waiting: one select for all of them instead of a read
+        that fails on each link at every poll (2,500 polls a second at 10x)."""
+        fds = [fd for link in self.links if (fd := link.fileno()) >= 0]
+        if not fds:
+            return []
+        readable = set(select.select(fds, [], [], 0.0)[0])
+        return [link for link in self.links if link.fileno() in readable]
 
     def _send_due_streams(self, t: float, snap: Any) -> None:
         """Every stream due at ``t``, in order of due time; at 10x real time the GCS link's
@@ -479,6 +495,17 @@ class MavlinkEndpoint:
         self._was_armed = armed
         if self.logger.due(float(snap.time_s)):
             self.logger.sample(snap)
+
+
+def endpoint_runner(endpoint: MavlinkEndpoint, speed: float | None) -> Runner:
+    """The Runner that drives ``endpoint``'s simulator (``voliro-sim run``): the endpoint's
+    poll after every block of control periods, compiled blocks that end at its next stream or
+    log sample (flight.runner), received setpoints dated by the schedule."""
+    sim = endpoint.sim
+    runner = Runner(sim, speed, endpoint.on_tick, fast=FastPeriods(sim),
+                    next_due=endpoint.next_due_s)
+    endpoint.sim_time_at = runner.sim_time_at
+    return runner
 
 
 def log_root(config: EndpointConfig) -> Path | None:

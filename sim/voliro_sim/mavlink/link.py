@@ -125,6 +125,10 @@ class UdpLink:
             self._sock.close()
             self._sock = None
 
+    def fileno(self) -> int:
+        """The socket's descriptor (for select), -1 when closed."""
+        return -1 if self._sock is None else self._sock.fileno()
+
     @property
     def local_address(self) -> Address:
         if self._sock is None:

@@ -10,6 +10,7 @@ own. ``log_topics`` fills the samples from ``SimSnapshot``.
 from __future__ import annotations
 
 import contextlib
+import math
 import platform
 import time
 import uuid
@@ -186,6 +187,11 @@ class FlightLogger:
 
     def due(self, time_s: float) -> bool:
         return self._writer is not None and time_s >= self._next_sample_s
+
+    @property
+    def next_sample_s(self) -> float:
+        """The simulated time of the next sample; inf while no flight is logged."""
+        return self._next_sample_s if self._writer is not None else math.inf
 
     def start(self, boot_time_us: int) -> Path | None:
         if self.store.directory is None:
