@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from voliro_core.so3 import quat_from_rotvec, quat_mul, quat_to_rot
+from voliro_core.extrapolation import ROW_SIZE, advance_rows
+from voliro_core.so3 import quat_to_rot
 
 FloatArray = NDArray[np.float64]
 
@@ -64,24 +65,39 @@ class Setpoint:
             quat_wxyz=np.array(quat_wxyz, dtype=np.float64),
         )
 
-    def _translated(self, dt_s: float) -> tuple[FloatArray, FloatArray]:
-        """Position and velocity ``dt_s`` ahead at constant acceleration."""
-        v, a = self.velocity_m_s, self.acceleration_m_s2
-        return self.position_m + (v + 0.5 * dt_s * a) * dt_s, v + dt_s * a
+    def to_row(self) -> FloatArray:
+        """The 19 floats of ``voliro_core.extrapolation``'s row layout."""
+        return np.concatenate([
+            self.position_m, self.velocity_m_s, self.acceleration_m_s2, self.quat_wxyz,
+            self.angular_velocity_rad_s, self.angular_acceleration_rad_s2,
+        ]).astype(np.float64, copy=False)  # fmt: skip
 
-    def _rotated(self, dt_s: float) -> tuple[FloatArray, FloatArray]:
-        """Attitude and body rates ``dt_s`` ahead at constant body angular acceleration."""
-        w, alpha = self.angular_velocity_rad_s, self.angular_acceleration_rad_s2
-        q = quat_mul(self.quat_wxyz, quat_from_rotvec((w + 0.5 * dt_s * alpha) * dt_s))
-        return q / float(np.sqrt(q @ q)), w + dt_s * alpha
+    @classmethod
+    def from_row(cls, row: FloatArray) -> Setpoint:
+        """A setpoint on (views of) a row of the ``to_row`` layout."""
+        return cls(
+            position_m=row[0:3], velocity_m_s=row[3:6], acceleration_m_s2=row[6:9],
+            quat_wxyz=row[9:13], angular_velocity_rad_s=row[13:16],
+            angular_acceleration_rad_s2=row[16:19],
+        )  # fmt: skip
+
+    def advanced(self, dt_s: float) -> Setpoint:
+        """The whole setpoint carried ``dt_s`` forward by its own derivatives: position and
+        velocity at constant acceleration, attitude and body rates at constant body angular
+        acceleration (R_sp' = R_sp hat(omega_d): about the setpoint's own body axes; exact for
+        a fixed rotation axis, second order otherwise). The flight software advances the
+        offboard setpoint to every control period with it (``voliro_core.extrapolation``)."""
+        out = np.empty((1, ROW_SIZE))
+        advance_rows(self.to_row(), np.array([dt_s], dtype=np.float64), out)
+        return Setpoint.from_row(out[0])
 
     def translation_advanced(self, dt_s: float) -> Setpoint:
         """Position and velocity carried ``dt_s`` forward at constant acceleration; the
         rotational part unchanged."""
-        position, velocity = self._translated(dt_s)
+        ahead = self.advanced(dt_s)
         return Setpoint(
-            position_m=position,
-            velocity_m_s=velocity,
+            position_m=ahead.position_m,
+            velocity_m_s=ahead.velocity_m_s,
             acceleration_m_s2=self.acceleration_m_s2.copy(),
             quat_wxyz=self.quat_wxyz.copy(),
             angular_velocity_rad_s=self.angular_velocity_rad_s.copy(),
@@ -90,30 +106,13 @@ class Setpoint:
 
     def rotation_advanced(self, dt_s: float) -> Setpoint:
         """Attitude and body rates carried ``dt_s`` forward at constant body angular
-        acceleration (R_sp' = R_sp hat(omega_d): the rotation is about the setpoint's own body
-        axes); the translational part unchanged. Exact for a fixed rotation axis, second
-        order otherwise."""
-        quat, rates = self._rotated(dt_s)
+        acceleration (as ``advanced``); the translational part unchanged."""
+        ahead = self.advanced(dt_s)
         return Setpoint(
             position_m=self.position_m.copy(),
             velocity_m_s=self.velocity_m_s.copy(),
             acceleration_m_s2=self.acceleration_m_s2.copy(),
-            quat_wxyz=quat,
-            angular_velocity_rad_s=rates,
-            angular_acceleration_rad_s2=self.angular_acceleration_rad_s2.copy(),
-        )
-
-    def advanced(self, dt_s: float) -> Setpoint:
-        """The whole setpoint carried ``dt_s`` forward by its own derivatives (both of the
-        above in one Setpoint: the flight software advances the offboard setpoint every
-        control period)."""
-        position, velocity = self._translated(dt_s)
-        quat, rates = self._rotated(dt_s)
-        return Setpoint(
-            position_m=position,
-            velocity_m_s=velocity,
-            acceleration_m_s2=self.acceleration_m_s2.copy(),
-            quat_wxyz=quat,
-            angular_velocity_rad_s=rates,
+            quat_wxyz=ahead.quat_wxyz,
+            angular_velocity_rad_s=ahead.angular_velocity_rad_s,
             angular_acceleration_rad_s2=self.angular_acceleration_rad_s2.copy(),
         )

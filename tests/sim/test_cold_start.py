@@ -155,6 +155,7 @@ import json
 from voliro_core.model import VehicleModel
 from voliro_core.types import Setpoint
 from voliro_sim.flight import FlightMode, Simulator
+from voliro_sim.flight.fastloop import FastPeriods
 from voliro_sim.flight.warmup import specializations, warm_up
 
 model = VehicleModel.default()
@@ -172,6 +173,8 @@ est = sim.estimate
 sim.set_offboard_setpoint(Setpoint.hold(est.position_m + 0.1, est.quat_wxyz))
 steps.append(sim.set_mode(FlightMode.OFFBOARD).accepted)
 sim.run_for(0.3)
+fast = FastPeriods(sim)  # the compiled blocks `voliro-sim run` flies between its polls
+steps.append(sum(fast.run(5) or (sim.step_control_period() or 0) for _ in range(20)) > 0)
 steps.append(sim.land().accepted)
 sim.run_for(8.0)
 print(json.dumps({"before": before, "after": specializations(), "steps": steps,

@@ -24,6 +24,7 @@ import math
 from typing import cast
 
 import numpy as np
+from voliro_core.extrapolation import advance_rows
 from voliro_core.types import KinematicState, Setpoint
 
 from voliro_sim.flight import fastctrl as fc
@@ -116,14 +117,12 @@ class FastPeriods:
         if sp is None:
             return np.zeros((0, 19))
         timeout_s = float(fsw.params.get("COM_OF_LOSS_T"))
-        times = t.tolist()
-        m = 0
-        while m < len(times) and times[m] - fsw._offboard_stamp_s <= timeout_s:
-            m += 1
+        m = int(np.count_nonzero(t - fsw._offboard_stamp_s <= timeout_s))  # fresh: a prefix
+        ahead_s = np.minimum(t[:m] - fsw._offboard_valid_s, OFFBOARD_EXTRAPOLATION_MAX_S)
+        row = sp.to_row()
         rows = np.empty((m, 19))
-        for i in range(m):
-            ahead_s = min(times[i] - fsw._offboard_valid_s, OFFBOARD_EXTRAPOLATION_MAX_S)
-            fc.pack_setpoint(sp.advanced(ahead_s) if ahead_s > 0.0 else sp, rows[i])
+        advance_rows(row, ahead_s, rows)
+        rows[ahead_s <= 0.0] = row  # not ahead: the stored setpoint itself
         return rows
 
     # ------------------------------------------------------------------ one block
