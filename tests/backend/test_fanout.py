@@ -277,3 +277,39 @@ def test_hub_run_ends_when_cancelled_at_any_step_of_a_wake_up() -> None:
         return ignored
 
     assert asyncio.run(run()) == []
+
+
+class _Msg:
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def get_type(self) -> str:
+        return self.kind
+
+
+class _RecordingLoop:
+    def __init__(self) -> None:
+        self.calls: list[Any] = []
+
+    def call_soon_threadsafe(self, callback: Any) -> None:
+        self.calls.append(callback)
+        callback()  # as the loop would, at once
+
+
+def test_notifier_wakes_per_pose_at_1x_and_at_most_every_10_ms_at_10x() -> None:
+    from voliro_gcs.api.services import StateNotifier
+
+    notifier = StateNotifier()
+    loop = _RecordingLoop()
+    notifier.bind(loop)  # type: ignore[arg-type]
+    fresh = notifier.subscribe()
+    pose = _Msg("LOCAL_POSITION_NED")
+    for k in range(50):  # 1 s of a 50 Hz pose at 1x: every one wakes the hub
+        notifier.on_message(pose, k * 20_000_000)
+    assert len(loop.calls) == 50 and fresh.is_set()
+    t0 = 2_000_000_000
+    for k in range(500):  # 1 s at 10x: a pose every 2 ms, a wake-up every 10 ms
+        notifier.on_message(pose, t0 + k * 2_000_000)
+        notifier.on_message(_Msg("ESC_STATUS"), t0 + k * 2_000_000 + 1)  # never a trigger
+    assert len(loop.calls) == 50 + 100
+    assert notifier.wakes == len(loop.calls)

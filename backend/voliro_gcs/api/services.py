@@ -235,17 +235,23 @@ class StateNotifier:
     pose it carries; other messages (ESCs, battery, targets) ride along in the next frame.
     Waking on every message instead would spend the frame budget on them at random phase and
     add up to a frame period of latency to the pose. A vehicle that sends no local position
-    (for a second) wakes the senders with whatever it sends.
+    (for a second) wakes the senders with whatever it sends. At most one wake-up per
+    ``MIN_WAKE_NS``: a simulator at 10x real time sends its 50 Hz pose 500 times a second,
+    and each wake-up is a write to the event loop's pipe and a turn of the hub; frames (at
+    most 50 Hz) still find fresh data within 10 ms of its arrival.
     """
 
     TRIGGER = "LOCAL_POSITION_NED"
     TRIGGER_SILENCE_NS = 1_000_000_000
+    MIN_WAKE_NS = 10_000_000  # half the 20 ms pose period of a vehicle at 1x
 
     def __init__(self) -> None:
         self._events: set[asyncio.Event] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._pending = False
         self._last_trigger_ns = 0
+        self._last_wake_ns = -self.MIN_WAKE_NS
+        self.wakes = 0  # wake-ups scheduled
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
@@ -266,11 +272,16 @@ class StateNotifier:
         # At thousands of messages per second, schedule at most one wake-up at a time.
         if not self._events or self._pending or self._loop is None:
             return
+        if log_time_ns - self._last_wake_ns < self.MIN_WAKE_NS:
+            return
         self._pending = True
         try:
             self._loop.call_soon_threadsafe(self._wake)
         except RuntimeError:  # loop closed at shutdown
             self._pending = False
+            return
+        self._last_wake_ns = log_time_ns
+        self.wakes += 1
 
     def _wake(self) -> None:
         self._pending = False

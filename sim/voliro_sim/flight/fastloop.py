@@ -57,6 +57,8 @@ class FastPeriods:
         self._lim = np.zeros(fk.L_SIZE)
         self._rows = np.zeros((BLOCK, fk.ROW_SIZE))
         self._no_wind = np.zeros((1, 3))
+        self._offsets = np.arange(BLOCK)  # period indices of a block
+        self._no_rows = np.zeros(BLOCK, dtype=bool)  # record no metric row
         self._python_next = False
         self.rows: FloatArray = self._rows[:0]  # the metric rows of the last block
 
@@ -142,8 +144,10 @@ class FastPeriods:
         if (not self.enabled or max_periods <= 0 or sim.steps % div != 0
                 or not self._eligible()):
             return 0
-        t = cast(FloatArray, (sim.steps + div * np.arange(min(BLOCK, max_periods))) * sim.dt_s)
-        t = t[: int(np.searchsorted(t, t_end_s, side="left"))]  # the periods with t < t_end_s
+        t = cast(FloatArray, (sim.steps + div * self._offsets[: min(BLOCK, max_periods)])
+                 * sim.dt_s)
+        if t_end_s != math.inf:
+            t = t[: int(np.searchsorted(t, t_end_s, side="left"))]  # the periods before t_end_s
         sps, progress = self._plan(t)
         n = sps.shape[0]
         if n == 0:
@@ -164,7 +168,7 @@ class FastPeriods:
             sim._disturbance_dirty = False
         noise = est_model.draw_noise(n)
         if not record:
-            rec = np.zeros(n, dtype=bool)
+            rec = self._no_rows[:n]
         elif progress is None:  # a mode that keeps the last progress (headless records by it)
             rec = np.full(n, fsw.status.trajectory_progress > 0.0)
         else:
@@ -215,8 +219,9 @@ class FastPeriods:
         sim, fsw = self.sim, self.sim.fsw
         law, st, e = fsw.control, fsw.status, self._est_done
         sim._steps += done * sim.config.control_divider
-        est = KinematicState(position_m=e[0:3].copy(), velocity_m_s=e[3:6].copy(),
-                             quat_wxyz=e[6:10].copy(), angular_velocity_rad_s=e[10:13].copy())
+        e = e.copy()  # the block's buffer is the next block's too
+        est = KinematicState(position_m=e[0:3], velocity_m_s=e[3:6], quat_wxyz=e[6:10],
+                             angular_velocity_rad_s=e[10:13])
         sim._estimate = est
         law.load_estimate(est)
         law.seed_pending = False
@@ -225,11 +230,7 @@ class FastPeriods:
         fsw._est_finite = True
         fsw._on_ground = self._state[fk.S_ON_GROUND] > 0.5
         r = law._res
-        st.setpoint = Setpoint(
-            position_m=sp_last[0:3].copy(), velocity_m_s=sp_last[3:6].copy(),
-            acceleration_m_s2=sp_last[6:9].copy(), quat_wxyz=sp_last[9:13].copy(),
-            angular_velocity_rad_s=sp_last[13:16].copy(),
-            angular_acceleration_rad_s2=sp_last[16:19].copy())
+        st.setpoint = Setpoint.from_row(sp_last.copy())
         st.desired_wrench_b = r[fc.R_WRENCH : fc.R_WRENCH + 6]
         st.alpha_cmd_rad = r[fc.R_ALPHA : fc.R_ALPHA + 6]
         st.k_t = float(self._state[fk.S_KT])
