@@ -58,6 +58,7 @@ class FastPeriods:
         self._rows = np.zeros((BLOCK, fk.ROW_SIZE))
         self._no_wind = np.zeros((1, 3))
         self._offsets = np.arange(BLOCK)  # period indices of a block
+        self._sp_row: tuple[Setpoint | None, FloatArray] = (None, np.zeros(19))  # to_row memo
         self._no_rows = np.zeros(BLOCK, dtype=bool)  # record no metric row
         self._python_next = False
         self.rows: FloatArray = self._rows[:0]  # the metric rows of the last block
@@ -119,12 +120,18 @@ class FastPeriods:
         if sp is None:
             return np.zeros((0, 19))
         timeout_s = float(fsw.params.get("COM_OF_LOSS_T"))
-        m = int(np.count_nonzero(t - fsw._offboard_stamp_s <= timeout_s))  # fresh: a prefix
-        ahead_s = np.minimum(t[:m] - fsw._offboard_valid_s, OFFBOARD_EXTRAPOLATION_MAX_S)
-        row = sp.to_row()
-        rows = np.empty((m, 19))
-        advance_rows(row, ahead_s, rows)
-        rows[ahead_s <= 0.0] = row  # not ahead: the stored setpoint itself
+        stamp_s, valid_s = fsw._offboard_stamp_s, fsw._offboard_valid_s
+        # Python floats: a block is a few periods, where numpy's per-call cost dominates
+        ahead_s = [min(t_s - valid_s, OFFBOARD_EXTRAPOLATION_MAX_S)
+                   for t_s in t.tolist() if t_s - stamp_s <= timeout_s]  # fresh: a prefix
+        if self._sp_row[0] is not sp:
+            self._sp_row = (sp, sp.to_row())
+        row = self._sp_row[1]
+        rows = np.empty((len(ahead_s), 19))
+        advance_rows(row, np.array(ahead_s), rows)
+        for i, a in enumerate(ahead_s):
+            if not a > 0.0:  # not ahead: the stored setpoint itself
+                rows[i] = row
         return rows
 
     # ------------------------------------------------------------------ one block
