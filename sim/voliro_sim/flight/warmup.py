@@ -27,6 +27,7 @@ from voliro_core.trajectory import BUILTIN_TRAJECTORIES, builtin_trajectory
 from voliro_core.types import Setpoint
 
 from voliro_sim.flight.fastloop import FastPeriods
+from voliro_sim.flight.headless import run_for
 from voliro_sim.flight.modes import FlightMode
 from voliro_sim.flight.simulator import Simulator
 
@@ -118,12 +119,12 @@ def _fly(sim: Simulator) -> None:
     _run_until(sim, lambda: sim.mode != FlightMode.TAKEOFF, _TAKEOFF_TIMEOUT_S)
     sim.run_for(_PHASE_S)  # hold
     fast = FastPeriods(sim)  # the Runner's compiled blocks (hold and offboard here)
-    _run_blocks(sim, fast)
+    run_for(sim, fast, _PHASE_S)
     est = sim.estimate
     sim.set_offboard_setpoint(Setpoint.hold(est.position_m, est.quat_wxyz))
     sim.set_mode(FlightMode.OFFBOARD)
     sim.run_for(_PHASE_S)
-    _run_blocks(sim, fast)
+    run_for(sim, fast, _PHASE_S)
     sim.set_mode(FlightMode.PLAYBACK)  # the built-in VX_TRAJ selects, transfer leg first
     sim.run_for(_PHASE_S)
     sim.hold()
@@ -132,13 +133,6 @@ def _fly(sim: Simulator) -> None:
     _run_until(sim, lambda: not sim.armed, _LAND_TIMEOUT_S)  # touchdown, then auto-disarm
     sim.disarm(force=True)
     sim.run_for(_PHASE_S)
-
-
-def _run_blocks(sim: Simulator, fast: FastPeriods) -> None:
-    end_s = sim.time_s + _PHASE_S
-    while sim.time_s < end_s:
-        if not fast.run(5):
-            sim.step_control_period()
 
 
 def _run_until(sim: Simulator, done: Callable[[], bool], timeout_s: float) -> None:
